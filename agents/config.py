@@ -1,0 +1,204 @@
+"""One typed config for one training run, and the presets.
+
+Every hyperparameter of the thesis (Tables B.1 to B.5) is a named field here; a sweep
+file's axes and `sweep train`'s flags set these fields by name. Import-light (no torch):
+the launcher validates sweep files against it without loading the training code.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+ALGORITHMS = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
+BUILTIN_ENVS = ("cartpole", "ant", "humanoid")
+
+
+class ConfigError(ValueError):
+    """A config value that is unknown, of the wrong type or out of range."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    # ---- task
+    env: str = "cartpole"            # cartpole | ant | humanoid | any Gymnasium id with a Box action space
+    algorithm: str = "sac"           # the exploration strategy: one of ALGORITHMS
+    seed: int = 0
+    preset: str = "thesis"           # the preset the other defaults came from (recorded, not re-applied)
+    device: str = "auto"             # auto | cpu | cuda | cuda:N
+
+    # ---- exploration (Tables B.3 to B.5)
+    beta_ub: float = 0.0             # level of optimism beta_UB (eq. 3.6)
+    delta: float = 1.0               # KL bound delta (eq. 3.5, 4.1); OAC, NGOAC
+    lambda_: float = 1.0             # KL penalty lambda (eq. 5.2); OAC-RepTrick
+    n_mc: int = 100                  # Monte-Carlo samples (NGOAC, OAC-RepTrick)
+    n_bs: int = 1000                 # max bracketing-search iterations (NGOAC)
+    beta_max: float = 1.0            # NGOAC's largest natural-gradient step (Alg. 3 line 3: beta <- 1)
+    lr_explore: float = 0.05         # OAC-RepTrick's learning rate alpha_expl
+    reptrick_steps: int = 1          # OAC-RepTrick's gradient steps (Alg. 4 takes one; erratum 5)
+
+    # ---- SAC (Table B.2) and rl_games' network for these tasks
+    epochs: int = 1000               # epochs_max
+    num_envs: int = 512              # Table B.1 (cartpole 512; ant, humanoid 4096)
+    n_steps: int = 8                 # vectorized env steps per epoch
+    updates_per_step: int = 12       # gradient updates after each vectorized step (erratum 8)
+    batch_size: int = 4096
+    gamma: float = 0.99
+    tau: float = 0.005               # Polyak factor of the target critics
+    lr_actor: float = 5e-4
+    lr_critic: float = 5e-4
+    lr_alpha: float = 5e-3           # learning rate of the temperature (entropy)
+    init_alpha: float = 1.0
+    beta_lb: float = -1.0            # Q_LCB = mu_Q + beta_LB * sigma_Q (eq. 3.9); -1 is min(Q1, Q2)
+    warmup_epochs: int = 5           # epochs of uniform random actions before learning starts
+    buffer_size: int = 1_000_000
+    hidden: tuple[int, ...] = (512, 256)
+    normalize_obs: bool = True       # running mean/std input normalization (rl_games)
+    log_std_min: float = -5.0
+    log_std_max: float = 2.0
+    grad_clip: float = 0.0           # max gradient norm; 0 disables
+
+    # ---- replay (Chapter 5.3, eq. 5.4/5.5)
+    online_fraction: float = 0.0     # fraction of each batch from the newest online_size transitions
+    online_size: int = 65536
+
+    # ---- evaluation and checkpoints
+    eval_interval: int = 10          # epochs between evaluations
+    eval_episodes: int = 10          # deterministic episodes per evaluation
+    checkpoint_interval: int = 50    # epochs between checkpoints (0: only on signals and at the end)
+    histograms: bool = True          # write action histograms at every evaluation
+
+    def exploration_fields(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in
+                ("beta_ub", "delta", "lambda_", "n_mc", "n_bs", "beta_max", "lr_explore", "reptrick_steps")}
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+
+FIELD_TYPES = {f.name: f.type for f in fields(RunConfig)}
+_DEFAULTS = RunConfig()
+
+
+# ----------------------------------------------------------------------------- presets
+# `thesis`: exactly the thesis's settings (a GPU cluster's job). `laptop`: the same
+# algorithm scaled for a 2-core CPU. Per-environment entries override the preset's.
+PRESETS: dict[str, dict[str, Any]] = {
+    "thesis": {},
+    "laptop": dict(
+        epochs=150, num_envs=32, n_steps=8, updates_per_step=1, batch_size=256,
+        hidden=(256, 256), buffer_size=200_000, warmup_epochs=4, lr_actor=1e-3,
+        lr_critic=1e-3, lr_alpha=5e-3, init_alpha=0.1, eval_interval=5, eval_episodes=4,
+        checkpoint_interval=25, online_size=8192,
+    ),
+}
+ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
+    ("thesis", "ant"): dict(num_envs=4096),
+    ("thesis", "humanoid"): dict(num_envs=4096),
+}
+
+
+def preset(name: str, env: str = "cartpole", **overrides: Any) -> RunConfig:
+    """The config of preset `name` for `env`, with `overrides` applied and validated."""
+    if name not in PRESETS:
+        raise ConfigError(f"preset: unknown preset {name!r}; choose one of {sorted(PRESETS)}")
+    values: dict[str, Any] = {"preset": name, "env": env}
+    values.update(PRESETS[name])
+    values.update(ENV_PRESETS.get((name, env), {}))
+    values.update(overrides)
+    return make_config(values)
+
+
+def make_config(values: dict[str, Any], where: str = "") -> RunConfig:
+    """Build and validate a RunConfig from a dict; errors name `where`, the field and the value."""
+    prefix = f"{where}: " if where else ""
+    coerced = {}
+    for name, value in values.items():
+        if name not in FIELD_TYPES:
+            raise ConfigError(f"{prefix}unknown field {name!r}{suggest(name, FIELD_TYPES)}")
+        coerced[name] = coerce(name, value, prefix)
+    cfg = RunConfig(**coerced)
+    validate(cfg, prefix)
+    return cfg
+
+
+def suggest(name: str, valid) -> str:
+    close = difflib.get_close_matches(name, list(valid), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def coerce(name: str, value: Any, prefix: str = "") -> Any:
+    """Check `value` against the type of field `name` (ints are accepted for floats)."""
+    kind = FIELD_TYPES[name]
+    bad = ConfigError(f"{prefix}field {name!r}: expected {kind}, got {value!r} ({type(value).__name__})")
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise bad
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad
+        return value
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad
+        return float(value)
+    if kind == "str":
+        if not isinstance(value, str):
+            raise bad
+        return value
+    if kind == "tuple[int, ...]":
+        if not isinstance(value, (list, tuple)) or not value or not all(
+                isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value):
+            raise bad
+        return tuple(value)
+    raise AssertionError(f"unhandled field type {kind}")  # pragma: no cover
+
+
+def validate(cfg: RunConfig, prefix: str = "") -> None:
+    def fail(name: str, why: str) -> None:
+        raise ConfigError(f"{prefix}field {name!r} = {getattr(cfg, name)!r}: {why}")
+
+    if cfg.algorithm not in ALGORITHMS:
+        raise ConfigError(f"{prefix}field 'algorithm' = {cfg.algorithm!r}: unknown algorithm; "
+                          f"choose one of {', '.join(ALGORITHMS)}{suggest(cfg.algorithm, ALGORITHMS)}")
+    if not cfg.env:
+        fail("env", "must name an environment")
+    if cfg.preset not in PRESETS:
+        fail("preset", f"unknown preset; choose one of {sorted(PRESETS)}")
+    if not (cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:")):
+        fail("device", "must be auto, cpu, cuda or cuda:N")
+    if not cfg.delta > 0 or math.isnan(cfg.delta):
+        fail("delta", "the KL bound must be > 0")
+    if not cfg.lambda_ >= 0:
+        fail("lambda_", "must be >= 0")
+    if not cfg.beta_ub >= 0 or math.isinf(cfg.beta_ub):
+        fail("beta_ub", "must be a finite number >= 0")
+    if not 0.0 <= cfg.online_fraction <= 1.0:
+        fail("online_fraction", "must lie in [0, 1]")
+    for name in ("n_mc", "n_bs", "reptrick_steps", "epochs", "num_envs", "n_steps", "batch_size",
+                 "buffer_size", "eval_interval", "eval_episodes", "online_size"):
+        if getattr(cfg, name) < 1:
+            fail(name, "must be >= 1")
+    for name in ("updates_per_step", "warmup_epochs", "checkpoint_interval", "seed"):
+        if getattr(cfg, name) < 0:
+            fail(name, "must be >= 0")
+    for name in ("lr_actor", "lr_critic", "lr_alpha", "lr_explore", "init_alpha", "beta_max"):
+        if not getattr(cfg, name) > 0:
+            fail(name, "must be > 0")
+    if not 0 < cfg.tau <= 1:
+        fail("tau", "must lie in (0, 1]")
+    if not 0 <= cfg.gamma < 1:
+        fail("gamma", "must lie in [0, 1)")
+    if cfg.grad_clip < 0:
+        fail("grad_clip", "must be >= 0")
+    if cfg.log_std_min >= cfg.log_std_max:
+        fail("log_std_min", f"must be below log_std_max = {cfg.log_std_max}")
+    if cfg.batch_size > cfg.buffer_size:
+        fail("batch_size", f"larger than the replay buffer (buffer_size = {cfg.buffer_size})")
+    if cfg.online_fraction > 0 and cfg.online_size > cfg.buffer_size:
+        fail("online_size", f"larger than the replay buffer (buffer_size = {cfg.buffer_size})")

@@ -1,0 +1,161 @@
+"""The run files: the one contract between the agents (who write them) and the analysis
+(who reads them). Nothing here imports torch, so `analysis` can import this module
+without importing any training code.
+
+A run directory holds:
+
+    config.json          {"config": {...RunConfig fields...}, "run_id", "git_commit",
+                          "versions": {package: version}, "device", "created"}
+    metrics.parquet      one row per epoch, columns METRICS_SCHEMA
+    histograms.parquet   action counts per evaluation, columns HISTOGRAM_SCHEMA
+    status.json          {"status": one of STATUSES, "reason", "traceback", "epoch",
+                          "score", "updated"}; written last
+    checkpoint.pt        what a run needs to continue (training code only)
+    traceback.txt        the full traceback of a failed run
+
+A sweep directory holds one run directory per run (named by its run id) and
+`sweep.json` (SWEEP_MANIFEST): {"name", "file", "runs": [{"run_id", "config"}]}, the
+planned runs, so the analysis knows how many seeds each cell should have.
+
+Every file is written atomically (a temporary file in the same directory, then
+os.replace), so a killed run never leaves a half-written file.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+CONFIG = "config.json"
+METRICS = "metrics.parquet"
+HISTOGRAMS = "histograms.parquet"
+STATUS = "status.json"
+CHECKPOINT = "checkpoint.pt"
+TRACEBACK = "traceback.txt"
+SWEEP_MANIFEST = "sweep.json"
+
+# status.json "status": running while training; interrupted after a clean stop with a
+# checkpoint (SIGTERM, SIGUSR2, Ctrl-C); finished or failed at the end.
+STATUSES = ("running", "interrupted", "finished", "failed")
+
+# A run's score: the mean evaluation return of its last SCORE_LAST_EVALS evaluations
+# (the thesis's "mean reward of the last five evaluation episodes").
+SCORE_LAST_EVALS = 5
+
+# |a| above this (in the tanh-squashed action space [-1, 1]) counts as "at the bound".
+BOUND_THRESHOLD = 0.95
+
+# Action histograms: HIST_BINS equal bins over [-1, 1] per action dimension.
+HIST_BINS = 40
+HIST_EDGES = np.linspace(-1.0, 1.0, HIST_BINS + 1)
+HIST_SOURCES = ("exploration", "evaluation")
+
+METRICS_SCHEMA = pa.schema([
+    pa.field("epoch", pa.int64(), nullable=False),          # 1-based epoch index
+    pa.field("env_steps", pa.int64(), nullable=False),      # transitions collected so far (all envs)
+    pa.field("wall_seconds", pa.float64(), nullable=False), # training wall time so far (over restarts)
+    pa.field("train_return", pa.float64()),                 # mean return of episodes finished this epoch
+    pa.field("eval_return", pa.float64()),                  # mean deterministic return; null if not evaluated
+    pa.field("critic_loss", pa.float64()),
+    pa.field("actor_loss", pa.float64()),
+    pa.field("temperature", pa.float64()),                  # alpha
+    pa.field("kl", pa.float64()),                           # mean KL(pi_E || pi_T) over exploration steps
+    pa.field("mean_shift", pa.float64()),                   # mean |mu_E - mu_T| (pre-tanh)
+    pa.field("ls_step", pa.float64()),                      # mean step length (NGOAC: line-search beta)
+    pa.field("bound_fraction", pa.float64()),               # fraction of exploration actions with |a| > 0.95
+])
+
+HISTOGRAM_SCHEMA = pa.schema([
+    pa.field("epoch", pa.int64(), nullable=False),   # the evaluation epoch
+    pa.field("source", pa.string(), nullable=False), # "exploration" (since the last evaluation) or "evaluation"
+    pa.field("dim", pa.int32(), nullable=False),     # action dimension
+    pa.field("bin", pa.int32(), nullable=False),     # 0 .. HIST_BINS-1 over HIST_EDGES
+    pa.field("count", pa.int64(), nullable=False),
+])
+
+
+class RunFileError(ValueError):
+    """A run file that is missing, corrupt or does not follow this schema."""
+
+
+# ----------------------------------------------------------------------------- writing
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path: Path, obj: Any) -> None:
+    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n").encode())
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serializable: {o!r}")
+
+
+def write_table(path: Path, rows: Iterable[dict] | dict[str, list], schema: pa.Schema) -> None:
+    """Write rows (a list of dicts or a dict of columns) as Parquet with `schema`, atomically."""
+    if isinstance(rows, dict):
+        table = pa.Table.from_pydict(rows, schema=schema)
+    else:
+        table = pa.Table.from_pylist(list(rows), schema=schema)
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+
+
+# ----------------------------------------------------------------------------- reading
+def read_json(path: Path) -> dict:
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise RunFileError(f"{path}: missing") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise RunFileError(f"{path}: corrupt JSON ({e})") from None
+
+
+def read_table(path: Path, schema: pa.Schema) -> pa.Table:
+    """Read a run's Parquet file and check it against `schema` (column names and types)."""
+    path = Path(path)
+    try:
+        table = pq.read_table(path)
+    except FileNotFoundError:
+        raise RunFileError(f"{path}: missing") from None
+    except (pa.ArrowInvalid, OSError) as e:
+        raise RunFileError(f"{path}: corrupt Parquet file ({e})") from None
+    missing = [f.name for f in schema if f.name not in table.column_names]
+    if missing:
+        raise RunFileError(f"{path}: columns {missing} missing (not a run file of this schema)")
+    return table.select(schema.names).cast(schema)
+
+
+def score(eval_returns: Iterable[float | None]) -> float | None:
+    """The run score: mean of the last SCORE_LAST_EVALS evaluation returns (nulls skipped)."""
+    vals = [float(v) for v in eval_returns if v is not None and not math.isnan(float(v))]
+    if not vals:
+        return None
+    last = vals[-SCORE_LAST_EVALS:]
+    return float(sum(last) / len(last))

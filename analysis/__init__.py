@@ -1,0 +1,2 @@
+"""Results -> tables, figures, notebook. Reads only the run files (agents.schema), never
+the training code."""

@@ -1,0 +1,1 @@
+"""Sweep files -> runs -> local or SLURM jobs, and the `sweep` command."""

@@ -1,0 +1,54 @@
+"""The `sweep` command. Each subcommand lives in its own module, which exposes
+`add_arguments(parser)` and `main(args) -> int`; only the chosen one is imported, so
+`sweep --help` and the light commands start fast."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name: (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "toy": ("agents.toy", "the 1-D toy example: OAC, NGOAC and OAC-RepTrick across delta (Figures 3.1, 4.1-4.4, 5.1)"),
+    "train": ("agents.train", "train one agent (one job of a sweep) into a run directory"),
+    "report": ("analysis.report", "tables and figures of a sweep's results folder (or of results/thesis)"),
+}
+
+DESCRIPTION = """\
+An experiment platform for optimistic exploration in RL: SAC whose exploration policy
+maximizes an upper confidence bound of its critics, by OAC's mean shift, NGOAC's
+natural-gradient step or OAC-RepTrick's SGD step.
+
+Run `sweep COMMAND --help` for the options of a command."""
+
+
+def _top_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sweep", description=DESCRIPTION,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, text) in COMMANDS.items():
+        sub.add_parser(name, help=text)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in COMMANDS:
+        parser = _top_parser()
+        if not argv:
+            parser.print_help()
+            return 2
+        parser.parse_args(argv)  # prints the usage error for an unknown command, or --help
+        return 2
+    name, rest = argv[0], argv[1:]
+    module_name, text = COMMANDS[name]
+    module = importlib.import_module(module_name)
+    parser = argparse.ArgumentParser(prog=f"sweep {name}", description=getattr(module, "__doc__", None) or text,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    module.add_arguments(parser)
+    args = parser.parse_args(rest)
+    return int(module.main(args) or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
