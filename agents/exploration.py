@@ -1,0 +1,265 @@
+"""The five exploration strategies, batched over states.
+
+Every strategy takes the target policy pi_T as its pre-tanh diagonal Gaussian
+(`mu_t`, `sigma_t`, both (N, d)) and a critic function `q_fn` that maps pre-tanh actions
+of shape (S, N, d) (S samples for each of the N states) to the two critics' values
+(Q1, Q2), each (S, N); the critics themselves are evaluated at tanh(a) inside `q_fn`.
+It returns the exploration policy pi_E as another pre-tanh diagonal Gaussian plus
+diagnostics, in an `Exploration`, whose `sample()` draws the actions in [-1, 1].
+
+    sac            pi_E = pi_T
+    oac            eq. 3.8: mean shift along Sigma_T grad Q_UCB at mu_T, KL exactly delta
+    ngoac          eq. 4.2/4.3: natural-gradient step with Stein's-lemma Hessian, and a
+                   bracketing line search on beta per state (Sigma PD, KL <= delta)
+    oac_reptrick   eq. 5.2 / Alg. 4: SGD on E[Q_UCB] - lambda KL with the reparameterization trick
+    sac_bangbang   eq. 5.3: the action bound nearest to a sample of pi_T (argmin, erratum 4)
+
+Readings chosen where the thesis is ambiguous (see ../shared/thesis/README.md):
+- NGOAC uses eq. 4.3 (grad_mu J = E[grad_a Q_UCB], grad_Sigma J = 1/2 E[Sigma^-1 (a-mu)
+  grad_a Q_UCB^T]), not Algorithm 3's swapped labels (erratum 1). Sigma is diagonal, so
+  only the diagonal of the Stein estimate is used. Both expectations are taken under
+  pi_T: one natural-gradient step from the target policy, as in eq. 4.2.
+- NGOAC's step beta starts at Algorithm 3's initial length beta_max (default 1): the
+  line search returns the largest beta in (0, beta_max] that keeps Sigma positive
+  definite and KL <= delta (found by bracketing, then geometric bisection).
+- OAC-RepTrick optimizes (mu, sigma) (the standard deviation, not the variance), with
+  sigma kept above 1e-3 sigma_T. With one step (the thesis's Alg. 4) lambda has no effect,
+  since grad KL = 0 at pi_T (erratum 5); `reptrick_steps` > 1 makes lambda matter.
+- SAC-Bang-Bang's pi_E is pi_T (KL 0); only its samples are projected onto the bounds.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import torch
+from torch import Tensor
+
+QFn = Callable[[Tensor], tuple[Tensor, Tensor]]
+STRATEGIES = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
+
+
+@dataclass(frozen=True)
+class ExplorationConfig:
+    strategy: str = "sac"
+    beta_ub: float = 0.0        # level of optimism (eq. 3.6)
+    delta: float = 1.0          # KL bound (eq. 3.5, 4.1); math.inf: no bound (NGOAC only)
+    lambda_: float = 1.0        # KL penalty (eq. 5.2)
+    n_mc: int = 100             # Monte-Carlo samples (NGOAC, OAC-RepTrick)
+    n_bs: int = 1000            # max line-search iterations (NGOAC)
+    beta_max: float = 1.0       # NGOAC's initial and largest step (Alg. 3 line 3)
+    lr_explore: float = 0.05    # OAC-RepTrick's learning rate
+    reptrick_steps: int = 1     # OAC-RepTrick's gradient steps
+
+    def __post_init__(self) -> None:
+        def bad(name: str, why: str) -> ValueError:
+            return ValueError(f"exploration: {name} = {getattr(self, name)!r}: {why}")
+
+        if self.strategy not in STRATEGIES:
+            raise bad("strategy", f"unknown; choose one of {', '.join(STRATEGIES)}")
+        if not self.delta > 0:  # also rejects NaN
+            raise bad("delta", "the KL bound must be > 0")
+        if math.isinf(self.delta) and self.strategy == "oac":
+            raise bad("delta", "OAC needs a finite KL bound (its shift is sqrt(2 delta))")
+        if not (self.beta_ub >= 0 and math.isfinite(self.beta_ub)):
+            raise bad("beta_ub", "must be a finite number >= 0")
+        if not self.lambda_ >= 0:
+            raise bad("lambda_", "must be >= 0")
+        for name in ("n_mc", "n_bs", "reptrick_steps"):
+            if isinstance(getattr(self, name), bool) or not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise bad(name, "must be an integer >= 1")
+        for name in ("beta_max", "lr_explore"):
+            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
+                raise bad(name, "must be a finite number > 0")
+
+
+@dataclass
+class Exploration:
+    """pi_E as a pre-tanh diagonal Gaussian, with per-state diagnostics."""
+    mu: Tensor          # (N, d)
+    sigma: Tensor       # (N, d)
+    kl: Tensor          # (N,) KL(pi_E || pi_T)
+    step: Tensor        # (N,) step length: OAC's multiplier of Sigma g, NGOAC's beta, RepTrick's lr * steps
+    iterations: Tensor  # (N,) line-search iterations (NGOAC) or gradient steps (RepTrick)
+    bang_bang: bool = False
+
+    def sample(self, generator: torch.Generator | None = None) -> Tensor:
+        """Exploration actions in [-1, 1], (N, d)."""
+        eps = torch.randn(self.mu.shape, generator=generator, device=self.mu.device, dtype=self.mu.dtype)
+        action = torch.tanh(self.mu + self.sigma * eps)
+        if self.bang_bang:  # eq. 5.3: argmin over {-1, 1} of (a - a_pi)^2
+            action = torch.where(action >= 0, torch.ones_like(action), -torch.ones_like(action))
+        return action
+
+
+# ----------------------------------------------------------------------------- pieces
+def q_ucb(q1: Tensor, q2: Tensor, beta_ub: float) -> Tensor:
+    return 0.5 * (q1 + q2) + beta_ub * 0.5 * (q1 - q2).abs()  # eq. 3.6
+
+
+def gaussian_kl(mu: Tensor, sigma: Tensor, mu_t: Tensor, sigma_t: Tensor) -> Tensor:
+    """KL(N(mu, sigma^2) || N(mu_t, sigma_t^2)) of diagonal Gaussians, summed over the last dim."""
+    var_ratio = (sigma / sigma_t) ** 2
+    return 0.5 * (var_ratio + ((mu - mu_t) / sigma_t) ** 2 - 1.0 - torch.log(var_ratio)).sum(-1)
+
+
+def ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float) -> tuple[Tensor, Tensor]:
+    """Q_UCB (S, N) and its gradient w.r.t. the pre-tanh action (S, N, d); no parameter grads."""
+    with torch.enable_grad():
+        a = action.detach().requires_grad_(True)
+        ucb = q_ucb(*_checked(q_fn(a), a), beta_ub)
+        if not ucb.requires_grad:  # a critic that ignores the action
+            return ucb.detach(), torch.zeros_like(a)
+        (grad,) = torch.autograd.grad(ucb.sum(), a, materialize_grads=True)
+    return ucb.detach(), grad
+
+
+def _checked(q: tuple[Tensor, Tensor], a: Tensor) -> tuple[Tensor, Tensor]:
+    q1, q2 = q
+    if q1.shape != a.shape[:-1] or q2.shape != a.shape[:-1]:
+        raise ValueError(f"q_fn returned shapes {tuple(q1.shape)}, {tuple(q2.shape)} for actions "
+                         f"{tuple(a.shape)}; expected {tuple(a.shape[:-1])} each")
+    return q1, q2
+
+
+def _check_policy(mu_t: Tensor, sigma_t: Tensor) -> None:
+    if mu_t.ndim != 2 or mu_t.shape != sigma_t.shape:
+        raise ValueError(f"mu_t and sigma_t must both be (N, d); got {tuple(mu_t.shape)} and {tuple(sigma_t.shape)}")
+    if not (torch.isfinite(mu_t).all() and torch.isfinite(sigma_t).all()):
+        raise ValueError("mu_t or sigma_t holds NaN or inf")
+    if not (sigma_t > 0).all():
+        raise ValueError("sigma_t must be > 0 everywhere")
+
+
+def _diagnostics(mu: Tensor, sigma: Tensor, mu_t: Tensor, sigma_t: Tensor, step: Tensor | float,
+                 iterations: Tensor | int, bang_bang: bool = False) -> Exploration:
+    n = mu.shape[0]
+    step = torch.as_tensor(step, dtype=mu.dtype, device=mu.device).expand(n).clone()
+    iterations = torch.as_tensor(iterations, dtype=torch.long, device=mu.device).expand(n).clone()
+    return Exploration(mu, sigma, gaussian_kl(mu, sigma, mu_t, sigma_t), step, iterations, bang_bang)
+
+
+class Noise:
+    """Standard-normal draws for the Monte-Carlo estimates: from a generator, or handed out
+    in order from a given tensor whose leading dimension counts the draws."""
+
+    def __init__(self, like: Tensor, generator: torch.Generator | None, given: Tensor | None = None):
+        self.like, self.generator, self.given, self.used = like, generator, given, 0
+
+    def __call__(self, shape: tuple[int, ...]) -> Tensor:
+        if self.given is None:
+            return torch.randn(shape, generator=self.generator, device=self.like.device, dtype=self.like.dtype)
+        if tuple(self.given.shape) == shape:           # one draw (NGOAC)
+            return self.given.to(self.like)
+        if tuple(self.given.shape[1:]) == shape and self.used < self.given.shape[0]:  # one per step (RepTrick)
+            self.used += 1
+            return self.given[self.used - 1].to(self.like)
+        raise ValueError(f"noise of shape {tuple(self.given.shape)} does not fit draws of shape {shape}")
+
+
+# ----------------------------------------------------------------------------- strategies
+def sac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
+    return _diagnostics(mu_t, sigma_t, mu_t, sigma_t, 0.0, 0)
+
+
+def sac_bangbang(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
+    return _diagnostics(mu_t, sigma_t, mu_t, sigma_t, 0.0, 0, bang_bang=True)
+
+
+def oac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
+    _, grad = ucb_and_grad(q_fn, mu_t.unsqueeze(0), cfg.beta_ub)
+    grad = grad.squeeze(0)                                            # grad_a Q_UCB at a = mu_T
+    var_t = sigma_t ** 2
+    norm = torch.sqrt((grad * grad * var_t).sum(-1, keepdim=True))   # ||g||_Sigma_T
+    step = torch.where(norm > 0, math.sqrt(2.0 * cfg.delta) / norm.clamp_min(1e-30), torch.zeros_like(norm))
+    mu_e = mu_t + step * var_t * grad                                 # eq. 3.8; Sigma_E = Sigma_T
+    return _diagnostics(mu_e, sigma_t, mu_t, sigma_t, step.squeeze(-1), 1)
+
+
+def natural_gradient(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, beta_ub: float, eps: Tensor) -> tuple[Tensor, Tensor]:
+    """Monte-Carlo estimates under pi_T of grad_mu J and the diagonal of grad_Sigma J (eq. 4.3),
+    from the standard-normal draws `eps` (n_mc, N, d)."""
+    _, grad = ucb_and_grad(q_fn, mu_t + sigma_t * eps, beta_ub)
+    grad_mu = grad.mean(0)                                   # E[grad_a Q_UCB]
+    grad_sigma = 0.5 * (eps / sigma_t * grad).mean(0)       # 1/2 E[Sigma^-1 (a - mu) grad_a Q_UCB^T], diagonal
+    return grad_mu, grad_sigma
+
+
+def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
+    grad_mu, grad_sigma = natural_gradient(mu_t, sigma_t, q_fn, cfg.beta_ub, noise((cfg.n_mc, *mu_t.shape)))
+    prec_t = sigma_t ** -2
+
+    def policy(beta: Tensor) -> tuple[Tensor, Tensor]:      # eq. 4.2, beta (N, 1): Sigma first, then mu with the new Sigma
+        prec = prec_t - 2.0 * beta * grad_sigma
+        return mu_t + beta * grad_mu / prec, prec.rsqrt()
+
+    def kl(beta: Tensor) -> Tensor:
+        mu, sigma = policy(beta.unsqueeze(-1))
+        return gaussian_kl(mu, sigma, mu_t, sigma_t)
+
+    beta, iterations = _line_search(kl, prec_t, grad_sigma, cfg)
+    mu_e, sigma_e = policy(beta.unsqueeze(-1))
+    return _diagnostics(mu_e, sigma_e, mu_t, sigma_t, beta, iterations)
+
+
+def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Tensor,
+                 cfg: ExplorationConfig, rtol: float = 1e-6) -> tuple[Tensor, Tensor]:
+    """Per state, the largest beta in (0, beta_max] with Sigma PD and KL <= delta.
+
+    All states at once: each keeps a bracket [lo, hi] with lo feasible (lo = 0 at first)
+    and hi infeasible. While lo = 0 the bracket shrinks hi by 16x (bracketing); then it
+    bisects geometrically until hi / lo - 1 < rtol. At most n_bs iterations; states that
+    converge stop early, and the loop ends when all have."""
+    # Sigma^-1 = Sigma_T^-1 - 2 beta grad_sigma stays PD for beta below this bound (eq. 4.2)
+    ratio = torch.where(grad_sigma > 0, prec_t / (2.0 * grad_sigma.clamp_min(1e-30)), torch.full_like(prec_t, math.inf))
+    beta_pd = ratio.min(-1).values
+    hi = torch.clamp(beta_pd * (1.0 - 1e-6), max=cfg.beta_max)
+    feasible = kl(hi) <= cfg.delta
+    beta = torch.where(feasible, hi, torch.zeros_like(hi))
+    lo = beta.clone()
+    iterations = torch.ones_like(hi, dtype=torch.long)
+    active = ~feasible
+    for _ in range(cfg.n_bs - 1):
+        if not bool(active.any()):
+            break
+        mid = torch.where(lo > 0, torch.sqrt(lo * hi), hi / 16.0)
+        ok = kl(mid) <= cfg.delta
+        lo = torch.where(active & ok, mid, lo)
+        hi = torch.where(active & ~ok, mid, hi)
+        iterations = iterations + active.long()
+        active = active & ~((lo > 0) & (hi <= lo * (1.0 + rtol)))
+    return lo, iterations
+
+
+def oac_reptrick(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
+    mu, sigma = mu_t, sigma_t
+    sigma_floor = 1e-3 * sigma_t
+    for _ in range(cfg.reptrick_steps):  # gradient steps (Alg. 4 takes one)
+        eps = noise((cfg.n_mc, *mu_t.shape))
+        with torch.enable_grad():
+            mu_, sigma_ = mu.detach().requires_grad_(True), sigma.detach().requires_grad_(True)
+            a = mu_ + sigma_ * eps                                                  # reparameterization
+            ucb = q_ucb(*_checked(q_fn(a), a), cfg.beta_ub).mean(0)               # E[Q_UCB], (N,)
+            objective = ucb - cfg.lambda_ * gaussian_kl(mu_, sigma_, mu_t, sigma_t)  # eq. 5.2
+            g_mu, g_sigma = torch.autograd.grad(objective.sum(), (mu_, sigma_))
+        mu = mu.detach() + cfg.lr_explore * g_mu
+        sigma = torch.maximum(sigma.detach() + cfg.lr_explore * g_sigma, sigma_floor)
+    return _diagnostics(mu, sigma, mu_t, sigma_t, cfg.lr_explore * cfg.reptrick_steps, cfg.reptrick_steps)
+
+
+_STRATEGY_FNS = {"sac": sac, "oac": oac, "ngoac": ngoac, "oac_reptrick": oac_reptrick, "sac_bangbang": sac_bangbang}
+
+
+def explore(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig,
+            generator: torch.Generator | None = None, noise: Tensor | None = None) -> Exploration:
+    """The exploration policy of `cfg.strategy` for the target policy (mu_t, sigma_t).
+
+    Monte-Carlo draws come from `generator`, or from `noise` if given (common random
+    numbers): standard-normal draws of shape (n_mc, N, d) for NGOAC and
+    (reptrick_steps, n_mc, N, d) for OAC-RepTrick."""
+    _check_policy(mu_t, sigma_t)
+    result = _STRATEGY_FNS[cfg.strategy](mu_t, sigma_t, q_fn, cfg, Noise(mu_t, generator, noise))
+    if not (torch.isfinite(result.mu).all() and torch.isfinite(result.sigma).all()):
+        raise FloatingPointError(f"{cfg.strategy}: the exploration policy is not finite (do the critics return NaN?)")
+    return result

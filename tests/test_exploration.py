@@ -1,0 +1,287 @@
+"""The exploration strategies against closed forms and autograd, not only shapes."""
+import math
+
+import pytest
+import torch
+
+from agents.exploration import (Exploration, ExplorationConfig, explore, gaussian_kl, natural_gradient,
+                                q_ucb, ucb_and_grad)
+
+torch.set_default_dtype(torch.float64)
+
+
+def gen(seed=0):
+    return torch.Generator().manual_seed(seed)
+
+
+def quadratic(A, c, spread=None):
+    """Q1 = Q2 = -1/2 sum A (a - c)^2 (+- a linear spread): a concave quadratic Q_UCB in closed form."""
+    def q_fn(a):
+        q = -0.5 * (A * (a - c) ** 2).sum(-1)
+        if spread is None:
+            return q, q
+        s = 10.0 + (spread * a).sum(-1)  # > 0 on the region sampled: |Q1 - Q2| / 2 = s
+        return q + s, q - s
+    return q_fn
+
+
+def toy_critics(a):
+    """Non-quadratic critics evaluated at tanh(a)."""
+    x = torch.tanh(a)
+    q0 = -(30 * x ** 2).sum(-1)
+    u = (10 * (x + 1) + 3 * torch.sin(3 * x)).sum(-1)
+    return q0 + u, q0 - u
+
+
+def matched_noise(n_mc, n, d, seed=0):
+    """Antithetic standard-normal draws with sample mean 0 and sample variance 1 exactly:
+    the Monte-Carlo estimates of eq. 4.3 are then exact for a quadratic Q_UCB."""
+    eps = torch.randn(n_mc // 2, n, d, generator=gen(seed))
+    eps = torch.cat([eps, -eps])
+    return eps / eps.pow(2).mean(0).sqrt()
+
+
+def policy(n=5, d=3, seed=1):
+    g = gen(seed)
+    return torch.randn(n, d, generator=g) * 0.5, torch.rand(n, d, generator=g) * 0.5 + 0.2
+
+
+# ----------------------------------------------------------------------------- pieces
+def test_q_ucb_is_mean_plus_beta_times_half_disagreement():
+    q1, q2 = torch.tensor([3.0, -1.0]), torch.tensor([1.0, 2.0])
+    assert torch.allclose(q_ucb(q1, q2, 0.0), torch.tensor([2.0, 0.5]))
+    assert torch.allclose(q_ucb(q1, q2, 2.0), torch.tensor([2.0 + 2.0, 0.5 + 3.0]))
+
+
+def test_gaussian_kl_matches_torch_distributions():
+    mu, sigma = policy(7, 4, seed=2)
+    mu_t, sigma_t = policy(7, 4, seed=3)
+    ref = torch.distributions.kl_divergence(
+        torch.distributions.Independent(torch.distributions.Normal(mu, sigma), 1),
+        torch.distributions.Independent(torch.distributions.Normal(mu_t, sigma_t), 1))
+    assert torch.allclose(gaussian_kl(mu, sigma, mu_t, sigma_t), ref)
+
+
+def test_ucb_gradient_matches_closed_form():
+    A, c, w = torch.tensor([1.0, 4.0]), torch.tensor([0.3, -0.2]), torch.tensor([0.5, -1.0])
+    a = torch.randn(6, 3, 2, generator=gen())
+    _, grad = ucb_and_grad(quadratic(A, c, spread=w), a, beta_ub=2.0)
+    assert torch.allclose(grad, -A * (a - c) + 2.0 * w)
+
+
+# ----------------------------------------------------------------------------- sac, bang-bang
+def test_sac_is_the_target_policy():
+    mu_t, sigma_t = policy()
+    e = explore(mu_t, sigma_t, toy_critics, ExplorationConfig("sac"))
+    assert torch.equal(e.mu, mu_t) and torch.equal(e.sigma, sigma_t)
+    assert torch.allclose(e.kl, torch.zeros(5))
+
+
+def test_sac_bangbang_takes_the_bound_nearest_to_a_target_sample():
+    mu_t, sigma_t = policy(200, 2)
+    sac_actions = explore(mu_t, sigma_t, toy_critics, ExplorationConfig("sac")).sample(gen(5))
+    bang = explore(mu_t, sigma_t, toy_critics, ExplorationConfig("sac_bangbang")).sample(gen(5))
+    assert set(bang.unique().tolist()) == {-1.0, 1.0}
+    nearest = torch.where((sac_actions - 1) ** 2 <= (sac_actions + 1) ** 2, 1.0, -1.0)  # eq. 5.3, argmin
+    assert torch.equal(bang, nearest)
+
+
+# ----------------------------------------------------------------------------- OAC
+@pytest.mark.parametrize("delta", [0.1, 1.0, 10.0, 1000.0])
+def test_oac_kl_is_exactly_delta(delta):
+    mu_t, sigma_t = policy(8, 3)
+    e = explore(mu_t, sigma_t, toy_critics, ExplorationConfig("oac", beta_ub=2.0, delta=delta))
+    assert torch.allclose(e.kl, torch.full((8,), delta), rtol=1e-9)
+    assert torch.equal(e.sigma, sigma_t)
+
+
+def test_oac_mean_shift_closed_form_for_a_linear_ucb():
+    w = torch.tensor([1.0, -2.0, 0.5])
+    q_fn = lambda a: ((a * w).sum(-1),) * 2  # noqa: E731, grad = w everywhere
+    mu_t, sigma_t = policy(4, 3)
+    e = explore(mu_t, sigma_t, q_fn, ExplorationConfig("oac", delta=2.0))
+    var = sigma_t ** 2
+    expected = mu_t + math.sqrt(4.0) * var * w / torch.sqrt((w * w * var).sum(-1, keepdim=True))  # eq. 3.8
+    assert torch.allclose(e.mu, expected)
+
+
+def test_oac_with_zero_gradient_keeps_the_target():
+    mu_t, sigma_t = policy()
+    flat = lambda a: (torch.zeros(a.shape[:-1]),) * 2  # noqa: E731
+    e = explore(mu_t, sigma_t, flat, ExplorationConfig("oac", delta=5.0))
+    assert torch.equal(e.mu, mu_t) and torch.allclose(e.kl, torch.zeros(5))
+
+
+# ----------------------------------------------------------------------------- NGOAC
+def test_stein_hessian_agrees_with_autograd_hessian():
+    """2 grad_Sigma J (Stein, eq. 4.3) estimates E[diag Hessian of Q_UCB] under pi_T."""
+    mu_t, sigma_t = policy(3, 2)
+    n_mc = 200_000
+    eps = torch.randn(n_mc, 3, 2, generator=gen(9))
+    grad_mu, grad_sigma = natural_gradient(mu_t, sigma_t, toy_critics, 1.5, eps)
+    a = (mu_t + sigma_t * eps).requires_grad_(True)
+    ucb = q_ucb(*toy_critics(a), 1.5)
+    (g,) = torch.autograd.grad(ucb.sum(), a, create_graph=True)
+    hess_diag = torch.stack([torch.autograd.grad(g[..., i].sum(), a, retain_graph=True)[0][..., i]
+                             for i in range(2)], -1)                     # per sample, (S, N, d)
+    ref, sem = hess_diag.mean(0), hess_diag.std(0) / math.sqrt(n_mc)
+    stein = 2 * grad_sigma
+    stein_sem = (eps / sigma_t * g.detach()).std(0) / math.sqrt(n_mc)
+    assert ((stein - ref).abs() < 5 * (sem + stein_sem)).all(), (stein, ref)
+    assert torch.allclose(grad_mu, g.detach().mean(0))
+
+
+def test_ngoac_without_a_bound_tends_to_the_newton_step():
+    """Concave quadratic: Sigma^-1 = Sigma_T^-1 + beta A and mu -> argmax Q_UCB as beta grows."""
+    A, c, w = torch.tensor([2.0, 8.0, 1.0]), torch.tensor([1.0, -0.5, 0.3]), torch.tensor([0.2, 0.0, -0.1])
+    target = c + 2.0 * w / A  # argmax of -1/2 A (a-c)^2 + 2 (10 + w a)
+    mu_t, sigma_t = torch.zeros(1, 3), torch.full((1, 3), 0.3)
+    errors = []
+    for beta_max in (0.1, 1.0, 10.0, 1e3, 1e6):
+        cfg = ExplorationConfig("ngoac", beta_ub=2.0, delta=math.inf, beta_max=beta_max, n_mc=64)
+        e = explore(mu_t, sigma_t, quadratic(A, c, spread=w), cfg, noise=matched_noise(64, 1, 3))
+        assert torch.allclose(e.step, torch.tensor([beta_max]))                  # unbounded: beta = cap
+        assert torch.allclose(e.sigma ** -2, sigma_t ** -2 + beta_max * A)       # eq. 4.2: the covariance shrinks
+        errors.append((e.mu - target).norm().item())
+    assert errors == sorted(errors, reverse=True) and errors[-1] < 1e-5 < 0.1 < errors[0]
+
+
+@pytest.mark.parametrize("delta", [0.01, 0.5, 3.0])
+def test_ngoac_respects_the_kl_bound_and_uses_it(delta):
+    A, c = torch.tensor([40.0, 60.0]), torch.tensor([1.5, -1.0])
+    mu_t, sigma_t = policy(16, 2)
+    cfg = ExplorationConfig("ngoac", delta=delta, beta_max=1.0, n_mc=256)
+    e = explore(mu_t, sigma_t, quadratic(A, c), cfg, gen(4))
+    assert (e.kl <= delta * (1 + 1e-9)).all()
+    capped = e.step >= 1.0
+    # where the cap does not bind, the search ends on the bound
+    assert torch.allclose(e.kl[~capped], torch.full_like(e.kl[~capped], delta), rtol=1e-4)
+    assert (~capped).any()
+    assert (e.iterations < cfg.n_bs).all()  # converged searches stop early
+
+
+def test_ngoac_keeps_sigma_positive_definite_in_convex_directions():
+    """Q_UCB convex in one dimension: grad_Sigma J > 0 there, beta must stay below the PD bound."""
+    q_fn = lambda a: ((5.0 * a[..., 0] ** 2 - 50.0 * a[..., 1] ** 2),) * 2  # noqa: E731
+    mu_t, sigma_t = torch.zeros(4, 2), torch.full((4, 2), 0.5)
+    e = explore(mu_t, sigma_t, q_fn, ExplorationConfig("ngoac", delta=1e6, beta_max=1.0, n_mc=64),
+                noise=matched_noise(64, 4, 2))
+    assert torch.isfinite(e.sigma).all() and (e.sigma > 0).all()
+    assert (e.sigma[:, 0] > sigma_t[:, 0]).all()   # widened along the convex direction
+    assert (e.step < 1.0 / (2 * 5.0 * 0.25)).all()  # below the PD bound beta < Sigma^-1 / (2 grad_Sigma J)
+
+
+def test_ngoac_line_search_iteration_cap():
+    A, c = torch.tensor([40.0, 60.0]), torch.tensor([1.5, -1.0])
+    mu_t, sigma_t = policy(6, 2)
+    e = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("ngoac", delta=0.05, n_bs=3), gen(4))
+    assert (e.iterations <= 3).all() and (e.kl <= 0.05 * (1 + 1e-9)).all()
+
+
+# ----------------------------------------------------------------------------- OAC-RepTrick
+def test_reptrick_gradient_agrees_with_the_analytic_one():
+    A, c = torch.tensor([2.0, 5.0]), torch.tensor([0.4, -0.3])
+    mu_t, sigma_t = policy(3, 2)
+    n_mc, lr = 100_000, 0.01
+    eps = torch.randn(n_mc, 3, 2, generator=gen(7))
+    e = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("oac_reptrick", n_mc=n_mc, lr_explore=lr), noise=eps)
+    # the reparameterized estimate, exactly
+    grad_mu = (-A * (mu_t + sigma_t * eps - c)).mean(0)
+    grad_sigma = (-A * (mu_t + sigma_t * eps - c) * eps).mean(0)
+    assert torch.allclose(e.mu, mu_t + lr * grad_mu) and torch.allclose(e.sigma, sigma_t + lr * grad_sigma)
+    # and the analytic gradient of E[Q] = -1/2 sum A ((mu - c)^2 + sigma^2), within MC error
+    assert torch.allclose(e.mu, mu_t + lr * (-A * (mu_t - c)), atol=lr * 5 * (A * sigma_t).max() / math.sqrt(n_mc))
+    assert torch.allclose(e.sigma, sigma_t + lr * (-A * sigma_t), atol=lr * 10 * A.max() / math.sqrt(n_mc))
+
+
+def test_reptrick_lambda_has_no_effect_with_one_step_and_does_with_more():
+    """Erratum 5: grad KL = 0 at pi_T, so one step from pi_T ignores lambda."""
+    mu_t, sigma_t = policy(4, 2)
+
+    def run(lam, steps):
+        cfg = ExplorationConfig("oac_reptrick", lambda_=lam, reptrick_steps=steps, n_mc=64, lr_explore=0.01, beta_ub=1.0)
+        return explore(mu_t, sigma_t, toy_critics, cfg, gen(11))
+
+    one_small, one_large = run(0.01, 1), run(5.0, 1)
+    assert torch.equal(one_small.mu, one_large.mu) and torch.equal(one_small.sigma, one_large.sigma)
+    many_small, many_large = run(0.01, 5), run(5.0, 5)
+    assert not torch.allclose(many_small.mu, many_large.mu)
+    assert (many_large.kl < many_small.kl).all()  # a larger penalty keeps pi_E nearer pi_T
+
+
+def test_reptrick_multi_step_includes_the_kl_gradient():
+    A, c = torch.tensor([2.0]), torch.tensor([1.0])
+    mu_t, sigma_t = torch.zeros(1, 1), torch.full((1, 1), 0.5)
+    lam, lr = 3.0, 0.05
+    eps = torch.randn(2, 10, 1, 1, generator=gen(8))
+    e = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("oac_reptrick", lambda_=lam, lr_explore=lr,
+                                                                   n_mc=10, reptrick_steps=2), noise=eps)
+    mu, sigma = mu_t.clone(), sigma_t.clone()
+    for k in range(2):  # by hand: reparameterized E[Q] gradient minus lambda times the KL gradient
+        a = mu + sigma * eps[k]
+        g_mu = (-A * (a - c)).mean(0) - lam * (mu - mu_t) / sigma_t ** 2
+        g_sigma = (-A * (a - c) * eps[k]).mean(0) - lam * (sigma / sigma_t ** 2 - 1 / sigma)
+        mu, sigma = mu + lr * g_mu, sigma + lr * g_sigma
+    assert torch.allclose(e.mu, mu) and torch.allclose(e.sigma, sigma)
+
+
+# ----------------------------------------------------------------------------- batching, seeds, errors
+@pytest.mark.parametrize("strategy", ["oac", "ngoac", "oac_reptrick"])
+def test_batched_equals_per_state(strategy):
+    mu_t, sigma_t = policy(6, 3)
+    cfg = ExplorationConfig(strategy, beta_ub=2.0, delta=0.7, n_mc=32, reptrick_steps=2, lr_explore=0.01)
+    shape = (2, 32, 6, 3) if strategy == "oac_reptrick" else (32, 6, 3)
+    noise = torch.randn(shape, generator=gen(12))
+    batch = explore(mu_t, sigma_t, toy_critics, cfg, noise=noise)
+    for i in range(6):
+        one = explore(mu_t[i:i + 1], sigma_t[i:i + 1], toy_critics, cfg, noise=noise[..., i:i + 1, :])
+        for name in ("mu", "sigma", "kl", "step"):
+            assert torch.allclose(getattr(batch, name)[i:i + 1], getattr(one, name), rtol=1e-9, atol=1e-12), name
+
+
+@pytest.mark.parametrize("strategy", ["ngoac", "oac_reptrick"])
+def test_reproducible_by_seed(strategy):
+    mu_t, sigma_t = policy()
+    cfg = ExplorationConfig(strategy, beta_ub=1.0, delta=1.0, n_mc=16)
+    a, b, c = (explore(mu_t, sigma_t, toy_critics, cfg, gen(s)) for s in (1, 1, 2))
+    assert torch.equal(a.mu, b.mu) and torch.equal(a.sigma, b.sigma)
+    assert not torch.equal(a.mu, c.mu)
+    assert torch.equal(a.sample(gen(3)), b.sample(gen(3)))
+
+
+def test_sample_is_tanh_of_the_gaussian():
+    mu, sigma = torch.tensor([[0.5, -2.0]]), torch.tensor([[0.1, 0.3]])
+    e = Exploration(mu, sigma, torch.zeros(1), torch.zeros(1), torch.zeros(1, dtype=torch.long))
+    eps = torch.randn(1, 2, generator=gen(4))
+    assert torch.allclose(e.sample(gen(4)), torch.tanh(mu + sigma * eps))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(strategy="ngoa"), "strategy"),
+    (dict(strategy="oac", delta=0.0), "delta"),
+    (dict(strategy="oac", delta=-1.0), "delta"),
+    (dict(strategy="oac", delta=math.nan), "delta"),
+    (dict(strategy="oac", delta=math.inf), "delta"),
+    (dict(strategy="ngoac", n_mc=-3), "n_mc"),
+    (dict(strategy="ngoac", n_bs=0), "n_bs"),
+    (dict(strategy="oac", beta_ub=-1.0), "beta_ub"),
+    (dict(strategy="oac_reptrick", lambda_=-0.1), "lambda_"),
+])
+def test_bad_config_raises_a_clear_error(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ExplorationConfig(**kwargs)
+
+
+def test_bad_inputs_raise_clear_errors():
+    mu_t, sigma_t = policy(4, 2)
+    cfg = ExplorationConfig("ngoac", n_mc=8)
+    with pytest.raises(ValueError, match="must both be"):
+        explore(mu_t, sigma_t[:, :1], toy_critics, cfg)
+    with pytest.raises(ValueError, match="NaN"):
+        explore(mu_t.clone().fill_(math.nan), sigma_t, toy_critics, cfg)
+    with pytest.raises(ValueError, match="> 0"):
+        explore(mu_t, -sigma_t, toy_critics, cfg)
+    with pytest.raises(ValueError, match="q_fn returned shapes"):
+        explore(mu_t, sigma_t, lambda a: (a.sum(-1).sum(0),) * 2, cfg)
+    with pytest.raises(FloatingPointError, match="NaN"):
+        explore(mu_t, sigma_t, lambda a: (a.sum(-1) * math.nan,) * 2, cfg)
