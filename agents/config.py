@@ -202,3 +202,18 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
         fail("batch_size", f"larger than the replay buffer (buffer_size = {cfg.buffer_size})")
     if cfg.online_fraction > 0 and cfg.online_size > cfg.buffer_size:
         fail("online_size", f"larger than the replay buffer (buffer_size = {cfg.buffer_size})")
+
+
+# ----------------------------------------------------------------------------- identity
+# Fields that do not change what a run computes, left out of its identity.
+NOT_IDENTITY = ("device",)
+
+
+def run_id(cfg: RunConfig) -> str:
+    """A stable name for a run, derived from its resolved config: the same config always
+    gets the same id (so a sweep run twice finds its finished runs), a different one never."""
+    import hashlib
+    import json
+    ident = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
+    digest = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]
+    return f"{cfg.algorithm}-{cfg.env.replace('/', '_')}-s{cfg.seed}-{digest}"

@@ -10,6 +10,7 @@ import sys
 # name: (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "toy": ("agents.toy", "the 1-D toy example: OAC, NGOAC and OAC-RepTrick across delta (Figures 3.1, 4.1-4.4, 5.1)"),
+    "train": ("agents.train", "train one agent (one job of a sweep) into a run directory"),
 }
 
 DESCRIPTION = """\

@@ -1,0 +1,424 @@
+"""Train one agent into a run directory: one job of a sweep.
+
+rl_games' loop: per epoch, `n_steps` vectorized environment steps, each followed by
+`updates_per_step` gradient updates (none during the `warmup_epochs` of uniform random
+actions). The action of every training step comes from the exploration strategy, computed
+from the current actor and critics. Every `eval_interval` epochs the deterministic policy
+tanh(mu) plays `eval_episodes` full episodes on separate evaluation environments.
+
+The run directory follows agents.schema. A run stopped by SIGTERM, SIGUSR2 (SLURM's
+timeout and preemption signals) or Ctrl-C saves a checkpoint at the end of the current
+epoch and continues from it when started again on the same directory; a finished run is
+never overwritten; a diverged run is recorded as failed with the reason.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import datetime as dt
+import math
+import platform
+import signal
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from agents import schema
+from agents.config import BUILTIN_ENVS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, make_config, preset, run_id
+from agents.envs import make_env
+from agents.exploration import ExplorationConfig, explore
+from agents.sac import SAC, ReplayBuffer
+
+
+class Diverged(FloatingPointError):
+    """A loss became NaN or inf."""
+
+
+class RunDirError(ValueError):
+    """The run directory belongs to another config."""
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+# ----------------------------------------------------------------------------- the run
+def train(cfg: RunConfig, run_dir: Path, progress: bool = True) -> dict:
+    """Train `cfg` into `run_dir` (continuing from its checkpoint if there is one) and
+    return the final status (schema.STATUS). Raises after recording a failure."""
+    run_dir = Path(run_dir)
+    check_env(cfg.env)
+    status = _existing_status(run_dir)
+    if status.get("status") == "finished":
+        _check_same_config(run_dir, cfg)
+        return status
+    _check_same_config(run_dir, cfg)
+    device = resolve_device(cfg.device)
+    _write_config(run_dir, cfg, device)
+    state = None
+    try:
+        with stop_signals() as stop:
+            state = _Training(cfg, run_dir, device)
+            state.write_status("running")
+            state.loop(stop, progress)
+        if state.epoch < cfg.epochs:
+            return state.write_status("interrupted")
+        state.save()
+        return state.write_status("finished")
+    except BaseException as e:
+        if isinstance(e, KeyboardInterrupt) and state is not None:  # a second Ctrl-C: the last checkpoint stays
+            state.write_status("interrupted", reason="KeyboardInterrupt (resumes from the last checkpoint)")
+            raise
+        (run_dir / schema.TRACEBACK).write_text(traceback.format_exc())
+        reason = f"{type(e).__name__}: {e}".splitlines()[0]
+        failed = {"status": "failed", "reason": reason, "traceback": str(run_dir / schema.TRACEBACK),
+                  "epoch": state.epoch if state else 0, "score": None, "updated": _now()}
+        if state is not None:
+            state.flush()
+        schema.write_json(run_dir / schema.STATUS, failed)
+        raise
+
+
+class _Training:
+    """The state of one run, and the loop. Continues from run_dir's checkpoint if any."""
+
+    def __init__(self, cfg: RunConfig, run_dir: Path, device: torch.device):
+        self.cfg, self.run_dir, self.device = cfg, run_dir, device
+        torch.manual_seed(cfg.seed)
+        self.env = make_env(cfg.env, cfg.num_envs, seed=cfg.seed)
+        self.eval_env = make_env(cfg.env, cfg.eval_episodes, seed=cfg.seed + 1_000_003)
+        self.obs_dim, self.act_dim = self.env.obs_dim, self.env.act_dim
+        self.sac = SAC(self.obs_dim, self.act_dim, cfg).to(device)
+        self.buffer = ReplayBuffer(cfg.buffer_size, self.obs_dim, self.act_dim, device)
+        self.explore_cfg = ExplorationConfig(cfg.algorithm, **cfg.exploration_fields())
+        self.gen = torch.Generator(device=device).manual_seed(cfg.seed)
+        self.epoch, self.env_steps, self.wall = 0, 0, 0.0
+        self.metrics: list[dict] = []
+        self.histograms: list[dict] = []
+        self.explore_counts = np.zeros((self.act_dim, schema.HIST_BINS), np.int64)
+        self.episode_return = np.zeros(cfg.num_envs)
+        self.obs = self.env.reset()
+        if (run_dir / schema.CHECKPOINT).exists():
+            self._restore(torch.load(run_dir / schema.CHECKPOINT, map_location=device, weights_only=False))
+
+    # -------------------------------------------------------------- the loop
+    def loop(self, stop: "StopFlag", progress: bool) -> None:
+        cfg = self.cfg
+        bar = _progress_bar(cfg, self.epoch, self.run_dir.name, progress)
+        while self.epoch < cfg.epochs and not stop.requested:
+            start = time.perf_counter()
+            row = self._train_epoch()
+            evaluated = self.epoch % cfg.eval_interval == 0 or self.epoch == cfg.epochs
+            if evaluated:
+                row["eval_return"] = self._evaluate()
+            self.wall += time.perf_counter() - start
+            row["wall_seconds"] = self.wall
+            self.metrics.append(row)
+            if cfg.checkpoint_interval and self.epoch % cfg.checkpoint_interval == 0:
+                self.save()
+            elif evaluated:  # visible at once; a restart drops rows past its checkpoint
+                self.flush()
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(_postfix(row, cfg, time.perf_counter() - start, self.metrics), refresh=False)
+        if bar is not None:
+            bar.close()
+        if stop.requested and self.epoch < cfg.epochs:
+            self.save()
+
+    def _train_epoch(self) -> dict:
+        cfg, sac = self.cfg, self.sac
+        self.epoch += 1
+        warmup = self.epoch <= cfg.warmup_epochs
+        returns, diag, losses = [], [], []
+        for _ in range(cfg.n_steps):
+            obs = torch.as_tensor(self.obs, device=self.device)
+            if warmup:  # uniform random actions
+                action = torch.rand((cfg.num_envs, self.act_dim), generator=self.gen, device=self.device) * 2 - 1
+            else:
+                with torch.no_grad():
+                    mu_t, sigma_t = sac.policy(obs)
+                e = explore(mu_t, sigma_t, sac.q_fn(obs), self.explore_cfg, self.gen)
+                action = e.sample(self.gen)
+                diag.append(torch.stack([e.kl.mean(), (e.mu - mu_t).abs().mean(), e.step.mean(),
+                                         (action.abs() > schema.BOUND_THRESHOLD).float().mean()]))
+            action_np = action.cpu().numpy()
+            step = self.env.step(action_np)
+            self.buffer.add(obs, action, torch.as_tensor(step.reward), torch.as_tensor(step.final_obs),
+                            torch.as_tensor(step.terminated, dtype=torch.float32))
+            sac.normalizer.update(obs)
+            self._count_actions(self.explore_counts, action_np)
+            self.episode_return += step.reward
+            done = step.terminated | step.truncated
+            returns.extend(self.episode_return[done].tolist())
+            self.episode_return[done] = 0.0
+            self.obs = step.obs
+            self.env_steps += cfg.num_envs
+            if not warmup:
+                for _ in range(cfg.updates_per_step):
+                    batch = self.buffer.sample(cfg.batch_size, self.gen, cfg.online_fraction, cfg.online_size)
+                    l = sac.update(batch, self.gen)
+                    losses.append(torch.stack([l.critic, l.actor]))
+        row = {name: None for name in schema.METRICS_SCHEMA.names}
+        row.update(epoch=self.epoch, env_steps=self.env_steps, temperature=sac.alpha.item(),
+                   train_return=float(np.mean(returns)) if returns else None)
+        if losses:
+            critic_loss, actor_loss = torch.stack(losses).mean(0).tolist()
+            if not (math.isfinite(critic_loss) and math.isfinite(actor_loss)):
+                raise Diverged(f"diverged at epoch {self.epoch}: critic loss {critic_loss}, actor loss {actor_loss}")
+            row.update(critic_loss=critic_loss, actor_loss=actor_loss)
+        if diag:
+            row.update(zip(("kl", "mean_shift", "ls_step", "bound_fraction"), torch.stack(diag).mean(0).tolist()))
+        return row
+
+    @torch.no_grad()
+    def _evaluate(self) -> float:
+        """Mean return of eval_episodes deterministic episodes, tanh(mu); records the histograms."""
+        env = self.eval_env
+        obs = env.reset()
+        total, active = np.zeros(env.num_envs), np.ones(env.num_envs, bool)
+        counts = np.zeros_like(self.explore_counts)
+        for _ in range(env.max_episode_steps):
+            mu, _ = self.sac.policy(torch.as_tensor(obs, device=self.device))
+            action = torch.tanh(mu).cpu().numpy()
+            step = env.step(action)
+            total += step.reward * active
+            self._count_actions(counts, action[active])
+            active &= ~(step.terminated | step.truncated)
+            if not active.any():
+                break
+            obs = step.obs
+        if self.cfg.histograms:
+            for source, c in (("exploration", self.explore_counts), ("evaluation", counts)):
+                dims, bins = np.nonzero(c)
+                self.histograms.extend(dict(epoch=self.epoch, source=source, dim=int(d), bin=int(b), count=int(c[d, b]))
+                                       for d, b in zip(dims, bins))
+        self.explore_counts[:] = 0
+        return float(total.mean())
+
+    @staticmethod
+    def _count_actions(counts: np.ndarray, action: np.ndarray) -> None:
+        bins = np.clip(((action + 1.0) * 0.5 * schema.HIST_BINS).astype(np.int64), 0, schema.HIST_BINS - 1)
+        dims = np.broadcast_to(np.arange(action.shape[1]), bins.shape)
+        counts += np.bincount((dims * schema.HIST_BINS + bins).ravel(), minlength=counts.size).reshape(counts.shape)
+
+    # -------------------------------------------------------------- files
+    def flush(self) -> None:
+        schema.write_table(self.run_dir / schema.METRICS, self.metrics, schema.METRICS_SCHEMA)
+        schema.write_table(self.run_dir / schema.HISTOGRAMS, self.histograms, schema.HISTOGRAM_SCHEMA)
+
+    def save(self) -> None:
+        """Checkpoint and metrics together, so a restart never repeats or skips an epoch."""
+        self.flush()
+        self.write_status("running")
+        state = {
+            "epoch": self.epoch, "env_steps": self.env_steps, "wall": self.wall,
+            "sac": self.sac.checkpoint(), "buffer": self.buffer.state_dict(),
+            "env": self.env.state_dict(), "eval_env": self.eval_env.state_dict(), "obs": self.obs,
+            "episode_return": self.episode_return, "explore_counts": self.explore_counts,
+            "gen": self.gen.get_state(), "torch_rng": torch.get_rng_state(),
+        }
+        path = self.run_dir / schema.CHECKPOINT
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save(state, tmp)
+        tmp.replace(path)
+
+    def _restore(self, state: dict) -> None:
+        self.epoch, self.env_steps, self.wall = state["epoch"], state["env_steps"], state["wall"]
+        self.sac.restore(state["sac"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.env.load_state_dict(state["env"])
+        self.eval_env.load_state_dict(state["eval_env"])
+        self.obs, self.episode_return = state["obs"], state["episode_return"]
+        self.explore_counts = state["explore_counts"]
+        self.gen.set_state(state["gen"])
+        torch.set_rng_state(state["torch_rng"])
+        # the files may hold epochs after the checkpoint (written by a failed attempt): drop them
+        if (self.run_dir / schema.METRICS).exists():
+            rows = schema.read_table(self.run_dir / schema.METRICS, schema.METRICS_SCHEMA).to_pylist()
+            self.metrics = [r for r in rows if r["epoch"] <= self.epoch]
+        if (self.run_dir / schema.HISTOGRAMS).exists():
+            rows = schema.read_table(self.run_dir / schema.HISTOGRAMS, schema.HISTOGRAM_SCHEMA).to_pylist()
+            self.histograms = [r for r in rows if r["epoch"] <= self.epoch]
+
+    def write_status(self, status: str, reason: str | None = None) -> dict:
+        evals = [r["eval_return"] for r in self.metrics]
+        out = {"status": status, "reason": reason, "traceback": None, "epoch": self.epoch,
+               "score": schema.score(evals), "updated": _now()}
+        schema.write_json(self.run_dir / schema.STATUS, out)
+        return out
+
+
+# ----------------------------------------------------------------------------- helpers
+class StopFlag:
+    requested = False
+
+
+@contextlib.contextmanager
+def stop_signals():
+    """SIGTERM, SIGUSR2 and the first Ctrl-C ask the loop to stop at the end of the epoch."""
+    flag = StopFlag()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(signum, frame):
+        if signum == signal.SIGINT and flag.requested:
+            raise KeyboardInterrupt
+        flag.requested = True
+
+    names = [signal.SIGTERM, signal.SIGINT] + ([signal.SIGUSR2] if hasattr(signal, "SIGUSR2") else [])
+    previous = {s: signal.signal(s, handler) for s in names}
+    try:
+        yield flag
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def check_env(name: str) -> None:
+    """An unknown environment is a config error, found before anything is written."""
+    if name in BUILTIN_ENVS:
+        return
+    import gymnasium
+    try:
+        gymnasium.spec(name)
+    except gymnasium.error.Error:
+        raise ConfigError(f"field 'env' = {name!r}: unknown environment; use one of {', '.join(BUILTIN_ENVS)} "
+                          "or a registered Gymnasium id with a Box action space") from None
+
+
+def _existing_status(run_dir: Path) -> dict:
+    path = run_dir / schema.STATUS
+    return schema.read_json(path) if path.exists() else {}
+
+
+def _check_same_config(run_dir: Path, cfg: RunConfig) -> None:
+    path = run_dir / schema.CONFIG
+    if path.exists():
+        stored = schema.read_json(path).get("config", {})
+        mine = {k: v for k, v in cfg.to_dict().items() if k != "device"}
+        theirs = {k: v for k, v in stored.items() if k != "device"}
+        if mine != theirs:
+            diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+            raise RunDirError(f"{run_dir}: holds a run of another config (differs in {', '.join(diff)}); "
+                              "use another run directory")
+
+
+def _write_config(run_dir: Path, cfg: RunConfig, device: torch.device) -> None:
+    import gymnasium
+    import mujoco
+    schema.write_json(run_dir / schema.CONFIG, {
+        "config": cfg.to_dict(), "run_id": run_dir.name, "git_commit": _git_commit(), "device": str(device),
+        "versions": {"python": platform.python_version(), "torch": torch.__version__, "numpy": np.__version__,
+                     "gymnasium": gymnasium.__version__, "mujoco": mujoco.__version__},
+        "created": _now()})
+
+
+def _git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+                             text=True, timeout=5)
+        return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def _progress_bar(cfg: RunConfig, start: int, name: str, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=cfg.epochs, initial=start, desc=name, unit="epoch", dynamic_ncols=True, leave=True)
+
+
+def _postfix(row: dict, cfg: RunConfig, seconds: float, metrics: list[dict]) -> dict:
+    last_eval = next((r["eval_return"] for r in reversed(metrics) if r["eval_return"] is not None), None)
+    return {"steps/s": f"{cfg.n_steps * cfg.num_envs / max(seconds, 1e-9):.0f}",
+            "eval": "-" if last_eval is None else f"{last_eval:.1f}"}
+
+
+# ----------------------------------------------------------------------------- command
+def _flag(name: str) -> str:
+    return "--" + name.rstrip("_").replace("_", "-")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--preset", default="laptop", choices=sorted(PRESETS), help="the defaults to start from (default: laptop)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="the run directory (default: results/train/RUN_ID); started again, it continues")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    fields = p.add_argument_group("config fields (any RunConfig field; unset ones come from the preset)")
+    for f in dataclasses.fields(RunConfig):
+        if f.name == "preset":
+            continue
+        kind = FIELD_TYPES[f.name]
+        kwargs: dict = dict(dest=f.name, default=None, help=f"default {getattr(RunConfig(), f.name)!r} (thesis)")
+        if kind == "bool":
+            kwargs.update(type=_parse_bool, metavar="true|false")
+        elif kind == "tuple[int, ...]":
+            kwargs.update(type=int, nargs="+", metavar="N")
+        else:
+            kwargs.update(type=str, metavar=kind.upper())
+        fields.add_argument(_flag(f.name), **kwargs)
+
+
+def _parse_bool(s: str) -> bool:
+    if s.lower() in ("true", "1", "yes"):
+        return True
+    if s.lower() in ("false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {s!r}")
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    overrides = {}
+    for f in dataclasses.fields(RunConfig):
+        value = getattr(args, f.name, None)
+        if value is None or f.name == "preset":
+            continue
+        kind = FIELD_TYPES[f.name]
+        if kind in ("int", "float"):
+            try:
+                value = int(value) if kind == "int" else float(value)
+            except ValueError:
+                raise ConfigError(f"{_flag(f.name)}: expected {kind}, got {value!r}") from None
+        overrides[f.name] = value
+    env = overrides.pop("env", "cartpole")
+    return preset(args.preset, env, **overrides)
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        cfg = config_from_args(args)
+    except ConfigError as e:
+        print(f"sweep train: {e}", file=sys.stderr)
+        return 2
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    run_dir = args.out or Path("results/train") / run_id(cfg)
+    try:
+        status = train(cfg, run_dir, progress=not args.no_progress)
+    except (ConfigError, RunDirError, schema.RunFileError) as e:
+        print(f"sweep train: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:  # recorded in the run directory
+        print(f"sweep train: run failed: {type(e).__name__}: {e} (see {run_dir / schema.TRACEBACK})", file=sys.stderr)
+        return 1
+    score = status.get("score")
+    print(f"{run_dir}: {status['status']} at epoch {status['epoch']}"
+          + (f", score {score:.2f} (mean of the last {schema.SCORE_LAST_EVALS} evaluations)" if score is not None else ""))
+    return 0 if status["status"] == "finished" else 3

@@ -1,0 +1,247 @@
+"""SAC's pieces against closed forms, and whole (tiny) training runs: output files,
+determinism, resume after a signal, divergence, bad input."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from agents import schema
+from agents.config import ConfigError, preset, run_id
+from agents.sac import SAC, Normalizer, ReplayBuffer, confidence_bound, tanh_gaussian_sample
+from agents.train import RunDirError, train
+from launcher.cli import main as sweep
+
+TINY = dict(num_envs=4, n_steps=4, batch_size=32, hidden=(32, 32), epochs=8, warmup_epochs=2, eval_interval=2,
+            eval_episodes=2, buffer_size=2000, n_mc=8, updates_per_step=1, checkpoint_interval=0)
+
+
+def tiny(**kw):
+    return preset("laptop", "cartpole", **{**TINY, **kw})
+
+
+def metrics(run_dir):
+    return pd.read_parquet(run_dir / schema.METRICS)
+
+
+# ----------------------------------------------------------------------------- pieces
+def test_lower_bound_with_beta_minus_one_is_the_min():
+    q1, q2 = torch.randn(100), torch.randn(100)
+    assert torch.allclose(confidence_bound(q1, q2, -1.0), torch.minimum(q1, q2))  # erratum 9
+    assert torch.allclose(confidence_bound(q1, q2, 1.0), torch.maximum(q1, q2))
+
+
+def test_tanh_gaussian_log_prob_matches_torch_distributions():
+    mu, std = torch.randn(50, 3), torch.rand(50, 3) + 0.1
+    action, log_prob = tanh_gaussian_sample(mu, std, torch.Generator().manual_seed(0))
+    dist = torch.distributions.TransformedDistribution(
+        torch.distributions.Independent(torch.distributions.Normal(mu, std), 1),
+        [torch.distributions.TanhTransform()])
+    assert torch.allclose(log_prob, dist.log_prob(action.clamp(-1 + 1e-6, 1 - 1e-6)), atol=1e-3)
+
+
+def test_normalizer_tracks_the_mean_and_variance_of_all_batches():
+    x = torch.randn(1000, 3) * torch.tensor([1.0, 5.0, 0.1]) + torch.tensor([2.0, -1.0, 0.0])
+    n = Normalizer(3)
+    for chunk in x.split(64):
+        n.update(chunk)
+    assert torch.allclose(n.mean, x.mean(0), atol=1e-4)
+    assert torch.allclose(n.var, x.var(0, unbiased=False), rtol=1e-3)
+
+
+def test_replay_buffer_wraps_and_mixes_online_and_offline():
+    buf = ReplayBuffer(100, 1, 1, torch.device("cpu"))
+    for start in range(0, 150, 10):  # 150 transitions into a ring of 100: the oldest 50 are gone
+        ids = torch.arange(start, start + 10, dtype=torch.float32)
+        buf.add(ids[:, None], ids[:, None], ids, ids[:, None], torch.zeros(10))
+    assert buf.size == 100
+    g = torch.Generator().manual_seed(0)
+    obs = buf.sample(5000, g)[0].squeeze(-1)
+    assert obs.min() >= 50 and obs.max() <= 149
+    # eq. 5.4/5.5: half of each batch from the newest 20 transitions, half from all 100
+    obs = buf.sample(4000, g, online_fraction=0.5, online_size=20)[0].squeeze(-1)
+    assert obs[:2000].min() >= 130 and abs(obs[2000:].mean().item() - 99.5) < 2.0
+    restored = ReplayBuffer(100, 1, 1, torch.device("cpu"))
+    restored.load_state_dict(buf.state_dict())
+    g1, g2 = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
+    for a, b in zip(buf.sample(64, g1, 0.25, 20), restored.sample(64, g2, 0.25, 20)):
+        assert torch.equal(a, b)
+
+
+def test_critic_target_bootstraps_on_truncation_not_on_termination():
+    cfg = tiny(gamma=0.9)
+    sac = SAC(4, 1, cfg)
+    obs, next_obs = torch.randn(2, 4), torch.randn(2, 4)
+    batch = (obs, torch.zeros(2, 1), torch.tensor([1.0, 1.0]), next_obs, torch.tensor([1.0, 0.0]))
+    captured = {}
+    original = torch.nn.functional.mse_loss
+
+    def spy(q, target):
+        captured["target"] = target.clone()
+        return original(q, target)
+    torch.nn.functional.mse_loss = spy
+    try:
+        sac.update(batch, torch.Generator().manual_seed(0))
+    finally:
+        torch.nn.functional.mse_loss = original
+    target = captured["target"]
+    assert target[0].item() == pytest.approx(1.0)          # terminated: the reward alone
+    assert target[1].item() != pytest.approx(1.0, abs=1e-6)  # bootstrapped from Q_LCB - alpha log pi
+
+
+# ----------------------------------------------------------------------------- runs
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("runs") / "ngoac"
+    cfg = tiny(algorithm="ngoac", delta=5.0, beta_ub=2.0)
+    return cfg, run_dir, train(cfg, run_dir, progress=False)
+
+
+def test_run_writes_the_schema(finished):
+    cfg, run_dir, status = finished
+    assert status["status"] == "finished" and status["epoch"] == cfg.epochs
+    config = schema.read_json(run_dir / schema.CONFIG)
+    assert config["config"]["algorithm"] == "ngoac" and config["device"] == "cpu"
+    assert set(config["versions"]) >= {"torch", "gymnasium", "mujoco"} and config["git_commit"]
+    m = schema.read_table(run_dir / schema.METRICS, schema.METRICS_SCHEMA).to_pandas()
+    assert m.epoch.tolist() == list(range(1, cfg.epochs + 1))
+    assert (m.env_steps == m.epoch * cfg.num_envs * cfg.n_steps).all()
+    evaluated = m.epoch % cfg.eval_interval == 0
+    assert m.eval_return[evaluated].notna().all() and m.eval_return[~evaluated].isna().all()
+    assert status["score"] == pytest.approx(m.eval_return.dropna().tail(5).mean())
+    learning = m.epoch > cfg.warmup_epochs
+    assert m.critic_loss[learning].notna().all() and m.critic_loss[~learning].isna().all()
+    assert (m.kl[learning] <= cfg.delta * (1 + 1e-5)).all() and m.ls_step[learning].notna().all()
+    assert m.wall_seconds.is_monotonic_increasing
+
+
+def test_histograms_count_every_action(finished):
+    cfg, run_dir, _ = finished
+    h = pd.read_parquet(run_dir / schema.HISTOGRAMS)
+    per_eval = h[h.source == "exploration"].groupby(["epoch", "dim"])["count"].sum()
+    assert (per_eval == cfg.num_envs * cfg.n_steps * cfg.eval_interval).all()
+    assert set(h.epoch) == set(range(cfg.eval_interval, cfg.epochs + 1, cfg.eval_interval))
+    assert h["bin"].between(0, schema.HIST_BINS - 1).all()
+    assert (h[h.source == "evaluation"].groupby("epoch")["count"].sum() >= cfg.eval_episodes).all()
+
+
+def test_same_seed_same_run_bit_for_bit(tmp_path, finished):
+    cfg, run_dir, _ = finished
+    train(cfg, tmp_path / "again", progress=False)
+    a, b = metrics(run_dir).drop(columns="wall_seconds"), metrics(tmp_path / "again").drop(columns="wall_seconds")
+    pd.testing.assert_frame_equal(a, b)
+    other = train(tiny(algorithm="ngoac", delta=5.0, beta_ub=2.0, seed=1), tmp_path / "seed1", progress=False)
+    assert other["score"] != pytest.approx(schema.read_json(run_dir / schema.STATUS)["score"])
+
+
+def test_a_finished_run_is_never_overwritten(finished):
+    cfg, run_dir, status = finished
+    before = {p.name: p.stat().st_mtime_ns for p in run_dir.iterdir()}
+    assert train(cfg, run_dir, progress=False) == status
+    assert {p.name: p.stat().st_mtime_ns for p in run_dir.iterdir()} == before
+    with pytest.raises(RunDirError, match="another config"):
+        train(tiny(algorithm="oac"), run_dir, progress=False)
+
+
+@pytest.mark.parametrize("algorithm, check", [
+    ("sac", lambda m: (m.kl == 0).all() and (m.mean_shift == 0).all()),
+    ("oac", lambda m: np.allclose(m.kl, 3.0, rtol=1e-4)),
+    ("oac_reptrick", lambda m: np.allclose(m.ls_step, 0.05) and (m.mean_shift > 0).all()),
+    ("sac_bangbang", lambda m: (m.bound_fraction == 1.0).all()),
+])
+def test_every_strategy_drives_the_exploration(tmp_path, algorithm, check):
+    cfg = tiny(algorithm=algorithm, delta=3.0, beta_ub=1.0, epochs=4, eval_interval=4)
+    train(cfg, tmp_path / algorithm, progress=False)
+    m = metrics(tmp_path / algorithm)
+    assert check(m[m.epoch > cfg.warmup_epochs])
+
+
+def test_divergence_is_recorded_as_failed(tmp_path, monkeypatch):
+    from agents import sac as sac_module
+    original = sac_module.SAC.update
+
+    def poisoned(self, batch, generator):
+        losses = original(self, batch, generator)
+        losses.critic = losses.critic * math.nan
+        return losses
+    monkeypatch.setattr(sac_module.SAC, "update", poisoned)
+    with pytest.raises(FloatingPointError, match="diverged"):
+        train(tiny(), tmp_path / "nan", progress=False)
+    status = schema.read_json(tmp_path / "nan" / schema.STATUS)
+    assert status["status"] == "failed" and "diverged at epoch 3" in status["reason"]
+    assert "Traceback" in (tmp_path / "nan" / schema.TRACEBACK).read_text()
+
+
+def test_sigterm_checkpoints_and_a_restart_continues_exactly(tmp_path):
+    """A run stopped by SIGTERM and started again has the uninterrupted run's metrics."""
+    args = ["--preset", "laptop", "--num-envs", "4", "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32",
+            "--epochs", "60", "--warmup-epochs", "2", "--eval-interval", "5", "--eval-episodes", "2",
+            "--buffer-size", "5000", "--checkpoint-interval", "5", "--algorithm", "oac", "--delta", "2",
+            "--beta-ub", "1", "--threads", "1", "--no-progress"]
+    cmd = [sys.executable, "-m", "launcher.cli", "train", *args]
+    proc = subprocess.Popen(cmd + ["--out", str(tmp_path / "stopped")], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    status_file = tmp_path / "stopped" / schema.STATUS
+    deadline = time.time() + 120
+    while time.time() < deadline:  # wait for the first checkpoint, then stop it
+        if (tmp_path / "stopped" / schema.CHECKPOINT).exists():
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    status = schema.read_json(status_file)
+    assert status["status"] == "interrupted", (out, err)
+    assert 5 <= status["epoch"] < 60
+    first = metrics(tmp_path / "stopped")
+    assert first.epoch.max() == status["epoch"]
+    assert subprocess.run(cmd + ["--out", str(tmp_path / "stopped")], capture_output=True).returncode == 0
+    assert subprocess.run(cmd + ["--out", str(tmp_path / "straight")], capture_output=True).returncode == 0
+    resumed, straight = metrics(tmp_path / "stopped"), metrics(tmp_path / "straight")
+    assert resumed.epoch.tolist() == list(range(1, 61))  # no missing and no duplicated epochs
+    pd.testing.assert_frame_equal(resumed.drop(columns="wall_seconds"), straight.drop(columns="wall_seconds"))
+
+
+def test_a_killed_run_continues_from_its_last_checkpoint(tmp_path):
+    """After a hard kill (status still 'running'), files past the checkpoint are dropped."""
+    cfg = tiny(epochs=6, checkpoint_interval=2, eval_interval=3)
+    train(cfg, tmp_path / "full", progress=False)
+    partial = tmp_path / "killed"
+    train(tiny(epochs=4, checkpoint_interval=2, eval_interval=3), partial, progress=False)
+    # forge the kill: the config of the longer run, a checkpoint at epoch 4, status 'running'
+    schema.write_json(partial / schema.CONFIG, schema.read_json(tmp_path / "full" / schema.CONFIG))
+    schema.write_json(partial / schema.STATUS, {"status": "running", "epoch": 4})
+    train(cfg, partial, progress=False)
+    assert metrics(partial).epoch.tolist() == list(range(1, 7))
+
+
+def test_run_id_is_stable_and_distinct():
+    assert run_id(tiny()) == run_id(tiny())
+    assert run_id(tiny()) == run_id(tiny(device="cpu"))
+    assert run_id(tiny()) != run_id(tiny(seed=1)) != run_id(tiny(delta=2.0))
+
+
+@pytest.mark.parametrize("flags, field", [
+    (["--env", "cartpol"], "env"),
+    (["--algorithm", "ngoa"], "algorithm"),
+    (["--delta", "0"], "delta"),
+    (["--delta", "-3"], "delta"),
+    (["--batch-size", "5000", "--buffer-size", "1000"], "batch_size"),
+    (["--online-fraction", "1.5"], "online_fraction"),
+    (["--epochs", "ten"], "epochs"),
+])
+def test_bad_values_give_one_clear_error_before_training(tmp_path, capsys, flags, field):
+    out = tmp_path / "never"
+    assert sweep(["train", *flags, "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and (field in err[0] or field.replace("_", "-") in err[0]), err
+    assert not out.exists()
+
+
+def test_unknown_field_suggests_the_closest():
+    with pytest.raises(ConfigError, match="did you mean 'beta_ub'"):
+        preset("laptop", "cartpole", beta_ubb=1.0)
