@@ -90,10 +90,9 @@ _DEFAULTS = RunConfig()
 PRESETS: dict[str, dict[str, Any]] = {
     "thesis": {},
     "laptop": dict(
-        epochs=150, num_envs=32, n_steps=8, updates_per_step=1, batch_size=256,
-        hidden=(256, 256), buffer_size=200_000, warmup_epochs=4, lr_actor=1e-3,
-        lr_critic=1e-3, lr_alpha=5e-3, init_alpha=0.1, eval_interval=5, eval_episodes=4,
-        checkpoint_interval=25, online_size=8192,
+        epochs=1500, num_envs=32, n_steps=8, updates_per_step=2, batch_size=512, hidden=(256, 256),
+        buffer_size=200_000, warmup_epochs=4, lr_actor=3e-4, lr_critic=3e-4, lr_alpha=5e-3, init_alpha=0.1,
+        eval_interval=20, eval_episodes=4, checkpoint_interval=100, online_size=8192,
     ),
 }
 ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {

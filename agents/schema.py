@@ -9,7 +9,7 @@ A run directory holds:
     metrics.parquet      one row per epoch, columns METRICS_SCHEMA
     histograms.parquet   action counts per evaluation, columns HISTOGRAM_SCHEMA
     status.json          {"status": one of STATUSES, "reason", "traceback", "epoch",
-                          "score", "updated"}; written last
+                          "score", "updated", "pid", "host"}; written last
     checkpoint.pt        what a run needs to continue (training code only)
     traceback.txt        the full traceback of a failed run
 

@@ -18,8 +18,10 @@ import contextlib
 import dataclasses
 import datetime as dt
 import math
+import os
 import platform
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -253,7 +255,7 @@ class _Training:
     def write_status(self, status: str, reason: str | None = None) -> dict:
         evals = [r["eval_return"] for r in self.metrics]
         out = {"status": status, "reason": reason, "traceback": None, "epoch": self.epoch,
-               "score": schema.score(evals), "updated": _now()}
+               "score": schema.score(evals), "updated": _now(), "pid": os.getpid(), "host": socket.gethostname()}
         schema.write_json(self.run_dir / schema.STATUS, out)
         return out
 
