@@ -7,7 +7,15 @@ import torch
 from agents.exploration import (Exploration, ExplorationConfig, explore, gaussian_kl, natural_gradient,
                                 q_ucb, ucb_and_grad)
 
-torch.set_default_dtype(torch.float64)
+
+
+@pytest.fixture(autouse=True)
+def float64():
+    """Closed forms are checked in double precision (restored after each test)."""
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(torch.float64)
+    yield
+    torch.set_default_dtype(previous)
 
 
 def gen(seed=0):

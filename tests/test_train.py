@@ -32,13 +32,15 @@ def metrics(run_dir):
 
 # ----------------------------------------------------------------------------- pieces
 def test_lower_bound_with_beta_minus_one_is_the_min():
-    q1, q2 = torch.randn(100), torch.randn(100)
-    assert torch.allclose(confidence_bound(q1, q2, -1.0), torch.minimum(q1, q2))  # erratum 9
-    assert torch.allclose(confidence_bound(q1, q2, 1.0), torch.maximum(q1, q2))
+    g = torch.Generator().manual_seed(0)
+    q1, q2 = torch.randn(100, generator=g), torch.randn(100, generator=g)
+    assert torch.allclose(confidence_bound(q1, q2, -1.0), torch.minimum(q1, q2), atol=1e-6)  # erratum 9
+    assert torch.allclose(confidence_bound(q1, q2, 1.0), torch.maximum(q1, q2), atol=1e-6)
 
 
 def test_tanh_gaussian_log_prob_matches_torch_distributions():
-    mu, std = torch.randn(50, 3), torch.rand(50, 3) + 0.1
+    g = torch.Generator().manual_seed(1)
+    mu, std = torch.randn(50, 3, generator=g), torch.rand(50, 3, generator=g) + 0.1
     action, log_prob = tanh_gaussian_sample(mu, std, torch.Generator().manual_seed(0))
     dist = torch.distributions.TransformedDistribution(
         torch.distributions.Independent(torch.distributions.Normal(mu, std), 1),
@@ -47,7 +49,7 @@ def test_tanh_gaussian_log_prob_matches_torch_distributions():
 
 
 def test_normalizer_tracks_the_mean_and_variance_of_all_batches():
-    x = torch.randn(1000, 3) * torch.tensor([1.0, 5.0, 0.1]) + torch.tensor([2.0, -1.0, 0.0])
+    x = torch.randn(1000, 3, generator=torch.Generator().manual_seed(2)) * torch.tensor([1.0, 5.0, 0.1]) + torch.tensor([2.0, -1.0, 0.0])
     n = Normalizer(3)
     for chunk in x.split(64):
         n.update(chunk)
@@ -77,7 +79,8 @@ def test_replay_buffer_wraps_and_mixes_online_and_offline():
 def test_critic_target_bootstraps_on_truncation_not_on_termination():
     cfg = tiny(gamma=0.9)
     sac = SAC(4, 1, cfg)
-    obs, next_obs = torch.randn(2, 4), torch.randn(2, 4)
+    g = torch.Generator().manual_seed(3)
+    obs, next_obs = torch.randn(2, 4, generator=g), torch.randn(2, 4, generator=g)
     batch = (obs, torch.zeros(2, 1), torch.tensor([1.0, 1.0]), next_obs, torch.tensor([1.0, 0.0]))
     captured = {}
     original = torch.nn.functional.mse_loss
