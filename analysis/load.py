@@ -1,0 +1,463 @@
+"""Loading a results folder (one run, one sweep, a root of many sweeps, or a reference folder
+such as `results/thesis/`) into pandas DataFrames.
+
+Parquet files are read through `pyarrow.dataset`, one dataset per sweep folder (all of its
+runs' files in one scan), so thousands of runs load in seconds; config.json and status.json
+are small JSON reads per run.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.dataset as ds
+
+from agents import schema
+from agents.schema import RunFileError
+
+# A run that is planned (sweep.json) but has written no status yet is "pending"; a run
+# directory with metrics but no status.json is "unknown". The others are schema.STATUSES.
+STATUSES = ("pending",) + tuple(schema.STATUSES) + ("unknown",)
+
+# The columns every `Results.runs` has, before the config fields (env, algorithm, seed, ...).
+RUN_COLUMNS = ["run", "sweep", "run_id", "status", "score", "evals", "epoch", "env_steps",
+               "seeds", "reason", "path"]
+
+# A reference folder (published numbers, e.g. the thesis's) holds this file instead of runs.
+REFERENCE = "reference.json"
+THESIS_DIR = Path(__file__).resolve().parents[1] / "results" / "thesis"
+
+# What load reads of metrics.parquet for the scores and the progress of each run.
+_PROGRESS_SCHEMA = pa.schema([schema.METRICS_SCHEMA.field(n) for n in ("epoch", "env_steps", "eval_return")])
+
+
+@dataclass(eq=False)
+class Results:
+    """What `load` returns.
+
+    runs        one row per run: RUN_COLUMNS, then one column per config field. `run` is the
+                run's unique key ("sweep/run_id"), `score` the mean of its last five
+                evaluations (schema.SCORE_LAST_EVALS), `status` one of STATUSES, `seeds` how
+                many seeds the row stands for (1 for a run; 5 for a cell of the thesis).
+    metrics     one row per (run, epoch): `run` (categorical), then schema.METRICS_SCHEMA;
+                read on first access (load itself reads only the columns the scores need).
+    histograms  one row per (run, epoch, source, dim, bin): `run`, then
+                schema.HISTOGRAM_SCHEMA; read on first access.
+    problems    one line per run that is not finished (pending, running, interrupted,
+                failed: with its reason) or whose files are incomplete.
+    """
+    path: Path
+    runs: pd.DataFrame = field(repr=False)
+    problems: list[str] = field(default_factory=list, repr=False)
+    reference: bool = False          # a folder of published numbers (the thesis), not of runs
+    _groups: dict = field(default_factory=dict, repr=False)  # file name -> [(sweep dir, [(run, dirname)])]
+    _strict: bool = field(default=True, repr=False)
+
+    def _read(self, filename: str, sch: pa.Schema) -> pd.DataFrame:
+        wanted = set(self.runs["run"])
+        groups = [(base, [(k, d) for k, d in pairs if k in wanted]) for base, pairs in self._groups.get(filename, [])]
+        return _read_parquet(groups, filename, sch, list(self.runs["run"]), self._strict, self.problems)
+
+    @cached_property
+    def metrics(self) -> pd.DataFrame:
+        return self._read(schema.METRICS, schema.METRICS_SCHEMA)
+
+    @cached_property
+    def histograms(self) -> pd.DataFrame:
+        return self._read(schema.HISTOGRAMS, schema.HISTOGRAM_SCHEMA)
+
+    def select(self, **where: Any) -> "Results":
+        """The runs whose columns equal the given values (a list, tuple or set: any of them),
+        with their metrics and histograms: `res.select(algorithm="oac", env="cartpole")`."""
+        mask = pd.Series(True, index=self.runs.index)
+        for col, value in where.items():
+            if col not in self.runs.columns:
+                raise KeyError(f"select: no column {col!r} in runs (columns: {', '.join(map(str, self.runs.columns))})")
+            if isinstance(value, (list, tuple, set, frozenset)):
+                mask &= self.runs[col].isin(list(value))
+            else:
+                mask &= self.runs[col] == value
+        runs = self.runs[mask].reset_index(drop=True)
+        keys = set(runs["run"])
+        paths = set(runs["path"])
+        problems = [p for p in self.problems
+                    if (head := p.split(": ", 1)[0]) in paths or os.path.dirname(head) in paths]
+        sub = Results(self.path, runs, problems, self.reference, self._groups, self._strict)
+        for name in ("metrics", "histograms"):  # already read: subset; else read on demand
+            if name in self.__dict__:
+                sub.__dict__[name] = _subset(self.__dict__[name], keys)
+        return sub
+
+    def summary(self, max_problems: int = 20) -> str:
+        """Counts of runs by status and the first `max_problems` problems, as text."""
+        runs = self.runs
+        n_sweeps = runs["sweep"].nunique()
+        counts = runs["status"].value_counts()
+        by_status = ", ".join(f"{int(counts[s])} {s}" for s in STATUSES if s in counts)
+        kind = "reference cells" if self.reference else "runs"
+        lines = [f"{self.path}: {len(runs)} {kind} in {n_sweeps} sweep(s): {by_status or 'none'}"]
+        if self.problems:
+            lines.append(f"problems ({len(self.problems)}):")
+            lines += [f"  {p}" for p in self.problems[:max_problems]]
+            if len(self.problems) > max_problems:
+                lines.append(f"  ... and {len(self.problems) - max_problems} more (see Results.problems)")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"<Results {self.summary(max_problems=0)}>"
+
+
+def _subset(df: pd.DataFrame, keys: set) -> pd.DataFrame:
+    if df.empty:
+        return df
+    return df[df["run"].isin(list(keys))].reset_index(drop=True)
+
+
+# ----------------------------------------------------------------------------- load
+def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
+    """Load a run directory, a sweep folder, a root of sweep folders, or a reference folder.
+
+    A root's reference folders (results/thesis/) are not mixed into its runs; load them by
+    their own path. A corrupt or foreign run file raises RunFileError naming the file; with
+    strict=False it is listed in `problems` instead and the run goes without it.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise RunFileError(f"{path}: no such results folder")
+    if not path.is_dir():
+        raise RunFileError(f"{path}: not a folder (give a run directory, a sweep folder or a results root)")
+    if (path / REFERENCE).is_file():
+        return _load_reference(path)
+    problems: list[str] = []
+    sweeps = _discover(path)
+    if not sweeps:
+        raise RunFileError(
+            f"{path}: no runs found (expected {schema.SWEEP_MANIFEST}, run directories holding "
+            f"{schema.CONFIG}, or a reference folder holding {REFERENCE})")
+
+    rows: list[dict] = []
+    groups: list[tuple[Path, list[tuple[str, str]]]] = []       # per sweep: (dir, [(run key, dirname)])
+    metric_groups: list[tuple[Path, list[tuple[str, str]]]] = []
+    for sweep_dir, sweep_key, run_dirs, manifest_file in sweeps:
+        planned = _read_manifest(manifest_file, strict, problems) if manifest_file else {}
+        hist_pairs, metric_pairs = [], []
+        seen = set()
+        for name in run_dirs:
+            run_dir = sweep_dir / name
+            files = set(os.listdir(run_dir))
+            key = f"{sweep_key}/{name}"
+            row = _read_run(run_dir, files, planned.get(name), strict, problems)
+            if row is None:
+                continue
+            seen.add(name)
+            row.update(run=key, sweep=sweep_key)
+            rows.append(row)
+            if schema.METRICS in files:
+                metric_pairs.append((key, name))
+            if schema.HISTOGRAMS in files:
+                hist_pairs.append((key, name))
+        for run_id, cfg in planned.items():
+            if run_id not in seen:
+                rows.append(dict(run=f"{sweep_key}/{run_id}", sweep=sweep_key, run_id=run_id, status="pending",
+                                 path=str(sweep_dir / run_id), _config=cfg))
+        metric_groups.append((sweep_dir, metric_pairs))
+        groups.append((sweep_dir, hist_pairs))
+
+    if not rows:
+        raise RunFileError(f"{path}: no runs found ({schema.SWEEP_MANIFEST} plans none and no run directory "
+                           f"holds {schema.CONFIG})")
+    runs = _runs_frame(rows)
+    progress = _read_parquet(metric_groups, schema.METRICS, _PROGRESS_SCHEMA, list(runs["run"]), strict, problems)
+    runs = _add_scores(runs, progress)
+    problems[:0] = _status_problems(runs, metric_groups)
+    return Results(path, runs, problems, False, {schema.METRICS: metric_groups, schema.HISTOGRAMS: groups}, strict)
+
+
+def _discover(path: Path) -> list[tuple[Path, str, list[str], Path | None]]:
+    """(sweep dir, sweep key, run dir names, manifest or None) for every sweep under path."""
+    if _is_run_dir(path):  # a single run directory
+        return [(path.parent, path.parent.name or ".", [path.name], None)]
+    found = []
+
+    def visit(d: Path, key: str) -> None:
+        try:
+            entries = [e for e in os.scandir(d) if e.is_dir() and not e.name.startswith((".", "_"))]
+        except PermissionError:
+            return
+        entries = sorted(entries, key=lambda e: e.name)
+        manifest = d / schema.SWEEP_MANIFEST
+        run_dirs = [e.name for e in entries if _is_run_dir(Path(e.path))]
+        if manifest.is_file() or run_dirs:
+            found.append((d, key, run_dirs, manifest if manifest.is_file() else None))
+        if manifest.is_file():
+            return
+        for e in entries:
+            sub = Path(e.path)
+            if e.name in run_dirs or (sub / REFERENCE).is_file():
+                continue
+            visit(sub, f"{key}/{e.name}" if d != path else e.name)
+
+    visit(path, path.name)
+    return found
+
+
+def _is_run_dir(d: Path) -> bool:
+    return any((d / f).is_file() for f in (schema.CONFIG, schema.STATUS, schema.METRICS))
+
+
+def _read_manifest(path: Path, strict: bool, problems: list[str]) -> dict[str, dict]:
+    try:
+        m = schema.read_json(path)
+        runs = m["runs"]
+        return {r["run_id"]: dict(r.get("config") or {}) for r in runs}
+    except (RunFileError, KeyError, TypeError) as e:
+        msg = str(e) if isinstance(e, RunFileError) else f"{path}: not a sweep manifest (needs runs: [{{run_id, config}}])"
+        if strict:
+            raise RunFileError(msg) from None
+        problems.append(msg)
+        return {}
+
+
+def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, strict: bool, problems: list[str]) -> dict | None:
+    def bad(msg: str) -> None:
+        if strict:
+            raise RunFileError(msg)
+        problems.append(msg)
+
+    row: dict[str, Any] = {"run_id": run_dir.name, "path": str(run_dir)}
+    cfg = None
+    if schema.CONFIG in files:
+        try:
+            meta = schema.read_json(run_dir / schema.CONFIG)
+            cfg = meta["config"]
+            if not isinstance(cfg, dict):
+                raise TypeError
+            row["run_id"] = meta.get("run_id") or run_dir.name
+        except RunFileError as e:
+            bad(str(e))
+        except (KeyError, TypeError):
+            bad(f"{run_dir / schema.CONFIG}: no 'config' dict (not a run's config.json)")
+    if cfg is None:
+        cfg = planned_cfg
+    if cfg is None:
+        problems.append(f"{run_dir}: {schema.CONFIG} missing and the run is not in {schema.SWEEP_MANIFEST}; skipped")
+        return None
+    row["_config"] = cfg
+    if schema.STATUS in files:
+        try:
+            st = schema.read_json(run_dir / schema.STATUS)
+            status = st.get("status")
+            if status not in schema.STATUSES:
+                raise RunFileError(f"{run_dir / schema.STATUS}: status {status!r} is not one of {schema.STATUSES}")
+            row.update(status=status, reason=st.get("reason"), _status_epoch=st.get("epoch"),
+                       _status_score=st.get("score"))
+        except (RunFileError, AttributeError) as e:
+            bad(str(e) if isinstance(e, RunFileError) else f"{run_dir / schema.STATUS}: not a status object")
+            row["status"] = "unknown"
+    else:
+        row["status"] = "unknown" if schema.METRICS in files else "pending"
+    return row
+
+
+def _runs_frame(rows: list[dict]) -> pd.DataFrame:
+    cfg_keys: dict[str, None] = {}
+    for r in rows:
+        for k in r["_config"]:
+            cfg_keys.setdefault(k, None)
+    records = []
+    for r in rows:
+        rec = {c: r.get(c) for c in RUN_COLUMNS}
+        rec["_status_epoch"] = r.get("_status_epoch")
+        rec["_status_score"] = r.get("_status_score")
+        cfg = r["_config"]
+        for k in cfg_keys:
+            v = cfg.get(k)
+            rec[k] = tuple(v) if isinstance(v, list) else v
+        records.append(rec)
+    df = pd.DataFrame.from_records(records, columns=RUN_COLUMNS + ["_status_epoch", "_status_score"] + list(cfg_keys))
+    df["seeds"] = 1
+    for c in ("beta_ub", "delta", "lambda_", "online_fraction"):
+        if c in df.columns:
+            df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)
+    return df
+
+
+def _add_scores(runs: pd.DataFrame, metrics: pd.DataFrame) -> pd.DataFrame:
+    """score = mean of the last SCORE_LAST_EVALS evaluations; evals, epoch, env_steps = progress."""
+    runs = runs.copy()
+    if not metrics.empty:
+        ev = metrics.loc[metrics["eval_return"].notna(), ["run", "eval_return"]]
+        g_ev = ev.groupby("run", observed=True, sort=False)
+        score = ev[g_ev.cumcount(ascending=False) < schema.SCORE_LAST_EVALS].groupby(
+            "run", observed=True, sort=False)["eval_return"].mean()
+        last = metrics.groupby("run", observed=True, sort=False)[["epoch", "env_steps"]].max()
+        key = runs["run"]
+        runs["score"] = key.map(score).astype(float)
+        runs["evals"] = key.map(g_ev.size()).fillna(0).astype(int)
+        runs["epoch"] = key.map(last["epoch"]).astype(float)
+        runs["env_steps"] = key.map(last["env_steps"]).astype(float)
+    else:
+        runs["score"] = np.nan
+        runs["evals"] = 0
+        runs["epoch"] = np.nan
+        runs["env_steps"] = np.nan
+    # A run without metrics: fall back on what its status.json says.
+    no_m = runs["epoch"].isna()
+    runs.loc[no_m, "epoch"] = pd.to_numeric(runs.loc[no_m, "_status_epoch"], errors="coerce")
+    no_s = runs["score"].isna() & runs["evals"].eq(0)
+    runs.loc[no_s, "score"] = pd.to_numeric(runs.loc[no_s, "_status_score"], errors="coerce")
+    runs["score"] = runs["score"].astype(float)
+    return runs.drop(columns=["_status_epoch", "_status_score"])
+
+
+def _status_problems(runs: pd.DataFrame, metric_groups) -> list[str]:
+    has_metrics = {k for _, pairs in metric_groups for k, _ in pairs}
+    out = []
+    for r in runs.itertuples(index=False):
+        st = r.status
+        epochs = getattr(r, "epochs", None)
+        at = "" if pd.isna(r.epoch) else f" at epoch {int(r.epoch)}" + (
+            f" of {int(epochs)}" if isinstance(epochs, (int, float)) and not pd.isna(epochs) else "")
+        if st == "failed":
+            out.append(f"{r.path}: failed{at}: {r.reason or 'no reason given'}")
+        elif st in ("running", "interrupted"):
+            out.append(f"{r.path}: {st}{at} (unfinished)")
+        elif st == "pending":
+            out.append(f"{r.path}: pending (not started)")
+        elif st == "unknown":
+            out.append(f"{r.path}: no {schema.STATUS}{at} (status unknown)")
+        elif st == "finished" and r.run not in has_metrics:
+            out.append(f"{r.path}: finished but {schema.METRICS} missing")
+        elif st == "finished" and pd.isna(r.score):
+            out.append(f"{r.path}: finished but has no evaluation (no score)")
+    return out
+
+
+# ----------------------------------------------------------------------------- Parquet
+class _BadFile(RunFileError):
+    def __init__(self, msg: str, dirname: str):
+        super().__init__(msg)
+        self.dirname = dirname
+
+
+def _read_parquet(groups, filename: str, sch: pa.Schema, all_keys: list[str], strict: bool,
+                  problems: list[str]) -> pd.DataFrame:
+    """Read `filename` of every (run key, dirname) in every (sweep dir, pairs) group, one
+    pyarrow dataset per group; return one DataFrame with a categorical `run` column."""
+    index = {k: i for i, k in enumerate(all_keys)}
+    tables, codes = [], []
+    for base, pairs in groups:
+        pairs = list(pairs)
+        while pairs:
+            try:
+                table = _scan(base, [d for _, d in pairs], filename, sch)
+                table = _check_required(base, table, filename, sch)
+                break
+            except RunFileError as e:
+                if strict:
+                    raise RunFileError(str(e)) from None
+                bad = getattr(e, "dirname", None)
+                msg = f"{e}; left out" if bad else f"{e}; all of this sweep's {filename} left out"
+                if msg not in problems:
+                    problems.append(msg)
+                pairs = [(k, d) for k, d in pairs if d != bad] if bad else []
+        if not pairs:
+            continue
+        dirs = table.column("_dir").combine_chunks().dictionary_encode()
+        by_dir = {d: index[k] for k, d in pairs}
+        mapping = np.array([by_dir[d] for d in dirs.dictionary.to_pylist()], dtype=np.int64)
+        codes.append(mapping[dirs.indices.to_numpy(zero_copy_only=False)] if len(dirs) else np.empty(0, np.int64))
+        tables.append(table.drop_columns(["_dir"]))
+    if tables:
+        df = pa.concat_tables(tables).to_pandas()
+        run = pd.Categorical.from_codes(np.concatenate(codes), categories=pd.Index(all_keys, dtype=object))
+    else:
+        df = sch.empty_table().to_pandas()
+        run = pd.Categorical.from_codes(np.empty(0, np.int64), categories=pd.Index(all_keys, dtype=object))
+    df.insert(0, "run", run)
+    sort = ["run", "epoch"] + (["source", "dim", "bin"] if "bin" in df.columns else [])
+    return df.sort_values(sort, kind="stable").reset_index(drop=True)
+
+
+def _scan(base: Path, dirnames: list[str], filename: str, sch: pa.Schema) -> pa.Table:
+    files = [str(base / d / filename) for d in dirnames]
+    full = pa.schema(list(sch) + [pa.field("_dir", pa.string())])
+    part = ds.DirectoryPartitioning(pa.schema([("_dir", pa.string())]), segment_encoding="none")
+    try:
+        return ds.dataset(files, format="parquet", schema=full, partitioning=part,
+                          partition_base_dir=str(base)).to_table()
+    except (pa.ArrowException, OSError) as e:
+        for d, f in zip(dirnames, files):  # find the file to name
+            try:
+                schema.read_table(Path(f), sch)
+            except RunFileError as bad:
+                raise _BadFile(str(bad), d) from None
+        raise RunFileError(f"{base}: reading the runs' {filename} failed ({e})") from None
+
+
+def _check_required(base: Path, table: pa.Table, filename: str, sch: pa.Schema) -> pa.Table:
+    """A file lacking a column reads as nulls through the dataset: find it and name it."""
+    for f in sch:
+        if f.nullable or table.column(f.name).null_count == 0:
+            continue
+        col = table.column(f.name)
+        dirs = pc.filter(table.column("_dir"), pc.is_null(col))
+        for d in pc.unique(dirs).to_pylist():
+            path = base / d / filename
+            try:
+                schema.read_table(path, sch)  # raises on missing columns
+            except RunFileError as bad:
+                raise _BadFile(str(bad), d) from None
+            raise _BadFile(f"{path}: null values in column {f.name!r}", d)
+    return table
+
+
+# ----------------------------------------------------------------------------- reference
+def _load_reference(path: Path) -> Results:
+    """A folder of published numbers: reference.json + grid_tables.csv; each grid cell becomes
+    one row of `runs` (status finished, score = the printed mean, seeds = seeds per cell)."""
+    meta = schema.read_json(path / REFERENCE)
+    name = meta.get("name", path.name)
+    grid_file = path / meta.get("grid_tables", "grid_tables.csv")
+    try:
+        grid = pd.read_csv(grid_file)
+    except FileNotFoundError:
+        raise RunFileError(f"{grid_file}: missing") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as e:
+        raise RunFileError(f"{grid_file}: not a CSV table ({e})") from None
+    need = {"table", "algorithm", "env", "beta_ub", "param", "value", "mean_reward"}
+    if not need <= set(grid.columns):
+        raise RunFileError(f"{grid_file}: columns {sorted(need - set(grid.columns))} missing")
+    seeds = int(meta.get("seeds_per_cell", 1))
+    param = grid["param"].replace({"lambda": "lambda_"})
+    runs = pd.DataFrame({
+        "run": [f"{name}/{t}/beta_ub={b:g}/{p}={v:g}" for t, b, p, v in
+                zip(grid["table"], grid["beta_ub"], param, grid["value"])],
+        "sweep": name,
+        "run_id": [f"{t}:beta_ub={b:g},{p}={v:g}" for t, b, p, v in zip(grid["table"], grid["beta_ub"], param, grid["value"])],
+        "status": "finished",
+        "score": grid["mean_reward"].astype(float),
+        "evals": 0, "epoch": np.nan, "env_steps": np.nan, "seeds": seeds, "reason": None,
+        "path": str(grid_file),
+        "table": grid["table"].astype(str),
+        "env": grid["env"], "algorithm": grid["algorithm"],
+        "seed": np.nan,
+        "beta_ub": grid["beta_ub"].astype(float),
+        "delta": np.where(param == "delta", grid["value"], np.nan).astype(float),
+        "lambda_": np.where(param == "lambda_", grid["value"], np.nan).astype(float),
+    })
+    if "printed_value" in grid.columns:
+        runs["printed_value"] = grid["printed_value"].astype(float)
+    return Results(path, runs, [], True, {}, True)
+
+
+def reference_meta(path: str | os.PathLike = THESIS_DIR) -> dict:
+    """reference.json of a reference folder (name, seeds_per_cell, notes, file names)."""
+    return schema.read_json(Path(path) / REFERENCE)

@@ -1,0 +1,74 @@
+"""How the thesis writes the names of algorithms, environments and hyperparameters."""
+from __future__ import annotations
+
+import math
+
+ALGORITHM_NAMES = {"sac": "SAC", "oac": "OAC", "ngoac": "NGOAC", "oac_reptrick": "OAC-RepTrick",
+                   "sac_bangbang": "SAC-Bang-Bang"}
+ALGORITHM_ORDER = tuple(ALGORITHM_NAMES)
+# Fixed colours per strategy, so every benchmark figure uses the same ones.
+ALGORITHM_COLORS = {"sac": "tab:blue", "oac": "tab:orange", "ngoac": "tab:green",
+                    "oac_reptrick": "tab:purple", "sac_bangbang": "tab:red"}
+ENV_NAMES = {"cartpole": "Cartpole", "ant": "Ant", "humanoid": "Humanoid"}
+ENV_ORDER = tuple(ENV_NAMES)
+
+# column -> (plain text, LaTeX, long description)
+PARAMS = {
+    "delta": ("δ", r"$\delta$", "KL bound δ"),
+    "lambda_": ("λ", r"$\lambda$", "KL penalty λ"),
+    "beta_ub": ("β_UB", r"$\beta_{UB}$", "level of optimism β_UB"),
+    "online_fraction": ("α", r"$\alpha$", "online fraction α"),
+    "algorithm": ("strategy", "strategy", "exploration strategy"),
+}
+
+# The hyperparameter that a strategy's grid sweeps beside beta_ub (Table 5.1, Tables C.2-C.10).
+GRID_PARAM = {"oac": "delta", "ngoac": "delta", "oac_reptrick": "lambda_"}
+
+# Which thesis table holds which grid (for titles: "cf. Table C.2").
+THESIS_GRID_TABLES = {
+    ("oac", "cartpole"): "C.2", ("ngoac", "cartpole"): "C.3", ("oac_reptrick", "cartpole"): "C.4",
+    ("oac", "ant"): "C.5", ("ngoac", "ant"): "C.6", ("oac_reptrick", "ant"): "C.7",
+    ("oac", "humanoid"): "C.8", ("ngoac", "humanoid"): "C.9", ("oac_reptrick", "humanoid"): "C.10",
+}
+THESIS_BEST_PAIR_TABLES = {"oac": "5.2", "ngoac": "5.3", "oac_reptrick": "C.1"}
+
+
+def algorithm_name(a: str) -> str:
+    return ALGORITHM_NAMES.get(a, str(a))
+
+
+def env_name(e: str) -> str:
+    return ENV_NAMES.get(e, str(e))
+
+
+def param_label(p: str, latex: bool = False) -> str:
+    text, tex, _ = PARAMS.get(p, (p, p.replace("_", r"\_"), p))
+    return tex if latex else text
+
+
+def param_description(p: str) -> str:
+    return PARAMS.get(p, (p, p, p))[2]
+
+
+def default_param(algorithm: str) -> str:
+    """The grid's second hyperparameter: lambda_ for OAC-RepTrick, delta otherwise."""
+    return GRID_PARAM.get(algorithm, "delta")
+
+
+def fmt_value(v) -> str:
+    """A hyperparameter value as the thesis prints it in headers: 0.1, 1, 10, 1000."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "–"
+    if isinstance(v, float) and v.is_integer():
+        return str(int(v))
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+def sort_key_env(e: str):
+    return (ENV_ORDER.index(e) if e in ENV_ORDER else len(ENV_ORDER), str(e))
+
+
+def sort_key_algorithm(a: str):
+    return (ALGORITHM_ORDER.index(a) if a in ALGORITHM_ORDER else len(ALGORITHM_ORDER), str(a))

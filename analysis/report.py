@@ -1,0 +1,451 @@
+"""Every table and figure that a results folder allows, in one folder with an index page.
+
+    sweep report FILE_OR_RESULTS_DIR [--out DIR] [--thesis [DIR]] [--include-unfinished]
+
+FILE_OR_RESULTS_DIR is a results folder (a run, a sweep folder, a root of sweeps, or the
+thesis reference results/thesis), or a sweep TOML file: its `name` key names the results
+folder results/<name>/ (relative to the current directory).
+
+Per sweep folder it writes, where the runs allow: the grid tables (Tables C.2 to C.10)
+and best-pair tables (5.2, 5.3, C.1) as Markdown, LaTeX and CSV; reward curves for each
+delta, lambda and beta_UB (Figures 5.5, 5.7, 5.11, 5.13, C.1 to C.10); sensitivity plots
+(5.6, 5.10, 5.12, 5.14 to 5.16); action histograms (5.8, 5.9, C.6); the benchmark of all
+strategies (5.2 to 5.4) and the prioritized-replay study (5.17 to 5.19, D.1 to D.3), as
+PNG and PDF. DIR/index.md shows them all and lists what was skipped and why. Tables and
+figures count finished runs only (unless --include-unfinished); cells short of seeds are
+marked †. With --thesis, each grid and best-pair table gets the thesis's table beside it
+and the difference (reproduced − thesis).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import re
+import sys
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import pandas as pd
+
+from agents.schema import RunFileError
+
+from . import figures as F
+from . import tables as T
+from .load import THESIS_DIR, Results, load
+from .names import GRID_PARAM, algorithm_name, env_name, fmt_value, param_label, sort_key_algorithm, sort_key_env
+
+ERRATUM_7 = (
+    "**The environments differ in reward scale (erratum 7).** The thesis ran Isaac Gym's Cartpole, Ant and "
+    "Humanoid; this platform's Ant and Humanoid are Gymnasium's MuJoCo tasks (different observations, "
+    "rewards and episode lengths) and its Cartpole reimplements the Isaac Gym reward (erratum 6). Compare "
+    "patterns (which δ, λ and β_UB work, how the reward falls with δ), not the numbers: a difference "
+    "below is reproduced − thesis in each environment's own reward units.")
+
+UNFINISHED = ("finished", "running", "interrupted")
+# Grid families drawn together: OAC beside NGOAC over delta (Figures 5.11, 5.13), RepTrick alone over lambda.
+FAMILIES = {"delta": ("oac", "ngoac"), "lambda_": ("oac_reptrick",)}
+
+
+class Skip(Exception):
+    """An output the data does not allow; the message says why."""
+
+
+# ----------------------------------------------------------------------------- CLI
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("target", metavar="FILE_OR_RESULTS_DIR",
+                        help="a results folder (run, sweep, root of sweeps, or results/thesis) or a sweep "
+                             "TOML file (its `name` gives results/<name>/)")
+    parser.add_argument("--out", metavar="DIR", type=Path,
+                        help="where to write the report (default: FILE_OR_RESULTS_DIR/report)")
+    parser.add_argument("--thesis", metavar="DIR", nargs="?", const=str(THESIS_DIR), default=None,
+                        help="put the thesis's numbers beside the reproduced ones, with the difference "
+                             f"(DIR defaults to {THESIS_DIR}; give FILE_OR_RESULTS_DIR before --thesis)")
+    parser.add_argument("--include-unfinished", action="store_true",
+                        help="count running and interrupted runs (their scores so far); failed runs never count")
+    parser.add_argument("--std", action="store_true", help="grid tables show mean ± standard deviation over seeds")
+    parser.add_argument("--seeds", action="store_true", help="grid tables show the number of seeds of every cell")
+    parser.add_argument("--tables-only", action="store_true", help="write the tables, no figures")
+    parser.add_argument("--lenient", action="store_true",
+                        help="list corrupt or foreign run files as problems and go on without them, "
+                             "instead of stopping with an error")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        path = resolve_target(args.target)
+        res = load(path, strict=not args.lenient)
+        thesis = None
+        if args.thesis:
+            thesis = load(args.thesis)
+            if not thesis.reference:
+                raise RunFileError(f"{args.thesis}: not a reference folder (no reference.json)")
+    except (RunFileError, ValueError) as e:
+        print(f"sweep report: error: {e}", file=sys.stderr)
+        return 1
+    out = args.out or (path / "report")
+    statuses = UNFINISHED if args.include_unfinished else T.FINISHED
+    rep = Report(res, Path(out), thesis, statuses, std=args.std, seeds=args.seeds, figures=not args.tables_only)
+    rep.build(progress=not args.no_progress)
+    print(rep.summary_text())
+    return 0
+
+
+def resolve_target(target: str | Path) -> Path:
+    """A results folder as given, or results/<name>/ of a sweep TOML file."""
+    p = Path(target)
+    if p.suffix == ".toml":
+        try:
+            with open(p, "rb") as f:
+                name = tomllib.load(f).get("name")
+        except FileNotFoundError:
+            raise RunFileError(f"{p}: no such sweep file") from None
+        except tomllib.TOMLDecodeError as e:
+            raise RunFileError(f"{p}: not valid TOML ({e})") from None
+        if not name or not isinstance(name, str):
+            raise RunFileError(f"{p}: no `name` key (the sweep's results folder is results/<name>/)")
+        return Path("results") / name
+    return p
+
+
+# ----------------------------------------------------------------------------- the report
+@dataclass
+class _Item:
+    name: str
+    section: str
+    make: Callable[[], str]
+
+
+@dataclass
+class Report:
+    res: Results
+    out: Path
+    thesis: Results | None = None
+    statuses: tuple = T.FINISHED
+    std: bool = False
+    seeds: bool = False
+    figures: bool = True
+    items: list = field(default_factory=list)
+    sections: dict = field(default_factory=dict)
+    skipped: list = field(default_factory=list)
+    files: list = field(default_factory=list)
+    n_tables: int = 0
+    n_figures: int = 0
+
+    # -- writing
+    def _write_table(self, table, stem: str, heading: str | None = None, level: int = 4) -> str:
+        d = self.out / "tables"
+        d.mkdir(parents=True, exist_ok=True)
+        kw = dict(std=self.std, seeds=self.seeds) if isinstance(table, T.GridTable) else {}
+        md = T.to_markdown(table, **kw)
+        (d / f"{stem}.md").write_text(f"{table.title}\n\n{md}")
+        (d / f"{stem}.tex").write_text(T.to_latex(table, label=f"tab:{stem}", **kw))
+        T.to_csv(table, d / f"{stem}.csv")
+        self.files += [d / f"{stem}.{x}" for x in ("md", "tex", "csv")]
+        self.n_tables += 1
+        links = " · ".join(f"[{x}](tables/{stem}.{x})" for x in ("md", "tex", "csv"))
+        return f"{'#' * level} {heading or table.title}\n\n{md}\n{links}\n\n"
+
+    def _write_figure(self, fig, stem: str, heading: str) -> str:
+        files = F.save_figure(fig, self.out / "figures" / stem)
+        self.files += files
+        self.n_figures += 1
+        return f"#### {heading}\n\n![{heading}](figures/{stem}.png)\n\n[PDF](figures/{stem}.pdf)\n"
+
+    def add(self, name: str, section: str, make: Callable[[], str]) -> None:
+        self.items.append(_Item(name, section, make))
+
+    def skip(self, name: str, reason: str) -> None:
+        self.skipped.append((name, reason))
+
+    # -- plan and run
+    def build(self, progress: bool = True) -> Path:
+        self.out.mkdir(parents=True, exist_ok=True)
+        self._plan()
+        try:
+            from tqdm import tqdm
+            it = tqdm(self.items, desc="report", unit="item", disable=not progress, file=sys.stderr)
+        except ImportError:  # pragma: no cover
+            it = self.items
+        for item in it:
+            try:
+                md = item.make()
+            except Skip as e:
+                self.skip(item.name, str(e))
+                continue
+            self.sections.setdefault(item.section, []).append(md)
+        index = self.out / "index.md"
+        index.write_text(self._index())
+        self.files.append(index)
+        return index
+
+    def _plan(self) -> None:
+        res = self.res
+        if self.thesis is not None and res.reference and Path(res.path).resolve() == Path(self.thesis.path).resolve():
+            self.skip("comparison with the thesis", "the results are the thesis reference itself")
+            self.thesis = None
+        for sweep in sorted(res.runs["sweep"].unique()):
+            self._plan_sweep(sweep, res.select(sweep=sweep))
+
+    def _plan_sweep(self, sweep: str, sres: Results) -> None:
+        runs = sres.runs
+        sec = "Thesis reference" if sres.reference else f"Sweep `{sweep}`"
+        slug = _slug(sweep)
+        fractions = sorted(runs["online_fraction"].dropna().unique()) if "online_fraction" in runs else []
+        splits = [None] if len(fractions) <= 1 else fractions
+        envs = sorted(runs["env"].dropna().unique(), key=sort_key_env)
+        algs = sorted(runs["algorithm"].dropna().unique(), key=sort_key_algorithm)
+        for frac in splits:
+            fr = runs if frac is None else runs[runs["online_fraction"] == frac]
+            suffix = "" if frac is None else f", α = {fmt_value(frac)}"
+            fslug = slug if frac is None else f"{slug}-alpha{fmt_value(frac)}"
+            units = {}  # (alg, env) -> runs of a grid
+            no_grid = []
+            for env in envs:
+                for alg in algs:
+                    unit = fr[(fr["algorithm"] == alg) & (fr["env"] == env)]
+                    if unit.empty:
+                        continue
+                    what = f"{sweep}: grid table {algorithm_name(alg)} / {env_name(env)}{suffix}"
+                    if alg not in GRID_PARAM:
+                        no_grid.append((what, f"{algorithm_name(alg)} has no δ or λ to grid"))
+                        continue
+                    param = GRID_PARAM[alg]
+                    extra = set(T.varying_fields(unit)) - {"beta_ub", param, "online_fraction"}
+                    if extra:
+                        self.skip(what, f"the runs differ in {', '.join(sorted(extra))} beyond β_UB and "
+                                        f"{param_label(param)}; select them in the notebook")
+                        continue
+                    if unit["beta_ub"].nunique() < 2 and unit[param].nunique() < 2:
+                        no_grid.append((what, f"one (β_UB, {param_label(param)}) pair only: not a grid"))
+                        continue
+                    units[(alg, env)] = unit
+                    self.add(what, sec, self._grid_item(unit, alg, env, f"{fslug}-grid-{alg}-{env}", suffix))
+            if units:
+                self.skipped += no_grid
+            elif no_grid:
+                self.skip(f"{sweep}: grid tables, best pairs and their figures{suffix}",
+                          "no strategy ran a grid of β_UB × δ or λ here")
+            self._plan_best_pairs(sweep, sec, units, fslug, suffix)
+            if self.figures:
+                self._plan_grid_figures(sweep, sec, sres, units, fslug, suffix)
+        if not self.figures:
+            self.skip(f"{sweep}: figures", "--tables-only")
+        elif sres.reference:
+            self.skip(f"{sweep}: reward curves, action histograms, benchmark and replay figures",
+                      "the thesis reference holds only its tables (no per-epoch metrics, no histograms)")
+        else:
+            self._plan_benchmark(sweep, sec, sres, envs, slug)
+            self._plan_replay(sweep, sec, sres, slug)
+
+    # -- tables
+    def _grid_item(self, unit, alg, env, stem, suffix):
+        def make():
+            t = T.grid_table(unit, alg, env, statuses=self.statuses)
+            if t.cells["n"].sum() == 0:
+                raise Skip("no finished run with a score yet")
+            md = self._write_table(t, stem, heading=t.title + suffix)
+            if self.thesis is not None:
+                md += self._compare_grid(t, stem)
+            return md
+        return make
+
+    def _compare_grid(self, t: T.GridTable, stem: str) -> str:
+        try:
+            ref = T.grid_table(self.thesis.runs, t.algorithm, t.env, t.param)
+        except ValueError:
+            self.skip(f"thesis comparison of {t.title}", "the thesis has no such table")
+            return ""
+        ref = T.GridTable(ref.algorithm, ref.env, ref.param, ref.cells, "Thesis: " + ref.title, ref.decimals)
+        diff = T.difference(t, ref, title=f"Difference (reproduced − thesis): {t.title}")
+        md = self._write_table(ref, f"{stem}-thesis", level=5)
+        md += self._write_table(diff, f"{stem}-diff", level=5)
+        return md
+
+    def _plan_best_pairs(self, sweep, sec, units, fslug, suffix):
+        for alg in sorted({a for a, _ in units}, key=sort_key_algorithm):
+            envs = sorted((e for a, e in units if a == alg), key=sort_key_env)
+            runs = pd.concat([units[(alg, e)] for e in envs])
+
+            def make(alg=alg, envs=envs, runs=runs):
+                dec = 1 if self.res.reference else 2  # the thesis grids print one decimal
+                bp = T.best_pairs(runs, alg, envs=envs, statuses=self.statuses, decimals=dec)
+                if bp.pairs.empty:
+                    raise Skip("no finished run with a score yet")
+                stem = f"{fslug}-best-{alg}"
+                md = self._write_table(bp, stem, heading=bp.title + suffix)
+                if self.thesis is not None:
+                    try:
+                        ref = T.thesis_best_pairs(alg, self.thesis.path)
+                        md += self._write_table(ref, f"{stem}-thesis", level=5)
+                    except (ValueError, RunFileError) as e:
+                        self.skip(f"thesis comparison of {bp.title}", str(e))
+                return md
+            self.add(f"{sweep}: best pairs {algorithm_name(alg)}{suffix}", sec, make)
+
+    # -- figures of grids
+    def _plan_grid_figures(self, sweep, sec, sres, units, fslug, suffix):
+        envs = sorted({e for _, e in units}, key=sort_key_env)
+        for env in envs:
+            for param, family in FAMILIES.items():
+                algs = [a for a in family if (a, env) in units]
+                if not algs:
+                    continue
+                runs = pd.concat([units[(a, env)] for a in algs])
+                names = " and ".join(algorithm_name(a) for a in algs)
+                fam = "-".join(algs)
+                for by in (param, "beta_ub"):
+                    what = f"{sweep}: reward curves of {names} / {env_name(env)} for each {param_label(by)}{suffix}"
+                    if not sres.reference:
+                        self.add(what, sec, self._curves_item(sres, runs, by,
+                                                              f"{fslug}-curves-{fam}-{env}-{_slug(by)}",
+                                                              what.split(": ", 1)[1]))
+                    what = f"{sweep}: sensitivity of {names} / {env_name(env)} to {param_label(by)}{suffix}"
+                    self.add(what, sec, self._sensitivity_item(runs, by, algs, env,
+                                                               f"{fslug}-sensitivity-{fam}-{env}-{_slug(by)}",
+                                                               what.split(": ", 1)[1]))
+                for a in algs if not sres.reference else []:
+                    what = f"{sweep}: action histograms of {algorithm_name(a)} / {env_name(env)}{suffix}"
+                    self.add(what, sec, self._histogram_item(sres, units[(a, env)], a, env, param,
+                                                             f"{fslug}-histograms-{a}-{env}", what.split(": ", 1)[1]))
+
+    def _metrics_of(self, sres: Results, runs: pd.DataFrame) -> pd.DataFrame:
+        if sres.reference:
+            raise Skip("the thesis reference holds only the grid tables (no per-epoch metrics)")
+        m = sres.metrics
+        m = m[m["run"].isin(list(runs["run"]))]
+        if m.empty:
+            raise Skip("no per-epoch metrics (metrics.parquet) yet")
+        return m
+
+    def _curves_item(self, sres, runs, by, stem, heading):
+        def make():
+            m = self._metrics_of(sres, runs)
+            try:
+                fig = F.plot_curves(runs, m, by, panels="algorithm", statuses=self.statuses)
+            except ValueError as e:
+                raise Skip(str(e)) from None
+            return self._write_figure(fig, stem, heading[0].upper() + heading[1:])
+        return make
+
+    def _sensitivity_item(self, runs, by, algs, env, stem, heading):
+        def make():
+            try:
+                fig = F.plot_sensitivity(runs, by, algorithms=algs, env=env, statuses=self.statuses)
+            except ValueError as e:
+                raise Skip(str(e)) from None
+            return self._write_figure(fig, stem, heading[0].upper() + heading[1:])
+        return make
+
+    def _histogram_item(self, sres, unit, alg, env, param, stem, heading):
+        def make():
+            if sres.reference:
+                raise Skip("the thesis reference holds no action histograms")
+            h = sres.select(run=list(unit["run"])).histograms
+            if h.empty:
+                raise Skip("no action histograms (histograms.parquet) yet")
+            cells = T.grid_table(unit, alg, env, param, statuses=self.statuses).cells.dropna(subset=["mean"])
+            if cells.empty:
+                raise Skip("no finished run with a score yet")
+            beta = cells.sort_values("mean", ascending=False)["beta_ub"].iloc[0]
+            try:
+                fig = F.plot_histograms(unit, h, param, beta_ub=beta, statuses=self.statuses)
+            except ValueError as e:
+                raise Skip(str(e)) from None
+            return self._write_figure(fig, stem, f"{heading[0].upper() + heading[1:]} at the best "
+                                                 f"{param_label('beta_ub')} = {fmt_value(beta)}")
+        return make
+
+    # -- benchmark and replay
+    def _plan_benchmark(self, sweep, sec, sres, envs, slug):
+        runs = sres.runs
+        for env in envs:
+            er = runs[runs["env"] == env]
+            algs = sorted(er["algorithm"].dropna().unique(), key=sort_key_algorithm)
+            what = f"{sweep}: performance benchmark / {env_name(env)}"
+            if len(algs) < 2:
+                continue
+            multi = [a for a in algs if T.varying_fields(er[er["algorithm"] == a])]
+            if multi:
+                self.skip(what, f"{', '.join(algorithm_name(a) for a in multi)} ran several hyperparameter settings "
+                                "here; a benchmark needs one setting per strategy")
+                continue
+
+            def make(er=er, env=env):
+                m = self._metrics_of(sres, er)
+                fig = F.plot_curves(er, m, "algorithm", statuses=self.statuses)
+                return self._write_figure(fig, f"{slug}-benchmark-{env}", f"Performance benchmark in the "
+                                                                         f"{env_name(env)} environment")
+            self.add(what, sec, make)
+
+    def _plan_replay(self, sweep, sec, sres, slug):
+        runs = sres.runs
+        if "online_fraction" not in runs or runs["online_fraction"].nunique() < 2:
+            return
+        for alg in sorted(runs["algorithm"].dropna().unique(), key=sort_key_algorithm):
+            ar = runs[runs["algorithm"] == alg]
+            if ar["online_fraction"].nunique() < 2:
+                continue
+            what = f"{sweep}: prioritized replay study of {algorithm_name(alg)}"
+
+            def make(ar=ar, alg=alg):
+                m = self._metrics_of(sres, ar)
+                fig = F.plot_curves(ar, m, "online_fraction", panels="env", statuses=self.statuses,
+                                    title=f"Reward of {algorithm_name(alg)} for different prioritized replay buffers "
+                                          "(α: online fraction of each batch)")
+                return self._write_figure(fig, f"{slug}-replay-{alg}", f"Reward of {algorithm_name(alg)} for "
+                                                                       "different prioritized replay buffers")
+            self.add(what, sec, make)
+
+    # -- index and summary
+    def _index(self) -> str:
+        res = self.res
+        now = datetime.datetime.now().isoformat(timespec="seconds")
+        counted = "finished runs" if self.statuses == T.FINISHED else "finished, running and interrupted runs"
+        lines = [f"# Report: {res.path}", "",
+                 f"Written by `sweep report` on {now}: {self.n_tables} tables, {self.n_figures} figures. "
+                 f"Tables and figures count {counted}; failed runs never count. Scores are the mean of "
+                 "the last five evaluations of a run; a cell marked † has fewer seeds than planned.", "",
+                 "## Runs", "", _status_table(res), ""]
+        if res.problems:
+            lines += [f"{len(res.problems)} runs or files need attention:", ""]
+            lines += [f"- `{p}`" for p in res.problems[:50]]
+            if len(res.problems) > 50:
+                lines.append(f"- ... and {len(res.problems) - 50} more")
+            lines.append("")
+        if self.thesis is not None:
+            lines += ["## Comparison with the thesis", "", f"> {ERRATUM_7}", "",
+                      "Each grid and best-pair table below is followed by the thesis's table in the same "
+                      "layout and, for grids, the difference reproduced − thesis.", ""]
+        for title, parts in self.sections.items():
+            lines += [f"## {title}", ""] + parts
+        if self.skipped:
+            lines += ["## Skipped", ""] + [f"- {n}: {r}" for n, r in self.skipped] + [""]
+        return "\n".join(lines)
+
+    def summary_text(self) -> str:
+        lines = [self.res.summary(max_problems=10)]
+        if self.thesis is not None:
+            lines.append("Note: " + re.sub(r"\*\*", "", ERRATUM_7))
+        lines.append(f"wrote {self.n_tables} tables and {self.n_figures} figures to {self.out} "
+                     f"(index: {self.out / 'index.md'})")
+        if self.skipped:
+            lines.append(f"skipped {len(self.skipped)}:")
+            lines += [f"  {n}: {r}" for n, r in self.skipped]
+        return "\n".join(lines)
+
+
+def _status_table(res: Results) -> str:
+    from .load import STATUSES
+    counts = res.runs.groupby(["sweep", "status"]).size().unstack(fill_value=0)
+    cols = [s for s in STATUSES if s in counts.columns]
+    head = ["sweep", "runs" if not res.reference else "cells"] + cols
+    rows = [[f"`{s}`", str(int(counts.loc[s].sum()))] + [str(int(counts.loc[s, c])) for c in cols]
+            for s in counts.index]
+    return "\n".join(T._md_row(r) for r in [head, ["---"] + ["---:"] * (len(head) - 1)] + rows)
+
+
+def _slug(s: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.]+", "-", str(s)).strip("-") or "results"

@@ -1,0 +1,159 @@
+"""analysis.load: a run, a sweep, a root of sweeps; scores, statuses, problems; bad input."""
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+import analysis
+from agents import schema
+from analysis import RunFileError
+
+import analysis_data as ad
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    return ad.small_results(tmp_path_factory.mktemp("results"))
+
+
+def test_import_does_not_load_torch():
+    code = "import sys, analysis, analysis.report; assert 'torch' not in sys.modules, 'torch imported'; print('ok')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
+
+
+def test_root_loads_every_sweep_with_known_scores(root):
+    res = analysis.load(root)
+    runs = res.runs
+    assert set(runs["sweep"]) == {"grid", "benchmark", "replay"}
+    assert runs["run"].is_unique
+    # every config field is a column, with the RunConfig names
+    for col in ("env", "algorithm", "seed", "preset", "beta_ub", "delta", "lambda_", "online_fraction", "epochs"):
+        assert col in runs.columns
+    fin = runs[(runs["status"] == "finished") & (runs["sweep"] == "grid")]
+    for r in fin.itertuples():
+        value = r.lambda_ if r.algorithm == "oac_reptrick" else r.delta
+        assert r.score == pytest.approx(ad.known_score(r.algorithm, r.env, r.beta_ub, value, r.seed))
+        assert r.evals == 6 and r.epoch == 30
+    # metrics: one row per epoch and run, a categorical run key shared with runs
+    assert isinstance(res.metrics["run"].dtype, pd.CategoricalDtype)
+    assert set(res.metrics["run"].unique()) <= set(runs["run"])
+    assert list(res.metrics.columns) == ["run"] + schema.METRICS_SCHEMA.names
+    one = res.metrics[res.metrics["run"] == fin["run"].iloc[0]]
+    assert list(one["epoch"]) == list(range(1, 31))
+
+
+def test_unfinished_failed_and_pending_runs_are_named(root):
+    res = analysis.load(root / "grid")
+    st = res.runs.set_index("run_id")["status"]
+    failed = ad.run_id(ad.make_config("oac", "cartpole", 1, 8, 10))
+    running = ad.run_id(ad.make_config("oac", "ant", 1, 0, 0.1))
+    absent = ad.run_id(ad.make_config("ngoac", "ant", 1, 8, 10))
+    assert (st[failed], st[running], st[absent]) == ("failed", "running", "pending")
+    text = "\n".join(res.problems)
+    assert f"{failed}: failed at epoch 12 of 30: CUDA out of memory" in text
+    assert f"{running}: running at epoch 17 of 30 (unfinished)" in text
+    assert f"{absent}: pending (not started)" in text
+    assert len(res.problems) == 3
+    summary = res.summary()
+    assert "1 pending, 1 running, 45 finished, 1 failed" in summary and "CUDA out of memory" in summary
+
+
+def test_single_run_dir_and_select(root):
+    rid = ad.run_id(ad.make_config("ngoac", "cartpole", 0, 8, 10))
+    res = analysis.load(root / "grid" / rid)
+    assert list(res.runs["run_id"]) == [rid] and res.runs["sweep"].iloc[0] == "grid"
+    assert len(res.metrics) == 30
+    whole = analysis.load(root)
+    sel = whole.select(sweep="grid", algorithm=["oac", "ngoac"], env="cartpole")
+    assert set(sel.runs["algorithm"]) == {"oac", "ngoac"} and len(sel.runs) == 16
+    assert set(sel.metrics["run"].unique()) <= set(sel.runs["run"])
+    failed = ad.run_id(ad.make_config("oac", "cartpole", 1, 8, 10))
+    assert sel.problems == [p for p in whole.problems if failed in p] and len(sel.problems) == 1
+    with pytest.raises(KeyError, match="no column 'nope'"):
+        whole.select(nope=1)
+
+
+def test_histograms_load_on_demand(root):
+    res = analysis.load(root / "grid")
+    assert "histograms" not in res.__dict__
+    h = res.histograms
+    assert list(h.columns) == ["run"] + schema.HISTOGRAM_SCHEMA.names
+    assert set(h["source"]) == set(schema.HIST_SOURCES)
+    sub = res.select(algorithm="oac", env="cartpole")
+    assert set(sub.histograms["run"].unique()) <= set(sub.runs["run"])
+
+
+def test_root_skips_the_thesis_reference(tmp_path):
+    ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0], [1.0], [0]))
+    (tmp_path / "thesis").mkdir()
+    (tmp_path / "thesis" / "reference.json").write_text("{}")
+    res = analysis.load(tmp_path)
+    assert set(res.runs["sweep"]) == {"s"}
+
+
+# ----------------------------------------------------------------------------- bad input
+def test_missing_empty_and_foreign_folders(tmp_path):
+    with pytest.raises(RunFileError, match="no such results folder"):
+        analysis.load(tmp_path / "nope")
+    with pytest.raises(RunFileError, match="no runs found"):
+        analysis.load(tmp_path)
+    (tmp_path / "photos").mkdir()
+    (tmp_path / "photos" / "cat.jpg").write_bytes(b"\xff\xd8")
+    (tmp_path / "notes.txt").write_text("hello")
+    with pytest.raises(RunFileError, match=f"{tmp_path}: no runs found"):
+        analysis.load(tmp_path)
+    with pytest.raises(RunFileError, match="not a folder"):
+        analysis.load(tmp_path / "notes.txt")
+
+
+def _one_sweep(tmp_path, n=3):
+    return ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0], [0.1, 1.0, 10.0], [0]))
+
+
+def test_corrupt_parquet_names_the_file(tmp_path):
+    sweep = _one_sweep(tmp_path)
+    bad = sorted(sweep.iterdir())[1] / schema.METRICS
+    bad.write_bytes(b"PAR1 this is not parquet")
+    with pytest.raises(RunFileError, match=f"{bad}: corrupt Parquet file"):
+        analysis.load(sweep)
+    res = analysis.load(sweep, strict=False)  # lenient: the run stays, without metrics
+    assert any(str(bad) in p and "left out" in p for p in res.problems)
+    key = res.runs.set_index("run_id").loc[bad.parent.name, "run"]
+    assert key not in set(res.metrics["run"]) and res.metrics["run"].nunique() == 2
+    # its score falls back on the one status.json recorded
+    assert res.runs.set_index("run_id").loc[bad.parent.name, "score"] == pytest.approx(
+        schema.read_json(bad.parent / schema.STATUS)["score"])
+
+
+def test_foreign_parquet_columns_name_the_file(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    sweep = _one_sweep(tmp_path)
+    bad = sorted(sweep.iterdir())[0] / schema.HISTOGRAMS
+    pq.write_table(pa.table({"foo": [1, 2]}), bad)
+    res = analysis.load(sweep)
+    with pytest.raises(RunFileError, match=f"{bad}: columns .* missing"):
+        res.histograms
+    bad_m = sorted(sweep.iterdir())[2] / schema.METRICS
+    pq.write_table(pa.table({"epoch": ["a", "b"]}), bad_m)
+    with pytest.raises(RunFileError, match=str(bad_m)):
+        analysis.load(sweep)
+
+
+def test_corrupt_json_names_the_file(tmp_path):
+    sweep = _one_sweep(tmp_path)
+    run = sorted(p for p in sweep.iterdir() if p.is_dir())[0]
+    (run / schema.STATUS).write_text("{not json")
+    with pytest.raises(RunFileError, match=f"{run / schema.STATUS}: corrupt JSON"):
+        analysis.load(sweep)
+    (run / schema.STATUS).write_text('{"status": "exploded"}')
+    with pytest.raises(RunFileError, match="status 'exploded' is not one of"):
+        analysis.load(sweep)
+    (run / schema.STATUS).unlink()
+    assert analysis.load(sweep).runs.set_index("run_id").loc[run.name, "status"] == "unknown"
+    (sweep / schema.SWEEP_MANIFEST).write_text("[]")
+    with pytest.raises(RunFileError, match="not a sweep manifest"):
+        analysis.load(sweep)

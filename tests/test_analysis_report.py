@@ -1,0 +1,181 @@
+"""Figures and `sweep report`: every figure written and non-empty, the index page, what was
+skipped and why, the thesis beside reproduced numbers, TOML targets and bad input."""
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+
+import analysis
+from analysis import figures as F
+from analysis import report
+
+import analysis_data as ad
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    return ad.small_results(tmp_path_factory.mktemp("results"))
+
+
+@pytest.fixture(scope="module")
+def res(root):
+    return analysis.load(root)
+
+
+def run_report(argv, capsys):
+    p = argparse.ArgumentParser(prog="sweep report")
+    report.add_arguments(p)
+    rc = report.main(p.parse_args(argv))
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_t_quantiles():
+    assert F.t975(1) == pytest.approx(12.706) and F.t975(4) == pytest.approx(2.776)
+    assert F.t975(120) == pytest.approx(1.980, abs=2e-3) and np.isnan(F.t975(0))
+
+
+def test_curve_stats_mean_and_band(res):
+    sel = res.select(sweep="benchmark", algorithm="sac_bangbang")
+    st = F.curve_stats(sel.runs, sel.metrics, "algorithm")
+    last = st[st["epoch"] == 30].iloc[0]
+    assert last["n"] == 3 and last["mean"] == pytest.approx(103.0)  # scores 100, 101, 102 -> last eval +2
+    assert last["ci95"] == pytest.approx(F.t975(2) * 1.0 / np.sqrt(3))
+    assert last["env_steps"] == 30 * 32 * 8
+
+
+def _drawn(fig):
+    return sum(len(ax.lines) + len(ax.patches) + len(ax.collections) for ax in fig.axes)
+
+
+def test_figures_draw_what_they_are_asked(res, tmp_path):
+    g = res.select(sweep="grid", env="cartpole", algorithm=["oac", "ngoac"])
+    fig = F.plot_curves(g.runs, g.metrics, "delta", panels="algorithm")
+    assert [ax.get_title() for ax in fig.axes] == ["OAC", "NGOAC"]
+    assert [len(ax.lines) for ax in fig.axes] == [2, 2]
+    assert fig.axes[0].get_legend().get_title().get_text() == "δ"
+    fig = F.plot_sensitivity(g.runs, "delta", algorithms=["oac", "ngoac"], env="cartpole")
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["0.1", "10"]
+    fig = F.plot_histograms(g.runs, g.histograms, "delta", algorithm="oac", beta_ub=8)
+    assert len(fig.axes) == 4 and _drawn(fig) > 0
+    # OAC with delta = 10 explores at the bounds: the outer bins of its exploration panel are high
+    bars = [p.get_height() for p in fig.axes[1].patches if hasattr(p, "get_height")][:40]
+    assert bars[0] > 0.3 and bars[-1] > 0.3
+    files = F.save_figure(fig, tmp_path / "h")
+    assert [f.name for f in files] == ["h.png", "h.pdf"] and all(f.stat().st_size > 1000 for f in files)
+    with pytest.raises(ValueError, match="no histograms"):
+        F.plot_histograms(g.runs.iloc[0:0], g.histograms, "delta")
+
+
+def test_report_writes_every_table_and_figure(root, capsys):
+    out = root / "rep"
+    rc, stdout, err = run_report([str(root), "--out", str(out), "--no-progress"], capsys)
+    assert rc == 0, err
+    figs = sorted(p.name for p in (out / "figures").iterdir())
+    expect = []
+    for env in ("cartpole", "ant"):
+        for fam, ps in (("oac-ngoac", ("delta", "beta-ub")), ("oac_reptrick", ("lambda", "beta-ub"))):
+            for p in ps:
+                expect += [f"grid-curves-{fam}-{env}-{p}", f"grid-sensitivity-{fam}-{env}-{p}"]
+        expect += [f"grid-histograms-{a}-{env}" for a in ("oac", "ngoac", "oac_reptrick")]
+    expect += ["benchmark-benchmark-cartpole", "replay-replay-oac"]
+    assert figs == sorted(f"{s}.{x}" for s in expect for x in ("png", "pdf"))
+    for f in (out / "figures").iterdir():
+        assert f.stat().st_size > 1000, f
+    tables = sorted(p.name for p in (out / "tables").iterdir())
+    stems = [f"grid-grid-{a}-{e}" for a in ("oac", "ngoac", "oac_reptrick") for e in ("cartpole", "ant")] + \
+        [f"grid-best-{a}" for a in ("oac", "ngoac", "oac_reptrick")]
+    assert tables == sorted(f"{s}.{x}" for s in stems for x in ("md", "tex", "csv"))
+    index = (out / "index.md").read_text()
+    for s in expect:
+        assert f"![" in index and f"(figures/{s}.png)" in index and f"(figures/{s}.pdf)" in index
+    assert "| β_UB \\ δ | 0.1 | 10 |" in index and "† fewer seeds than planned" in index
+    assert "failed at epoch 12 of 30: CUDA out of memory" in index
+    assert "## Skipped" in index
+    # what was skipped, and why, is printed
+    assert "wrote 9 tables and 24 figures" in stdout
+    assert "grid: performance benchmark / Cartpole: OAC, NGOAC, OAC-RepTrick ran several" in stdout
+    assert "replay: grid tables, best pairs and their figures, α = 0: no strategy ran a grid" in stdout
+    # the report folder is not mistaken for runs afterwards
+    assert set(analysis.load(root).runs["sweep"]) == {"grid", "benchmark", "replay"}
+
+
+def test_report_without_histograms_or_metrics_says_why(tmp_path, capsys):
+    sweep = ad.make_sweep(tmp_path, "nohist", ad.grid("oac", ["cartpole"], [0, 1], [0.1, 1.0], [0]), histograms=False)
+    rc, stdout, _ = run_report([str(sweep), "--no-progress"], capsys)
+    assert rc == 0
+    assert "nohist: action histograms of OAC / Cartpole: no action histograms (histograms.parquet) yet" in stdout
+    assert (sweep / "report" / "index.md").exists()
+    for d in sweep.iterdir():
+        if d.is_dir() and d.name != "report":
+            (d / "metrics.parquet").unlink()
+    rc, stdout, _ = run_report([str(sweep), "--no-progress"], capsys)
+    assert "no per-epoch metrics (metrics.parquet) yet" in stdout
+
+
+def test_report_beside_the_thesis(root, capsys):
+    out = root / "rep-thesis"
+    rc, stdout, _ = run_report([str(root / "grid"), "--out", str(out), "--thesis", "--tables-only", "--no-progress"],
+                               capsys)
+    assert rc == 0 and "grid: figures: --tables-only" in stdout and not (out / "figures").exists()
+    assert "differ in reward scale (erratum 7)" in stdout
+    index = (out / "index.md").read_text()
+    assert "**The environments differ in reward scale (erratum 7).**" in index
+    assert "Thesis: Mean rewards of OAC in the Cartpole environment (cf. Table C.2)" in index
+    assert "Difference (reproduced − thesis): Mean rewards of OAC in the Cartpole environment" in index
+    assert "Best hyperparameter pairs of OAC (Table 5.2, as printed)" in index
+    diff = (out / "tables" / "grid-grid-oac-cartpole-diff.csv").read_text().splitlines()
+    rebuilt = analysis.grid_table(analysis.load(root / "grid").runs, "oac", "cartpole")
+    thesis = analysis.grid_table(analysis.load(analysis.THESIS_DIR).runs, "oac", "cartpole")
+    first = diff[1].split(",")  # beta_ub 0, delta 0.1
+    assert float(first[5]) == pytest.approx(rebuilt.mean.loc[0, 0.1] - thesis.mean.loc[0, 0.1])
+
+
+def test_report_of_the_thesis_itself(tmp_path, capsys):
+    out = tmp_path / "thesis-report"
+    rc, stdout, _ = run_report([str(analysis.THESIS_DIR), "--out", str(out), "--no-progress"], capsys)
+    assert rc == 0
+    assert "wrote 12 tables and 12 figures" in stdout  # 9 grids, 3 best pairs; sensitivity of the cell means
+    assert "thesis: reward curves, action histograms, benchmark and replay figures: the thesis reference " \
+        "holds only its tables (no per-epoch metrics, no histograms)" in stdout
+    assert "skipped 1:" in stdout
+    text = (out / "tables" / "thesis-best-oac_reptrick.md").read_text()
+    assert "| 5= | 32 | 0.01 | 467.7 |" in text and "| 5= | 64 | 10 | 467.7 |" in text
+
+
+def test_report_of_a_sweep_file(root, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "results").symlink_to(root, target_is_directory=True)
+    toml = tmp_path / "replay.toml"
+    toml.write_text('name = "replay"\n')
+    assert report.resolve_target(toml) == Path("results/replay")
+    rc, stdout, _ = run_report([str(toml), "--no-progress"], capsys)
+    assert rc == 0 and "wrote 0 tables and 1 figures" in stdout
+    (tmp_path / "bad.toml").write_text("title = 'x'\n")
+    rc, _, err = run_report([str(tmp_path / "bad.toml")], capsys)
+    assert rc == 1 and "no `name` key" in err
+
+
+def test_report_errors_name_the_file(tmp_path, capsys):
+    rc, _, err = run_report([str(tmp_path)], capsys)
+    assert rc == 1 and f"sweep report: error: {tmp_path}: no runs found" in err
+    sweep = ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0, 1], [1.0], [0]))
+    bad = sorted(d for d in sweep.iterdir() if d.is_dir())[0] / "metrics.parquet"
+    bad.write_bytes(b"garbage")
+    rc, _, err = run_report([str(sweep)], capsys)
+    assert rc == 1 and f"{bad}: corrupt Parquet file" in err
+    rc, stdout, _ = run_report([str(sweep), "--lenient", "--no-progress"], capsys)
+    assert rc == 0 and str(bad) in stdout
+
+
+def test_sweep_cli_runs_report(root, capsys):
+    from launcher import cli
+    if "report" not in cli.COMMANDS:
+        pytest.skip("`report` is not registered in launcher/cli.py COMMANDS")
+    rc = cli.main(["report", str(root / "replay"), "--no-progress"])
+    assert rc == 0 and "wrote" in capsys.readouterr().out
