@@ -11,12 +11,28 @@ the training code (and never imports torch).
     analysis.plot_histograms(res.runs, res.histograms, "delta", algorithm="oac", env="cartpole")
     thesis = analysis.load(analysis.THESIS_DIR)          # the thesis's own numbers, same API
 
+Sensitivity (analysis.sensitivity) and statistics over seeds and tasks (analysis.stats):
+
+    analysis.importance(res.runs, "oac", "cartpole")     # fANOVA: delta, beta_ub, interaction
+    analysis.robustness(res.runs, "oac", "cartpole")     # share of cells within 10% of the best
+    t = analysis.sensitivity_table(res.runs)             # every grid; importance_frame(t), robustness_frame(t)
+    analysis.describe_sensitivity(t), analysis.plot_importance(t), analysis.plot_robustness(res.runs)
+    m = analysis.score_matrix(bench.runs)                # strategy -> (runs, tasks), min-max per env
+    analysis.interval_estimates(m.scores, analysis.iqm)  # IQM, 95% stratified bootstrap CIs
+    analysis.interval_estimates({"oac": (m.scores["ngoac"], m.scores["oac"])},
+                                analysis.probability_of_improvement)
+    analysis.performance_profile(m.scores)               # plot_interval_estimates, plot_performance_profiles
+
 `sweep report` (analysis.report) writes all of them into a folder with an index page.
 """
 from agents.schema import RunFileError
 
 from .figures import curve_stats, plot_curves, plot_histograms, plot_sensitivity, save_figure
 from .load import STATUSES, THESIS_DIR, Results, load
+from .sensitivity import (describe_sensitivity, importance, importance_frame, plot_importance, plot_robustness,
+                          robustness, robustness_frame, sensitivity_table)
+from .stats import (ScoreMatrix, interval_estimates, iqm, performance_profile, plot_interval_estimates,
+                    plot_performance_profiles, probability_of_improvement, score_matrix)
 from .tables import (BestPairs, GridTable, best_pairs, difference, grid_table, thesis_best_pairs, to_csv,
                      to_latex, to_markdown)
 
@@ -25,4 +41,8 @@ __all__ = [
     "grid_table", "best_pairs", "thesis_best_pairs", "difference", "GridTable", "BestPairs",
     "to_markdown", "to_latex", "to_csv",
     "plot_curves", "plot_sensitivity", "plot_histograms", "curve_stats", "save_figure",
+    "importance", "robustness", "sensitivity_table", "importance_frame", "robustness_frame", "describe_sensitivity",
+    "plot_importance", "plot_robustness",
+    "iqm", "probability_of_improvement", "interval_estimates", "performance_profile", "score_matrix", "ScoreMatrix",
+    "plot_interval_estimates", "plot_performance_profiles",
 ]

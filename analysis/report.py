@@ -11,7 +11,12 @@ and best-pair tables (5.2, 5.3, C.1) as Markdown, LaTeX and CSV; reward curves f
 delta, lambda and beta_UB (Figures 5.5, 5.7, 5.11, 5.13, C.1 to C.10); sensitivity plots
 (5.6, 5.10, 5.12, 5.14 to 5.16); action histograms (5.8, 5.9, C.6); the benchmark of all
 strategies (5.2 to 5.4) and the prioritized-replay study (5.17 to 5.19, D.1 to D.3), as
-PNG and PDF. DIR/index.md shows them all and lists what was skipped and why. Tables and
+PNG and PDF. A "Sensitivity" section per sweep of grids gives the fANOVA importance of δ
+or λ and of β_UB and the share of cells near the best cell (analysis.sensitivity), in a
+table, two figures and a paragraph of plain words; a "Statistics" section per benchmark
+sweep gives IQMs with stratified bootstrap CIs, the probability of improvement of NGOAC
+over each strategy and performance profiles (analysis.stats, after Agarwal et al. 2021).
+DIR/index.md shows them all and lists what was skipped and why. Tables and
 figures count finished runs only (unless --include-unfinished); cells short of seeds are
 marked †. With --thesis, each grid and best-pair table gets the thesis's table beside it
 and the difference (reproduced − thesis).
@@ -27,11 +32,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 import pandas as pd
 
 from agents.schema import RunFileError
 
 from . import figures as F
+from . import sensitivity as SE
+from . import stats as ST
 from . import tables as T
 from .load import THESIS_DIR, Results, load
 from .names import GRID_PARAM, algorithm_name, env_name, fmt_value, param_label, sort_key_algorithm, sort_key_env
@@ -44,6 +52,9 @@ ERRATUM_7 = (
     "below is reproduced − thesis in each environment's own reward units.")
 
 UNFINISHED = ("finished", "running", "interrupted")
+# The statistics need this many scored runs of every strategy in every environment.
+MIN_RUNS = 3
+BOOTSTRAP_REPS = 2000
 # Grid families drawn together: OAC beside NGOAC over delta (Figures 5.11, 5.13), RepTrick alone over lambda.
 FAMILIES = {"delta": ("oac", "ngoac"), "lambda_": ("oac_reptrick",)}
 
@@ -148,6 +159,22 @@ class Report:
         links = " · ".join(f"[{x}](tables/{stem}.{x})" for x in ("md", "tex", "csv"))
         return f"{'#' * level} {heading or table.title}\n\n{md}\n{links}\n\n"
 
+    def _write_frame(self, frame: pd.DataFrame, stem: str, heading: str, *, csv: pd.DataFrame | None = None,
+                     level: int = 4) -> str:
+        """A table of strings (index: first column) as Markdown and LaTeX, and `csv` (its numbers;
+        default the table itself) as CSV, with the index as first column where it has a name."""
+        d = self.out / "tables"
+        d.mkdir(parents=True, exist_ok=True)
+        md = _frame_markdown(frame)
+        (d / f"{stem}.md").write_text(f"{heading}\n\n{md}")
+        (d / f"{stem}.tex").write_text(_frame_latex(frame, heading, f"tab:{stem}"))
+        numbers = csv if csv is not None else frame
+        numbers.to_csv(d / f"{stem}.csv", index=numbers.index.name is not None, float_format="%.10g")
+        self.files += [d / f"{stem}.{x}" for x in ("md", "tex", "csv")]
+        self.n_tables += 1
+        links = " · ".join(f"[{x}](tables/{stem}.{x})" for x in ("md", "tex", "csv"))
+        return f"{'#' * level} {heading}\n\n{md}\n{links}\n\n"
+
     def _write_figure(self, fig, stem: str, heading: str) -> str:
         files = F.save_figure(fig, self.out / "figures" / stem)
         self.files += files
@@ -229,6 +256,7 @@ class Report:
                 self.skip(f"{sweep}: grid tables, best pairs and their figures{suffix}",
                           "no strategy ran a grid of β_UB × δ or λ here")
             self._plan_best_pairs(sweep, sec, units, fslug, suffix)
+            self._plan_sensitivity(sweep, sec, sres, units, fslug, suffix)
             if self.figures:
                 self._plan_grid_figures(sweep, sec, sres, units, fslug, suffix)
         if not self.figures:
@@ -239,6 +267,8 @@ class Report:
         else:
             self._plan_benchmark(sweep, sec, sres, envs, slug)
             self._plan_replay(sweep, sec, sres, slug)
+        if not sres.reference:
+            self._plan_statistics(sweep, sec, sres, slug)
 
     # -- tables
     def _grid_item(self, unit, alg, env, stem, suffix):
@@ -284,6 +314,130 @@ class Report:
                         self.skip(f"thesis comparison of {bp.title}", str(e))
                 return md
             self.add(f"{sweep}: best pairs {algorithm_name(alg)}{suffix}", sec, make)
+
+    # -- sensitivity of grids
+    def _plan_sensitivity(self, sweep, sec, sres, units, fslug, suffix):
+        grids = {k: u for k, u in units.items() if k[0] in GRID_PARAM}
+        if not grids:
+            return
+        runs = pd.concat(list(grids.values()))
+        what = f"{sweep}: sensitivity (fANOVA importance and robustness){suffix}"
+
+        def make():
+            table = SE.sensitivity_table(runs, statuses=self.statuses)
+            for r in table[table["note"] != ""].itertuples():
+                self.skip(f"{sweep}: sensitivity of {algorithm_name(r.algorithm)} / {env_name(r.env)}{suffix}", r.note)
+            if (table["note"] != "").all():
+                raise Skip("no grid allows an importance estimate")
+            ok = table[table["note"] == ""]
+            source = "the thesis's tables" if sres.reference else "these grids"
+            pct = f"{SE.THRESHOLD:.0%}"
+            md = [SE.describe_sensitivity(ok, source=source), "",
+                  "*Importance* is the share of the variance of a grid's cell means (over seeds) that one "
+                  "hyperparameter explains on its own: functional ANOVA (fANOVA, Hutter et al. 2014) with every "
+                  "cell of the grid weighted equally, computed exactly from the complete grid; the *interaction* "
+                  f"is the rest (with the seed noise of the cell means). A cell is *within {pct} of the best* "
+                  f"when its mean ≥ best − {SE.THRESHOLD:g} × |best|; the *spread* is the standard deviation of "
+                  "the cell means, in reward units.", ""]
+            md.append(self._write_frame(SE.importance_frame(ok), f"{fslug}-importance",
+                                        f"Hyperparameter importance (fANOVA){suffix}", csv=table))
+            md.append(self._write_frame(SE.robustness_frame(ok), f"{fslug}-robustness",
+                                        f"Cells within {pct} of the best cell{suffix}", csv=table))
+            if self.figures:
+                md.append(self._write_figure(SE.plot_importance(ok), f"{fslug}-importance",
+                                             f"Hyperparameter importance{suffix}"))
+                md.append(self._write_figure(SE.plot_robustness(runs, statuses=self.statuses),
+                                             f"{fslug}-robustness", f"Robustness{suffix}"))
+            return "\n".join(md) + "\n"
+        self.add(what, f"Sensitivity: {sec}", make)
+
+    # -- statistics of benchmarks
+    def _plan_statistics(self, sweep, sec, sres, slug):
+        runs = sres.runs
+        algs = sorted(runs["algorithm"].dropna().unique(), key=sort_key_algorithm)
+        if len(algs) < 2:
+            return
+        what = f"{sweep}: statistics over seeds and environments"
+        multi = [a for a in algs if any(T.varying_fields(g) for _, g in runs[runs["algorithm"] == a].groupby("env"))]
+        if multi:
+            self.skip(what, f"{', '.join(algorithm_name(a) for a in multi)} ran several hyperparameter settings here; "
+                            "the statistics compare one setting per strategy")
+            return
+        section = f"Statistics: {sec}"
+
+        def matrix() -> ST.ScoreMatrix:
+            try:
+                m = ST.score_matrix(runs, statuses=self.statuses)
+            except ValueError as e:
+                raise Skip(str(e)) from None
+            few = [f"{algorithm_name(a)} has {n} on {env_name(e)}" for a, ns in m.runs.items()
+                   for e, n in zip(m.tasks, ns) if n < MIN_RUNS]
+            if few:
+                raise Skip(f"too few scored runs ({'; '.join(few)}); the interval estimates need at least "
+                           f"{MIN_RUNS} runs of every strategy in every environment")
+            return m
+
+        def iqm_item():
+            m = matrix()
+            est = ST.interval_estimates(m.scores, ST.iqm, reps=BOOTSTRAP_REPS)
+            envs = ", ".join(env_name(e) for e in m.tasks)
+            bounds = "; ".join(f"{env_name(e)} {lo:.1f} to {hi:.1f}" for e, (lo, hi) in m.bounds.items())
+            frame = pd.DataFrame({
+                "IQM": [f"{r.estimate:.3f}" for r in est.itertuples()],
+                "95% CI": [f"[{r.low:.3f}, {r.high:.3f}]" for r in est.itertuples()],
+                "runs": [str(r.runs) for r in est.itertuples()]},
+                index=pd.Index([algorithm_name(k) for k in est.index], name="strategy"))
+            md = [f"Tasks: {envs} ({len(m.tasks)} environment{'s' if len(m.tasks) > 1 else ''}); the runs of a "
+                  "task are its seeds. Scores are normalized per environment by min-max over all runs of this "
+                  f"comparison (0: the worst run of any strategy, 1: the best; raw bounds {bounds}). The "
+                  "interquartile mean (IQM) is the mean of the middle 50% of all runs' normalized scores; its 95% "
+                  f"confidence interval is the percentile interval of {BOOTSTRAP_REPS} stratified bootstrap "
+                  "resamples (runs drawn with replacement within each environment), as Agarwal et al. (2021, "
+                  "\"Deep RL at the Edge of the Statistical Precipice\") and their rliable library recommend.", ""]
+            md.append(self._write_frame(frame, f"{slug}-stats-iqm", "Interquartile mean with 95% stratified "
+                                        "bootstrap confidence intervals", csv=est.rename_axis("algorithm")))
+            if self.figures:
+                md.append(self._write_figure(ST.plot_interval_estimates(est), f"{slug}-stats-iqm",
+                                             "IQM of the normalized score"))
+            return "\n".join(md) + "\n"
+
+        def poi_item():
+            m = matrix()
+            if "ngoac" not in m.scores:
+                raise Skip("no NGOAC runs to compare the other strategies with")
+            pairs = {a: (m.scores["ngoac"], m.scores[a]) for a in m.scores if a != "ngoac"}
+            est = ST.interval_estimates(pairs, ST.probability_of_improvement, reps=BOOTSTRAP_REPS)
+            frame = pd.DataFrame({
+                "P(NGOAC > X)": [f"{r.estimate:.3f}" for r in est.itertuples()],
+                "95% CI": [f"[{r.low:.3f}, {r.high:.3f}]" for r in est.itertuples()]},
+                index=pd.Index([algorithm_name(k) for k in est.index], name="X"))
+            md = ["P(NGOAC > X) is the probability that a run of NGOAC scores higher than a run of X in the same "
+                  "environment (ties count half: the Mann-Whitney U statistic over the number of pairs), averaged "
+                  "over the environments; 0.5 means neither is better. It compares runs within an environment "
+                  "only, so it does not depend on the normalization. The 95% intervals resample the runs of both "
+                  "strategies independently within each environment.", ""]
+            md.append(self._write_frame(frame, f"{slug}-stats-improvement", "Probability of improvement of NGOAC",
+                                        csv=est.drop(columns="tasks").rename_axis("other")))
+            if self.figures:
+                md.append(self._write_figure(
+                    ST.plot_interval_estimates(est, xlabel="P(NGOAC > X)", reference=0.5,
+                                               title="Probability of improvement of NGOAC over each strategy "
+                                                     "(95% stratified bootstrap CIs)"),
+                    f"{slug}-stats-improvement", "Probability of improvement of NGOAC"))
+            return "\n".join(md) + "\n"
+
+        def profile_item():
+            m = matrix()
+            prof = ST.performance_profile(m.scores, np.linspace(0, 1, 101), reps=BOOTSTRAP_REPS)
+            return ("For each normalized score τ, the fraction of runs (all environments, each weighted equally) "
+                    "that score above τ, with 95% pointwise stratified bootstrap bands: a curve above another "
+                    "is better everywhere.\n\n"
+                    + self._write_figure(ST.plot_performance_profiles(prof), f"{slug}-stats-profiles",
+                                         "Performance profiles"))
+        self.add(f"{what}: interquartile mean", section, iqm_item)
+        self.add(f"{what}: probability of improvement", section, poi_item)
+        if self.figures:
+            self.add(f"{what}: performance profiles", section, profile_item)
 
     # -- figures of grids
     def _plan_grid_figures(self, sweep, sec, sres, units, fslug, suffix):
@@ -445,6 +599,23 @@ def _status_table(res: Results) -> str:
     rows = [[f"`{s}`", str(int(counts.loc[s].sum()))] + [str(int(counts.loc[s, c])) for c in cols]
             for s in counts.index]
     return "\n".join(T._md_row(r) for r in [head, ["---"] + ["---:"] * (len(head) - 1)] + rows)
+
+
+def _frame_markdown(frame: pd.DataFrame) -> str:
+    head = [frame.index.name or ""] + [str(c) for c in frame.columns]
+    rows = [[str(i)] + [str(v) for v in r] for i, r in zip(frame.index, frame.values)]
+    lines = [T._md_row(head), T._md_row(["---"] + ["---:"] * len(frame.columns))] + [T._md_row(r) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _frame_latex(frame: pd.DataFrame, caption: str, label: str) -> str:
+    out = [r"\begin{table}[htbp]", r"\centering", r"\begin{tabular}{l" + "r" * len(frame.columns) + "}",
+           r"\toprule", " & ".join(T._tex(c) for c in [frame.index.name or ""] + list(frame.columns)) + r" \\",
+           r"\midrule"]
+    out += [" & ".join(T._tex(v) for v in [i] + list(r)) + r" \\" for i, r in zip(frame.index, frame.values)]
+    out += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{T._tex(caption)}}}", rf"\label{{{label}}}",
+            r"\end{table}"]
+    return "\n".join(out) + "\n"
 
 
 def _slug(s: str) -> str:

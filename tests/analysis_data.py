@@ -142,3 +142,28 @@ def small_results(root: Path) -> Path:
     replay = [make_config("oac", "cartpole", s, 1.0, 1.0, online_fraction=f) for f in (0.0, 0.5) for s in (0, 1)]
     make_sweep(root, "replay", replay, score=lambda c: 400.0 + 10 * c["online_fraction"] + c["seed"])
     return root
+
+
+# ----------------------------------------------------------------------------- sensitivity and statistics
+def grid_runs(score: Callable[[float, float, int], float], algorithm: str = "oac", env: str = "cartpole",
+              betas: Iterable[float] = (0, 1, 2, 4, 8), values: Iterable[float] = (0.1, 1, 10, 100),
+              seeds: Iterable[int] = (0, 1, 2)):
+    """A `runs` DataFrame (no files) of a finished (beta_ub x delta or lambda_) grid whose run
+    scores are score(beta_ub, value, seed): for the importance and robustness tests."""
+    import pandas as pd
+    p = PARAM_OF.get(algorithm, "delta")
+    rows = [dict(run=f"g/{algorithm}_{env}_{b:g}_{v:g}_{s}", status="finished", score=float(score(b, v, s)), seeds=1,
+                 algorithm=algorithm, env=env, seed=s, beta_ub=float(b), **{p: float(v)})
+            for b in betas for v in values for s in seeds]
+    return pd.DataFrame(rows)
+
+
+def benchmark_results(root: Path, name: str = "bench", envs: Iterable[str] = ("cartpole", "ant"),
+                      algorithms: Iterable[str] = ("sac", "oac", "ngoac"), seeds: Iterable[int] = (0, 1, 2, 3),
+                      score: Callable[[dict], float] | None = None, epochs: int = 25, **kw) -> Path:
+    """A benchmark sweep: every strategy at one setting on every environment, several seeds.
+    Default scores: the environment's base, +10 per strategy in `algorithms` order, + seed."""
+    algorithms = list(algorithms)
+    score = score or (lambda c: ENV_BASE.get(c["env"], 100.0) + 10.0 * algorithms.index(c["algorithm"]) + c["seed"])
+    cfgs = [make_config(a, e, s, 1.0, 1.0, epochs=epochs) for e in envs for a in algorithms for s in seeds]
+    return make_sweep(root, name, cfgs, score=score, histograms=False, **kw)

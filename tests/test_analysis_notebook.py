@@ -28,5 +28,9 @@ def test_notebook_runs_on_generated_results(tmp_path, monkeypatch):
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
     assert "67 runs in 3 sweep(s)" in text and "6 grid tables" in text
+    assert "grid: sensitivity of 6 grids" in text                       # fANOVA importance and robustness
+    assert "benchmark: statistics over 1 environment(s) ['cartpole']" in text   # IQM, P(NGOAC > X), profiles
+    md = "".join(o["data"].get("text/markdown", "") for o in outputs if "data" in o)
+    assert "Sensitivity of the thesis's grids" in md and "the thesis's tables support the claim" in md
     kinds = [k for o in outputs for k in o.get("data", {})]
-    assert kinds.count("image/png") >= 10 and "text/markdown" in kinds
+    assert kinds.count("image/png") >= 15 and "text/markdown" in kinds

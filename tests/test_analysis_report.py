@@ -8,6 +8,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import analysis
@@ -83,13 +84,15 @@ def test_report_writes_every_table_and_figure(root, capsys):
             for p in ps:
                 expect += [f"grid-curves-{fam}-{env}-{p}", f"grid-sensitivity-{fam}-{env}-{p}"]
         expect += [f"grid-histograms-{a}-{env}" for a in ("oac", "ngoac", "oac_reptrick")]
-    expect += ["benchmark-benchmark-cartpole", "replay-replay-oac"]
+    expect += ["benchmark-benchmark-cartpole", "replay-replay-oac", "grid-importance", "grid-robustness",
+               "benchmark-stats-iqm", "benchmark-stats-improvement", "benchmark-stats-profiles"]
     assert figs == sorted(f"{s}.{x}" for s in expect for x in ("png", "pdf"))
     for f in (out / "figures").iterdir():
         assert f.stat().st_size > 1000, f
     tables = sorted(p.name for p in (out / "tables").iterdir())
     stems = [f"grid-grid-{a}-{e}" for a in ("oac", "ngoac", "oac_reptrick") for e in ("cartpole", "ant")] + \
-        [f"grid-best-{a}" for a in ("oac", "ngoac", "oac_reptrick")]
+        [f"grid-best-{a}" for a in ("oac", "ngoac", "oac_reptrick")] + \
+        ["grid-importance", "grid-robustness", "benchmark-stats-iqm", "benchmark-stats-improvement"]
     assert tables == sorted(f"{s}.{x}" for s in stems for x in ("md", "tex", "csv"))
     index = (out / "index.md").read_text()
     for s in expect:
@@ -98,7 +101,10 @@ def test_report_writes_every_table_and_figure(root, capsys):
     assert "failed at epoch 12 of 30: CUDA out of memory" in index
     assert "## Skipped" in index
     # what was skipped, and why, is printed
-    assert "wrote 9 tables and 24 figures" in stdout
+    assert "## Sensitivity: Sweep `grid`" in index and "## Statistics: Sweep `benchmark`" in index
+    assert "| SAC-Bang-Bang | 1.000 | [1.000, 1.000] |" in index     # P(NGOAC > SAC-Bang-Bang): 450+ vs 100+
+    assert "wrote 13 tables and 29 figures" in stdout
+    assert "grid: statistics over seeds and environments: OAC, NGOAC, OAC-RepTrick ran several" in stdout
     assert "grid: performance benchmark / Cartpole: OAC, NGOAC, OAC-RepTrick ran several" in stdout
     assert "replay: grid tables, best pairs and their figures, α = 0: no strategy ran a grid" in stdout
     # the report folder is not mistaken for runs afterwards
@@ -140,10 +146,19 @@ def test_report_of_the_thesis_itself(tmp_path, capsys):
     out = tmp_path / "thesis-report"
     rc, stdout, _ = run_report([str(analysis.THESIS_DIR), "--out", str(out), "--no-progress"], capsys)
     assert rc == 0
-    assert "wrote 12 tables and 12 figures" in stdout  # 9 grids, 3 best pairs; sensitivity of the cell means
+    # 9 grids, 3 best pairs, importance and robustness; sensitivity plots of the cell means, importance, robustness
+    assert "wrote 14 tables and 14 figures" in stdout
     assert "thesis: reward curves, action histograms, benchmark and replay figures: the thesis reference " \
         "holds only its tables (no per-epoch metrics, no histograms)" in stdout
     assert "skipped 1:" in stdout
+    index = (out / "index.md").read_text()
+    assert "## Sensitivity: Thesis reference" in index
+    assert "| Ant | 0.83 | 0.02 | 0.15 | 0.26 | 0.25 | 0.49 |" in index   # OAC's delta dominates, NGOAC's does not
+    assert "| Cartpole | 18/48 (38%) | 472.5 (β_UB 8, δ 1) | 173.6 | 33/48 (69%) |" in index
+    assert "the thesis's tables support the claim that NGOAC is less sensitive" in index
+    assert "(figures/thesis-importance.png)" in index and "(figures/thesis-robustness.png)" in index
+    csv = (out / "tables" / "thesis-importance.csv").read_text().splitlines()
+    assert csv[0].startswith("algorithm,env,param,importance_param,importance_beta_ub,interaction")
     text = (out / "tables" / "thesis-best-oac_reptrick.md").read_text()
     assert "| 5= | 32 | 0.01 | 467.7 |" in text and "| 5= | 64 | 10 | 467.7 |" in text
 
@@ -179,3 +194,33 @@ def test_sweep_cli_runs_report(root, capsys):
         pytest.skip("`report` is not registered in launcher/cli.py COMMANDS")
     rc = cli.main(["report", str(root / "replay"), "--no-progress"])
     assert rc == 0 and "wrote" in capsys.readouterr().out
+
+
+def test_report_statistics_of_a_benchmark(tmp_path, capsys):
+    sweep = ad.benchmark_results(tmp_path, "bench")      # SAC < OAC < NGOAC by 10 on Cartpole and Ant, 4 seeds
+    rc, stdout, _ = run_report([str(sweep), "--no-progress"], capsys)
+    assert rc == 0 and "wrote 2 tables and 5 figures" in stdout      # 2 benchmark curves, 3 statistics figures
+    index = (sweep / "report" / "index.md").read_text()
+    assert "## Statistics: Sweep `bench`" in index and "Tasks: Cartpole, Ant (2 environments)" in index
+    assert "min-max over all runs of this comparison" in index and "raw bounds Cartpole 400.0 to 423.0" in index
+    # normalized NGOAC scores are (20..23)/23 on both tasks: the IQM keeps 21, 21, 22, 22
+    iqm = pd.read_csv(sweep / "report" / "tables" / "bench-stats-iqm.csv", index_col=0)
+    assert iqm.loc["ngoac", "estimate"] == pytest.approx(21.5 / 23)
+    assert iqm.loc["sac", "estimate"] == pytest.approx(1.5 / 23)
+    assert iqm.loc["ngoac", "low"] <= iqm.loc["ngoac", "estimate"] <= iqm.loc["ngoac", "high"]
+    assert list(iqm["runs"]) == [8, 8, 8]
+    assert "| SAC | 1.000 | [1.000, 1.000] |" in index and "| OAC | 1.000 | [1.000, 1.000] |" in index
+    for stem in ("bench-stats-iqm", "bench-stats-improvement", "bench-stats-profiles"):
+        assert (sweep / "report" / "figures" / f"{stem}.png").stat().st_size > 1000
+
+
+def test_report_statistics_need_enough_runs_and_ngoac(tmp_path, capsys):
+    few = ad.benchmark_results(tmp_path, "few", seeds=(0, 1))
+    rc, stdout, _ = run_report([str(few), "--no-progress", "--tables-only"], capsys)
+    assert rc == 0 and "few: statistics over seeds and environments: interquartile mean: too few scored runs " \
+        "(SAC has 2 on Cartpole; SAC has 2 on Ant;" in stdout
+    assert "need at least 3 runs of every strategy in every environment" in stdout
+    no_ng = ad.benchmark_results(tmp_path, "nong", algorithms=("sac", "oac"), envs=("cartpole",))
+    rc, stdout, _ = run_report([str(no_ng), "--no-progress", "--tables-only"], capsys)
+    assert "probability of improvement: no NGOAC runs to compare the other strategies with" in stdout
+    assert "wrote 1 tables and 0 figures" in stdout
