@@ -1,0 +1,68 @@
+"""Run a sweep: train every run of the sweep file that is not finished yet, locally (a pool
+of worker processes) or as SLURM job arrays. Run it again on the same file and it skips the
+finished runs, continues the interrupted ones from their checkpoints and, after a value
+was added to an axis, runs only the new runs. Failed runs are left alone unless
+--retry-failed (which reruns only them)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import add_common, error
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_common(p)
+    p.add_argument("--backend", choices=("local", "slurm"), default="local",
+                   help="local: worker processes on this machine (default); slurm: job arrays through submitit")
+    p.add_argument("--workers", metavar="N", type=int, default=None,
+                   help="local: worker processes (default: one per core)")
+    p.add_argument("--threads", metavar="T", type=int, default=1,
+                   help="local: torch threads per worker (default: 1)")
+    p.add_argument("--retry-failed", action="store_true", help="rerun the failed runs only")
+    p.add_argument("--wait", action="store_true", help="slurm: wait until the jobs are done")
+    p.add_argument("--no-progress", action="store_true", help="local: no progress bars, one line per run")
+
+
+def main(args: argparse.Namespace) -> int:
+    from launcher import api
+    from launcher.sweepfile import SweepError, load_sweep
+    try:
+        sweep = load_sweep(args.file)
+        if args.backend == "local":
+            print(f"sweep {sweep.name}: {len(sweep.runs)} runs planned; results in "
+                  f"{args.results / sweep.name}", flush=True)
+        summary = api.run(sweep, args.backend, args.workers, args.results, args.retry_failed, args.threads,
+                          progress=not args.no_progress)
+    except SweepError as e:
+        return error("run", e)
+    where = f" --results {args.results}" if str(args.results) != "results" else ""
+    again = f"sweep run {args.file}{where}"
+    if summary.left_to_jobs:
+        print(f"{len(summary.left_to_jobs)} runs are queued or running as SLURM jobs already: left to them")
+    if summary.failed_left:
+        print(f"{summary.failed_left} failed runs left alone (`{again} --retry-failed` reruns them; "
+              f"`sweep status {args.file}{where}` shows why they failed)")
+    if not summary.todo:
+        print(f"nothing to run: {summary.finished_before}/{summary.planned} runs finished")
+        return 1 if summary.failed_left else 0
+    if args.backend == "slurm":
+        for sub in summary.submissions:
+            print(f"submitted job array {sub['array_id']} ({len(sub['jobs'])} runs)")
+        print(f"follow it with: sweep status {args.file}{where}; stop it with: sweep cancel {args.file}{where}")
+        if args.wait:
+            table = api.wait(sweep, args.results)
+            print(api.status_text(sweep, args.results))
+            return 0 if (table["state"] == "finished").all() else 1
+        return 0
+    rep = summary.local
+    print(f"sweep {sweep.name}: {len(rep.finished)} finished, {len(rep.failed)} failed, "
+          f"{len(rep.interrupted)} interrupted, {len(rep.not_started)} not started in {rep.seconds:.0f} s")
+    if rep.stopped:
+        print(f"stopped: continue with `{again}` (interrupted runs continue from their checkpoints)")
+        return 3
+    if rep.failed:
+        print(f"`sweep status {args.file}{where}` shows why runs failed; `{again} --retry-failed` reruns them",
+              file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,23 @@
+"""Show how far a sweep is: counts and a table of finished / running / pending / failed
+runs, each failure's reason and traceback, the local sweep's processes and the SLURM
+job ids and states. Works from any shell (it reads the results folder)."""
+from __future__ import annotations
+
+import argparse
+
+from . import add_common, emit, error
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_common(p)
+    p.add_argument("--all", action="store_true", help="print every run, also of a long sweep")
+
+
+def main(args: argparse.Namespace) -> int:
+    from launcher.api import status_text
+    from launcher.sweepfile import SweepError, load_sweep
+    try:
+        emit(status_text(load_sweep(args.file), args.results, show_all=args.all))
+    except SweepError as e:
+        return error("status", e)
+    return 0

@@ -1,0 +1,329 @@
+"""Sweep files: a name, a base run config and grid axes, expanded into runs.
+
+A sweep file is TOML:
+
+    name = "oac-cartpole-grid"                  # the results folder: results/<name>/
+    description = "Table C.2: OAC on Cartpole"  # optional
+
+    [base]                                      # every run: a preset plus RunConfig fields
+    preset = "thesis"
+    env = "cartpole"
+    algorithm = "oac"
+
+    [grid]                                      # axes: their cartesian product makes the runs
+    delta = [0.1, 1, 10, 100, 200, 1000]        # any RunConfig field, a list of values
+    beta_ub = [0, 1, 2, 4, 8, 16, 32, 64]       # (a single value fixes the field)
+    seeds = 5                                   # a count (seeds 0..4) or a list [0, 3, 7]
+
+    [slurm]                                     # one job's resources (SLURM backend)
+    time_min = 1440
+    cpus_per_task = 8
+
+A sweep that is not one product (the performance benchmark: each strategy at its own best
+pair) writes several `[[grid]]` tables instead of one `[grid]`; the sweep is the union of
+their products. `lambda` may be written for the field `lambda_`. `seeds` may also sit in
+`[base]` (then it applies to every grid that sets no seeds of its own).
+
+The runs of a sweep are resolved configs: the preset's values (with its per-environment
+entries for the run's env), then `[base]`, then the run's axis values, each overriding the
+one before (so a sub-grid may change what [base] sets). Two keys for one field in one
+table (`seed` and `seeds`, `lambda` and `lambda_`) are an error. Every value is
+validated by agents.config.make_config, and every error names the file, the place in it
+(`grid.delta[2]`), the field and the value. Nothing here imports torch.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from agents.config import (BUILTIN_ENVS, ENV_PRESETS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, coerce,
+                           make_config, run_id, suggest)
+
+TOP_LEVEL_KEYS = ("name", "description", "base", "grid", "slurm")
+ALIASES = {"lambda": "lambda_", "seeds": "seed"}  # what a sweep file may write -> the RunConfig field
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+class SweepError(ValueError):
+    """A sweep file that cannot be expanded, or a results folder it cannot use."""
+
+
+class Run(NamedTuple):
+    """One planned run: its stable identity (agents.config.run_id) and resolved config."""
+    run_id: str
+    config: RunConfig
+
+
+# ----------------------------------------------------------------------------- [slurm]
+@dataclass(frozen=True)
+class SlurmResources:
+    """What one job (one run) asks SLURM for. Keys of the sweep file's [slurm] table."""
+    partition: str | None = None          # None: the cluster's default partition
+    time_min: int = 60                    # time limit of one job; a run that needs longer is requeued
+    cpus_per_task: int = 1                # also the run's torch threads
+    mem_gb: float | None = None           # None: the cluster's default (DefMemPerCPU)
+    gpus_per_node: int = 0
+    array_parallelism: int = 256          # array tasks running at once (over all arrays of a sweep)
+    signal_delay_s: int = 90              # SIGUSR2 this long before the time limit: save and requeue
+    max_num_timeout: int = 3              # requeues after a time limit (preemptions do not count)
+    qos: str | None = None
+    account: str | None = None
+    constraint: str | None = None
+    exclude: str | None = None
+    setup: tuple[str, ...] = ()           # shell lines run before the job (module load ...)
+    additional_parameters: dict[str, Any] = field(default_factory=dict)  # any other sbatch option
+
+    def executor_parameters(self) -> dict[str, Any]:
+        """The parameters of submitit.AutoExecutor.update_parameters for one job."""
+        p: dict[str, Any] = dict(timeout_min=self.time_min, cpus_per_task=self.cpus_per_task,
+                                 slurm_array_parallelism=self.array_parallelism,
+                                 slurm_signal_delay_s=self.signal_delay_s)
+        if self.gpus_per_node:
+            p["gpus_per_node"] = self.gpus_per_node
+        if self.mem_gb is not None:
+            p["mem_gb"] = self.mem_gb
+        for name in ("partition", "qos", "account", "constraint", "exclude"):
+            if getattr(self, name) is not None:
+                p[f"slurm_{name}"] = getattr(self, name)
+        if self.setup:
+            p["slurm_setup"] = list(self.setup)
+        if self.additional_parameters:
+            p["slurm_additional_parameters"] = dict(self.additional_parameters)
+        return p
+
+
+_SLURM_KINDS = {  # key: (check, what it must be)
+    "partition": (lambda v: isinstance(v, str) and v != "", "a partition name"),
+    "time_min": (lambda v: _int(v) and v > 0, "a positive integer (minutes)"),
+    "cpus_per_task": (lambda v: _int(v) and v > 0, "a positive integer"),
+    "mem_gb": (lambda v: _number(v) and v > 0, "a positive number (GB)"),
+    "gpus_per_node": (lambda v: _int(v) and v >= 0, "an integer >= 0"),
+    "array_parallelism": (lambda v: _int(v) and v > 0, "a positive integer"),
+    "signal_delay_s": (lambda v: _int(v) and v > 0, "a positive integer (seconds)"),
+    "max_num_timeout": (lambda v: _int(v) and v >= 0, "an integer >= 0"),
+    "qos": (lambda v: isinstance(v, str), "a string"),
+    "account": (lambda v: isinstance(v, str), "a string"),
+    "constraint": (lambda v: isinstance(v, str), "a string"),
+    "exclude": (lambda v: isinstance(v, str), "a string"),
+    "setup": (lambda v: isinstance(v, list) and all(isinstance(s, str) for s in v), "a list of shell lines"),
+    "additional_parameters": (lambda v: isinstance(v, dict) and all(
+        isinstance(x, (str, int, float, bool)) for x in v.values()), "a table of sbatch options"),
+}
+
+
+def _int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _slurm(table: Any, file: str) -> SlurmResources:
+    if not isinstance(table, dict):
+        raise SweepError(f"{file}: slurm: expected a table [slurm], got {table!r}")
+    for key, value in table.items():
+        if key not in _SLURM_KINDS:
+            raise SweepError(f"{file}: slurm: unknown key {key!r}{suggest(key, _SLURM_KINDS)}; "
+                             f"known keys: {', '.join(_SLURM_KINDS)}")
+        check, what = _SLURM_KINDS[key]
+        if not check(value):
+            raise SweepError(f"{file}: slurm.{key} = {value!r}: expected {what}")
+    values = dict(table)
+    if "setup" in values:
+        values["setup"] = tuple(values["setup"])
+    return SlurmResources(**values)
+
+
+# ----------------------------------------------------------------------------- the sweep
+@dataclass(frozen=True)
+class Sweep:
+    """A loaded sweep file: its planned runs (grid order, no duplicates) and resources."""
+    name: str
+    file: Path
+    description: str
+    runs: tuple[Run, ...]
+    slurm: SlurmResources
+    sha256: str                      # of the file's bytes
+    varying: tuple[str, ...]         # the config fields whose value differs between runs
+
+    def __len__(self) -> int:
+        return len(self.runs)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read, validate and expand a sweep file. Raises SweepError (naming the file, the
+    place, the field and the value) for anything wrong; writes nothing."""
+    path = Path(path)
+    file = str(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise SweepError(f"{file}: no such sweep file") from None
+    except OSError as e:
+        raise SweepError(f"{file}: cannot read it ({e.strerror})") from None
+    try:
+        doc = tomllib.loads(data.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise SweepError(f"{file}: not valid TOML: {e}") from None
+
+    for key in doc:
+        if key not in TOP_LEVEL_KEYS:
+            raise SweepError(f"{file}: unknown key {key!r}{suggest(key, TOP_LEVEL_KEYS)}; "
+                             f"a sweep file has {', '.join(TOP_LEVEL_KEYS)}")
+    name = doc.get("name")
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise SweepError(f"{file}: name = {name!r}: a sweep needs a name made of letters, digits, '.', '_' "
+                         "and '-' (it names the results folder)")
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        raise SweepError(f"{file}: description = {description!r}: expected a string")
+    base = doc.get("base", {})
+    if not isinstance(base, dict):
+        raise SweepError(f"{file}: base: expected a table [base], got {base!r}")
+    if "grid" not in doc:
+        raise SweepError(f"{file}: no [grid]: a sweep needs at least one axis (e.g. seeds = 5)")
+    grids = doc["grid"]
+    if isinstance(grids, dict):
+        grids, labels = [grids], ["grid"]
+    elif isinstance(grids, list) and all(isinstance(g, dict) for g in grids):
+        labels = [f"grid[{i}]" for i in range(len(grids))]
+    else:
+        raise SweepError(f"{file}: grid: expected a table [grid] or tables [[grid]], got {grids!r}")
+    if not grids:
+        raise SweepError(f"{file}: grid is empty: a sweep needs at least one axis (e.g. seeds = 5)")
+
+    runs = _expand(file, base, grids, labels)
+    slurm = _slurm(doc.get("slurm", {}), file)
+    return Sweep(name=name, file=path, description=description, runs=tuple(runs), slurm=slurm,
+                 sha256=hashlib.sha256(data).hexdigest(), varying=_varying(runs))
+
+
+# ----------------------------------------------------------------------------- expansion
+def _fields(table: dict, place: str, file: str) -> dict[str, tuple[str, str, Any]]:
+    """{RunConfig field: (place, key as written, value)}; an unknown key, or two keys that set
+    one field (seed/seeds, lambda/lambda_), is an error."""
+    out: dict[str, tuple[str, str, Any]] = {}
+    valid = sorted(set(FIELD_TYPES) | set(ALIASES))
+    for key, value in table.items():
+        name = ALIASES.get(key, key)
+        if name not in FIELD_TYPES:
+            raise SweepError(f"{file}: {place}: unknown field {key!r}{suggest(key, valid)}")
+        if name in out:
+            raise SweepError(f"{file}: {place}: {out[name][1]!r} and {key!r} both set the field {name!r}; keep one")
+        out[name] = (place, key, value)
+    return out
+
+
+def _axis_values(name: str, key: str, value: Any, where: str) -> list[Any]:
+    """The values of one axis: a list, or a single value that fixes the field. `seeds = N`
+    means seeds 0..N-1. For `hidden` (itself a list) an axis is a list of lists."""
+    if key == "seeds" and _int(value):
+        if value < 1:
+            raise SweepError(f"{where} = {value}: a sweep needs at least one seed")
+        return list(range(value))
+    if not isinstance(value, list):
+        return [value]
+    if FIELD_TYPES[name] == "tuple[int, ...]" and not all(isinstance(v, list) for v in value):
+        return [value]
+    if not value:
+        raise SweepError(f"{where} = []: an axis needs at least one value")
+    return value
+
+
+def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -> list[Run]:
+    base = _fields(base_table, "base", file)
+    base_seeds = base.pop("seed", None)  # `seeds` in [base]: the seed axis of every grid
+    base_values = {name: value for name, (_, _, value) in base.items()}
+    preset_name = base_values.get("preset", "thesis")
+    if not isinstance(preset_name, str) or preset_name not in PRESETS:
+        raise SweepError(f"{file}: base.preset = {preset_name!r}: unknown preset"
+                         f"{suggest(str(preset_name), PRESETS)}; choose one of {', '.join(PRESETS)}")
+    for grid, label in zip(grids, labels):
+        if not grid:
+            raise SweepError(f"{file}: {label} is empty: give it at least one axis (e.g. seeds = 5)")
+    all_axes = [_fields(grid, label, file) for grid, label in zip(grids, labels)]
+    try:  # the base alone must be valid, but for what the axes set
+        _resolve(base_values, {}, f"{file}: base", check_env=True)
+    except SweepError as e:
+        if not any(f"field {name!r}" in str(e) for axes in all_axes for name in axes):
+            raise
+
+    runs: dict[str, Run] = {}
+    for axes, label in zip(all_axes, labels):
+        if base_seeds is not None:
+            axes.setdefault("seed", base_seeds)  # a grid's own seeds win
+        names, value_lists = [], []
+        for name, (place, key, value) in axes.items():
+            checked: list[Any] = []
+            for i, v in enumerate(_axis_values(name, key, value, f"{file}: {place}.{key}")):
+                where = f"{file}: {place}.{key}" + (f"[{i}]" if isinstance(value, list) else "")
+                v = _check_value(base_values, name, v, where)
+                if v in checked:
+                    raise SweepError(f"{where} = {v!r}: the value appears twice in the axis")
+                checked.append(v)
+            names.append(name)
+            value_lists.append(checked)
+        for combo in itertools.product(*value_lists):
+            point = dict(zip(names, combo))
+            where = f"{file}: {label}, the run " + ", ".join(f"{k}={v!r}" for k, v in point.items())
+            cfg = _resolve(base_values, point, where)
+            rid = run_id(cfg)
+            runs.setdefault(rid, Run(rid, cfg))  # sub-grids may overlap: their union
+    return list(runs.values())
+
+
+def _check_value(base: dict[str, Any], name: str, value: Any, where: str) -> Any:
+    """One axis value, checked on its own (type, range) so that its error names its place;
+    returns it coerced. A value that is wrong only with other fields (batch_size >
+    buffer_size) is left to the check of each run."""
+    try:
+        cfg = _resolve(base, {name: value}, where, check_env=name == "env")
+    except SweepError as e:
+        if f"field {name!r}" in str(e) or "unknown environment" in str(e):
+            raise
+        return coerce(name, value)
+    return getattr(cfg, name)
+
+
+def _resolve(base: dict[str, Any], point: dict[str, Any], where: str, check_env: bool = False) -> RunConfig:
+    """The preset's values (with its entries for this run's env), then [base], then the axis values."""
+    values = {**base, **point}
+    preset_name = values.get("preset", "thesis")
+    env = values.get("env", "cartpole")
+    resolved: dict[str, Any] = {"preset": preset_name, "env": env}
+    if isinstance(preset_name, str) and preset_name in PRESETS:
+        resolved.update(PRESETS[preset_name])
+        if isinstance(env, str):
+            resolved.update(ENV_PRESETS.get((preset_name, env), {}))
+    resolved.update(values)
+    try:
+        cfg = make_config(resolved, where=where)
+    except ConfigError as e:
+        raise SweepError(str(e)) from None
+    if check_env:
+        _check_env(cfg.env, where)
+    return cfg
+
+
+def _check_env(env: str, where: str) -> None:
+    if env in BUILTIN_ENVS:
+        return
+    from agents.train import check_env  # imports torch: only for a Gymnasium id
+    try:
+        check_env(env)
+    except ConfigError as e:
+        raise SweepError(f"{where}: {e}") from None
+
+
+def _varying(runs: list[Run]) -> tuple[str, ...]:
+    if len(runs) < 2:
+        return ()
+    first = runs[0].config.to_dict()
+    dicts = [r.config.to_dict() for r in runs]
+    return tuple(k for k in first if any(d[k] != first[k] for d in dicts))

@@ -1,0 +1,419 @@
+"""The launcher without SLURM: sweep files (expansion, identities, every bad input), the
+shipped sweeps, plan / status output, and the local backend on tiny runs (finished
+results, rerun skips, failures and --retry-failed, a new axis value, cancel and Ctrl-C
+with continuation from the checkpoints)."""
+import csv
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from agents import schema
+from agents.config import preset, run_id
+from launcher import SweepError, cancel, load_sweep, plan, plan_text, run, status, status_text
+from launcher.cli import main as sweep
+from launcher.results import local_sweep_running
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = sorted((ROOT / "sweeps").rglob("*.toml"))
+
+TINY = """\
+preset = "laptop"
+env = "cartpole"
+num_envs = 4
+n_steps = 4
+batch_size = 32
+hidden = [32, 32]
+epochs = {epochs}
+warmup_epochs = 2
+eval_interval = {eval_interval}
+eval_episodes = 2
+buffer_size = 2000
+n_mc = 8
+updates_per_step = 1
+checkpoint_interval = 0
+"""
+
+
+def sweep_file(path: Path, name: str, grid: str, epochs: int = 6, eval_interval: int = 2, extra: str = "") -> Path:
+    path.write_text(f'name = "{name}"\n{extra}\n[base]\n{TINY.format(epochs=epochs, eval_interval=eval_interval)}'
+                    f"\n{grid}\n")
+    return path
+
+
+def metrics(run_dir) -> pd.DataFrame:
+    return pd.read_parquet(Path(run_dir) / schema.METRICS)
+
+
+# ----------------------------------------------------------------------------- the shipped sweeps
+EXPECTED_RUNS = {"thesis-oac-grid": 720, "thesis-ngoac-grid": 720, "thesis-reptrick-grid": 480,
+                 "thesis-benchmark": 375, "thesis-replay": 180, "quickstart": 6}
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[str(p.relative_to(ROOT / "sweeps")) for p in SHIPPED])
+def test_every_shipped_sweep_file_loads_and_plans(path, tmp_path):
+    s = load_sweep(path)
+    text = plan_text(s, tmp_path)
+    assert f"{len(s.runs)} runs" in text and len(s.runs) == EXPECTED_RUNS.get(s.name, len(s.runs))
+    assert s.description
+    assert not (tmp_path / s.name).exists()  # plan writes nothing
+    scale = "thesis" if path.parent.name == "thesis" else "laptop"
+    assert {r.config.preset for r in s.runs} == {scale}
+
+
+def test_the_thesis_sweeps_cover_every_experiment():
+    names = {load_sweep(p).name for p in SHIPPED}
+    for study in ("oac-grid", "ngoac-grid", "reptrick-grid", "benchmark", "replay"):
+        assert {f"thesis-{study}", f"laptop-{study}"} <= names
+    oac = load_sweep(ROOT / "sweeps/thesis/oac-grid.toml")
+    assert sorted({r.config.delta for r in oac.runs}) == [0.1, 1, 10, 100, 200, 1000]  # Table 5.1
+    assert sorted({r.config.beta_ub for r in oac.runs}) == [0, 1, 2, 4, 8, 16, 32, 64]
+    assert sorted({r.config.seed for r in oac.runs}) == [0, 1, 2, 3, 4]
+    assert {r.config.num_envs for r in oac.runs if r.config.env == "ant"} == {4096}  # Table B.1
+    rep = load_sweep(ROOT / "sweeps/thesis/reptrick-grid.toml")
+    assert sorted({r.config.lambda_ for r in rep.runs}) == [0.01, 0.1, 1, 10]  # erratum 2
+    replay = load_sweep(ROOT / "sweeps/thesis/replay.toml")
+    assert len({r.config.online_fraction for r in replay.runs}) > 2
+    assert {r.config.algorithm for r in replay.runs} == {"oac", "ngoac", "oac_reptrick"}
+
+
+def test_the_benchmark_uses_the_best_pairs_of_tables_5_2_5_3_c_1():
+    bench = load_sweep(ROOT / "sweeps/thesis/benchmark.toml")
+    cells = {}
+    for r in bench.runs:
+        cells.setdefault((r.config.algorithm, r.config.env), set()).add(r.config.seed)
+    assert set(cells) == {(a, e) for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
+                          for e in ("cartpole", "ant", "humanoid")}
+    assert all(seeds == set(range(25)) for seeds in cells.values())
+    with open(ROOT / "results/thesis/best_pairs.csv") as f:
+        best = [row for row in csv.DictReader(f) if row["rank"] == "1"]
+    for row in best:
+        (cfg,) = {(r.config.beta_ub, r.config.delta if row["param"] == "delta" else r.config.lambda_)
+                  for r in bench.runs if (r.config.algorithm, r.config.env) == (row["algorithm"], row["env"])}
+        assert cfg == (float(row["beta_ub"]), float(row["value"]))
+
+
+def test_quickstart_shows_oac_against_ngoac_across_delta():
+    s = load_sweep(ROOT / "sweeps/quickstart.toml")
+    assert {r.config.algorithm for r in s.runs} == {"oac", "ngoac"}
+    assert len({r.config.delta for r in s.runs}) >= 3 and {r.config.env for r in s.runs} == {"cartpole"}
+    assert "epochs" in (ROOT / "sweeps/quickstart.toml").read_text().split("[grid]")[0]  # not left to the preset
+
+
+# ----------------------------------------------------------------------------- expansion and identity
+def test_expansion_seeds_as_count_or_list_and_scalar_axes(tmp_path):
+    s = load_sweep(sweep_file(tmp_path / "a.toml", "a", '[grid]\nalgorithm = ["oac", "ngoac"]\ndelta = [0.1, 10]\n'
+                                                      "beta_ub = 4\nseeds = 3"))
+    assert len(s.runs) == 2 * 2 * 3 and set(s.varying) == {"algorithm", "delta", "seed"}
+    assert {r.config.seed for r in s.runs} == {0, 1, 2} and {r.config.beta_ub for r in s.runs} == {4.0}
+    s = load_sweep(sweep_file(tmp_path / "b.toml", "b", "[grid]\nseeds = [3, 7]"))
+    assert [r.config.seed for r in s.runs] == [3, 7]
+    (tmp_path / "c.toml").write_text('name = "c"\n[grid]\nlambda = [0.1, 1]\nhidden = [[16], [32, 32]]\n')
+    s = load_sweep(tmp_path / "c.toml")
+    assert {(r.config.lambda_, r.config.hidden) for r in s.runs} == {(0.1, (16,)), (0.1, (32, 32)),
+                                                                     (1.0, (16,)), (1.0, (32, 32))}
+
+
+def test_sub_grids_are_unioned_without_duplicates(tmp_path):
+    s = load_sweep(sweep_file(tmp_path / "u.toml", "u", """
+[[grid]]
+algorithm = ["sac", "sac_bangbang"]
+[[grid]]
+algorithm = "oac"
+delta = [1, 10]
+[[grid]]
+algorithm = "oac"
+delta = 10
+""", extra=""))
+    assert [(r.config.algorithm, r.config.delta) for r in s.runs] == [("sac", 1.0), ("sac_bangbang", 1.0),
+                                                                      ("oac", 1.0), ("oac", 10.0)]
+
+
+def test_layers_preset_then_base_then_axes(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('name = "s"\n[base]\npreset = "thesis"\nseeds = 2\ndelta = 5\n[[grid]]\nenv = ["cartpole", "ant"]\n'
+                    '[[grid]]\nenv = "humanoid"\nalgorithm = "oac"\ndelta = 7\nseeds = [9]\n')
+    s = load_sweep(path)
+    assert len(s.runs) == 5  # base seeds for the first grid, its own for the second
+    assert {(r.config.env, r.config.num_envs) for r in s.runs} == {("cartpole", 512), ("ant", 4096),
+                                                                   ("humanoid", 4096)}  # the preset's per env
+    assert {(r.config.env, r.config.delta, r.config.seed) for r in s.runs if r.config.env != "ant"} == {
+        ("cartpole", 5.0, 0), ("cartpole", 5.0, 1), ("humanoid", 7.0, 9)}
+
+
+def test_run_ids_are_stable_and_derived_from_the_resolved_config(tmp_path):
+    a = load_sweep(sweep_file(tmp_path / "a.toml", "x", "[grid]\ndelta = [0.1, 10]\nalgorithm = ['oac']"))
+    b = load_sweep(sweep_file(tmp_path / "b.toml", "x", "[grid]\nalgorithm = 'oac'\ndelta = [10, 0.1]"))
+    assert {r.run_id for r in a.runs} == {r.run_id for r in b.runs}
+    assert [r.run_id for r in a.runs] == [r.run_id for r in load_sweep(tmp_path / "a.toml").runs]
+    for r in a.runs:
+        assert r.run_id == run_id(r.config)
+    direct = preset("laptop", "cartpole", algorithm="oac", delta=10.0, num_envs=4, n_steps=4, batch_size=32,
+                    hidden=(32, 32), epochs=6, warmup_epochs=2, eval_interval=2, eval_episodes=2,
+                    buffer_size=2000, n_mc=8, updates_per_step=1, checkpoint_interval=0)
+    assert run_id(direct) in {r.run_id for r in a.runs}
+
+
+# ----------------------------------------------------------------------------- bad input
+BAD = {  # name: (file text after the name line, what the one error must say)
+    "unknown field": ("[grid]\ndetla = [1]", ["grid", "'detla'", "did you mean 'delta'"]),
+    "unknown base field": ("[base]\nbeta_up = 1\n[grid]\nseeds = 1", ["base", "'beta_up'", "did you mean 'beta_ub'"]),
+    "wrong type": ("[grid]\ndelta = [1, 'ten']", ["grid.delta[1]", "'delta'", "'ten'", "float"]),
+    "wrong type bool": ("[grid]\nepochs = [true]", ["grid.epochs[0]", "'epochs'", "True"]),
+    "delta <= 0": ("[grid]\ndelta = [1, 0]", ["grid.delta[1]", "'delta'", "0.0", "> 0"]),
+    "negative delta": ("[grid]\ndelta = -1", ["grid.delta", "'delta'", "-1.0"]),
+    "lambda < 0": ("[grid]\nlambda = [0.1, -0.5]", ["grid.lambda[1]", "'lambda_'", "-0.5", ">= 0"]),
+    "online fraction > 1": ("[grid]\nonline_fraction = [0.5, 1.5]", ["grid.online_fraction[1]", "1.5", "[0, 1]"]),
+    "online fraction < 0": ("[grid]\nonline_fraction = [-0.1]", ["grid.online_fraction[0]", "-0.1"]),
+    "zero seeds": ("[grid]\nseeds = 0", ["grid.seeds", "0", "at least one seed"]),
+    "empty seed list": ("[grid]\nseeds = []", ["grid.seeds", "[]", "at least one value"]),
+    "empty axis": ("[grid]\ndelta = []", ["grid.delta", "[]", "at least one value"]),
+    "empty grid": ("[grid]", ["grid is empty"]),
+    "empty sub-grid": ("[[grid]]\nseeds = 1\n[[grid]]", ["grid[1] is empty"]),
+    "no grid": ("[base]\ndelta = 1", ["no [grid]"]),
+    "seed and seeds": ("[grid]\nseeds = 2\nseed = [4]", ["grid", "'seeds'", "'seed'", "both set the field 'seed'"]),
+    "lambda and lambda_": ("[grid]\nlambda = [1]\nlambda_ = [2]", ["'lambda'", "'lambda_'", "both set"]),
+    "seed and seeds in base": ("[base]\nseed = 1\nseeds = 2\n[grid]\ndelta = 1", ["base", "both set the field 'seed'"]),
+    "repeated value": ("[grid]\ndelta = [1, 1.0]", ["grid.delta[1]", "1.0", "twice"]),
+    "unknown top-level key": ("[gird]\ndelta = [1]", ["'gird'", "did you mean 'grid'"]),
+    "unknown slurm key": ("[grid]\nseeds = 1\n[slurm]\ntime = 60", ["slurm", "'time'", "did you mean 'time_min'"]),
+    "bad slurm value": ("[grid]\nseeds = 1\n[slurm]\ntime_min = '1h'", ["slurm.time_min", "'1h'", "minutes"]),
+    "unknown algorithm": ("[grid]\nalgorithm = ['oac', 'ngoak']", ["grid.algorithm[1]", "'ngoak'", "did you mean 'ngoac'"]),
+    "unknown env": ("[grid]\nenv = ['cartpole', 'cartpol']", ["grid.env[1]", "'cartpol'", "unknown environment"]),
+    "unknown preset": ("[base]\npreset = 'laptp'\n[grid]\nseeds = 1", ["base.preset", "'laptp'", "did you mean 'laptop'"]),
+    "combination": ("[base]\nbuffer_size = 100\n[grid]\nbatch_size = [32, 256]",
+                    ["batch_size", "256", "buffer_size = 100"]),
+    "toml syntax": ("[grid]\ndelta = [1, 2", ["not valid TOML"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_sweep_file_gives_one_clear_error_and_launches_nothing(case, tmp_path, capsys):
+    body, expected = BAD[case]
+    path = tmp_path / "bad.toml"
+    path.write_text(f'name = "bad"\n{body}\n')
+    with pytest.raises(SweepError) as e:
+        load_sweep(path)
+    msg = str(e.value)
+    assert msg.startswith(str(path)), msg
+    for part in expected:
+        assert part in msg, (part, msg)
+    assert "\n" not in msg
+    results = tmp_path / "results"
+    assert sweep(["run", str(path), "--results", str(results)]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == f"sweep run: {msg}"
+    assert not results.exists()
+
+
+def test_a_sweep_needs_a_usable_name(tmp_path):
+    path = tmp_path / "n.toml"
+    path.write_text('name = "../escape"\n[grid]\nseeds = 1\n')
+    with pytest.raises(SweepError, match=r"n.toml: name = '../escape'"):
+        load_sweep(path)
+    with pytest.raises(SweepError, match="no such sweep file"):
+        load_sweep(tmp_path / "missing.toml")
+
+
+# ----------------------------------------------------------------------------- local runs
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    """A sweep run once locally (2 workers): OAC and NGOAC finish, a CartPole-v1 run (a
+    Gymnasium env with a discrete action space) fails at make_env."""
+    base = tmp_path_factory.mktemp("local")
+    path = sweep_file(base / "sweep.toml", "local", """
+[[grid]]
+algorithm = ["oac", "ngoac"]
+[[grid]]
+env = "CartPole-v1"
+""")
+    s = load_sweep(path)
+    t0 = time.monotonic()
+    summary = run(s, "local", workers=2, results=base / "results", progress=False)
+    return s, base / "results", summary, time.monotonic() - t0
+
+
+def failed_id(s):
+    return next(r.run_id for r in s.runs if r.config.env == "CartPole-v1")
+
+
+def test_local_run_writes_finished_parquet_results(done):
+    s, results, summary, _ = done
+    assert len(summary.todo) == 3 and sorted(summary.local.finished) == sorted(
+        r.run_id for r in s.runs if r.config.env == "cartpole")
+    assert summary.local.failed == [failed_id(s)]
+    for rid in summary.local.finished:
+        m = metrics(results / "local" / rid)
+        assert list(m["epoch"]) == list(range(1, 7))
+        assert schema.read_json(results / "local" / rid / schema.STATUS)["status"] == "finished"
+    manifest = schema.read_json(results / "local" / schema.SWEEP_MANIFEST)
+    assert manifest["name"] == "local" and [r["run_id"] for r in manifest["runs"]] == [r.run_id for r in s.runs]
+    assert manifest["runs"][0]["config"] == s.runs[0].config.to_dict()
+
+
+def test_running_again_skips_finished_runs_and_leaves_failed_ones(done, tmp_path):
+    s, results, _, _ = done
+    stamps = {p: p.stat().st_mtime_ns for p in (results / "local").rglob("status.json")}
+    t0 = time.monotonic()
+    again = run(s, "local", workers=2, results=results, progress=False)
+    assert again.todo == [] and again.local is None and again.failed_left == 1
+    assert time.monotonic() - t0 < 5
+    assert stamps == {p: p.stat().st_mtime_ns for p in (results / "local").rglob("status.json")}
+
+
+def test_status_table_reports_each_failure_with_its_reason_and_traceback(done, capsys):
+    s, results, _, _ = done
+    table = status(s, results)
+    assert list(table["state"]) == ["finished", "finished", "failed"]
+    row = table.set_index("run_id").loc[failed_id(s)]
+    assert row["reason"].startswith("ValueError: environment 'CartPole-v1' has a non-Box action space")
+    assert Path(row["traceback"]).is_file() and "make_env" in Path(row["traceback"]).read_text()
+    text = status_text(s, results)
+    assert "3 runs: 2 finished, 0 running, 0 pending, 1 failed" in text
+    assert f"{failed_id(s)}: ValueError: environment 'CartPole-v1'" in text and row["traceback"] in text
+    assert sweep(["status", str(s.file), "--results", str(results)]) == 0
+    assert "1 failed" in capsys.readouterr().out
+
+
+def test_plan_shows_the_runs_their_varying_fields_and_what_is_finished(done, capsys):
+    s, results, _, _ = done
+    assert sweep(["plan", str(s.file), "--results", str(results)]) == 0
+    out = capsys.readouterr().out
+    assert "3 runs, 2 already finished, 0 to run, 1 failed" in out
+    assert "varying fields:" in out and "algorithm: oac, ngoac" in out and "env: cartpole, CartPole-v1" in out
+    for r in s.runs:
+        assert r.run_id in out
+
+
+def test_retry_failed_reruns_the_failed_runs_only(done, tmp_path):
+    s, results, _, _ = done
+    copy = tmp_path / "results"
+    shutil.copytree(results, copy)
+    finished = {p: p.stat().st_mtime_ns for p in copy.rglob("status.json")
+                if schema.read_json(p)["status"] == "finished"}
+    summary = run(s, "local", workers=1, results=copy, retry_failed=True, progress=False)
+    assert summary.todo == [failed_id(s)] and summary.local.failed == [failed_id(s)]  # it fails again, for real
+    assert finished == {p: p.stat().st_mtime_ns for p in finished}
+
+
+def test_an_added_axis_value_runs_only_the_new_runs(done, tmp_path):
+    s, results, _, _ = done
+    shutil.copytree(results, tmp_path / "results")
+    path = tmp_path / "sweep.toml"
+    shutil.copy(s.file, path)  # the same file (same content) in another place: the same sweep
+    assert run(load_sweep(path), results=tmp_path / "results", progress=False).todo == []
+    path.write_text(path.read_text().replace('algorithm = ["oac", "ngoac"]', 'algorithm = ["oac", "ngoac", "sac"]'))
+    grown = load_sweep(path)
+    new = [r.run_id for r in grown.runs if r.run_id not in {o.run_id for o in s.runs}]
+    assert len(new) == 1
+    summary = run(grown, "local", workers=1, results=tmp_path / "results", progress=False)
+    assert summary.todo == new and summary.local.finished == new
+    manifest = schema.read_json(tmp_path / "results/local" / schema.SWEEP_MANIFEST)
+    assert len(manifest["runs"]) == 4 and len(manifest["history"]) == 2
+
+
+def test_a_results_folder_of_another_sweep_file_is_refused(done, tmp_path, capsys):
+    s, results, _, _ = done
+    other = sweep_file(tmp_path / "other.toml", "local", "[grid]\ndelta = [3]")  # the same name, another file
+    before = sorted(p.name for p in (results / "local").iterdir())
+    manifest = (results / "local" / schema.SWEEP_MANIFEST).read_text()
+    with pytest.raises(SweepError, match=r"other.toml: the results folder .*local belongs to another sweep file"):
+        run(load_sweep(other), results=results, progress=False)
+    for command in ("run", "plan", "status", "cancel"):
+        assert sweep([command, str(other), "--results", str(results)]) == 2
+        assert "belongs to another sweep file" in capsys.readouterr().err
+    assert sorted(p.name for p in (results / "local").iterdir()) == before
+    assert (results / "local" / schema.SWEEP_MANIFEST).read_text() == manifest
+
+
+def start_sweep(path: Path, results: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "launcher.cli", "run", str(path), "--results", str(results),
+                             "--workers", "1", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+
+
+def wait_for_epoch(s, results, epoch: int, proc, timeout: float = 60) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        table = status(s, results)
+        if (table["state"] == "running").any() and table["epoch"].max() >= epoch:
+            return
+        assert proc.poll() is None, proc.stdout.read()
+        time.sleep(0.2)
+    raise AssertionError("the run did not get going")
+
+
+def test_cancel_stops_a_local_sweep_and_the_runs_continue_from_their_checkpoints(tmp_path):
+    path = sweep_file(tmp_path / "long.toml", "long", "[grid]\nalgorithm = 'sac'", epochs=160, eval_interval=5)
+    s = load_sweep(path)
+    results = tmp_path / "results"
+    proc = start_sweep(path, results)
+    wait_for_epoch(s, results, 10, proc)
+    assert "local: running (pid" in status_text(s, results)
+    done = cancel(s, results, wait_s=30)
+    assert done and "stopped" in done[0]
+    assert proc.wait(timeout=30) == 3
+    assert "stopped" in proc.stdout.read()
+    (row,) = status(s, results).itertuples()
+    assert row.state == "interrupted" and 10 <= row.epoch < 160 and row.note == "continues from its checkpoint"
+    before = metrics(Path(row.run_dir))
+    assert (Path(row.run_dir) / schema.CHECKPOINT).exists()
+    summary = run(s, "local", workers=1, results=results, progress=False)
+    assert summary.local.finished == [row.run_id]
+    after = metrics(Path(row.run_dir))
+    assert list(after["epoch"]) == list(range(1, 161))  # no epoch missing or repeated
+    assert (after["env_steps"].diff().dropna() == 16).all()
+    # continued, not started over: the epochs before the checkpoint kept their wall times
+    kept = before[before["epoch"] <= row.epoch]
+    assert after.head(len(kept))["wall_seconds"].tolist() == kept["wall_seconds"].tolist()
+
+
+def test_ctrl_c_stops_cleanly_and_says_how_to_continue(tmp_path):
+    path = sweep_file(tmp_path / "c.toml", "c", "[grid]\nalgorithm = 'sac'\nseeds = 2", epochs=400,
+                      eval_interval=5)
+    s = load_sweep(path)
+    results = tmp_path / "results"
+    proc = start_sweep(path, results)
+    wait_for_epoch(s, results, 5, proc)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == 3
+    out = proc.stdout.read()
+    assert "stopping" in out and f"continue with `sweep run {path}" in out
+    table = status(s, results)
+    assert sorted(table["state"]) == ["interrupted", "pending"]  # one ran (1 worker), one never started
+    assert not local_sweep_running(results / "c")
+
+
+def test_a_worker_that_dies_gets_its_run_recorded_failed_and_the_others_go_on(tmp_path):
+    path = sweep_file(tmp_path / "d.toml", "d", "[grid]\nalgorithm = 'sac'\nepochs = [400, 6]", eval_interval=5)
+    s = load_sweep(path)
+    results = tmp_path / "results"
+    proc = start_sweep(path, results)
+    wait_for_epoch(s, results, 5, proc)
+    (worker,) = schema.read_json(results / "d" / "local.json")["workers"]
+    os.kill(worker["pid"], signal.SIGKILL)  # e.g. the kernel's out-of-memory killer
+    assert proc.wait(timeout=60) == 1
+    killed, other = status(s, results).itertuples()
+    assert killed.state == "failed" and killed.reason == "the worker process died (exit code -9)"
+    assert other.state == "finished"
+    assert "FAILED" in proc.stdout.read()
+
+
+def test_plan_is_a_table_of_the_runs_and_nothing_is_written(tmp_path):
+    s = load_sweep(sweep_file(tmp_path / "p.toml", "p", "[grid]\ndelta = [0.1, 10]\nseeds = 2"))
+    table = plan(s, tmp_path / "results")
+    assert list(table.columns) == ["run_id", "seed", "delta", "state"] and len(table) == 4  # RunConfig order
+    assert set(table["state"]) == {"pending"} and not (tmp_path / "results").exists()
+
+
+def test_sacct_and_squeue_lines_with_array_ranges_are_read():
+    from launcher.slurm import _parse_states
+    text = "12_0|COMPLETED\n12_1|RUNNING\n12_[2-4,7%2]|PENDING\n13|CANCELLED by 0\n13.batch|CANCELLED\n"
+    assert _parse_states(text) == {"12_0": "COMPLETED", "12_1": "RUNNING", "12_2": "PENDING", "12_3": "PENDING",
+                                   "12_4": "PENDING", "12_7": "PENDING", "13": "CANCELLED"}
