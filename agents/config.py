@@ -93,6 +93,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         epochs=1500, num_envs=32, n_steps=8, updates_per_step=2, batch_size=512, hidden=(256, 256),
         buffer_size=200_000, warmup_epochs=4, lr_actor=3e-4, lr_critic=3e-4, lr_alpha=5e-3, init_alpha=0.1,
         eval_interval=20, eval_episodes=4, checkpoint_interval=100, online_size=8192,
+        n_mc=32,  # Monte-Carlo samples per state: NGOAC's and RepTrick's cost scales with it on a CPU
     ),
 }
 ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
