@@ -54,9 +54,12 @@ def resolve_device(name: str) -> torch.device:
 
 
 # ----------------------------------------------------------------------------- the run
-def train(cfg: RunConfig, run_dir: Path, progress: bool = True) -> dict:
+def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag | None" = None) -> dict:
     """Train `cfg` into `run_dir` (continuing from its checkpoint if there is one) and
-    return the final status (schema.STATUS). Raises after recording a failure."""
+    return the final status (schema.STATUS). Raises after recording a failure.
+
+    The loop stops at the end of an epoch once `stop.requested` is true; without `stop`,
+    train installs its own handlers for SIGTERM, SIGUSR2 and Ctrl-C (stop_signals)."""
     run_dir = Path(run_dir)
     check_env(cfg.env)
     status = _existing_status(run_dir)
@@ -68,7 +71,7 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True) -> dict:
     _write_config(run_dir, cfg, device)
     state = None
     try:
-        with stop_signals() as stop:
+        with (stop_signals() if stop is None else contextlib.nullcontext(stop)) as stop:
             state = _Training(cfg, run_dir, device)
             state.write_status("running")
             state.loop(stop, progress)

@@ -34,15 +34,28 @@ WIDE = 40  # tables longer than this print their head and tail (--all prints eve
 
 
 def status(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
-    """One row per planned run (see results.run_states), with SLURM job ids and states."""
+    """One row per planned run (see results.run_states), with SLURM job ids and states.
+    A [tune] sweep's planned runs are those its trials planned so far (sweep.json)."""
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
+    if sweep.tune is not None:
+        from .tune import study as tune_study
+        return run_states(tune_study.planned(sweep, folder), folder, tune_study.run_jobs(sweep, folder))
     return run_states(sweep, folder, slurm.job_states(folder) if (folder / "slurm_jobs.json").exists() else None)
+
+
+def _planned(sweep: Sweep, results: str | Path) -> Sweep:
+    """The sweep as planned: a [tune] sweep with the runs of its trials."""
+    if sweep.tune is None:
+        return sweep
+    from .tune.study import planned
+    return planned(sweep, sweep_dir(sweep, results))
 
 
 def plan(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
     """The planned runs: run_id, the fields that vary between runs, and their state."""
-    return status(sweep, results)[["run_id", *sweep.varying, "state"]]
+    table = status(sweep, results)
+    return table[["run_id", *_planned(sweep, results).varying, "state"]]
 
 
 # ----------------------------------------------------------------------------- run
@@ -64,6 +77,9 @@ def run(sweep: Sweep, backend: str = "local", workers: int | None = None, result
     """Launch the runs of `sweep` that are not finished: pending and interrupted ones, or
     with retry_failed only the failed ones. Local: returns when they are done (or the sweep
     was stopped). SLURM: returns once the job arrays are submitted."""
+    if sweep.tune is not None:
+        raise SweepError(f"{sweep.file}: a [tune] sweep: its trials choose the runs; run it with "
+                         f"`sweep tune {sweep.file}`")
     if backend not in BACKENDS:
         raise SweepError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     if backend == "slurm" and not slurm.available():
@@ -194,6 +210,7 @@ def plan_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: boo
     """What `sweep plan` prints: the expanded runs, their varying fields, what is done."""
     table = status(sweep, results)
     folder = sweep_dir(sweep, results)
+    sweep = _planned(sweep, results)
     todo = int(table["state"].isin(("pending", "interrupted")).sum())
     lines = [f"sweep {sweep.name} ({sweep.file}): {len(table)} runs, "
              f"{int((table['state'] == 'finished').sum())} already finished, {todo} to run"
@@ -202,9 +219,16 @@ def plan_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: boo
              f"results: {folder}"]
     if sweep.description:
         lines.insert(1, sweep.description)
-    if sweep.varying:
+    if sweep.varying and sweep.tune is None:
         lines.append("varying fields:")
         lines += _values(sweep)
+    if sweep.tune is not None:
+        from .tune.api import trials_text
+        lines[0] = f"sweep {sweep.name} ({sweep.file}): a search ({sweep.tune.describe()}); " \
+                   f"{len(table)} runs planned so far, {int((table['state'] == 'finished').sum())} finished"
+        lines.append("search space:")
+        lines += [f"  {p.describe()}" for p in sweep.tune.params]
+        lines += ["", trials_text(sweep, results, show_all)]
     lines.append("")
     lines.append(_table(table, ["run_id", *sweep.varying, "state"], show_all))
     return "\n".join(lines)
@@ -215,13 +239,14 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     reasons and tracebacks, the local sweep's processes and the SLURM jobs."""
     folder = sweep_dir(sweep, results)
     table = status(sweep, results)
+    sweep = _planned(sweep, results)
     lines = [f"sweep {sweep.name} ({sweep.file}): {_counts(table)}", f"results: {folder}"]
     if local_sweep_running(folder):
         info = read_local(folder)
         lines.append(f"local: running (pid {info.get('pid')} on {info.get('host')}, "
                      f"{len(info.get('workers', []))} workers)")
     has_jobs = table["job_id"].notna().any()
-    if has_jobs:
+    if has_jobs and sweep.tune is None:  # a tune sweep's jobs are workers: its trials' text shows them
         states = table["job_state"].fillna("none").value_counts()
         arrays = sorted({str(j).split("_")[0] for j in table["job_id"].dropna()}, key=int)
         lines.append(f"SLURM: job arrays {', '.join(arrays)}: "
@@ -232,10 +257,15 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     lines += ["", _table(table, columns, show_all)]
     failed = table[table["state"] == "failed"]
     if len(failed):
-        lines += ["", f"failed runs ({len(failed)}; `sweep run --retry-failed` reruns them):"]
+        rerun = ("a trial whose run failed is a result: these params fail" if sweep.tune is not None
+                 else "`sweep run --retry-failed` reruns them")
+        lines += ["", f"failed runs ({len(failed)}; {rerun}):"]
         for _, row in failed.iterrows():
             where = f"traceback: {row['traceback']}" if row["traceback"] else "no traceback"
             if isinstance(row["job_id"], str):
                 where += f"; job {row['job_id']} log: {slurm.job_log(folder, row['job_id'])}"
             lines.append(f"  {row['run_id']}: {row['reason']} ({where})")
+    if sweep.tune is not None:
+        from .tune.api import trials_text
+        lines += ["", trials_text(sweep, results, show_all)]
     return "\n".join(lines)

@@ -16,6 +16,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("launcher.commands.run", "run a sweep file's runs that are not finished, locally or on SLURM"),
     "status": ("launcher.commands.status", "finished / running / pending / failed runs of a sweep, and its jobs"),
     "cancel": ("launcher.commands.cancel", "stop a sweep's local workers or SLURM jobs, keeping their checkpoints"),
+    "tune": ("launcher.commands.tune", "search a sweep file's [tune] space with Optuna (TPE, grid, CMA-ES), locally or on SLURM"),
 }
 
 DESCRIPTION = """\

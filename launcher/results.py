@@ -86,17 +86,19 @@ def check_owner(sweep: Sweep, folder: Path) -> None:
             "with another's: give this sweep another name, or use --results DIR")
 
 
-def write_manifest(sweep: Sweep, folder: Path) -> None:
-    """The plan, as the analysis reads it: the runs of the sweep file as it is now."""
+def write_manifest(sweep: Sweep, folder: Path, runs: list[dict] | None = None) -> None:
+    """The plan, as the analysis reads it: the runs of the sweep file as it is now, or
+    `runs` ({run_id, config} dicts: a [tune] sweep's runs, planned by its trials)."""
     old = read_manifest(folder) or {}
+    if runs is None:
+        runs = [{"run_id": r.run_id, "config": r.config.to_dict()} for r in sweep.runs]
     history = [h for h in old.get("history", []) if isinstance(h, dict)]
     if not any(h.get("sha256") == sweep.sha256 for h in history):
-        history.append({"sha256": sweep.sha256, "runs": len(sweep.runs), "first_used": now()})
+        history.append({"sha256": sweep.sha256, "runs": len(runs), "first_used": now()})
     schema.write_json(folder / schema.SWEEP_MANIFEST, {
         "name": sweep.name, "file": _file_key(sweep.file), "path": str(sweep.file.resolve()),
         "description": sweep.description,
-        "sha256": sweep.sha256, "history": history, "updated": now(),
-        "runs": [{"run_id": r.run_id, "config": r.config.to_dict()} for r in sweep.runs]})
+        "sha256": sweep.sha256, "history": history, "updated": now(), "runs": runs})
 
 
 # ----------------------------------------------------------------------------- the local sweep's lock

@@ -19,6 +19,11 @@ A sweep file is TOML:
     time_min = 1440
     cpus_per_task = 8
 
+A sweep file with a `[tune]` table is a hyperparameter search instead of a grid: its
+trials (Optuna) choose the runs; see launcher.tune.spec for the format (a `[grid]` there
+is the grid sampler's space). Its `runs` are only those known before any trial (the
+enqueued points', a full grid's): the trials plan the others as they start.
+
 A sweep that is not one product (the performance benchmark: each strategy at its own best
 pair) writes several `[[grid]]` tables instead of one `[grid]`; the sweep is the union of
 their products. `lambda` may be written for the field `lambda_`. `seeds` may also sit in
@@ -44,7 +49,7 @@ from typing import Any, NamedTuple
 from agents.config import (BUILTIN_ENVS, ENV_PRESETS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, coerce,
                            make_config, run_id, suggest)
 
-TOP_LEVEL_KEYS = ("name", "description", "base", "grid", "slurm")
+TOP_LEVEL_KEYS = ("name", "description", "base", "grid", "slurm", "tune")
 ALIASES = {"lambda": "lambda_", "seeds": "seed"}  # what a sweep file may write -> the RunConfig field
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
@@ -151,6 +156,7 @@ class Sweep:
     slurm: SlurmResources
     sha256: str                      # of the file's bytes
     varying: tuple[str, ...]         # the config fields whose value differs between runs
+    tune: Any = None                 # a [tune] sweep: its launcher.tune.spec.TuneSpec
 
     def __len__(self) -> int:
         return len(self.runs)
@@ -186,8 +192,16 @@ def load_sweep(path: str | Path) -> Sweep:
     base = doc.get("base", {})
     if not isinstance(base, dict):
         raise SweepError(f"{file}: base: expected a table [base], got {base!r}")
+    if "tune" in doc:  # a search: the trials plan the runs
+        from .tune.spec import parse_tune
+        tune = parse_tune(file, doc["tune"], base, doc.get("grid"))
+        slurm = _slurm(doc.get("slurm", {}), file)
+        runs = tune.known_runs()  # the enqueued points', a full grid's; the trials plan the others
+        return Sweep(name=name, file=path, description=description, runs=tuple(runs), slurm=slurm,
+                     sha256=hashlib.sha256(data).hexdigest(), varying=_varying(runs), tune=tune)
     if "grid" not in doc:
-        raise SweepError(f"{file}: no [grid]: a sweep needs at least one axis (e.g. seeds = 5)")
+        raise SweepError(f"{file}: no [grid]: a sweep needs at least one axis (e.g. seeds = 5), "
+                         "or a [tune] section (a hyperparameter search)")
     grids = doc["grid"]
     if isinstance(grids, dict):
         grids, labels = [grids], ["grid"]
