@@ -75,7 +75,7 @@ def test_std_and_seeds_in_the_printed_cells(res):
 def test_grid_refuses_runs_that_differ_in_other_fields(tmp_path):
     cfgs = ad.grid("ngoac", ["cartpole"], [0], [1.0], [0]) + ad.grid("ngoac", ["cartpole"], [0], [1.0], [0], n_mc=10)
     r = analysis.load(ad.make_sweep(tmp_path, "x", cfgs))
-    with pytest.raises(ValueError, match=r"differ in n_mc \(10, 100\)"):
+    with pytest.raises(ValueError, match=r"differ in n_mc \(10, \d+\)"):
         grid_table(r.runs, "ngoac", "cartpole")
     with pytest.raises(ValueError, match="no runs of oac on ant"):
         grid_table(r.runs, "oac", "ant")

@@ -448,8 +448,11 @@ def test_a_tiny_study_runs_to_completion_on_slurm(tmp_path):
     assert set(table["worker"]) <= {f"job {j}" for j in sub["jobs"].values()}
     runs = status(s, results)
     assert list(runs["state"]) == ["finished"] * 3 and set(runs["job_id"]) <= set(sub["jobs"].values())
-    text = status_text(s, results)
-    assert f"SLURM workers: job array(s) {sub['array_id']}: 2 COMPLETED" in text and "3 complete" in text
+    expected = f"SLURM workers: job array(s) {sub['array_id']}: 2 COMPLETED"
+    deadline = time.monotonic() + 30  # sacct settles a moment after squeue lets the jobs go
+    while expected not in (text := status_text(s, results)) and time.monotonic() < deadline:
+        time.sleep(1)
+    assert expected in text and "3 complete" in text, text
     logs = "".join(p.read_text() for p in (results / "st" / ".submitit").rglob("*_log.out"))
     assert logs.count(": value ") == 3
     again = tune(s, "slurm", results=results)  # the study has its trials: nothing submitted
