@@ -12,7 +12,12 @@ bit; `state_dict()` / `load_state_dict()` continue a run bit for bit.
 
 `make_env(name, num_envs, seed, **kwargs)`:
   * "cartpole" -> `CartPoleEnv`, the MuJoCo cart-pole below (kwargs: its keyword options);
-  * "ant" -> Gymnasium "Ant-v5", "humanoid" -> "Humanoid-v5" (default kwargs: quadratic control cost);
+  * "ant" -> `agents.mujoco_batch.AntBatchedEnv`, "humanoid" -> `agents.mujoco_batch.HumanoidBatchedEnv`:
+    Gymnasium's "Ant-v5" / "Humanoid-v5" (default kwargs: quadratic control cost) re-implemented on
+    one MjData per env stepped on a thread pool, bit for bit the same trajectories as
+    `GymnasiumBatchedEnv("Ant-v5" / "Humanoid-v5")` for the same seed and actions (kwargs: the task's
+    reward/reset/observation options, `max_episode_steps`, `nthread`); any other kwarg, or
+    `backend="gymnasium"`, gives the Gymnasium envs instead, as do the ids "Ant-v5", "Humanoid-v5";
   * any other Gymnasium id with a bounded Box action space and a flat Box observation space, by name
     (kwargs go to `gymnasium.make`, e.g. `max_episode_steps=5`, `healthy_z_range=(0.5, 1.0)`);
   * anything else raises ValueError naming the environment.
@@ -561,7 +566,9 @@ def _check_state(state: dict, name: str, num_envs: int) -> None:
 def make_env(name: str, num_envs: int, seed: int, **kwargs: Any) -> BatchedEnv:
     """A `BatchedEnv` of `num_envs` copies of `name` (see the module docstring), seeded with `seed`.
 
-    kwargs: `CartPoleEnv` options for "cartpole"; `gymnasium.make` kwargs otherwise.
+    kwargs: `CartPoleEnv` options for "cartpole"; the batched env's options for "ant" / "humanoid"
+    (falling back to the Gymnasium envs for other kwargs or `backend="gymnasium"`); `gymnasium.make`
+    kwargs otherwise.
     Raises ValueError naming the env for an unknown name or an unsupported (non-Box) action space.
     """
     if not isinstance(name, str) or not name.strip():
@@ -569,5 +576,16 @@ def make_env(name: str, num_envs: int, seed: int, **kwargs: Any) -> BatchedEnv:
     key = name.strip()
     if key.lower() == "cartpole":
         return CartPoleEnv(num_envs, seed, **kwargs)
+    backend = kwargs.pop("backend", None) if key.lower() in GYM_ALIASES else None
+    if backend not in (None, "gymnasium", "mujoco_batch"):
+        raise ValueError(f"{name}: unknown backend {backend!r} (expected 'gymnasium' or 'mujoco_batch')")
+    if key.lower() in GYM_ALIASES and backend != "gymnasium":
+        from agents.mujoco_batch import BATCHED_ENVS
+
+        cls = BATCHED_ENVS[key.lower()]
+        if backend == "mujoco_batch" or set(kwargs) <= set(cls.DEFAULTS) | {"nthread"}:
+            return cls(num_envs, seed, **kwargs)
+    if key.lower() in GYM_ALIASES:
+        kwargs.pop("nthread", None)  # the Gymnasium envs are stepped in one Python loop
     env_id = GYM_ALIASES.get(key.lower(), key)
     return GymnasiumBatchedEnv(env_id, num_envs, seed, **kwargs)

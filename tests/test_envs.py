@@ -11,6 +11,7 @@ import pytest
 
 import agents.envs as agents_envs
 from agents.envs import CartPoleEnv, GymnasiumBatchedEnv, Step, make_env
+from agents.mujoco_batch import AntBatchedEnv, HumanoidBatchedEnv
 
 MAX_STEPS = 499  # IsaacGymEnvs: reset when progress >= max_episode_length (500) - 1
 
@@ -355,7 +356,7 @@ def test_ant_matches_plain_gymnasium_across_truncation_resets():
     seed, n = 7, 2
     actions = np.random.default_rng(5).uniform(-1, 1, (12, n, 8)).astype(np.float32)
     env = make_env("ant", n, seed, max_episode_steps=5)
-    assert isinstance(env, GymnasiumBatchedEnv) and env.name == "Ant-v5"
+    assert isinstance(env, AntBatchedEnv) and env.name == "Ant-v5"  # the batched fast path
     assert (env.obs_dim, env.act_dim, env.max_episode_steps) == (105, 8, 5)
     first = env.reset()
     steps = [env.step(a) for a in actions]
@@ -405,7 +406,7 @@ def test_ant_state_dict_round_trip():
 
 
 def test_humanoid_action_scaling_to_real_bounds():
-    env = make_env("humanoid", 1, seed=0)
+    env = make_env("humanoid", 1, seed=0, backend="gymnasium")
     assert env.name == "Humanoid-v5" and env.act_dim == 17
     np.testing.assert_allclose(env.action_high, 0.4)
     env.reset()
@@ -425,3 +426,153 @@ def test_bad_names_raise_value_error():
         make_env("", 1, 0)
     with pytest.raises(ValueError):
         make_env("cartpole", 0, 0)
+
+
+# -- batched Ant-v5 (agents/mujoco_batch.py) against Gymnasium's ------------------------------------
+
+REWARD_TERMS = ("reward_forward", "reward_ctrl", "reward_contact", "reward_survive",
+                "x_velocity", "y_velocity", "x_position", "y_position")
+
+
+def _ant_parity(n, seed, n_steps, action_seed, nthread, cls=AntBatchedEnv, **kwargs):
+    """Step the batched env (AntBatchedEnv) and plain gymnasium.make(cls.name) envs (reset(seed + i)
+    once, reset() at each episode end) with the same actions; require bit-identical results (obs,
+    final obs, float32 reward, terminated, truncated; each float64 reward term of Gymnasium's info).
+    Returns the counts of terminations and truncations seen."""
+    import gymnasium as gym
+
+    env = cls(n, seed, nthread=nthread, **kwargs)
+    plain = [gym.make(cls.name, **kwargs) for _ in range(n)]
+    first = env.reset()
+    ref_first = np.array([e.reset(seed=seed + i)[0] for i, e in enumerate(plain)], dtype=np.float32)
+    np.testing.assert_array_equal(first, ref_first)
+    rng = np.random.default_rng(action_seed)
+    n_term = n_trunc = 0
+    for t in range(n_steps):
+        a = rng.uniform(-1.2, 1.2, (n, env.act_dim))  # some out of [-1, 1]: clipped by both
+        s = env.step(a)
+        act = env.scale_action(a)
+        for i, e in enumerate(plain):
+            o, r, term, trunc, info = e.step(act[i])
+            nxt = e.reset()[0] if (term or trunc) else o
+            where = f"step {t} env {i}"
+            np.testing.assert_array_equal(s.final_obs[i], np.float32(o), err_msg=where)
+            np.testing.assert_array_equal(s.obs[i], np.float32(nxt), err_msg=where)
+            assert s.reward[i] == np.float32(r), where
+            assert (s.terminated[i], s.truncated[i]) == (term, trunc), where
+            for k in REWARD_TERMS:  # float64, exactly Gymnasium's
+                assert env.last_info[k][i] == info[k], (where, k, env.last_info[k][i], info[k])
+        n_term += int(s.terminated.sum())
+        n_trunc += int(s.truncated.sum())
+    env.close()
+    for e in plain:
+        e.close()
+    return n_term, n_trunc
+
+
+def test_batched_ant_parity_with_gymnasium_default_options_and_time_limit():
+    """Default Ant-v5 options (105-dim observation with contact forces); 300 steps with a 60-step
+    time limit (5 auto-resets per env), 2 threads."""
+    n_term, n_trunc = _ant_parity(3, seed=11, n_steps=300, action_seed=1, nthread=2,
+                                  max_episode_steps=60)
+    assert n_trunc >= 3 and n_term >= 1  # random actions also flip the torso above z = 1
+
+
+def test_batched_ant_parity_with_gymnasium_across_terminations():
+    """A narrow healthy z range: many unhealthy terminations and resets within 300 steps."""
+    n_term, n_trunc = _ant_parity(4, seed=2, n_steps=300, action_seed=2, nthread=2,
+                                  healthy_z_range=(0.6, 1.0))
+    assert n_term >= 20 and n_trunc == 0
+
+
+def test_batched_ant_parity_with_other_options():
+    kwargs = dict(exclude_current_positions_from_observation=False,
+                  include_cfrc_ext_in_observation=False, ctrl_cost_weight=0.1,
+                  contact_cost_weight=1e-3, healthy_reward=0.5, reset_noise_scale=0.3,
+                  terminate_when_unhealthy=False, healthy_z_range=(0.6, 1.0), max_episode_steps=40)
+    env = AntBatchedEnv(1, 0, **kwargs)
+    assert env.obs_dim == 15 + 14
+    env.close()
+    _ant_parity(2, seed=5, n_steps=100, action_seed=3, nthread=1, **kwargs)
+
+
+def test_batched_ant_results_do_not_depend_on_threads():
+    actions = np.random.default_rng(4).uniform(-1, 1, (40, 7, 8))
+    outs = []
+    for nthread in (1, 2, 3):
+        env = AntBatchedEnv(7, 9, nthread=nthread, max_episode_steps=15)
+        outs.append([env.reset()] + [env.step(a) for a in actions])
+        env.close()
+    for other in outs[1:]:
+        np.testing.assert_array_equal(outs[0][0], other[0])
+        assert all(steps_equal(a, b) for a, b in zip(outs[0][1:], other[1:]))
+
+
+def test_batched_humanoid_parity_with_gymnasium():
+    """Humanoid-v5 (348-dim observation: cinert, cvel, qfrc_actuator, cfrc_ext; centre-of-mass
+    forward reward): 300 steps, falls (terminations) and a 22-step time limit, 2 threads."""
+    n_term, n_trunc = _ant_parity(3, seed=4, n_steps=300, action_seed=8, nthread=2,
+                                  cls=HumanoidBatchedEnv, max_episode_steps=22)
+    assert n_term >= 3 and n_trunc >= 1
+
+
+def test_batched_humanoid_parity_with_other_options():
+    kwargs = dict(include_cinert_in_observation=False, include_cvel_in_observation=False,
+                  include_qfrc_actuator_in_observation=False,
+                  exclude_current_positions_from_observation=False, contact_cost_weight=1e-3,
+                  contact_cost_range=(0.0, 0.5), healthy_z_range=(0.8, 2.0), reset_noise_scale=0.05)
+    _ant_parity(2, seed=1, n_steps=100, action_seed=9, nthread=1, cls=HumanoidBatchedEnv, **kwargs)
+
+
+def test_make_env_humanoid_backends():
+    env = make_env("humanoid", 2, 0)
+    assert isinstance(env, HumanoidBatchedEnv) and (env.obs_dim, env.act_dim) == (348, 17)
+    np.testing.assert_allclose(env.action_high, 0.4)
+    env.reset()
+    env.step(np.linspace(-2.0, 2.0, 17)[None].repeat(2, 0))
+    np.testing.assert_allclose(env.datas[1].ctrl, 0.4 * np.clip(np.linspace(-2, 2, 17), -1, 1),
+                               atol=1e-7)
+    env.close()
+    for name, kwargs in [("Humanoid-v5", {}), ("humanoid", {"backend": "gymnasium"})]:
+        env = make_env(name, 1, 0, **kwargs)
+        assert isinstance(env, GymnasiumBatchedEnv) and env.name == "Humanoid-v5"
+        env.close()
+
+
+def test_make_env_ant_backends():
+    env = make_env("ant", 2, 0)
+    assert isinstance(env, AntBatchedEnv) and (env.obs_dim, env.act_dim) == (105, 8)
+    assert env.max_episode_steps == 1000
+    np.testing.assert_array_equal(env.action_low, -1.0)
+    env.close()
+    for name, kwargs in [("Ant-v5", {}), ("ant", {"backend": "gymnasium"}),
+                         ("ant", {"xml_file": "ant.xml"})]:  # an option the batched Ant lacks
+        env = make_env(name, 2, 0, **kwargs)
+        assert isinstance(env, GymnasiumBatchedEnv) and env.name == "Ant-v5", (name, kwargs)
+        env.close()
+    with pytest.raises(ValueError, match="backend"):
+        make_env("ant", 1, 0, backend="jax")
+    with pytest.raises(TypeError, match="xml_file"):
+        make_env("ant", 1, 0, backend="mujoco_batch", xml_file="ant.xml")
+
+
+def test_batched_ant_refuses_a_gymnasium_state():
+    gym_env = make_env("Ant-v5", 2, 0)
+    gym_env.reset()
+    env = make_env("ant", 2, 0)
+    with pytest.raises(ValueError, match="backend"):
+        env.load_state_dict(gym_env.state_dict())
+    gym_env.close()
+    env.close()
+
+
+def test_batched_ant_step_before_reset_and_after_close_raise():
+    env = AntBatchedEnv(2, 0)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((2, 8)))
+    env.reset()
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros((3, 8)))
+    env.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        env.reset()
