@@ -104,8 +104,25 @@ def gaussian_kl(mu: Tensor, sigma: Tensor, mu_t: Tensor, sigma_t: Tensor) -> Ten
     return 0.5 * (var_ratio + ((mu - mu_t) / sigma_t) ** 2 - 1.0 - torch.log(var_ratio)).sum(-1)
 
 
-def ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float) -> tuple[Tensor, Tensor]:
-    """Q_UCB (S, N) and its gradient w.r.t. the pre-tanh action (S, N, d); no parameter grads."""
+# Rows (samples x states) of critic evaluations per chunk in `ucb_and_grad`: the critics'
+# activations of one chunk (2 critics x rows x hidden floats) then stay in the CPU's caches;
+# one pass over n_mc x num_envs rows at once (e.g. 51,200 at 512 envs) spills them to memory
+# and the element-wise ops (ReLU and its backward, tanh) become memory-bound. Each sample's
+# gradient depends on that sample alone, so chunking changes no result.
+CHUNK_ROWS = 2048
+
+
+def ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float, chunk_rows: int | None = None) -> tuple[Tensor, Tensor]:
+    """Q_UCB (S, N) and its gradient w.r.t. the pre-tanh action (S, N, d); no parameter grads.
+    Evaluated in chunks of samples of about `chunk_rows` (default CHUNK_ROWS) rows."""
+    per_chunk = max(1, (chunk_rows or CHUNK_ROWS) // max(1, action.shape[1]))
+    if action.shape[0] <= per_chunk:
+        return _ucb_and_grad(q_fn, action, beta_ub)
+    parts = [_ucb_and_grad(q_fn, a, beta_ub) for a in action.split(per_chunk, dim=0)]
+    return torch.cat([u for u, _ in parts]), torch.cat([g for _, g in parts])
+
+
+def _ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float) -> tuple[Tensor, Tensor]:
     with torch.enable_grad():
         a = action.detach().requires_grad_(True)
         ucb = q_ucb(*_checked(q_fn(a), a), beta_ub)
@@ -237,12 +254,15 @@ def oac_reptrick(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfi
     sigma_floor = 1e-3 * sigma_t
     for _ in range(cfg.reptrick_steps):  # gradient steps (Alg. 4 takes one)
         eps = noise((cfg.n_mc, *mu_t.shape))
-        with torch.enable_grad():
-            mu_, sigma_ = mu.detach().requires_grad_(True), sigma.detach().requires_grad_(True)
-            a = mu_ + sigma_ * eps                                                  # reparameterization
-            ucb = q_ucb(*_checked(q_fn(a), a), cfg.beta_ub).mean(0)               # E[Q_UCB], (N,)
-            objective = ucb - cfg.lambda_ * gaussian_kl(mu_, sigma_, mu_t, sigma_t)  # eq. 5.2
-            g_mu, g_sigma = torch.autograd.grad(objective.sum(), (mu_, sigma_))
+        # the gradient of E[Q_UCB(mu + sigma eps)] (eq. 5.2, reparameterization) from the samples'
+        # action gradients: d/dmu = E[grad_a Q_UCB], d/dsigma = E[grad_a Q_UCB * eps]
+        _, grad = ucb_and_grad(q_fn, mu + sigma * eps, cfg.beta_ub)
+        g_mu, g_sigma = grad.mean(0), (grad * eps).mean(0)
+        if cfg.lambda_ != 0:  # minus lambda grad KL (zero at pi_T: erratum 5)
+            with torch.enable_grad():
+                mu_, sigma_ = mu.detach().requires_grad_(True), sigma.detach().requires_grad_(True)
+                k_mu, k_sigma = torch.autograd.grad(gaussian_kl(mu_, sigma_, mu_t, sigma_t).sum(), (mu_, sigma_))
+            g_mu, g_sigma = g_mu - cfg.lambda_ * k_mu, g_sigma - cfg.lambda_ * k_sigma
         mu = mu.detach() + cfg.lr_explore * g_mu
         sigma = torch.maximum(sigma.detach() + cfg.lr_explore * g_sigma, sigma_floor)
     return _diagnostics(mu, sigma, mu_t, sigma_t, cfg.lr_explore * cfg.reptrick_steps, cfg.reptrick_steps)

@@ -20,7 +20,7 @@ def mlp(sizes: list[int]) -> nn.Sequential:
     for i in range(len(sizes) - 1):
         layers.append(nn.Linear(sizes[i], sizes[i + 1]))
         if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
+            layers.append(nn.ReLU(inplace=True))  # in place: Linear's backward needs its input, not its output
     return nn.Sequential(*layers)
 
 
@@ -75,16 +75,34 @@ def tanh_gaussian_sample(mu: Tensor, std: Tensor, generator: torch.Generator | N
 
 
 class Critics(nn.Module):
-    """The twin critics Q1, Q2 of (observation, action in [-1, 1])."""
+    """The twin critics Q1, Q2 of (observation, action in [-1, 1]), evaluated as one batched
+    ensemble: layer l's weights of both critics stacked into one (2, in, out) tensor, so each
+    layer is one `baddbmm` for both (half the kernel calls of two `nn.Sequential`s, and one
+    Adam/Polyak tensor per layer instead of two). Initialized like `nn.Linear`."""
+
+    ENSEMBLE = 2
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]):
         super().__init__()
-        self.q1 = mlp([obs_dim + act_dim, *hidden, 1])
-        self.q2 = mlp([obs_dim + act_dim, *hidden, 1])
+        sizes = [obs_dim + act_dim, *hidden, 1]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+            bound = 1.0 / math.sqrt(fan_in)  # nn.Linear's default (kaiming_uniform with a = sqrt(5))
+            self.weights.append(nn.Parameter(torch.empty(self.ENSEMBLE, fan_in, fan_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(self.ENSEMBLE, 1, fan_out).uniform_(-bound, bound)))
 
     def forward(self, obs: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         x = torch.cat([obs, action], -1)
-        return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
+        lead = x.shape[:-1]
+        h = x.reshape(1, -1, x.shape[-1]).expand(self.ENSEMBLE, -1, -1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = h.relu_()  # in place: baddbmm's backward needs its inputs, not its output
+        q = h.reshape(self.ENSEMBLE, *lead)
+        return q[0], q[1]
 
 
 def confidence_bound(q1: Tensor, q2: Tensor, beta: float) -> Tensor:
@@ -157,11 +175,13 @@ class SAC(nn.Module):
         self.target_critics = Critics(obs_dim, act_dim, cfg.hidden)
         self.target_critics.load_state_dict(self.critics.state_dict())
         self.target_critics.requires_grad_(False)
+        self._params, self._target_params = list(self.critics.parameters()), list(self.target_critics.parameters())
         self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.init_alpha)))
         self.target_entropy = -float(act_dim)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr_alpha)
+        # fused Adam: one kernel for all of an optimizer's tensors instead of ~10 ops per tensor
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic, fused=True)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr_alpha, fused=True)
 
     @property
     def alpha(self) -> Tensor:
@@ -203,12 +223,15 @@ class SAC(nn.Module):
         self._step(self.actor_opt, actor_loss, self.actor)
         self.critics.requires_grad_(True)
 
-        alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
-        self._step(self.alpha_opt, alpha_loss, None)
+        # the temperature's loss -(log_alpha (log pi + H)).mean() has the gradient -(log pi + H).mean():
+        # set it directly (no autograd pass for one scalar)
+        entropy_gap = (log_prob.detach() + self.target_entropy).mean()
+        alpha_loss = -(self.log_alpha.detach() * entropy_gap)
+        self.log_alpha.grad = -entropy_gap.reshape(self.log_alpha.shape)
+        self.alpha_opt.step()
 
         with torch.no_grad():  # Polyak averaging of the target critics
-            for p, tp in zip(self.critics.parameters(), self.target_critics.parameters()):
-                tp.lerp_(p, cfg.tau)
+            torch._foreach_lerp_(self._target_params, self._params, cfg.tau)
         return Losses(critic_loss.detach(), actor_loss.detach(), alpha_loss.detach())
 
     def _step(self, opt: torch.optim.Optimizer, loss: Tensor, module: nn.Module | None) -> None:

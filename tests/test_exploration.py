@@ -293,3 +293,10 @@ def test_bad_inputs_raise_clear_errors():
         explore(mu_t, sigma_t, lambda a: (a.sum(-1).sum(0),) * 2, cfg)
     with pytest.raises(FloatingPointError, match="NaN"):
         explore(mu_t, sigma_t, lambda a: (a.sum(-1) * math.nan,) * 2, cfg)
+
+
+def test_chunked_critic_evaluation_changes_nothing():
+    a = torch.randn(50, 7, 3, generator=gen(13))
+    whole = ucb_and_grad(toy_critics, a, 2.0, chunk_rows=10**9)
+    chunked = ucb_and_grad(toy_critics, a, 2.0, chunk_rows=20)  # 2 samples x 7 states per chunk
+    assert torch.equal(whole[0], chunked[0]) and torch.equal(whole[1], chunked[1])

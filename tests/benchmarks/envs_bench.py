@@ -167,7 +167,11 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--nthread", type=int, default=None, help="AntBatchedEnv threads (default: all CPUs)")
     p.add_argument("--async-per-env-max", type=int, default=64)
+    p.add_argument("--markdown", type=Path, default=None, help="also write the section to this file (run_all.py)")
+    p.add_argument("--quick", action="store_true", help="smoke-test sizes (not a measurement)")
     args = p.parse_args()
+    if args.quick:
+        args.envs, args.num_envs, args.seconds, args.rounds = ["cartpole", "ant"], [8], 0.2, 1
 
     header = machine()
     command = ".venv/bin/python tests/benchmarks/envs_bench.py " + shlex.join(sys.argv[1:])
@@ -212,19 +216,22 @@ def main() -> None:
                 cpu = "n/a (subprocesses)" if "Async" in impl else f"{np.median(cpus[impl]):.2f}"
                 rows.append((task, n, impl, med, max(rs), med / base, cpu))
 
-    print(f"\n**Environment stepping** ({time.strftime('%Y-%m-%d %H:%M %Z')})  ")
-    print(f"Machine: {header}  ")
-    print(f"Command: `{command}`\n")
-    print(f"Median of {args.rounds} interleaved rounds of >= {args.seconds:g} s each; project batched "
-          f"MuJoCo envs on {args.nthread or 'all usable CPUs as'} threads.\n")
-    print("| task | envs | implementation | steps/s (median) | steps/s (best) | x SyncVectorEnv "
-          "| CPU/wall |")
-    print("|---|---:|---|---:|---:|---:|---:|")
-    for task, n, impl, med, best, ratio, cpu in rows:
-        print(f"| {task} | {n} | {impl} | {med:,.0f} | {best:,.0f} | {ratio:.2f} | {cpu} |")
-    print(f"\nCPU/wall: this process's CPU seconds per wall second while stepping (median); below "
-          f"the thread count, other processes were using the CPUs. Load average at the end: "
-          f"{os.getloadavg()[0]:.2f}.")
+    lines = [
+        "## 3. Environment stepping", "",
+        f"Machine: {header}  ", f"Command: `{command}`", "",
+        f"Median of {args.rounds} interleaved rounds of >= {args.seconds:g} s each; project batched "
+        f"MuJoCo envs on {args.nthread or 'all usable CPUs as'} threads. The cartpole baseline is a "
+        "SyncVectorEnv of single-env CartPoleEnv instances (Gymnasium has no such task).", "",
+        "| task | envs | implementation | steps/s (median) | steps/s (best) | x SyncVectorEnv | CPU/wall |",
+        "|---|---:|---|---:|---:|---:|---:|",
+        *(f"| {task} | {n} | {impl} | {med:,.0f} | {best:,.0f} | {ratio:.2f} | {cpu} |"
+          for task, n, impl, med, best, ratio, cpu in rows),
+        "", f"CPU/wall: this process's CPU seconds per wall second while stepping (median); below the "
+        f"thread count, other processes were using the CPUs. Load average at the end: {os.getloadavg()[0]:.2f}.",
+    ]
+    print("\n".join(lines))
+    if args.markdown:
+        args.markdown.write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,75 @@
+"""Shared helpers of the benchmarks: machine description, interleaved timing, markdown output.
+
+Every figure the benchmarks report is a ratio of times measured side by side in one
+process (the contenders interleaved round by round), since the machines are shared and
+absolute times move; absolute times are printed too, for reference only."""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import torch
+    return (f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}, torch {torch.__version__}")
+
+
+def interleaved(contenders: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
+    """Median over `rounds` of each contender's per-item time; each round runs every contender
+    once, in an order rotated from round to round. A contender returns seconds per item."""
+    names = list(contenders)
+    times: dict[str, list[float]] = {n: [] for n in names}
+    for r in range(rounds):
+        for n in names[r % len(names):] + names[: r % len(names)]:
+            times[n].append(contenders[n]())
+    return {n: statistics.median(t) for n, t in times.items()}
+
+
+def timed(fn: Callable[[], object], items: int) -> Callable[[], float]:
+    def run() -> float:
+        start = time.perf_counter()
+        fn()
+        return (time.perf_counter() - start) / items
+    return run
+
+
+def parser(doc: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--markdown", type=Path, default=None, help="write this benchmark's section of BENCHMARKS.md here")
+    p.add_argument("--quick", action="store_true", help="fewer rounds and shorter runs (a smoke test, not a measurement)")
+    return p
+
+
+def table(header: list[str], rows: list[list[object]]) -> str:
+    def fmt(v: object) -> str:
+        if isinstance(v, float):
+            return f"{v:.3g}" if abs(v) < 1000 else f"{v:,.0f}"
+        return str(v)
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def emit(args: argparse.Namespace, text: str) -> None:
+    print(text, flush=True)
+    if args.markdown is not None:
+        args.markdown.write_text(text + "\n")
