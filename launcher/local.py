@@ -51,6 +51,21 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def drain(events, timeout: float, handle) -> None:
+    """Wait up to `timeout` for one event from the workers, then handle it and every event
+    already queued behind it."""
+    try:
+        event = events.get(timeout=timeout)
+    except queue.Empty:
+        return
+    while True:
+        handle(event)
+        try:
+            event = events.get_nowait()
+        except queue.Empty:
+            return
+
+
 @dataclass
 class LocalReport:
     """What one local `sweep run` did."""
@@ -218,16 +233,7 @@ class _Pool:
         write_local(self.folder, info)
 
     def _handle_events(self, timeout: float) -> None:
-        try:
-            event = self.events.get(timeout=timeout)
-        except queue.Empty:
-            return
-        while True:
-            self._handle(event)
-            try:
-                event = self.events.get_nowait()
-            except queue.Empty:
-                return
+        drain(self.events, timeout, self._handle)
 
     def _handle(self, event: tuple) -> None:
         kind, index = event[0], event[1]

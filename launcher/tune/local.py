@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from ..local import _Stop
+from ..local import _Stop, drain
 from ..results import LocalLock, now, process_start, write_local
 from ..sweepfile import Sweep, SweepError
 from . import study as S
@@ -160,16 +160,7 @@ class _Pool:
         write_local(self.folder, info)
 
     def _handle_events(self, timeout: float) -> None:
-        try:
-            event = self.events.get(timeout=timeout)
-        except queue.Empty:
-            return
-        while True:
-            self._handle(event)
-            try:
-                event = self.events.get_nowait()
-            except queue.Empty:
-                return
+        drain(self.events, timeout, self._handle)
 
     def _handle(self, event: tuple) -> None:
         kind, index = event[0], event[1]
