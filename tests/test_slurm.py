@@ -3,7 +3,6 @@
 reported by status, a job killed by its time limit that is requeued and continues from
 its checkpoint, and a partly finished (cancelled) sweep resumed. Skipped where sbatch is
 absent or no cluster answers."""
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -18,23 +17,10 @@ from agents.config import preset
 from agents.train import train
 from launcher import cancel, load_sweep, run, status, status_text, wait
 from launcher import slurm
+from slurm_cluster import ON_SLURM
 
 
-def _cluster_up() -> bool:
-    try:
-        out = subprocess.run(["scontrol", "ping"], capture_output=True, text=True, timeout=15)
-        return "UP" in out.stdout
-    except (OSError, subprocess.SubprocessError):
-        return False
-
-
-pytestmark = [
-    pytest.mark.slurm,
-    pytest.mark.skipif(shutil.which("sbatch") is None, reason="SLURM's sbatch is not installed: no cluster to "
-                       "test the slurm backend against (.ci/run starts one with ../shared/slurm/start-slurm.sh)"),
-    pytest.mark.skipif(shutil.which("sbatch") is not None and not _cluster_up(),
-                       reason="sbatch is installed but no slurmctld answers `scontrol ping`"),
-]
+pytestmark = ON_SLURM
 
 TINY = dict(preset="laptop", env="cartpole", num_envs=4, n_steps=4, batch_size=32, hidden=[32, 32], warmup_epochs=2,
             eval_episodes=2, buffer_size=2000, n_mc=8, updates_per_step=1, checkpoint_interval=0)

@@ -5,7 +5,6 @@ interrupted (Ctrl-C) and continued from its checkpoints, a worker killed mid-tri
 trial is marked failed and retried once, and a tiny study on the real SLURM cluster
 (skipped where sbatch is absent or no slurmctld answers)."""
 import os
-import shutil
 import signal
 import statistics
 import subprocess
@@ -21,6 +20,7 @@ from launcher import SweepError, load_sweep, status, status_text
 from launcher.cli import main as sweep
 from launcher.tune import study as S
 from launcher.tune import tune, trials, trials_text, wait
+from slurm_cluster import ON_SLURM
 
 TINY = """\
 preset = "laptop"
@@ -412,21 +412,7 @@ def test_which_workers_are_gone():
 
 
 # ----------------------------------------------------------------------------- the real SLURM cluster
-def _cluster_up() -> bool:
-    try:
-        out = subprocess.run(["scontrol", "ping"], capture_output=True, text=True, timeout=15)
-        return "UP" in out.stdout
-    except (OSError, subprocess.SubprocessError):
-        return False
-
-
-on_slurm = [
-    pytest.mark.slurm,
-    pytest.mark.skipif(shutil.which("sbatch") is None, reason="SLURM's sbatch is not installed: no cluster to "
-                       "test the slurm backend against (.ci/run starts one with ../shared/slurm/start-slurm.sh)"),
-    pytest.mark.skipif(shutil.which("sbatch") is not None and not _cluster_up(),
-                       reason="sbatch is installed but no slurmctld answers `scontrol ping`"),
-]
+on_slurm = ON_SLURM
 
 
 def needs_slurm(f):
