@@ -113,7 +113,8 @@ class _Training:
         self.episode_return = np.zeros(cfg.num_envs)
         self.obs = self.env.reset()
         if (run_dir / schema.CHECKPOINT).exists():
-            self._restore(torch.load(run_dir / schema.CHECKPOINT, map_location=device, weights_only=False))
+            # on the CPU: RNG states must stay CPU byte tensors; load_state_dict moves the rest to the device
+            self._restore(torch.load(run_dir / schema.CHECKPOINT, map_location="cpu", weights_only=False))
 
     # -------------------------------------------------------------- the loop
     def loop(self, stop: "StopFlag", progress: bool) -> None:
