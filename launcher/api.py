@@ -71,15 +71,8 @@ class RunSummary:
     submissions: list[dict] = field(default_factory=list)   # SLURM arrays submitted
 
 
-def run(sweep: Sweep, backend: str = "local", workers: int | None = None, results: str | Path = DEFAULT_RESULTS,
-        retry_failed: bool = False, threads: int = 1, progress: bool = True, out: TextIO | None = None,
-        array_size: int | None = None) -> RunSummary:
-    """Launch the runs of `sweep` that are not finished: pending and interrupted ones, or
-    with retry_failed only the failed ones. Local: returns when they are done (or the sweep
-    was stopped). SLURM: returns once the job arrays are submitted."""
-    if sweep.tune is not None:
-        raise SweepError(f"{sweep.file}: a [tune] sweep: its trials choose the runs; run it with "
-                         f"`sweep tune {sweep.file}`")
+def check_launch(backend: str, workers: int | None, threads: int) -> None:
+    """The launch arguments of `sweep run` and `sweep tune`, checked before anything starts."""
     if backend not in BACKENDS:
         raise SweepError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     if backend == "slurm" and not slurm.available():
@@ -89,6 +82,18 @@ def run(sweep: Sweep, backend: str = "local", workers: int | None = None, result
         raise SweepError(f"--workers {workers}: need at least one worker")
     if threads < 1:
         raise SweepError(f"--threads {threads}: need at least one thread")
+
+
+def run(sweep: Sweep, backend: str = "local", workers: int | None = None, results: str | Path = DEFAULT_RESULTS,
+        retry_failed: bool = False, threads: int = 1, progress: bool = True, out: TextIO | None = None,
+        array_size: int | None = None) -> RunSummary:
+    """Launch the runs of `sweep` that are not finished: pending and interrupted ones, or
+    with retry_failed only the failed ones. Local: returns when they are done (or the sweep
+    was stopped). SLURM: returns once the job arrays are submitted."""
+    if sweep.tune is not None:
+        raise SweepError(f"{sweep.file}: a [tune] sweep: its trials choose the runs; run it with "
+                         f"`sweep tune {sweep.file}`")
+    check_launch(backend, workers, threads)
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
     if local_sweep_running(folder):

@@ -295,16 +295,19 @@ def start_tune(path: Path, results: Path) -> subprocess.Popen:
                             text=True)
 
 
-def wait_for_running_epoch(s, results: Path, epoch: int, proc, timeout: float = 60) -> pd.Series:
+def wait_for_running_epoch(s, results: Path, epoch: int, proc=None, timeout: float = 60) -> pd.Series:
+    """The first run that is running at `epoch` or later; fails if the local tune process
+    `proc` ends first, or after `timeout` seconds."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         table = status(s, results)
         running = table[(table["state"] == "running") & (table["epoch"] >= epoch)]
         if len(running):
             return running.iloc[0]
-        assert proc.poll() is None, proc.stdout.read()
+        if proc is not None:
+            assert proc.poll() is None, proc.stdout.read()
         time.sleep(0.2)
-    raise AssertionError("no trial got going")
+    raise AssertionError(f"no run got to epoch {epoch}:\n{status_text(s, results)}")
 
 
 def test_a_study_interrupted_by_ctrl_c_continues_its_trial_from_the_checkpoints(tmp_path):
@@ -445,17 +448,6 @@ def test_a_tiny_study_runs_to_completion_on_slurm(tmp_path):
     assert again.submission is None and "has its 3 trials" in again.note
 
 
-def wait_for_slurm_epoch(s, results: Path, epoch: int, timeout: float = 90) -> pd.Series:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        table = status(s, results)
-        running = table[(table["state"] == "running") & (table["epoch"] >= epoch)]
-        if len(running):
-            return running.iloc[0]
-        time.sleep(0.2)
-    raise AssertionError(status_text(s, results))
-
-
 @needs_slurm
 def test_on_slurm_a_cancelled_trial_continues_and_a_killed_workers_trial_is_retried(tmp_path):
     from launcher import cancel
@@ -464,7 +456,7 @@ def test_on_slurm_a_cancelled_trial_continues_and_a_killed_workers_trial_is_retr
     s = load_sweep(path)
     results = tmp_path / "results"
     first = tune(s, "slurm", workers=1, results=results).submission
-    cut = wait_for_slurm_epoch(s, results, 10)
+    cut = wait_for_running_epoch(s, results, 10, timeout=90)
     assert cancel(s, results)  # SIGTERM: the run saves a checkpoint; the job is not requeued
     wait(s, results, poll_s=0.5, timeout_s=60)
     t = by_number(trials(s, results))
@@ -474,7 +466,7 @@ def test_on_slurm_a_cancelled_trial_continues_and_a_killed_workers_trial_is_retr
 
     second = tune(s, "slurm", results=results).submission  # the continuation runs in a new worker
     assert second and second["array_id"] != first["array_id"]
-    row = wait_for_slurm_epoch(s, results, int(cut["epoch"]) + 30)
+    row = wait_for_running_epoch(s, results, int(cut["epoch"]) + 30, timeout=90)
     assert row["run_id"] == cut["run_id"]
     running = study_of(s, results).get_trials()[1]
     assert running.state.name == "RUNNING" and running.user_attrs["worker"]["job_id"] in second["jobs"].values()

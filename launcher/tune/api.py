@@ -12,7 +12,6 @@ from ..sweepfile import Sweep, SweepError
 from . import study as S
 from .local import LocalTuneReport, best_trial, describe, params_text
 
-BACKENDS = ("local", "slurm")
 WIDE = 40
 
 
@@ -48,16 +47,8 @@ def tune(sweep: Sweep, backend: str = "local", workers: int | None = None, resul
     Run again, it continues the study: first the continuations of interrupted trials and
     the retries of trials whose worker died (marked failed here, retried once)."""
     spec = S.spec_of(sweep)
-    if backend not in BACKENDS:
-        raise SweepError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    from .. import slurm
-    if backend == "slurm" and not slurm.available():
-        raise SweepError("the slurm backend needs SLURM's sbatch and srun on PATH (none found here); "
-                         "use --backend local")
-    if workers is not None and workers < 1:
-        raise SweepError(f"--workers {workers}: need at least one worker")
-    if threads < 1:
-        raise SweepError(f"--threads {threads}: need at least one thread")
+    from ..api import check_launch
+    check_launch(backend, workers, threads)
     S.check_sampler(spec)
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
