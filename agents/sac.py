@@ -2,26 +2,143 @@
 networks, the observation normalizer, the replay buffer and one gradient update.
 
 Everything lives on one device as tensors; nothing here loops over environments or
-samples in Python."""
+samples in Python. The update computes its gradients by hand (backpropagation through
+the activations its forward pass kept, `EnsembleMLP.backward`) instead of building an
+autograd graph: the same numbers as autograd (tests/test_sac.py), in about half the time
+on a CPU, where an autograd step of these small networks is mostly per-op overhead."""
 from __future__ import annotations
 
+import ctypes
 import math
+import sys
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from agents.config import RunConfig
 
 
-def mlp(sizes: list[int]) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for i in range(len(sizes) - 1):
-        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU(inplace=True))  # in place: Linear's backward needs its input, not its output
-    return nn.Sequential(*layers)
+def keep_freed_memory() -> None:
+    """Tell glibc to keep freed blocks in the heap. By default it returns blocks over
+    128 KiB to the OS, so every fresh (batch, 256) activation of an update page-faults
+    anew: ~500 faults, ~0.8 ms of a ~6 ms update at batch 256 on a CPU. Process-wide
+    (train() calls it); a no-op off Linux/glibc."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:  # musl or another libc
+        return
+    m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
+    libc.mallopt(m_mmap_threshold, 64 << 20)   # blocks up to 64 MiB from the heap, not from mmap
+    libc.mallopt(m_trim_threshold, 256 << 20)  # and the heap not trimmed below 256 MiB free
+
+
+class EnsembleMLP(nn.Module):
+    """`ensemble` ReLU MLPs of one shape evaluated as one: layer l's weights of all members
+    are one (E, in, out) tensor, so each layer is one `baddbmm` for all of them. All weights
+    and biases are views into one flat parameter, so Adam and the Polyak average are one op
+    each, and the gradient by hand is written into views of one flat `.grad`.
+    Initialized like `nn.Linear` (uniform in +-1/sqrt(fan_in))."""
+
+    def __init__(self, sizes: list[int], ensemble: int = 1):
+        super().__init__()
+        self.ensemble = ensemble
+        self.shapes = [((ensemble, i, o), (ensemble, 1, o)) for i, o in zip(sizes[:-1], sizes[1:])]
+        self.flat = nn.Parameter(torch.empty(sum(math.prod(w) + math.prod(b) for w, b in self.shapes)))
+        self._views: list[list[tuple[Tensor, Tensor]]] = []
+        with torch.no_grad():
+            for (w, b), fan_in in zip(self._split(self.flat), sizes[:-1]):
+                bound = 1.0 / math.sqrt(fan_in)  # nn.Linear's default (kaiming_uniform with a = sqrt(5))
+                w.uniform_(-bound, bound)
+                b.uniform_(-bound, bound)
+
+    def layers(self, flat: Tensor) -> list[tuple[Tensor, Tensor]]:
+        """(weight (E, in, out), bias (E, 1, out)) of each layer as views into `flat` (the
+        parameter or its gradient). Outside autograd the views are made once per storage
+        and kept: an update would otherwise spend ~0.1 ms making them."""
+        if flat.requires_grad and torch.is_grad_enabled():
+            return self._split(flat)
+        storage = flat.untyped_storage().data_ptr()
+        for views in self._views:  # each entry keeps its storage alive, so an address names one storage
+            if views[0][0].untyped_storage().data_ptr() == storage and views[0][0].dtype == flat.dtype:
+                return views
+        self._views = [*self._views[-1:], self._split(flat.detach())]  # the parameter's and the gradient's
+        return self._views[-1]
+
+    def _split(self, flat: Tensor) -> list[tuple[Tensor, Tensor]]:
+        views, at = [], 0
+        for w, b in self.shapes:
+            nw, nb = math.prod(w), math.prod(b)
+            views.append((flat[at:at + nw].view(w), flat[at + nw:at + nw + nb].view(b)))
+            at += nw + nb
+        return views
+
+    def forward(self, x: Tensor) -> Tensor:
+        """x (M, in), the same input for every member, or (E, M, in) -> (E, M, out)."""
+        return self.forward_cached(x)[0]
+
+    def forward_cached(self, x: Tensor) -> tuple[Tensor, list[Tensor]]:
+        """The output and the input of every layer (what the gradient by hand needs)."""
+        h = x.expand(self.ensemble, *x.shape) if x.dim() == 2 else x
+        layers, inputs = self.layers(self.flat), []
+        for i, (w, b) in enumerate(layers):
+            inputs.append(h)
+            h = torch.bmm(h, w).add_(b)  # (a little faster than baddbmm here)
+            if i < len(layers) - 1:
+                h = h.relu_()  # in place: the backward needs each layer's input, not its pre-activation
+        return h, inputs
+
+    def backward(self, inputs: list[Tensor], d_out: Tensor, weights: bool = True,
+                 input_grad: bool = False) -> Tensor | None:
+        """Backpropagation by hand of d loss / d output (E, M, out) through `forward_cached`:
+        d loss / d flat into `self.flat.grad` (overwritten) when `weights`; returns
+        d loss / d input (E, M, in) when `input_grad`."""
+        layers = self.layers(self.flat)
+        if weights and self.flat.grad is None:
+            self.flat.grad = torch.empty_like(self.flat)
+        grads = self.layers(self.flat.grad) if weights else None
+        d = d_out
+        for i in reversed(range(len(layers))):
+            h = inputs[i]
+            if grads is not None:
+                torch.bmm(h.transpose(1, 2), d, out=grads[i][0])       # dW = h^T d
+                torch.sum(d, dim=1, keepdim=True, out=grads[i][1])      # db = sum over rows
+            if i == 0 and not input_grad:
+                return None
+            d = torch.bmm(d, layers[i][0].transpose(1, 2))             # dh = d W^T
+            if i > 0:  # ReLU: no gradient where its output is 0 (in place into d)
+                torch.ops.aten.threshold_backward.grad_input(d, h, 0.0, grad_input=d)
+        return d
+
+
+class Adam:
+    """Adam on one tensor (a network's flat parameter, or the log-temperature):
+    torch.optim.Adam's fused kernel called directly, with the same arithmetic and defaults
+    (tests/test_sac.py). torch.optim's per-step bookkeeping costs about as much as the
+    kernel for networks this small (~65 us of a ~70 us step on a CPU, 3 steps an update).
+    The moments are made at the first step, on the parameter's device."""
+
+    def __init__(self, param: nn.Parameter, lr: float, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8):
+        self.param, self.lr, self.betas, self.eps = param, lr, betas, eps
+        self.state: dict[str, Tensor] = {}
+
+    def step(self) -> None:
+        if not self.state:
+            self.state = {"step": torch.zeros((), device=self.param.device), "exp_avg": torch.zeros_like(self.param),
+                          "exp_avg_sq": torch.zeros_like(self.param)}
+        st = self.state
+        st["step"] += 1  # the kernel reads the step count; torch.optim increments it first, too
+        torch._fused_adam_([self.param.detach()], [self.param.grad], [st["exp_avg"]], [st["exp_avg_sq"]], [],
+                           [st["step"]], lr=self.lr, beta1=self.betas[0], beta2=self.betas[1], weight_decay=0.0,
+                           eps=self.eps, amsgrad=False, maximize=False)
+
+    def state_dict(self) -> dict[str, Tensor]:
+        return dict(self.state)
+
+    def load_state_dict(self, state: dict[str, Tensor]) -> None:
+        self.state = {k: v.to(self.param.device) for k, v in state.items()}
 
 
 class Normalizer(nn.Module):
@@ -57,51 +174,44 @@ class Actor(nn.Module):
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...], log_std_min: float, log_std_max: float):
         super().__init__()
-        self.net = mlp([obs_dim, *hidden, 2 * act_dim])
+        self.net = EnsembleMLP([obs_dim, *hidden, 2 * act_dim])
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
 
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
-        mu, raw = self.net(obs).chunk(2, dim=-1)
-        log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(raw) + 1)
-        return mu, log_std.exp()
+        out = self.net(obs.reshape(-1, obs.shape[-1]))[0]
+        return self.heads(out.reshape(*obs.shape[:-1], -1))
+
+    def heads(self, out: Tensor) -> tuple[Tensor, Tensor]:
+        """The network's output (..., 2d) -> pre-tanh mean and std."""
+        mu, raw = out.chunk(2, dim=-1)
+        return mu, self.log_std(raw).exp()
+
+    def log_std(self, raw: Tensor) -> Tensor:
+        return self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(raw) + 1)
 
 
-def tanh_gaussian_sample(mu: Tensor, std: Tensor, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
-    """A reparameterized action in [-1, 1] and its log-probability (tanh change of variables)."""
-    u = mu + std * torch.randn(mu.shape, generator=generator, device=mu.device, dtype=mu.dtype)
-    log_prob = (-0.5 * ((u - mu) / std) ** 2 - std.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
-    log_prob = log_prob - (2 * (math.log(2) - u - F.softplus(-2 * u))).sum(-1)  # log(1 - tanh(u)^2)
-    return torch.tanh(u), log_prob
+def tanh_gaussian(mu: Tensor, std: Tensor, eps: Tensor, log_std: Tensor | None = None) -> tuple[Tensor, Tensor]:
+    """The reparameterized action tanh(u), u = mu + std eps, in [-1, 1] and its log-probability
+    sum(-eps^2/2 - log std - log(2 pi)/2 - log(1 - tanh(u)^2)), with the stable form
+    log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u))."""
+    u = torch.addcmul(mu, std, eps)
+    log_std = std.log() if log_std is None else log_std
+    log_1m_tanh2 = 2 * (math.log(2) - u - nn.functional.softplus(-2 * u))
+    log_prob = -(torch.addcmul(log_std, eps, eps, value=0.5) + log_1m_tanh2).sum(-1)
+    return torch.tanh(u), log_prob - 0.5 * math.log(2 * math.pi) * eps.shape[-1]
 
 
 class Critics(nn.Module):
-    """The twin critics Q1, Q2 of (observation, action in [-1, 1]), evaluated as one batched
-    ensemble: layer l's weights of both critics stacked into one (2, in, out) tensor, so each
-    layer is one `baddbmm` for both (half the kernel calls of two `nn.Sequential`s, and one
-    Adam/Polyak tensor per layer instead of two). Initialized like `nn.Linear`."""
-
-    ENSEMBLE = 2
+    """The twin critics Q1, Q2 of (observation, action in [-1, 1]): one EnsembleMLP of two
+    members, so each layer of both is one kernel call."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]):
         super().__init__()
-        sizes = [obs_dim + act_dim, *hidden, 1]
-        self.weights = nn.ParameterList()
-        self.biases = nn.ParameterList()
-        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
-            bound = 1.0 / math.sqrt(fan_in)  # nn.Linear's default (kaiming_uniform with a = sqrt(5))
-            self.weights.append(nn.Parameter(torch.empty(self.ENSEMBLE, fan_in, fan_out).uniform_(-bound, bound)))
-            self.biases.append(nn.Parameter(torch.empty(self.ENSEMBLE, 1, fan_out).uniform_(-bound, bound)))
+        self.net = EnsembleMLP([obs_dim + act_dim, *hidden, 1], ensemble=2)
 
     def forward(self, obs: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         x = torch.cat([obs, action], -1)
-        lead = x.shape[:-1]
-        h = x.reshape(1, -1, x.shape[-1]).expand(self.ENSEMBLE, -1, -1)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            h = torch.baddbmm(b, h, w)
-            if i < last:
-                h = h.relu_()  # in place: baddbmm's backward needs its inputs, not its output
-        q = h.reshape(self.ENSEMBLE, *lead)
+        q = self.net(x.reshape(-1, x.shape[-1])).reshape(2, *x.shape[:-1])
         return q[0], q[1]
 
 
@@ -113,28 +223,28 @@ def confidence_bound(q1: Tensor, q2: Tensor, beta: float) -> Tensor:
 class ReplayBuffer:
     """A ring buffer of transitions on the training device, with the online/offline mix of
     Chapter 5.3: a fraction `online_fraction` of each batch comes from the newest
-    `online_size` transitions (eq. 5.4), the rest uniformly from the whole buffer (eq. 5.5)."""
+    `online_size` transitions (eq. 5.4), the rest uniformly from the whole buffer (eq. 5.5).
+    One row per transition (obs, action, reward, next_obs, terminated side by side), so a
+    batch is one gather."""
 
     FIELDS = ("obs", "action", "reward", "next_obs", "terminated")
 
     def __init__(self, capacity: int, obs_dim: int, act_dim: int, device: torch.device):
         self.capacity, self.device, self.ptr, self.size = capacity, device, 0, 0
-        self.obs = torch.zeros(capacity, obs_dim, device=device)
-        self.action = torch.zeros(capacity, act_dim, device=device)
-        self.reward = torch.zeros(capacity, device=device)
-        self.next_obs = torch.zeros(capacity, obs_dim, device=device)
-        self.terminated = torch.zeros(capacity, device=device)
+        self.widths = (obs_dim, act_dim, 1, obs_dim, 1)
+        self.data = torch.zeros(capacity, sum(self.widths), device=device)
 
     def add(self, obs: Tensor, action: Tensor, reward: Tensor, next_obs: Tensor, terminated: Tensor) -> None:
         n = obs.shape[0]
         idx = (self.ptr + torch.arange(n, device=self.device)) % self.capacity
-        for name, value in zip(self.FIELDS, (obs, action, reward, next_obs, terminated)):
-            getattr(self, name)[idx] = value.to(self.device, torch.float32)
+        self.data[idx] = torch.cat([v.to(self.device, torch.float32).reshape(n, -1)
+                                    for v in (obs, action, reward, next_obs, terminated)], 1)
         self.ptr = (self.ptr + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
 
     def sample(self, batch_size: int, generator: torch.Generator, online_fraction: float = 0.0,
                online_size: int = 0) -> tuple[Tensor, ...]:
+        """(obs, action, reward, next_obs, terminated) of `batch_size` transitions."""
         n_online = int(round(batch_size * online_fraction)) if online_fraction > 0 else 0
         uniform = torch.randint(0, self.size, (batch_size - n_online,), generator=generator, device=self.device)
         if n_online:
@@ -144,16 +254,16 @@ class ReplayBuffer:
             idx = torch.cat([online, uniform])
         else:
             idx = uniform
-        return tuple(getattr(self, name)[idx] for name in self.FIELDS)
+        obs, action, reward, next_obs, terminated = self.data[idx].split(self.widths, dim=1)
+        return obs, action, reward.squeeze(1), next_obs, terminated.squeeze(1)
 
     def state_dict(self) -> dict:
         # the filled part in its physical layout, so a restored buffer samples the same transitions
-        return {"ptr": self.ptr, "size": self.size, **{k: getattr(self, k)[: self.size].cpu() for k in self.FIELDS}}
+        return {"ptr": self.ptr, "size": self.size, "data": self.data[: self.size].cpu().clone()}
 
     def load_state_dict(self, state: dict) -> None:
         self.size, self.ptr = state["size"], state["ptr"]
-        for name in self.FIELDS:
-            getattr(self, name)[: self.size] = state[name].to(self.device)
+        self.data[: self.size] = state["data"].to(self.device)
 
 
 @dataclass
@@ -168,20 +278,19 @@ class SAC(nn.Module):
 
     def __init__(self, obs_dim: int, act_dim: int, cfg: RunConfig):
         super().__init__()
-        self.cfg = cfg
+        self.cfg, self.act_dim = cfg, act_dim
         self.normalizer = Normalizer(obs_dim, cfg.normalize_obs)
         self.actor = Actor(obs_dim, act_dim, cfg.hidden, cfg.log_std_min, cfg.log_std_max)
         self.critics = Critics(obs_dim, act_dim, cfg.hidden)
         self.target_critics = Critics(obs_dim, act_dim, cfg.hidden)
         self.target_critics.load_state_dict(self.critics.state_dict())
         self.target_critics.requires_grad_(False)
-        self._params, self._target_params = list(self.critics.parameters()), list(self.target_critics.parameters())
         self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.init_alpha)))
         self.target_entropy = -float(act_dim)
-        # fused Adam: one kernel for all of an optimizer's tensors instead of ~10 ops per tensor
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr_critic, fused=True)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr_alpha, fused=True)
+        self.register_buffer("_plus_minus", torch.tensor([1.0, -1.0]).view(2, 1, 1), persistent=False)
+        self.actor_opt = Adam(self.actor.net.flat, cfg.lr_actor)
+        self.critic_opt = Adam(self.critics.net.flat, cfg.lr_critic)
+        self.alpha_opt = Adam(self.log_alpha, cfg.lr_alpha)
 
     @property
     def alpha(self) -> Tensor:
@@ -200,45 +309,69 @@ class SAC(nn.Module):
             return self.critics(x.expand(pre_tanh.shape[0], *x.shape), torch.tanh(pre_tanh))
         return q
 
+    def td_target(self, reward: Tensor, next_obs: Tensor, next_action: Tensor, next_log_prob: Tensor,
+                  terminated: Tensor, alpha: Tensor) -> Tensor:
+        """eq. 3.10 at normalized next observations: r + gamma (1 - terminated)
+        (Q_LCB(s', a') - alpha log pi(a'|s')) from the target critics; no bootstrap past a
+        termination, a bootstrap past a truncation."""
+        q_lcb = confidence_bound(*self.target_critics(next_obs, next_action), self.cfg.beta_lb)
+        return reward + self.cfg.gamma * (1.0 - terminated) * (q_lcb - alpha * next_log_prob)
+
+    @torch.no_grad()
     def update(self, batch: tuple[Tensor, ...], generator: torch.Generator) -> Losses:
         """One gradient step of the critics, the actor and the temperature (Alg. 1, lines 11-13)."""
-        cfg = self.cfg
+        cfg, n, d = self.cfg, batch[0].shape[0], self.act_dim
         obs, action, reward, next_obs, terminated = batch
-        obs, next_obs = self.normalizer(obs), self.normalizer(next_obs)
-        alpha = self.alpha.detach()
+        alpha = self.log_alpha.exp()
 
-        with torch.no_grad():  # eq. 3.10: bootstrap unless the transition terminated
-            mu, std = self.actor(next_obs)
-            next_action, next_log_prob = tanh_gaussian_sample(mu, std, generator)
-            q_lcb = confidence_bound(*self.target_critics(next_obs, next_action), cfg.beta_lb)
-            target = reward + cfg.gamma * (1.0 - terminated) * (q_lcb - alpha * next_log_prob)
-        q1, q2 = self.critics(obs, action)
-        critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)  # eq. 3.3
-        self._step(self.critic_opt, critic_loss, self.critics)
+        # pi at s (the actor's step) and at s' (the target) in one pass of the actor
+        x = self.normalizer(torch.cat([obs, next_obs]))
+        out, actor_inputs = self.actor.net.forward_cached(x)
+        mu, raw = out[0].chunk(2, dim=-1)
+        log_std = self.actor.log_std(raw)
+        std = log_std.exp()
+        eps = torch.randn(mu.shape, generator=generator, device=mu.device, dtype=mu.dtype)
+        a, log_prob = tanh_gaussian(mu, std, eps, log_std)
+        s = x[:n]
 
-        self.critics.requires_grad_(False)
-        mu, std = self.actor(obs)
-        new_action, log_prob = tanh_gaussian_sample(mu, std, generator)
-        actor_loss = (alpha * log_prob - confidence_bound(*self.critics(obs, new_action), cfg.beta_lb)).mean()  # eq. 3.4
-        self._step(self.actor_opt, actor_loss, self.actor)
-        self.critics.requires_grad_(True)
+        # critics: eq. 3.3, the squared error of both to the target of eq. 3.10
+        target = self.td_target(reward, x[n:], a[n:], log_prob[n:], terminated, alpha)
+        q, inputs = self.critics.net.forward_cached(torch.cat([s, action], -1))
+        err = q - target.unsqueeze(-1)                                            # (2, B, 1)
+        critic_loss = err.pow(2).sum() / n
+        self.critics.net.backward(inputs, err.mul_(2.0 / n))
+        self._step(self.critic_opt, self.critics.net.flat)
 
-        # the temperature's loss -(log_alpha (log pi + H)).mean() has the gradient -(log pi + H).mean():
-        # set it directly (no autograd pass for one scalar)
-        entropy_gap = (log_prob.detach() + self.target_entropy).mean()
-        alpha_loss = -(self.log_alpha.detach() * entropy_gap)
+        # actor: eq. 3.4, E[alpha log pi(a|s) - Q_LCB(s, a)] with the updated critics
+        a, log_prob, eps, std = a[:n], log_prob[:n], eps[:n], std[:n]
+        q, inputs = self.critics.net.forward_cached(torch.cat([s, a], -1))
+        q1, q2 = q[0, :, 0], q[1, :, 0]
+        actor_loss = (alpha * log_prob - confidence_bound(q1, q2, cfg.beta_lb)).mean()
+        # d loss / d(Q1, Q2) = -(1/2 +- beta_LB/2 sign(Q1 - Q2)) / B
+        d_q = torch.sign(q[:1] - q[1:]).mul_(-0.5 * cfg.beta_lb / n) * self._plus_minus - 0.5 / n
+        d_a = self.critics.net.backward(inputs, d_q, weights=False, input_grad=True)[..., -d:].sum(0)
+        # through a = tanh(u), u = mu + std eps, and log pi, whose d/du = 2 tanh(u) and d/d log std = -1
+        alpha_n = alpha / n
+        d_u = torch.addcmul(d_a * (1 - a * a), a, alpha_n, value=2.0)
+        d_log_std = d_u * eps * std - alpha_n
+        t = torch.tanh(raw[:n])
+        d_raw = d_log_std.mul_(0.5 * (cfg.log_std_max - cfg.log_std_min)) * (1 - t * t)
+        self.actor.net.backward([h[:, :n] for h in actor_inputs], torch.cat([d_u, d_raw], -1).unsqueeze(0))
+        self._step(self.actor_opt, self.actor.net.flat)
+
+        # the temperature's loss -(log_alpha (log pi + H)).mean() has the gradient -(log pi + H).mean()
+        entropy_gap = (log_prob + self.target_entropy).mean()
+        alpha_loss = -(self.log_alpha * entropy_gap)
         self.log_alpha.grad = -entropy_gap.reshape(self.log_alpha.shape)
         self.alpha_opt.step()
 
-        with torch.no_grad():  # Polyak averaging of the target critics
-            torch._foreach_lerp_(self._target_params, self._params, cfg.tau)
-        return Losses(critic_loss.detach(), actor_loss.detach(), alpha_loss.detach())
+        # Polyak averaging of the target critics: one op on the flat parameters
+        self.target_critics.net.flat.lerp_(self.critics.net.flat, cfg.tau)
+        return Losses(critic_loss, actor_loss, alpha_loss)
 
-    def _step(self, opt: torch.optim.Optimizer, loss: Tensor, module: nn.Module | None) -> None:
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if module is not None and self.cfg.grad_clip > 0:
-            nn.utils.clip_grad_norm_(module.parameters(), self.cfg.grad_clip)
+    def _step(self, opt: Adam, flat: Tensor) -> None:
+        if self.cfg.grad_clip > 0:
+            nn.utils.clip_grad_norm_(flat, self.cfg.grad_clip)
         opt.step()
 
     def checkpoint(self) -> dict:

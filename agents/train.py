@@ -36,7 +36,7 @@ from agents import schema
 from agents.config import BUILTIN_ENVS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, make_config, preset, run_id
 from agents.envs import make_env
 from agents.exploration import ExplorationConfig, explore
-from agents.sac import SAC, ReplayBuffer
+from agents.sac import SAC, ReplayBuffer, keep_freed_memory
 
 
 class Diverged(FloatingPointError):
@@ -69,6 +69,7 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag 
     _check_same_config(run_dir, cfg)
     device = resolve_device(cfg.device)
     _write_config(run_dir, cfg, device)
+    keep_freed_memory()
     state = None
     try:
         with (stop_signals() if stop is None else contextlib.nullcontext(stop)) as stop:

@@ -128,7 +128,10 @@ def test_a_job_killed_by_its_time_limit_is_requeued_and_continues_from_its_check
     resumed = [int(line.rsplit(" ", 1)[1]) for line in log.splitlines() if "continues from its checkpoint" in line]
     assert resumed and all(0 < e < epochs for e in resumed) and resumed == sorted(resumed), log
     err = slurm.job_log(results / "rq", row.job_id).read_text()
-    assert err.count("this job is timed-out") == len(resumed) and log.count("Requeued job") == len(resumed)
+    assert err.count("this job is timed-out") == len(resumed)
+    # submitit logs "Requeued job" after `scontrol requeue`: on a loaded machine SLURM's KillWait can
+    # end an attempt between the two, so the log may miss a line; sacct below counts the requeues
+    assert 1 <= log.count("Requeued job") <= len(resumed)
     attempts = subprocess.run(["sacct", "--duplicates", "-X", "-n", "-P", "-o", "State", "-j", sub["array_id"]],
                               capture_output=True, text=True).stdout.split()
     assert attempts.count("REQUEUED") == len(resumed) and attempts[-1] == "COMPLETED"
@@ -151,6 +154,10 @@ def test_a_partly_finished_cancelled_sweep_resumes_where_it_stopped(tmp_path):
         time.sleep(0.5)
     assert cancel(s, results)
     table = wait(s, results, poll_s=1, timeout_s=60)
+    t0 = time.monotonic()
+    while table["job_state"].iloc[1] == "UNKNOWN" and time.monotonic() - t0 < 30:
+        time.sleep(1)  # slurmdbd may record the cancelled job a moment after squeue dropped it
+        table = status(s, results)
     short, cut = table.itertuples()
     assert short.state == "finished" and cut.state == "interrupted" and 50 <= cut.epoch < long
     assert cut.job_state == "CANCELLED"

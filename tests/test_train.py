@@ -14,7 +14,7 @@ import torch
 
 from agents import schema
 from agents.config import ConfigError, preset, run_id
-from agents.sac import SAC, Normalizer, ReplayBuffer, confidence_bound, tanh_gaussian_sample
+from agents.sac import SAC, Normalizer, ReplayBuffer, confidence_bound, tanh_gaussian
 from agents.train import RunDirError, train
 from launcher.cli import main as sweep
 
@@ -41,7 +41,7 @@ def test_lower_bound_with_beta_minus_one_is_the_min():
 def test_tanh_gaussian_log_prob_matches_torch_distributions():
     g = torch.Generator().manual_seed(1)
     mu, std = torch.randn(50, 3, generator=g), torch.rand(50, 3, generator=g) + 0.1
-    action, log_prob = tanh_gaussian_sample(mu, std, torch.Generator().manual_seed(0))
+    action, log_prob = tanh_gaussian(mu, std, torch.randn(50, 3, generator=g))
     dist = torch.distributions.TransformedDistribution(
         torch.distributions.Independent(torch.distributions.Normal(mu, std), 1),
         [torch.distributions.TanhTransform()])
@@ -77,25 +77,17 @@ def test_replay_buffer_wraps_and_mixes_online_and_offline():
 
 
 def test_critic_target_bootstraps_on_truncation_not_on_termination():
-    cfg = tiny(gamma=0.9)
-    sac = SAC(4, 1, cfg)
+    sac = SAC(4, 1, tiny(gamma=0.9, beta_lb=-1.0))
     g = torch.Generator().manual_seed(3)
-    obs, next_obs = torch.randn(2, 4, generator=g), torch.randn(2, 4, generator=g)
-    batch = (obs, torch.zeros(2, 1), torch.tensor([1.0, 1.0]), next_obs, torch.tensor([1.0, 0.0]))
-    captured = {}
-    original = torch.nn.functional.mse_loss
-
-    def spy(q, target):
-        captured["target"] = target.clone()
-        return original(q, target)
-    torch.nn.functional.mse_loss = spy
-    try:
-        sac.update(batch, torch.Generator().manual_seed(0))
-    finally:
-        torch.nn.functional.mse_loss = original
-    target = captured["target"]
-    assert target[0].item() == pytest.approx(1.0)          # terminated: the reward alone
-    assert target[1].item() != pytest.approx(1.0, abs=1e-6)  # bootstrapped from Q_LCB - alpha log pi
+    next_obs, next_action = torch.randn(2, 4, generator=g), torch.rand(2, 1, generator=g) * 2 - 1
+    log_prob, alpha = torch.tensor([0.3, -0.7]), torch.tensor(0.2)
+    with torch.no_grad():
+        target = sac.td_target(torch.tensor([1.0, 1.0]), next_obs, next_action, log_prob,
+                               torch.tensor([1.0, 0.0]), alpha)
+        q_min = torch.minimum(*sac.target_critics(next_obs, next_action))
+    assert target[0].item() == pytest.approx(1.0)  # terminated: the reward alone
+    # eq. 3.10 with beta_LB = -1: r + gamma (min(Q1', Q2') - alpha log pi)
+    assert target[1].item() == pytest.approx(1.0 + 0.9 * (q_min[1].item() + 0.2 * 0.7), rel=1e-6)
 
 
 # ----------------------------------------------------------------------------- runs

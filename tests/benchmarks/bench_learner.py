@@ -30,14 +30,16 @@ BATCH = 256
 
 def ours(obs_dim: int, act_dim: int, fill: int):
     from agents.config import preset
-    from agents.sac import SAC, ReplayBuffer
+    from agents.sac import SAC, ReplayBuffer, keep_freed_memory
+    keep_freed_memory()  # as train() does; process-wide, so SB3's side has it too
     cfg = preset("laptop", ENV, hidden=HIDDEN, batch_size=BATCH, updates_per_step=1, num_envs=1)
     sac = SAC(obs_dim, act_dim, cfg)
     buf = ReplayBuffer(fill, obs_dim, act_dim, torch.device("cpu"))
     g = torch.Generator().manual_seed(0)
-    buf.add(torch.randn(fill, obs_dim, generator=g), torch.rand(fill, act_dim, generator=g) * 2 - 1,
+    obs = torch.randn(fill, obs_dim, generator=g)
+    buf.add(obs, torch.rand(fill, act_dim, generator=g) * 2 - 1,
             torch.randn(fill, generator=g), torch.randn(fill, obs_dim, generator=g), torch.zeros(fill))
-    sac.normalizer.update(buf.obs)
+    sac.normalizer.update(obs)
 
     def k_updates(k: int) -> None:
         for _ in range(k):

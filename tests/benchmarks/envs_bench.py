@@ -21,7 +21,12 @@ Implementations:
     one-env gymnasium.Env adapter around CartPoleEnv(1, seed), since Gymnasium has no such task);
   * gymnasium AsyncVectorEnv x2 procs: `AsyncVectorEnv` of 2 worker processes, each a
     SyncVectorEnv of num_envs / 2 envs (Gymnasium's AsyncVectorEnv itself runs one process per env);
-  * gymnasium AsyncVectorEnv (1 proc/env): only up to --async-per-env-max envs.
+  * gymnasium AsyncVectorEnv (1 proc/env): only up to --async-per-env-max envs;
+  * MuJoCo physics alone, 1 thread: only what MuJoCo itself does per env step (set ctrl,
+    `mj_step(nstep=frame_skip)`, `mj_rnePostConstraint`) on the project env's MjData, in one
+    thread with no Python work around it and no resets: the floor of any implementation that
+    gives Gymnasium's numbers. The ceiling of a batched implementation on this machine is
+    (usable CPUs) x its rate; the table's footnote gives that ceiling over SyncVectorEnv.
 """
 from __future__ import annotations
 
@@ -91,6 +96,19 @@ def build(task: str, impl: str, n: int, nthread: int | None):
         env = make_env(task, n, 0, **kw)
         env.reset()
         return env.step, env.act_dim, env.close
+    if impl == "MuJoCo physics alone, 1 thread":
+        import mujoco
+        env = make_env(task, n, 0, nthread=1)
+        env.reset()
+        model, datas, nstep = env.model, env.datas, env.frame_skip
+
+        def physics(a):
+            ctrl = env.scale_action(a)
+            for d, c in zip(datas, ctrl):
+                d.ctrl[:] = c
+                mujoco.mj_step(model, d, nstep=nstep)
+                mujoco.mj_rnePostConstraint(model, d)
+        return physics, env.act_dim, env.close
     if impl == "project GymnasiumBatchedEnv":
         env = GymnasiumBatchedEnv(GYM_IDS[task], n, 0)
         env.reset()
@@ -175,7 +193,8 @@ def main() -> None:
 
     header = machine()
     command = ".venv/bin/python tests/benchmarks/envs_bench.py " + shlex.join(sys.argv[1:])
-    rows = []
+    rows, ceilings = [], []
+    ncpu = args.nthread or len(os.sched_getaffinity(0))
     for task in args.envs:
         impls = ["project"]
         if task != "cartpole":
@@ -184,6 +203,8 @@ def main() -> None:
         if task != "cartpole":
             impls.append("gymnasium AsyncVectorEnv x2 procs")
         impls.append("gymnasium AsyncVectorEnv (1 proc/env)")
+        if task != "cartpole":
+            impls.append("MuJoCo physics alone, 1 thread")
         for n in args.num_envs:
             built = {}
             try:
@@ -215,6 +236,8 @@ def main() -> None:
                 med = float(np.median(rs))
                 cpu = "n/a (subprocesses)" if "Async" in impl else f"{np.median(cpus[impl]):.2f}"
                 rows.append((task, n, impl, med, max(rs), med / base, cpu))
+                if impl == "MuJoCo physics alone, 1 thread":
+                    ceilings.append(f"{task} at {n} envs: {ncpu} x {med:,.0f} / {base:,.0f} = {ncpu * med / base:.2f}x")
 
     lines = [
         "## 3. Environment stepping", "",
@@ -228,6 +251,9 @@ def main() -> None:
           for task, n, impl, med, best, ratio, cpu in rows),
         "", f"CPU/wall: this process's CPU seconds per wall second while stepping (median); below the "
         f"thread count, other processes were using the CPUs. Load average at the end: {os.getloadavg()[0]:.2f}.",
+        *(["", "Ceiling over SyncVectorEnv of any implementation with Gymnasium's numbers on this machine "
+            "(usable CPUs x the physics-alone rate, perfect scaling, zero Python cost): " + "; ".join(ceilings) + "."]
+          if ceilings else []),
     ]
     print("\n".join(lines))
     if args.markdown:
