@@ -28,6 +28,7 @@ class RunConfig:
     seed: int = 0
     preset: str = "thesis"           # the preset the other defaults came from (recorded, not re-applied)
     device: str = "auto"             # auto | cpu | cuda | cuda:N
+    compile: bool = False            # torch.compile the SAC update (same numbers up to float rounding; CPU: needs a C++ compiler)
 
     # ---- exploration (Tables B.3 to B.5)
     beta_ub: float = 0.0             # level of optimism beta_UB (eq. 3.6)
@@ -206,7 +207,7 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
 
 # ----------------------------------------------------------------------------- identity
 # Fields that do not change what a run computes, left out of its identity.
-NOT_IDENTITY = ("device",)
+NOT_IDENTITY = ("device", "compile")
 
 
 def run_id(cfg: RunConfig) -> str:

@@ -60,6 +60,8 @@ class EnsembleMLP(nn.Module):
         and kept: an update would otherwise spend ~0.1 ms making them."""
         if flat.requires_grad and torch.is_grad_enabled():
             return self._split(flat)
+        if torch.compiler.is_compiling():  # storage addresses do not trace; views cost nothing there
+            return self._split(flat.detach())
         storage = flat.untyped_storage().data_ptr()
         for views in self._views:  # each entry keeps its storage alive, so an address names one storage
             if views[0][0].untyped_storage().data_ptr() == storage and views[0][0].dtype == flat.dtype:
@@ -118,27 +120,47 @@ class Adam:
     torch.optim.Adam's fused kernel called directly, with the same arithmetic and defaults
     (tests/test_sac.py). torch.optim's per-step bookkeeping costs about as much as the
     kernel for networks this small (~65 us of a ~70 us step on a CPU, 3 steps an update).
-    The moments are made at the first step, on the parameter's device."""
+    Under torch.compile (`RunConfig.compile`) the same formula is written out, for the
+    compiler to fuse (the fused kernel does not trace)."""
 
     def __init__(self, param: nn.Parameter, lr: float, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8):
         self.param, self.lr, self.betas, self.eps = param, lr, betas, eps
         self.state: dict[str, Tensor] = {}
 
-    def step(self) -> None:
+    def prepare(self) -> None:
+        """The moments, the step count (shape (1,): see SAC.log_alpha) and the gradient buffer,
+        made once, on the parameter's device."""
         if not self.state:
-            self.state = {"step": torch.zeros((), device=self.param.device), "exp_avg": torch.zeros_like(self.param),
+            self.state = {"step": torch.zeros(1, device=self.param.device), "exp_avg": torch.zeros_like(self.param),
                           "exp_avg_sq": torch.zeros_like(self.param)}
-        st = self.state
-        st["step"] += 1  # the kernel reads the step count; torch.optim increments it first, too
-        torch._fused_adam_([self.param.detach()], [self.param.grad], [st["exp_avg"]], [st["exp_avg_sq"]], [],
-                           [st["step"]], lr=self.lr, beta1=self.betas[0], beta2=self.betas[1], weight_decay=0.0,
-                           eps=self.eps, amsgrad=False, maximize=False)
+        if self.param.grad is None:
+            self.param.grad = torch.zeros_like(self.param)
+
+    def step(self) -> None:
+        self.prepare()
+        st, grad, (b1, b2) = self.state, self.param.grad, self.betas
+        st["step"].add_(1)  # the kernel reads the step count; torch.optim increments it first, too
+        if torch.compiler.is_compiling():
+            st["exp_avg"].lerp_(grad, 1 - b1)
+            st["exp_avg_sq"].mul_(b2).addcmul_(grad, grad, value=1 - b2)
+            t = st["step"].to(grad.dtype)
+            denom = (st["exp_avg_sq"].sqrt() / (1 - b2 ** t).sqrt()).add_(self.eps)
+            self.param.detach().addcdiv_(st["exp_avg"], denom * (1 - b1 ** t), value=-self.lr)
+            return
+        torch._fused_adam_([self.param.detach()], [grad], [st["exp_avg"]], [st["exp_avg_sq"]], [], [st["step"]],
+                           lr=self.lr, beta1=b1, beta2=b2, weight_decay=0.0, eps=self.eps, amsgrad=False,
+                           maximize=False)
 
     def state_dict(self) -> dict[str, Tensor]:
         return dict(self.state)
 
     def load_state_dict(self, state: dict[str, Tensor]) -> None:
-        self.state = {k: v.to(self.param.device) for k, v in state.items()}
+        state = {k: v.to(self.param.device) for k, v in state.items()}
+        if self.state:  # in place: a compiled update holds these tensors
+            for k, v in state.items():
+                self.state[k].copy_(v)
+        else:
+            self.state = state
 
 
 class Normalizer(nn.Module):
@@ -159,9 +181,10 @@ class Normalizer(nn.Module):
         mean, var = x.mean(0), x.var(0, unbiased=False)
         total = self.count + n
         delta = mean - self.mean
+        # in place (a compiled update holds these tensors)
+        self.var.copy_((self.var * self.count + var * n + delta ** 2 * self.count * n / total) / total)
         self.mean += delta * n / total
-        self.var = (self.var * self.count + var * n + delta ** 2 * self.count * n / total) / total
-        self.count = total
+        self.count.copy_(total)
 
     def forward(self, x: Tensor) -> Tensor:
         if not self.enabled:
@@ -285,12 +308,14 @@ class SAC(nn.Module):
         self.target_critics = Critics(obs_dim, act_dim, cfg.hidden)
         self.target_critics.load_state_dict(self.critics.state_dict())
         self.target_critics.requires_grad_(False)
-        self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.init_alpha)))
+        # shape (1,), not (): torch.compile drops in-place updates of 0-d tensors (torch 2.13)
+        self.log_alpha = nn.Parameter(torch.tensor([math.log(cfg.init_alpha)]))
         self.target_entropy = -float(act_dim)
         self.register_buffer("_plus_minus", torch.tensor([1.0, -1.0]).view(2, 1, 1), persistent=False)
         self.actor_opt = Adam(self.actor.net.flat, cfg.lr_actor)
         self.critic_opt = Adam(self.critics.net.flat, cfg.lr_critic)
         self.alpha_opt = Adam(self.log_alpha, cfg.lr_alpha)
+        self._compiled = None  # torch.compile(self._update), made at the first update when cfg.compile
 
     @property
     def alpha(self) -> Tensor:
@@ -317,9 +342,24 @@ class SAC(nn.Module):
         q_lcb = confidence_bound(*self.target_critics(next_obs, next_action), self.cfg.beta_lb)
         return reward + self.cfg.gamma * (1.0 - terminated) * (q_lcb - alpha * next_log_prob)
 
-    @torch.no_grad()
     def update(self, batch: tuple[Tensor, ...], generator: torch.Generator) -> Losses:
-        """One gradient step of the critics, the actor and the temperature (Alg. 1, lines 11-13)."""
+        """One gradient step of the critics, the actor and the temperature (Alg. 1, lines 11-13).
+        With `cfg.compile` the same code runs through torch.compile (compiled at the first
+        call); the one random draw stays outside it, since generators do not trace."""
+        obs = batch[0]
+        eps = torch.randn((2 * obs.shape[0], self.act_dim), generator=generator, device=obs.device, dtype=obs.dtype)
+        for opt in (self.critic_opt, self.actor_opt, self.alpha_opt):
+            opt.prepare()
+        step = self._update
+        if self.cfg.compile:
+            if self._compiled is None:
+                self._compiled = torch.compile(self._update)
+            step = self._compiled
+        with torch.no_grad():
+            return Losses(*step(batch, eps))
+
+    def _update(self, batch: tuple[Tensor, ...], eps: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """`update` with its noise eps (2B, d) given: the first B rows are the actor's, the rest the target's."""
         cfg, n, d = self.cfg, batch[0].shape[0], self.act_dim
         obs, action, reward, next_obs, terminated = batch
         alpha = self.log_alpha.exp()
@@ -330,7 +370,6 @@ class SAC(nn.Module):
         mu, raw = out[0].chunk(2, dim=-1)
         log_std = self.actor.log_std(raw)
         std = log_std.exp()
-        eps = torch.randn(mu.shape, generator=generator, device=mu.device, dtype=mu.dtype)
         a, log_prob = tanh_gaussian(mu, std, eps, log_std)
         s = x[:n]
 
@@ -362,12 +401,12 @@ class SAC(nn.Module):
         # the temperature's loss -(log_alpha (log pi + H)).mean() has the gradient -(log pi + H).mean()
         entropy_gap = (log_prob + self.target_entropy).mean()
         alpha_loss = -(self.log_alpha * entropy_gap)
-        self.log_alpha.grad = -entropy_gap.reshape(self.log_alpha.shape)
+        self.log_alpha.grad.copy_(-entropy_gap)
         self.alpha_opt.step()
 
         # Polyak averaging of the target critics: one op on the flat parameters
         self.target_critics.net.flat.lerp_(self.critics.net.flat, cfg.tau)
-        return Losses(critic_loss, actor_loss, alpha_loss)
+        return critic_loss, actor_loss, alpha_loss
 
     def _step(self, opt: Adam, flat: Tensor) -> None:
         if self.cfg.grad_clip > 0:

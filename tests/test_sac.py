@@ -135,3 +135,21 @@ def test_replay_buffer_rows_keep_each_transition_together():
     torch.testing.assert_close(next_obs, reward[:, None].repeat(1, 2) + 0.5)
     torch.testing.assert_close(terminated, (reward % 2 == 0).float())
     assert len(buf.state_dict()["data"].untyped_storage()) == 30 * 7 * 4  # only the filled rows are saved
+
+
+def test_compiled_update_equals_the_eager_one_and_compiles_once():
+    eager, compiled = learner(), learner(compile=True)
+    g = torch.Generator().manual_seed(5)
+    for seed in range(3):
+        data = batch(seed)
+        expected = eager.update(data, torch.Generator().manual_seed(20 + seed))
+        with torch._dynamo.config.patch(error_on_recompile=seed > 0):  # one graph for every later update
+            got = compiled.update(data, torch.Generator().manual_seed(20 + seed))
+        for e, c in zip((expected.critic, expected.actor, expected.alpha), (got.critic, got.actor, got.alpha)):
+            torch.testing.assert_close(c, e, rtol=1e-9, atol=1e-12)
+        for name, p in params(compiled).items():
+            torch.testing.assert_close(p, params(eager)[name], rtol=1e-9, atol=1e-12, msg=lambda m: f"{name}: {m}")
+        more = torch.randn(40, OBS, generator=g, dtype=torch.float64)  # as training does between updates
+        eager.normalizer.update(more)
+        compiled.normalizer.update(more)
+    assert compiled._compiled is not None and eager._compiled is None

@@ -240,3 +240,15 @@ def test_bad_values_give_one_clear_error_before_training(tmp_path, capsys, flags
 def test_unknown_field_suggests_the_closest():
     with pytest.raises(ConfigError, match="did you mean 'beta_ub'"):
         preset("laptop", "cartpole", beta_ubb=1.0)
+
+
+def test_compile_and_device_are_not_part_of_a_runs_identity(tmp_path):
+    import dataclasses
+    from agents.train import _check_same_config, _write_config
+    cfg = tiny()
+    other_machine = dataclasses.replace(cfg, compile=True, device="cuda")
+    assert run_id(cfg) == run_id(other_machine) and run_id(cfg) != run_id(dataclasses.replace(cfg, seed=1))
+    _write_config(tmp_path, cfg, torch.device("cpu"))
+    _check_same_config(tmp_path, other_machine)  # continuing on another machine, compiled: the same run
+    with pytest.raises(RunDirError, match="lr_critic"):
+        _check_same_config(tmp_path, dataclasses.replace(cfg, lr_critic=1e-3))

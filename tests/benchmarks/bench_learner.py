@@ -28,11 +28,11 @@ HIDDEN = (256, 256)
 BATCH = 256
 
 
-def ours(obs_dim: int, act_dim: int, fill: int):
+def ours(obs_dim: int, act_dim: int, fill: int, compile: bool = False):
     from agents.config import preset
     from agents.sac import SAC, ReplayBuffer, keep_freed_memory
     keep_freed_memory()  # as train() does; process-wide, so SB3's side has it too
-    cfg = preset("laptop", ENV, hidden=HIDDEN, batch_size=BATCH, updates_per_step=1, num_envs=1)
+    cfg = preset("laptop", ENV, hidden=HIDDEN, batch_size=BATCH, updates_per_step=1, num_envs=1, compile=compile)
     sac = SAC(obs_dim, act_dim, cfg)
     buf = ReplayBuffer(fill, obs_dim, act_dim, torch.device("cpu"))
     g = torch.Generator().manual_seed(0)
@@ -142,16 +142,22 @@ def main() -> None:
     env = gym.make(ENV)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     fill = 5000 if not args.quick else 600
-    rows, run_rows = [], []
+    rows, run_rows, compile_s = [], [], []
     for threads in args.threads:
         torch.set_num_threads(threads)
-        ours_k, sb3_k = ours(obs_dim, act_dim, fill), sb3(fill)
+        ours_k, compiled_k, sb3_k = ours(obs_dim, act_dim, fill), ours(obs_dim, act_dim, fill, compile=True), sb3(fill)
         limit_k, flops, n_mm = matmul_limit(obs_dim, act_dim)
-        for f in (ours_k, sb3_k, limit_k):
+        start = time.perf_counter()
+        compiled_k(1)  # torch.compile traces and compiles at the first update
+        compile_s.append(time.perf_counter() - start)
+        for f in (ours_k, compiled_k, sb3_k, limit_k):
             f(5)  # warm up
-        t = interleaved({"ours": timed(lambda: ours_k(args.k), args.k), "sb3": timed(lambda: sb3_k(args.k), args.k),
+        t = interleaved({"ours": timed(lambda: ours_k(args.k), args.k),
+                         "compiled": timed(lambda: compiled_k(args.k), args.k),
+                         "sb3": timed(lambda: sb3_k(args.k), args.k),
                          "limit": timed(lambda: limit_k(args.k), args.k)}, args.rounds)
-        rows.append([threads, 1 / t["ours"], 1 / t["sb3"], 1 / t["limit"], t["sb3"] / t["ours"], t["ours"] / t["limit"]])
+        rows.append([threads, 1 / t["ours"], 1 / t["compiled"], 1 / t["sb3"], 1 / t["limit"], t["sb3"] / t["ours"],
+                     t["sb3"] / t["compiled"], t["ours"] / t["limit"], t["compiled"] / t["limit"]])
         print(rows[-1], flush=True)
         if args.run_steps and threads in args.run_threads:
             r = whole_runs(args.run_steps, min(1000, args.run_steps // 5), threads)
@@ -163,9 +169,13 @@ def main() -> None:
         f"MLP 256-256, batch {BATCH}, {ENV} shapes (obs {obs_dim}, action {act_dim}), CPU. Updates per second: "
         f"blocks of {args.k} updates, each side's median over {args.rounds} interleaved rounds; ours includes "
         f"the replay sampling, as SB3's `train` does. Machine limit: the {n_mm} matrix products of one update "
-        f"({flops / 1e6:.0f} MFLOP) alone, raw `torch.mm` into preallocated outputs.",
+        f"({flops / 1e6:.0f} MFLOP) alone, raw `torch.mm` into preallocated outputs. \"compiled\": the same "
+        f"update with `compile = true` (torch.compile; its first update, the compilation, took "
+        f"{', '.join(f'{c:.0f}' for c in compile_s)} s and is not in the timing; torch's on-disk compile cache "
+        "makes it short after a first run, ~10 s cold).",
         "",
-        table(["threads", "ours upd/s", "SB3 upd/s", "limit upd/s", "ours / SB3", "ours time / limit time"], rows),
+        table(["threads", "ours upd/s", "ours compiled upd/s", "SB3 upd/s", "limit upd/s", "ours / SB3",
+               "compiled / SB3", "ours time / limit time", "compiled time / limit time"], rows),
         "",
         f"Whole runs on {ENV}, one update per environment step, {args.run_steps} environment steps "
         f"(the first {min(1000, args.run_steps // 5)} random), side by side: the two runs alternate in chunks of "

@@ -22,19 +22,23 @@ Implementations:
   * gymnasium AsyncVectorEnv x2 procs: `AsyncVectorEnv` of 2 worker processes, each a
     SyncVectorEnv of num_envs / 2 envs (Gymnasium's AsyncVectorEnv itself runs one process per env);
   * gymnasium AsyncVectorEnv (1 proc/env): only up to --async-per-env-max envs;
-  * MuJoCo physics alone, 1 thread: only what MuJoCo itself does per env step (set ctrl,
-    `mj_step(nstep=frame_skip)`, `mj_rnePostConstraint`) on the project env's MjData, in one
-    thread with no Python work around it and no resets: the floor of any implementation that
-    gives Gymnasium's numbers. The ceiling of a batched implementation on this machine is
-    (usable CPUs) x its rate; the table's footnote gives that ceiling over SyncVectorEnv.
+  * MuJoCo physics alone, per core: not an implementation but the time the project env's
+    own rounds spend inside MuJoCo's calls (`mj_step(nstep=frame_skip)`,
+    `mj_rnePostConstraint`, and `mj_resetData`/`mj_forward` of the resets), summed over its
+    threads, as env steps per second of one core: the floor of any implementation that gives
+    Gymnasium's numbers on the same trajectories. The ceiling of a batched implementation on
+    this machine is (usable CPUs) x this rate; the footnote gives it over SyncVectorEnv.
 """
 from __future__ import annotations
 
 import argparse
+import collections
+import gc
 import os
 import platform
 import shlex
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -48,6 +52,7 @@ from gymnasium.vector import AsyncVectorEnv, SyncVectorEnv  # noqa: E402
 from agents.envs import CartPoleEnv, GymnasiumBatchedEnv, make_env  # noqa: E402
 
 GYM_IDS = {"ant": "Ant-v5", "humanoid": "Humanoid-v5"}
+PHYSICS = "MuJoCo physics alone, per core (inside the project rounds)"
 
 
 class CartPoleGym(gym.Env):
@@ -89,26 +94,43 @@ class ChunkEnv(gym.Env):
         self.vec.close()
 
 
+class PhysicsTimer:
+    """Stands in for the `mujoco` module inside a project env (agents/mujoco_batch.py calls
+    MuJoCo through `env._mujoco`): times its physics calls, per calling thread."""
+
+    TIMED = ("mj_step", "mj_rnePostConstraint", "mj_resetData", "mj_forward")
+
+    def __init__(self, mujoco) -> None:
+        self._mujoco, self.seconds = mujoco, collections.defaultdict(float)
+        for name in self.TIMED:
+            setattr(self, name, self._timed(getattr(mujoco, name)))
+
+    def _timed(self, fn):
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            fn(*args, **kwargs)
+            self.seconds[threading.get_ident()] += time.perf_counter() - start
+        return call
+
+    def __getattr__(self, name):
+        return getattr(self._mujoco, name)
+
+
 def build(task: str, impl: str, n: int, nthread: int | None):
-    """(step_fn(action (n, act_dim) in [-1, 1]), act_dim, close_fn)."""
+    """(step_fn(action (n, act_dim) in [-1, 1]), act_dim, close_fn); the project's batched
+    MuJoCo envs get a PhysicsTimer as `step_fn.physics`."""
     if impl == "project":
         kw = {"nthread": nthread} if (task != "cartpole" and nthread) else {}
         env = make_env(task, n, 0, **kw)
         env.reset()
-        return env.step, env.act_dim, env.close
-    if impl == "MuJoCo physics alone, 1 thread":
-        import mujoco
-        env = make_env(task, n, 0, nthread=1)
-        env.reset()
-        model, datas, nstep = env.model, env.datas, env.frame_skip
+        if task not in GYM_IDS:  # cartpole steps through mujoco.rollout
+            return env.step, env.act_dim, env.close
+        timer = env._mujoco = PhysicsTimer(env._mujoco)
 
-        def physics(a):
-            ctrl = env.scale_action(a)
-            for d, c in zip(datas, ctrl):
-                d.ctrl[:] = c
-                mujoco.mj_step(model, d, nstep=nstep)
-                mujoco.mj_rnePostConstraint(model, d)
-        return physics, env.act_dim, env.close
+        def step(a):
+            return env.step(a)
+        step.physics = timer
+        return step, env.act_dim, env.close
     if impl == "project GymnasiumBatchedEnv":
         env = GymnasiumBatchedEnv(GYM_IDS[task], n, 0)
         env.reset()
@@ -147,16 +169,21 @@ def _cpu() -> float:
     return t.user + t.system
 
 
-def measure(step, actions: np.ndarray, seconds: float) -> tuple[float, float]:
-    """(steps/s, this process's CPU time / wall time)."""
+def measure(step, actions: np.ndarray, seconds: float) -> tuple[float, float, float | None]:
+    """(steps/s, this process's CPU time / wall time, env steps per second of one core spent
+    inside MuJoCo's calls where `step` has a PhysicsTimer, else None)."""
     n = actions.shape[1]
+    timer = getattr(step, "physics", None)
+    if timer is not None:
+        timer.seconds.clear()
     steps, start, cpu = 0, time.perf_counter(), _cpu()
     while True:
         step(actions[steps % 16])
         steps += 1
         wall = time.perf_counter() - start
         if wall >= seconds and steps >= 3:
-            return n * steps / wall, (_cpu() - cpu) / wall
+            physics = n * steps / sum(timer.seconds.values()) if timer is not None else None
+            return n * steps / wall, (_cpu() - cpu) / wall, physics
 
 
 def machine() -> str:
@@ -203,8 +230,6 @@ def main() -> None:
         if task != "cartpole":
             impls.append("gymnasium AsyncVectorEnv x2 procs")
         impls.append("gymnasium AsyncVectorEnv (1 proc/env)")
-        if task != "cartpole":
-            impls.append("MuJoCo physics alone, 1 thread")
         for n in args.num_envs:
             built = {}
             try:
@@ -223,20 +248,26 @@ def main() -> None:
                 cpus: dict[str, list[float]] = {impl: [] for impl in built}
                 for r in range(args.rounds):
                     for impl, (step, _) in built.items():
-                        rate, cpu = measure(step, actions, args.seconds)
+                        rate, cpu, physics = measure(step, actions, args.seconds)
                         rates[impl].append(rate)
                         cpus[impl].append(cpu)
+                        if physics is not None:
+                            rates.setdefault(PHYSICS, []).append(physics)
+                            cpus.setdefault(PHYSICS, []).append(1.0)
                         print(f"{task} n={n} round {r} {impl}: {rate:,.0f} steps/s, cpu/wall {cpu:.2f}",
                               file=sys.stderr, flush=True)
             finally:
                 for _, close in built.values():
                     close()
+                built = {}
+                gc.collect()  # free the MjData now: a later fork (AsyncVectorEnv) fails with ENOMEM otherwise
             base = float(np.median(rates["gymnasium SyncVectorEnv"]))
             for impl, rs in rates.items():
                 med = float(np.median(rs))
-                cpu = "n/a (subprocesses)" if "Async" in impl else f"{np.median(cpus[impl]):.2f}"
+                cpu = ("n/a (subprocesses)" if "Async" in impl else "n/a (one core's share)" if impl == PHYSICS
+                       else f"{np.median(cpus[impl]):.2f}")
                 rows.append((task, n, impl, med, max(rs), med / base, cpu))
-                if impl == "MuJoCo physics alone, 1 thread":
+                if impl == PHYSICS:
                     ceilings.append(f"{task} at {n} envs: {ncpu} x {med:,.0f} / {base:,.0f} = {ncpu * med / base:.2f}x")
 
     lines = [
