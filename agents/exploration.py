@@ -36,6 +36,8 @@ from typing import Callable
 import torch
 from torch import Tensor
 
+# pre-tanh actions (S, N, d) -> (Q1, Q2), each (S, N). A q_fn may also offer
+# `ucb_and_grad(actions, beta_ub) -> (Q_UCB, its gradient)`, computed by hand (SAC.q_fn does).
 QFn = Callable[[Tensor], tuple[Tensor, Tensor]]
 STRATEGIES = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
 
@@ -123,6 +125,11 @@ def ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float, chunk_rows: int | No
 
 
 def _ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float) -> tuple[Tensor, Tensor]:
+    by_hand = getattr(q_fn, "ucb_and_grad", None)  # SAC's critics: the same gradient without autograd
+    if by_hand is not None:
+        ucb, grad = by_hand(action, beta_ub)
+        _checked((ucb, ucb), action)
+        return ucb, grad
     with torch.enable_grad():
         a = action.detach().requires_grad_(True)
         ucb = q_ucb(*_checked(q_fn(a), a), beta_ub)

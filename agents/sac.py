@@ -4,8 +4,9 @@ networks, the observation normalizer, the replay buffer and one gradient update.
 Everything lives on one device as tensors; nothing here loops over environments or
 samples in Python. The update computes its gradients by hand (backpropagation through
 the activations its forward pass kept, `EnsembleMLP.backward`) instead of building an
-autograd graph: the same numbers as autograd (tests/test_sac.py), in about half the time
-on a CPU, where an autograd step of these small networks is mostly per-op overhead."""
+autograd graph: the same numbers as autograd (tests/test_sac.py), 1.27x (one thread) to
+1.48x (two) faster on a CPU, where an autograd step of these small networks is largely
+per-op overhead (BENCHMARKS.md, section 6)."""
 from __future__ import annotations
 
 import ctypes
@@ -22,7 +23,7 @@ from agents.config import RunConfig
 def keep_freed_memory() -> None:
     """Tell glibc to keep freed blocks in the heap. By default it returns blocks over
     128 KiB to the OS, so every fresh (batch, 256) activation of an update page-faults
-    anew: ~500 faults, ~0.8 ms of a ~6 ms update at batch 256 on a CPU. Process-wide
+    anew: ~400-600 faults, ~1 ms of a ~7 ms update at batch 256 on a CPU. Process-wide
     (train() calls it); a no-op off Linux/glibc."""
     if not sys.platform.startswith("linux"):
         return
@@ -37,7 +38,7 @@ def keep_freed_memory() -> None:
 
 class EnsembleMLP(nn.Module):
     """`ensemble` ReLU MLPs of one shape evaluated as one: layer l's weights of all members
-    are one (E, in, out) tensor, so each layer is one `baddbmm` for all of them. All weights
+    are one (E, in, out) tensor, so each layer is one batched matmul for all of them. All weights
     and biases are views into one flat parameter, so Adam and the Polyak average are one op
     each, and the gradient by hand is written into views of one flat `.grad`.
     Initialized like `nn.Linear` (uniform in +-1/sqrt(fan_in))."""
@@ -327,12 +328,34 @@ class SAC(nn.Module):
 
     def q_fn(self, obs: Tensor):
         """The critics as the exploration strategies want them: pre-tanh actions (S, N, d)
-        at the N observations -> (Q1, Q2), each (S, N), evaluated at tanh(a)."""
+        at the N observations -> (Q1, Q2), each (S, N), evaluated at tanh(a). It also offers
+        `ucb_and_grad(pre_tanh, beta_ub)`: Q_UCB and its gradient w.r.t. the pre-tanh action,
+        by hand (agents.exploration uses it instead of autograd; tests/test_sac.py)."""
         x = self.normalizer(obs)
 
         def q(pre_tanh: Tensor) -> tuple[Tensor, Tensor]:
             return self.critics(x.expand(pre_tanh.shape[0], *x.shape), torch.tanh(pre_tanh))
+
+        @torch.no_grad()
+        def ucb_and_grad(pre_tanh: Tensor, beta_ub: float) -> tuple[Tensor, Tensor]:
+            a = torch.tanh(pre_tanh)
+            inp = torch.cat([x.expand(a.shape[0], *x.shape), a], -1)
+            qv, inputs = self.critics.net.forward_cached(inp.reshape(-1, inp.shape[-1]))
+            ucb = confidence_bound(qv[0, :, 0], qv[1, :, 0], beta_ub)                     # eq. 3.6
+            d_a = self._action_grad(inputs, self._bound_grad(qv, beta_ub, 1.0))
+            return ucb.reshape(a.shape[:-1]), (d_a * (1 - a.reshape(d_a.shape) ** 2)).reshape(a.shape)
+        q.ucb_and_grad = ucb_and_grad
         return q
+
+    def _bound_grad(self, q: Tensor, beta: float, scale: float) -> Tensor:
+        """d (scale * sum of mu_Q + beta sigma_Q) / d(Q1, Q2) at q (2, M, 1):
+        scale (1/2 +- beta/2 sign(Q1 - Q2)), as autograd gives it (sign(0) = 0)."""
+        return torch.sign(q[:1] - q[1:]).mul_(0.5 * beta * scale) * self._plus_minus + 0.5 * scale
+
+    def _action_grad(self, inputs: list[Tensor], d_q: Tensor) -> Tensor:
+        """d / d action (M, d) of a loss with d loss / d(Q1, Q2) = d_q (2, M, 1), through both
+        critics (whose input is [observation, action])."""
+        return self.critics.net.backward(inputs, d_q, weights=False, input_grad=True)[..., -self.act_dim:].sum(0)
 
     def td_target(self, reward: Tensor, next_obs: Tensor, next_action: Tensor, next_log_prob: Tensor,
                   terminated: Tensor, alpha: Tensor) -> Tensor:
@@ -386,9 +409,7 @@ class SAC(nn.Module):
         q, inputs = self.critics.net.forward_cached(torch.cat([s, a], -1))
         q1, q2 = q[0, :, 0], q[1, :, 0]
         actor_loss = (alpha * log_prob - confidence_bound(q1, q2, cfg.beta_lb)).mean()
-        # d loss / d(Q1, Q2) = -(1/2 +- beta_LB/2 sign(Q1 - Q2)) / B
-        d_q = torch.sign(q[:1] - q[1:]).mul_(-0.5 * cfg.beta_lb / n) * self._plus_minus - 0.5 / n
-        d_a = self.critics.net.backward(inputs, d_q, weights=False, input_grad=True)[..., -d:].sum(0)
+        d_a = self._action_grad(inputs, self._bound_grad(q, cfg.beta_lb, -1.0 / n))
         # through a = tanh(u), u = mu + std eps, and log pi, whose d/du = 2 tanh(u) and d/d log std = -1
         alpha_n = alpha / n
         d_u = torch.addcmul(d_a * (1 - a * a), a, alpha_n, value=2.0)

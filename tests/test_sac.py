@@ -153,3 +153,25 @@ def test_compiled_update_equals_the_eager_one_and_compiles_once():
         eager.normalizer.update(more)
         compiled.normalizer.update(more)
     assert compiled._compiled is not None and eager._compiled is None
+
+
+@pytest.mark.parametrize("beta_ub", [0.0, 3.0])
+def test_critics_ucb_gradient_by_hand_equals_autograd(beta_ub):
+    from agents import exploration
+    sac = learner()
+    obs = torch.randn(7, OBS, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    pre_tanh = torch.randn(5, 7, ACT, generator=torch.Generator().manual_seed(1), dtype=torch.float64) * 2
+    q_fn = sac.q_fn(obs)
+    plain = lambda a: q_fn(a)  # noqa: E731  (no ucb_and_grad: exploration falls back to autograd)
+    ucb, grad = exploration.ucb_and_grad(q_fn, pre_tanh, beta_ub, chunk_rows=14)  # by hand, in 3 chunks
+    ucb_ref, grad_ref = exploration.ucb_and_grad(plain, pre_tanh, beta_ub)
+    assert ucb.shape == (5, 7) and grad.shape == (5, 7, ACT)
+    torch.testing.assert_close(ucb, ucb_ref, rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(grad, grad_ref, rtol=1e-10, atol=1e-12)
+    # and a whole NGOAC step is the same either way
+    cfg = exploration.ExplorationConfig("ngoac", beta_ub=beta_ub, delta=5.0, n_mc=16)
+    mu, std = sac.policy(obs)
+    a = exploration.explore(mu.detach(), std.detach(), q_fn, cfg, torch.Generator().manual_seed(2))
+    b = exploration.explore(mu.detach(), std.detach(), plain, cfg, torch.Generator().manual_seed(2))
+    torch.testing.assert_close(a.mu, b.mu, rtol=1e-9, atol=1e-12)
+    torch.testing.assert_close(a.sigma, b.sigma, rtol=1e-9, atol=1e-12)
