@@ -45,7 +45,7 @@ class Diverged(FloatingPointError):
 
 
 class RunDirError(ValueError):
-    """The run directory belongs to another config."""
+    """The run directory belongs to another config, or its checkpoint cannot be continued from."""
 
 
 def resolve_device(name: str) -> torch.device:
@@ -114,9 +114,14 @@ class _Training:
         self.explore_counts = np.zeros((self.act_dim, schema.HIST_BINS), np.int64)
         self.episode_return = np.zeros(cfg.num_envs)
         self.obs = self.env.reset()
-        if (run_dir / schema.CHECKPOINT).exists():
-            # on the CPU: RNG states must stay CPU byte tensors; load_state_dict moves the rest to the device
-            self._restore(torch.load(run_dir / schema.CHECKPOINT, map_location="cpu", weights_only=False))
+        path = run_dir / schema.CHECKPOINT
+        if path.exists():
+            try:  # on the CPU: RNG states must stay CPU byte tensors; load_state_dict moves the rest to the device
+                self._restore(torch.load(path, map_location="cpu", weights_only=False))
+            except Exception as e:
+                raise RunDirError(f"{path}: cannot continue from this checkpoint ({type(e).__name__}: "
+                                  f"{str(e).splitlines()[0] if str(e) else ''}); it is damaged or was written by an "
+                                  "older version of agents/sac.py: move it away to start the run over") from e
 
     # -------------------------------------------------------------- the loop
     def loop(self, stop: "StopFlag", progress: bool) -> None:

@@ -252,3 +252,19 @@ def test_compile_and_device_are_not_part_of_a_runs_identity(tmp_path):
     _check_same_config(tmp_path, other_machine)  # continuing on another machine, compiled: the same run
     with pytest.raises(RunDirError, match="lr_critic"):
         _check_same_config(tmp_path, dataclasses.replace(cfg, lr_critic=1e-3))
+
+
+def test_a_damaged_checkpoint_gives_one_error_naming_it(tmp_path):
+    run_dir = tmp_path / "run"
+    cfg = tiny(epochs=2, checkpoint_interval=1)
+    train(cfg, run_dir / "first", progress=False)
+    state = torch.load(run_dir / "first" / schema.CHECKPOINT, weights_only=False)
+    del state["sac"]["model"]["critics.net.flat"]  # a checkpoint of another learner layout
+    run_dir.mkdir(exist_ok=True)
+    torch.save(state, run_dir / schema.CHECKPOINT)
+    with pytest.raises(RunDirError, match=r"checkpoint\.pt: cannot continue from this checkpoint.*move it away"):
+        train(cfg, run_dir, progress=False)
+    assert "cannot continue" in schema.read_json(run_dir / schema.STATUS)["reason"]
+    (run_dir / schema.CHECKPOINT).write_bytes(b"not a checkpoint")
+    with pytest.raises(RunDirError, match="checkpoint.pt: cannot continue"):
+        train(cfg, run_dir, progress=False)
