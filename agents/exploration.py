@@ -128,7 +128,9 @@ def _ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float) -> tuple[Tensor, Te
     by_hand = getattr(q_fn, "ucb_and_grad", None)  # SAC's critics: the same gradient without autograd
     if by_hand is not None:
         ucb, grad = by_hand(action, beta_ub)
-        _checked((ucb, ucb), action)
+        if ucb.shape != action.shape[:-1] or grad.shape != action.shape:
+            raise ValueError(f"q_fn.ucb_and_grad returned shapes {tuple(ucb.shape)}, {tuple(grad.shape)} for actions "
+                             f"{tuple(action.shape)}")
         return ucb, grad
     with torch.enable_grad():
         a = action.detach().requires_grad_(True)

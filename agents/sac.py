@@ -383,7 +383,7 @@ class SAC(nn.Module):
 
     def _update(self, batch: tuple[Tensor, ...], eps: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """`update` with its noise eps (2B, d) given: the first B rows are the actor's, the rest the target's."""
-        cfg, n, d = self.cfg, batch[0].shape[0], self.act_dim
+        cfg, n = self.cfg, batch[0].shape[0]
         obs, action, reward, next_obs, terminated = batch
         alpha = self.log_alpha.exp()
 
