@@ -96,8 +96,12 @@ class Exploration:
 
 
 # ----------------------------------------------------------------------------- pieces
-def q_ucb(q1: Tensor, q2: Tensor, beta_ub: float) -> Tensor:
-    return 0.5 * (q1 + q2) + beta_ub * 0.5 * (q1 - q2).abs()  # eq. 3.6
+def confidence_bound(q1: Tensor, q2: Tensor, beta: float) -> Tensor:
+    """mu_Q + beta sigma_Q of the twin critics (eq. 3.6 with beta_UB; SAC's target, eq. 3.9, with beta_LB)."""
+    return 0.5 * (q1 + q2) + beta * 0.5 * (q1 - q2).abs()
+
+
+q_ucb = confidence_bound  # Q_UCB(a) = confidence_bound(Q1(a), Q2(a), beta_UB), eq. 3.6
 
 
 def gaussian_kl(mu: Tensor, sigma: Tensor, mu_t: Tensor, sigma_t: Tensor) -> Tensor:

@@ -18,6 +18,7 @@ import torch
 from torch import Tensor, nn
 
 from agents.config import RunConfig
+from agents.exploration import confidence_bound
 
 
 def keep_freed_memory() -> None:
@@ -237,11 +238,6 @@ class Critics(nn.Module):
         x = torch.cat([obs, action], -1)
         q = self.net(x.reshape(-1, x.shape[-1])).reshape(2, *x.shape[:-1])
         return q[0], q[1]
-
-
-def confidence_bound(q1: Tensor, q2: Tensor, beta: float) -> Tensor:
-    """mu_Q + beta sigma_Q (eq. 3.6 with beta_UB, eq. 3.9 with beta_LB)."""
-    return 0.5 * (q1 + q2) + beta * 0.5 * (q1 - q2).abs()
 
 
 class ReplayBuffer:

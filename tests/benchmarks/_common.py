@@ -52,6 +52,25 @@ def timed(fn: Callable[[], object], items: int) -> Callable[[], float]:
     return run
 
 
+def learner_updates(sac_module, cfg, obs_dim: int, act_dim: int, fill: int):
+    """k -> k updates of a fresh `sac_module.SAC(obs_dim, act_dim, cfg)` on a replay buffer of
+    `fill` random transitions (seed 0; the normalizer has seen their observations), each
+    with its batch sampled as `train` does. `sac_module` is agents.sac or an older copy of it."""
+    import torch
+    sac = sac_module.SAC(obs_dim, act_dim, cfg)
+    buf = sac_module.ReplayBuffer(fill, obs_dim, act_dim, torch.device("cpu"))
+    g = torch.Generator().manual_seed(0)
+    obs = torch.randn(fill, obs_dim, generator=g)
+    buf.add(obs, torch.rand(fill, act_dim, generator=g) * 2 - 1, torch.randn(fill, generator=g),
+            torch.randn(fill, obs_dim, generator=g), torch.zeros(fill))
+    sac.normalizer.update(obs)
+
+    def k_updates(k: int) -> None:
+        for _ in range(k):
+            sac.update(buf.sample(cfg.batch_size, g, cfg.online_fraction, cfg.online_size), g)
+    return k_updates
+
+
 def parser(doc: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--markdown", type=Path, default=None, help="write this benchmark's section of BENCHMARKS.md here")

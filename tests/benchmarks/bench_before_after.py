@@ -27,7 +27,7 @@ from pathlib import Path
 import _common  # noqa: F401
 import torch
 
-from _common import ROOT, emit, interleaved, parser, table, timed
+from _common import ROOT, emit, interleaved, learner_updates, parser, table, timed
 
 
 def baseline_module(rev: str, path: str, name: str, tmp: Path):
@@ -44,17 +44,9 @@ def baseline_module(rev: str, path: str, name: str, tmp: Path):
 def update_timer(mod, obs_dim: int, env: str, batch: int, k: int = 20):
     from agents.config import preset
     cfg = preset("laptop", env, hidden=(256, 256), batch_size=batch)
-    sac = mod.SAC(obs_dim, 1, cfg)
-    buf = mod.ReplayBuffer(5000, obs_dim, 1, torch.device("cpu"))
-    g = torch.Generator().manual_seed(0)
-    buf.add(torch.randn(5000, obs_dim, generator=g), torch.rand(5000, 1, generator=g) * 2 - 1,
-            torch.randn(5000, generator=g), torch.randn(5000, obs_dim, generator=g), torch.zeros(5000))
-
-    def run() -> None:
-        for _ in range(k):
-            sac.update(buf.sample(batch, g), g)
-    run()
-    return timed(run, k)
+    updates = learner_updates(mod, cfg, obs_dim, 1, 5000)
+    updates(k)
+    return timed(lambda: updates(k), k)
 
 
 ALLOCATOR_CHILD = """

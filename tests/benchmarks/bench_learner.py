@@ -21,7 +21,7 @@ import _common  # noqa: F401  (puts the repo root on sys.path)
 import numpy as np
 import torch
 
-from _common import emit, interleaved, machine, parser, table, timed
+from _common import emit, interleaved, learner_updates, machine, parser, table, timed
 
 ENV = "Pendulum-v1"
 HIDDEN = (256, 256)
@@ -29,22 +29,11 @@ BATCH = 256
 
 
 def ours(obs_dim: int, act_dim: int, fill: int, compile: bool = False):
+    from agents import sac
     from agents.config import preset
-    from agents.sac import SAC, ReplayBuffer, keep_freed_memory
-    keep_freed_memory()  # as train() does; process-wide, so SB3's side has it too
+    sac.keep_freed_memory()  # as train() does; process-wide, so SB3's side has it too
     cfg = preset("laptop", ENV, hidden=HIDDEN, batch_size=BATCH, updates_per_step=1, num_envs=1, compile=compile)
-    sac = SAC(obs_dim, act_dim, cfg)
-    buf = ReplayBuffer(fill, obs_dim, act_dim, torch.device("cpu"))
-    g = torch.Generator().manual_seed(0)
-    obs = torch.randn(fill, obs_dim, generator=g)
-    buf.add(obs, torch.rand(fill, act_dim, generator=g) * 2 - 1,
-            torch.randn(fill, generator=g), torch.randn(fill, obs_dim, generator=g), torch.zeros(fill))
-    sac.normalizer.update(obs)
-
-    def k_updates(k: int) -> None:
-        for _ in range(k):
-            sac.update(buf.sample(BATCH, g, cfg.online_fraction, cfg.online_size), g)
-    return k_updates
+    return learner_updates(sac, cfg, obs_dim, act_dim, fill)
 
 
 def sb3(fill: int):

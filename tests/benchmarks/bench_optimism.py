@@ -26,7 +26,7 @@ import _common  # noqa: F401
 import pandas as pd
 import torch
 
-from _common import emit, interleaved, parser, table, timed
+from _common import emit, interleaved, learner_updates, parser, table, timed
 
 STRATEGIES = ("sac", "oac", "ngoac", "oac_reptrick")
 OBS_DIM, ACT_DIM = 4, 1  # cartpole
@@ -50,14 +50,9 @@ def explore_step(cfg):
 
 
 def update_step(cfg):
-    from agents.sac import SAC, ReplayBuffer
-    sac = SAC(OBS_DIM, ACT_DIM, cfg)
-    n = 4 * cfg.batch_size
-    buf = ReplayBuffer(n, OBS_DIM, ACT_DIM, torch.device("cpu"))
-    g = torch.Generator().manual_seed(0)
-    buf.add(torch.randn(n, OBS_DIM, generator=g), torch.rand(n, ACT_DIM, generator=g) * 2 - 1, torch.randn(n, generator=g),
-            torch.randn(n, OBS_DIM, generator=g), torch.zeros(n))
-    return lambda: sac.update(buf.sample(cfg.batch_size, g), g)
+    from agents import sac
+    updates = learner_updates(sac, cfg, OBS_DIM, ACT_DIM, 4 * cfg.batch_size)
+    return lambda: updates(1)
 
 
 def whole_run(algorithm: str, epochs: int, out: Path) -> tuple[float, float]:
