@@ -36,7 +36,7 @@ class RunConfig:
     lambda_: float = 1.0             # KL penalty lambda (eq. 5.2); OAC-RepTrick
     n_mc: int = 100                  # Monte-Carlo samples (NGOAC, OAC-RepTrick)
     n_bs: int = 1000                 # max bracketing-search iterations (NGOAC)
-    beta_max: float = 1.0            # NGOAC's largest natural-gradient step (Alg. 3 line 3: beta <- 1)
+    beta_max: float = 1.0            # NGOAC's largest natural-gradient step (Alg. 3 line 3: beta <- 1); inf: no cap
     lr_explore: float = 0.05         # OAC-RepTrick's learning rate alpha_expl
     reptrick_steps: int = 1          # OAC-RepTrick's gradient steps (Alg. 4 takes one; erratum 5)
 
@@ -87,7 +87,13 @@ _DEFAULTS = RunConfig()
 
 # ----------------------------------------------------------------------------- presets
 # `thesis`: exactly the thesis's settings (a GPU cluster's job). `laptop`: the same
-# algorithm scaled for a 2-core CPU. Per-environment entries override the preset's.
+# algorithm scaled for a 2-core CPU. `grid`: `laptop` cut to under a minute of one core per
+# Cartpole run, for grids with seeds on CPUs (BENCHMARKS.md section 7): MLP 64-64 instead of
+# 256-256 and batch 256 instead of 512 (the update's cost; a 4-dim observation needs no
+# wider net), the thesis's 1000 epochs, and lr 1e-3 for actor and critics (with the smaller
+# batch, 3e-4 and 5e-4 had not left the ~150 return plateau by 200k steps). Every strategy
+# gets the same cut, n_mc included, so the comparison stays like for like. Per-environment
+# entries override the preset's.
 PRESETS: dict[str, dict[str, Any]] = {
     "thesis": {},
     "laptop": dict(
@@ -97,6 +103,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         n_mc=32,  # Monte-Carlo samples per state: NGOAC's and RepTrick's cost scales with it on a CPU
     ),
 }
+PRESETS["grid"] = dict(PRESETS["laptop"], epochs=1000, hidden=(64, 64), batch_size=256, lr_actor=1e-3, lr_critic=1e-3,
+                       checkpoint_interval=200)
 ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("thesis", "ant"): dict(num_envs=4096),
     ("thesis", "humanoid"): dict(num_envs=4096),
@@ -191,6 +199,8 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
     for name in ("lr_actor", "lr_critic", "lr_alpha", "lr_explore", "init_alpha", "beta_max"):
         if not getattr(cfg, name) > 0:
             fail(name, "must be > 0")
+    if math.isinf(cfg.beta_max) and math.isinf(cfg.delta):
+        fail("beta_max", "NGOAC needs a finite KL bound delta or a finite beta_max (else its step is unbounded)")
     if not 0 < cfg.tau <= 1:
         fail("tau", "must lie in (0, 1]")
     if not 0 <= cfg.gamma < 1:

@@ -50,7 +50,7 @@ class ExplorationConfig:
     lambda_: float = 1.0        # KL penalty (eq. 5.2)
     n_mc: int = 100             # Monte-Carlo samples (NGOAC, OAC-RepTrick)
     n_bs: int = 1000            # max line-search iterations (NGOAC)
-    beta_max: float = 1.0       # NGOAC's initial and largest step (Alg. 3 line 3)
+    beta_max: float = 1.0       # NGOAC's initial and largest step (Alg. 3 line 3); math.inf: no cap
     lr_explore: float = 0.05    # OAC-RepTrick's learning rate
     reptrick_steps: int = 1     # OAC-RepTrick's gradient steps
 
@@ -71,9 +71,12 @@ class ExplorationConfig:
         for name in ("n_mc", "n_bs", "reptrick_steps"):
             if isinstance(getattr(self, name), bool) or not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise bad(name, "must be an integer >= 1")
-        for name in ("beta_max", "lr_explore"):
-            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
-                raise bad(name, "must be a finite number > 0")
+        if not self.lr_explore > 0 or math.isinf(self.lr_explore):
+            raise bad("lr_explore", "must be a finite number > 0")
+        if not self.beta_max > 0:  # also rejects NaN; inf: the KL bound alone limits NGOAC's step
+            raise bad("beta_max", "must be > 0")
+        if math.isinf(self.beta_max) and math.isinf(self.delta):
+            raise bad("beta_max", "NGOAC needs a finite KL bound delta or a finite beta_max (else its step is unbounded)")
 
 
 @dataclass
@@ -85,6 +88,7 @@ class Exploration:
     step: Tensor        # (N,) step length: OAC's multiplier of Sigma g, NGOAC's beta, RepTrick's lr * steps
     iterations: Tensor  # (N,) line-search iterations (NGOAC) or gradient steps (RepTrick)
     bang_bang: bool = False
+    binds: Tensor | None = None  # (N,) bool: the KL bound limited the step (OAC: always; NGOAC: beta below its ceiling)
 
     def sample(self, generator: torch.Generator | None = None) -> Tensor:
         """Exploration actions in [-1, 1], (N, d)."""
@@ -163,11 +167,12 @@ def _check_policy(mu_t: Tensor, sigma_t: Tensor) -> None:
 
 
 def _diagnostics(mu: Tensor, sigma: Tensor, mu_t: Tensor, sigma_t: Tensor, step: Tensor | float,
-                 iterations: Tensor | int, bang_bang: bool = False) -> Exploration:
+                 iterations: Tensor | int, bang_bang: bool = False, binds: Tensor | bool = False) -> Exploration:
     n = mu.shape[0]
     step = torch.as_tensor(step, dtype=mu.dtype, device=mu.device).expand(n).clone()
     iterations = torch.as_tensor(iterations, dtype=torch.long, device=mu.device).expand(n).clone()
-    return Exploration(mu, sigma, gaussian_kl(mu, sigma, mu_t, sigma_t), step, iterations, bang_bang)
+    binds = torch.as_tensor(binds, dtype=torch.bool, device=mu.device).expand(n).clone()
+    return Exploration(mu, sigma, gaussian_kl(mu, sigma, mu_t, sigma_t), step, iterations, bang_bang, binds)
 
 
 class Noise:
@@ -204,7 +209,7 @@ def oac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise:
     norm = torch.sqrt((grad * grad * var_t).sum(-1, keepdim=True))   # ||g||_Sigma_T
     step = torch.where(norm > 0, math.sqrt(2.0 * cfg.delta) / norm.clamp_min(1e-30), torch.zeros_like(norm))
     mu_e = mu_t + step * var_t * grad                                 # eq. 3.8; Sigma_E = Sigma_T
-    return _diagnostics(mu_e, sigma_t, mu_t, sigma_t, step.squeeze(-1), 1)
+    return _diagnostics(mu_e, sigma_t, mu_t, sigma_t, step.squeeze(-1), 1, binds=(norm > 0).squeeze(-1))
 
 
 def natural_gradient(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, beta_ub: float, eps: Tensor) -> tuple[Tensor, Tensor]:
@@ -228,29 +233,44 @@ def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, nois
         mu, sigma = policy(beta.unsqueeze(-1))
         return gaussian_kl(mu, sigma, mu_t, sigma_t)
 
-    beta, iterations = _line_search(kl, prec_t, grad_sigma, cfg)
+    beta, iterations, binds = _line_search(kl, prec_t, grad_sigma, cfg)
     mu_e, sigma_e = policy(beta.unsqueeze(-1))
-    return _diagnostics(mu_e, sigma_e, mu_t, sigma_t, beta, iterations)
+    return _diagnostics(mu_e, sigma_e, mu_t, sigma_t, beta, iterations, binds=binds)
 
 
 def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Tensor,
-                 cfg: ExplorationConfig, rtol: float = 1e-6) -> tuple[Tensor, Tensor]:
-    """Per state, the largest beta in (0, beta_max] with Sigma PD and KL <= delta.
+                 cfg: ExplorationConfig, rtol: float = 1e-6) -> tuple[Tensor, Tensor, Tensor]:
+    """Per state, the largest beta in (0, beta_max] with Sigma PD and KL <= delta, the
+    line-search iterations, and whether the KL bound limited beta (`binds`: beta stopped
+    below min(beta_max, the PD limit)).
 
     All states at once: each keeps a bracket [lo, hi] with lo feasible (lo = 0 at first)
     and hi infeasible. While lo = 0 the bracket shrinks hi by 16x (bracketing); then it
-    bisects geometrically until hi / lo - 1 < rtol. At most n_bs iterations; states that
-    converge stop early, and the loop ends when all have."""
+    bisects geometrically until hi / lo - 1 < rtol. A state with no finite ceiling
+    (beta_max = inf and Q_UCB concave in every direction, so Sigma stays PD for any beta)
+    first grows hi by 16x from 1 until the KL bound is crossed; KL grows without limit in
+    beta there (Sigma -> 0), so a finite delta always stops it. At most n_bs iterations;
+    states that converge stop early, and the loop ends when all have."""
     # Sigma^-1 = Sigma_T^-1 - 2 beta grad_sigma stays PD for beta below this bound (eq. 4.2)
     ratio = torch.where(grad_sigma > 0, prec_t / (2.0 * grad_sigma.clamp_min(1e-30)), torch.full_like(prec_t, math.inf))
     beta_pd = ratio.min(-1).values
     hi = torch.clamp(beta_pd * (1.0 - 1e-6), max=cfg.beta_max)
+    unbounded = torch.isinf(hi)
+    hi = torch.where(unbounded, torch.ones_like(hi), hi)
     feasible = kl(hi) <= cfg.delta
-    beta = torch.where(feasible, hi, torch.zeros_like(hi))
-    lo = beta.clone()
+    lo = torch.zeros_like(hi)
     iterations = torch.ones_like(hi, dtype=torch.long)
-    active = ~feasible
-    for _ in range(cfg.n_bs - 1):
+    growing = unbounded & feasible
+    while bool(growing.any()) and int(iterations.max()) < cfg.n_bs:
+        lo = torch.where(growing, hi, lo)
+        hi = torch.where(growing, hi * 16.0, hi)
+        iterations = iterations + growing.long()
+        growing = growing & (kl(hi) <= cfg.delta)
+    done = feasible & ~unbounded  # the ceiling itself keeps KL <= delta
+    lo = torch.where(done, hi, lo)
+    binds = ~done
+    active = binds & ~growing
+    for _ in range(cfg.n_bs - int(iterations.max())):
         if not bool(active.any()):
             break
         mid = torch.where(lo > 0, torch.sqrt(lo * hi), hi / 16.0)
@@ -259,7 +279,7 @@ def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Ten
         hi = torch.where(active & ~ok, mid, hi)
         iterations = iterations + active.long()
         active = active & ~((lo > 0) & (hi <= lo * (1.0 + rtol)))
-    return lo, iterations
+    return lo, iterations, binds
 
 
 def oac_reptrick(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:

@@ -70,7 +70,12 @@ METRICS_SCHEMA = pa.schema([
     pa.field("mean_shift", pa.float64()),                   # mean |mu_E - mu_T| (pre-tanh)
     pa.field("ls_step", pa.float64()),                      # mean step length (NGOAC: line-search beta)
     pa.field("bound_fraction", pa.float64()),               # fraction of exploration actions with |a| > 0.95
+    pa.field("binding_fraction", pa.float64()),             # share of exploration states whose step the KL bound limited
 ])
+
+# Nullable columns added to the schema after run files were first written: a file without
+# them is still of this schema, and reads them as nulls.
+ADDED_COLUMNS = frozenset({"binding_fraction"})
 
 HISTOGRAM_SCHEMA = pa.schema([
     pa.field("epoch", pa.int64(), nullable=False),   # the evaluation epoch
@@ -151,9 +156,12 @@ def read_table(path: Path, schema: pa.Schema) -> pa.Table:
         raise RunFileError(f"{path}: missing") from None
     except (pa.ArrowInvalid, OSError) as e:
         raise RunFileError(f"{path}: corrupt Parquet file ({e})") from None
-    missing = [f.name for f in schema if f.name not in table.column_names]
+    missing = [f.name for f in schema if f.name not in table.column_names and f.name not in ADDED_COLUMNS]
     if missing:
         raise RunFileError(f"{path}: columns {missing} missing (not a run file of this schema)")
+    for f in schema:
+        if f.name not in table.column_names:
+            table = table.append_column(f, pa.nulls(len(table), f.type))
     return table.select(schema.names).cast(schema)
 
 

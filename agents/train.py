@@ -163,7 +163,8 @@ class _Training:
                 e = explore(mu_t, sigma_t, sac.q_fn(obs), self.explore_cfg, self.gen)
                 action = e.sample(self.gen)
                 diag.append(torch.stack([e.kl.mean(), (e.mu - mu_t).abs().mean(), e.step.mean(),
-                                         (action.abs() > schema.BOUND_THRESHOLD).float().mean()]))
+                                         (action.abs() > schema.BOUND_THRESHOLD).float().mean(),
+                                         e.binds.float().mean()]))
             action_np = action.cpu().numpy()
             step = self.env.step(action_np)
             self.buffer.add(obs, action, torch.as_tensor(step.reward), torch.as_tensor(step.final_obs),
@@ -190,7 +191,8 @@ class _Training:
                 raise Diverged(f"diverged at epoch {self.epoch}: critic loss {critic_loss}, actor loss {actor_loss}")
             row.update(critic_loss=critic_loss, actor_loss=actor_loss)
         if diag:
-            row.update(zip(("kl", "mean_shift", "ls_step", "bound_fraction"), torch.stack(diag).mean(0).tolist()))
+            row.update(zip(("kl", "mean_shift", "ls_step", "bound_fraction", "binding_fraction"),
+                           torch.stack(diag).mean(0).tolist()))
         return row
 
     @torch.no_grad()

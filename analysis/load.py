@@ -32,6 +32,10 @@ RUN_COLUMNS = ["run", "sweep", "run_id", "status", "score", "evals", "epoch", "e
 
 # A reference folder (published numbers, e.g. the thesis's) holds this file instead of runs.
 REFERENCE = "reference.json"
+# A committed study (results/reproduction/: sweeps whose run files are reference data) holds
+# this file beside its sweep folders. It loads as runs by its own path, but like a reference
+# folder it is never mixed into the runs of a root above it.
+STUDY = "study.json"
 THESIS_DIR = Path(__file__).resolve().parents[1] / "results" / "thesis"
 
 # What load reads of metrics.parquet for the scores and the progress of each run.
@@ -124,8 +128,8 @@ def _subset(df: pd.DataFrame, keys: set) -> pd.DataFrame:
 def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
     """Load a run directory, a sweep folder, a root of sweep folders, or a reference folder.
 
-    A root's reference folders (results/thesis/) are not mixed into its runs; load them by
-    their own path. A corrupt or foreign run file raises RunFileError naming the file; with
+    A root's reference folders (results/thesis/) and committed studies (results/reproduction/)
+    are not mixed into its runs; load them by their own path. A corrupt or foreign run file raises RunFileError naming the file; with
     strict=False it is listed in `problems` instead and the run goes without it.
     """
     path = Path(path)
@@ -200,7 +204,7 @@ def _discover(path: Path) -> list[tuple[Path, str, list[str], Path | None]]:
             return
         for e in entries:
             sub = Path(e.path)
-            if e.name in run_dirs or (sub / REFERENCE).is_file():
+            if e.name in run_dirs or (sub / REFERENCE).is_file() or (sub / STUDY).is_file():
                 continue
             visit(sub, f"{key}/{e.name}" if d != path else e.name)
 

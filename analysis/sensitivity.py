@@ -97,6 +97,13 @@ def grid_cells(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[st
 
 # ----------------------------------------------------------------------------- importance
 def _exact(cells: pd.DataFrame, params: tuple[str, ...]) -> tuple[pd.Series, float]:
+    f = _grid_array(cells, params, cells["mean"].to_numpy(float))
+    shares, total = _shares(f, len(params))
+    return pd.Series(dict(zip([*params, "interaction"], shares.tolist())), dtype=float), float(total)
+
+
+def _cell_index(cells: pd.DataFrame, params: tuple[str, ...]) -> tuple[tuple[int, ...], tuple[np.ndarray, ...]]:
+    """The grid's shape and each cell's position in it; an error if a cell has no scored run."""
     levels = cells.attrs["levels"]
     shape = tuple(len(levels[p]) for p in params)
     if len(cells) < int(np.prod(shape)):
@@ -105,17 +112,29 @@ def _exact(cells: pd.DataFrame, params: tuple[str, ...]) -> tuple[pd.Series, flo
         cell = ", ".join(f"{param_label(p)} = {fmt_value(v)}" for p, v in zip(params, missing[0]))
         raise ValueError(f"the grid is incomplete: {len(missing)} of {int(np.prod(shape))} cells have no scored run "
                          f"(e.g. {cell}); method='fanova' (scikit-learn) fits a forest over the gaps")
-    f = np.empty(shape)
-    idx = tuple(cells[p].map({v: i for i, v in enumerate(levels[p])}).to_numpy() for p in params)
-    f[idx] = cells["mean"].to_numpy(float)
-    total = f.var()
-    main = {}
-    for i, p in enumerate(params):
-        marginal = f.mean(axis=tuple(j for j in range(f.ndim) if j != i))
-        main[p] = marginal.var() / total if total > 0 else 0.0
-    out = pd.Series(main, dtype=float)
-    out["interaction"] = max(0.0, 1.0 - out.sum()) if total > 0 else 0.0
-    return out, float(total)
+    return shape, tuple(cells[p].map({v: i for i, v in enumerate(levels[p])}).to_numpy() for p in params)
+
+
+def _grid_array(cells: pd.DataFrame, params: tuple[str, ...], values: np.ndarray) -> np.ndarray:
+    """`values` (cells, ...) placed on the grid: shape (..., *grid)."""
+    shape, idx = _cell_index(cells, params)
+    values = np.moveaxis(np.asarray(values, float), 0, -1)        # (..., cells)
+    f = np.empty(values.shape[:-1] + shape)
+    f[(Ellipsis, *idx)] = values
+    return f
+
+
+def _shares(f: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The variance shares of the last `k` axes of `f` (batched over the leading ones): the k
+    main effects V_i / V and the interaction 1 - sum, stacked last; and V. A constant grid
+    gives 0 everywhere."""
+    axes = tuple(range(f.ndim - k, f.ndim))
+    total = f.var(axis=axes)
+    main = np.stack([f.mean(axis=tuple(a for a in axes if a != i)).var(axis=-1) for i in axes], -1)
+    positive = (total > 0)[..., None]
+    main = np.where(positive, main / np.where(positive, total[..., None], 1.0), 0.0)
+    interaction = np.where(positive[..., 0], np.maximum(0.0, 1.0 - main.sum(-1)), 0.0)
+    return np.concatenate([main, interaction[..., None]], -1), total
 
 
 def _fanova(cells: pd.DataFrame, params: tuple[str, ...], seed: int, n_trees: int, max_depth: int) -> pd.Series:
@@ -166,6 +185,37 @@ def importance(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[st
     if method == "fanova":
         return _fanova(cells, params, seed, n_trees, max_depth)
     raise ValueError(f"importance: method must be 'exact' or 'fanova', not {method!r}")
+
+
+def importance_interval(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[str] | None = None, *,
+                        reps: int = 2000, confidence: float = 0.95, seed: int = 0,
+                        statuses: Iterable[str] = FINISHED) -> pd.DataFrame:
+    """The exact importances (method="exact") with percentile bootstrap confidence intervals
+    over seeds: each replicate resamples every cell's run scores with replacement (as many as
+    it has) and decomposes the grid of the resampled cell means. A cell of one seed does not
+    vary, so the intervals need several seeds per cell to mean anything.
+
+    Returns a DataFrame indexed by the params and "interaction": estimate, low, high."""
+    if not 0 < confidence < 1:
+        raise ValueError(f"importance_interval: confidence must lie in (0, 1), not {confidence}")
+    params = _params_of(algorithm, params)
+    cells = grid_cells(runs, algorithm, env, params, statuses=statuses)
+    sel = runs[(runs["algorithm"] == algorithm) & (runs["env"] == env) & runs["status"].isin(list(statuses))
+               & runs["score"].notna()].dropna(subset=list(params))
+    if (sel["seeds"] > 1).any():
+        raise ValueError("importance_interval: the runs stand for several seeds each (a reference such as the "
+                         "thesis's tables): there are no per-seed scores to resample")
+    scores = sel.groupby(list(params))["score"].apply(lambda x: x.to_numpy(float))
+    rng = np.random.default_rng(seed)
+    boot = np.empty((len(cells), reps))
+    for i, key in enumerate(cells[list(params)].itertuples(index=False, name=None)):
+        s = scores.loc[key if len(params) > 1 else key[0]]
+        boot[i] = s[rng.integers(0, len(s), size=(reps, len(s)))].mean(1)
+    estimate, _ = _shares(_grid_array(cells, params, cells["mean"].to_numpy(float)), len(params))
+    shares, _ = _shares(_grid_array(cells, params, boot), len(params))     # (reps, k + 1)
+    tail = 100 * (1 - confidence) / 2
+    low, high = np.percentile(shares, [tail, 100 - tail], axis=0)
+    return pd.DataFrame({"estimate": estimate, "low": low, "high": high}, index=pd.Index([*params, "interaction"]))
 
 
 # ----------------------------------------------------------------------------- robustness

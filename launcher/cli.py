@@ -12,6 +12,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "toy": ("agents.toy", "the 1-D toy example: OAC, NGOAC and OAC-RepTrick across delta (Figures 3.1, 4.1-4.4, 5.1)"),
     "train": ("agents.train", "train one agent (one job of a sweep) into a run directory"),
     "report": ("analysis.report", "tables and figures of a sweep's results folder (or of results/thesis)"),
+    "reproduction": ("analysis.reproduction", "rebuild REPRODUCTION.md (claims C1 to C5) from the committed study"),
     "plan": ("launcher.commands.plan", "show the runs a sweep file expands to; launches nothing"),
     "run": ("launcher.commands.run", "run a sweep file's runs that are not finished, locally or on SLURM"),
     "status": ("launcher.commands.status", "finished / running / pending / failed runs of a sweep, and its jobs"),

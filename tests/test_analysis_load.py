@@ -94,6 +94,33 @@ def test_root_skips_the_thesis_reference(tmp_path):
     assert set(res.runs["sweep"]) == {"s"}
 
 
+def test_root_skips_a_committed_study_which_loads_by_its_own_path(tmp_path):
+    ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0], [1.0], [0]))
+    study = tmp_path / "reproduction"
+    ad.make_sweep(study, "c2", ad.grid("ngoac", ["cartpole"], [0, 4], [1.0], [0, 1]))
+    assert set(analysis.load(tmp_path).runs["sweep"]) == {"s", "reproduction/c2"}   # unmarked: mixed in
+    (study / "study.json").write_text("{}")
+    assert set(analysis.load(tmp_path).runs["sweep"]) == {"s"}
+    own = analysis.load(study)
+    assert set(own.runs["sweep"]) == {"c2"} and len(own.runs) == 4 and not own.reference
+
+
+def test_a_metrics_file_from_before_a_column_was_added_still_reads(tmp_path):
+    """agents.schema.ADDED_COLUMNS: a run file without a column added later reads it as nulls."""
+    from agents import schema
+    ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0], [1.0], [0]))
+    run = next(p for p in (tmp_path / "s").iterdir() if p.is_dir())
+    table = schema.read_table(run / schema.METRICS, schema.METRICS_SCHEMA)
+    import pyarrow.parquet as pq
+    pq.write_table(table.drop_columns(sorted(schema.ADDED_COLUMNS)), run / schema.METRICS)
+    again = schema.read_table(run / schema.METRICS, schema.METRICS_SCHEMA)
+    assert again.schema == schema.METRICS_SCHEMA and again.column("binding_fraction").null_count == len(again)
+    assert analysis.load(tmp_path).metrics["binding_fraction"].isna().all()
+    pq.write_table(table.drop_columns(["kl"]), run / schema.METRICS)     # a column of the first schema: an error
+    with pytest.raises(RunFileError, match="kl"):
+        schema.read_table(run / schema.METRICS, schema.METRICS_SCHEMA)
+
+
 # ----------------------------------------------------------------------------- bad input
 def test_missing_empty_and_foreign_folders(tmp_path):
     with pytest.raises(RunFileError, match="no such results folder"):

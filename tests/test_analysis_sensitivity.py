@@ -36,6 +36,27 @@ def test_a_parameter_without_effect_has_importance_near_zero():
     assert imp["delta"] > 0.95 and imp["beta_ub"] < 0.02
 
 
+def test_importance_interval_brackets_the_estimate_and_shrinks_with_less_noise():
+    quiet = ad.grid_runs(lambda b, v, s: 100 - 30 * math.log10(v) + noise(b, v, s, sd=0.5))
+    loud = ad.grid_runs(lambda b, v, s: 100 - 30 * math.log10(v) + noise(b, v, s, sd=40.0))
+    for runs in (quiet, loud):
+        ci = SE.importance_interval(runs, "oac", "cartpole", reps=500)
+        assert list(ci.index) == ["delta", "beta_ub", "interaction"]
+        assert ci["estimate"].tolist() == pytest.approx(SE.importance(runs, "oac", "cartpole").tolist())
+        assert ((ci["low"] <= ci["estimate"] + 1e-12) & (ci["estimate"] <= ci["high"] + 1e-12)).all()
+    q, l = SE.importance_interval(quiet, "oac", "cartpole", reps=500), SE.importance_interval(loud, "oac", "cartpole", reps=500)
+    assert q.loc["delta", "low"] > 0.95                               # delta dominates, whatever the resample
+    assert (l["high"] - l["low"]).loc["delta"] > 5 * (q["high"] - q["low"]).loc["delta"]
+    exact = ad.grid_runs(lambda b, v, s: 100 - 30 * math.log10(v) + b)  # no seed noise: no width
+    ci = SE.importance_interval(exact, "oac", "cartpole", reps=200)
+    assert np.allclose(ci["low"], ci["estimate"]) and np.allclose(ci["high"], ci["estimate"])
+
+
+def test_importance_interval_needs_per_seed_scores():
+    with pytest.raises(ValueError, match="per-seed"):
+        SE.importance_interval(analysis.load(analysis.THESIS_DIR).runs, "oac", "cartpole")
+
+
 def test_additive_and_interaction_grids_decompose_exactly():
     a = {0.1: -1.0, 1: 1.0, 10: -1.0, 100: 1.0}                     # Var a = 1
     b = {0: -3 ** 0.5, 1: 3 ** 0.5}                                    # Var b = 3

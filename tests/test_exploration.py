@@ -179,6 +179,33 @@ def test_ngoac_keeps_sigma_positive_definite_in_convex_directions():
     assert (e.step < 1.0 / (2 * 5.0 * 0.25)).all()  # below the PD bound beta < Sigma^-1 / (2 grad_Sigma J)
 
 
+def test_ngoac_without_a_cap_is_limited_by_the_kl_bound_alone():
+    """beta_max = inf on a concave Q_UCB (no PD limit): the search grows beta until KL = delta,
+    far beyond Algorithm 3's beta = 1, and every state reports the bound as binding."""
+    A, c = torch.tensor([2.0, 8.0, 1.0]), torch.tensor([1.0, -0.5, 0.3])
+    mu_t, sigma_t = policy(8, 3)
+    for delta in (0.01, 1.0, 50.0):
+        e = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("ngoac", delta=delta, beta_max=math.inf, n_mc=64),
+                    noise=matched_noise(64, 8, 3))
+        assert torch.allclose(e.kl, torch.full_like(e.kl, delta), rtol=1e-4)
+        assert e.binds.all() and torch.isfinite(e.step).all()
+    assert (e.step > 1.0).all()  # delta = 50 needs steps no cap of 1 allows
+    capped = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("ngoac", delta=50.0, beta_max=1.0, n_mc=64),
+                     noise=matched_noise(64, 8, 3))
+    assert not capped.binds.any() and (capped.kl < 50.0).all()  # at beta = 1 the bound is slack
+
+
+def test_ngoac_binds_reports_where_the_kl_bound_limited_the_step():
+    A, c = torch.tensor([40.0, 60.0]), torch.tensor([1.5, -1.0])
+    mu_t, sigma_t = policy(16, 2)
+    e = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("ngoac", delta=10.0, beta_max=1.0, n_mc=256), gen(4))
+    assert torch.equal(e.binds, e.step < 1.0) and e.binds.any() and (~e.binds).any()
+    oac = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("oac", delta=0.5))
+    assert oac.binds.all()  # OAC always steps to KL = delta
+    for strategy in ("sac", "sac_bangbang", "oac_reptrick"):
+        assert not explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig(strategy, n_mc=8), gen(1)).binds.any()
+
+
 def test_ngoac_line_search_iteration_cap():
     A, c = torch.tensor([40.0, 60.0]), torch.tensor([1.5, -1.0])
     mu_t, sigma_t = policy(6, 2)
@@ -270,6 +297,8 @@ def test_sample_is_tanh_of_the_gaussian():
     (dict(strategy="oac", delta=-1.0), "delta"),
     (dict(strategy="oac", delta=math.nan), "delta"),
     (dict(strategy="oac", delta=math.inf), "delta"),
+    (dict(strategy="ngoac", delta=math.inf, beta_max=math.inf), "beta_max"),
+    (dict(strategy="ngoac", beta_max=math.nan), "beta_max"),
     (dict(strategy="ngoac", n_mc=-3), "n_mc"),
     (dict(strategy="ngoac", n_bs=0), "n_bs"),
     (dict(strategy="oac", beta_ub=-1.0), "beta_ub"),

@@ -3,6 +3,7 @@ shipped sweeps, plan / status output, and the local backend on tiny runs (finish
 results, rerun skips, failures and --retry-failed, a new axis value, cancel and Ctrl-C
 with continuation from the checkpoints)."""
 import csv
+import math
 import os
 import shutil
 import signal
@@ -53,7 +54,10 @@ def metrics(run_dir) -> pd.DataFrame:
 
 # ----------------------------------------------------------------------------- the shipped sweeps
 EXPECTED_RUNS = {"thesis-oac-grid": 720, "thesis-ngoac-grid": 720, "thesis-reptrick-grid": 480,
-                 "thesis-benchmark": 375, "thesis-replay": 180, "quickstart": 6}
+                 "thesis-benchmark": 375, "thesis-replay": 180, "quickstart": 12,
+                 "c2-grid": 144, "c4-benchmark": 25, "c5-replay": 12, "ngoac-beta-max": 36}
+# The preset of each folder of shipped sweep files (the quick start runs at the grid preset).
+SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "sweeps": "grid"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p.relative_to(ROOT / "sweeps")) for p in SHIPPED])
@@ -63,8 +67,7 @@ def test_every_shipped_sweep_file_loads_and_plans(path, tmp_path):
     assert f"{len(s.runs)} runs" in text and len(s.runs) == EXPECTED_RUNS.get(s.name, len(s.runs))
     assert s.description
     assert not (tmp_path / s.name).exists()  # plan writes nothing
-    scale = "thesis" if path.parent.name == "thesis" else "laptop"
-    assert {r.config.preset for r in s.runs} == {scale}
+    assert {r.config.preset for r in s.runs} == {SCALE[path.parent.name]}
 
 
 def test_the_thesis_sweeps_cover_every_experiment():
@@ -97,6 +100,33 @@ def test_the_benchmark_uses_the_best_pairs_of_tables_5_2_5_3_c_1():
         (cfg,) = {(r.config.beta_ub, r.config.delta if row["param"] == "delta" else r.config.lambda_)
                   for r in bench.runs if (r.config.algorithm, r.config.env) == (row["algorithm"], row["env"])}
         assert cfg == (float(row["beta_ub"]), float(row["value"]))
+
+
+def test_the_reproduction_study_runs_what_issue_11_asks():
+    def cells(name):
+        return load_sweep(ROOT / f"sweeps/reproduction/{name}.toml").runs
+    grid = cells("c2-grid")
+    assert {(r.config.algorithm, r.config.delta, r.config.beta_ub, r.config.seed) for r in grid} == {
+        (a, d, b, s) for a in ("oac", "ngoac") for d in (0.1, 1, 10, 100, 200, 1000) for b in (0, 4, 16, 64)
+        for s in range(3)}
+    assert {r.config.beta_max for r in grid} == {1.0}                      # Algorithm 3's NGOAC
+    lifted = cells("ngoac-beta-max")
+    assert {r.config.beta_max for r in lifted} == {1e3, math.inf} and {r.config.algorithm for r in lifted} == {"ngoac"}
+    assert {r.config.delta for r in lifted} == {0.1, 1, 10, 100, 200, 1000} and {r.config.seed for r in lifted} == {0, 1, 2}
+    assert {r.config.beta_ub for r in lifted} <= {r.config.beta_ub for r in grid}   # a column of the grid
+    bench = cells("c4-benchmark")
+    assert {r.config.algorithm for r in bench} == {"sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang"}
+    assert {r.config.seed for r in bench} == set(range(5))
+    with open(ROOT / "results/thesis/best_pairs.csv") as f:
+        best = {row["algorithm"]: row for row in csv.DictReader(f) if row["rank"] == "1" and row["env"] == "cartpole"}
+    for r in bench + cells("c5-replay"):
+        if r.config.algorithm in best:
+            b = best[r.config.algorithm]
+            value = r.config.delta if b["param"] == "delta" else r.config.lambda_
+            assert (r.config.beta_ub, value) == (float(b["beta_ub"]), float(b["value"]))
+    replay = cells("c5-replay")
+    assert {(r.config.algorithm, r.config.online_fraction) for r in replay} == {
+        (a, f) for a in ("oac", "ngoac") for f in (0.0, 0.5)} and {r.config.seed for r in replay} == {0, 1, 2}
 
 
 def test_quickstart_shows_oac_against_ngoac_across_delta():

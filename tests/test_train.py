@@ -113,6 +113,7 @@ def test_run_writes_the_schema(finished):
     learning = m.epoch > cfg.warmup_epochs
     assert m.critic_loss[learning].notna().all() and m.critic_loss[~learning].isna().all()
     assert (m.kl[learning] <= cfg.delta * (1 + 1e-5)).all() and m.ls_step[learning].notna().all()
+    assert m.binding_fraction[learning].between(0, 1).all() and m.binding_fraction[~learning].isna().all()
     assert m.wall_seconds.is_monotonic_increasing
 
 
@@ -235,6 +236,24 @@ def test_bad_values_give_one_clear_error_before_training(tmp_path, capsys, flags
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and (field in err[0] or field.replace("_", "-") in err[0]), err
     assert not out.exists()
+
+
+def test_the_grid_preset_is_laptop_with_a_cheaper_update():
+    """Issue 11's preset: what it changes is the update's cost (and the epochs), the same for
+    every strategy; what the strategies differ in stays as in laptop."""
+    lap, grid = preset("laptop", "cartpole"), preset("grid", "cartpole")
+    changed = {f for f in lap.to_dict() if getattr(lap, f) != getattr(grid, f)}
+    assert changed == {"preset", "epochs", "hidden", "batch_size", "lr_actor", "lr_critic", "checkpoint_interval"}
+    assert grid.hidden == (64, 64) and grid.batch_size == 256 and grid.epochs == 1000
+    assert sum(grid.hidden) < sum(lap.hidden) and grid.batch_size < lap.batch_size
+    assert (grid.num_envs, grid.n_mc, grid.n_steps, grid.updates_per_step) == (lap.num_envs, lap.n_mc, lap.n_steps,
+                                                                                lap.updates_per_step)
+
+
+def test_ngoac_without_a_step_cap_needs_a_finite_kl_bound():
+    assert preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf).beta_max == math.inf
+    with pytest.raises(ConfigError, match="beta_max"):
+        preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf, delta=math.inf)
 
 
 def test_unknown_field_suggests_the_closest():

@@ -5,7 +5,7 @@ measure ratios on a shared machine), and writes its section; this script puts th
 together under a header with the machine, the command and the date. Not part of the test
 run. Needs the `bench` extra (stable-baselines3) for benchmark 1.
 
-    .venv/bin/python tests/benchmarks/run_all.py [--only learner optimism envs sweep analysis before_after] [--quick]
+    .venv/bin/python tests/benchmarks/run_all.py [--only learner optimism envs sweep analysis before_after grid_preset] [--quick]
 
 With --only, the other sections of an existing BENCHMARKS.md are kept."""
 from __future__ import annotations
@@ -32,6 +32,7 @@ BENCHMARKS = {  # name: (script, section heading prefix)
     "sweep": ("bench_sweep.py", "## 4."),
     "analysis": ("bench_analysis.py", "## 5."),
     "before_after": ("bench_before_after.py", "## 6."),
+    "grid_preset": ("bench_grid_preset.py", "## 7."),
 }
 OUT = ROOT / "BENCHMARKS.md"
 

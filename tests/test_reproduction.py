@@ -1,0 +1,68 @@
+"""REPRODUCTION.md is rebuilt from the committed study and must equal the committed file;
+its statistics on data with known answers; `sweep reproduction --check`."""
+import argparse
+import re
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis import reproduction as R
+
+
+def test_the_committed_document_is_what_the_committed_data_gives():
+    study = R.Study.load(R.RESULTS_DIR)
+    text = R.render(study, R.RESULTS_DIR / R.FIGURES, R.DOCUMENT, write_figures=False)
+    committed = R.DOCUMENT.read_text()
+    assert text == committed, "REPRODUCTION.md differs from the committed data: rebuild it with `sweep reproduction`"
+    for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", committed):    # every figure it shows is committed
+        assert (R.DOCUMENT.parent / link).is_file(), link
+    for claim in ("C1", "C2", "C3", "C4", "C5"):
+        assert re.search(rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|not measured) \|", committed,
+                         re.M), claim
+
+
+def test_check_fails_on_a_document_that_drifted(tmp_path, capsys):
+    drifted = tmp_path / "REPRODUCTION.md"
+    drifted.write_text(R.DOCUMENT.read_text().replace("| C1 |", "| C1 (edited) |"))
+    p = argparse.ArgumentParser()
+    R.add_arguments(p)
+    assert R.main(p.parse_args(["--out", str(drifted), "--check"])) == 1
+    assert "differs" in capsys.readouterr().err
+    drifted.write_text(R.DOCUMENT.read_text())
+    assert R.main(p.parse_args(["--out", str(drifted), "--check"])) == 0
+
+
+def _grid(effect: float, sd: float, seeds: int = 4) -> pd.DataFrame:
+    rng = np.random.default_rng(1)
+    rows = [dict(beta_ub=b, delta=d, seed=s, score=300.0 + (effect if d in R.LARGE_DELTA else 0.0) + 10 * b
+                 + sd * rng.normal())
+            for b in (0.0, 4.0) for d in (0.1, 1.0, 10.0, 100.0, 1000.0) for s in range(seeds)]
+    return pd.DataFrame(rows)
+
+
+def test_delta_effect_finds_a_fall_and_brackets_it():
+    eff = R.delta_effect(_grid(-150.0, 20.0), ["beta_ub", "delta"])
+    assert eff["low"] < eff["effect"] < eff["high"] < 0 and R._sign(eff) == "falls"
+    assert eff["effect"] == pytest.approx(-150.0, abs=25.0)
+    flat = R.delta_effect(_grid(0.0, 20.0), ["beta_ub", "delta"])
+    assert flat["low"] < 0 < flat["high"] and R._sign(flat) == "no clear change"
+    exact = R.delta_effect(_grid(40.0, 0.0), ["beta_ub", "delta"])   # no seed noise: no width, a clear rise
+    assert exact["low"] == pytest.approx(40.0) and exact["high"] == pytest.approx(40.0) and R._sign(exact) == "rises"
+
+
+def test_cell_bootstrap_resamples_within_cells():
+    runs = pd.DataFrame(dict(a=["x", "x", "y", "y", "y"], score=[1.0, 3.0, 10.0, 10.0, 10.0]))
+    cells, boot = R.cell_bootstrap(runs, ["a"], reps=500)
+    assert cells["mean"].tolist() == [2.0, 10.0] and cells["n"].tolist() == [2, 3]
+    assert set(np.unique(boot[0])) <= {1.0, 2.0, 3.0} and (boot[1] == 10.0).all()
+
+
+def test_t_interval():
+    m, lo, hi = R.t_interval([1.0, 2.0, 3.0])
+    assert m == 2.0 and hi - m == pytest.approx(4.303 * 1.0 / np.sqrt(3), rel=1e-3) and m - lo == pytest.approx(hi - m)
+    assert np.isnan(R.t_interval([5.0])[1]) and np.isnan(R.t_interval([])[0])
