@@ -13,9 +13,10 @@ this, so the document cannot drift from the data).
 Conventions (the same in every section):
 - A run's score is the mean of its last five evaluations (agents.schema.score); a cell's
   score is the mean over its seeds. Only finished runs count.
-- Intervals are 95%: percentile bootstrap over seeds (resampling the seeds within each
-  cell, BOOTSTRAP_REPS replicates, seeded) for effects and importances; Student-t over
-  seeds for single means; rliable's stratified bootstrap (analysis.stats) for IQMs.
+- Intervals are 95% percentile bootstrap intervals over seeds (BOOTSTRAP_REPS replicates,
+  seeded): for means over runs, and for effects and importances by resampling the seeds
+  within each cell; rliable's stratified bootstrap (analysis.stats) for IQMs. The figures'
+  bands are Student-t intervals (analysis.figures).
 - "Small delta" is delta in SMALL_DELTA, "large delta" is delta in LARGE_DELTA; the delta
   effect is the mean over the large-delta cells minus the mean over the small-delta cells,
   every beta_UB of the grid weighted the same.
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from agents.schema import RunFileError
+from agents.schema import HIST_EDGES, RunFileError
 
 from . import figures
 from . import sensitivity
@@ -57,6 +58,8 @@ SMALL_DELTA = (0.1, 1.0)
 LARGE_DELTA = (100.0, 200.0, 1000.0)
 SOLVED = 450.0                            # the evaluation return that counts as solved (the issue's bar)
 AT_BOUND = 0.95                           # agents.schema.BOUND_THRESHOLD, restated for the text
+DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift")
+PER_RUN = ("auc", "solved_at", "wall", "budget") + DIAGNOSTICS   # what Study adds to a run's row
 
 
 # ----------------------------------------------------------------------------- command
@@ -115,6 +118,17 @@ class Study:
         study.per_run = study._per_run()
         return study
 
+    def partial(self, *keys: str) -> str:
+        """A sentence saying how much of these sweeps has finished, if not all of it."""
+        missing = []
+        for key in keys:
+            res = self.sweeps.get(key)
+            planned = 0 if res is None else len(res.runs)
+            done = len(self.runs(key))
+            if res is None or done < planned:
+                missing.append(f"{done} of {planned or 'its'} runs of {SWEEPS[key]}")
+        return f" Preliminary: only {', '.join(missing)} have finished." if missing else ""
+
     def runs(self, key: str, **where) -> pd.DataFrame:
         """The finished, scored runs of one sweep (with their exploration diagnostics)."""
         res = self.sweeps.get(key)
@@ -140,8 +154,7 @@ class Study:
             m = m.assign(run=m["run"].astype(str))
             evals = m.dropna(subset=["eval_return"])
             solved = evals[evals["eval_return"] >= SOLVED].groupby("run")["env_steps"].min()
-            explore = m.dropna(subset=["kl"]).groupby("run")[
-                ["bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift"]].mean()
+            explore = m.dropna(subset=["kl"]).groupby("run")[list(DIAGNOSTICS)].mean()
             extra = pd.DataFrame({"auc": evals.groupby("run")["eval_return"].mean(), "solved_at": solved,
                                   "wall": m.groupby("run")["wall_seconds"].max(),
                                   "budget": m.groupby("run")["env_steps"].max()}).join(explore)
@@ -152,17 +165,18 @@ class Study:
 
 
 # ----------------------------------------------------------------------------- statistics
-def t_interval(x) -> tuple[float, float, float]:
-    """Mean and 95% Student-t interval over the values (NaN interval for fewer than two)."""
+def mean_interval(x, reps: int = BOOTSTRAP_REPS, seed: int = SEED) -> tuple[float, float, float]:
+    """Mean and 95% percentile bootstrap interval over the values (NaN interval for fewer than
+    two). Unlike a t-interval it stays inside the values' range (returns lie in [-2, 499])."""
     x = np.asarray(x, float)
     x = x[~np.isnan(x)]
     if len(x) == 0:
         return np.nan, np.nan, np.nan
-    m = float(x.mean())
     if len(x) < 2:
-        return m, np.nan, np.nan
-    h = float(figures.t975(len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)))
-    return m, m - h, m + h
+        return float(x.mean()), np.nan, np.nan
+    boot = x[np.random.default_rng(seed).integers(0, len(x), size=(reps, len(x)))].mean(1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return float(x.mean()), float(low), float(high)
 
 
 def cell_bootstrap(runs: pd.DataFrame, keys: list[str], value: str = "score", reps: int = BOOTSTRAP_REPS,
@@ -249,9 +263,10 @@ class Doc:
             make().savefig(path, dpi=110, format="png")
         self.add(f"![{caption}]({_relative(path, self.document.parent)})\n\n*{caption}*\n")
 
-    def verdict(self, claim: str, verdict: str, why: str) -> None:
-        self.verdicts.append((claim, verdict, why))
-        self.add(f"**Verdict: {verdict}.** {why}\n")
+    def verdict(self, claim: str, verdict: str, why: str, partial: str = "") -> None:
+        """The claim's verdict, with `partial` (Study.partial) where its sweeps are unfinished."""
+        self.verdicts.append((claim, verdict + (" (preliminary)" if partial else ""), why))
+        self.add(f"**Verdict: {verdict}.** {why}{partial}\n")
 
 
 def _relative(path: Path, start: Path) -> str:
@@ -269,6 +284,7 @@ def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_fig
     _c3(study, body)
     _c4(study, body)
     _c5(study, body)
+    _scale(study, body)
     _cost(study, body)
     doc.add(_header(study))
     doc.add(_table(["claim", "verdict", "in one line"], [[c, v, w.split(". ")[0].rstrip(".") + "."]
@@ -381,7 +397,8 @@ def _c2(study: Study, doc: Doc) -> None:
         eff = delta_effect(runs[runs["algorithm"] == alg], ["beta_ub", "delta"])
         th = thesis_delta_effect(study.thesis, alg, betas)
         effects[alg] = eff
-        imp = sensitivity.importance_interval(runs, alg, "cartpole", reps=BOOTSTRAP_REPS, seed=SEED) \
+        imp = sensitivity.importance_interval(runs.drop(columns=list(PER_RUN)), alg, "cartpole", reps=BOOTSTRAP_REPS,
+                                              seed=SEED) \
             if _complete(runs[runs["algorithm"] == alg]) else None
         th_imp = sensitivity.importance(study.thesis.runs[study.thesis.runs["beta_ub"].isin(betas)], alg, "cartpole")
         lines.append([algorithm_name(alg), _f(th["small"]), _f(th["large"]), _f(th["effect"]),
@@ -400,6 +417,10 @@ def _c2(study: Study, doc: Doc) -> None:
                     "measured: large δ", "measured: effect [95% CI]", "thesis: importance of δ",
                     "measured: importance of δ [95% CI]"], lines))
     oac, ng = effects.get("oac"), effects.get("ngoac")
+    if oac is None or ng is None or pd.isna(oac["effect"]) or pd.isna(ng["effect"]):
+        doc.verdict("C2", "not measured", "OAC and NGOAC need finished runs at small and at large δ.",
+                    study.partial("grid"))
+        return
     oac_falls = oac is not None and _sign(oac) == "falls"
     ng_holds = ng is not None and _sign(ng) != "falls"
     verdict = "reproduced" if oac_falls and ng_holds else "partly reproduced" if oac_falls or ng_holds \
@@ -409,11 +430,11 @@ def _c2(study: Study, doc: Doc) -> None:
         parts.append(f"OAC's score {_sign(oac)} from small to large δ ({_ci(oac['effect'], oac['low'], oac['high'])})")
     if ng is not None:
         parts.append(f"NGOAC's: {_sign(ng)} ({_ci(ng['effect'], ng['low'], ng['high'])})")
-    doc.verdict("C2", verdict, "; ".join(parts) + ". " + _C2_NOTE)
-
-
-_C2_NOTE = ("NGOAC run as Algorithm 3 (β_max = 1) barely uses its KL bound (next section), so its insensitivity "
-            "to δ holds by construction there; the section after it lifts the cap.")
+    binding = study.runs("grid", algorithm="ngoac")["binding_fraction"].mean()
+    note = (f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in {_f(100 * binding)}% of the "
+            "exploration states (next section), so δ can matter only that much; the section after it lifts the cap."
+            if not pd.isna(binding) else "")
+    doc.verdict("C2", verdict, "; ".join(parts) + ". " + note, study.partial("grid"))
 
 
 def _complete(runs: pd.DataFrame) -> bool:
@@ -422,20 +443,24 @@ def _complete(runs: pd.DataFrame) -> bool:
 
 
 # ----------------------------------------------------------------------------- NGOAC's bound
-def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int) -> str:
-    g = runs.groupby([rows, "delta"])[value].mean().unstack("delta")
-    header = [rows.replace("beta_ub", "β_UB").replace("beta_max", "β_max") + " \\ δ"] + [fmt_value(c) for c in g.columns]
-    return _table(header, [[fmt_value(i)] + [_f(v, d) for v in r] for i, r in zip(g.index, g.to_numpy())])
+def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | None = None) -> str:
+    g = runs.groupby([rows, "delta"], sort=False)[value].mean().unstack("delta")
+    g = g[sorted(g.columns)]
+    header = [(label or rows.replace("beta_ub", "β_UB")) + " \\ δ"] + [fmt_value(c) for c in g.columns]
+    return _table(header, [[i if isinstance(i, str) else fmt_value(i)] + [_f(v, d) for v in r]
+                           for i, r in zip(g.index, g.to_numpy())])
 
 
 def _beta_max_runs(study: Study) -> pd.DataFrame:
-    """NGOAC at the beta_UB of the beta-max sweep: beta_max = 1 from the grid, the others from the sweep."""
+    """NGOAC at every beta_UB of the beta-max sweep, with beta_max = 1 from the grid and the
+    lifted caps from the sweep; `setting` names the (beta_UB, beta_max) pair, in order."""
     lifted = study.runs("beta_max")
     if lifted.empty:
-        return lifted
-    beta = lifted["beta_ub"].iloc[0]
-    capped = study.runs("grid", algorithm="ngoac", beta_ub=beta)
-    return pd.concat([capped, lifted], ignore_index=True)
+        return lifted.assign(setting=pd.Series(dtype=str))
+    capped = study.runs("grid", algorithm="ngoac", beta_ub=sorted(lifted["beta_ub"].unique()))
+    both = pd.concat([capped, lifted], ignore_index=True).sort_values(["beta_ub", "beta_max", "delta"], kind="stable")
+    return both.assign(setting=[f"β_UB {fmt_value(b)}, β_max {fmt_value(m)}"
+                                for b, m in zip(both["beta_ub"], both["beta_max"])])
 
 
 def _ngoac_bound(study: Study, doc: Doc) -> None:
@@ -453,49 +478,52 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
     doc.add("KL used:\n")
     doc.add(_diag_table(ng, "kl", "beta_ub", 4))
     bm = _beta_max_runs(study)
-    if bm.empty or bm["beta_max"].nunique() < 2:
+    if bm.empty:
         doc.add("The ngoac-beta-max sweep has no finished runs yet.\n")
         return
-    beta = bm["beta_ub"].iloc[0]
-    doc.add(f"### NGOAC with the cap lifted (β_UB = {fmt_value(beta)})\n")
-    doc.add("With β_max = 1e3 or ∞ (the KL bound alone limits the step; `sweeps/reproduction/ngoac-beta-max.toml`) "
-            "the bound binds, and δ sets how far NGOAC moves. Score (mean ± sd over seeds), share of states where "
-            "the bound binds, KL used, and share of exploration actions at the bounds; the row β_max = 1 is the "
-            "grid's:\n")
-    g = bm.groupby(["beta_max", "delta"])["score"].agg(["mean", "std", "count"])
+    doc.add("### NGOAC with the cap lifted\n")
+    doc.add("With β_max = 1e3 or ∞ (∞: the KL bound alone limits the step; `sweeps/reproduction/ngoac-beta-max.toml`) "
+            "the bound binds, and δ sets how far NGOAC moves. Per setting, the score (mean ± sd over seeds), the "
+            "share of states where the bound binds, the KL used, and the share of exploration actions at the bounds; "
+            "the rows with β_max = 1 are the grid's:\n")
+    g = bm.groupby(["setting", "delta"], sort=False)["score"].agg(["mean", "std"])
     cols = sorted(bm["delta"].unique())
-    rows = [[fmt_value(b)] + [f"{_f(g.loc[(b, d), 'mean'])} ± {_f(g.loc[(b, d), 'std'])}" if (b, d) in g.index else "–"
-                              for d in cols] for b in sorted(bm["beta_max"].unique())]
+    rows = [[name] + [f"{_f(g.loc[(name, d), 'mean'])} ± {_f(g.loc[(name, d), 'std'])}" if (name, d) in g.index
+                      else "–" for d in cols] for name in bm["setting"].unique()]
     doc.add("Score:\n")
-    doc.add(_table(["β_max \\ δ"] + [fmt_value(c) for c in cols], rows))
-    doc.add("Share of states where the bound binds:\n")
-    doc.add(_diag_table(bm, "binding_fraction", "beta_max", 3))
-    doc.add("KL used:\n")
-    doc.add(_diag_table(bm, "kl", "beta_max", 3))
-    doc.add(f"Share of exploration actions with |a| > {AT_BOUND}:\n")
-    doc.add(_diag_table(bm, "bound_fraction", "beta_max", 3))
+    doc.add(_table(["setting \\ δ"] + [fmt_value(c) for c in cols], rows))
+    for value, what, d in (("binding_fraction", "Share of states where the bound binds", 3), ("kl", "KL used", 3),
+                           ("bound_fraction", f"Share of exploration actions with |a| > {AT_BOUND}", 3)):
+        doc.add(f"{what}:\n")
+        doc.add(_diag_table(bm, value, "setting", d, label="setting"))
     lines, effects = [], {}
-    for b in sorted(bm["beta_max"].unique()):
-        eff = delta_effect(bm[bm["beta_max"] == b], ["delta"])
-        effects[b] = eff
-        lines.append([fmt_value(b), _f(eff["small"]), _f(eff["large"]), _ci(eff["effect"], eff["low"], eff["high"]),
-                      _sign(eff)])
+    for name, part in bm.groupby("setting", sort=False):
+        eff = delta_effect(part, ["delta"])
+        effects[name] = (part["beta_max"].iloc[0], eff)
+        lines.append([name, _f(eff["small"]), _f(eff["large"]), _ci(eff["effect"], eff["low"], eff["high"]), _sign(eff)])
     doc.add("The effect of δ on the score (large − small):\n")
-    doc.add(_table(["β_max", "small δ", "large δ", "effect [95% CI]", "score with δ"], lines))
-    lifted = [b for b in effects if b > 1]
-    falls = [b for b in lifted if _sign(effects[b]) == "falls"]
-    binds = bm[bm["beta_max"].isin(lifted)]["binding_fraction"].mean()
-    capped_binds = ng["binding_fraction"].mean()
+    doc.add(_table(["setting", "small δ", "large δ", "effect [95% CI]", "score with δ"], lines))
+    lifted = [n for n, (m, _) in effects.items() if m > 1 and not pd.isna(effects[n][1]["effect"])]
+    if not lifted:
+        doc.add("No lifted setting has runs at small and large δ yet.\n")
+        return
+    falls = [n for n in lifted if _sign(effects[n][1]) == "falls"]
+    binds = bm[bm["beta_max"] > 1]["binding_fraction"].mean()
     doc.add(f"**Which form of the claim the data supports.** At β_max = 1 the bound binds in "
-            f"{_f(100 * capped_binds)}% of the states (over the whole grid); with the cap lifted in "
-            f"{_f(100 * binds)}%. " + (
-                "Where the bound binds, NGOAC's score falls with δ too (β_max = "
-                f"{', '.join(fmt_value(b) for b in falls)}): NGOAC is insensitive to δ only because Algorithm 3's "
-                "β ≤ 1 keeps the bound slack, not because its step is bounded by the maximum of Q_UCB."
-                if falls else
-                "Where the bound binds, NGOAC's score still does not fall with δ: the data supports the strong form "
-                "of the claim (NGOAC's step moves toward the maximum of Q_UCB, so a larger δ does no harm), not only "
-                "the weak one (a cap that keeps the bound slack).") + "\n")
+            f"{_f(100 * ng['binding_fraction'].mean())}% of the exploration states (over the whole grid); with the "
+            f"cap lifted in {_f(100 * binds)}%. The score falls with δ in {len(falls)} of the {len(lifted)} lifted "
+            "settings" + (f" ({'; '.join(falls)})" if falls else "") + ". " + (
+                "So where NGOAC's bound binds, a large δ harms it too: its insensitivity to δ at β_max = 1 comes from "
+                "Algorithm 3's β ≤ 1 keeping the bound slack (the weak form of the claim), not from a step that stops "
+                "at the maximum of Q_UCB whatever δ is (the strong form)."
+                if len(falls) == len(lifted) else
+                "So even where NGOAC's bound binds, a large δ does not harm it: the data supports the strong form of "
+                "the claim (NGOAC's step moves toward the maximum of Q_UCB and stops there), not only the weak one (a "
+                "cap that keeps the bound slack)."
+                if not falls else
+                "The data is mixed: it supports the strong form of the claim (a step that stops at the maximum of "
+                "Q_UCB whatever δ is) in some settings and only the weak form (a cap that keeps the bound slack) in "
+                "others.") + study.partial("beta_max") + "\n")
 
 
 # ----------------------------------------------------------------------------- C3
@@ -509,31 +537,40 @@ def _c3(study: Study, doc: Doc) -> None:
         return
     variants = [(algorithm_name(a) + " (all β_UB)", grid[grid["algorithm"] == a]) for a in ("oac", "ngoac")]
     bm = _beta_max_runs(study)
-    if not bm.empty:
-        beta = bm["beta_ub"].iloc[0]
-        variants.append((f"OAC (β_UB = {fmt_value(beta)})", study.runs("grid", algorithm="oac", beta_ub=beta)))
-        for b in sorted(bm["beta_max"].unique()):
-            variants.append((f"NGOAC (β_UB = {fmt_value(beta)}, β_max = {fmt_value(b)})", bm[bm["beta_max"] == b]))
+    lifted = bm[bm["beta_max"] > 1]
+    for m in sorted(lifted["beta_max"].unique()):
+        part = lifted[lifted["beta_max"] == m]
+        betas = ", ".join(fmt_value(b) for b in sorted(part["beta_ub"].unique()))
+        variants.append((f"NGOAC (β_max = {fmt_value(m)}, β_UB {betas})", part))
     deltas = sorted(grid["delta"].unique())
     rows = []
     for name, r in variants:
         cells = r.groupby("delta")["bound_fraction"]
-        rows.append([name] + [_ci(*t_interval(cells.get_group(d))) if d in cells.groups else "–" for d in deltas])
+        rows.append([name] + [_ci(*mean_interval(cells.get_group(d)), d=3) if d in cells.groups else "–"
+                              for d in deltas])
     doc.add(f"**Measured:** the share of exploration actions with |a| > {AT_BOUND} (mean over training after the "
-            "warm-up; mean over runs [95% t-interval]):\n")
+            "warm-up; mean over runs [95% bootstrap CI]):\n")
     doc.add(_table(["strategy \\ δ"] + [fmt_value(d) for d in deltas], rows, ))
     doc.figure(lambda: _bound_fraction_figure(variants), "c3-bound-fraction", "Share of exploration actions at the bounds against δ (band: 95% t-interval "
                                          "over runs)")
     res = study.sweeps["grid"]
     for alg in ("oac", "ngoac"):
         sel = res.runs[(res.runs["algorithm"] == alg) & (res.runs["status"] == "finished")]
+        if sel.empty:
+            doc.add(f"(No finished {algorithm_name(alg)} run for its histograms yet.)\n")
+            continue
         beta = 16.0 if (sel["beta_ub"] == 16).any() else sel["beta_ub"].max()
+        sel = sel[sel["beta_ub"] == beta]
         doc.figure(lambda: figures.plot_histograms(sel, res.histograms, "delta", algorithm=alg, env="cartpole",
                                                    beta_ub=beta, epoch="all"), f"c3-histograms-{alg}", f"Action histograms of {algorithm_name(alg)}, β_UB = "
                                                 f"{fmt_value(beta)}, seeds and all evaluations pooled (cf. Figure "
                                                 f"{'5.8' if alg == 'oac' else '5.9'})")
     oac = grid[grid["algorithm"] == "oac"].groupby("delta")["bound_fraction"].mean()
     ng = grid[grid["algorithm"] == "ngoac"].groupby("delta")["bound_fraction"].mean()
+    if len(oac) < 2 or len(ng) < 2:
+        doc.verdict("C3", "not measured", "OAC and NGOAC need finished runs at two δ or more.",
+                    study.partial("grid", "beta_max"))
+        return
     oac_bang = len(oac) and oac.iloc[-1] > 0.5 and oac.iloc[-1] > 5 * max(oac.iloc[0], 1e-3)
     ng_inside = len(ng) and ng.max() < 0.25
     verdict = "reproduced" if oac_bang and ng_inside else "partly reproduced" if oac_bang or ng_inside \
@@ -541,12 +578,11 @@ def _c3(study: Study, doc: Doc) -> None:
     why = (f"OAC's share of exploration actions at the bounds grows from {_f(oac.iloc[0], 3)} at δ = "
            f"{fmt_value(oac.index[0])} to {_f(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}; NGOAC's "
            f"(β_max = 1) stays between {_f(ng.min(), 3)} and {_f(ng.max(), 3)}.")
-    if not bm.empty:
-        lifted = bm[bm["beta_max"] > 1].groupby("delta")["bound_fraction"].mean()
-        if len(lifted):
-            why += (f" With the cap lifted, NGOAC's share is at most {_f(lifted.max(), 3)} "
-                    f"(at δ = {fmt_value(lifted.idxmax())}).")
-    doc.verdict("C3", verdict, why)
+    if len(lifted):
+        share = lifted.groupby("delta")["bound_fraction"].mean()
+        why += (f" With the cap lifted, NGOAC's share is at most {_f(share.max(), 3)} "
+                f"(at δ = {fmt_value(share.idxmax())}).")
+    doc.verdict("C3", verdict, why, study.partial("grid", "beta_max"))
 
 
 def _bound_fraction_figure(variants: list[tuple[str, pd.DataFrame]]):
@@ -571,6 +607,19 @@ def _bound_fraction_figure(variants: list[tuple[str, pd.DataFrame]]):
 
 
 # ----------------------------------------------------------------------------- C4
+def _bound_share(res: Results, runs: pd.DataFrame, source: str) -> dict[str, float]:
+    """Per strategy, the share of the `source` actions (agents.schema.HIST_SOURCES) in the
+    histogram bins beyond AT_BOUND, over all evaluations and seeds of `runs`."""
+    h = res.histograms
+    h = h[(h["source"] == source) & h["run"].isin(list(runs["run"]))]
+    centers = (HIST_EDGES[:-1] + HIST_EDGES[1:]) / 2
+    at = np.abs(centers[h["bin"].to_numpy()]) > AT_BOUND
+    algorithm = h["run"].astype(str).map(runs.set_index("run")["algorithm"])
+    counts = pd.DataFrame({"algorithm": algorithm, "at": at * h["count"].to_numpy(), "all": h["count"].to_numpy()})
+    g = counts.groupby("algorithm")[["at", "all"]].sum()
+    return (g["at"] / g["all"]).to_dict()
+
+
 def _c4(study: Study, doc: Doc) -> None:
     doc.add("## C4: SAC-Bang-Bang fails on Cartpole; NGOAC converges fastest (Figure 5.2)\n")
     doc.add("**The thesis:** learning curves of the five strategies at their best pairs (Tables 5.2, 5.3, C.1, "
@@ -583,18 +632,22 @@ def _c4(study: Study, doc: Doc) -> None:
     algs = [a for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang") if (runs["algorithm"] == a).any()]
     iqm = stats.interval_estimates({a: runs.loc[runs["algorithm"] == a, "score"].to_numpy() for a in algs},
                                    stats.iqm, reps=BOOTSTRAP_REPS, seed=SEED)
+    at_bounds = _bound_share(res, runs, "evaluation")
     rows = []
     for a in algs:
         r = runs[runs["algorithm"] == a]
         solved = r["solved_at"].dropna()
-        rows.append([algorithm_name(a), len(r), _ci(*t_interval(r["score"])),
-                     _ci(*iqm.loc[a, ["estimate", "low", "high"]]), _ci(*t_interval(r["auc"])),
-                     f"{len(solved)}/{len(r)}", _f(solved.median() / 1e3, 0) + "k" if len(solved) else "–"])
+        rows.append([algorithm_name(a), len(r), _ci(*mean_interval(r["score"])),
+                     _ci(*iqm.loc[a, ["estimate", "low", "high"]]), _ci(*mean_interval(r["auc"])),
+                     f"{len(solved)}/{len(r)}", _f(solved.median() / 1e3, 0) + "k" if len(solved) else "–",
+                     _f(at_bounds.get(a), 3), _f(r["bound_fraction"].mean(), 3)])
     doc.add(f"**Measured:** score, its IQM (stratified bootstrap), the mean of all evaluations of a run (the area "
-            f"under its learning curve: higher is faster), and the runs whose evaluation reached {_f(SOLVED, 0)} with "
-            "the median environment steps they took:\n")
-    doc.add(_table(["strategy", "runs", "score [95% t-CI]", "IQM [95% CI]", "mean of all evaluations [95% t-CI]",
-                    f"reached {_f(SOLVED, 0)}", "median steps to it"], rows))
+            f"under its learning curve: higher is faster), the runs whose evaluation reached {_f(SOLVED, 0)} with "
+            f"the median environment steps they took, and the share of actions with |a| > {AT_BOUND} of the "
+            "deterministic evaluation policy tanh(μ) (all evaluations, seeds pooled) and of the exploration:\n")
+    doc.add(_table(["strategy", "runs", "score [95% CI]", "IQM [95% CI]", "mean of all evaluations [95% CI]",
+                    f"reached {_f(SOLVED, 0)}", "median steps to it", "evaluation actions at the bounds",
+                    "exploration actions at the bounds"], rows))
     doc.figure(lambda: figures.plot_curves(res.runs, res.metrics, "algorithm"), "c4-curves", "Evaluation return of the five strategies at their best pairs on Cartpole "
                                  "(mean and 95% t-band over seeds; cf. Figure 5.2)")
     diffs = {}
@@ -623,7 +676,20 @@ def _c4(study: Study, doc: Doc) -> None:
         why.append("NGOAC is the fastest learner with confidence" if ng_fastest else
                    "NGOAC has the highest mean of all evaluations but not with confidence" if ng_first else
                    "NGOAC is not the fastest learner")
-    doc.verdict("C4", verdict, "; ".join(w for w in why if w) + ".")
+    doc.verdict("C4", verdict, "; ".join(w for w in why if w) + ".", study.partial("benchmark"))
+    if "sac_bangbang" in algs and not bang_fails:
+        bang = runs[runs["algorithm"] == "sac_bangbang"]
+        solved = runs.dropna(subset=["solved_at"]).groupby("algorithm")["solved_at"].median()
+        first = solved.idxmin() if len(solved) else None
+        doc.add(f"**Why SAC-Bang-Bang does not fail here.** Its exploration is bang-bang as eq. 5.3 says (a share of "
+                f"{_f(bang['bound_fraction'].mean(), 3)} of its exploration actions at the bounds), so its critics "
+                "learn from a = ±1 only; yet the deterministic policy tanh(μ) that SAC's actor learns from them keeps "
+                f"{_f(100 * (1 - at_bounds.get('sac_bangbang', np.nan)))}% of its evaluation actions inside. "
+                + (f"It is even the first to reach {_f(SOLVED, 0)} (median {_f(solved['sac_bangbang'] / 1e3, 0)}k "
+                   "environment steps): full-force pushes seem to cover Cartpole's states faster than Gaussian noise. "
+                   if first == "sac_bangbang" else "")
+                + "The thesis does not say why its SAC-Bang-Bang failed; its scale (see \"Where the claims may depend on scale\") is one "
+                "difference we could not test on CPUs.\n")
 
 
 # ----------------------------------------------------------------------------- C5
@@ -648,7 +714,7 @@ def _c5(study: Study, doc: Doc) -> None:
         gains[a] = poi
         for f in by:
             rows.append([algorithm_name(a), fmt_value(f), len(by[f]), _ci(*iqm.loc[f, ["estimate", "low", "high"]]),
-                         _ci(*t_interval(r.loc[r["online_fraction"] == f, "auc"])),
+                         _ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
                          _ci(poi["estimate"], poi["low"], poi["high"], 2) if f == other else ""])
     if not gains:
         doc.verdict("C5", "not measured", "The c5-replay sweep has no strategy with both fractions finished yet.")
@@ -656,7 +722,7 @@ def _c5(study: Study, doc: Doc) -> None:
     doc.add("**Measured:** IQM of the score (stratified bootstrap), the mean of all evaluations, and the "
             "probability that a run with α = 0.5 scores higher than one with α = 0 [95% CI]:\n")
     doc.add(_table(["strategy", "online fraction α", "runs", "IQM of the score [95% CI]",
-                    "mean of all evaluations [95% t-CI]", "P(α = 0.5 beats α = 0)"], rows))
+                    "mean of all evaluations [95% CI]", "P(α = 0.5 beats α = 0)"], rows))
     res = study.sweeps["replay"]
     doc.figure(lambda: figures.plot_curves(res.runs, res.metrics, "online_fraction", panels="algorithm"), "c5-curves", "Evaluation return with uniform replay (α = 0) and half of each batch from the "
                                  "newest transitions (α = 0.5), mean and 95% t-band over seeds")
@@ -665,7 +731,42 @@ def _c5(study: Study, doc: Doc) -> None:
     doc.verdict("C5", verdict, ("No strategy gains from the online fraction with confidence" if not helped else
                                 "The online fraction helps " + " and ".join(algorithm_name(a) for a in helped)) +
                 " (" + ", ".join(f"{algorithm_name(a)}: P = {_ci(p['estimate'], p['low'], p['high'], 2)}"
-                                 for a, p in gains.items()) + "); with 3 seeds, only a large gain would show.")
+                                 for a, p in gains.items()) + "); with 3 seeds, only a large gain would show.",
+                study.partial("replay"))
+
+
+# ----------------------------------------------------------------------------- scale
+# The thesis's Cartpole runs (Tables B.1 and B.2): environments, vectorized steps per epoch,
+# updates per step, batch, epochs, hidden layers (rl_games' network).
+THESIS_SCALE = dict(num_envs=512, n_steps=8, updates_per_step=12, batch_size=4096, epochs=1000, hidden=(512, 256))
+
+
+def _scale(study: Study, doc: Doc) -> None:
+    doc.add("## Where the claims may depend on scale\n")
+    r = study.per_run
+    if r.empty:
+        return
+    first = r.iloc[0]
+    ours = {k: first[k] for k in THESIS_SCALE}
+    hidden = tuple(ours["hidden"]) if not isinstance(ours["hidden"], str) else ours["hidden"]
+
+    def numbers(c) -> tuple[float, float, float]:
+        steps = c["epochs"] * c["n_steps"] * c["num_envs"]
+        updates = c["epochs"] * c["n_steps"] * c["updates_per_step"]
+        return steps, updates, updates * c["batch_size"]
+    o, t = numbers(ours), numbers(THESIS_SCALE)
+    uniform = all(r[k].astype(str).nunique() == 1 for k in ("num_envs", "n_steps", "updates_per_step", "batch_size",
+                                                              "epochs", "hidden"))
+    doc.add(_table(["per run", "this study" + ("" if uniform else " (first run)"), "the thesis (Tables B.1, B.2)",
+                    "thesis / ours"],
+                   [["environment steps", f"{o[0]:,.0f}", f"{t[0]:,.0f}", _f(t[0] / o[0])],
+                    ["gradient updates (warm-up included)", f"{o[1]:,.0f}", f"{t[1]:,.0f}", _f(t[1] / o[1])],
+                    ["transitions drawn by the updates", f"{o[2]:,.0f}", f"{t[2]:,.0f}", _f(t[2] / o[2])],
+                    ["hidden layers", "-".join(str(h) for h in hidden), "-".join(map(str, THESIS_SCALE["hidden"])), ""]]))
+    doc.add("The reward is the thesis's (Isaac Gym's Cartpole, erratum 6: at most 499 per episode here), so scores "
+            "are in the same units; what differs is how much each agent learns from. The C4 claims are about "
+            "learning speed, which depends on that scale most; the δ effects of C2 and C3 come from the geometry of "
+            "the exploration step (OAC's shift of √(2δ) in Σ-norm), which does not.\n")
 
 
 # ----------------------------------------------------------------------------- cost

@@ -22,7 +22,8 @@ def test_the_committed_document_is_what_the_committed_data_gives():
     for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", committed):    # every figure it shows is committed
         assert (R.DOCUMENT.parent / link).is_file(), link
     for claim in ("C1", "C2", "C3", "C4", "C5"):
-        assert re.search(rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|not measured) \|", committed,
+        assert re.search(rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|not measured)( \(preliminary\))? \|",
+                         committed,
                          re.M), claim
 
 
@@ -62,7 +63,8 @@ def test_cell_bootstrap_resamples_within_cells():
     assert set(np.unique(boot[0])) <= {1.0, 2.0, 3.0} and (boot[1] == 10.0).all()
 
 
-def test_t_interval():
-    m, lo, hi = R.t_interval([1.0, 2.0, 3.0])
-    assert m == 2.0 and hi - m == pytest.approx(4.303 * 1.0 / np.sqrt(3), rel=1e-3) and m - lo == pytest.approx(hi - m)
-    assert np.isnan(R.t_interval([5.0])[1]) and np.isnan(R.t_interval([])[0])
+def test_mean_interval_stays_in_the_range_of_the_values():
+    m, lo, hi = R.mean_interval([1.0, 2.0, 3.0, 499.0, 499.0])
+    assert m == pytest.approx(200.8) and 1.0 <= lo < m < hi <= 499.0
+    assert R.mean_interval([4.0, 4.0]) == (4.0, 4.0, 4.0)
+    assert np.isnan(R.mean_interval([5.0])[1]) and np.isnan(R.mean_interval([])[0])
