@@ -238,6 +238,12 @@ def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, nois
     return _diagnostics(mu_e, sigma_e, mu_t, sigma_t, beta, iterations, binds=binds)
 
 
+# The largest NGOAC step the line search tries when beta_max = inf: far beyond any step that
+# changes pi_E in float32 (Sigma^-1 = Sigma_T^-1 + 2 beta |grad_Sigma J| ~ 1e30: sigma ~ 1e-15
+# sigma_T, the mean at the Newton point), and far below float32's overflow (3.4e38).
+BETA_CEILING = 1e30
+
+
 def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Tensor,
                  cfg: ExplorationConfig, rtol: float = 1e-6) -> tuple[Tensor, Tensor, Tensor]:
     """Per state, the largest beta in (0, beta_max] with Sigma PD and KL <= delta, the
@@ -248,9 +254,12 @@ def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Ten
     and hi infeasible. While lo = 0 the bracket shrinks hi by 16x (bracketing); then it
     bisects geometrically until hi / lo - 1 < rtol. A state with no finite ceiling
     (beta_max = inf and Q_UCB concave in every direction, so Sigma stays PD for any beta)
-    first grows hi by 16x from 1 until the KL bound is crossed; KL grows without limit in
-    beta there (Sigma -> 0), so a finite delta always stops it. At most n_bs iterations;
-    states that converge stop early, and the loop ends when all have."""
+    first grows hi by 16x from 1 until the KL bound is crossed. KL grows without limit in
+    beta there (Sigma -> 0), but only like log(beta) / 2 per dimension, so a large delta may
+    need a beta beyond float range: growth stops at BETA_CEILING, where pi_E already is the
+    Newton step to the maximum of Q_UCB with Sigma ~ 0, and a state still feasible there
+    keeps beta = BETA_CEILING (the bound does not bind). At most n_bs iterations; states that
+    converge stop early, and the loop ends when all have."""
     # Sigma^-1 = Sigma_T^-1 - 2 beta grad_sigma stays PD for beta below this bound (eq. 4.2)
     ratio = torch.where(grad_sigma > 0, prec_t / (2.0 * grad_sigma.clamp_min(1e-30)), torch.full_like(prec_t, math.inf))
     beta_pd = ratio.min(-1).values
@@ -263,9 +272,13 @@ def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Ten
     growing = unbounded & feasible
     while bool(growing.any()) and int(iterations.max()) < cfg.n_bs:
         lo = torch.where(growing, hi, lo)
-        hi = torch.where(growing, hi * 16.0, hi)
+        hi = torch.where(growing, torch.clamp(hi * 16.0, max=BETA_CEILING), hi)
         iterations = iterations + growing.long()
-        growing = growing & (kl(hi) <= cfg.delta)
+        ok = kl(hi) <= cfg.delta
+        at_ceiling = growing & ok & (hi >= BETA_CEILING)   # feasible at the float ceiling: stop there
+        feasible = feasible & ~(growing & ~ok)
+        unbounded = unbounded & ~at_ceiling
+        growing = growing & ok & ~at_ceiling
     done = feasible & ~unbounded  # the ceiling itself keeps KL <= delta
     lo = torch.where(done, hi, lo)
     binds = ~done

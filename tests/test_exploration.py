@@ -195,6 +195,24 @@ def test_ngoac_without_a_cap_is_limited_by_the_kl_bound_alone():
     assert not capped.binds.any() and (capped.kl < 50.0).all()  # at beta = 1 the bound is slack
 
 
+def test_ngoac_without_a_cap_reaches_the_newton_limit_when_delta_is_never_reached():
+    """In one concave dimension KL grows only like log(beta) / 2, so a large delta needs a beta
+    beyond float range (delta = 100: beta ~ e^200): the search stops growing at BETA_CEILING,
+    where pi_E is the Newton step to the maximum of Q_UCB with Sigma ~ 0, in a few dozen
+    iterations (not n_bs), finite, with KL < delta and the bound reported as not binding."""
+    from agents.exploration import BETA_CEILING
+    A, c = torch.tensor([4.0]), torch.tensor([0.7])
+    mu_t, sigma_t = torch.zeros(3, 1), torch.full((3, 1), 0.4)
+    for dtype in (torch.float32, torch.float64):
+        e = explore(mu_t.to(dtype), sigma_t.to(dtype), quadratic(A.to(dtype), c.to(dtype)),
+                    ExplorationConfig("ngoac", delta=100.0, beta_max=math.inf, n_mc=64),
+                    noise=matched_noise(64, 3, 1).to(dtype))
+        assert torch.isfinite(e.mu).all() and torch.isfinite(e.sigma).all() and (e.sigma > 0).all()
+        assert torch.allclose(e.step, torch.full_like(e.step, BETA_CEILING))
+        assert torch.allclose(e.mu, c.to(dtype).expand(3, 1), atol=1e-4)     # the maximum of Q_UCB
+        assert (e.kl < 100.0).all() and not e.binds.any() and (e.iterations < 60).all()
+
+
 def test_ngoac_binds_reports_where_the_kl_bound_limited_the_step():
     A, c = torch.tensor([40.0, 60.0]), torch.tensor([1.5, -1.0])
     mu_t, sigma_t = policy(16, 2)
