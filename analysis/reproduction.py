@@ -431,8 +431,8 @@ def _c2(study: Study, doc: Doc) -> None:
     if ng is not None:
         parts.append(f"NGOAC's: {_sign(ng)} ({_ci(ng['effect'], ng['low'], ng['high'])})")
     binding = study.runs("grid", algorithm="ngoac")["binding_fraction"].mean()
-    note = (f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in {_f(100 * binding)}% of the "
-            "exploration states (next section), so δ can matter only that much; the section after it lifts the cap."
+    note = (f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {_f(100 * binding)}% of "
+            "the exploration states (next section), the only ones where δ acts; the section after it lifts the cap."
             if not pd.isna(binding) else "")
     doc.verdict("C2", verdict, "; ".join(parts) + ". " + note, study.partial("grid"))
 
@@ -444,7 +444,7 @@ def _complete(runs: pd.DataFrame) -> bool:
 
 # ----------------------------------------------------------------------------- NGOAC's bound
 def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | None = None) -> str:
-    g = runs.groupby([rows, "delta"], sort=False)[value].mean().unstack("delta")
+    g = runs.groupby([rows, "delta"], sort=rows != "setting")[value].mean().unstack("delta")  # settings come ordered
     g = g[sorted(g.columns)]
     header = [(label or rows.replace("beta_ub", "β_UB")) + " \\ δ"] + [fmt_value(c) for c in g.columns]
     return _table(header, [[i if isinstance(i, str) else fmt_value(i)] + [_f(v, d) for v in r]
@@ -509,6 +509,12 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
         return
     falls = [n for n in lifted if _sign(effects[n][1]) == "falls"]
     binds = bm[bm["beta_max"] > 1]["binding_fraction"].mean()
+    free = bm[np.isinf(bm["beta_max"]) & bm["delta"].isin(LARGE_DELTA)]
+    if len(free):
+        doc.add(f"With β_max = ∞ and a large δ the bound binds in only {_f(100 * free['binding_fraction'].mean())}% "
+                "of the states. In the others the step reaches the Newton limit before its KL reaches δ (β at the "
+                "line search's ceiling of 1e30: the mean at the maximum of Q_UCB, Σ ≈ 0; KL grows only like ½ log β "
+                "in Cartpole's one action dimension), and a larger δ changes nothing more there.\n")
     doc.add(f"**Which form of the claim the data supports.** At β_max = 1 the bound binds in "
             f"{_f(100 * ng['binding_fraction'].mean())}% of the exploration states (over the whole grid); with the "
             f"cap lifted in {_f(100 * binds)}%. The score falls with δ in {len(falls)} of the {len(lifted)} lifted "

@@ -55,7 +55,7 @@ def metrics(run_dir) -> pd.DataFrame:
 # ----------------------------------------------------------------------------- the shipped sweeps
 EXPECTED_RUNS = {"thesis-oac-grid": 720, "thesis-ngoac-grid": 720, "thesis-reptrick-grid": 480,
                  "thesis-benchmark": 375, "thesis-replay": 180, "quickstart": 12,
-                 "c2-grid": 144, "c4-benchmark": 25, "c5-replay": 12, "ngoac-beta-max": 36}
+                 "c2-grid": 144, "c4-benchmark": 25, "c5-replay": 12, "ngoac-beta-max": 54}
 # The preset of each folder of shipped sweep files (the quick start runs at the grid preset).
 SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "sweeps": "grid"}
 
