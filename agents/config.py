@@ -219,12 +219,43 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
 # Fields that do not change what a run computes, left out of its identity.
 NOT_IDENTITY = ("device", "compile")
 
+# A run's id hashes its identity: exactly these fields (every field of version 1, minus
+# NOT_IDENTITY; frozen: never edit this list), plus each field added since then whose value
+# differs from its default. So a new field at its default gives no run a new id, and a folder
+# of finished runs stays finished. IDENTITY_VERSION changes only on purpose (it renames every
+# run); from version 2 on it enters the hash.
+IDENTITY_VERSION = 1
+IDENTITY_FIELDS_V1 = (
+    "env", "algorithm", "seed", "preset", "beta_ub", "delta", "lambda_", "n_mc", "n_bs", "beta_max", "lr_explore",
+    "reptrick_steps", "epochs", "num_envs", "n_steps", "updates_per_step", "batch_size", "gamma", "tau", "lr_actor",
+    "lr_critic", "lr_alpha", "init_alpha", "beta_lb", "warmup_epochs", "buffer_size", "hidden", "normalize_obs",
+    "log_std_min", "log_std_max", "grad_clip", "online_fraction", "online_size", "eval_interval", "eval_episodes",
+    "checkpoint_interval", "histograms",
+)
+
+
+def identity(values: dict[str, Any], kind: type[RunConfig] = RunConfig) -> dict[str, Any]:
+    """What names a run, from a config dict (RunConfig.to_dict(), or a stored config.json's
+    "config"): the IDENTITY_FIELDS_V1 present, and every other field but NOT_IDENTITY whose
+    value is not `kind`'s default (a field missing from `values` counts as at its default)."""
+    defaults = _defaults(kind)
+    ident = {k: values[k] for k in IDENTITY_FIELDS_V1 if k in values}
+    ident.update({k: v for k, v in values.items() if k not in IDENTITY_FIELDS_V1 and k not in NOT_IDENTITY
+                  and (k not in defaults or v != defaults[k])})
+    if IDENTITY_VERSION != 1:
+        ident["identity_version"] = IDENTITY_VERSION
+    return ident
+
+
+def _defaults(kind: type[RunConfig]) -> dict[str, Any]:
+    return kind().to_dict()
+
 
 def run_id(cfg: RunConfig) -> str:
-    """A stable name for a run, derived from its resolved config: the same config always
-    gets the same id (so a sweep run twice finds its finished runs), a different one never."""
+    """A stable name for a run, derived from its identity: the same config always gets the
+    same id (so a sweep run twice finds its finished runs), a different one never."""
     import hashlib
     import json
-    ident = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
+    ident = identity(cfg.to_dict(), type(cfg))
     digest = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]
     return f"{cfg.algorithm}-{cfg.env.replace('/', '_')}-s{cfg.seed}-{digest}"

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from agents import schema
-from agents.config import (BUILTIN_ENVS, FIELD_TYPES, NOT_IDENTITY, PRESETS, ConfigError, RunConfig, make_config, preset,
+from agents.config import (BUILTIN_ENVS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity, make_config, preset,
                            run_id)
 from agents.envs import make_env
 from agents.exploration import ExplorationConfig, explore
@@ -321,8 +321,7 @@ def _check_same_config(run_dir: Path, cfg: RunConfig) -> None:
     path = run_dir / schema.CONFIG
     if path.exists():
         stored = schema.read_json(path).get("config", {})
-        mine = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
-        theirs = {k: v for k, v in stored.items() if k not in NOT_IDENTITY}
+        mine, theirs = identity(cfg.to_dict(), type(cfg)), identity(stored, type(cfg))
         if mine != theirs:
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
             raise RunDirError(f"{run_dir}: holds a run of another config (differs in {', '.join(diff)}); "

@@ -287,3 +287,53 @@ def test_a_damaged_checkpoint_gives_one_error_naming_it(tmp_path):
     (run_dir / schema.CHECKPOINT).write_bytes(b"not a checkpoint")
     with pytest.raises(RunDirError, match="checkpoint.pt: cannot continue"):
         train(cfg, run_dir, progress=False)
+
+
+# ----------------------------------------------------------------------------- identity across versions
+# Ids of today's configs, computed before the identity was frozen (issue 12, item 9): they must never change,
+# or every finished run of every results folder would be trained again.
+TODAYS_IDS = [
+    (lambda: preset("laptop", "cartpole"), "sac-cartpole-s0-91eeb551a7"),
+    (lambda: preset("grid", "cartpole", algorithm="ngoac", beta_ub=16, delta=10), "ngoac-cartpole-s0-3fdcebf4c0"),
+    (lambda: preset("thesis", "ant", algorithm="oac", beta_ub=4, delta=1000, seed=3), "oac-ant-s3-4d3d7a155b"),
+    (lambda: preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf, delta=10, beta_ub=4),
+     "ngoac-cartpole-s0-86d4c94018"),
+]
+
+
+@pytest.mark.parametrize("make, expected", TODAYS_IDS)
+def test_todays_run_ids_never_change(make, expected):
+    assert run_id(make()) == expected
+
+
+def _with_a_later_field(cfg, **value):
+    """`cfg` as a RunConfig that has one more field, `later_knob` (default 0.5), as a field added later would."""
+    import dataclasses
+    from agents.config import RunConfig
+
+    @dataclasses.dataclass(frozen=True)
+    class Later(RunConfig):
+        later_knob: float = 0.5
+    return Later(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}, **value)
+
+
+def test_a_field_added_later_changes_no_id_at_its_default(tmp_path):
+    from agents.train import _check_same_config, _write_config
+    cfg = preset("grid", "cartpole", algorithm="ngoac", beta_ub=16, delta=10)
+    at_default, off_default = _with_a_later_field(cfg), _with_a_later_field(cfg, later_knob=0.7)
+    assert run_id(at_default) == run_id(cfg) == "ngoac-cartpole-s0-3fdcebf4c0"
+    assert run_id(off_default) != run_id(cfg)
+    assert run_id(off_default) != run_id(_with_a_later_field(cfg, later_knob=0.9))
+    _write_config(tmp_path, cfg, torch.device("cpu"))  # a config.json from before the field existed
+    assert "later_knob" not in schema.read_json(tmp_path / schema.CONFIG)["config"]
+    _check_same_config(tmp_path, at_default)  # the same run
+    with pytest.raises(RunDirError, match="later_knob"):
+        _check_same_config(tmp_path, off_default)
+    _write_config(tmp_path, at_default, torch.device("cpu"))  # and one written with the field at its default
+    _check_same_config(tmp_path, at_default)
+
+
+def test_the_frozen_identity_fields_are_fields():
+    from agents.config import FIELD_TYPES, IDENTITY_FIELDS_V1, NOT_IDENTITY
+    assert set(IDENTITY_FIELDS_V1) <= set(FIELD_TYPES) - set(NOT_IDENTITY)
+    assert len(set(IDENTITY_FIELDS_V1)) == len(IDENTITY_FIELDS_V1)
