@@ -32,7 +32,7 @@ class RunConfig:
 
     # ---- exploration (Tables B.3 to B.5)
     beta_ub: float = 0.0             # level of optimism beta_UB (eq. 3.6)
-    delta: float = 1.0               # KL bound delta (eq. 3.5, 4.1); OAC, NGOAC
+    delta: float = 1.0               # KL bound delta (eq. 3.5, 4.1); OAC, NGOAC; inf: no bound (not OAC)
     lambda_: float = 1.0             # KL penalty lambda (eq. 5.2); OAC-RepTrick
     n_mc: int = 100                  # Monte-Carlo samples (NGOAC, OAC-RepTrick)
     n_bs: int = 1000                 # max bracketing-search iterations (NGOAC)
@@ -181,8 +181,13 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
         fail("preset", f"unknown preset; choose one of {sorted(PRESETS)}")
     if not (cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:")):
         fail("device", "must be auto, cpu, cuda or cuda:N")
+    for name, kind in FIELD_TYPES.items():  # inf is a value only for delta (NGOAC) and beta_max
+        if kind == "float" and name not in ("delta", "beta_max") and not math.isfinite(getattr(cfg, name)):
+            fail(name, "must be a finite number")
     if not cfg.delta > 0 or math.isnan(cfg.delta):
         fail("delta", "the KL bound must be > 0")
+    if math.isinf(cfg.delta) and cfg.algorithm == "oac":
+        fail("delta", "OAC needs a finite KL bound (its shift is sqrt(2 delta)); inf is for NGOAC")
     if not cfg.lambda_ >= 0:
         fail("lambda_", "must be >= 0")
     if not cfg.beta_ub >= 0 or math.isinf(cfg.beta_ub):

@@ -229,6 +229,9 @@ def test_run_id_is_stable_and_distinct():
     (["--batch-size", "5000", "--buffer-size", "1000"], "batch_size"),
     (["--online-fraction", "1.5"], "online_fraction"),
     (["--epochs", "ten"], "epochs"),
+    (["--lr-alpha", "inf"], "lr_alpha"),
+    (["--grad-clip", "nan"], "grad_clip"),
+    (["--algorithm", "oac", "--delta", "inf"], "delta"),
 ])
 def test_bad_values_give_one_clear_error_before_training(tmp_path, capsys, flags, field):
     out = tmp_path / "never"
@@ -254,6 +257,27 @@ def test_ngoac_without_a_step_cap_needs_a_finite_kl_bound():
     assert preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf).beta_max == math.inf
     with pytest.raises(ConfigError, match="beta_max"):
         preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf, delta=math.inf)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("lr_alpha", math.inf), ("grad_clip", math.nan), ("lr_critic", math.inf), ("init_alpha", math.inf),
+    ("log_std_min", math.nan), ("log_std_max", math.inf), ("gamma", math.nan), ("lambda_", math.inf),
+    ("beta_lb", -math.inf), ("online_fraction", math.nan), ("tau", math.nan), ("lr_explore", math.inf),
+])
+def test_every_float_field_must_be_finite(field, value):
+    with pytest.raises(ConfigError) as e:
+        preset("laptop", "cartpole", **{field: value})
+    assert str(e.value).startswith(f"field {field!r} = {value!r}: ") and "finite" in str(e.value)
+    assert len(str(e.value).splitlines()) == 1
+
+
+def test_only_ngoac_and_the_others_take_an_infinite_kl_bound_not_oac():
+    assert preset("grid", "cartpole", algorithm="ngoac", delta=math.inf).delta == math.inf
+    assert preset("grid", "cartpole", algorithm="ngoac", delta=10, beta_max=math.inf).beta_max == math.inf
+    with pytest.raises(ConfigError, match=r"^field 'delta' = inf: OAC needs a finite KL bound"):
+        preset("grid", "cartpole", algorithm="oac", delta=math.inf)
+    with pytest.raises(ConfigError, match=r"^field 'delta' = nan"):
+        preset("grid", "cartpole", algorithm="ngoac", delta=math.nan)
 
 
 def test_unknown_field_suggests_the_closest():
