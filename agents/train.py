@@ -160,7 +160,13 @@ class _Training:
             else:
                 with torch.no_grad():
                     mu_t, sigma_t = sac.policy(obs)
-                e = explore(mu_t, sigma_t, sac.q_fn(obs), self.explore_cfg, self.gen)
+                try:
+                    e = explore(mu_t, sigma_t, sac.q_fn(obs), self.explore_cfg, self.gen)
+                except (ValueError, FloatingPointError) as err:  # a NaN policy or critic: it diverged
+                    self._mean_losses(losses)  # names a NaN or inf loss
+                    if isinstance(err, FloatingPointError) or not (mu_t.isfinite().all() and sigma_t.isfinite().all()):
+                        raise Diverged(f"diverged at epoch {self.epoch}: {err}") from err
+                    raise
                 action = e.sample(self.gen)
                 diag.append(torch.stack([e.kl.mean(), (e.mu - mu_t).abs().mean(), e.step.mean(),
                                          (action.abs() > schema.BOUND_THRESHOLD).float().mean(),
@@ -186,14 +192,21 @@ class _Training:
         row.update(epoch=self.epoch, env_steps=self.env_steps, temperature=sac.alpha.item(),
                    train_return=float(np.mean(returns)) if returns else None)
         if losses:
-            critic_loss, actor_loss = torch.stack(losses).mean(0).tolist()
-            if not (math.isfinite(critic_loss) and math.isfinite(actor_loss)):
-                raise Diverged(f"diverged at epoch {self.epoch}: critic loss {critic_loss}, actor loss {actor_loss}")
+            critic_loss, actor_loss = self._mean_losses(losses)
             row.update(critic_loss=critic_loss, actor_loss=actor_loss)
         if diag:
             row.update(zip(("kl", "mean_shift", "ls_step", "bound_fraction", "binding_fraction"),
                            torch.stack(diag).mean(0).tolist()))
         return row
+
+    def _mean_losses(self, losses: list[torch.Tensor]) -> list[float]:
+        """The mean (critic, actor) loss of the updates so far this epoch; Diverged names a NaN or inf one."""
+        means = torch.stack(losses).mean(0).tolist() if losses else []
+        bad = [f"{name} loss is {'NaN' if math.isnan(v) else v}" for name, v in zip(("critic", "actor"), means)
+               if not math.isfinite(v)]
+        if bad:
+            raise Diverged(f"diverged at epoch {self.epoch}: {', '.join(bad)}")
+        return means
 
     @torch.no_grad()
     def _evaluate(self) -> float:

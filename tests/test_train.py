@@ -170,8 +170,18 @@ def test_divergence_is_recorded_as_failed(tmp_path, monkeypatch):
     with pytest.raises(FloatingPointError, match="diverged"):
         train(tiny(), tmp_path / "nan", progress=False)
     status = schema.read_json(tmp_path / "nan" / schema.STATUS)
-    assert status["status"] == "failed" and "diverged at epoch 3" in status["reason"]
+    assert status["status"] == "failed" and "diverged at epoch 3: critic loss is NaN" in status["reason"]
     assert "Traceback" in (tmp_path / "nan" / schema.TRACEBACK).read_text()
+
+
+@pytest.mark.parametrize("algorithm", ["sac", "oac"])
+def test_a_real_divergence_is_named_by_its_loss_not_by_the_nan_policy_it_leaves(tmp_path, algorithm):
+    """The critics blow up (lr 1e30) and the actor's next step makes the policy NaN: the exploration
+    sees that first, mid-epoch, but the reason names the divergence."""
+    with pytest.raises(FloatingPointError, match="diverged"):
+        train(tiny(algorithm=algorithm, delta=2.0, beta_ub=1.0, lr_critic=1e30), tmp_path / "run", progress=False)
+    reason = schema.read_json(tmp_path / "run" / schema.STATUS)["reason"]
+    assert reason.startswith("Diverged: diverged at epoch 3: ") and "loss is NaN" in reason, reason
 
 
 def test_sigterm_checkpoints_and_a_restart_continues_exactly(tmp_path):
