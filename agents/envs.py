@@ -346,6 +346,23 @@ class CartPoleEnv(BatchedEnv):
 # ---------------------------------------------------------------------------------------------------
 
 
+def check_spaces(env: Any, name: str) -> None:
+    """Raise ValueError naming `name` unless the Gymnasium `env` has a 1-D Box action space with
+    finite bounds and a 1-D Box observation space (what a GymnasiumBatchedEnv can batch)."""
+    from gymnasium.spaces import Box
+    if not isinstance(env.action_space, Box):
+        raise ValueError(f"environment {name!r} has a non-Box action space "
+                         f"({env.action_space}); only continuous Box actions are supported")
+    if len(env.action_space.shape) != 1 or not (
+        np.all(np.isfinite(env.action_space.low)) and np.all(np.isfinite(env.action_space.high))
+    ):
+        raise ValueError(f"environment {name!r}: the action space must be a 1-D Box with "
+                         f"finite bounds, got {env.action_space}")
+    if not isinstance(env.observation_space, Box) or len(env.observation_space.shape) != 1:
+        raise ValueError(f"environment {name!r}: the observation space must be a 1-D Box, "
+                         f"got {env.observation_space}")
+
+
 class GymnasiumBatchedEnv(BatchedEnv):
     """N Gymnasium envs (`gymnasium.make(env_id, **make_kwargs)`), env i seeded with seed + i."""
 
@@ -365,7 +382,7 @@ class GymnasiumBatchedEnv(BatchedEnv):
                     raise ValueError(f"unknown environment {env_id!r}: {e}") from e
                 self.envs.append(env)
                 if len(self.envs) == 1:
-                    self._check_spaces(env)
+                    check_spaces(env, self.name)
         except BaseException:
             self.close()
             raise
@@ -382,20 +399,6 @@ class GymnasiumBatchedEnv(BatchedEnv):
         self.max_episode_steps = int(spec.max_episode_steps) if spec and spec.max_episode_steps else 0
         self._seeded = [False] * self.num_envs
         self._needs_reset = True
-
-    def _check_spaces(self, env: Any) -> None:
-        Box = self._gym.spaces.Box
-        if not isinstance(env.action_space, Box):
-            raise ValueError(f"environment {self.name!r} has a non-Box action space "
-                             f"({env.action_space}); only continuous Box actions are supported")
-        if len(env.action_space.shape) != 1 or not (
-            np.all(np.isfinite(env.action_space.low)) and np.all(np.isfinite(env.action_space.high))
-        ):
-            raise ValueError(f"environment {self.name!r}: the action space must be a 1-D Box with "
-                             f"finite bounds, got {env.action_space}")
-        if not isinstance(env.observation_space, Box) or len(env.observation_space.shape) != 1:
-            raise ValueError(f"environment {self.name!r}: the observation space must be a 1-D Box, "
-                             f"got {env.observation_space}")
 
     def scale_action(self, action: np.ndarray) -> np.ndarray:
         """(N, act_dim) in [-1, 1] (clipped) -> the env's real bounds, in the action space's dtype."""

@@ -314,15 +314,28 @@ def stop_signals():
 
 
 def check_env(name: str) -> None:
-    """An unknown environment is a config error, found before anything is written."""
+    """An unknown environment, or a Gymnasium one this learner cannot batch (discrete actions,
+    say), is a config error, found before anything is written: one env is made and closed."""
     if name in BUILTIN_ENVS:
         return
     import gymnasium
+
+    from agents.envs import check_spaces
     try:
         gymnasium.spec(name)
     except gymnasium.error.Error:
         raise ConfigError(f"field 'env' = {name!r}: unknown environment; use one of {', '.join(BUILTIN_ENVS)} "
                           "or a registered Gymnasium id with a Box action space") from None
+    try:
+        env = gymnasium.make(name)
+    except Exception as e:
+        raise ConfigError(f"field 'env' = {name!r}: cannot make it ({type(e).__name__}: {e})".splitlines()[0]) from None
+    try:
+        check_spaces(env, name)
+    except ValueError as e:
+        raise ConfigError(f"field 'env' = {name!r}: {e}") from None
+    finally:
+        env.close()
 
 
 def _existing_status(run_dir: Path) -> dict:

@@ -216,6 +216,13 @@ BAD = {  # name: (file text after the name line, what the one error must say)
     "bad slurm value": ("[grid]\nseeds = 1\n[slurm]\ntime_min = '1h'", ["slurm.time_min", "'1h'", "minutes"]),
     "unknown algorithm": ("[grid]\nalgorithm = ['oac', 'ngoak']", ["grid.algorithm[1]", "'ngoak'", "did you mean 'ngoac'"]),
     "unknown env": ("[grid]\nenv = ['cartpole', 'cartpol']", ["grid.env[1]", "'cartpol'", "unknown environment"]),
+    "discrete actions": ("[grid]\nenv = ['cartpole', 'CartPole-v1']",
+                         ["grid.env[1]", "'CartPole-v1'", "non-Box action space", "Discrete(2)"]),
+    "discrete actions in base": ("[base]\nenv = 'CartPole-v1'\n[grid]\nseeds = 1", ["base", "'CartPole-v1'", "non-Box"]),
+    "infinite lr": ("[grid]\nlr_alpha = [0.1, inf]", ["grid.lr_alpha[1]", "'lr_alpha' = inf", "finite"]),
+    "nan grad clip": ("[base]\ngrad_clip = nan\n[grid]\nseeds = 1", ["base", "'grad_clip' = nan", "finite"]),
+    "oac without a kl bound": ("[base]\nalgorithm = 'oac'\n[grid]\ndelta = [1, inf]",
+                               ["grid.delta[1]", "'delta' = inf", "OAC needs a finite KL bound"]),
     "unknown preset": ("[base]\npreset = 'laptp'\n[grid]\nseeds = 1", ["base.preset", "'laptp'", "did you mean 'laptop'"]),
     "combination": ("[base]\nbuffer_size = 100\n[grid]\nbatch_size = [32, 256]",
                     ["batch_size", "256", "buffer_size = 100"]),
@@ -254,14 +261,15 @@ def test_a_sweep_needs_a_usable_name(tmp_path):
 # ----------------------------------------------------------------------------- local runs
 @pytest.fixture(scope="module")
 def done(tmp_path_factory):
-    """A sweep run once locally (2 workers): OAC and NGOAC finish, a CartPole-v1 run (a
-    Gymnasium env with a discrete action space) fails at make_env."""
+    """A sweep run once locally (2 workers): OAC and NGOAC finish, a Pendulum-v1 run whose critics
+    blow up (lr 1e30) fails by divergence at epoch 3 (a discrete-action env is refused by the plan)."""
     base = tmp_path_factory.mktemp("local")
     path = sweep_file(base / "sweep.toml", "local", """
 [[grid]]
 algorithm = ["oac", "ngoac"]
 [[grid]]
-env = "CartPole-v1"
+env = "Pendulum-v1"
+lr_critic = 1e30
 """)
     s = load_sweep(path)
     t0 = time.monotonic()
@@ -270,7 +278,7 @@ env = "CartPole-v1"
 
 
 def failed_id(s):
-    return next(r.run_id for r in s.runs if r.config.env == "CartPole-v1")
+    return next(r.run_id for r in s.runs if r.config.env == "Pendulum-v1")
 
 
 def test_local_run_writes_finished_parquet_results(done):
@@ -302,11 +310,11 @@ def test_status_table_reports_each_failure_with_its_reason_and_traceback(done, c
     table = status(s, results)
     assert list(table["state"]) == ["finished", "finished", "failed"]
     row = table.set_index("run_id").loc[failed_id(s)]
-    assert row["reason"].startswith("ValueError: environment 'CartPole-v1' has a non-Box action space")
-    assert Path(row["traceback"]).is_file() and "make_env" in Path(row["traceback"]).read_text()
+    assert row["reason"].startswith("Diverged: diverged at epoch 3: ") and "loss is NaN" in row["reason"]
+    assert Path(row["traceback"]).is_file() and "_train_epoch" in Path(row["traceback"]).read_text()
     text = status_text(s, results)
     assert "3 runs: 2 finished, 0 running, 0 pending, 1 failed" in text
-    assert f"{failed_id(s)}: ValueError: environment 'CartPole-v1'" in text and row["traceback"] in text
+    assert f"{failed_id(s)}: Diverged: diverged at epoch 3" in text and row["traceback"] in text
     assert sweep(["status", str(s.file), "--results", str(results)]) == 0
     assert "1 failed" in capsys.readouterr().out
 
@@ -316,7 +324,7 @@ def test_plan_shows_the_runs_their_varying_fields_and_what_is_finished(done, cap
     assert sweep(["plan", str(s.file), "--results", str(results)]) == 0
     out = capsys.readouterr().out
     assert "3 runs, 2 already finished, 0 to run, 1 failed" in out
-    assert "varying fields:" in out and "algorithm: oac, ngoac" in out and "env: cartpole, CartPole-v1" in out
+    assert "varying fields:" in out and "algorithm: oac, ngoac" in out and "env: cartpole, Pendulum-v1" in out
     for r in s.runs:
         assert r.run_id in out
 

@@ -65,11 +65,11 @@ def assert_contiguous(m: pd.DataFrame, epochs: int) -> None:
 # ----------------------------------------------------------------------------- a job array
 @pytest.fixture(scope="module")
 def array(tmp_path_factory):
-    """OAC, NGOAC and a run that fails (CartPole-v1: discrete actions) as job arrays of at
+    """OAC, NGOAC and a run that fails (Pendulum-v1 diverging at lr 1e30) as job arrays of at
     most 2 tasks, so the sweep is split into two submissions."""
     base = tmp_path_factory.mktemp("slurm")
     path = write_sweep(base / "array.toml", "array", '[[grid]]\nalgorithm = ["oac", "ngoac"]\n'
-                       '[[grid]]\nenv = "CartPole-v1"', "time_min = 5\narray_parallelism = 2")
+                       '[[grid]]\nenv = "Pendulum-v1"\nlr_critic = 1e30', "time_min = 5\narray_parallelism = 2")
     s = load_sweep(path)
     results = base / "results"
     summary = run(s, "slurm", results=results, array_size=2)
@@ -100,9 +100,9 @@ def test_a_job_array_runs_the_sweep_to_finished_parquet_results(array):
 
 def test_a_failing_run_is_reported_by_status_with_its_reason_job_and_traceback(array):
     s, results, _, table = array
-    row = table.set_index("run_id").loc[next(r.run_id for r in s.runs if r.config.env == "CartPole-v1")]
+    row = table.set_index("run_id").loc[next(r.run_id for r in s.runs if r.config.env == "Pendulum-v1")]
     assert row["state"] == "failed" and row["job_state"] == "FAILED"
-    assert row["reason"].startswith("ValueError: environment 'CartPole-v1' has a non-Box action space")
+    assert row["reason"].startswith("Diverged: diverged at epoch 3: ") and "loss is NaN" in row["reason"]
     text = status_text(s, results)
     assert "3 runs: 2 finished, 0 running, 0 pending, 1 failed" in text
     assert "SLURM: job arrays" in text and row["job_id"] in text

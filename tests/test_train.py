@@ -242,6 +242,7 @@ def test_run_id_is_stable_and_distinct():
     (["--lr-alpha", "inf"], "lr_alpha"),
     (["--grad-clip", "nan"], "grad_clip"),
     (["--algorithm", "oac", "--delta", "inf"], "delta"),
+    (["--env", "CartPole-v1"], "env"),
 ])
 def test_bad_values_give_one_clear_error_before_training(tmp_path, capsys, flags, field):
     out = tmp_path / "never"
