@@ -40,6 +40,8 @@ STATUS = "status.json"
 CHECKPOINT = "checkpoint.pt"
 TRACEBACK = "traceback.txt"
 SWEEP_MANIFEST = "sweep.json"
+REFERENCE = "reference.json"   # a reference folder (published numbers: results/thesis/) holds it instead of runs
+STUDY = "study.json"           # a committed study (results/reproduction/) holds it beside its sweep folders
 
 # status.json "status": running while training; interrupted after a clean stop with a
 # checkpoint (SIGTERM, SIGUSR2, Ctrl-C); finished or failed at the end.
@@ -137,6 +139,10 @@ def write_table(path: Path, rows: Iterable[dict] | dict[str, list], schema: pa.S
 
 
 # ----------------------------------------------------------------------------- reading
+def is_run_dir(d: Path) -> bool:
+    return any((Path(d) / f).is_file() for f in (CONFIG, STATUS, METRICS))
+
+
 def read_json(path: Path) -> dict:
     path = Path(path)
     try:

@@ -338,6 +338,36 @@ def check_env(name: str) -> None:
         env.close()
 
 
+_FOLDER_FILES = (schema.SWEEP_MANIFEST, schema.REFERENCE, schema.STUDY)
+
+
+def out_dir(out: str) -> Path:
+    """--out as a run directory: not empty (that would be the current folder), not a file, and
+    not a folder of runs (a sweep folder, a results root, a reference folder or a study),
+    whose runs the analysis would no longer tell apart from this one."""
+    path = Path(out)
+    why = "an empty path (it would write the run into the current folder)" if not out.strip() else (
+        "not a directory" if path.exists() and not path.is_dir() else _holds_runs(path))
+    if why:
+        raise RunDirError(f"--out {out!r}: {why}; name a run directory of its own")
+    return path
+
+
+def _holds_runs(d: Path) -> str | None:
+    if not d.is_dir():
+        return None
+    for name in _FOLDER_FILES:
+        if (d / name).is_file():
+            return f"a folder of runs, not a run directory (it holds {name})"
+    for sub in sorted(p for p in d.iterdir() if p.is_dir() and not p.name.startswith((".", "_"))):
+        if schema.is_run_dir(sub):
+            return f"a folder of runs, not a run directory (it holds the run directory {sub.name})"
+        for name in _FOLDER_FILES:
+            if (sub / name).is_file():
+                return f"a folder of runs, not a run directory (it holds {sub.name}/{name})"
+    return None
+
+
 def _existing_status(run_dir: Path) -> dict:
     path = run_dir / schema.STATUS
     return schema.read_json(path) if path.exists() else {}
@@ -397,8 +427,9 @@ def _flag(name: str) -> str:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default="laptop", choices=sorted(PRESETS), help="the defaults to start from (default: laptop)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="the run directory (default: results/train/RUN_ID); started again, it continues")
+    p.add_argument("--out", default=None,
+                   help="the run directory (default: results/train/RUN_ID); started again, it continues; "
+                        "not a folder of runs (a sweep folder, a results root)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     fields = p.add_argument_group("config fields (any RunConfig field; unset ones come from the preset)")
@@ -444,12 +475,12 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 def main(args: argparse.Namespace) -> int:
     try:
         cfg = config_from_args(args)
-    except ConfigError as e:
+        run_dir = Path("results/train") / run_id(cfg) if args.out is None else out_dir(args.out)
+    except (ConfigError, RunDirError) as e:
         print(f"sweep train: {e}", file=sys.stderr)
         return 2
     if args.threads:
         torch.set_num_threads(args.threads)
-    run_dir = args.out or Path("results/train") / run_id(cfg)
     try:
         status = train(cfg, run_dir, progress=not args.no_progress)
     except (ConfigError, RunDirError, schema.RunFileError) as e:

@@ -31,11 +31,11 @@ RUN_COLUMNS = ["run", "sweep", "run_id", "status", "score", "evals", "epoch", "e
                "seeds", "reason", "path"]
 
 # A reference folder (published numbers, e.g. the thesis's) holds this file instead of runs.
-REFERENCE = "reference.json"
+REFERENCE = schema.REFERENCE
 # A committed study (results/reproduction/: sweeps whose run files are reference data) holds
 # this file beside its sweep folders. It loads as runs by its own path, but like a reference
 # folder it is never mixed into the runs of a root above it.
-STUDY = "study.json"
+STUDY = schema.STUDY
 THESIS_DIR = Path(__file__).resolve().parents[1] / "results" / "thesis"
 
 # What load reads of metrics.parquet for the scores and the progress of each run.
@@ -186,7 +186,7 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
 
 def _discover(path: Path) -> list[tuple[Path, str, list[str], Path | None]]:
     """(sweep dir, sweep key, run dir names, manifest or None) for every sweep under path."""
-    if _is_run_dir(path):  # a single run directory
+    if schema.is_run_dir(path):  # a single run directory
         return [(path.parent, path.parent.name or ".", [path.name], None)]
     found = []
 
@@ -197,7 +197,7 @@ def _discover(path: Path) -> list[tuple[Path, str, list[str], Path | None]]:
             return
         entries = sorted(entries, key=lambda e: e.name)
         manifest = d / schema.SWEEP_MANIFEST
-        run_dirs = [e.name for e in entries if _is_run_dir(Path(e.path))]
+        run_dirs = [e.name for e in entries if schema.is_run_dir(Path(e.path))]
         if manifest.is_file() or run_dirs:
             found.append((d, key, run_dirs, manifest if manifest.is_file() else None))
         if manifest.is_file():
@@ -210,10 +210,6 @@ def _discover(path: Path) -> list[tuple[Path, str, list[str], Path | None]]:
 
     visit(path, path.name)
     return found
-
-
-def _is_run_dir(d: Path) -> bool:
-    return any((d / f).is_file() for f in (schema.CONFIG, schema.STATUS, schema.METRICS))
 
 
 def _read_manifest(path: Path, strict: bool, problems: list[str]) -> dict[str, dict]:

@@ -372,3 +372,49 @@ def test_the_frozen_identity_fields_are_fields():
     from agents.config import FIELD_TYPES, IDENTITY_FIELDS_V1, NOT_IDENTITY
     assert set(IDENTITY_FIELDS_V1) <= set(FIELD_TYPES) - set(NOT_IDENTITY)
     assert len(set(IDENTITY_FIELDS_V1)) == len(IDENTITY_FIELDS_V1)
+
+
+# ----------------------------------------------------------------------------- --out
+TINY_FLAGS = ["--preset", "laptop", "--num-envs", "4", "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32",
+              "--epochs", "3", "--warmup-epochs", "2", "--eval-interval", "3", "--eval-episodes", "2",
+              "--buffer-size", "2000", "--n-mc", "8", "--updates-per-step", "1", "--checkpoint-interval", "0"]
+
+
+def _folders(tmp_path):
+    """A results root (a sweep folder of one run, a reference folder), a committed study, run directories
+    without a sweep.json."""
+    root = tmp_path / "results"
+    schema.write_json(root / "sweep-a" / schema.SWEEP_MANIFEST, {"name": "sweep-a", "runs": []})
+    schema.write_json(root / "sweep-a" / "run-1" / schema.STATUS, {"status": "finished"})
+    schema.write_json(root / "thesis" / schema.REFERENCE, {})
+    schema.write_json(tmp_path / "study" / schema.STUDY, {})
+    schema.write_json(tmp_path / "loose" / "run-2" / schema.CONFIG, {"config": {}})
+    return root
+
+
+@pytest.mark.parametrize("out, why", [
+    ("{tmp}/results", "holds sweep-a/sweep.json"),
+    ("{tmp}/results/sweep-a", "holds sweep.json"),
+    ("{tmp}/results/thesis", "holds reference.json"),
+    ("{tmp}/study", "holds study.json"),
+    ("{tmp}/loose", "holds the run directory run-2"),
+    ("{tmp}/results/sweep-a/sweep.json", "not a directory"),
+    ("", "an empty path"),
+    ("  ", "an empty path"),
+])
+def test_out_must_name_a_run_directory_not_a_results_folder(tmp_path, capsys, monkeypatch, out, why):
+    _folders(tmp_path)
+    out = out.format(tmp=tmp_path)
+    monkeypatch.chdir(tmp_path / "study")
+    before = sorted(p for p in tmp_path.rglob("*"))
+    assert sweep(["train", *TINY_FLAGS, "--out", out, "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"sweep train: --out {out!r}: ") and why in err[0], err
+    assert sorted(p for p in tmp_path.rglob("*")) == before  # nothing written, not in the current folder either
+
+
+def test_out_may_be_a_new_or_an_existing_run_directory(tmp_path, capsys):
+    run_dir = _folders(tmp_path) / "train" / "new"
+    assert sweep(["train", *TINY_FLAGS, "--out", str(run_dir), "--no-progress"]) == 0
+    assert sweep(["train", *TINY_FLAGS, "--out", str(run_dir), "--no-progress"]) == 0  # finished: left as it is
+    assert capsys.readouterr().out.count(f"{run_dir}: finished at epoch 3") == 2
