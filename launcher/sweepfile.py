@@ -27,7 +27,8 @@ enqueued points', a full grid's): the trials plan the others as they start.
 A sweep that is not one product (the performance benchmark: each strategy at its own best
 pair) writes several `[[grid]]` tables instead of one `[grid]`; the sweep is the union of
 their products. `lambda` may be written for the field `lambda_`. `seeds` may also sit in
-`[base]` (then it applies to every grid that sets no seeds of its own).
+`[base]` (then it applies to every grid that sets no seeds of its own). A sweep plans at most
+MAX_RUNS = 100,000 runs (the sum of its tables' products), counted before anything is expanded.
 
 The runs of a sweep are resolved configs: the preset's values (with its per-environment
 entries for the run's env), then `[base]`, then the run's axis values, each overriding the
@@ -40,6 +41,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import math
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -52,6 +54,9 @@ from agents.config import (BUILTIN_ENVS, ENV_PRESETS, FIELD_TYPES, PRESETS, Conf
 TOP_LEVEL_KEYS = ("name", "description", "base", "grid", "slurm", "tune")
 ALIASES = {"lambda": "lambda_", "seeds": "seed"}  # what a sweep file may write -> the RunConfig field
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+# The most runs one sweep may plan (the sum over its grid tables, counted from the axis lengths
+# before anything is expanded): more is a typo's product, or several sweeps' worth.
+MAX_RUNS = 100_000
 
 
 class SweepError(ValueError):
@@ -268,10 +273,13 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
         if not any(f"field {name!r}" in str(e) for axes in all_axes for name in axes):
             raise
 
+    if base_seeds is not None:
+        for axes in all_axes:
+            axes.setdefault("seed", base_seeds)  # a grid's own seeds win
+    _check_size(file, all_axes, labels)
+
     runs: dict[str, Run] = {}
     for axes, label in zip(all_axes, labels):
-        if base_seeds is not None:
-            axes.setdefault("seed", base_seeds)  # a grid's own seeds win
         names, value_lists = [], []
         for name, (place, key, value) in axes.items():
             checked: list[Any] = []
@@ -290,6 +298,18 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
             rid = run_id(cfg)
             runs.setdefault(rid, Run(rid, cfg))  # sub-grids may overlap: their union
     return list(runs.values())
+
+
+def _check_size(file: str, all_axes: list[dict], labels: list[str]) -> None:
+    """Refuse more than MAX_RUNS runs, counted from the axis lengths (a seed count is not listed)."""
+    lengths = [[value if key == "seeds" and _int(value) else len(_axis_values(name, key, value, f"{file}: {place}.{key}"))
+                for name, (place, key, value) in axes.items()] for axes in all_axes]
+    sizes = [math.prod(ls) for ls in lengths]
+    if sum(sizes) > MAX_RUNS:
+        terms = (f"{labels[0]}: {' x '.join(map(str, lengths[0]))}" if len(sizes) == 1
+                 else " + ".join(f"{label}: {n:,}" for label, n in zip(labels, sizes)))
+        raise SweepError(f"{file}: {terms} = {sum(sizes):,} runs, more than MAX_RUNS = {MAX_RUNS:,} in one sweep; "
+                         "split it into several sweeps")
 
 
 def _check_value(base: dict[str, Any], name: str, value: Any, where: str) -> Any:

@@ -249,6 +249,25 @@ def test_bad_sweep_file_gives_one_clear_error_and_launches_nothing(case, tmp_pat
     assert not results.exists()
 
 
+def test_a_grid_too_large_is_refused_fast_before_anything_is_expanded(tmp_path):
+    axes = ["delta", "beta_ub", "lambda", "lr_actor", "lr_critic", "lr_alpha", "tau", "init_alpha", "lr_explore"]
+    grid = "".join(f"{a} = {[round(0.1 * (i + 1), 1) for i in range(10)]}\n" for a in axes) + "seeds = 10\n"
+    path = sweep_file(tmp_path / "huge.toml", "huge", f"[grid]\n{grid}")
+    t0 = time.perf_counter()
+    with pytest.raises(SweepError, match=r"huge.toml: grid: 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 = "
+                                         r"10,000,000,000 runs, more than MAX_RUNS = 100,000"):
+        load_sweep(path)
+    assert time.perf_counter() - t0 < 1.0
+    # the limit is on the union: two tables below it, together above it (seeds as a count is never listed)
+    path = sweep_file(tmp_path / "two.toml", "two", "[[grid]]\nseeds = 60000\n[[grid]]\nseeds = 10000000000\n")
+    t0 = time.perf_counter()
+    with pytest.raises(SweepError, match=r"two.toml: grid\[0\]: 60,000 \+ grid\[1\]: 10,000,000,000 = "):
+        load_sweep(path)
+    assert time.perf_counter() - t0 < 1.0
+    from launcher.sweepfile import MAX_RUNS
+    assert MAX_RUNS == 100_000
+
+
 def test_a_sweep_needs_a_usable_name(tmp_path):
     path = tmp_path / "n.toml"
     path.write_text('name = "../escape"\n[grid]\nseeds = 1\n')
