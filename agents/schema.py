@@ -17,17 +17,19 @@ A sweep directory holds one run directory per run (named by its run id) and
 `sweep.json` (SWEEP_MANIFEST): {"name", "file", "runs": [{"run_id", "config"}]}, the
 planned runs, so the analysis knows how many seeds each cell should have.
 
-Every file is written atomically (a temporary file in the same directory, then
-os.replace), so a killed run never leaves a half-written file.
+Every file is written atomically (atomic_write: a unique temporary file in the same
+directory, synced to disk, then os.replace and the directory synced), so a killed run or a
+crashed machine never leaves a half-written file.
 """
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, BinaryIO, Callable, Iterable
 
 import numpy as np
 import pyarrow as pa
@@ -97,20 +99,39 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
+def atomic_write(path: Path, write: Callable[[BinaryIO], Any]) -> None:
+    """Write `path` atomically: `write(f)` into a unique temporary file in the same folder,
+    flushed to disk, renamed over `path`, and the folder synced (so the rename survives a
+    crash). On any exception the temporary file is removed and `path` stays as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; run files are for colleagues too
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            os.fchmod(f.fileno(), 0o666 & ~_UMASK)  # mkstemp makes 0600; run files are for colleagues too
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    except OSError as e:  # a file system that cannot sync a folder: the rename is all it offers
+        if e.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EBADF):
+            raise
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    atomic_write(path, lambda f: f.write(data))
 
 
 def write_json(path: Path, obj: Any) -> None:

@@ -255,10 +255,7 @@ class _Training:
             "episode_return": self.episode_return, "explore_counts": self.explore_counts,
             "gen": self.gen.get_state(), "torch_rng": torch.get_rng_state(),
         }
-        path = self.run_dir / schema.CHECKPOINT
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(state, tmp)
-        tmp.replace(path)
+        schema.atomic_write(self.run_dir / schema.CHECKPOINT, lambda f: torch.save(state, f))
 
     def _restore(self, state: dict) -> None:
         self.epoch, self.env_steps, self.wall = state["epoch"], state["env_steps"], state["wall"]

@@ -418,3 +418,34 @@ def test_out_may_be_a_new_or_an_existing_run_directory(tmp_path, capsys):
     assert sweep(["train", *TINY_FLAGS, "--out", str(run_dir), "--no-progress"]) == 0
     assert sweep(["train", *TINY_FLAGS, "--out", str(run_dir), "--no-progress"]) == 0  # finished: left as it is
     assert capsys.readouterr().out.count(f"{run_dir}: finished at epoch 3") == 2
+
+
+# ----------------------------------------------------------------------------- atomic checkpoints
+def test_a_checkpoint_that_fails_mid_write_leaves_the_old_one_and_no_temporary_file(tmp_path, monkeypatch):
+    from agents.train import _Training
+    run_dir = tmp_path / "run"
+    cfg = tiny(epochs=2, checkpoint_interval=1)
+    train(cfg, run_dir, progress=False)
+    old = (run_dir / schema.CHECKPOINT).read_bytes()
+    files = sorted(p.name for p in run_dir.iterdir())
+    state = _Training(cfg, run_dir, torch.device("cpu"))
+
+    def disk_full(obj, f, *args, **kwargs):
+        (open(f, "wb") if isinstance(f, (str, os.PathLike)) else f).write(b"half a checkpoint")
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(torch, "save", disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        state.save()
+    assert (run_dir / schema.CHECKPOINT).read_bytes() == old
+    assert sorted(p.name for p in run_dir.iterdir()) == files  # no temporary file left
+
+
+def test_atomic_write_replaces_whole_files_only(tmp_path):
+    path = tmp_path / "sub" / "f.bin"
+    schema.atomic_write(path, lambda f: f.write(b"first"))
+    with pytest.raises(ValueError):
+        schema.atomic_write(path, lambda f: (f.write(b"sec"), int("ond")))
+    assert path.read_bytes() == b"first" and os.listdir(path.parent) == ["f.bin"]
+    schema.atomic_write_bytes(path, b"second")
+    assert path.read_bytes() == b"second" and os.listdir(path.parent) == ["f.bin"]
+    assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~schema._UMASK)
