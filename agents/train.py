@@ -470,13 +470,16 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.threads is not None and args.threads < 1:
+        print(f"sweep train: --threads {args.threads}: need at least one thread", file=sys.stderr)
+        return 2
     try:
         cfg = config_from_args(args)
         run_dir = Path("results/train") / run_id(cfg) if args.out is None else out_dir(args.out)
     except (ConfigError, RunDirError) as e:
         print(f"sweep train: {e}", file=sys.stderr)
         return 2
-    if args.threads:
+    if args.threads is not None:
         torch.set_num_threads(args.threads)
     try:
         status = train(cfg, run_dir, progress=not args.no_progress)

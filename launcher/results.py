@@ -39,7 +39,10 @@ STATES = ("finished", "running", "interrupted", "pending", "failed")
 
 
 def sweep_dir(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> Path:
-    return Path(results) / sweep.name
+    results = Path(results)
+    if results.exists() and not results.is_dir():
+        raise SweepError(f"--results {results}: not a folder (the results root holds one folder per sweep)")
+    return results / sweep.name
 
 
 def now() -> str:

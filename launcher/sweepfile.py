@@ -179,7 +179,7 @@ def load_sweep(path: str | Path) -> Sweep:
     except OSError as e:
         raise SweepError(f"{file}: cannot read it ({e.strerror})") from None
     try:
-        doc = tomllib.loads(data.decode("utf-8"))
+        doc = tomllib.loads(data.decode("utf-8-sig"))  # a byte-order mark (some editors write one) is dropped
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise SweepError(f"{file}: not valid TOML: {e}") from None
 

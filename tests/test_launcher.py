@@ -218,7 +218,8 @@ BAD = {  # name: (file text after the name line, what the one error must say)
     "unknown env": ("[grid]\nenv = ['cartpole', 'cartpol']", ["grid.env[1]", "'cartpol'", "unknown environment"]),
     "discrete actions": ("[grid]\nenv = ['cartpole', 'CartPole-v1']",
                          ["grid.env[1]", "'CartPole-v1'", "non-Box action space", "Discrete(2)"]),
-    "discrete actions in base": ("[base]\nenv = 'CartPole-v1'\n[grid]\nseeds = 1", ["base", "'CartPole-v1'", "non-Box"]),
+    "discrete actions in base": ("[base]\nenv = 'CartPole-v1'\n[grid]\nseeds = 1",
+                                 ["base", "'CartPole-v1'", "non-Box"]),
     "infinite lr": ("[grid]\nlr_alpha = [0.1, inf]", ["grid.lr_alpha[1]", "'lr_alpha' = inf", "finite"]),
     "nan grad clip": ("[base]\ngrad_clip = nan\n[grid]\nseeds = 1", ["base", "'grad_clip' = nan", "finite"]),
     "oac without a kl bound": ("[base]\nalgorithm = 'oac'\n[grid]\ndelta = [1, inf]",
@@ -266,6 +267,36 @@ def test_a_grid_too_large_is_refused_fast_before_anything_is_expanded(tmp_path):
     assert time.perf_counter() - t0 < 1.0
     from launcher.sweepfile import MAX_RUNS
     assert MAX_RUNS == 100_000
+
+
+NOT_A_FOLDER = "--results {file}: not a folder (the results root holds one folder per sweep)"
+
+
+@pytest.mark.parametrize("command, flags, message", [
+    ("run", ["--threads", "-3"], "--threads -3: need at least one thread"),
+    ("run", ["--workers", "0"], "--workers 0: need at least one worker"),
+    ("run", ["--results", "{file}"], NOT_A_FOLDER),
+    ("plan", ["--results", "{file}"], NOT_A_FOLDER),
+    ("status", ["--results", "{file}"], NOT_A_FOLDER),
+    ("cancel", ["--results", "{file}"], NOT_A_FOLDER),
+])
+def test_bad_command_line_values_give_one_line_and_launch_nothing(tmp_path, capsys, command, flags, message):
+    path = sweep_file(tmp_path / "s.toml", "s", "[grid]\nseeds = 1")
+    a_file = tmp_path / "a-file"
+    a_file.write_text("not a folder")
+    before = sorted(tmp_path.rglob("*"))
+    assert sweep([command, str(path), "--results", str(tmp_path / "r"), *(f.format(file=a_file) for f in flags)]) == 2
+    out = capsys.readouterr()
+    assert out.err.strip().splitlines() == [f"sweep {command}: {message.format(file=a_file)}"] and not out.out, out
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_a_sweep_file_may_start_with_a_utf8_byte_order_mark(tmp_path):
+    plain = sweep_file(tmp_path / "plain.toml", "bom", "[grid]\nalgorithm = ['oac', 'ngoac']")
+    marked = tmp_path / "marked.toml"
+    marked.write_bytes(b"\xef\xbb\xbf" + plain.read_bytes())  # what some Windows editors save
+    a, b = load_sweep(plain), load_sweep(marked)
+    assert [r.run_id for r in a.runs] == [r.run_id for r in b.runs] and len(b.runs) == 2
 
 
 def test_a_sweep_needs_a_usable_name(tmp_path):

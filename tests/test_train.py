@@ -413,6 +413,14 @@ def test_out_must_name_a_run_directory_not_a_results_folder(tmp_path, capsys, mo
     assert sorted(p for p in tmp_path.rglob("*")) == before  # nothing written, not in the current folder either
 
 
+@pytest.mark.parametrize("threads", ["-3", "0"])
+def test_threads_below_one_give_one_line_before_training(tmp_path, capsys, threads):
+    assert sweep(["train", *TINY_FLAGS, "--threads", threads, "--out", str(tmp_path / "never"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"sweep train: --threads {threads}: need at least one thread"]
+    assert not (tmp_path / "never").exists()
+
+
 def test_out_may_be_a_new_or_an_existing_run_directory(tmp_path, capsys):
     run_dir = _folders(tmp_path) / "train" / "new"
     assert sweep(["train", *TINY_FLAGS, "--out", str(run_dir), "--no-progress"]) == 0

@@ -26,12 +26,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from launcher import api
+    from launcher.results import sweep_dir
     from launcher.sweepfile import SweepError, load_sweep
     try:
         sweep = load_sweep(args.file)
+        api.check_launch(args.backend, args.workers, args.threads)  # one line before any other
         if args.backend == "local":
             print(f"sweep {sweep.name}: {len(sweep.runs)} runs planned; results in "
-                  f"{args.results / sweep.name}", flush=True)
+                  f"{sweep_dir(sweep, args.results)}", flush=True)
         summary = api.run(sweep, args.backend, args.workers, args.results, args.retry_failed, args.threads,
                           progress=not args.no_progress)
     except SweepError as e:
