@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from agents import schema
-from agents.config import (BUILTIN_ENVS, FIELD_TYPES, NOT_IDENTITY, PRESETS, ConfigError, RunConfig, make_config, preset,
+from agents.config import (BUILTIN_ENVS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity, make_config, preset,
                            run_id)
 from agents.envs import make_env
 from agents.exploration import ExplorationConfig, explore
@@ -160,7 +160,13 @@ class _Training:
             else:
                 with torch.no_grad():
                     mu_t, sigma_t = sac.policy(obs)
-                e = explore(mu_t, sigma_t, sac.q_fn(obs), self.explore_cfg, self.gen)
+                try:
+                    e = explore(mu_t, sigma_t, sac.q_fn(obs), self.explore_cfg, self.gen)
+                except (ValueError, FloatingPointError) as err:  # a NaN policy or critic: it diverged
+                    self._mean_losses(losses)  # names a NaN or inf loss
+                    if isinstance(err, FloatingPointError) or not (mu_t.isfinite().all() and sigma_t.isfinite().all()):
+                        raise Diverged(f"diverged at epoch {self.epoch}: {err}") from err
+                    raise
                 action = e.sample(self.gen)
                 diag.append(torch.stack([e.kl.mean(), (e.mu - mu_t).abs().mean(), e.step.mean(),
                                          (action.abs() > schema.BOUND_THRESHOLD).float().mean(),
@@ -186,14 +192,21 @@ class _Training:
         row.update(epoch=self.epoch, env_steps=self.env_steps, temperature=sac.alpha.item(),
                    train_return=float(np.mean(returns)) if returns else None)
         if losses:
-            critic_loss, actor_loss = torch.stack(losses).mean(0).tolist()
-            if not (math.isfinite(critic_loss) and math.isfinite(actor_loss)):
-                raise Diverged(f"diverged at epoch {self.epoch}: critic loss {critic_loss}, actor loss {actor_loss}")
+            critic_loss, actor_loss = self._mean_losses(losses)
             row.update(critic_loss=critic_loss, actor_loss=actor_loss)
         if diag:
             row.update(zip(("kl", "mean_shift", "ls_step", "bound_fraction", "binding_fraction"),
                            torch.stack(diag).mean(0).tolist()))
         return row
+
+    def _mean_losses(self, losses: list[torch.Tensor]) -> list[float]:
+        """The mean (critic, actor) loss of the updates so far this epoch; Diverged names a NaN or inf one."""
+        means = torch.stack(losses).mean(0).tolist() if losses else []
+        bad = [f"{name} loss is {'NaN' if math.isnan(v) else v}" for name, v in zip(("critic", "actor"), means)
+               if not math.isfinite(v)]
+        if bad:
+            raise Diverged(f"diverged at epoch {self.epoch}: {', '.join(bad)}")
+        return means
 
     @torch.no_grad()
     def _evaluate(self) -> float:
@@ -242,10 +255,7 @@ class _Training:
             "episode_return": self.episode_return, "explore_counts": self.explore_counts,
             "gen": self.gen.get_state(), "torch_rng": torch.get_rng_state(),
         }
-        path = self.run_dir / schema.CHECKPOINT
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(state, tmp)
-        tmp.replace(path)
+        schema.atomic_write(self.run_dir / schema.CHECKPOINT, lambda f: torch.save(state, f))
 
     def _restore(self, state: dict) -> None:
         self.epoch, self.env_steps, self.wall = state["epoch"], state["env_steps"], state["wall"]
@@ -301,15 +311,58 @@ def stop_signals():
 
 
 def check_env(name: str) -> None:
-    """An unknown environment is a config error, found before anything is written."""
+    """An unknown environment, or a Gymnasium one this learner cannot batch (discrete actions,
+    say), is a config error, found before anything is written: one env is made and closed."""
     if name in BUILTIN_ENVS:
         return
     import gymnasium
+
+    from agents.envs import check_spaces
     try:
         gymnasium.spec(name)
     except gymnasium.error.Error:
         raise ConfigError(f"field 'env' = {name!r}: unknown environment; use one of {', '.join(BUILTIN_ENVS)} "
                           "or a registered Gymnasium id with a Box action space") from None
+    try:
+        env = gymnasium.make(name)
+    except Exception as e:
+        raise ConfigError(f"field 'env' = {name!r}: cannot make it ({type(e).__name__}: {e})".splitlines()[0]) from None
+    try:
+        check_spaces(env, name)
+    except ValueError as e:
+        raise ConfigError(f"field 'env' = {name!r}: {e}") from None
+    finally:
+        env.close()
+
+
+_FOLDER_FILES = (schema.SWEEP_MANIFEST, schema.REFERENCE, schema.STUDY)
+
+
+def out_dir(out: str) -> Path:
+    """--out as a run directory: not empty (that would be the current folder), not a file, and
+    not a folder of runs (a sweep folder, a results root, a reference folder or a study),
+    whose runs the analysis would no longer tell apart from this one."""
+    path = Path(out)
+    why = "an empty path (it would write the run into the current folder)" if not out.strip() else (
+        "not a directory" if path.exists() and not path.is_dir() else _holds_runs(path))
+    if why:
+        raise RunDirError(f"--out {out!r}: {why}; name a run directory of its own")
+    return path
+
+
+def _holds_runs(d: Path) -> str | None:
+    if not d.is_dir():
+        return None
+    for name in _FOLDER_FILES:
+        if (d / name).is_file():
+            return f"a folder of runs, not a run directory (it holds {name})"
+    for sub in sorted(p for p in d.iterdir() if p.is_dir() and not p.name.startswith((".", "_"))):
+        if schema.is_run_dir(sub):
+            return f"a folder of runs, not a run directory (it holds the run directory {sub.name})"
+        for name in _FOLDER_FILES:
+            if (sub / name).is_file():
+                return f"a folder of runs, not a run directory (it holds {sub.name}/{name})"
+    return None
 
 
 def _existing_status(run_dir: Path) -> dict:
@@ -321,8 +374,7 @@ def _check_same_config(run_dir: Path, cfg: RunConfig) -> None:
     path = run_dir / schema.CONFIG
     if path.exists():
         stored = schema.read_json(path).get("config", {})
-        mine = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
-        theirs = {k: v for k, v in stored.items() if k not in NOT_IDENTITY}
+        mine, theirs = identity(cfg.to_dict(), type(cfg)), identity(stored, type(cfg))
         if mine != theirs:
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
             raise RunDirError(f"{run_dir}: holds a run of another config (differs in {', '.join(diff)}); "
@@ -372,8 +424,9 @@ def _flag(name: str) -> str:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default="laptop", choices=sorted(PRESETS), help="the defaults to start from (default: laptop)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="the run directory (default: results/train/RUN_ID); started again, it continues")
+    p.add_argument("--out", default=None,
+                   help="the run directory (default: results/train/RUN_ID); started again, it continues; "
+                        "not a folder of runs (a sweep folder, a results root)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     fields = p.add_argument_group("config fields (any RunConfig field; unset ones come from the preset)")
@@ -417,14 +470,17 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.threads is not None and args.threads < 1:
+        print(f"sweep train: --threads {args.threads}: need at least one thread", file=sys.stderr)
+        return 2
     try:
         cfg = config_from_args(args)
-    except ConfigError as e:
+        run_dir = Path("results/train") / run_id(cfg) if args.out is None else out_dir(args.out)
+    except (ConfigError, RunDirError) as e:
         print(f"sweep train: {e}", file=sys.stderr)
         return 2
-    if args.threads:
+    if args.threads is not None:
         torch.set_num_threads(args.threads)
-    run_dir = args.out or Path("results/train") / run_id(cfg)
     try:
         status = train(cfg, run_dir, progress=not args.no_progress)
     except (ConfigError, RunDirError, schema.RunFileError) as e:

@@ -170,8 +170,18 @@ def test_divergence_is_recorded_as_failed(tmp_path, monkeypatch):
     with pytest.raises(FloatingPointError, match="diverged"):
         train(tiny(), tmp_path / "nan", progress=False)
     status = schema.read_json(tmp_path / "nan" / schema.STATUS)
-    assert status["status"] == "failed" and "diverged at epoch 3" in status["reason"]
+    assert status["status"] == "failed" and "diverged at epoch 3: critic loss is NaN" in status["reason"]
     assert "Traceback" in (tmp_path / "nan" / schema.TRACEBACK).read_text()
+
+
+@pytest.mark.parametrize("algorithm", ["sac", "oac"])
+def test_a_real_divergence_is_named_by_its_loss_not_by_the_nan_policy_it_leaves(tmp_path, algorithm):
+    """The critics blow up (lr 1e30) and the actor's next step makes the policy NaN: the exploration
+    sees that first, mid-epoch, but the reason names the divergence."""
+    with pytest.raises(FloatingPointError, match="diverged"):
+        train(tiny(algorithm=algorithm, delta=2.0, beta_ub=1.0, lr_critic=1e30), tmp_path / "run", progress=False)
+    reason = schema.read_json(tmp_path / "run" / schema.STATUS)["reason"]
+    assert reason.startswith("Diverged: diverged at epoch 3: ") and "loss is NaN" in reason, reason
 
 
 def test_sigterm_checkpoints_and_a_restart_continues_exactly(tmp_path):
@@ -229,6 +239,10 @@ def test_run_id_is_stable_and_distinct():
     (["--batch-size", "5000", "--buffer-size", "1000"], "batch_size"),
     (["--online-fraction", "1.5"], "online_fraction"),
     (["--epochs", "ten"], "epochs"),
+    (["--lr-alpha", "inf"], "lr_alpha"),
+    (["--grad-clip", "nan"], "grad_clip"),
+    (["--algorithm", "oac", "--delta", "inf"], "delta"),
+    (["--env", "CartPole-v1"], "env"),
 ])
 def test_bad_values_give_one_clear_error_before_training(tmp_path, capsys, flags, field):
     out = tmp_path / "never"
@@ -254,6 +268,27 @@ def test_ngoac_without_a_step_cap_needs_a_finite_kl_bound():
     assert preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf).beta_max == math.inf
     with pytest.raises(ConfigError, match="beta_max"):
         preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf, delta=math.inf)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("lr_alpha", math.inf), ("grad_clip", math.nan), ("lr_critic", math.inf), ("init_alpha", math.inf),
+    ("log_std_min", math.nan), ("log_std_max", math.inf), ("gamma", math.nan), ("lambda_", math.inf),
+    ("beta_lb", -math.inf), ("online_fraction", math.nan), ("tau", math.nan), ("lr_explore", math.inf),
+])
+def test_every_float_field_must_be_finite(field, value):
+    with pytest.raises(ConfigError) as e:
+        preset("laptop", "cartpole", **{field: value})
+    assert str(e.value).startswith(f"field {field!r} = {value!r}: ") and "finite" in str(e.value)
+    assert len(str(e.value).splitlines()) == 1
+
+
+def test_only_ngoac_and_the_others_take_an_infinite_kl_bound_not_oac():
+    assert preset("grid", "cartpole", algorithm="ngoac", delta=math.inf).delta == math.inf
+    assert preset("grid", "cartpole", algorithm="ngoac", delta=10, beta_max=math.inf).beta_max == math.inf
+    with pytest.raises(ConfigError, match=r"^field 'delta' = inf: OAC needs a finite KL bound"):
+        preset("grid", "cartpole", algorithm="oac", delta=math.inf)
+    with pytest.raises(ConfigError, match=r"^field 'delta' = nan"):
+        preset("grid", "cartpole", algorithm="ngoac", delta=math.nan)
 
 
 def test_unknown_field_suggests_the_closest():
@@ -287,3 +322,138 @@ def test_a_damaged_checkpoint_gives_one_error_naming_it(tmp_path):
     (run_dir / schema.CHECKPOINT).write_bytes(b"not a checkpoint")
     with pytest.raises(RunDirError, match="checkpoint.pt: cannot continue"):
         train(cfg, run_dir, progress=False)
+
+
+# ----------------------------------------------------------------------------- identity across versions
+# Ids of today's configs, computed before the identity was frozen (issue 12, item 9): they must never change,
+# or every finished run of every results folder would be trained again.
+TODAYS_IDS = [
+    (lambda: preset("laptop", "cartpole"), "sac-cartpole-s0-91eeb551a7"),
+    (lambda: preset("grid", "cartpole", algorithm="ngoac", beta_ub=16, delta=10), "ngoac-cartpole-s0-3fdcebf4c0"),
+    (lambda: preset("thesis", "ant", algorithm="oac", beta_ub=4, delta=1000, seed=3), "oac-ant-s3-4d3d7a155b"),
+    (lambda: preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf, delta=10, beta_ub=4),
+     "ngoac-cartpole-s0-86d4c94018"),
+]
+
+
+@pytest.mark.parametrize("make, expected", TODAYS_IDS)
+def test_todays_run_ids_never_change(make, expected):
+    assert run_id(make()) == expected
+
+
+def _with_a_later_field(cfg, **value):
+    """`cfg` as a RunConfig that has one more field, `later_knob` (default 0.5), as a field added later would."""
+    import dataclasses
+    from agents.config import RunConfig
+
+    @dataclasses.dataclass(frozen=True)
+    class Later(RunConfig):
+        later_knob: float = 0.5
+    return Later(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}, **value)
+
+
+def test_a_field_added_later_changes_no_id_at_its_default(tmp_path):
+    from agents.train import _check_same_config, _write_config
+    cfg = preset("grid", "cartpole", algorithm="ngoac", beta_ub=16, delta=10)
+    at_default, off_default = _with_a_later_field(cfg), _with_a_later_field(cfg, later_knob=0.7)
+    assert run_id(at_default) == run_id(cfg) == "ngoac-cartpole-s0-3fdcebf4c0"
+    assert run_id(off_default) != run_id(cfg)
+    assert run_id(off_default) != run_id(_with_a_later_field(cfg, later_knob=0.9))
+    _write_config(tmp_path, cfg, torch.device("cpu"))  # a config.json from before the field existed
+    assert "later_knob" not in schema.read_json(tmp_path / schema.CONFIG)["config"]
+    _check_same_config(tmp_path, at_default)  # the same run
+    with pytest.raises(RunDirError, match="later_knob"):
+        _check_same_config(tmp_path, off_default)
+    _write_config(tmp_path, at_default, torch.device("cpu"))  # and one written with the field at its default
+    _check_same_config(tmp_path, at_default)
+
+
+def test_the_frozen_identity_fields_are_fields():
+    from agents.config import FIELD_TYPES, IDENTITY_FIELDS_V1, NOT_IDENTITY
+    assert set(IDENTITY_FIELDS_V1) <= set(FIELD_TYPES) - set(NOT_IDENTITY)
+    assert len(set(IDENTITY_FIELDS_V1)) == len(IDENTITY_FIELDS_V1)
+
+
+# ----------------------------------------------------------------------------- --out
+TINY_FLAGS = ["--preset", "laptop", "--num-envs", "4", "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32",
+              "--epochs", "3", "--warmup-epochs", "2", "--eval-interval", "3", "--eval-episodes", "2",
+              "--buffer-size", "2000", "--n-mc", "8", "--updates-per-step", "1", "--checkpoint-interval", "0"]
+
+
+def _folders(tmp_path):
+    """A results root (a sweep folder of one run, a reference folder), a committed study, run directories
+    without a sweep.json."""
+    root = tmp_path / "results"
+    schema.write_json(root / "sweep-a" / schema.SWEEP_MANIFEST, {"name": "sweep-a", "runs": []})
+    schema.write_json(root / "sweep-a" / "run-1" / schema.STATUS, {"status": "finished"})
+    schema.write_json(root / "thesis" / schema.REFERENCE, {})
+    schema.write_json(tmp_path / "study" / schema.STUDY, {})
+    schema.write_json(tmp_path / "loose" / "run-2" / schema.CONFIG, {"config": {}})
+    return root
+
+
+@pytest.mark.parametrize("out, why", [
+    ("{tmp}/results", "holds sweep-a/sweep.json"),
+    ("{tmp}/results/sweep-a", "holds sweep.json"),
+    ("{tmp}/results/thesis", "holds reference.json"),
+    ("{tmp}/study", "holds study.json"),
+    ("{tmp}/loose", "holds the run directory run-2"),
+    ("{tmp}/results/sweep-a/sweep.json", "not a directory"),
+    ("", "an empty path"),
+    ("  ", "an empty path"),
+])
+def test_out_must_name_a_run_directory_not_a_results_folder(tmp_path, capsys, monkeypatch, out, why):
+    _folders(tmp_path)
+    out = out.format(tmp=tmp_path)
+    monkeypatch.chdir(tmp_path / "study")
+    before = sorted(p for p in tmp_path.rglob("*"))
+    assert sweep(["train", *TINY_FLAGS, "--out", out, "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"sweep train: --out {out!r}: ") and why in err[0], err
+    assert sorted(p for p in tmp_path.rglob("*")) == before  # nothing written, not in the current folder either
+
+
+@pytest.mark.parametrize("threads", ["-3", "0"])
+def test_threads_below_one_give_one_line_before_training(tmp_path, capsys, threads):
+    assert sweep(["train", *TINY_FLAGS, "--threads", threads, "--out", str(tmp_path / "never"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"sweep train: --threads {threads}: need at least one thread"]
+    assert not (tmp_path / "never").exists()
+
+
+def test_out_may_be_a_new_or_an_existing_run_directory(tmp_path, capsys):
+    run_dir = _folders(tmp_path) / "train" / "new"
+    assert sweep(["train", *TINY_FLAGS, "--out", str(run_dir), "--no-progress"]) == 0
+    assert sweep(["train", *TINY_FLAGS, "--out", str(run_dir), "--no-progress"]) == 0  # finished: left as it is
+    assert capsys.readouterr().out.count(f"{run_dir}: finished at epoch 3") == 2
+
+
+# ----------------------------------------------------------------------------- atomic checkpoints
+def test_a_checkpoint_that_fails_mid_write_leaves_the_old_one_and_no_temporary_file(tmp_path, monkeypatch):
+    from agents.train import _Training
+    run_dir = tmp_path / "run"
+    cfg = tiny(epochs=2, checkpoint_interval=1)
+    train(cfg, run_dir, progress=False)
+    old = (run_dir / schema.CHECKPOINT).read_bytes()
+    files = sorted(p.name for p in run_dir.iterdir())
+    state = _Training(cfg, run_dir, torch.device("cpu"))
+
+    def disk_full(obj, f, *args, **kwargs):
+        (open(f, "wb") if isinstance(f, (str, os.PathLike)) else f).write(b"half a checkpoint")
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(torch, "save", disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        state.save()
+    assert (run_dir / schema.CHECKPOINT).read_bytes() == old
+    assert sorted(p.name for p in run_dir.iterdir()) == files  # no temporary file left
+
+
+def test_atomic_write_replaces_whole_files_only(tmp_path):
+    path = tmp_path / "sub" / "f.bin"
+    schema.atomic_write(path, lambda f: f.write(b"first"))
+    with pytest.raises(ValueError):
+        schema.atomic_write(path, lambda f: (f.write(b"sec"), int("ond")))
+    assert path.read_bytes() == b"first" and os.listdir(path.parent) == ["f.bin"]
+    schema.atomic_write_bytes(path, b"second")
+    assert path.read_bytes() == b"second" and os.listdir(path.parent) == ["f.bin"]
+    assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~schema._UMASK)
