@@ -270,7 +270,8 @@ class Doc:
 
 
 def _relative(path: Path, start: Path) -> str:
-    return Path(os.path.relpath(path.resolve(), start.resolve())).as_posix()
+    """`path` relative to `start`, through symbolic links as given (not resolved)."""
+    return Path(os.path.relpath(os.path.abspath(path), os.path.abspath(start))).as_posix()
 
 
 def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_figures: bool = True) -> str:
@@ -508,6 +509,8 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
         doc.add("No lifted setting has runs at small and large δ yet.\n")
         return
     falls = [n for n in lifted if _sign(effects[n][1]) == "falls"]
+    capped = [n for n, (m, e) in effects.items() if m == 1 and not pd.isna(e["effect"])]
+    capped_falls = [n for n in capped if _sign(effects[n][1]) == "falls"]
     binds = bm[bm["beta_max"] > 1]["binding_fraction"].mean()
     free = bm[np.isinf(bm["beta_max"]) & bm["delta"].isin(LARGE_DELTA)]
     if len(free):
@@ -529,7 +532,11 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
                 if not falls else
                 "The data is mixed: it supports the strong form of the claim (a step that stops at the maximum of "
                 "Q_UCB whatever δ is) in some settings and only the weak form (a cap that keeps the bound slack) in "
-                "others.") + study.partial("beta_max") + "\n")
+                "others.") + (f" (At β_max = 1 the score falls with δ in {len(capped_falls)} of these {len(capped)} "
+                              "β_UB columns too" + (f": {'; '.join(capped_falls)}" if capped_falls else "") +
+                              f"; pooled over the whole grid (C2) its score shows: "
+                              f"{_sign(delta_effect(ng, ['beta_ub', 'delta']))}.)" if capped else "")
+                + study.partial("beta_max") + "\n")
 
 
 # ----------------------------------------------------------------------------- C3
@@ -654,6 +661,10 @@ def _c4(study: Study, doc: Doc) -> None:
     doc.add(_table(["strategy", "runs", "score [95% CI]", "IQM [95% CI]", "mean of all evaluations [95% CI]",
                     f"reached {_f(SOLVED, 0)}", "median steps to it", "evaluation actions at the bounds",
                     "exploration actions at the bounds"], rows))
+    if "sac" in algs:
+        sac = runs[runs["algorithm"] == "sac"]["score"]
+        doc.add(f"Plain SAC scores at least {_f(SOLVED, 0)} in {int((sac >= SOLVED).sum())} of {len(sac)} seeds at the "
+                f"`grid` preset (its bar: 4 of 5); its scores: {', '.join(_f(v) for v in sac)}.\n")
     doc.figure(lambda: figures.plot_curves(res.runs, res.metrics, "algorithm"), "c4-curves", "Evaluation return of the five strategies at their best pairs on Cartpole "
                                  "(mean and 95% t-band over seeds; cf. Figure 5.2)")
     diffs = {}

@@ -28,14 +28,19 @@ def test_the_committed_document_is_what_the_committed_data_gives():
 
 
 def test_check_fails_on_a_document_that_drifted(tmp_path, capsys):
+    """A copy of the checkout's layout (the study linked in), so that the figure links match."""
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "reproduction").symlink_to(R.RESULTS_DIR)
     drifted = tmp_path / "REPRODUCTION.md"
     drifted.write_text(R.DOCUMENT.read_text().replace("| C1 |", "| C1 (edited) |"))
     p = argparse.ArgumentParser()
     R.add_arguments(p)
-    assert R.main(p.parse_args(["--out", str(drifted), "--check"])) == 1
+    argv = ["--results", str(tmp_path / "results" / "reproduction"), "--out", str(drifted), "--check"]
+    assert R.main(p.parse_args(argv)) == 1
     assert "differs" in capsys.readouterr().err
     drifted.write_text(R.DOCUMENT.read_text())
-    assert R.main(p.parse_args(["--out", str(drifted), "--check"])) == 0
+    assert R.main(p.parse_args(argv)) == 0
+    assert drifted.read_text() == R.DOCUMENT.read_text()     # --check writes nothing
 
 
 def _grid(effect: float, sd: float, seeds: int = 4) -> pd.DataFrame:
