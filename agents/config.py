@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 ALGORITHMS = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from agents import schema
-from agents.config import (BUILTIN_ENVS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity, make_config, preset,
+from agents.config import (BUILTIN_ENVS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity, preset,
                            run_id)
 from agents.envs import make_env
 from agents.exploration import ExplorationConfig, explore

@@ -345,7 +345,7 @@ def _c1(study: Study, doc: Doc) -> None:
             for d in piv.index]
     doc.add("**Measured** (`sweep toy`, β_UB = 3, π_T = N(0, 0.3²), the maximum of Q_UCB is at tanh(a) = 0.5; "
             f"share of actions with |a| > {AT_BOUND} in closed form, E[Q_UCB] by quadrature):\n")
-    doc.add(_table(["δ", "OAC μ_E", f"OAC share at bounds", "OAC E[Q_UCB]", "NGOAC μ_E", "NGOAC share at bounds",
+    doc.add(_table(["δ", "OAC μ_E", "OAC share at bounds", "OAC E[Q_UCB]", "NGOAC μ_E", "NGOAC share at bounds",
                     "NGOAC E[Q_UCB]"], rows))
     rep = toy[toy["strategy"] == "oac_reptrick"]
     doc.add(f"OAC-RepTrick (no KL bound; λ = 1, 300 SGD steps): E[Q_UCB] = {_f(rep['expected_q_ucb'].iloc[0])}, "
@@ -393,7 +393,7 @@ def _c2(study: Study, doc: Doc) -> None:
         doc.add(f"### {algorithm_name(alg)}\n")
         doc.add(f"**The thesis** ({ref.title.split('(cf. ')[-1].rstrip(')')}, the β_UB rows we ran; 5 seeds):\n")
         doc.add(tables.to_markdown(ref))
-        doc.add(f"**Measured** (mean ± standard deviation over seeds):\n")
+        doc.add("**Measured** (mean ± standard deviation over seeds):\n")
         doc.add(tables.to_markdown(mine, std=True))
         eff = delta_effect(runs[runs["algorithm"] == alg], ["beta_ub", "delta"])
         th = thesis_delta_effect(study.thesis, alg, betas)
