@@ -422,15 +422,21 @@ def _c2(study: Study, doc: Doc) -> None:
         doc.verdict("C2", "not measured", "OAC and NGOAC need finished runs at small and at large δ.",
                     study.partial("grid"))
         return
-    oac_falls = oac is not None and _sign(oac) == "falls"
-    ng_holds = ng is not None and _sign(ng) != "falls"
-    verdict = "reproduced" if oac_falls and ng_holds else "partly reproduced" if oac_falls or ng_holds \
+    columns = {(a, b): delta_effect(runs[(runs["algorithm"] == a) & (runs["beta_ub"] == b)], ["delta"])
+               for a in ("oac", "ngoac") for b in betas}
+    doc.add("The same effect in each β_UB column (large − small δ, [95% CI]):\n")
+    doc.add(_table(["strategy"] + [f"β_UB = {fmt_value(b)}" for b in betas],
+                   [[algorithm_name(a)] + [f"{_ci(columns[(a, b)]['effect'], columns[(a, b)]['low'], columns[(a, b)]['high'])}"
+                                           f" ({_sign(columns[(a, b)])})" for b in betas] for a in ("oac", "ngoac")]))
+    ng_columns_fall = [b for b in betas if _sign(columns[("ngoac", b)]) == "falls"]
+    oac_falls = _sign(oac) == "falls"
+    ng_holds = _sign(ng) != "falls" and not ng_columns_fall      # pooled and in every column
+    verdict = "reproduced" if oac_falls and ng_holds else "partly reproduced" if oac_falls or _sign(ng) != "falls" \
         else "not reproduced"
-    parts = []
-    if oac is not None:
-        parts.append(f"OAC's score {_sign(oac)} from small to large δ ({_ci(oac['effect'], oac['low'], oac['high'])})")
-    if ng is not None:
-        parts.append(f"NGOAC's: {_sign(ng)} ({_ci(ng['effect'], ng['low'], ng['high'])})")
+    parts = [f"OAC's score {_sign(oac)} from small to large δ ({_ci(oac['effect'], oac['low'], oac['high'])})",
+             f"NGOAC's: {_sign(ng)} ({_ci(ng['effect'], ng['low'], ng['high'])})"
+             + (f", but it falls in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} column"
+                if ng_columns_fall else "")]
     binding = study.runs("grid", algorithm="ngoac")["binding_fraction"].mean()
     note = (f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {_f(100 * binding)}% of "
             "the exploration states (next section), the only ones where δ acts; the section after it lifts the cap."
@@ -585,12 +591,16 @@ def _c3(study: Study, doc: Doc) -> None:
                     study.partial("grid", "beta_max"))
         return
     oac_bang = len(oac) and oac.iloc[-1] > 0.5 and oac.iloc[-1] > 5 * max(oac.iloc[0], 1e-3)
-    ng_inside = len(ng) and ng.max() < 0.25
+    cells = grid[grid["algorithm"] == "ngoac"].groupby(["beta_ub", "delta"])["bound_fraction"].mean()
+    worst = cells.idxmax()
+    ng_inside = cells.max() < 0.25     # in every cell of the grid, not only pooled over beta_UB
     verdict = "reproduced" if oac_bang and ng_inside else "partly reproduced" if oac_bang or ng_inside \
         else "not reproduced"
     why = (f"OAC's share of exploration actions at the bounds grows from {_f(oac.iloc[0], 3)} at δ = "
            f"{fmt_value(oac.index[0])} to {_f(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}; NGOAC's "
-           f"(β_max = 1) stays between {_f(ng.min(), 3)} and {_f(ng.max(), 3)}.")
+           f"(β_max = 1) stays between {_f(ng.min(), 3)} and {_f(ng.max(), 3)} over the β_UB of the grid, though "
+           f"in its worst cell (β_UB = {fmt_value(worst[0])}, δ = {fmt_value(worst[1])}) it reaches "
+           f"{_f(cells.max(), 3)}.")
     if len(lifted):
         share = lifted.groupby("delta")["bound_fraction"].mean()
         why += (f" With the cap lifted, NGOAC's share is at most {_f(share.max(), 3)} "
