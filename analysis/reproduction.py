@@ -59,7 +59,7 @@ LARGE_DELTA = (100.0, 200.0, 1000.0)
 SOLVED = 450.0                            # the evaluation return that counts as solved (the issue's bar)
 AT_BOUND = 0.95                           # agents.schema.BOUND_THRESHOLD, restated for the text
 DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift")
-PER_RUN = ("auc", "solved_at", "wall", "budget") + DIAGNOSTICS   # what Study adds to a run's row
+PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS   # what Study adds to a run's row
 
 
 # ----------------------------------------------------------------------------- command
@@ -156,8 +156,7 @@ class Study:
             solved = evals[evals["eval_return"] >= SOLVED].groupby("run")["env_steps"].min()
             explore = m.dropna(subset=["kl"]).groupby("run")[list(DIAGNOSTICS)].mean()
             extra = pd.DataFrame({"auc": evals.groupby("run")["eval_return"].mean(), "solved_at": solved,
-                                  "wall": m.groupby("run")["wall_seconds"].max(),
-                                  "budget": m.groupby("run")["env_steps"].max()}).join(explore)
+                                  "wall": m.groupby("run")["wall_seconds"].max()}).join(explore)
             frames.append(runs.join(extra, on="run"))
         if not frames:
             raise RunFileError(f"{self.path}: no finished runs in any of the study's sweeps ({', '.join(SWEEPS.values())})")
@@ -545,14 +544,26 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
                 + study.partial("beta_max") + "\n")
 
 
+# ----------------------------------------------------------------------------- C3 to C5
+def _claim(study: Study, doc: Doc, claim: str, key: str, title: str, thesis: str) -> pd.DataFrame | None:
+    """Open a claim's section: its title and what the thesis shows; the finished runs of the
+    sweep `key` it is measured on, or None (and the verdict "not measured") if there are none."""
+    doc.add(title)
+    doc.add(thesis)
+    runs = study.runs(key)
+    if runs.empty:
+        doc.verdict(claim, "not measured", f"The {SWEEPS[key]} sweep has no finished runs yet.")
+        return None
+    return runs
+
+
 # ----------------------------------------------------------------------------- C3
 def _c3(study: Study, doc: Doc) -> None:
-    doc.add("## C3: OAC with large δ explores at the action bounds; NGOAC does not (Figures 5.8, 5.9)\n")
-    doc.add("**The thesis:** action histograms of OAC and NGOAC on Cartpole for several δ (figures only): OAC's "
-            "exploration actions pile up at ±1 for large δ, NGOAC's do not.\n")
-    grid = study.runs("grid")
-    if grid.empty:
-        doc.verdict("C3", "not measured", "The c2-grid sweep has no finished runs yet.")
+    grid = _claim(study, doc, "C3", "grid",
+                  "## C3: OAC with large δ explores at the action bounds; NGOAC does not (Figures 5.8, 5.9)\n",
+                  "**The thesis:** action histograms of OAC and NGOAC on Cartpole for several δ (figures only): "
+                  "OAC's exploration actions pile up at ±1 for large δ, NGOAC's do not.\n")
+    if grid is None:
         return
     variants = [(algorithm_name(a) + " (all β_UB)", grid[grid["algorithm"] == a]) for a in ("oac", "ngoac")]
     bm = _beta_max_runs(study)
@@ -644,12 +655,12 @@ def _bound_share(res: Results, runs: pd.DataFrame, source: str) -> dict[str, flo
 
 
 def _c4(study: Study, doc: Doc) -> None:
-    doc.add("## C4: SAC-Bang-Bang fails on Cartpole; NGOAC converges fastest (Figure 5.2)\n")
-    doc.add("**The thesis:** learning curves of the five strategies at their best pairs (Tables 5.2, 5.3, C.1, "
-            "rank 1), 5 seeds (figure only): SAC-Bang-Bang does not learn Cartpole, NGOAC reaches the top first.\n")
-    runs = study.runs("benchmark")
-    if runs.empty:
-        doc.verdict("C4", "not measured", "The c4-benchmark sweep has no finished runs yet.")
+    runs = _claim(study, doc, "C4", "benchmark",
+                  "## C4: SAC-Bang-Bang fails on Cartpole; NGOAC converges fastest (Figure 5.2)\n",
+                  "**The thesis:** learning curves of the five strategies at their best pairs (Tables 5.2, 5.3, "
+                  "C.1, rank 1), 5 seeds (figure only): SAC-Bang-Bang does not learn Cartpole, NGOAC reaches the "
+                  "top first.\n")
+    if runs is None:
         return
     res = study.sweeps["benchmark"]
     algs = [a for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang") if (runs["algorithm"] == a).any()]
@@ -721,12 +732,12 @@ def _c4(study: Study, doc: Doc) -> None:
 
 # ----------------------------------------------------------------------------- C5
 def _c5(study: Study, doc: Doc) -> None:
-    doc.add("## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n")
-    doc.add("**The thesis:** learning curves with online fractions α ∈ {0.25, 0.5, 0.75} against uniform replay "
-            "(α = 0) for OAC, NGOAC and OAC-RepTrick (Figures 5.17 to 5.19, figures only): no fraction helps.\n")
-    runs = study.runs("replay")
-    if runs.empty:
-        doc.verdict("C5", "not measured", "The c5-replay sweep has no finished runs yet.")
+    runs = _claim(study, doc, "C5", "replay",
+                  "## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n",
+                  "**The thesis:** learning curves with online fractions α ∈ {0.25, 0.5, 0.75} against uniform "
+                  "replay (α = 0) for OAC, NGOAC and OAC-RepTrick (Figures 5.17 to 5.19, figures only): no fraction "
+                  "helps.\n")
+    if runs is None:
         return
     rows, gains = [], {}
     for a in ("oac", "ngoac"):
