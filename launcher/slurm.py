@@ -169,7 +169,9 @@ def job_states(folder: Path) -> dict[str, tuple[str, str]]:
         return {}
     arrays = sorted({j.split("_")[0] for j in ids.values()})
     states = _query_states(arrays)
-    return {run: (j, states.get(j, "UNKNOWN")) for run, j in ids.items()}
+    # sacct lags the controller: for a while after an array's tasks end it may list only
+    # the array's own record ("12|COMPLETED"); that record stands for tasks nothing else knows
+    return {run: (j, states.get(j, states.get(j.split("_")[0], "UNKNOWN"))) for run, j in ids.items()}
 
 
 def _query_states(arrays: list[str]) -> dict[str, str]:
@@ -182,9 +184,11 @@ def _query_states(arrays: list[str]) -> dict[str, str]:
                 states.update(_parse_states(out.stdout))
         except (OSError, subprocess.SubprocessError):
             pass
-    if shutil.which("squeue"):  # the freshest view of what is still queued or running
+    # the controller's view is the freshest; --states=all keeps the jobs that ended in the
+    # last MinJobAge seconds (300 s by default), which sacct may not list yet
+    if shutil.which("squeue"):
         try:
-            out = subprocess.run(["squeue", "-h", "-r", "-o", "%i|%T", "-u", getpass.getuser()],
+            out = subprocess.run(["squeue", "-h", "-r", "-t", "all", "-o", "%i|%T", "-u", getpass.getuser()],
                                  capture_output=True, text=True, timeout=60)
             if out.returncode == 0:
                 states.update({k: v for k, v in _parse_states(out.stdout).items() if k.split("_")[0] in arrays})

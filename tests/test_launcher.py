@@ -505,3 +505,40 @@ def test_sacct_and_squeue_lines_with_array_ranges_are_read():
     text = "12_0|COMPLETED\n12_1|RUNNING\n12_[2-4,7%2]|PENDING\n13|CANCELLED by 0\n13.batch|CANCELLED\n"
     assert _parse_states(text) == {"12_0": "COMPLETED", "12_1": "RUNNING", "12_2": "PENDING", "12_3": "PENDING",
                                    "12_4": "PENDING", "12_7": "PENDING", "13": "CANCELLED"}
+
+
+def test_a_job_that_just_finished_is_known_while_accounting_lags(tmp_path, monkeypatch):
+    """Seen on the test cluster: for a few seconds after an array's tasks end, sacct lists
+    only the array's own record (`1|COMPLETED`, no `1_0`), and plain squeue no longer shows
+    the tasks. The controller still knows them (squeue --states=all, for MinJobAge), so the
+    state must come from there, not read as UNKNOWN."""
+    from launcher.results import SLURM_JOBS
+    from launcher.slurm import job_states
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "sacct").write_text("#!/bin/sh\necho '1|COMPLETED'\n")
+    (bin_dir / "squeue").write_text('#!/bin/sh\ncase " $* " in *" -t all "*|*" --states=all "*)'
+                                    " printf '1_0|COMPLETED\\n1_1|FAILED\\n';; esac\n")
+    for tool in ("sacct", "squeue"):
+        (bin_dir / tool).chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
+    folder = tmp_path / "sweep"
+    schema.write_json(folder / SLURM_JOBS, {"submissions": [{"array_id": "1", "jobs": {"a": "1_0", "b": "1_1"}}]})
+    assert job_states(folder) == {"a": ("1_0", "COMPLETED"), "b": ("1_1", "FAILED")}
+
+
+def test_sacct_s_array_record_stands_for_its_tasks_when_nothing_else_knows_them(tmp_path, monkeypatch):
+    """Past the controller's MinJobAge with sacct still lagging: the array's own record
+    is the only word on its tasks."""
+    from launcher.results import SLURM_JOBS
+    from launcher.slurm import job_states
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "sacct").write_text("#!/bin/sh\necho '7|COMPLETED'\n")
+    (bin_dir / "squeue").write_text("#!/bin/sh\nexit 0\n")
+    for tool in ("sacct", "squeue"):
+        (bin_dir / tool).chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
+    folder = tmp_path / "sweep"
+    schema.write_json(folder / SLURM_JOBS, {"submissions": [{"array_id": "7", "jobs": {"a": "7_0"}}]})
+    assert job_states(folder) == {"a": ("7_0", "COMPLETED")}
