@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import TextIO
 
 from . import slurm
-from .local import LocalReport, run_local
+from .local import LocalReport, StopRequests, run_local
 from .results import (DEFAULT_RESULTS, check_owner, local_sweep_running, process_start, read_local, run_states,
                       sweep_dir, write_manifest)
 from .sweepfile import Sweep, SweepError
@@ -86,10 +86,11 @@ def check_launch(backend: str, workers: int | None, threads: int) -> None:
 
 def run(sweep: Sweep, backend: str = "local", workers: int | None = None, results: str | Path = DEFAULT_RESULTS,
         retry_failed: bool = False, threads: int = 1, progress: bool = True, out: TextIO | None = None,
-        array_size: int | None = None) -> RunSummary:
+        array_size: int | None = None, stop: StopRequests | None = None) -> RunSummary:
     """Launch the runs of `sweep` that are not finished: pending and interrupted ones, or
     with retry_failed only the failed ones. Local: returns when they are done (or the sweep
-    was stopped). SLURM: returns once the job arrays are submitted."""
+    was stopped; `stop`, the caller's StopRequests, see launcher.local). SLURM: returns once
+    the job arrays are submitted."""
     if sweep.tune is not None:
         raise SweepError(f"{sweep.file}: a [tune] sweep: its trials choose the runs; run it with "
                          f"`sweep tune {sweep.file}`")
@@ -113,7 +114,7 @@ def run(sweep: Sweep, backend: str = "local", workers: int | None = None, result
     if not runs:
         return summary
     if backend == "local":
-        summary.local = run_local(sweep, folder, runs, workers, threads, progress, out)
+        summary.local = run_local(sweep, folder, runs, workers, threads, progress, out, stop)
     else:
         summary.submissions = slurm.submit(sweep, folder, runs, array_size)
     return summary

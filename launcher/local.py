@@ -9,11 +9,13 @@ metrics file), and records its processes in local.json for `sweep status` and `s
 cancel`.
 
 Stopping: the workers run in their own process group, so Ctrl-C (SIGINT), SIGTERM and
-SIGHUP reach the parent only. The first one makes the parent hand out no more runs and
-send SIGTERM to the workers: train stops at the end of the current epoch, saves its
-checkpoint and returns "interrupted"; every interrupted run continues from its checkpoint
-at the next `sweep run`. A second Ctrl-C interrupts the epochs (the runs keep their last
-checkpoint), a third kills the workers.
+SIGHUP reach the parent only (StopRequests counts them). Every one of them makes the parent
+hand out no more runs, however quickly they come. The first sends SIGTERM to the workers:
+train stops at the end of the current epoch, saves its checkpoint and returns
+"interrupted"; every interrupted run continues from its checkpoint at the next `sweep
+run`. A second Ctrl-C interrupts the epochs (the runs keep their last checkpoint), a third
+kills the workers: their runs are recorded interrupted too (they continue from their last
+checkpoint, or start over where they had none), never failed.
 
 A run that raises is recorded as failed by train (status.json, traceback.txt) and the
 others go on; a worker that dies (killed, out of memory) gets its run recorded as failed
@@ -21,6 +23,7 @@ and is replaced.
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import queue
@@ -38,6 +41,8 @@ from agents import schema
 from .results import LOCK, LocalLock, now, process_start, read_status, write_local
 from .sweepfile import Run, Sweep, SweepError
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+KILL_LEVEL = 3       # the stop request that kills the workers
 RESIGNAL_S = 2.0     # while stopping, SIGTERM the busy workers again this often (a run just starting)
 REFRESH_S = 1.0      # progress bars
 RUN_FORMAT = "  {desc} {n_fmt}/{total_fmt} epochs{postfix}"
@@ -64,6 +69,18 @@ def drain(events, timeout: float, handle) -> None:
             event = events.get_nowait()
         except queue.Empty:
             return
+
+
+def join_workers(processes, stop: StopRequests, timeout: float = 10.0) -> None:
+    """Idle workers exit; a kill request (or the timeout) kills the rest. Inside the
+    pool's StopRequests, so a Ctrl-C during the shutdown is one more request, not a traceback."""
+    deadline = time.monotonic() + timeout
+    for p in processes:
+        while p.is_alive() and stop.count < KILL_LEVEL and time.monotonic() < deadline:
+            p.join(timeout=0.1)
+        if p.is_alive():
+            p.kill()
+            p.join()
 
 
 @dataclass
@@ -128,16 +145,24 @@ class _Slot:
     closed: bool = False
 
 
-class _Stop:
-    """SIGINT, SIGTERM, SIGHUP in the parent: count them; the loop acts."""
+class StopRequests:
+    """SIGINT, SIGTERM and SIGHUP, counted and never raised, while a pool runs (signals
+    reach the main thread only; elsewhere nothing is installed). The pool reads `count`:
+    1 asks for a stop at the end of the epoch, 2 at once, 3 and more kill the workers.
 
-    def __init__(self):
+    `linger` is for the `sweep` commands: once a request was counted, the block's end
+    leaves the three ignored rather than restoring the previous handlers, since the process
+    only shuts down from there and a Ctrl-C held down must not end in a traceback. Library
+    callers (a notebook) get their handlers back."""
+
+    def __init__(self, linger: bool = False):
         self.count = 0
+        self.linger = linger
         self.previous = {}
 
     def __enter__(self):
-        if threading.current_thread() is threading.main_thread():  # signals reach the main thread only
-            for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        if threading.current_thread() is threading.main_thread():
+            for s in STOP_SIGNALS:
                 self.previous[s] = signal.signal(s, self._handle)
         return self
 
@@ -146,13 +171,15 @@ class _Stop:
 
     def __exit__(self, *exc):
         for s, h in self.previous.items():
-            signal.signal(s, h)
+            signal.signal(s, signal.SIG_IGN if self.linger and self.count else h)
+        self.previous = {}
 
 
 def run_local(sweep: Sweep, folder: Path, runs: list[Run], workers: int | None = None, threads: int = 1,
-              progress: bool = True, out: TextIO | None = None) -> LocalReport:
+              progress: bool = True, out: TextIO | None = None, stop: StopRequests | None = None) -> LocalReport:
     """Train `runs` of `sweep` into `folder` with `workers` processes; returns when all are
-    done or the sweep was stopped."""
+    done or the sweep was stopped. `stop`: the caller's StopRequests (requests counted
+    before the pool starts stop it at once); without it the pool counts its own."""
     out = out or sys.stdout
     lock = LocalLock(folder)
     if not lock.acquire_exclusive():
@@ -160,7 +187,7 @@ def run_local(sweep: Sweep, folder: Path, runs: list[Run], workers: int | None =
                          f"(see `sweep status {sweep.file}`; `sweep cancel {sweep.file}` stops it)")
     lock.share()
     try:
-        return _Pool(sweep, folder, runs, workers or default_workers(), threads, progress, out).run()
+        return _Pool(sweep, folder, runs, workers or default_workers(), threads, progress, out).run(stop)
     finally:
         lock.release()
 
@@ -181,15 +208,15 @@ class _Pool:
         self.first_epoch = first
         self.epochs_total = sum(max(r.config.epochs - first[r.run_id], 0) for r in runs)
         self.epochs_done = 0
+        self.killing = False  # the user asked for the workers to be killed
         self.bar = None
 
     # -------------------------------------------------------------- loop
-    def run(self) -> LocalReport:
+    def run(self, stop: StopRequests | None = None) -> LocalReport:
         t0 = time.monotonic()
         self._open_bars()
-        stop = _Stop()
         handled, last_signal = 0, 0.0
-        with stop:
+        with (StopRequests() if stop is None else contextlib.nullcontext(stop)) as stop:
             self.slots = [self._start_worker(i) for i in range(self.nworkers)]
             self._record()
             last_refresh = 0.0
@@ -206,10 +233,7 @@ class _Pool:
                 if time.monotonic() - last_refresh > REFRESH_S:
                     self._refresh()
                     last_refresh = time.monotonic()
-        for s in self.slots:
-            s.process.join(timeout=10)
-            if s.process.is_alive():
-                s.process.kill()
+            join_workers([s.process for s in self.slots], stop)
         self._close_bars()
         self.report.not_started = [r.run_id for r in self.todo]
         self.report.stopped = self.report.stopped or handled > 0
@@ -277,7 +301,7 @@ class _Pool:
             msg = f"finished {run.run_id}{where}: score {_fmt(score)} ({seconds:.0f} s)"
         elif status == "interrupted":
             self.report.interrupted.append(run.run_id)
-            msg = f"stopped {run.run_id}{where} at epoch {slot.epoch} (checkpoint saved)"
+            msg = f"stopped {run.run_id}{where} at epoch {slot.epoch} ({error or 'checkpoint saved'})"
         else:
             self.report.failed.append(run.run_id)
             st = read_status(self.folder / run.run_id)
@@ -299,13 +323,7 @@ class _Pool:
             if slot.run is not None:
                 self._handle_events(timeout=0.05)  # its last message may be on its way
             if slot.run is not None:
-                run_dir = self.folder / slot.run.run_id
-                st = read_status(run_dir)
-                if st.get("status") in (None, "running"):
-                    schema.write_json(run_dir / schema.STATUS, {
-                        "status": "failed", "reason": f"the worker process died (exit code {slot.process.exitcode})",
-                        "traceback": None, "epoch": st.get("epoch", 0), "score": None, "updated": now()})
-                self._finish(slot, "failed", None, f"the worker process died (exit code {slot.process.exitcode})")
+                self._record_dead(slot)
             if slot.pid is None and not slot.closed:  # died before it was ready: a broken setup
                 self._write(f"a worker process died at start (exit code {slot.process.exitcode}); stopping")
                 self.report.stopped = True
@@ -317,20 +335,43 @@ class _Pool:
                     self.slots[i] = self._start_worker(i)
                     self._record()
 
-    def _stop(self, count: int) -> None:
+    def _record_dead(self, slot: _Slot) -> None:
+        """A worker died with a run: killed by the user's stop, the run is interrupted (its
+        last checkpoint stays); otherwise (out of memory, killed from outside) it failed."""
+        run_dir = self.folder / slot.run.run_id
+        st = read_status(run_dir)
+        code = slot.process.exitcode
+        if self.killing:
+            state = "interrupted"
+            reason = ("killed by a stop request: continues from its last checkpoint"
+                      if (run_dir / schema.CHECKPOINT).exists() else "killed by a stop request before its first "
+                      "checkpoint: starts over")
+        else:
+            state, reason = "failed", f"the worker process died (exit code {code})"
+        if st.get("status") in (None, "running"):
+            schema.write_json(run_dir / schema.STATUS, {
+                "status": state, "reason": reason, "traceback": None, "epoch": st.get("epoch", 0),
+                "score": st.get("score") if state == "interrupted" else None, "updated": now()})
+        self._finish(slot, state, None, reason)
+
+    def _stop(self, level: int) -> None:
+        """The stop request number `level`; requests that came within one poll count at once,
+        so every level first stops the hand-out of runs."""
         busy = [s for s in self.slots if s.run is not None]
-        if count == 1:
+        if not self.report.stopped:
             self.report.stopped = True
-            self._write(f"stopping: {len(busy)} running run(s) save a checkpoint at the end of their epoch "
-                        "(Ctrl-C again to stop at once, keeping the last checkpoints)")
             for s in self.slots:
                 self._dispatch(s)  # idle workers get no more runs
+        if level == 1:
+            self._write(f"stopping: {len(busy)} running run(s) save a checkpoint at the end of their epoch "
+                        "(Ctrl-C again to stop at once, keeping the last checkpoints)")
             self._signal_busy(signal.SIGTERM)
-        elif count == 2:
+        elif level < KILL_LEVEL:
             self._write("stopping at once: the runs keep their last checkpoint")
             self._signal_busy(signal.SIGINT)
-        else:
-            self._write("killing the workers")
+        elif not self.killing:
+            self.killing = True
+            self._write("killing the workers: their runs keep their last checkpoint")
             self._signal_busy(signal.SIGKILL)
 
     def _signal_busy(self, sig: int) -> None:

@@ -19,7 +19,7 @@ from agents import schema
 from agents.config import preset, run_id
 from launcher import SweepError, cancel, load_sweep, plan, plan_text, run, status, status_text
 from launcher.cli import main as sweep
-from launcher.results import local_sweep_running
+from launcher.results import local_sweep_running, read_status
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "sweeps").rglob("*.toml"))
@@ -476,6 +476,33 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_continue(tmp_path):
     table = status(s, results)
     assert sorted(table["state"]) == ["interrupted", "pending"]  # one ran (1 worker), one never started
     assert not local_sweep_running(results / "c")
+
+
+@pytest.mark.parametrize("signals", [2, 3, 40], ids=["double", "triple", "held-down"])
+def test_quick_repeated_ctrl_c_stops_the_hand_out_and_no_run_is_recorded_failed(tmp_path, signals):
+    """Signals that arrive within one poll of the pool (10 ms apart) must still stop the
+    hand-out of runs: the running run is interrupted (killed at the third), the other three
+    never start, and no signal, not even one during shutdown, gives a traceback."""
+    path = sweep_file(tmp_path / "q.toml", "q", "[grid]\nalgorithm = 'sac'\nseeds = 4", epochs=400,
+                      eval_interval=5)
+    s = load_sweep(path)
+    results = tmp_path / "results"
+    proc = start_sweep(path, results)
+    wait_for_epoch(s, results, 5, proc)
+    for _ in range(signals):
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.01)
+    while proc.poll() is None and signals > 3:  # held down: until the sweep has exited
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+    assert proc.wait(timeout=30) == 3
+    out = proc.stdout.read()
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    table = status(s, results)
+    assert sorted(table["state"]) == ["interrupted", "pending", "pending", "pending"], table
+    assert not local_sweep_running(results / "q")
+    (stopped,) = [r for r in table.itertuples() if r.state == "interrupted"]
+    assert read_status(Path(stopped.run_dir))["status"] == "interrupted"  # recorded, not inferred
 
 
 def test_a_worker_that_dies_gets_its_run_recorded_failed_and_the_others_go_on(tmp_path):

@@ -339,6 +339,25 @@ def test_a_study_interrupted_by_ctrl_c_continues_its_trial_from_the_checkpoints(
     assert after.head(len(kept))["wall_seconds"].tolist() == kept["wall_seconds"].tolist()
 
 
+@pytest.mark.parametrize("signals", [2, 3], ids=["double", "triple"])
+def test_quick_repeated_ctrl_c_stops_the_study_handing_out_trials(tmp_path, signals):
+    """Signals 10 ms apart (within one poll of the pool) still stop the study: no trial
+    starts after them and no traceback is printed."""
+    path = tune_file(tmp_path / "q.toml", "q", "trials = 3", epochs=400, eval_interval=5)
+    s = load_sweep(path)
+    results = tmp_path / "results"
+    proc = start_tune(path, results)
+    wait_for_running_epoch(s, results, 5, proc)
+    for _ in range(signals):
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.01)
+    assert proc.wait(timeout=60) == 3
+    out = proc.stdout.read()
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    assert len(status(s, results)) == 1  # one trial's run, none after the stop
+    assert {t.state for t in trials(s, results).itertuples()} <= {"FAIL", "WAITING"}  # interrupted, to continue
+
+
 def test_a_killed_worker_gets_its_trial_failed_and_retried_once(tmp_path):
     path = tune_file(tmp_path / "k.toml", "k", "trials = 1", epochs=150, eval_interval=5, checkpoint_interval=10)
     s = load_sweep(path)

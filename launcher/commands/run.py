@@ -6,6 +6,7 @@ was added to an axis, runs only the new runs. Failed runs are left alone unless
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 
 from . import add_common, error
@@ -26,6 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from launcher import api
+    from launcher.local import StopRequests
     from launcher.results import sweep_dir
     from launcher.sweepfile import SweepError, load_sweep
     try:
@@ -34,8 +36,10 @@ def main(args: argparse.Namespace) -> int:
         if args.backend == "local":
             print(f"sweep {sweep.name}: {len(sweep.runs)} runs planned; results in "
                   f"{sweep_dir(sweep, args.results)}", flush=True)
-        summary = api.run(sweep, args.backend, args.workers, args.results, args.retry_failed, args.threads,
-                          progress=not args.no_progress)
+        # local: a stop request from here on is counted, never raised (launcher.local)
+        with StopRequests(linger=True) if args.backend == "local" else contextlib.nullcontext() as stop:
+            summary = api.run(sweep, args.backend, args.workers, args.results, args.retry_failed, args.threads,
+                              progress=not args.no_progress, stop=stop)
     except SweepError as e:
         return error("run", e)
     where = f" --results {args.results}" if str(args.results) != "results" else ""

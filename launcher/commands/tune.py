@@ -8,6 +8,7 @@ died. At the end it prints the best trial and each parameter's importance."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 from . import add_common, error
 
@@ -25,14 +26,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from launcher.local import StopRequests
     from launcher.sweepfile import SweepError, load_sweep
     from launcher.tune import api
     try:
         sweep = load_sweep(args.file)
         if sweep.tune is None:
             raise SweepError(f"{args.file}: no [tune] section: a grid sweep runs with `sweep run {args.file}`")
-        summary = api.tune(sweep, args.backend, args.workers, args.results, args.threads,
-                           progress=not args.no_progress)
+        # local: a stop request from here on is counted, never raised (launcher.local)
+        with StopRequests(linger=True) if args.backend == "local" else contextlib.nullcontext() as stop:
+            summary = api.tune(sweep, args.backend, args.workers, args.results, args.threads,
+                               progress=not args.no_progress, stop=stop)
         if args.backend == "slurm" and summary.submission and args.wait:
             sub = summary.submission
             print(f"submitted {len(sub['jobs'])} tune worker(s) as job array {sub['array_id']}; waiting", flush=True)

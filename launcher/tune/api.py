@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from ..local import StopRequests
 from ..results import DEFAULT_RESULTS, check_owner, local_sweep_running, sweep_dir
 from ..sweepfile import Sweep, SweepError
 from . import study as S
@@ -41,9 +42,11 @@ class TuneSummary:
 
 
 def tune(sweep: Sweep, backend: str = "local", workers: int | None = None, results: str | Path = DEFAULT_RESULTS,
-         threads: int = 1, progress: bool = True, out: TextIO | None = None) -> TuneSummary:
+         threads: int = 1, progress: bool = True, out: TextIO | None = None,
+         stop: StopRequests | None = None) -> TuneSummary:
     """Run the study of a [tune] sweep until it has its trials: local worker processes
-    (returns when done or stopped) or SLURM workers (returns once they are submitted).
+    (returns when done or stopped; `stop`: the caller's StopRequests, see launcher.local)
+    or SLURM workers (returns once they are submitted).
     Run again, it continues the study: first the continuations of interrupted trials and
     the retries of trials whose worker died (marked failed here, retried once)."""
     spec = S.spec_of(sweep)
@@ -74,7 +77,7 @@ def tune(sweep: Sweep, backend: str = "local", workers: int | None = None, resul
         n = min(workers or default_workers(), need)
         print(f"tune {sweep.name}: {spec.describe()}; {need} trial(s) to run with {n} worker(s); "
               f"study {summary.storage}", file=out, flush=True)
-        summary.local = run_local(sweep, folder, n, threads, progress, out)
+        summary.local = run_local(sweep, folder, n, threads, progress, out, stop)
     else:
         from .slurm import active_workers, submit
         active = active_workers(folder)

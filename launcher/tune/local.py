@@ -19,6 +19,7 @@ retried once, at once, by the parent, and is replaced while the study needs more
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import multiprocessing as mp
 import os
@@ -31,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from ..local import _Stop, drain
+from ..local import KILL_LEVEL, StopRequests, drain, join_workers
 from ..results import LocalLock, now, process_start, write_local
 from ..sweepfile import Sweep, SweepError
 from . import study as S
@@ -86,7 +87,7 @@ class _Slot:
 
 
 def run_local(sweep: Sweep, folder: Path, workers: int, threads: int = 1, progress: bool = True,
-              out: TextIO | None = None) -> LocalTuneReport:
+              out: TextIO | None = None, stop: StopRequests | None = None) -> LocalTuneReport:
     out = out or sys.stdout
     lock = LocalLock(folder)
     if not lock.acquire_exclusive():
@@ -94,7 +95,7 @@ def run_local(sweep: Sweep, folder: Path, workers: int, threads: int = 1, progre
                          f"(see `sweep status {sweep.file}`; `sweep cancel {sweep.file}` stops it)")
     lock.share()
     try:
-        return _Pool(sweep, folder, workers, threads, progress, out).run()
+        return _Pool(sweep, folder, workers, threads, progress, out).run(stop)
     finally:
         lock.release()
 
@@ -116,11 +117,10 @@ class _Pool:
         self.done_at_start = self._done()
 
     # -------------------------------------------------------------- loop
-    def run(self) -> LocalTuneReport:
+    def run(self, stop: StopRequests | None = None) -> LocalTuneReport:
         self._open_bar()
-        stop = _Stop()
         handled = 0
-        with stop:
+        with (StopRequests() if stop is None else contextlib.nullcontext(stop)) as stop:
             self.slots = [self._start_worker(i) for i in range(self.nworkers)]
             self._record()
             last = 0.0
@@ -133,10 +133,7 @@ class _Pool:
                 if time.monotonic() - last > REFRESH_S:
                     self._refresh()
                     last = time.monotonic()
-        for s in self.slots:
-            s.process.join(timeout=10)
-            if s.process.is_alive():
-                s.process.kill()
+            join_workers([s.process for s in self.slots], stop)
         self._refresh()
         if self.bar is not None:
             self.bar.close()
@@ -221,21 +218,23 @@ class _Pool:
         trials = self.study.get_trials(deepcopy=False)
         return any(t.state.name == "WAITING" for t in trials) or S.counted(trials) < self.spec.trials
 
-    def _stop(self, count: int) -> None:
+    def _stop(self, level: int) -> None:
+        """The stop request number `level`; requests that came within one poll count at once,
+        so every level stops the study handing out trials."""
         live = [s for s in self.slots if not s.closed and s.process.is_alive()]
-        if count == 1:
+        if level == 1:
             if not self.stopping:
                 self._write(f"stopping: {sum(1 for s in live if s.trial is not None)} running trial(s) save their "
                             "runs' checkpoints at the end of the epoch and continue at the next `sweep tune` "
                             "(Ctrl-C again to stop at once, keeping the last checkpoints)")
-            self.stopping = self.report.stopped = True
             sig = signal.SIGTERM
-        elif count == 2:
+        elif level < KILL_LEVEL:
             self._write("stopping at once: the runs keep their last checkpoint")
             sig = signal.SIGINT
         else:
             self._write("killing the workers")
             sig = signal.SIGKILL
+        self.stopping = self.report.stopped = True
         for s in live:
             try:
                 os.kill(s.process.pid, sig)
