@@ -12,6 +12,7 @@ A run directory holds:
                           "score", "updated", "pid", "host"}; written last
     checkpoint.pt        what a run needs to continue (training code only)
     traceback.txt        the full traceback of a failed run
+    .train.lock          held (flock) by the one process training the run; holds its pid
 
 A sweep directory holds one run directory per run (named by its run id) and
 `sweep.json` (SWEEP_MANIFEST): {"name", "file", "runs": [{"run_id", "config"}]}, the
@@ -41,6 +42,7 @@ HISTOGRAMS = "histograms.parquet"
 STATUS = "status.json"
 CHECKPOINT = "checkpoint.pt"
 TRACEBACK = "traceback.txt"
+RUN_LOCK = ".train.lock"
 SWEEP_MANIFEST = "sweep.json"
 REFERENCE = "reference.json"   # a reference folder (published numbers: results/thesis/) holds it instead of runs
 STUDY = "study.json"           # a committed study (results/reproduction/) holds it beside its sweep folders
@@ -128,6 +130,25 @@ def _fsync_dir(folder: Path) -> None:
             raise
     finally:
         os.close(fd)
+
+
+NO_SPACE = (errno.ENOSPC, errno.EDQUOT)  # a full file system, or a quota reached
+
+
+def no_space(e: BaseException) -> bool:
+    """The error a write gets on a full disk (or over its quota)."""
+    return isinstance(e, OSError) and e.errno in NO_SPACE
+
+
+def mount_point(path: Path) -> Path:
+    """The folder the file system holding `path` is mounted on (what a full disk is named by)."""
+    path = Path(path).resolve()
+    while not path.exists():
+        path = path.parent
+    dev = path.stat().st_dev
+    while path.parent != path and path.parent.stat().st_dev == dev:
+        path = path.parent
+    return path
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -40,12 +40,27 @@ from agents.exploration import ExplorationConfig, explore
 from agents.sac import SAC, ReplayBuffer, keep_freed_memory
 
 
+LOCK_WAIT_S = 2.0  # how long a second trainer waits for the run folder's lock before it is refused
+
+
 class Diverged(FloatingPointError):
     """A loss became NaN or inf."""
 
 
 class RunDirError(ValueError):
-    """The run directory belongs to another config, or its checkpoint cannot be continued from."""
+    """The run directory belongs to another config, its checkpoint cannot be continued from,
+    or another process trains it."""
+
+
+class NoSpaceLeft(OSError):
+    """The run folder's file system is full (or over quota). Not the run's failure: it is
+    recorded interrupted at its last checkpoint and continues once space is freed."""
+
+    def __init__(self, run_dir: Path, epoch: int):
+        self.run_dir, self.epoch = Path(run_dir), epoch
+        self.device = schema.mount_point(run_dir)
+        super().__init__(f"no space left on {self.device} ({run_dir}): the run is interrupted at its last "
+                         f"checkpoint (epoch {epoch}); free space and run again")
 
 
 def resolve_device(name: str) -> torch.device:
@@ -63,6 +78,26 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag 
     train installs its own handlers for SIGTERM, SIGUSR2 and Ctrl-C (stop_signals)."""
     run_dir = Path(run_dir)
     check_env(cfg.env)
+    try:
+        with run_lock(run_dir):
+            return _train(cfg, run_dir, progress, stop)
+    except NoSpaceLeft:
+        raise
+    except OSError as e:
+        if schema.no_space(e):  # before the run started (its config, its lock): nothing to record
+            raise NoSpaceLeft(run_dir, _checkpoint_epoch(run_dir)) from e
+        raise
+
+
+def _checkpoint_epoch(run_dir: Path) -> int:
+    """The epoch a restart continues from, as status.json says (0 if it cannot say)."""
+    try:
+        return int(_existing_status(run_dir).get("epoch") or 0)
+    except (schema.RunFileError, ValueError, TypeError):
+        return 0
+
+
+def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: "StopFlag | None") -> dict:
     status = _existing_status(run_dir)
     if status.get("status") == "finished":
         _check_same_config(run_dir, cfg)
@@ -85,6 +120,8 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag 
         if isinstance(e, KeyboardInterrupt) and state is not None:  # a second Ctrl-C: the last checkpoint stays
             state.write_status("interrupted", reason="KeyboardInterrupt (resumes from the last checkpoint)")
             raise
+        if schema.no_space(e) and state is not None:
+            raise state.out_of_space() from e
         (run_dir / schema.TRACEBACK).write_text(traceback.format_exc())
         reason = f"{type(e).__name__}: {e}".splitlines()[0]
         failed = {"status": "failed", "reason": reason, "traceback": str(run_dir / schema.TRACEBACK),
@@ -95,6 +132,36 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag 
         raise
 
 
+@contextlib.contextmanager
+def run_lock(run_dir: Path):
+    """Hold the run folder's exclusive lock (flock on schema.RUN_LOCK) while it trains, so
+    a second trainer (another `sweep train --out` on it, a requeued SLURM job overlapping
+    the one still running) is refused instead of writing the same files. The kernel drops
+    the lock when the process dies, however it dies. flock holds on one machine, and across
+    machines on the shared file systems that support it (NFSv4, Lustre mounted with flock)."""
+    import fcntl
+    run_dir.mkdir(parents=True, exist_ok=True)
+    fd = os.open(run_dir / schema.RUN_LOCK, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        deadline = time.monotonic() + LOCK_WAIT_S  # a trainer that is just exiting lets go soon
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+                    raise RunDirError(f"{run_dir}: is being trained by {holder}; two trainers would write the "
+                                      "same files: wait for it to end, or stop it (`sweep cancel`)") from None
+                time.sleep(0.1)
+        try:  # who holds it, for the message above; informational, so a full disk may skip it
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()} since {_now()}\n".encode(), 0)
+        except OSError:
+            pass
+        yield
+    finally:
+        os.close(fd)  # releases the lock
 class _Training:
     """The state of one run, and the loop. Continues from run_dir's checkpoint if any."""
 
@@ -109,6 +176,7 @@ class _Training:
         self.explore_cfg = ExplorationConfig(cfg.algorithm, **cfg.exploration_fields())
         self.gen = torch.Generator(device=device).manual_seed(cfg.seed)
         self.epoch, self.env_steps, self.wall = 0, 0, 0.0
+        self.checkpointed = 0  # the epoch of the last checkpoint
         self.metrics: list[dict] = []
         self.histograms: list[dict] = []
         self.explore_counts = np.zeros((self.act_dim, schema.HIST_BINS), np.int64)
@@ -247,7 +315,6 @@ class _Training:
     def save(self) -> None:
         """Checkpoint and metrics together, so a restart never repeats or skips an epoch."""
         self.flush()
-        self.write_status("running")
         state = {
             "epoch": self.epoch, "env_steps": self.env_steps, "wall": self.wall,
             "sac": self.sac.checkpoint(), "buffer": self.buffer.state_dict(),
@@ -255,10 +322,13 @@ class _Training:
             "episode_return": self.episode_return, "explore_counts": self.explore_counts,
             "gen": self.gen.get_state(), "torch_rng": torch.get_rng_state(),
         }
-        schema.atomic_write(self.run_dir / schema.CHECKPOINT, lambda f: torch.save(state, f))
+        schema.atomic_write(self.run_dir / schema.CHECKPOINT, lambda f: save_torch(state, f))
+        self.checkpointed = self.epoch
+        self.write_status("running")  # after the checkpoint: its epoch is the one a restart continues from
 
     def _restore(self, state: dict) -> None:
         self.epoch, self.env_steps, self.wall = state["epoch"], state["env_steps"], state["wall"]
+        self.checkpointed = self.epoch
         self.sac.restore(state["sac"])
         self.buffer.load_state_dict(state["buffer"])
         self.env.load_state_dict(state["env"])
@@ -275,15 +345,51 @@ class _Training:
             rows = schema.read_table(self.run_dir / schema.HISTOGRAMS, schema.HISTOGRAM_SCHEMA).to_pylist()
             self.histograms = [r for r in rows if r["epoch"] <= self.epoch]
 
-    def write_status(self, status: str, reason: str | None = None) -> dict:
+    def out_of_space(self) -> NoSpaceLeft:
+        """The disk is full: record the run interrupted at its last checkpoint if the disk
+        still takes a status.json (otherwise `sweep status` reads a "running" run with no
+        process as interrupted all the same); the files past the checkpoint are dropped
+        when it continues."""
+        error = NoSpaceLeft(self.run_dir, self.checkpointed)
+        try:
+            self.write_status("interrupted", reason=str(error).split(": ", 1)[0], epoch=self.checkpointed)
+        except OSError:
+            pass
+        return error
+
+    def write_status(self, status: str, reason: str | None = None, epoch: int | None = None) -> dict:
         evals = [r["eval_return"] for r in self.metrics]
-        out = {"status": status, "reason": reason, "traceback": None, "epoch": self.epoch,
+        out = {"status": status, "reason": reason, "traceback": None, "epoch": self.epoch if epoch is None else epoch,
                "score": schema.score(evals), "updated": _now(), "pid": os.getpid(), "host": socket.gethostname()}
         schema.write_json(self.run_dir / schema.STATUS, out)
         return out
 
 
 # ----------------------------------------------------------------------------- helpers
+def save_torch(obj, f) -> None:
+    """torch.save into the open file `f`. torch's zip writer turns the file's OSError (a
+    full disk) into RuntimeError("unexpected pos ..."): the OSError is what is raised."""
+    errors = []
+
+    class Writes:
+        def write(self, data):
+            try:
+                return f.write(data)
+            except OSError as e:
+                errors.append(e)
+                raise
+
+        def flush(self):
+            return f.flush()
+
+    try:
+        torch.save(obj, Writes())
+    except RuntimeError:
+        if errors:
+            raise errors[0] from None
+        raise
+
+
 class StopFlag:
     requested = False
 
@@ -486,6 +592,9 @@ def main(args: argparse.Namespace) -> int:
     except (ConfigError, RunDirError, schema.RunFileError) as e:
         print(f"sweep train: {e}", file=sys.stderr)
         return 2
+    except NoSpaceLeft as e:
+        print(f"sweep train: {e}", file=sys.stderr)
+        return 3
     except Exception as e:  # recorded in the run directory
         print(f"sweep train: run failed: {type(e).__name__}: {e} (see {run_dir / schema.TRACEBACK})", file=sys.stderr)
         return 1

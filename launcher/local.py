@@ -41,6 +41,7 @@ from agents import schema
 from .results import LOCK, LocalLock, now, process_start, read_status, write_local
 from .sweepfile import Run, Sweep, SweepError
 
+NO_SPACE = "no space"  # a worker's word for a run interrupted by a full disk
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 KILL_LEVEL = 3       # the stop request that kills the workers
 RESIGNAL_S = 2.0     # while stopping, SIGTERM the busy workers again this often (a run just starting)
@@ -90,7 +91,8 @@ class LocalReport:
     failed: list[str] = field(default_factory=list)
     interrupted: list[str] = field(default_factory=list)   # stopped with a checkpoint
     not_started: list[str] = field(default_factory=list)
-    stopped: bool = False                                  # by a signal or `sweep cancel`
+    stopped: bool = False                                  # by a signal, `sweep cancel` or a full disk
+    no_space: str | None = None                            # the full file system, if one stopped the sweep
     seconds: float = 0.0
 
 
@@ -105,7 +107,7 @@ def _worker_main(index: int, inbox, events, lock_path: str, threads: int, parent
         os.environ[var] = str(threads)
     import torch
 
-    from agents.train import train
+    from agents.train import NoSpaceLeft, train
     torch.set_num_threads(threads)
     events.put(("ready", index, os.getpid(), process_start(os.getpid())))
     while True:
@@ -121,6 +123,8 @@ def _worker_main(index: int, inbox, events, lock_path: str, threads: int, parent
         try:
             status = train(cfg, Path(run_dir), progress=False)
             events.put(("done", index, run_id, status["status"], status.get("score"), None))
+        except NoSpaceLeft as e:
+            events.put(("done", index, run_id, NO_SPACE, None, str(e)))
         except KeyboardInterrupt:
             events.put(("done", index, run_id, "interrupted", None, None))
             return
@@ -249,12 +253,18 @@ class _Pool:
         return _Slot(index, p, inbox)
 
     def _record(self, ended: bool = False) -> None:
+        """local.json, what `sweep status` and `sweep cancel` know of the pool (the lock says
+        whether it runs); on a full disk it stays as it was."""
         info = {"pid": os.getpid(), "pid_start": process_start(os.getpid()), "sweep": self.sweep.name,
                 "workers": [{"pid": s.pid or s.process.pid, "start": s.start} for s in self.slots],
                 "runs": self.total}
         if ended:
             info["ended"] = now()
-        write_local(self.folder, info)
+        try:
+            write_local(self.folder, info)
+        except OSError as e:
+            if not schema.no_space(e):
+                raise
 
     def _handle_events(self, timeout: float) -> None:
         drain(self.events, timeout, self._handle)
@@ -299,6 +309,10 @@ class _Pool:
         if status == "finished":
             self.report.finished.append(run.run_id)
             msg = f"finished {run.run_id}{where}: score {_fmt(score)} ({seconds:.0f} s)"
+        elif status == NO_SPACE:
+            self.report.interrupted.append(run.run_id)
+            msg = f"stopped {run.run_id}{where}: {error}"
+            self._out_of_space()
         elif status == "interrupted":
             self.report.interrupted.append(run.run_id)
             msg = f"stopped {run.run_id}{where} at epoch {slot.epoch} ({error or 'checkpoint saved'})"
@@ -349,10 +363,26 @@ class _Pool:
         else:
             state, reason = "failed", f"the worker process died (exit code {code})"
         if st.get("status") in (None, "running"):
-            schema.write_json(run_dir / schema.STATUS, {
-                "status": state, "reason": reason, "traceback": None, "epoch": st.get("epoch", 0),
-                "score": st.get("score") if state == "interrupted" else None, "updated": now()})
+            try:
+                schema.write_json(run_dir / schema.STATUS, {
+                    "status": state, "reason": reason, "traceback": None, "epoch": st.get("epoch", 0),
+                    "score": st.get("score") if state == "interrupted" else None, "updated": now()})
+            except OSError as e:  # a full disk: status reads a running run without a process as stale
+                if not schema.no_space(e):
+                    raise
         self._finish(slot, state, None, reason)
+
+    def _out_of_space(self) -> None:
+        """A run found the disk full: the others would too. Hand out no more runs and stop
+        the running ones at the end of their epoch (their checkpoints may fail the same way:
+        then they too are interrupted at their last one)."""
+        if self.report.no_space is None:
+            self.report.no_space = str(schema.mount_point(self.folder))
+        if not self.report.stopped:
+            self.report.stopped = True
+            for s in self.slots:
+                self._dispatch(s)
+            self._signal_busy(signal.SIGTERM)
 
     def _stop(self, level: int) -> None:
         """The stop request number `level`; requests that came within one poll count at once,

@@ -505,6 +505,49 @@ def test_quick_repeated_ctrl_c_stops_the_hand_out_and_no_run_is_recorded_failed(
     assert read_status(Path(stopped.run_dir))["status"] == "interrupted"  # recorded, not inferred
 
 
+def test_a_full_disk_interrupts_the_runs_and_ends_the_sweep_with_one_line(tmp_path, small_disk):
+    """Results on a file system too small for the first run's first checkpoint: every run
+    is interrupted (not failed), the sweep stops with one line that names the device, no
+    temporary file is left, and after space is freed the sweep finishes from there."""
+    disk = small_disk(150)  # a checkpoint of this config is ~100 KB, written next to the old one
+    path = sweep_file(tmp_path / "full.toml", "full", "[grid]\nalgorithm = 'sac'\nseeds = 4", epochs=30,
+                      eval_interval=2, extra="")
+    path.write_text(path.read_text().replace("checkpoint_interval = 0", "checkpoint_interval = 5"))
+    s = load_sweep(path)
+    proc = subprocess.run([sys.executable, "-m", "launcher.cli", "run", str(path), "--results", str(disk.path),
+                           "--workers", "1", "--no-progress"], capture_output=True, text=True, timeout=120)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 3 and "Traceback" not in out, out
+    (line,) = [x for x in out.splitlines() if x.startswith("no space left")]
+    assert f"on {disk.path}" in line and " interrupted, " in line and "free space and run again" in line
+    table = status(s, disk.path)
+    assert set(table["state"]) <= {"interrupted", "pending"} and (table["state"] == "interrupted").any(), table
+    assert not list(disk.path.rglob("*.tmp")) and not list(disk.path.rglob(schema.TRACEBACK))
+    disk.resize(4096)
+    summary = run(s, "local", workers=1, results=disk.path, progress=False)
+    assert sorted(summary.local.finished) == sorted(table["run_id"])
+    for run_dir in status(s, disk.path)["run_dir"]:
+        assert list(metrics(run_dir)["epoch"]) == list(range(1, 31))  # no epoch missing or repeated
+
+
+def test_a_full_disk_under_sweep_train_is_one_line_and_the_run_resumes(tmp_path, small_disk):
+    disk = small_disk(150)
+    out_dir = disk.path / "run"
+    args = ["train", "--out", str(out_dir), "--no-progress", "--algorithm", "sac", "--num-envs", "4",
+            "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32", "--epochs", "30", "--warmup-epochs", "2",
+            "--eval-interval", "2", "--eval-episodes", "2", "--buffer-size", "2000", "--n-mc", "8",
+            "--checkpoint-interval", "5"]
+    proc = subprocess.run([sys.executable, "-m", "launcher.cli", *args], capture_output=True, text=True, timeout=120)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 3 and "Traceback" not in out and len(proc.stderr.strip().splitlines()) == 1, out
+    assert "no space left on" in proc.stderr and str(disk.path) in proc.stderr
+    assert read_status(out_dir).get("status") in ("interrupted", "running")  # running: too full to say more
+    assert not list(disk.path.rglob("*.tmp")) and not (out_dir / schema.TRACEBACK).exists()
+    disk.resize(4096)
+    assert sweep(args) == 0
+    assert list(metrics(out_dir)["epoch"]) == list(range(1, 31))
+
+
 def test_a_worker_that_dies_gets_its_run_recorded_failed_and_the_others_go_on(tmp_path):
     path = sweep_file(tmp_path / "d.toml", "d", "[grid]\nalgorithm = 'sac'\nepochs = [400, 6]", eval_interval=5)
     s = load_sweep(path)

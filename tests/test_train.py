@@ -225,6 +225,41 @@ def test_a_killed_run_continues_from_its_last_checkpoint(tmp_path):
     assert metrics(partial).epoch.tolist() == list(range(1, 7))
 
 
+def test_a_second_trainer_of_a_run_folder_is_refused_and_the_first_goes_on(tmp_path):
+    """Two `sweep train --out` on one folder (or a requeued job overlapping the one still
+    running) would write the same files: the second is refused with one line, exit 2."""
+    args = ["--preset", "laptop", "--num-envs", "4", "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32",
+            "--epochs", "400", "--warmup-epochs", "2", "--eval-interval", "5", "--eval-episodes", "2",
+            "--buffer-size", "2000", "--n-mc", "8", "--updates-per-step", "1", "--checkpoint-interval", "0",
+            "--algorithm", "sac", "--threads", "1",
+            "--no-progress", "--out", str(tmp_path / "run")]
+    cmd = [sys.executable, "-m", "launcher.cli", "train", *args]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 60
+        while not (tmp_path / "run" / schema.METRICS).exists() and time.time() < deadline:
+            assert first.poll() is None, first.communicate()
+            time.sleep(0.05)
+        second = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+        assert second.returncode == 2 and len(second.stderr.strip().splitlines()) == 1, second.stderr
+        assert f"{tmp_path / 'run'}: is being trained by pid {first.pid} on " in second.stderr
+        assert first.poll() is None  # the first trains on
+        assert schema.read_json(tmp_path / "run" / schema.STATUS)["pid"] == first.pid
+    finally:
+        first.send_signal(signal.SIGTERM)
+        first.communicate(timeout=60)
+    assert schema.read_json(tmp_path / "run" / schema.STATUS)["status"] == "interrupted"
+    assert train(tiny(epochs=400, eval_interval=5, checkpoint_interval=0), tmp_path / "run", progress=False,
+                 stop=_stopped())["status"] == "interrupted"  # the lock went with the first: a third may train
+
+
+def _stopped():
+    from agents.train import StopFlag
+    flag = StopFlag()
+    flag.requested = True
+    return flag
+
+
 def test_run_id_is_stable_and_distinct():
     assert run_id(tiny()) == run_id(tiny())
     assert run_id(tiny()) == run_id(tiny(device="cpu"))

@@ -26,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from agents import schema
     from launcher import api
     from launcher.local import StopRequests
     from launcher.results import sweep_dir
@@ -42,6 +43,11 @@ def main(args: argparse.Namespace) -> int:
                               progress=not args.no_progress, stop=stop)
     except SweepError as e:
         return error("run", e)
+    except OSError as e:
+        if not schema.no_space(e):  # before any run started: the sweep's own files
+            raise
+        return error("run", f"no space left on {schema.mount_point(args.results)} ({e.filename or args.results}): "
+                            "nothing was started; free space and run again")
     where = f" --results {args.results}" if str(args.results) != "results" else ""
     again = f"sweep run {args.file}{where}"
     if summary.left_to_jobs:
@@ -64,6 +70,11 @@ def main(args: argparse.Namespace) -> int:
     rep = summary.local
     print(f"sweep {sweep.name}: {len(rep.finished)} finished, {len(rep.failed)} failed, "
           f"{len(rep.interrupted)} interrupted, {len(rep.not_started)} not started in {rep.seconds:.0f} s")
+    if rep.no_space:
+        n = len(rep.interrupted)
+        print(f"no space left on {rep.no_space} ({sweep_dir(sweep, args.results)}): {n} run{'s' * (n != 1)} "
+              f"interrupted, free space and run again (`{again}` continues them from their checkpoints)")
+        return 3
     if rep.stopped:
         print(f"stopped: continue with `{again}` (interrupted runs continue from their checkpoints)")
         return 3

@@ -1,0 +1,32 @@
+"""Fixtures shared by the test modules."""
+import subprocess
+import uuid
+
+import pytest
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """`small_disk(kib)`: a folder on a new tmpfs of `kib` KiB (a nearly full disk), resized
+    with `.resize(kib)`, unmounted at the end. Skips where this process may not mount (not
+    root, or a container without CAP_SYS_ADMIN)."""
+    mounted = []
+
+    class Disk:
+        def __init__(self, kib: int):
+            self.path = tmp_path / f"disk-{uuid.uuid4().hex[:6]}"
+            self.path.mkdir()
+            out = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={kib}k", "tmpfs", str(self.path)],
+                                 capture_output=True, text=True)
+            if out.returncode != 0:
+                pytest.skip(f"cannot mount a small tmpfs to fill ({out.stderr.strip() or 'mount failed'}): "
+                            "the full-disk tests need root")
+            mounted.append(self.path)
+
+        def resize(self, kib: int) -> None:
+            subprocess.run(["mount", "-o", f"remount,size={kib}k", str(self.path)], check=True)
+
+    yield Disk
+    for path in mounted:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
