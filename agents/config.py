@@ -70,6 +70,7 @@ class RunConfig:
     eval_episodes: int = 10          # deterministic episodes per evaluation
     checkpoint_interval: int = 50    # epochs between checkpoints (0: only on signals and at the end)
     histograms: bool = True          # write action histograms at every evaluation
+    keep_checkpoint: bool = False    # a finished run keeps checkpoint.pt (replay buffer, optimizers) beside policy.pt
 
     def exploration_fields(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in
@@ -221,8 +222,9 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
 
 
 # ----------------------------------------------------------------------------- identity
-# Fields that do not change what a run computes, left out of its identity.
-NOT_IDENTITY = ("device", "compile")
+# Fields that do not change what a run computes, left out of its identity: where it runs, and
+# what its folder keeps once it is finished.
+NOT_IDENTITY = ("device", "compile", "keep_checkpoint")
 
 # A run's id hashes its identity: exactly these fields (every field of version 1, minus
 # NOT_IDENTITY; frozen: never edit this list), plus each field added since then whose value

@@ -439,3 +439,21 @@ class SAC(nn.Module):
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.alpha_opt.load_state_dict(state["alpha_opt"])
+
+    # What a finished run keeps of the learner (schema.POLICY): acting needs the normalizer and
+    # the actor, inspecting it the critics and the temperature; the target critics and the
+    # optimizers serve only further learning.
+    POLICY_PARTS = ("normalizer", "actor", "critics", "log_alpha")
+
+    def policy_state(self) -> dict[str, Tensor]:
+        """The state dict of POLICY_PARTS (SAC's keys), on the CPU."""
+        return {k: v.detach().cpu() for k, v in self.state_dict().items() if k.split(".")[0] in self.POLICY_PARTS}
+
+    def load_policy_state(self, state: dict[str, Tensor]) -> None:
+        """policy_state()'s tensors into this learner; the target critics become copies of the critics."""
+        missing, unexpected = self.load_state_dict(state, strict=False)
+        missing = [k for k in missing if k.split(".")[0] in self.POLICY_PARTS]
+        if missing or unexpected:
+            raise KeyError(f"not a policy state of this learner: {', '.join(missing)} missing"
+                           + (f", {', '.join(unexpected)} unexpected" if unexpected else ""))
+        self.target_critics.load_state_dict(self.critics.state_dict())

@@ -10,7 +10,17 @@ A run directory holds:
     histograms.parquet   action counts per evaluation, columns HISTOGRAM_SCHEMA
     status.json          {"status": one of STATUSES, "reason", "traceback", "epoch",
                           "score", "updated", "pid", "host"}; written last
-    checkpoint.pt        what a run needs to continue (training code only)
+    checkpoint.pt        what a run needs to continue (training code only): networks, optimizers,
+                         replay buffer, environment and RNG states; removed once the run is
+                         finished (RunConfig.keep_checkpoint keeps it)
+    policy.pt            a finished run's agent, to use or inspect it (agents.policy.load_policy):
+                         torch.save of {"config": {...RunConfig fields...}, "obs_dim", "act_dim",
+                         "action_low", "action_high" (the env's action bounds, lists),
+                         "epoch", "env_steps", "model": the state dict of the observation
+                         normalizer, the actor, the twin critics and log_alpha (keys as in
+                         agents.sac.SAC; no target critics, optimizers or replay)}; plain
+                         tensors and numbers (torch.load(..., weights_only=True) reads it).
+                         Written before status.json says finished
     traceback.txt        the full traceback of a failed run
 
 A sweep directory holds one run directory per run (named by its run id) and
@@ -40,6 +50,7 @@ METRICS = "metrics.parquet"
 HISTOGRAMS = "histograms.parquet"
 STATUS = "status.json"
 CHECKPOINT = "checkpoint.pt"
+POLICY = "policy.pt"
 TRACEBACK = "traceback.txt"
 SWEEP_MANIFEST = "sweep.json"
 REFERENCE = "reference.json"   # a reference folder (published numbers: results/thesis/) holds it instead of runs

@@ -10,6 +10,13 @@ The run directory follows agents.schema. A run stopped by SIGTERM, SIGUSR2 (SLUR
 timeout and preemption signals) or Ctrl-C saves a checkpoint at the end of the current
 epoch and continues from it when started again on the same directory; a finished run is
 never overwritten; a diverged run is recorded as failed with the reason.
+
+A finished run keeps its agent in policy.pt (networks, normalizer, temperature:
+agents.policy.load_policy) and drops its checkpoint, whose replay buffer is most of a
+run's disk use (RunConfig.keep_checkpoint keeps it). In this order: policy.pt, then status
+finished, then the checkpoint removed; a crash before "finished" leaves a run that continues
+from its last checkpoint, a crash after it a finished run whose checkpoint the next train
+on it removes.
 """
 from __future__ import annotations
 
@@ -66,6 +73,7 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag 
     status = _existing_status(run_dir)
     if status.get("status") == "finished":
         _check_same_config(run_dir, cfg)
+        _drop_checkpoint(run_dir, cfg)  # left by a finish cut short after its status was written
         return status
     _check_same_config(run_dir, cfg)
     device = resolve_device(cfg.device)
@@ -79,8 +87,7 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag 
             state.loop(stop, progress)
         if state.epoch < cfg.epochs:
             return state.write_status("interrupted")
-        state.save()
-        return state.write_status("finished")
+        status = state.finish()
     except BaseException as e:
         if isinstance(e, KeyboardInterrupt) and state is not None:  # a second Ctrl-C: the last checkpoint stays
             state.write_status("interrupted", reason="KeyboardInterrupt (resumes from the last checkpoint)")
@@ -93,6 +100,15 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag 
             state.flush()
         schema.write_json(run_dir / schema.STATUS, failed)
         raise
+    _drop_checkpoint(run_dir, cfg)  # after the try: the run is finished whatever happens here
+    return status
+
+
+def _drop_checkpoint(run_dir: Path, cfg: RunConfig) -> None:
+    """A finished run's checkpoint goes, unless cfg.keep_checkpoint; only where policy.pt
+    holds the agent (a run finished before policy.pt existed has it only in its checkpoint)."""
+    if not cfg.keep_checkpoint and (run_dir / schema.POLICY).exists():
+        (run_dir / schema.CHECKPOINT).unlink(missing_ok=True)
 
 
 class _Training:
@@ -256,6 +272,26 @@ class _Training:
             "gen": self.gen.get_state(), "torch_rng": torch.get_rng_state(),
         }
         schema.atomic_write(self.run_dir / schema.CHECKPOINT, lambda f: torch.save(state, f))
+
+    def finish(self) -> dict:
+        """The last epoch's files: metrics, policy.pt (and with keep_checkpoint the checkpoint),
+        then status finished. Without keep_checkpoint no last checkpoint is written: the one
+        of an earlier epoch, if any, stays until the run is finished (train removes it)."""
+        if self.cfg.keep_checkpoint:
+            self.save()
+        else:
+            self.flush()
+        self.write_policy()
+        return self.write_status("finished")
+
+    def write_policy(self) -> None:
+        """policy.pt (schema.POLICY): what using or inspecting the agent needs."""
+        ones = np.ones(self.act_dim)  # the cart-pole acts in [-1, 1] itself; the others' step scales to their bounds
+        low, high = getattr(self.env, "action_low", -ones), getattr(self.env, "action_high", ones)
+        policy = {"config": self.cfg.to_dict(), "obs_dim": self.obs_dim, "act_dim": self.act_dim,
+                  "action_low": [float(v) for v in low], "action_high": [float(v) for v in high],
+                  "epoch": self.epoch, "env_steps": self.env_steps, "model": self.sac.policy_state()}
+        schema.atomic_write(self.run_dir / schema.POLICY, lambda f: torch.save(policy, f))
 
     def _restore(self, state: dict) -> None:
         self.epoch, self.env_steps, self.wall = state["epoch"], state["env_steps"], state["wall"]

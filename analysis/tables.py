@@ -23,7 +23,8 @@ from .names import (THESIS_BEST_PAIR_TABLES, THESIS_GRID_TABLES, algorithm_name,
 
 FINISHED = ("finished",)
 # Config fields that may differ between the runs of one cell without changing the result.
-_NOT_RESULT_FIELDS = {"seed", "device", "checkpoint_interval", "histograms", "table", "printed_value"}
+_NOT_RESULT_FIELDS = {"seed", "device", "checkpoint_interval", "histograms", "keep_checkpoint", "table",
+                      "printed_value"}
 SHORT_MARK = "†"
 TIE_NOTE = "A rank written k= is shared by tied pairs (equal means); all tied pairs are listed."
 SHORT_NOTE = (f"{SHORT_MARK} fewer seeds than planned (seeds with a score / planned); "

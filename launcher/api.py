@@ -188,6 +188,8 @@ def _table(table, columns: list[str], show_all: bool) -> str:
     view = table[columns].copy()
     if "score" in view:
         view["score"] = view["score"].map(lambda x: "" if x is None or x != x else f"{x:.1f}")
+    if "disk_mb" in view:
+        view["disk_mb"] = view["disk_mb"].map(lambda x: f"{x:.2f}")
     for c in ("job_id", "job_state", "note"):
         if c in view:
             view[c] = view[c].fillna("")
@@ -197,6 +199,10 @@ def _table(table, columns: list[str], show_all: bool) -> str:
     head, tail = WIDE // 2, 5
     return "\n".join(lines[:head + 1] + [f"  ... {len(view) - head - tail} more runs (--all prints every run) ..."]
                      + lines[-tail:])
+
+
+def _size(mb: float) -> str:
+    return f"{mb / 1000:.1f} GB" if mb >= 1000 else f"{mb:.1f} MB"
 
 
 def _values(sweep: Sweep) -> list[str]:
@@ -240,12 +246,14 @@ def plan_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: boo
 
 
 def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: bool = False) -> str:
-    """What `sweep status` prints: counts, a table of the runs, the failures with their
-    reasons and tracebacks, the local sweep's processes and the SLURM jobs."""
+    """What `sweep status` prints: counts, the sweep's disk use, a table of the runs (with
+    each one's disk_mb), the failures with their reasons and tracebacks, the local sweep's
+    processes and the SLURM jobs."""
     folder = sweep_dir(sweep, results)
     table = status(sweep, results)
     sweep = _planned(sweep, results)
-    lines = [f"sweep {sweep.name} ({sweep.file}): {_counts(table)}", f"results: {folder}"]
+    lines = [f"sweep {sweep.name} ({sweep.file}): {_counts(table)}",
+             f"results: {folder} ({_size(table['disk_mb'].sum())} on disk)"]
     if local_sweep_running(folder):
         info = read_local(folder)
         lines.append(f"local: running (pid {info.get('pid')} on {info.get('host')}, "
@@ -256,7 +264,7 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
         arrays = sorted({str(j).split("_")[0] for j in table["job_id"].dropna()}, key=int)
         lines.append(f"SLURM: job arrays {', '.join(arrays)}: "
                      + ", ".join(f"{n} {s}" for s, n in states.items()))
-    columns = ["run_id", *sweep.varying, "state", "epoch", "epochs", "score"]
+    columns = ["run_id", *sweep.varying, "state", "epoch", "epochs", "score", "disk_mb"]
     columns += ["job_id", "job_state"] if has_jobs else []
     columns += ["note"]
     lines += ["", _table(table, columns, show_all)]

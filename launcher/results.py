@@ -186,9 +186,10 @@ def read_status(run_dir: Path) -> dict:
 
 def run_states(sweep: Sweep, folder: Path, jobs: dict[str, tuple[str, str]] | None = None):
     """One row per planned run: run_id, the varying fields, state (STATES), epoch, epochs,
-    score, reason, traceback, note, job_id, job_state, run_dir. `jobs` maps run ids to their
-    latest SLURM (job id, state); a run marked running whose process is gone (no local sweep
-    holds the lock, its job is not active) is stale: interrupted or pending."""
+    score, disk_mb (the size of its files), reason, traceback, note, job_id, job_state,
+    run_dir. `jobs` maps run ids to their latest SLURM (job id, state); a run marked running
+    whose process is gone (no local sweep holds the lock, its job is not active) is stale:
+    interrupted or pending."""
     import pandas as pd
 
     from .slurm import ACTIVE_STATES
@@ -216,13 +217,31 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, tuple[str, str]] | No
         row = {"run_id": run.run_id}
         row.update({k: _show(getattr(run.config, k)) for k in sweep.varying})
         row.update(state=state, epoch=epoch, epochs=run.config.epochs, score=st.get("score"),
+                   disk_mb=disk_mb(run_dir),
                    reason=st.get("reason") if state == "failed" else None,
                    traceback=st.get("traceback") if state == "failed" else None,
                    note=note, job_id=job_id, job_state=job_state, run_dir=str(run_dir))
         rows.append(row)
-    columns = ["run_id", *sweep.varying, "state", "epoch", "epochs", "score", "reason", "traceback", "note",
-               "job_id", "job_state", "run_dir"]
+    columns = ["run_id", *sweep.varying, "state", "epoch", "epochs", "score", "disk_mb", "reason", "traceback",
+               "note", "job_id", "job_state", "run_dir"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def disk_mb(run_dir: Path) -> float:
+    """The size of a run directory's files in MB (10^6 bytes; 0 where it has none yet). A run
+    directory has no folders, so one scandir sees all, a checkpoint being written included."""
+    size = 0
+    try:
+        with os.scandir(run_dir) as entries:
+            for e in entries:
+                try:
+                    if e.is_file(follow_symlinks=False):
+                        size += e.stat(follow_symlinks=False).st_size
+                except FileNotFoundError:  # a temporary file renamed meanwhile
+                    pass
+    except (FileNotFoundError, NotADirectoryError):
+        pass
+    return size / 1e6
 
 
 def _metrics_rows(run_dir: Path) -> int:

@@ -340,6 +340,8 @@ def test_local_run_writes_finished_parquet_results(done):
         m = metrics(results / "local" / rid)
         assert list(m["epoch"]) == list(range(1, 7))
         assert schema.read_json(results / "local" / rid / schema.STATUS)["status"] == "finished"
+        assert (results / "local" / rid / schema.POLICY).is_file()
+        assert not (results / "local" / rid / schema.CHECKPOINT).exists()  # the replay buffer is gone
     manifest = schema.read_json(results / "local" / schema.SWEEP_MANIFEST)
     assert manifest["name"] == "local" and [r["run_id"] for r in manifest["runs"]] == [r.run_id for r in s.runs]
     assert manifest["runs"][0]["config"] == s.runs[0].config.to_dict()
@@ -367,6 +369,25 @@ def test_status_table_reports_each_failure_with_its_reason_and_traceback(done, c
     assert f"{failed_id(s)}: Diverged: diverged at epoch 3" in text and row["traceback"] in text
     assert sweep(["status", str(s.file), "--results", str(results)]) == 0
     assert "1 failed" in capsys.readouterr().out
+
+
+def test_status_shows_the_disk_use_of_each_run_and_of_the_sweep(done, tmp_path):
+    s, results, _, _ = done
+    shutil.copytree(results, tmp_path / "results")
+    results = tmp_path / "results"
+    table = status(s, results)
+    run_dir = Path(table["run_dir"][0])
+    assert table["disk_mb"][0] == pytest.approx(sum(p.stat().st_size for p in run_dir.iterdir()) / 1e6)
+    assert (table["disk_mb"] > 0).all()
+    text = status_text(s, results)
+    assert "disk_mb" in text.splitlines()[3] and f"{table['disk_mb'].sum():.1f} MB on disk" in text.splitlines()[1]
+    (run_dir / "extra.bin").write_bytes(bytes(3_000_000))  # say, a checkpoint kept
+    grown = status(s, results)
+    assert grown["disk_mb"][0] == pytest.approx(table["disk_mb"][0] + 3)
+    assert list(grown["disk_mb"][1:]) == list(table["disk_mb"][1:])
+    assert f"{grown['disk_mb'].sum():.1f} MB on disk" in status_text(s, results)
+    assert plan(s, tmp_path / "elsewhere")["state"].eq("pending").all()
+    assert status(s, tmp_path / "elsewhere")["disk_mb"].eq(0).all()  # nothing written yet
 
 
 def test_plan_shows_the_runs_their_varying_fields_and_what_is_finished(done, capsys):

@@ -1,5 +1,6 @@
 """SAC's pieces against closed forms, and whole (tiny) training runs: output files,
 determinism, resume after a signal, divergence, bad input."""
+import dataclasses
 import math
 import os
 import signal
@@ -13,7 +14,7 @@ import pytest
 import torch
 
 from agents import schema
-from agents.config import ConfigError, preset, run_id
+from agents.config import NOT_IDENTITY, ConfigError, identity, preset, run_id
 from agents.sac import SAC, Normalizer, ReplayBuffer, confidence_bound, tanh_gaussian
 from agents.train import RunDirError, train
 from launcher.cli import main as sweep
@@ -217,7 +218,7 @@ def test_a_killed_run_continues_from_its_last_checkpoint(tmp_path):
     cfg = tiny(epochs=6, checkpoint_interval=2, eval_interval=3)
     train(cfg, tmp_path / "full", progress=False)
     partial = tmp_path / "killed"
-    train(tiny(epochs=4, checkpoint_interval=2, eval_interval=3), partial, progress=False)
+    train(tiny(epochs=4, checkpoint_interval=2, eval_interval=3, keep_checkpoint=True), partial, progress=False)
     # forge the kill: the config of the longer run, a checkpoint at epoch 4, status 'running'
     schema.write_json(partial / schema.CONFIG, schema.read_json(tmp_path / "full" / schema.CONFIG))
     schema.write_json(partial / schema.STATUS, {"status": "running", "epoch": 4})
@@ -310,7 +311,7 @@ def test_compile_and_device_are_not_part_of_a_runs_identity(tmp_path):
 
 def test_a_damaged_checkpoint_gives_one_error_naming_it(tmp_path):
     run_dir = tmp_path / "run"
-    cfg = tiny(epochs=2, checkpoint_interval=1)
+    cfg = tiny(epochs=2, checkpoint_interval=1, keep_checkpoint=True)
     train(cfg, run_dir / "first", progress=False)
     state = torch.load(run_dir / "first" / schema.CHECKPOINT, weights_only=False)
     del state["sac"]["model"]["critics.net.flat"]  # a checkpoint of another learner layout
@@ -432,7 +433,7 @@ def test_out_may_be_a_new_or_an_existing_run_directory(tmp_path, capsys):
 def test_a_checkpoint_that_fails_mid_write_leaves_the_old_one_and_no_temporary_file(tmp_path, monkeypatch):
     from agents.train import _Training
     run_dir = tmp_path / "run"
-    cfg = tiny(epochs=2, checkpoint_interval=1)
+    cfg = tiny(epochs=2, checkpoint_interval=1, keep_checkpoint=True)
     train(cfg, run_dir, progress=False)
     old = (run_dir / schema.CHECKPOINT).read_bytes()
     files = sorted(p.name for p in run_dir.iterdir())
@@ -457,3 +458,150 @@ def test_atomic_write_replaces_whole_files_only(tmp_path):
     schema.atomic_write_bytes(path, b"second")
     assert path.read_bytes() == b"second" and os.listdir(path.parent) == ["f.bin"]
     assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~schema._UMASK)
+
+
+# ----------------------------------------------------------------------------- what a finished run keeps
+def test_a_finished_run_keeps_its_policy_not_its_checkpoint(finished):
+    cfg, run_dir, _ = finished
+    assert (run_dir / schema.POLICY).is_file() and not (run_dir / schema.CHECKPOINT).exists()
+    policy = torch.load(run_dir / schema.POLICY, weights_only=True)  # plain tensors and numbers: safe to load
+    assert policy["config"] == cfg.to_dict() and (policy["obs_dim"], policy["act_dim"]) == (4, 1)
+    assert policy["epoch"] == cfg.epochs and (policy["action_low"], policy["action_high"]) == ([-1.0], [1.0])
+    # the actor, the critics, the normalizer and the temperature; no target critics, optimizers or replay
+    assert {k.split(".")[0] for k in policy["model"]} == {"actor", "critics", "normalizer", "log_alpha"}
+    assert sorted(p.name for p in run_dir.iterdir()) == sorted(
+        [schema.CONFIG, schema.METRICS, schema.HISTOGRAMS, schema.STATUS, schema.POLICY])
+
+
+def test_keep_checkpoint_keeps_both_and_names_the_same_run(tmp_path):
+    cfg = tiny(epochs=4, checkpoint_interval=2, eval_interval=2)
+    kept = dataclasses.replace(cfg, keep_checkpoint=True)
+    assert run_id(kept) == run_id(cfg) and not cfg.keep_checkpoint
+    assert "keep_checkpoint" not in identity(kept.to_dict()) and "keep_checkpoint" in NOT_IDENTITY
+    train(kept, tmp_path / "kept", progress=False)
+    assert (tmp_path / "kept" / schema.POLICY).is_file()
+    assert torch.load(tmp_path / "kept" / schema.CHECKPOINT, weights_only=False)["epoch"] == 4  # the last epoch's
+    train(cfg, tmp_path / "dropped", progress=False)  # its checkpoint of epoch 2 goes at the end
+    assert (tmp_path / "dropped" / schema.POLICY).is_file() and not (tmp_path / "dropped" / schema.CHECKPOINT).exists()
+    pd.testing.assert_frame_equal(metrics(tmp_path / "kept").drop(columns="wall_seconds"),
+                                  metrics(tmp_path / "dropped").drop(columns="wall_seconds"))
+
+
+def test_keep_checkpoint_is_a_sweep_train_flag(tmp_path):
+    assert sweep(["train", *TINY_FLAGS, "--keep-checkpoint", "true", "--out", str(tmp_path / "run"),
+                  "--no-progress"]) == 0
+    assert (tmp_path / "run" / schema.CHECKPOINT).is_file() and (tmp_path / "run" / schema.POLICY).is_file()
+    assert schema.read_json(tmp_path / "run" / schema.CONFIG)["config"]["keep_checkpoint"] is True
+
+
+def test_the_checkpoint_goes_only_after_the_run_is_recorded_finished(tmp_path, monkeypatch):
+    """A crash at any point of the finish leaves a run that is finished or continues from its checkpoint."""
+    from agents.train import _Training
+    run_dir, seen = tmp_path / "run", []
+    original = _Training.write_status
+
+    def write_status(self, status, reason=None):
+        out = original(self, status, reason)
+        seen.append((status, (run_dir / schema.POLICY).exists(), (run_dir / schema.CHECKPOINT).exists()))
+        return out
+    monkeypatch.setattr(_Training, "write_status", write_status)
+    train(tiny(epochs=4, checkpoint_interval=2, eval_interval=2), run_dir, progress=False)
+    assert seen[-1] == ("finished", True, True)  # policy.pt written first, the checkpoint still there
+    assert not (run_dir / schema.CHECKPOINT).exists()
+
+
+def test_a_finished_run_left_with_its_checkpoint_drops_it_when_trained_again(tmp_path):
+    """The crash between 'finished' and the checkpoint's removal: the next train finishes the job,
+    and leaves everything else as it was."""
+    cfg = tiny(epochs=4, checkpoint_interval=2, eval_interval=2)
+    status = train(dataclasses.replace(cfg, keep_checkpoint=True), tmp_path / "run", progress=False)
+    before = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "run").iterdir() if p.name != schema.CHECKPOINT}
+    assert train(cfg, tmp_path / "run", progress=False) == status
+    assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "run").iterdir()} == before
+
+
+def test_an_interrupted_run_keeps_its_checkpoint_and_no_policy_until_it_finishes(tmp_path):
+    from agents.train import StopFlag
+
+    class StopAfter(StopFlag):
+        def __init__(self, epochs):
+            self.left = epochs
+
+        @property
+        def requested(self):
+            self.left -= 1
+            return self.left < 0
+    cfg = tiny(epochs=4, eval_interval=2)
+    assert train(cfg, tmp_path / "run", progress=False, stop=StopAfter(2))["status"] == "interrupted"
+    assert (tmp_path / "run" / schema.CHECKPOINT).is_file() and not (tmp_path / "run" / schema.POLICY).exists()
+    assert train(cfg, tmp_path / "run", progress=False)["status"] == "finished"
+    assert (tmp_path / "run" / schema.POLICY).is_file() and not (tmp_path / "run" / schema.CHECKPOINT).exists()
+    assert metrics(tmp_path / "run").epoch.tolist() == [1, 2, 3, 4]
+
+
+# ----------------------------------------------------------------------------- using a trained agent
+@pytest.fixture(scope="module")
+def pendulum(tmp_path_factory):
+    """A tiny finished Pendulum-v1 run (actions in [-2, 2]) that kept its checkpoint."""
+    run_dir = tmp_path_factory.mktemp("runs") / "pendulum"
+    cfg = preset("laptop", "Pendulum-v1", **{**TINY, "epochs": 4, "eval_interval": 4, "keep_checkpoint": True})
+    train(cfg, run_dir, progress=False)
+    return cfg, run_dir
+
+
+def test_the_loaded_policy_acts_as_the_trained_actor(pendulum):
+    from agents.envs import make_env
+    from agents.policy import load_policy
+    cfg, run_dir = pendulum
+    sac = SAC(3, 1, cfg)
+    sac.restore(torch.load(run_dir / schema.CHECKPOINT, weights_only=False)["sac"])
+    env = make_env("Pendulum-v1", 16, seed=5)
+    obs = env.reset()
+    with torch.no_grad():  # what the evaluation plays: tanh(mu), scaled by the env to its bounds
+        expected = env.scale_action(torch.tanh(sac.policy(torch.as_tensor(obs))[0]).numpy())
+    for where in (run_dir, run_dir / schema.POLICY):
+        policy = load_policy(where)
+        action = policy.act(obs)
+        assert action.dtype == np.float32 and action.shape == (16, 1)
+        np.testing.assert_array_equal(action, expected)
+        assert list(policy.action_low) == [-2.0] and list(policy.action_high) == [2.0]  # Pendulum's, not [-1, 1]
+    np.testing.assert_array_equal(policy.act(obs[3]), expected[3])  # one observation
+    as_tensor = policy.act(torch.as_tensor(obs))
+    assert isinstance(as_tensor, torch.Tensor) and np.array_equal(as_tensor.numpy(), expected)
+    assert policy.temperature == pytest.approx(sac.alpha.item())
+    assert policy.config == cfg and policy.env == "Pendulum-v1" and policy.epoch == cfg.epochs
+    with torch.no_grad():  # the critics are there to inspect, too
+        x, a = torch.as_tensor(obs), torch.as_tensor(expected) / 2.0
+        assert torch.equal(policy.sac.critics(policy.sac.normalizer(x), a)[0], sac.critics(sac.normalizer(x), a)[0])
+
+
+def test_a_run_without_a_policy_gives_one_error_naming_it(tmp_path):
+    from agents.policy import load_policy
+    with pytest.raises(schema.RunFileError, match=r"policy\.pt: missing.*finished"):
+        load_policy(tmp_path)
+
+
+def _readme_snippets():
+    """The python blocks of README.md's section 'Using a trained agent'."""
+    import re
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text.split("\n## Using a trained agent", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```python\n(.*?)```", section, re.S)
+
+
+def _on(block, run_dir):
+    """A snippet with its `run = "..."` line naming `run_dir`."""
+    import re
+    assert re.search(r'^run = ".*"', block, re.M), block
+    return re.sub(r'^run = ".*"', lambda _: f"run = {str(run_dir)!r}", block, count=1, flags=re.M)
+
+
+def test_the_readme_snippets_load_a_policy_and_play_one_episode(pendulum, finished, capsys):
+    gymnasium_env, cartpole = _readme_snippets()
+    scope = {}
+    exec(_on(gymnasium_env, pendulum[1]), scope)
+    assert scope["policy"].env == "Pendulum-v1" and "return" in capsys.readouterr().out
+    scope = {}
+    exec(_on(cartpole, finished[1]), scope)
+    assert scope["policy"].env == "cartpole" and "return" in capsys.readouterr().out

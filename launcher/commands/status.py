@@ -1,6 +1,7 @@
 """Show how far a sweep is: counts and a table of finished / running / pending / failed
-runs, each failure's reason and traceback, the local sweep's processes and the SLURM
-job ids and states. Works from any shell (it reads the results folder)."""
+runs with the disk use of each (disk_mb: its files, in MB) and of the sweep, each failure's
+reason and traceback, the local sweep's processes and the SLURM job ids and states. Works
+from any shell (it reads the results folder)."""
 from __future__ import annotations
 
 import argparse
