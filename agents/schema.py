@@ -22,7 +22,8 @@ A run directory holds:
                          tensors and numbers (torch.load(..., weights_only=True) reads it).
                          Written before status.json says finished
     traceback.txt        the full traceback of a failed run
-    .train.lock          held (flock) by the one process training the run; holds its pid
+    .train.lock          held (flock) by the one process training the run, which it names;
+                         removed when the run is finished
 
 A sweep directory holds one run directory per run (named by its run id) and
 `sweep.json` (SWEEP_MANIFEST): {"name", "file", "runs": [{"run_id", "config"}]}, the

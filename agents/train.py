@@ -85,9 +85,14 @@ def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag 
     train installs its own handlers for SIGTERM, SIGUSR2 and Ctrl-C (stop_signals)."""
     run_dir = Path(run_dir)
     check_env(cfg.env)
+    if _existing_status(run_dir).get("status") == "finished":  # final: read (and tidied) without the lock
+        return _train(cfg, run_dir, progress, stop)
     try:
         with run_lock(run_dir):
-            return _train(cfg, run_dir, progress, stop)
+            status = _train(cfg, run_dir, progress, stop)
+            if status["status"] == "finished":  # final: nobody trains it again, so the lock file can go
+                (run_dir / schema.RUN_LOCK).unlink(missing_ok=True)
+            return status
     except NoSpaceLeft:
         raise
     except OSError as e:
