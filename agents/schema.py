@@ -19,7 +19,9 @@ planned runs, so the analysis knows how many seeds each cell should have.
 
 Every file is written atomically (atomic_write: a unique temporary file in the same
 directory, synced to disk, then os.replace and the directory synced), so a killed run or a
-crashed machine never leaves a half-written file.
+crashed machine never leaves a half-written file. A disk that fails, a copy cut short or a
+hand that edits can still damage one: check_run_files finds what is unreadable in a run
+directory cheaply (the JSON files and the Parquet footers), naming each file.
 """
 from __future__ import annotations
 
@@ -130,6 +132,18 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+def move(src: Path, dst: Path) -> None:
+    """Rename a file or folder to `dst` (which must not exist yet; its folder is made), on
+    one file system, and sync both folders, so the move survives a crash."""
+    src, dst = Path(src), Path(dst)
+    if dst.exists():
+        raise FileExistsError(f"{dst}: exists already")
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    os.rename(src, dst)
+    _fsync_dir(dst.parent)
+    _fsync_dir(src.parent)
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     atomic_write(path, lambda f: f.write(data))
 
@@ -190,6 +204,47 @@ def read_table(path: Path, schema: pa.Schema) -> pa.Table:
         if f.name not in table.column_names:
             table = table.append_column(f, pa.nulls(len(table), f.type))
     return table.select(schema.names).cast(schema)
+
+
+def check_run_files(run_dir: Path, epochs: int | None = None) -> list[str]:
+    """What is unreadable in a run directory: one line per damaged file, naming it (empty:
+    nothing found). Cheap: config.json is parsed, of the Parquet files only the footer is
+    read (pq.read_metadata: their columns and row count, not their data), so damage inside
+    a file's data is found only when it is read in full (train, analysis.load).
+
+    epochs: the run finished that many epochs, so config.json and metrics.parquet must be
+    there and the metrics must hold one row per epoch; None (a run not finished): only the
+    files present are checked. histograms.parquet is checked where present. status.json is
+    not checked here: read_json reads it, and a status that says finished is what makes a
+    run's files required."""
+    run_dir = Path(run_dir)
+    out = []
+    path = run_dir / CONFIG
+    if path.exists() or epochs is not None:
+        try:
+            meta = read_json(path)
+            if not isinstance(meta, dict) or not isinstance(meta.get("config"), dict):
+                out.append(f"{path}: no 'config' object (not a run's config.json)")
+        except RunFileError as e:
+            out.append(str(e))
+    for name, sch in ((METRICS, METRICS_SCHEMA), (HISTOGRAMS, HISTOGRAM_SCHEMA)):
+        path = run_dir / name
+        if not path.exists():
+            if name == METRICS and epochs is not None:
+                out.append(f"{path}: missing")
+            continue
+        try:
+            meta = pq.read_metadata(path)
+        except (pa.ArrowInvalid, OSError) as e:
+            out.append(f"{path}: corrupt Parquet file ({e})")
+            continue
+        names = set(meta.schema.names)
+        missing = [f.name for f in sch if f.name not in names and f.name not in ADDED_COLUMNS]
+        if missing:
+            out.append(f"{path}: columns {missing} missing (not a run file of this schema)")
+        elif name == METRICS and epochs is not None and meta.num_rows != epochs:
+            out.append(f"{path}: {meta.num_rows} rows, but the run finished {epochs} epochs (one row each)")
+    return out
 
 
 def score(eval_returns: Iterable[float | None]) -> float | None:

@@ -367,13 +367,27 @@ def _holds_runs(d: Path) -> str | None:
 
 def _existing_status(run_dir: Path) -> dict:
     path = run_dir / schema.STATUS
-    return schema.read_json(path) if path.exists() else {}
+    if not path.exists():
+        return {}
+    try:
+        status = schema.read_json(path)
+        if not isinstance(status, dict):
+            raise schema.RunFileError(f"{path}: not an object")
+        return status
+    except schema.RunFileError as e:
+        raise RunDirError(f"{e}; move it away and train again: the run continues from its checkpoint (a sweep's run: "
+                          "`sweep run FILE --retry-failed` does both, keeping it in _damaged/)") from None
 
 
 def _check_same_config(run_dir: Path, cfg: RunConfig) -> None:
     path = run_dir / schema.CONFIG
     if path.exists():
-        stored = schema.read_json(path).get("config", {})
+        try:
+            stored = schema.read_json(path)
+            stored = stored.get("config", {}) if isinstance(stored, dict) else {}
+        except schema.RunFileError as e:
+            raise RunDirError(f"{e}; move the run directory away to train the run again (a sweep's run: "
+                              "`sweep run FILE --retry-failed` moves it to _damaged/)") from None
         mine, theirs = identity(cfg.to_dict(), type(cfg)), identity(stored, type(cfg))
         if mine != theirs:
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))

@@ -3,6 +3,7 @@ the training code (and never imports torch).
 
     res = analysis.load("results/grid")        # a run dir, a sweep folder or a results root
     res.runs, res.metrics, res.histograms      # pandas DataFrames; res.problems: what is unfinished
+    analysis.load("results/grid", strict=False).broken   # unreadable files listed (with what to do), not raised
     analysis.grid_table(res.runs, "oac", "cartpole")     # Tables C.2 to C.10
     analysis.best_pairs(res.runs, "oac")                 # Tables 5.2, 5.3, C.1
     analysis.to_markdown(t), to_latex(t), to_csv(t)
@@ -28,7 +29,7 @@ Sensitivity (analysis.sensitivity) and statistics over seeds and tasks (analysis
 from agents.schema import RunFileError
 
 from .figures import curve_stats, plot_curves, plot_histograms, plot_sensitivity, save_figure
-from .load import STATUSES, THESIS_DIR, Results, load
+from .load import STATUSES, THESIS_DIR, BrokenFile, Results, load
 from .sensitivity import (describe_sensitivity, importance, importance_frame, importance_interval, plot_importance,
                           plot_robustness, robustness, robustness_frame, sensitivity_table)
 from .stats import (ScoreMatrix, interval_estimates, iqm, performance_profile, plot_interval_estimates,
@@ -37,7 +38,7 @@ from .tables import (BestPairs, GridTable, best_pairs, difference, grid_table, t
                      to_latex, to_markdown)
 
 __all__ = [
-    "load", "Results", "STATUSES", "THESIS_DIR", "RunFileError",
+    "load", "Results", "BrokenFile", "STATUSES", "THESIS_DIR", "RunFileError",
     "grid_table", "best_pairs", "thesis_best_pairs", "difference", "GridTable", "BestPairs",
     "to_markdown", "to_latex", "to_csv",
     "plot_curves", "plot_sensitivity", "plot_histograms", "curve_stats", "save_figure",

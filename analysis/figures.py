@@ -112,6 +112,8 @@ def plot_curves(runs: pd.DataFrame, metrics: pd.DataFrame, by: str, *, panels: s
     """Reward over environment steps, one line (mean) and band (95% CI) per value of `by`;
     one panel per value of `panels` (e.g. "algorithm" for OAC beside NGOAC)."""
     sel = runs[runs["status"].isin(list(statuses))]
+    if sel.empty:
+        raise ValueError(f"plot_curves: no runs to plot (none has status {', '.join(statuses)})")
     panel_values = _sorted_values(sel[panels], panels) if panels else [None]
     if ax is not None and len(panel_values) > 1:
         raise ValueError("plot_curves: ax= draws one panel; leave panels=None")

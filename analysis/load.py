@@ -4,6 +4,12 @@ such as `results/thesis/`) into pandas DataFrames.
 Parquet files are read through `pyarrow.dataset`, one dataset per sweep folder (all of its
 runs' files in one scan), so thousands of runs load in seconds; config.json and status.json
 are small JSON reads per run.
+
+A run file that cannot be read (corrupt, truncated, of another schema) raises RunFileError
+naming it and what to do; with strict=False (what `sweep report` does unless --strict) the
+run goes without it, the file is listed in `Results.broken` (BrokenFile: the file, what is
+wrong, what to do) and in `Results.problems`, and a finished run that lost its config.json
+or metrics.parquet this way is "damaged": left out of tables and figures, like a failed run.
 """
 from __future__ import annotations
 
@@ -23,8 +29,10 @@ from agents import schema
 from agents.schema import RunFileError
 
 # A run that is planned (sweep.json) but has written no status yet is "pending"; a run
-# directory with metrics but no status.json is "unknown". The others are schema.STATUSES.
-STATUSES = ("pending",) + tuple(schema.STATUSES) + ("unknown",)
+# directory with metrics but no readable status.json is "unknown"; a finished run whose
+# config.json or metrics.parquet is missing or unreadable is "damaged". The others are
+# schema.STATUSES.
+STATUSES = ("pending", "running", "interrupted", "finished", "damaged", "failed", "unknown")
 
 # The columns every `Results.runs` has, before the config fields (env, algorithm, seed, ...).
 RUN_COLUMNS = ["run", "sweep", "run_id", "status", "score", "evals", "epoch", "env_steps",
@@ -42,6 +50,78 @@ THESIS_DIR = Path(__file__).resolve().parents[1] / "results" / "thesis"
 _PROGRESS_SCHEMA = pa.schema([schema.METRICS_SCHEMA.field(n) for n in ("epoch", "env_steps", "eval_return")])
 
 
+@dataclass(frozen=True)
+class BrokenFile:
+    """A file that load could not read: `run` is the run's key (None for a sweep's
+    sweep.json), `error` what is wrong with `file`, `remedy` what to do about it."""
+    run: str | None
+    file: Path
+    error: str
+    remedy: str
+
+    @property
+    def line(self) -> str:
+        """One line, as Results.problems lists it."""
+        return f"{self.file}: {self.error}; left out; {self.remedy}"
+
+
+def remedy(file: Path) -> str:
+    """What to do about an unreadable run file (or sweep.json), as a command where the sweep
+    is known: its sweep.json records the sweep file, and the results root is the sweep
+    folder's parent (`--results` where that is not `results`)."""
+    file = Path(file)
+    if file.name == schema.SWEEP_MANIFEST:
+        return (f"`sweep adopt SWEEP_FILE{_results_flag(file.parent)}` (SWEEP_FILE: the sweep file named "
+                f"{file.parent.name!r}) checks the runs and rewrites it, keeping them")
+    sweep_dir = file.parent.parent
+    manifest_file = sweep_dir / schema.SWEEP_MANIFEST
+    if not manifest_file.is_file():
+        return "move the run directory away and train the run again (`sweep train ... --out DIR`)"
+    try:
+        manifest = schema.read_json(manifest_file)
+        sweep_file = manifest.get("file") if isinstance(manifest, dict) else None
+    except RunFileError:
+        sweep_file = None
+    if not isinstance(sweep_file, str):
+        flag = _results_flag(sweep_dir)
+        return (f"`sweep adopt SWEEP_FILE{flag}` restores its unreadable {schema.SWEEP_MANIFEST}, then "
+                f"`sweep run SWEEP_FILE{flag} --retry-failed` retrains it (SWEEP_FILE: the sweep file named "
+                f"{sweep_dir.name!r})")
+    retry = f"`sweep run {sweep_file}{_results_flag(sweep_dir)} --retry-failed`"
+    if file.name == schema.STATUS:
+        return (f"{retry} trains it again (from its checkpoint where it has one), keeping the unreadable "
+                f"{schema.STATUS} aside")
+    return f"{retry} retrains it, keeping the damaged files aside"
+
+
+def _results_flag(sweep_dir: Path) -> str:
+    root = Path(sweep_dir).parent
+    return "" if root == Path("results") else f" --results {root}"
+
+
+class _Found:
+    """What load finds wrong as it reads: problem lines and broken files (strict: raise)."""
+
+    def __init__(self, strict: bool, problems: list[str], broken: list[BrokenFile]):
+        self.strict, self.problems, self.broken = strict, problems, broken
+
+    def bad(self, file: Path, msg: str, run: str | None, fatal: bool = True) -> None:
+        """`msg` (a RunFileError's text, naming `file`) about `file` of `run`; strict and
+        fatal: raise it, with the remedy."""
+        file = Path(file)
+        error = msg[len(f"{file}: "):] if msg.startswith(f"{file}: ") else msg
+        b = BrokenFile(run, file, error, remedy(file))
+        if self.strict and fatal:
+            raise RunFileError(f"{file}: {error}; {b.remedy}")
+        if b.line not in self.problems:
+            self.problems.append(b.line)
+            self.broken.append(b)
+
+    def note(self, msg: str) -> None:
+        if msg not in self.problems:
+            self.problems.append(msg)
+
+
 @dataclass(eq=False)
 class Results:
     """What `load` returns.
@@ -55,7 +135,9 @@ class Results:
     histograms  one row per (run, epoch, source, dim, bin): `run`, then
                 schema.HISTOGRAM_SCHEMA; read on first access.
     problems    one line per run that is not finished (pending, running, interrupted,
-                failed: with its reason) or whose files are incomplete.
+                failed: with its reason) or whose files are incomplete or unreadable.
+    broken      the unreadable files (BrokenFile: run, file, error, remedy), with strict=False;
+                histograms.parquet files are found as `histograms` reads them.
     """
     path: Path
     runs: pd.DataFrame = field(repr=False)
@@ -63,11 +145,20 @@ class Results:
     reference: bool = False          # a folder of published numbers (the thesis), not of runs
     _groups: dict = field(default_factory=dict, repr=False)  # file name -> [(sweep dir, [(run, dirname)])]
     _strict: bool = field(default=True, repr=False)
+    broken: list[BrokenFile] = field(default_factory=list, repr=False)
+    _parent: "Results | None" = field(default=None, repr=False)  # what select() was called on
 
     def _read(self, filename: str, sch: pa.Schema) -> pd.DataFrame:
         wanted = set(self.runs["run"])
         groups = [(base, [(k, d) for k, d in pairs if k in wanted]) for base, pairs in self._groups.get(filename, [])]
-        return _read_parquet(groups, filename, sch, list(self.runs["run"]), self._strict, self.problems)
+        found = _Found(self._strict, [], [])
+        df = _read_parquet(groups, filename, sch, list(self.runs["run"]), found)
+        res = self  # what this read found, also where select() came from (the report lists the whole)
+        while res is not None:
+            res.problems += [p for p in found.problems if p not in res.problems]
+            res.broken += [b for b in found.broken if b not in res.broken]
+            res = res._parent
+        return df
 
     @cached_property
     def metrics(self) -> pd.DataFrame:
@@ -93,7 +184,8 @@ class Results:
         paths = set(runs["path"])
         problems = [p for p in self.problems
                     if (head := p.split(": ", 1)[0]) in paths or os.path.dirname(head) in paths]
-        sub = Results(self.path, runs, problems, self.reference, self._groups, self._strict)
+        broken = [b for b in self.broken if b.run in keys]
+        sub = Results(self.path, runs, problems, self.reference, self._groups, self._strict, broken, self)
         for name in ("metrics", "histograms"):  # already read: subset; else read on demand
             if name in self.__dict__:
                 sub.__dict__[name] = _subset(self.__dict__[name], keys)
@@ -129,8 +221,10 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
     """Load a run directory, a sweep folder, a root of sweep folders, or a reference folder.
 
     A root's reference folders (results/thesis/) and committed studies (results/reproduction/)
-    are not mixed into its runs; load them by their own path. A corrupt or foreign run file raises RunFileError naming the file; with
-    strict=False it is listed in `problems` instead and the run goes without it.
+    are not mixed into its runs; load them by their own path. A corrupt or foreign run file
+    raises RunFileError naming the file and what to do (remedy); with strict=False it is
+    listed in `broken` and `problems` instead and the run goes without it (a finished run
+    without its config.json or metrics.parquet is then "damaged").
     """
     path = Path(path)
     if not path.exists():
@@ -140,6 +234,7 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
     if (path / REFERENCE).is_file():
         return _load_reference(path)
     problems: list[str] = []
+    found = _Found(strict, problems, [])
     sweeps = _discover(path)
     if not sweeps:
         raise RunFileError(
@@ -150,14 +245,14 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
     groups: list[tuple[Path, list[tuple[str, str]]]] = []       # per sweep: (dir, [(run key, dirname)])
     metric_groups: list[tuple[Path, list[tuple[str, str]]]] = []
     for sweep_dir, sweep_key, run_dirs, manifest_file in sweeps:
-        planned = _read_manifest(manifest_file, strict, problems) if manifest_file else {}
+        planned = _read_manifest(manifest_file, found) if manifest_file else {}
         hist_pairs, metric_pairs = [], []
         seen = set()
         for name in run_dirs:
             run_dir = sweep_dir / name
             files = set(os.listdir(run_dir))
             key = f"{sweep_key}/{name}"
-            row = _read_run(run_dir, files, planned.get(name), strict, problems)
+            row = _read_run(run_dir, files, planned.get(name), found, key)
             if row is None:
                 continue
             seen.add(name)
@@ -178,10 +273,12 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
         raise RunFileError(f"{path}: no runs found ({schema.SWEEP_MANIFEST} plans none and no run directory "
                            f"holds {schema.CONFIG})")
     runs = _runs_frame(rows)
-    progress = _read_parquet(metric_groups, schema.METRICS, _PROGRESS_SCHEMA, list(runs["run"]), strict, problems)
+    progress = _read_parquet(metric_groups, schema.METRICS, _PROGRESS_SCHEMA, list(runs["run"]), found)
     runs = _add_scores(runs, progress)
-    problems[:0] = _status_problems(runs, metric_groups)
-    return Results(path, runs, problems, False, {schema.METRICS: metric_groups, schema.HISTOGRAMS: groups}, strict)
+    runs = _mark_damaged(runs, metric_groups, found)
+    problems[:0] = _status_problems(runs)
+    return Results(path, runs, problems, False, {schema.METRICS: metric_groups, schema.HISTOGRAMS: groups}, strict,
+                   found.broken)
 
 
 def _discover(path: Path) -> list[tuple[Path, str, list[str], Path | None]]:
@@ -212,24 +309,22 @@ def _discover(path: Path) -> list[tuple[Path, str, list[str], Path | None]]:
     return found
 
 
-def _read_manifest(path: Path, strict: bool, problems: list[str]) -> dict[str, dict]:
+def _read_manifest(path: Path, found: _Found) -> dict[str, dict]:
     try:
         m = schema.read_json(path)
         runs = m["runs"]
         return {r["run_id"]: dict(r.get("config") or {}) for r in runs}
     except (RunFileError, KeyError, TypeError) as e:
         msg = str(e) if isinstance(e, RunFileError) else f"{path}: not a sweep manifest (needs runs: [{{run_id, config}}])"
-        if strict:
-            raise RunFileError(msg) from None
-        problems.append(msg)
+        found.bad(path, msg, None)
         return {}
 
 
-def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, strict: bool, problems: list[str]) -> dict | None:
-    def bad(msg: str) -> None:
-        if strict:
-            raise RunFileError(msg)
-        problems.append(msg)
+def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, found: _Found, key: str) -> dict | None:
+    def bad(name: str, msg: str) -> None:
+        found.bad(run_dir / name, msg, key)
+        if name == schema.CONFIG:
+            row["_config_unreadable"] = True
 
     row: dict[str, Any] = {"run_id": run_dir.name, "path": str(run_dir)}
     cfg = None
@@ -241,13 +336,14 @@ def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, strict: bool,
                 raise TypeError
             row["run_id"] = meta.get("run_id") or run_dir.name
         except RunFileError as e:
-            bad(str(e))
+            bad(schema.CONFIG, str(e))
         except (KeyError, TypeError):
-            bad(f"{run_dir / schema.CONFIG}: no 'config' dict (not a run's config.json)")
+            bad(schema.CONFIG, f"{run_dir / schema.CONFIG}: no 'config' dict (not a run's config.json)")
     if cfg is None:
         cfg = planned_cfg
     if cfg is None:
-        problems.append(f"{run_dir}: {schema.CONFIG} missing and the run is not in {schema.SWEEP_MANIFEST}; skipped")
+        found.problems.append(f"{run_dir}: {schema.CONFIG} missing and the run is not in {schema.SWEEP_MANIFEST}; "
+                              "skipped")
         return None
     row["_config"] = cfg
     if schema.STATUS in files:
@@ -259,7 +355,7 @@ def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, strict: bool,
             row.update(status=status, reason=st.get("reason"), _status_epoch=st.get("epoch"),
                        _status_score=st.get("score"))
         except (RunFileError, AttributeError) as e:
-            bad(str(e) if isinstance(e, RunFileError) else f"{run_dir / schema.STATUS}: not a status object")
+            bad(schema.STATUS, str(e) if isinstance(e, RunFileError) else f"{run_dir / schema.STATUS}: not a status object")
             row["status"] = "unknown"
     else:
         row["status"] = "unknown" if schema.METRICS in files else "pending"
@@ -276,12 +372,14 @@ def _runs_frame(rows: list[dict]) -> pd.DataFrame:
         rec = {c: r.get(c) for c in RUN_COLUMNS}
         rec["_status_epoch"] = r.get("_status_epoch")
         rec["_status_score"] = r.get("_status_score")
+        rec["_config_unreadable"] = bool(r.get("_config_unreadable"))
         cfg = r["_config"]
         for k in cfg_keys:
             v = cfg.get(k)
             rec[k] = tuple(v) if isinstance(v, list) else v
         records.append(rec)
-    df = pd.DataFrame.from_records(records, columns=RUN_COLUMNS + ["_status_epoch", "_status_score"] + list(cfg_keys))
+    df = pd.DataFrame.from_records(records, columns=RUN_COLUMNS + ["_status_epoch", "_status_score",
+                                                                   "_config_unreadable"] + list(cfg_keys))
     df["seeds"] = 1
     for c in ("beta_ub", "delta", "lambda_", "online_fraction"):
         if c in df.columns:
@@ -317,8 +415,20 @@ def _add_scores(runs: pd.DataFrame, metrics: pd.DataFrame) -> pd.DataFrame:
     return runs.drop(columns=["_status_epoch", "_status_score"])
 
 
-def _status_problems(runs: pd.DataFrame, metric_groups) -> list[str]:
+def _mark_damaged(runs: pd.DataFrame, metric_groups, found: _Found) -> pd.DataFrame:
+    """A finished run whose config.json or metrics.parquet is unreadable (found.broken), or
+    whose metrics.parquet is missing (listed, never raised), is damaged."""
     has_metrics = {k for _, pairs in metric_groups for k, _ in pairs}
+    for r in runs.itertuples(index=False):
+        if r.status == "finished" and r.run not in has_metrics:
+            found.bad(Path(r.path) / schema.METRICS, "missing", r.run, fatal=False)
+    lost = {b.run for b in found.broken if b.file.name in (schema.METRICS, schema.CONFIG)}
+    runs = runs.copy()
+    runs.loc[(runs["status"] == "finished") & (runs["run"].isin(lost) | runs["_config_unreadable"]), "status"] = "damaged"
+    return runs.drop(columns="_config_unreadable")
+
+
+def _status_problems(runs: pd.DataFrame) -> list[str]:
     out = []
     for r in runs.itertuples(index=False):
         st = r.status
@@ -332,9 +442,7 @@ def _status_problems(runs: pd.DataFrame, metric_groups) -> list[str]:
         elif st == "pending":
             out.append(f"{r.path}: pending (not started)")
         elif st == "unknown":
-            out.append(f"{r.path}: no {schema.STATUS}{at} (status unknown)")
-        elif st == "finished" and r.run not in has_metrics:
-            out.append(f"{r.path}: finished but {schema.METRICS} missing")
+            out.append(f"{r.path}: no readable {schema.STATUS}{at} (status unknown)")
         elif st == "finished" and pd.isna(r.score):
             out.append(f"{r.path}: finished but has no evaluation (no score)")
     return out
@@ -347,10 +455,10 @@ class _BadFile(RunFileError):
         self.dirname = dirname
 
 
-def _read_parquet(groups, filename: str, sch: pa.Schema, all_keys: list[str], strict: bool,
-                  problems: list[str]) -> pd.DataFrame:
+def _read_parquet(groups, filename: str, sch: pa.Schema, all_keys: list[str], found: _Found) -> pd.DataFrame:
     """Read `filename` of every (run key, dirname) in every (sweep dir, pairs) group, one
-    pyarrow dataset per group; return one DataFrame with a categorical `run` column."""
+    pyarrow dataset per group; return one DataFrame with a categorical `run` column. An
+    unreadable file goes to found (strict: raises), and its run goes without it."""
     index = {k: i for i, k in enumerate(all_keys)}
     tables, codes = [], []
     for base, pairs in groups:
@@ -361,12 +469,13 @@ def _read_parquet(groups, filename: str, sch: pa.Schema, all_keys: list[str], st
                 table = _check_required(base, table, filename, sch)
                 break
             except RunFileError as e:
-                if strict:
-                    raise RunFileError(str(e)) from None
                 bad = getattr(e, "dirname", None)
-                msg = f"{e}; left out" if bad else f"{e}; all of this sweep's {filename} left out"
-                if msg not in problems:
-                    problems.append(msg)
+                if bad:
+                    found.bad(base / bad / filename, str(e), next(k for k, d in pairs if d == bad))
+                elif found.strict:
+                    raise RunFileError(str(e)) from None
+                else:
+                    found.note(f"{e}; all of this sweep's {filename} left out")
                 pairs = [(k, d) for k, d in pairs if d != bad] if bad else []
         if not pairs:
             continue

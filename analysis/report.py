@@ -1,6 +1,6 @@
 """Every table and figure that a results folder allows, in one folder with an index page.
 
-    sweep report FILE_OR_RESULTS_DIR [--out DIR] [--thesis [DIR]] [--include-unfinished]
+    sweep report FILE_OR_RESULTS_DIR [--out DIR] [--thesis [DIR]] [--include-unfinished] [--strict]
 
 FILE_OR_RESULTS_DIR is a results folder (a run, a sweep folder, a root of sweeps, or the
 thesis reference results/thesis), or a sweep TOML file: its `name` key names the results
@@ -16,10 +16,18 @@ or λ and of β_UB and the share of cells near the best cell (analysis.sensitivi
 table, two figures and a paragraph of plain words; a "Statistics" section per benchmark
 sweep gives IQMs with stratified bootstrap CIs, the probability of improvement of NGOAC
 over each strategy and performance profiles (analysis.stats, after Agarwal et al. 2021).
-DIR/index.md shows them all and lists what was skipped and why. Tables and
-figures count finished runs only (unless --include-unfinished); cells short of seeds are
-marked †. With --thesis, each grid and best-pair table gets the thesis's table beside it
-and the difference (reproduced − thesis).
+DIR/index.md shows them all and lists what was skipped and why (a figure with nothing to
+plot says so, checked before matplotlib is called). Tables and figures count finished runs
+only (unless --include-unfinished); cells short of seeds are marked †. With --thesis, each
+grid and best-pair table gets the thesis's table beside it and the difference (reproduced −
+thesis).
+
+A run file that cannot be read does not stop the report: every readable run is reported,
+and the unreadable files are listed (file, what is wrong, what to do: usually `sweep run
+FILE --retry-failed`, which trains the run again) in index.md under "Unreadable run files"
+and on stderr; a finished run that lost its metrics is "damaged" and, like a failed run,
+counts in no table. The exit status is 0 unless no run at all could be read (1). --strict
+stops at the first unreadable file instead (exit 1, one line naming it).
 """
 from __future__ import annotations
 
@@ -78,16 +86,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--std", action="store_true", help="grid tables show mean ± standard deviation over seeds")
     parser.add_argument("--seeds", action="store_true", help="grid tables show the number of seeds of every cell")
     parser.add_argument("--tables-only", action="store_true", help="write the tables, no figures")
+    parser.add_argument("--strict", action="store_true",
+                        help="stop with an error (exit 1) at the first corrupt or foreign run file, instead of "
+                             "reporting the readable runs and listing the unreadable files")
     parser.add_argument("--lenient", action="store_true",
-                        help="list corrupt or foreign run files as problems and go on without them, "
-                             "instead of stopping with an error")
+                        help="the default now (kept for old scripts): list corrupt or foreign run files and go on "
+                             "without them")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def main(args: argparse.Namespace) -> int:
     try:
         path = resolve_target(args.target)
-        res = load(path, strict=not args.lenient)
+        res = load(path, strict=args.strict)
+        readable = res.runs["status"].isin(["running", "interrupted", "finished", "failed"])
+        if res.broken and not readable.any():
+            raise RunFileError(f"{path}: no run of it could be read: {len(res.broken)} run files are unreadable, the "
+                               f"first: {res.broken[0].line}")
         thesis = None
         if args.thesis:
             thesis = load(args.thesis)
@@ -101,6 +116,11 @@ def main(args: argparse.Namespace) -> int:
     rep = Report(res, Path(out), thesis, statuses, std=args.std, seeds=args.seeds, figures=not args.tables_only)
     rep.build(progress=not args.no_progress)
     print(rep.summary_text())
+    if res.broken:
+        print(f"sweep report: warning: {len(res.broken)} run files are unreadable and left out (listed in "
+              f"{rep.out / 'index.md'}):", file=sys.stderr)
+        for b in res.broken:
+            print(f"  {b.file}: {b.error}; {b.remedy}", file=sys.stderr)
     return 0
 
 
@@ -465,6 +485,24 @@ class Report:
                     self.add(what, sec, self._histogram_item(sres, units[(a, env)], a, env, param,
                                                              f"{fslug}-histograms-{a}-{env}", what.split(": ", 1)[1]))
 
+    def _to_plot(self, runs: pd.DataFrame, metrics: pd.DataFrame | None = None, y: str = "eval_return",
+                 scored: bool = False) -> pd.DataFrame:
+        """The runs a figure counts (self.statuses), or Skip in plain words where there is
+        nothing to plot: checked before matplotlib is called, so no skip reason is its error.
+        metrics: the runs also need a `y` value; scored: a score."""
+        counted = runs[runs["status"].isin(list(self.statuses))]
+        what = "finished" if self.statuses == T.FINISHED else "finished, running or interrupted"
+        if counted.empty:
+            raise Skip(f"nothing to plot: no {what} run yet{_not_counted(runs, self.statuses)}")
+        if scored and not counted["score"].notna().any():
+            raise Skip(f"nothing to plot: no {what} run has a score yet (no evaluation)")
+        if metrics is not None:
+            m = metrics[metrics["run"].isin(list(counted["run"]))]
+            if not m[y].notna().any():
+                raise Skip("nothing to plot: no evaluation yet" if y == "eval_return"
+                           else f"nothing to plot: no {y} values yet")
+        return counted
+
     def _metrics_of(self, sres: Results, runs: pd.DataFrame) -> pd.DataFrame:
         if sres.reference:
             raise Skip("the thesis reference holds only the grid tables (no per-epoch metrics)")
@@ -476,7 +514,9 @@ class Report:
 
     def _curves_item(self, sres, runs, by, stem, heading):
         def make():
+            self._to_plot(runs)
             m = self._metrics_of(sres, runs)
+            self._to_plot(runs, m)
             try:
                 fig = F.plot_curves(runs, m, by, panels="algorithm", statuses=self.statuses)
             except ValueError as e:
@@ -486,6 +526,7 @@ class Report:
 
     def _sensitivity_item(self, runs, by, algs, env, stem, heading):
         def make():
+            self._to_plot(runs[runs[by].notna()], scored=True)
             try:
                 fig = F.plot_sensitivity(runs, by, algorithms=algs, env=env, statuses=self.statuses)
             except ValueError as e:
@@ -504,6 +545,10 @@ class Report:
             if cells.empty:
                 raise Skip("no finished run with a score yet")
             beta = cells.sort_values("mean", ascending=False)["beta_ub"].iloc[0]
+            at = self._to_plot(unit[unit["beta_ub"] == beta])
+            if not h["run"].isin(list(at["run"])).any():
+                raise Skip(f"nothing to plot: the runs at the best {param_label('beta_ub')} = {fmt_value(beta)} "
+                           "have no action histograms")
             try:
                 fig = F.plot_histograms(unit, h, param, beta_ub=beta, statuses=self.statuses)
             except ValueError as e:
@@ -528,8 +573,13 @@ class Report:
                 continue
 
             def make(er=er, env=env):
+                self._to_plot(er)
                 m = self._metrics_of(sres, er)
-                fig = F.plot_curves(er, m, "algorithm", statuses=self.statuses)
+                self._to_plot(er, m)
+                try:
+                    fig = F.plot_curves(er, m, "algorithm", statuses=self.statuses)
+                except ValueError as e:
+                    raise Skip(str(e)) from None
                 return self._write_figure(fig, f"{slug}-benchmark-{env}", f"Performance benchmark in the "
                                                                          f"{env_name(env)} environment")
             self.add(what, sec, make)
@@ -545,7 +595,9 @@ class Report:
             what = f"{sweep}: prioritized replay study of {algorithm_name(alg)}"
 
             def make(ar=ar, alg=alg):
+                self._to_plot(ar)
                 m = self._metrics_of(sres, ar)
+                self._to_plot(ar, m)
                 fig = F.plot_curves(ar, m, "online_fraction", panels="env", statuses=self.statuses,
                                     title=f"Reward of {algorithm_name(alg)} for different prioritized replay buffers "
                                           "(α: online fraction of each batch)")
@@ -563,11 +615,20 @@ class Report:
                  f"Tables and figures count {counted}; failed runs never count. Scores are the mean of "
                  "the last five evaluations of a run; a cell marked † has fewer seeds than planned.", "",
                  "## Runs", "", _status_table(res), ""]
-        if res.problems:
-            lines += [f"{len(res.problems)} runs or files need attention:", ""]
-            lines += [f"- `{p}`" for p in res.problems[:50]]
-            if len(res.problems) > 50:
-                lines.append(f"- ... and {len(res.problems) - 50} more")
+        broken = {b.line for b in res.broken}
+        problems = [p for p in res.problems if p not in broken]
+        if problems:
+            lines += [f"{len(problems)} runs or files need attention:", ""]
+            lines += [f"- `{p}`" for p in problems[:50]]
+            if len(problems) > 50:
+                lines.append(f"- ... and {len(problems) - 50} more")
+            lines.append("")
+        if res.broken:
+            lines += ["## Unreadable run files", "",
+                      f"{len(res.broken)} run files could not be read; their runs go without them (a finished run "
+                      "without its metrics is *damaged* and counts in no table).", "",
+                      _md_line(["file", "what is wrong", "what to do"]), _md_line(["---"] * 3)]
+            lines += [_md_line([f"`{b.file}`", b.error, b.remedy]) for b in res.broken]
             lines.append("")
         if self.thesis is not None:
             lines += ["## Comparison with the thesis", "", f"> {ERRATUM_7}", "",
@@ -591,6 +652,15 @@ class Report:
         return "\n".join(lines)
 
 
+def _not_counted(runs: pd.DataFrame, statuses) -> str:
+    """" (4 unfinished, 1 failed)": the runs a figure does not count, by kind."""
+    st = runs.loc[~runs["status"].isin(list(statuses)), "status"]
+    kinds = {"failed": "failed", "damaged": "damaged"}
+    counts = st.map(lambda s: kinds.get(s, "unfinished")).value_counts()
+    parts = [f"{int(counts[k])} {k}" for k in ("unfinished", "failed", "damaged") if k in counts]
+    return f" ({', '.join(parts)})" if parts else ""
+
+
 def _status_table(res: Results) -> str:
     from .load import STATUSES
     counts = res.runs.groupby(["sweep", "status"]).size().unstack(fill_value=0)
@@ -599,6 +669,10 @@ def _status_table(res: Results) -> str:
     rows = [[f"`{s}`", str(int(counts.loc[s].sum()))] + [str(int(counts.loc[s, c])) for c in cols]
             for s in counts.index]
     return "\n".join(T._md_row(r) for r in [head, ["---"] + ["---:"] * (len(head) - 1)] + rows)
+
+
+def _md_line(cells) -> str:
+    return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
 
 
 def _frame_markdown(frame: pd.DataFrame) -> str:

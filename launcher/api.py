@@ -7,26 +7,32 @@
     run(sweep, backend="local", workers=2)           # trains what is not finished yet
     print(status_text(sweep))                        # what `sweep status` prints
     cancel(sweep)                                    # stops the local sweep or the SLURM jobs
+    print(adopt(sweep))                              # restores a lost or unreadable sweep.json
 
 Every run is identified by agents.config.run_id (its resolved config), so `run` on the same
 file again skips the finished runs, continues the interrupted ones from their checkpoints,
-leaves the failed ones (unless retry_failed) and, after an axis value was added, runs only
-the new runs.
+leaves the failed and damaged ones (unless retry_failed) and, after an axis value was
+added, runs only the new runs. retry_failed also trains the damaged runs again (a finished
+run is never overwritten; a damaged one's files go aside first, results.make_trainable).
 """
 from __future__ import annotations
 
 import os
 import signal
+import socket
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from agents import schema
+
 from . import slurm
 from .local import LocalReport, run_local
-from .results import (DEFAULT_RESULTS, check_owner, local_sweep_running, process_start, read_local, run_states,
-                      sweep_dir, write_manifest)
+from .results import (DAMAGED, DEFAULT_RESULTS, check_owner, command, local_sweep, local_sweep_running,
+                      make_trainable, process_start, read_local, read_manifest, run_states, set_aside, sweep_dir,
+                      write_manifest)
 from .sweepfile import Sweep, SweepError
 
 BACKENDS = ("local", "slurm")
@@ -67,6 +73,8 @@ class RunSummary:
     todo: list[str] = field(default_factory=list)           # the runs launched
     left_to_jobs: list[str] = field(default_factory=list)   # queued or running on SLURM already
     failed_left: int = 0                                    # failed runs not retried
+    damaged_left: int = 0                                   # damaged runs not retried
+    set_aside: list[str] = field(default_factory=list)      # what retry_failed moved aside, one line each
     local: LocalReport | None = None
     submissions: list[dict] = field(default_factory=list)   # SLURM arrays submitted
 
@@ -88,8 +96,9 @@ def run(sweep: Sweep, backend: str = "local", workers: int | None = None, result
         retry_failed: bool = False, threads: int = 1, progress: bool = True, out: TextIO | None = None,
         array_size: int | None = None) -> RunSummary:
     """Launch the runs of `sweep` that are not finished: pending and interrupted ones, or
-    with retry_failed only the failed ones. Local: returns when they are done (or the sweep
-    was stopped). SLURM: returns once the job arrays are submitted."""
+    with retry_failed only the failed and damaged ones, whose unreadable files are first
+    moved aside (results.make_trainable; one line each to `out`). Local: returns when they
+    are done (or the sweep was stopped). SLURM: returns once the job arrays are submitted."""
     if sweep.tune is not None:
         raise SweepError(f"{sweep.file}: a [tune] sweep: its trials choose the runs; run it with "
                          f"`sweep tune {sweep.file}`")
@@ -100,16 +109,22 @@ def run(sweep: Sweep, backend: str = "local", workers: int | None = None, result
         raise SweepError(f"{folder}: a local sweep of {sweep.name!r} is already running "
                          f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)")
     table = status(sweep, results)
-    wanted = ("failed",) if retry_failed else ("pending", "interrupted")
+    wanted = ("failed", "damaged") if retry_failed else ("pending", "interrupted")
     active = table["job_state"].isin(slurm.ACTIVE_STATES)
     todo_ids = list(table.loc[table["state"].isin(wanted) & ~active, "run_id"])
     summary = RunSummary(backend, len(sweep.runs), int((table["state"] == "finished").sum()),
                          left_to_jobs=list(table.loc[table["state"].isin(wanted) & active, "run_id"]),
-                         failed_left=0 if retry_failed else int((table["state"] == "failed").sum()))
+                         failed_left=0 if retry_failed else int((table["state"] == "failed").sum()),
+                         damaged_left=0 if retry_failed else int((table["state"] == "damaged").sum()))
     write_manifest(sweep, folder)
     by_id = {r.run_id: r for r in sweep.runs}
     runs = [by_id[i] for i in todo_ids]
     summary.todo = todo_ids
+    for r in runs if retry_failed else []:
+        line = make_trainable(folder, r.run_id, r.config.epochs)
+        if line:
+            summary.set_aside.append(line)
+            print(line, file=out or sys.stdout, flush=True)
     if not runs:
         return summary
     if backend == "local":
@@ -172,6 +187,77 @@ def cancel(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, wait_s: float = 
     return done
 
 
+# ----------------------------------------------------------------------------- adopt
+def adopt(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> str:
+    """Make `sweep` the owner of its results folder again after its sweep.json was lost or
+    became unreadable: every run folder in it must be one of the sweep's planned runs (by
+    name, and by the config in its config.json where that is readable; a [tune] sweep's
+    planned runs are also those its study's trials ran), else nothing is written. An
+    unreadable sweep.json is moved to _damaged/ (set_aside), then sweep.json is written for
+    the sweep file as it is now. No run is touched: `sweep run` then skips the finished ones.
+    Returns what was done, as text; SweepError where the folder is not this sweep's."""
+    from agents.config import ConfigError, make_config, run_id
+    folder = sweep_dir(sweep, results)
+    path = folder / schema.SWEEP_MANIFEST
+    if not folder.is_dir():
+        raise SweepError(f"{sweep.file}: {folder} does not exist: nothing to adopt (`{command(sweep, folder, 'run')}` "
+                         "creates it)")
+    try:
+        manifest = read_manifest(folder)
+    except SweepError:
+        manifest = False  # unreadable
+    if manifest:
+        check_owner(sweep, folder)  # another sweep file's folder: refused
+        return f"{path}: already belongs to {sweep.file}; nothing to do"
+    planned = {r.run_id: r.config.to_dict() for r in sweep.runs}
+    trial_runs = set()
+    if sweep.tune is not None:
+        from .tune.study import trial_run_ids
+        trial_runs = trial_run_ids(sweep, folder) - set(planned)
+    foreign, kept, unplanned = [], [], []
+    for p in sorted(folder.iterdir()):
+        if p.name.startswith((".", "_")) or not p.is_dir():  # _damaged/, .submitit/, files: not runs
+            continue
+        if not (schema.is_run_dir(p) or p.name in planned or p.name in trial_runs):
+            continue  # not a run folder: left alone
+        cfg = None
+        try:
+            meta = schema.read_json(p / schema.CONFIG)
+            cfg = make_config(meta["config"])
+        except (schema.RunFileError, ConfigError, KeyError, TypeError):
+            pass  # unreadable: the name decides (`sweep status` then shows the run damaged)
+        if cfg is not None and run_id(cfg) != p.name:
+            foreign.append(f"{p.name} (its config.json is of run {run_id(cfg)})")
+        elif p.name in planned:
+            kept.append(p.name)
+        elif p.name in trial_runs and cfg is not None:
+            planned[p.name] = cfg.to_dict()
+            kept.append(p.name)
+        elif p.name in trial_runs:
+            unplanned.append(p.name)
+        else:
+            foreign.append(p.name)
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        raise SweepError(f"{sweep.file}: {folder} holds {len(foreign)} run folder(s) that are not runs of this sweep "
+                         f"file ({shown}): it is not (only) this sweep's folder; move them out, or use another "
+                         "--results or another name; nothing was written")
+    lines = []
+    if manifest is False:
+        lines.append(f"{path}: unreadable, moved to {set_aside(folder, schema.SWEEP_MANIFEST)}")
+    runs = [{"run_id": i, "config": c} for i, c in planned.items()] if sweep.tune is not None else None
+    write_manifest(sweep, folder, runs)
+    todo = len(planned) - len(kept)
+    lines.append(f"{path}: rewritten for {sweep.file}: {len(kept)} run folders are its runs and are kept"
+                 + (f" ({todo} of its {len(planned)} planned runs have no folder yet)" if todo else ""))
+    if unplanned:
+        lines.append(f"{len(unplanned)} run folder(s) of its trials have no readable {schema.CONFIG} and stay out of "
+                     f"the plan: {', '.join(unplanned)}")
+    lines.append(f"`{command(sweep, folder, 'status')}` shows them; `{command(sweep, folder, 'run')}` trains "
+                 "what is not finished")
+    return "\n".join(lines)
+
+
 # ----------------------------------------------------------------------------- text
 def _counts(table) -> str:
     n = table["state"].value_counts()
@@ -181,7 +267,37 @@ def _counts(table) -> str:
              f"{pending} pending" + (f" ({interrupted} interrupted: continue from their checkpoints)"
                                      if interrupted else ""),
              f"{int(n.get('failed', 0))} failed"]
+    if n.get("damaged", 0):
+        parts.append(f"{int(n['damaged'])} damaged")
     return f"{len(table)} runs: " + ", ".join(parts)
+
+
+def _local_line(sweep: Sweep, folder: Path) -> str | None:
+    """The local sweep's line of `sweep status` (results.local_sweep): running, orphaned
+    workers, or dead; nothing for a sweep that ended or none."""
+    state, info = local_sweep(folder)
+    where = f"pid {info.get('pid')} on {info.get('host')}"
+    if state == "running":
+        return f"local: running ({where}, {len(info.get('workers', []))} workers)"
+    if state == "orphaned":
+        return (f"local: the sweep process ({where}) is dead; its workers still hold the lock, finishing their "
+                f"runs (`{command(sweep, folder, 'cancel')}` stops them)")
+    if state == "dead":
+        pid = info.get("pid")
+        reused = isinstance(pid, int) and process_start(pid) is not None and info.get("host") == socket.gethostname()
+        return (f"local: dead ({where}{', a pid now of another process' if reused else ''}, since "
+                f"{info.get('updated', '?')}): it stopped without finishing (killed, or the machine went down); "
+                f"`{command(sweep, folder, 'run')}` continues its runs")
+    return None
+
+
+def _unreadable_note(row) -> str:
+    """What --retry-failed does with a failed run whose files cannot be read (row["repair"])."""
+    if row["repair"] == "continue":
+        return f"; --retry-failed moves the unreadable {schema.STATUS} aside and continues it from its checkpoint"
+    if row["repair"] == "restart":
+        return "; --retry-failed moves its folder aside and trains it again from the start"
+    return ""
 
 
 def _table(table, columns: list[str], show_all: bool) -> str:
@@ -220,7 +336,9 @@ def plan_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: boo
     lines = [f"sweep {sweep.name} ({sweep.file}): {len(table)} runs, "
              f"{int((table['state'] == 'finished').sum())} already finished, {todo} to run"
              + (f", {int((table['state'] == 'failed').sum())} failed (--retry-failed reruns them)"
-                if (table["state"] == "failed").any() else ""),
+                if (table["state"] == "failed").any() else "")
+             + (f", {int((table['state'] == 'damaged').sum())} damaged (--retry-failed retrains them, "
+                f"keeping their files aside in {DAMAGED}/)" if (table["state"] == "damaged").any() else ""),
              f"results: {folder}"]
     if sweep.description:
         lines.insert(1, sweep.description)
@@ -246,10 +364,9 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     table = status(sweep, results)
     sweep = _planned(sweep, results)
     lines = [f"sweep {sweep.name} ({sweep.file}): {_counts(table)}", f"results: {folder}"]
-    if local_sweep_running(folder):
-        info = read_local(folder)
-        lines.append(f"local: running (pid {info.get('pid')} on {info.get('host')}, "
-                     f"{len(info.get('workers', []))} workers)")
+    local = _local_line(sweep, folder)
+    if local:
+        lines.append(local)
     has_jobs = table["job_id"].notna().any()
     if has_jobs and sweep.tune is None:  # a tune sweep's jobs are workers: its trials' text shows them
         states = table["job_state"].fillna("none").value_counts()
@@ -260,16 +377,22 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     columns += ["job_id", "job_state"] if has_jobs else []
     columns += ["note"]
     lines += ["", _table(table, columns, show_all)]
+    retry = command(sweep, folder, "run", "--retry-failed")
     failed = table[table["state"] == "failed"]
     if len(failed):
         rerun = ("a trial whose run failed is a result: these params fail" if sweep.tune is not None
-                 else "`sweep run --retry-failed` reruns them")
+                 else f"`{retry}` reruns them")
         lines += ["", f"failed runs ({len(failed)}; {rerun}):"]
         for _, row in failed.iterrows():
             where = f"traceback: {row['traceback']}" if row["traceback"] else "no traceback"
             if isinstance(row["job_id"], str):
                 where += f"; job {row['job_id']} log: {slurm.job_log(folder, row['job_id'])}"
-            lines.append(f"  {row['run_id']}: {row['reason']} ({where})")
+            lines.append(f"  {row['run_id']}: {row['reason']} ({where}{_unreadable_note(row)})")
+    damaged = table[table["state"] == "damaged"]
+    if len(damaged):
+        lines += ["", f"damaged runs ({len(damaged)}: finished or interrupted, but a file is unreadable; "
+                      f"`{retry}` moves each one's folder to {folder / DAMAGED}/ and trains it again from the start):"]
+        lines += [f"  {row['run_id']}: {row['reason']}" for _, row in damaged.iterrows()]
     if sweep.tune is not None:
         from .tune.api import trials_text
         lines += ["", trials_text(sweep, results, show_all)]

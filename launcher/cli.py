@@ -15,8 +15,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "reproduction": ("analysis.reproduction", "rebuild REPRODUCTION.md (claims C1 to C5) from the committed study"),
     "plan": ("launcher.commands.plan", "show the runs a sweep file expands to; launches nothing"),
     "run": ("launcher.commands.run", "run a sweep file's runs that are not finished, locally or on SLURM"),
-    "status": ("launcher.commands.status", "finished / running / pending / failed runs of a sweep, and its jobs"),
+    "status": ("launcher.commands.status", "finished / running / pending / failed / damaged runs of a sweep, and its jobs"),
     "cancel": ("launcher.commands.cancel", "stop a sweep's local workers or SLURM jobs, keeping their checkpoints"),
+    "adopt": ("launcher.commands.adopt", "restore a sweep folder's lost or unreadable sweep.json, keeping its runs"),
     "tune": ("launcher.commands.tune", "search a sweep file's [tune] space with Optuna (TPE, grid, CMA-ES), locally or on SLURM"),
 }
 

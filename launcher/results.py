@@ -8,10 +8,17 @@
     .local.lock       held (flock) by every process of a running local sweep
     slurm_jobs.json   every SLURM submission: array job id, each run's job id, cancelled
     .submitit/        submitit's job pickles and logs
+    _damaged/         what `sweep run --retry-failed` and `sweep adopt` moved out of the way
+                      (set_aside): <run_id>-<UTC time>/ (a damaged run's folder, or the
+                      unreadable files of one) and sweep.json-<UTC time> (an unreadable
+                      plan); nothing is deleted, and analysis.load and the ownership check
+                      skip it (a leading underscore)
 
 A folder belongs to one sweep file: a different file with the same name is refused; the
 same file edited (an axis value added), or a copy of a version already used (the folder
-copied to another machine), is not. Nothing here imports torch.
+copied to another machine), is not. A sweep.json that was lost or became unreadable is
+restored by `sweep adopt FILE` (launcher.api.adopt), which checks that every run folder is
+one of FILE's planned runs. Nothing here imports torch.
 """
 from __future__ import annotations
 
@@ -20,7 +27,7 @@ import fcntl
 import os
 import socket
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 from agents import schema
 
@@ -31,11 +38,16 @@ LOCAL = "local.json"
 LOCK = ".local.lock"
 SLURM_JOBS = "slurm_jobs.json"
 SUBMITIT = ".submitit"
+DAMAGED = "_damaged"
 
 # What `sweep status` calls a run: status.json's status, or pending (nothing written yet,
 # or a stale "running" without a checkpoint); a stale "running" with a checkpoint is
-# interrupted (it continues from the checkpoint).
-STATES = ("finished", "running", "interrupted", "pending", "failed")
+# interrupted (it continues from the checkpoint). Damaged: status.json says finished or
+# interrupted, but a run file is unreadable (schema.check_run_files), so the run can be
+# neither used nor continued; `sweep run --retry-failed` sets its folder aside (_damaged/)
+# and trains it again from the start. A status.json that cannot be read makes a run failed,
+# with the reason.
+STATES = ("finished", "running", "interrupted", "pending", "failed", "damaged")
 
 
 def sweep_dir(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> Path:
@@ -47,6 +59,13 @@ def sweep_dir(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> Path:
 
 def now() -> str:
     return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def command(sweep: Sweep, folder: Path, verb: str, *flags: str) -> str:
+    """The command line `sweep VERB FILE [--results DIR] [FLAGS]` for this sweep's folder,
+    for the messages that say what to do."""
+    where = "" if folder.parent == DEFAULT_RESULTS else f" --results {folder.parent}"
+    return " ".join([f"sweep {verb} {sweep.file}{where}", *flags])
 
 
 # ----------------------------------------------------------------------------- ownership
@@ -61,24 +80,36 @@ def _file_key(path: Path) -> str:
 
 
 def read_manifest(folder: Path) -> dict | None:
+    """sweep.json, or None where there is none; SweepError naming the file where it cannot
+    be read or is not a plan (an object with a name)."""
     path = folder / schema.SWEEP_MANIFEST
     if not path.exists():
         return None
     try:
-        return schema.read_json(path)
+        manifest = schema.read_json(path)
     except schema.RunFileError as e:
         raise SweepError(str(e)) from None
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("name"), str):
+        raise SweepError(f"{path}: not a sweep manifest (needs an object with name, file and runs)")
+    return manifest
 
 
 def check_owner(sweep: Sweep, folder: Path) -> None:
-    """Refuse a results folder that belongs to another sweep file (the same name in two files)."""
+    """Refuse a results folder that belongs to another sweep file (the same name in two
+    files), and one whose sweep.json is unreadable or lost (`sweep adopt` restores it)."""
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"{sweep.file}: the results folder {folder} is not a directory")
-    manifest = read_manifest(folder)
+    adopt = (f"`{command(sweep, folder, 'adopt')}` checks that its runs are this sweep's and rewrites it, "
+             "keeping the finished runs")
+    try:
+        manifest = read_manifest(folder)
+    except SweepError as e:
+        raise SweepError(f"{e}; if {folder} holds this sweep's runs, {adopt}") from None
     if manifest is None:
         if folder.is_dir() and any(not p.name.startswith(".") for p in folder.iterdir()):
             raise SweepError(f"{sweep.file}: {folder} already holds files but no {schema.SWEEP_MANIFEST}: "
-                             "it is not this sweep's results folder; use another --results or another name")
+                             "it is not this sweep's results folder (use another --results or another name), "
+                             f"or its {schema.SWEEP_MANIFEST} was lost: then {adopt}")
         return
     known = {manifest.get("sha256")} | {h.get("sha256") for h in manifest.get("history", []) if isinstance(h, dict)}
     same_file = _file_key(sweep.file) == manifest.get("file") or str(sweep.file.resolve()) == manifest.get("path")
@@ -139,6 +170,7 @@ class LocalLock:
 
 
 def local_sweep_running(folder: Path) -> bool:
+    """Whether a process of a local sweep holds the folder's lock (LocalLock)."""
     if not (folder / LOCK).exists():
         return False
     probe = LocalLock(folder)
@@ -160,6 +192,30 @@ def write_local(folder: Path, info: dict[str, Any]) -> None:
     schema.write_json(folder / LOCAL, {"host": socket.gethostname(), **info, "updated": now()})
 
 
+def local_sweep(folder: Path) -> tuple[str | None, dict]:
+    """The local sweep that local.json records, and what became of it:
+
+    running    a process holds the lock and the recorded parent is alive
+    orphaned   workers still hold the lock (finishing their runs), but the parent is gone
+    dead       no process holds the lock, yet local.json records no end: the sweep was
+               killed (SIGKILL, out of memory) or its machine went down; its pid is gone,
+               or belongs to another process now (the start time differs)
+    ended      the last local sweep ended (local.json records when)
+    None       no local sweep was recorded here
+
+    and local.json's content. A parent on another host cannot be checked from here: the
+    lock alone tells (running or dead)."""
+    info = read_local(folder)
+    if local_sweep_running(folder):
+        pid, here = info.get("pid"), info.get("host") == socket.gethostname()
+        if here and isinstance(pid, int) and process_start(pid) != info.get("pid_start"):
+            return "orphaned", info
+        return "running", info
+    if not info:
+        return None, info
+    return ("ended" if info.get("ended") else "dead"), info
+
+
 def process_start(pid: int) -> str | None:
     """A process's start time (Linux /proc), to tell a recorded pid from a reused one."""
     try:
@@ -174,21 +230,94 @@ def process_start(pid: int) -> str | None:
 
 # ----------------------------------------------------------------------------- run states
 def read_status(run_dir: Path) -> dict:
+    """status.json ({} where there is none). One that cannot be read, or is no object, reads
+    as {"status": "failed", "reason": what is wrong (naming the file), "unreadable": True}."""
     path = run_dir / schema.STATUS
     if not path.exists():
         return {}
     try:
         status = schema.read_json(path)
-        return status if isinstance(status, dict) else {"status": "failed", "reason": f"{path}: not an object"}
+        if isinstance(status, dict):
+            return status
+        reason = f"{path}: not an object"
     except schema.RunFileError as e:
-        return {"status": "failed", "reason": str(e)}
+        reason = str(e)
+    return {"status": "failed", "reason": reason, "unreadable": True}
+
+
+def set_aside(folder: Path, name: str, files: Iterable[str] | None = None) -> Path:
+    """Move damaged files out of the way, never deleting them: the run directory
+    folder/<name> whole (files None), or only `files` of it, into
+    folder/_damaged/<name>-<UTC time>/; a file of the sweep folder itself (sweep.json) to
+    folder/_damaged/<name>-<UTC time>. Returns where they went."""
+    stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    dest = folder / DAMAGED / f"{name}-{stamp}"
+    n = 1
+    while dest.exists():
+        n += 1
+        dest = folder / DAMAGED / f"{name}-{stamp}-{n}"
+    if files is None:
+        schema.move(folder / name, dest)
+    else:
+        for f in files:
+            if (folder / name / f).exists():
+                schema.move(folder / name / f, dest / f)
+    return dest
+
+
+def damage_of(run_dir: Path, state: str, epochs: int) -> list[str]:
+    """The unreadable files of a run (schema.check_run_files) in a state whose files count:
+    a finished run must hold config.json and all its epochs' metrics; a failed or
+    interrupted one, what it holds, must be readable (a continuation reads it)."""
+    if state == "finished":
+        return schema.check_run_files(run_dir, epochs)
+    if state in ("failed", "interrupted") and run_dir.is_dir():
+        return schema.check_run_files(run_dir)
+    return []
+
+
+def retry_plan(run_dir: Path, status_unreadable: bool, broken: list[str]) -> str | None:
+    """What `sweep run --retry-failed` does with a run's unreadable files: "restart" (the
+    folder goes aside whole and the run starts over), "continue" (only status.json goes
+    aside; the run continues from its checkpoint), None (nothing is unreadable)."""
+    if not broken and not status_unreadable:
+        return None
+    return "continue" if not broken and (run_dir / schema.CHECKPOINT).exists() else "restart"
+
+
+def make_trainable(folder: Path, run_id: str, epochs: int) -> str | None:
+    """Before `sweep run --retry-failed` trains a run again: move what is unreadable aside
+    (set_aside), so that training can start. A run with an unreadable data file (config.json,
+    metrics.parquet, histograms.parquet; also a finished one: a finished run is never
+    overwritten, but a damaged one is trained again from the start) goes aside whole. A run
+    whose only damage is an unreadable status.json keeps the rest and continues from its
+    checkpoint (without a checkpoint it would start over: it goes aside whole). Returns one
+    line saying what went where, or None where nothing is unreadable."""
+    run_dir = folder / run_id
+    st = read_status(run_dir)
+    unreadable = bool(st.get("unreadable"))
+    state = "failed" if unreadable else st.get("status")
+    broken = damage_of(run_dir, state, epochs)
+    plan = retry_plan(run_dir, unreadable, broken)
+    if plan is None:
+        return None
+    if plan == "restart":
+        dest = set_aside(folder, run_id)
+        if state == "finished":
+            return (f"{run_id}: damaged, moved to {dest}: a finished run is never overwritten, but "
+                    "--retry-failed trains a damaged one again from the start")
+        return f"{run_id}: unreadable files, moved to {dest}; it starts over"
+    dest = set_aside(folder, run_id, [schema.STATUS])
+    return f"{run_id}: unreadable {schema.STATUS} moved to {dest}; it continues from its checkpoint"
 
 
 def run_states(sweep: Sweep, folder: Path, jobs: dict[str, tuple[str, str]] | None = None):
     """One row per planned run: run_id, the varying fields, state (STATES), epoch, epochs,
-    score, reason, traceback, note, job_id, job_state, run_dir. `jobs` maps run ids to their
-    latest SLURM (job id, state); a run marked running whose process is gone (no local sweep
-    holds the lock, its job is not active) is stale: interrupted or pending."""
+    score, reason, traceback, note, job_id, job_state, run_dir, repair (retry_plan). `jobs`
+    maps run ids to their latest SLURM (job id, state); a run marked running whose process
+    is gone (no local sweep holds the lock, its job is not active) is stale: interrupted or
+    pending. A finished or interrupted run with an unreadable file is damaged, its reason
+    the files (damage_of); a failed one's reason is its own, then the unreadable files."""
     import pandas as pd
 
     from .slurm import ACTIVE_STATES
@@ -204,8 +333,16 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, tuple[str, str]] | No
         if state == "running" and not local_alive and job_state != "RUNNING":
             state = "interrupted" if (run_dir / schema.CHECKPOINT).exists() else "pending"
             note = "" if job_active else "stale: its process is gone"
-        elif state not in STATES:
+        elif state not in (*schema.STATUSES, "pending"):
+            st = {**st, "reason": f"{run_dir / schema.STATUS}: status {state!r} is not one of {schema.STATUSES}"}
             state, note = "failed", f"unknown status {state!r}"
+        broken = damage_of(run_dir, state, run.config.epochs) if not job_active else []
+        reason = st.get("reason") if state == "failed" else None
+        repair = retry_plan(run_dir, bool(st.get("unreadable")), broken)
+        if broken and state in ("finished", "interrupted"):
+            state, reason, note = "damaged", "; ".join(broken), "files unreadable: --retry-failed trains it again"
+        elif broken:
+            reason = "; ".join([reason or "failed", *broken])
         if state in ("pending", "interrupted") and job_active:
             note = f"{'requeued' if state == 'interrupted' else 'queued'} ({job_state})"
         elif state == "interrupted":
@@ -216,12 +353,11 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, tuple[str, str]] | No
         row = {"run_id": run.run_id}
         row.update({k: _show(getattr(run.config, k)) for k in sweep.varying})
         row.update(state=state, epoch=epoch, epochs=run.config.epochs, score=st.get("score"),
-                   reason=st.get("reason") if state == "failed" else None,
-                   traceback=st.get("traceback") if state == "failed" else None,
-                   note=note, job_id=job_id, job_state=job_state, run_dir=str(run_dir))
+                   reason=reason, traceback=st.get("traceback") if state == "failed" else None,
+                   note=note, job_id=job_id, job_state=job_state, run_dir=str(run_dir), repair=repair)
         rows.append(row)
     columns = ["run_id", *sweep.varying, "state", "epoch", "epochs", "score", "reason", "traceback", "note",
-               "job_id", "job_state", "run_dir"]
+               "job_id", "job_state", "run_dir", "repair"]
     return pd.DataFrame(rows, columns=columns)
 
 

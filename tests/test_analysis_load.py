@@ -146,8 +146,10 @@ def test_corrupt_parquet_names_the_file(tmp_path):
     bad.write_bytes(b"PAR1 this is not parquet")
     with pytest.raises(RunFileError, match=f"{bad}: corrupt Parquet file"):
         analysis.load(sweep)
-    res = analysis.load(sweep, strict=False)  # lenient: the run stays, without metrics
+    res = analysis.load(sweep, strict=False)  # lenient: the run stays, without metrics, and is damaged
     assert any(str(bad) in p and "left out" in p for p in res.problems)
+    assert [(b.run, b.file) for b in res.broken] == [(f"s/{bad.parent.name}", bad)]
+    assert res.runs.set_index("run_id").loc[bad.parent.name, "status"] == "damaged"
     key = res.runs.set_index("run_id").loc[bad.parent.name, "run"]
     assert key not in set(res.metrics["run"]) and res.metrics["run"].nunique() == 2
     # its score falls back on the one status.json recorded

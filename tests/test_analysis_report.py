@@ -117,11 +117,17 @@ def test_report_without_histograms_or_metrics_says_why(tmp_path, capsys):
     assert rc == 0
     assert "nohist: action histograms of OAC / Cartpole: no action histograms (histograms.parquet) yet" in stdout
     assert (sweep / "report" / "index.md").exists()
-    for d in sweep.iterdir():
+    cfgs = ad.grid("oac", ["cartpole"], [0, 1], [0.1, 1.0], [0])
+    started = ad.make_sweep(tmp_path, "started", cfgs, overrides={ad.run_id(c): dict(status="running", epochs_done=0)
+                                                                  for c in cfgs})
+    rc, stdout, _ = run_report([str(started), "--no-progress", "--include-unfinished"], capsys)
+    assert rc == 0 and "no per-epoch metrics (metrics.parquet) yet" in stdout
+    for d in sweep.iterdir():  # finished runs that lost their metrics: damaged, and nothing is left to report
         if d.is_dir() and d.name != "report":
             (d / "metrics.parquet").unlink()
-    rc, stdout, _ = run_report([str(sweep), "--no-progress"], capsys)
-    assert "no per-epoch metrics (metrics.parquet) yet" in stdout
+    rc, _, err = run_report([str(sweep), "--no-progress"], capsys)
+    assert rc == 1 and "no run of it could be read: 4 run files are unreadable" in err
+    assert "metrics.parquet: missing; left out; `sweep run sweeps/nohist.toml --results" in err
 
 
 def test_report_beside_the_thesis(root, capsys):
@@ -182,10 +188,56 @@ def test_report_errors_name_the_file(tmp_path, capsys):
     sweep = ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0, 1], [1.0], [0]))
     bad = sorted(d for d in sweep.iterdir() if d.is_dir())[0] / "metrics.parquet"
     bad.write_bytes(b"garbage")
-    rc, _, err = run_report([str(sweep)], capsys)
+    rc, _, err = run_report([str(sweep), "--strict"], capsys)
     assert rc == 1 and f"{bad}: corrupt Parquet file" in err
-    rc, stdout, _ = run_report([str(sweep), "--lenient", "--no-progress"], capsys)
-    assert rc == 0 and str(bad) in stdout
+    assert f"`sweep run sweeps/s.toml --results {tmp_path} --retry-failed` retrains it" in err
+    assert len(err.strip().splitlines()) == 1
+    for flags in ([], ["--lenient"]):  # --lenient: the default now
+        rc, stdout, err = run_report([str(sweep), "--no-progress", *flags], capsys)
+        assert rc == 0 and str(bad) in stdout and str(bad) in err
+
+
+def test_a_corrupt_run_file_is_listed_and_every_readable_run_reported(tmp_path, capsys):
+    sweep = ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0, 8], [0.1, 10.0], [0]))
+    dirs = sorted(d for d in sweep.iterdir() if d.is_dir())
+    bad = dirs[0] / "metrics.parquet"
+    bad.write_bytes(b"PAR1 not parquet")
+    hist = dirs[1] / "histograms.parquet"
+    hist.write_bytes(b"")
+    rc, stdout, err = run_report([str(sweep), "--no-progress"], capsys)
+    assert rc == 0
+    todo = f"`sweep run sweeps/s.toml --results {tmp_path} --retry-failed` retrains it, keeping the damaged files aside"
+    for f in (bad, hist):
+        assert f"{f}: " in err and f"{f}: " in stdout
+    assert err.startswith("sweep report: warning: 2 run files are unreadable and left out") and todo in err
+    index = (sweep / "report" / "index.md").read_text()
+    assert "## Unreadable run files" in index and f"| `{bad}` | corrupt Parquet file" in index and todo in index
+    assert "| `s` | 4 | 3 | 1 |" in index   # 3 finished, 1 damaged: the tables count the 3
+    grid = (sweep / "report" / "tables" / "s-grid-oac-cartpole.md").read_text()
+    assert "†" in grid
+    res = analysis.load(sweep, strict=False)
+    assert res.runs.set_index("run_id").loc[dirs[0].name, "status"] == "damaged"
+    # nothing readable at all: an error
+    for d in dirs[1:]:
+        (d / "metrics.parquet").write_bytes(b"")
+    rc, _, err = run_report([str(sweep), "--no-progress"], capsys)
+    assert rc == 1 and "no run of" in err and "could be read" in err
+
+
+def test_a_figure_with_nothing_to_plot_says_so_in_plain_words(tmp_path, capsys):
+    cfgs = ad.grid("oac", ["cartpole"], [0, 8], [0.1, 10], [0])
+    busy = {ad.run_id(c): dict(status="running", epochs_done=12) for c in cfgs}
+    sweep = ad.make_sweep(tmp_path, "busy", cfgs, overrides=busy)
+    bench = [ad.make_config(a, "cartpole", s, 1.0, 1.0) for a in ("sac", "oac") for s in (0, 1)]
+    bsweep = ad.make_sweep(tmp_path, "bench", bench, overrides={ad.run_id(c): dict(status="interrupted", epochs_done=3)
+                                                                for c in bench})
+    for target, what in ((sweep, "busy: reward curves of OAC / Cartpole for each δ"),
+                         (bsweep, "bench: performance benchmark / Cartpole")):
+        rc, stdout, _ = run_report([str(target), "--no-progress"], capsys)
+        assert rc == 0 and "Number of columns" not in stdout and "plot_" not in stdout, stdout
+        assert f"{what}: nothing to plot: no finished run yet (4 unfinished)" in stdout, stdout
+    rc, stdout, _ = run_report([str(bsweep), "--no-progress", "--include-unfinished"], capsys)
+    assert rc == 0 and "bench: performance benchmark / Cartpole: nothing to plot: no evaluation yet" in stdout
 
 
 def test_sweep_cli_runs_report(root, capsys):

@@ -3,6 +3,7 @@ shipped sweeps, plan / status output, and the local backend on tiny runs (finish
 results, rerun skips, failures and --retry-failed, a new axis value, cancel and Ctrl-C
 with continuation from the checkpoints)."""
 import csv
+import io
 import math
 import os
 import shutil
@@ -19,7 +20,7 @@ from agents import schema
 from agents.config import preset, run_id
 from launcher import SweepError, cancel, load_sweep, plan, plan_text, run, status, status_text
 from launcher.cli import main as sweep
-from launcher.results import local_sweep_running
+from launcher.results import DAMAGED, local_sweep_running
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "sweeps").rglob("*.toml"))
@@ -418,6 +419,141 @@ def test_a_results_folder_of_another_sweep_file_is_refused(done, tmp_path, capsy
         assert "belongs to another sweep file" in capsys.readouterr().err
     assert sorted(p.name for p in (results / "local").iterdir()) == before
     assert (results / "local" / schema.SWEEP_MANIFEST).read_text() == manifest
+
+
+# ----------------------------------------------------------------------------- damaged and lost files
+def copy_of(done, tmp_path):
+    s, results, _, _ = done
+    shutil.copytree(results, tmp_path / "results")
+    return s, tmp_path / "results"
+
+
+def test_a_finished_run_with_a_corrupt_metrics_file_is_damaged_and_retry_failed_retrains_it(done, tmp_path, capsys):
+    s, results = copy_of(done, tmp_path)
+    ok, hurt = [r.run_id for r in s.runs if r.config.env == "cartpole"]
+    bad = results / "local" / hurt / schema.METRICS
+    bad.write_bytes(b"PAR1 not parquet")
+    kept = {p: p.stat().st_mtime_ns for p in (results / "local" / ok).iterdir()}
+    table = status(s, results).set_index("run_id")
+    assert (table.loc[ok, "state"], table.loc[hurt, "state"]) == ("finished", "damaged")
+    assert table.loc[hurt, "reason"].startswith(f"{bad}: corrupt Parquet file")
+    again = f"sweep run {s.file} --results {results} --retry-failed"
+    text = status_text(s, results)
+    assert "3 runs: 1 finished, 0 running, 0 pending, 1 failed, 1 damaged" in text
+    assert f"{hurt}: {bad}: corrupt Parquet file" in text and again in text
+    assert "1 damaged (--retry-failed retrains them" in plan_text(s, results)
+    assert sweep(["run", str(s.file), "--results", str(results), "--no-progress"]) == 1  # left alone, and said so
+    out = capsys.readouterr().out
+    assert "1 damaged runs left alone" in out and f"`sweep run {s.file} --results {results} --retry-failed`" in out
+    assert bad.read_bytes() == b"PAR1 not parquet"
+    buf = io.StringIO()
+    summary = run(s, "local", workers=1, results=results, retry_failed=True, progress=False, out=buf)
+    assert sorted(summary.todo) == sorted([hurt, failed_id(s)]) and summary.local.finished == [hurt]
+    (aside,) = (results / "local" / DAMAGED).iterdir()
+    assert aside.name.startswith(f"{hurt}-") and (aside / schema.METRICS).read_bytes() == b"PAR1 not parquet"
+    assert (aside / schema.CONFIG).is_file() and (aside / schema.STATUS).is_file()
+    said = buf.getvalue()
+    assert f"{hurt}: damaged, moved to {aside}" in said and "a finished run is never overwritten" in said
+    assert status(s, results).set_index("run_id").loc[hurt, "state"] == "finished"
+    assert list(metrics(results / "local" / hurt)["epoch"]) == list(range(1, 7))
+    assert kept == {p: p.stat().st_mtime_ns for p in kept}
+    import analysis
+    assert sorted(analysis.load(results / "local").runs["run_id"]) == sorted(r.run_id for r in s.runs)
+
+
+def test_a_garbage_status_json_says_what_to_do_and_retry_failed_keeps_its_progress(done, tmp_path):
+    s, results = copy_of(done, tmp_path)
+    rid = s.runs[0].run_id
+    run_dir = results / "local" / rid
+    before = metrics(run_dir)
+    (run_dir / schema.STATUS).write_bytes(b"\x00{garbage")
+    row = status(s, results).set_index("run_id").loc[rid]
+    assert row["state"] == "failed" and row["reason"].startswith(f"{run_dir / schema.STATUS}: corrupt JSON")
+    text = status_text(s, results)
+    assert f"sweep run {s.file} --results {results} --retry-failed" in text
+    assert f"{rid}: {run_dir / schema.STATUS}: corrupt JSON" in text and "continues it from its checkpoint" in text
+    from agents.train import RunDirError, train
+    with pytest.raises(RunDirError, match=r"status.json: corrupt JSON .*--retry-failed"):  # what `sweep train` says
+        train(s.runs[0].config, run_dir, progress=False)
+    buf = io.StringIO()
+    summary = run(s, "local", workers=1, results=results, retry_failed=True, progress=False, out=buf)
+    assert rid in summary.todo and summary.local.finished == [rid]
+    assert schema.read_json(run_dir / schema.STATUS)["status"] == "finished"
+    pd.testing.assert_frame_equal(metrics(run_dir), before)  # continued from its checkpoint: nothing trained again
+    (aside,) = (results / "local" / DAMAGED).glob(f"{rid}-*/{schema.STATUS}")
+    assert aside.read_bytes() == b"\x00{garbage" and f"{rid}: unreadable {schema.STATUS} moved to {aside.parent}" in buf.getvalue()
+
+
+def test_a_lost_or_corrupt_sweep_json_is_restored_by_sweep_adopt_keeping_the_finished_runs(done, tmp_path, capsys):
+    s, results = copy_of(done, tmp_path)
+    folder = results / "local"
+    args = [str(s.file), "--results", str(results)]
+    runs_before = {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file() and p.parent != folder}
+    for damage in ("corrupt", "deleted"):
+        if damage == "corrupt":
+            (folder / schema.SWEEP_MANIFEST).write_text('{"name": "loc')
+        else:
+            (folder / schema.SWEEP_MANIFEST).unlink()
+        for command in ("status", "run"):
+            assert sweep([command, *args]) == 2
+            err = capsys.readouterr().err
+            assert len(err.strip().splitlines()) == 1 and f"`sweep adopt {s.file} --results {results}`" in err, err
+            assert (f"{folder / schema.SWEEP_MANIFEST}: corrupt JSON" if damage == "corrupt"
+                    else f"no {schema.SWEEP_MANIFEST}") in err
+        assert sweep(["adopt", *args]) == 0
+        out = capsys.readouterr().out
+        assert f"{folder / schema.SWEEP_MANIFEST}: rewritten for {s.file}" in out and "3 run folders" in out
+        assert list(status(s, results)["state"]) == ["finished", "finished", "failed"]
+        assert run(s, results=results, progress=False).todo == []
+    (aside,) = (folder / DAMAGED).glob(f"{schema.SWEEP_MANIFEST}-*")
+    assert aside.read_text() == '{"name": "loc'
+    assert runs_before == {p: p.stat().st_mtime_ns for p in runs_before}   # no run trained again
+    assert sweep(["adopt", *args]) == 0 and "already belongs to" in capsys.readouterr().out
+    # a folder holding runs that are not this sweep's is refused, and nothing is written
+    (folder / schema.SWEEP_MANIFEST).unlink()
+    other = folder / "sac_cartpole_elsewhere"
+    other.mkdir()
+    schema.write_json(other / schema.CONFIG, {"config": {}, "run_id": other.name})
+    assert sweep(["adopt", *args]) == 2
+    err = capsys.readouterr().err
+    assert "sac_cartpole_elsewhere" in err and "not runs of" in err and len(err.strip().splitlines()) == 1
+    assert not (folder / schema.SWEEP_MANIFEST).exists()
+    # nor is a folder of another sweep file
+    shutil.rmtree(other)
+    assert sweep(["adopt", *args]) == 0
+    capsys.readouterr()
+    foreign = sweep_file(tmp_path / "other.toml", "local", "[grid]\ndelta = [3]")
+    assert sweep(["adopt", str(foreign), "--results", str(results)]) == 2
+    assert "belongs to another sweep file" in capsys.readouterr().err
+
+
+def unused_pid() -> int:
+    pid = int(Path("/proc/sys/kernel/pid_max").read_text()) - 1
+    while Path(f"/proc/{pid}").exists():
+        pid -= 1
+    return pid
+
+
+def test_status_shows_a_dead_local_sweep_process_as_dead(tmp_path):
+    from launcher.results import LOCK, write_local, write_manifest
+    s = load_sweep(sweep_file(tmp_path / "z.toml", "z", "[grid]\nseeds = 2"))
+    folder = tmp_path / "results" / "z"
+    folder.mkdir(parents=True)
+    write_manifest(s, folder)
+    (folder / LOCK).touch()  # left behind; nobody holds it
+    gone = unused_pid()
+    write_local(folder, {"pid": gone, "pid_start": "4242", "sweep": "z", "workers": [{"pid": gone, "start": "4242"}],
+                         "runs": 2})
+    line = next(x for x in status_text(s, tmp_path / "results").splitlines() if x.startswith("local:"))
+    assert line.startswith(f"local: dead (pid {gone} on ") and "running" not in line
+    assert f"`sweep run {s.file} --results {tmp_path / 'results'}` continues" in line
+    from launcher.results import process_start
+    write_local(folder, {"pid": os.getpid(), "pid_start": "1", "sweep": "z", "workers": [], "runs": 2})  # pid reused
+    assert process_start(os.getpid()) != "1"
+    line = next(x for x in status_text(s, tmp_path / "results").splitlines() if x.startswith("local:"))
+    assert line.startswith(f"local: dead (pid {os.getpid()} on ")
+    write_local(folder, {"pid": gone, "pid_start": "4242", "sweep": "z", "workers": [], "runs": 2, "ended": "then"})
+    assert not any(x.startswith("local:") for x in status_text(s, tmp_path / "results").splitlines())
 
 
 def start_sweep(path: Path, results: Path) -> subprocess.Popen:

@@ -248,6 +248,25 @@ def test_tuning_again_continues_the_study_and_runs_nothing_when_it_is_done(study
     assert len(trials(s, results)) == 3
 
 
+def test_a_lost_sweep_json_of_a_study_is_restored_by_sweep_adopt_from_its_trials(study_done, tmp_path, capsys):
+    import shutil
+    s, results, _, _ = study_done
+    copy = tmp_path / "results"
+    shutil.copytree(results, copy)
+    (copy / "tiny" / schema.SWEEP_MANIFEST).unlink()
+    assert sweep(["tune", str(s.file), "--results", str(copy), "--no-progress"]) == 2
+    assert f"`sweep adopt {s.file} --results {copy}`" in capsys.readouterr().err
+    stamps = {p: p.stat().st_mtime_ns for p in (copy / "tiny").rglob("status.json")}
+    assert sweep(["adopt", str(s.file), "--results", str(copy)]) == 0
+    assert "6 run folders are its runs and are kept" in capsys.readouterr().out
+    run_ids = sorted(rid for runs in trials(s, copy)["runs"] for rid in runs)
+    assert sorted(r["run_id"] for r in schema.read_json(copy / "tiny" / schema.SWEEP_MANIFEST)["runs"]) == run_ids
+    assert "6 runs: 6 finished" in status_text(s, copy)
+    assert sweep(["tune", str(s.file), "--results", str(copy), "--no-progress"]) == 0
+    assert "the study has its 3 trials" in capsys.readouterr().out
+    assert stamps == {p: p.stat().st_mtime_ns for p in (copy / "tiny").rglob("status.json")}
+
+
 def test_the_grid_sampler_reproduces_a_grid(tmp_path):
     grid = "delta = [0.1, 10]\nbeta_ub = [0, 8]\nseeds = 1\n"
     as_tune = tune_file(tmp_path / "g.toml", "g", 'sampler = "grid"', space=f"[grid]\n{grid}")

@@ -1,4 +1,4 @@
-"""The sweep subcommands plan, run, status and cancel: one module each (launcher.cli
+"""The sweep subcommands plan, run, status, cancel and adopt: one module each (launcher.cli
 imports only the one asked for). What they share: the FILE and --results arguments, and
 turning a SweepError into one line on stderr and exit status 2."""
 from __future__ import annotations

@@ -1,8 +1,11 @@
 """Run a sweep: train every run of the sweep file that is not finished yet, locally (a pool
 of worker processes) or as SLURM job arrays. Run it again on the same file and it skips the
 finished runs, continues the interrupted ones from their checkpoints and, after a value
-was added to an axis, runs only the new runs. Failed runs are left alone unless
---retry-failed (which reruns only them)."""
+was added to an axis, runs only the new runs. Failed and damaged runs (finished or
+interrupted, but a file is unreadable: `sweep status` names it) are left alone unless
+--retry-failed, which reruns only them: first it moves each damaged run's folder, or the
+unreadable status.json of a failed run with a checkpoint, to results/<name>/_damaged/ (a
+finished run is never overwritten; nothing is deleted), then trains them."""
 from __future__ import annotations
 
 import argparse
@@ -19,7 +22,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="local: worker processes (default: one per core)")
     p.add_argument("--threads", metavar="T", type=int, default=1,
                    help="local: torch threads per worker (default: 1)")
-    p.add_argument("--retry-failed", action="store_true", help="rerun the failed runs only")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="rerun the failed and damaged runs only (their unreadable files are moved to _damaged/ first)")
     p.add_argument("--wait", action="store_true", help="slurm: wait until the jobs are done")
     p.add_argument("--no-progress", action="store_true", help="local: no progress bars, one line per run")
 
@@ -45,9 +49,13 @@ def main(args: argparse.Namespace) -> int:
     if summary.failed_left:
         print(f"{summary.failed_left} failed runs left alone (`{again} --retry-failed` reruns them; "
               f"`sweep status {args.file}{where}` shows why they failed)")
+    if summary.damaged_left:
+        print(f"{summary.damaged_left} damaged runs left alone: a file of theirs is unreadable "
+              f"(`sweep status {args.file}{where}` names it; `{again} --retry-failed` trains them again, keeping the "
+              "damaged files aside)")
     if not summary.todo:
         print(f"nothing to run: {summary.finished_before}/{summary.planned} runs finished")
-        return 1 if summary.failed_left else 0
+        return 1 if summary.failed_left or summary.damaged_left else 0
     if args.backend == "slurm":
         for sub in summary.submissions:
             print(f"submitted job array {sub['array_id']} ({len(sub['jobs'])} runs)")

@@ -1,6 +1,8 @@
-"""Show how far a sweep is: counts and a table of finished / running / pending / failed
-runs, each failure's reason and traceback, the local sweep's processes and the SLURM
-job ids and states. Works from any shell (it reads the results folder)."""
+"""Show how far a sweep is: counts and a table of finished / running / pending / failed /
+damaged runs, each failure's reason and traceback, each damaged run's unreadable file
+(`sweep run FILE --retry-failed` trains those again), the local sweep's processes (running,
+or dead: killed without finishing) and the SLURM job ids and states. Works from any shell
+(it reads the results folder)."""
 from __future__ import annotations
 
 import argparse

@@ -429,6 +429,16 @@ def planned(sweep: Sweep, folder: Path) -> Sweep:
     return dataclasses.replace(sweep, runs=tuple(out), varying=_varying(out))
 
 
+def trial_run_ids(sweep: Sweep, folder: Path) -> set[str]:
+    """The run ids that the study's trials ran (their user attribute run_ids), read from the
+    study without creating one: what `sweep adopt` counts as planned besides the sweep file's
+    runs when sweep.json was lost."""
+    study = load_study(sweep, folder, create=False)
+    if study is None:
+        return set()
+    return {rid for t in study.get_trials(deepcopy=False) for rid in t.user_attrs.get("run_ids") or []}
+
+
 def start(sweep: Sweep, folder: Path):
     """Claim the folder (sweep.json, with the runs known so far), open the study and
     enqueue the sweep file's points that it does not hold yet; returns the study."""
