@@ -116,6 +116,10 @@ def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: "StopFlag | None
         _drop_checkpoint(run_dir, cfg)  # left by a finish cut short after its status was written
         return status
     _check_same_config(run_dir, cfg)
+    if not status and (run_dir / schema.POLICY).exists():  # finished, then its status.json was lost
+        restored = _finished_status(run_dir, cfg)
+        if restored is not None:
+            return restored
     device = resolve_device(cfg.device)
     _write_config(run_dir, cfg, device)
     keep_freed_memory()
@@ -143,6 +147,21 @@ def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: "StopFlag | None
         schema.write_json(run_dir / schema.STATUS, failed)
         raise
     _drop_checkpoint(run_dir, cfg)  # after the try: the run is finished whatever happens here
+    return status
+
+
+def _finished_status(run_dir: Path, cfg: RunConfig) -> dict | None:
+    """status.json again for a run that holds policy.pt (written only once its last epoch
+    was) and all its epochs' metrics; None where the files do not show it finished."""
+    try:
+        rows = schema.read_table(run_dir / schema.METRICS, schema.METRICS_SCHEMA).to_pylist()
+    except (schema.RunFileError, OSError):
+        return None
+    if [r["epoch"] for r in rows] != list(range(1, cfg.epochs + 1)):
+        return None
+    status = {"status": "finished", "reason": f"{schema.STATUS} rebuilt from the run's files", "traceback": None,
+              "epoch": cfg.epochs, "score": schema.score(r["eval_return"] for r in rows), "updated": _now()}
+    schema.write_json(run_dir / schema.STATUS, status)
     return status
 
 
@@ -514,13 +533,27 @@ def _holds_runs(d: Path) -> str | None:
 
 def _existing_status(run_dir: Path) -> dict:
     path = run_dir / schema.STATUS
-    return schema.read_json(path) if path.exists() else {}
+    if not path.exists():
+        return {}
+    try:
+        status = schema.read_json(path)
+        if not isinstance(status, dict):
+            raise schema.RunFileError(f"{path}: not an object")
+        return status
+    except schema.RunFileError as e:
+        raise RunDirError(f"{e}; move it away and train again: the run continues from its checkpoint (a sweep's run: "
+                          "`sweep run FILE --retry-failed` does both, keeping it in _damaged/)") from None
 
 
 def _check_same_config(run_dir: Path, cfg: RunConfig) -> None:
     path = run_dir / schema.CONFIG
     if path.exists():
-        stored = schema.read_json(path).get("config", {})
+        try:
+            stored = schema.read_json(path)
+            stored = stored.get("config", {}) if isinstance(stored, dict) else {}
+        except schema.RunFileError as e:
+            raise RunDirError(f"{e}; move the run directory away to train the run again (a sweep's run: "
+                              "`sweep run FILE --retry-failed` moves it to _damaged/)") from None
         mine, theirs = identity(cfg.to_dict(), type(cfg)), identity(stored, type(cfg))
         if mine != theirs:
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))

@@ -1,7 +1,9 @@
-"""Show how far a sweep is: counts and a table of finished / running / pending / failed
-runs with the disk use of each (disk_mb: its files, in MB) and of the sweep, each failure's
-reason and traceback, the local sweep's processes and the SLURM job ids and states. Works
-from any shell (it reads the results folder)."""
+"""Show how far a sweep is: counts and a table of finished / running / pending / failed /
+damaged runs with the disk use of each (disk_mb: its files, in MB) and of the sweep, each
+failure's reason and traceback, each damaged run's unreadable file (`sweep run FILE
+--retry-failed` trains those again), the local sweep's processes (running, or dead: killed
+without finishing) and the SLURM job ids and states. Works from any shell (it reads the
+results folder)."""
 from __future__ import annotations
 
 import argparse
