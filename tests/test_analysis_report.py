@@ -96,7 +96,7 @@ def test_report_writes_every_table_and_figure(root, capsys):
     assert tables == sorted(f"{s}.{x}" for s in stems for x in ("md", "tex", "csv"))
     index = (out / "index.md").read_text()
     for s in expect:
-        assert f"![" in index and f"(figures/{s}.png)" in index and f"(figures/{s}.pdf)" in index
+        assert "![" in index and f"(figures/{s}.png)" in index and f"(figures/{s}.pdf)" in index
     assert "| β_UB \\ δ | 0.1 | 10 |" in index and "† fewer seeds than planned" in index
     assert "failed at epoch 12 of 30: CUDA out of memory" in index
     assert "## Skipped" in index

@@ -21,6 +21,7 @@ from agents.config import preset, run_id
 from launcher import SweepError, cancel, load_sweep, plan, plan_text, run, status, status_text
 from launcher.cli import main as sweep
 from launcher.results import DAMAGED, local_sweep_running, read_status
+from stops import press_ctrl_c
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "sweeps").rglob("*.toml"))
@@ -650,44 +651,23 @@ def test_cancel_stops_a_local_sweep_and_the_runs_continue_from_their_checkpoints
     assert after.head(len(kept))["wall_seconds"].tolist() == kept["wall_seconds"].tolist()
 
 
-def test_ctrl_c_stops_cleanly_and_says_how_to_continue(tmp_path):
-    path = sweep_file(tmp_path / "c.toml", "c", "[grid]\nalgorithm = 'sac'\nseeds = 2", epochs=400,
-                      eval_interval=5)
-    s = load_sweep(path)
-    results = tmp_path / "results"
-    proc = start_sweep(path, results)
-    wait_for_epoch(s, results, 5, proc)
-    proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=30) == 3
-    out = proc.stdout.read()
-    assert "stopping" in out and f"continue with `sweep run {path}" in out
-    table = status(s, results)
-    assert sorted(table["state"]) == ["interrupted", "pending"]  # one ran (1 worker), one never started
-    assert not local_sweep_running(results / "c")
-
-
-@pytest.mark.parametrize("signals", [2, 3, 40], ids=["double", "triple", "held-down"])
-def test_quick_repeated_ctrl_c_stops_the_hand_out_and_no_run_is_recorded_failed(tmp_path, signals):
-    """Signals that arrive within one poll of the pool (10 ms apart) must still stop the
-    hand-out of runs: the running run is interrupted (killed at the third), the other three
-    never start, and no signal, not even one during shutdown, gives a traceback."""
+@pytest.mark.parametrize("signals", [1, 2, 3, 40], ids=["once", "twice", "three-times", "held-down"])
+def test_ctrl_c_stops_the_hand_out_at_every_level_and_says_how_to_continue(tmp_path, signals):
+    """However quickly the Ctrl-Cs come (10 ms apart: within one poll of the pool), the
+    hand-out of runs stops: the running run is interrupted (killed at the third), the other
+    three never start, and no signal, not even one during shutdown, gives a traceback."""
     path = sweep_file(tmp_path / "q.toml", "q", "[grid]\nalgorithm = 'sac'\nseeds = 4", epochs=400,
                       eval_interval=5)
     s = load_sweep(path)
     results = tmp_path / "results"
     proc = start_sweep(path, results)
     wait_for_epoch(s, results, 5, proc)
-    for _ in range(signals):
-        proc.send_signal(signal.SIGINT)
-        time.sleep(0.01)
-    while proc.poll() is None and signals > 3:  # held down: until the sweep has exited
-        proc.send_signal(signal.SIGINT)
-        time.sleep(0.05)
-    assert proc.wait(timeout=30) == 3
-    out = proc.stdout.read()
-    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    out = press_ctrl_c(proc, min(signals, 3), held=signals > 3)
+    assert proc.returncode == 3
+    assert f"continue with `sweep run {path}" in out
+    assert ("stopping:" if signals == 1 else "killing the workers" if signals >= 3 else "stopping") in out
     table = status(s, results)
-    assert sorted(table["state"]) == ["interrupted", "pending", "pending", "pending"], table
+    assert sorted(table["state"]) == ["interrupted", "pending", "pending", "pending"], table  # 1 worker
     assert not local_sweep_running(results / "q")
     (stopped,) = [r for r in table.itertuples() if r.state == "interrupted"]
     assert read_status(Path(stopped.run_dir))["status"] == "interrupted"  # recorded, not inferred

@@ -21,6 +21,7 @@ from launcher.cli import main as sweep
 from launcher.tune import study as S
 from launcher.tune import tune, trials, trials_text, wait
 from slurm_cluster import ON_SLURM
+from stops import press_ctrl_c
 
 TINY = """\
 preset = "laptop"
@@ -367,12 +368,8 @@ def test_quick_repeated_ctrl_c_stops_the_study_handing_out_trials(tmp_path, sign
     results = tmp_path / "results"
     proc = start_tune(path, results)
     wait_for_running_epoch(s, results, 5, proc)
-    for _ in range(signals):
-        proc.send_signal(signal.SIGINT)
-        time.sleep(0.01)
-    assert proc.wait(timeout=60) == 3
-    out = proc.stdout.read()
-    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    press_ctrl_c(proc, signals)
+    assert proc.returncode == 3
     assert len(status(s, results)) == 1  # one trial's run, none after the stop
     assert {t.state for t in trials(s, results).itertuples()} <= {"FAIL", "WAITING"}  # interrupted, to continue
 

@@ -23,7 +23,6 @@ import contextlib
 import dataclasses
 import multiprocessing as mp
 import os
-import queue
 import signal
 import sys
 import time

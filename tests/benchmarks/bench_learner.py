@@ -18,10 +18,9 @@ import tempfile
 from pathlib import Path
 
 import _common  # noqa: F401  (puts the repo root on sys.path)
-import numpy as np
 import torch
 
-from _common import emit, interleaved, learner_updates, machine, parser, table, timed
+from _common import emit, interleaved, learner_updates, parser, table, timed
 
 ENV = "Pendulum-v1"
 HIDDEN = (256, 256)

@@ -17,7 +17,6 @@
     .venv/bin/python tests/benchmarks/bench_optimism.py [--threads 1] [--epochs 150] [--quick]"""
 from __future__ import annotations
 
-import statistics
 import tempfile
 import time
 from pathlib import Path

@@ -1,0 +1,20 @@
+"""Stop requests as a user sends them to a `sweep run` or `sweep tune` process."""
+import signal
+import subprocess
+import time
+
+
+def press_ctrl_c(proc: subprocess.Popen, times: int, gap_s: float = 0.01, held: bool = False) -> str:
+    """SIGINT `times` times, `gap_s` apart (10 ms: within one poll of the pool), and with
+    `held` on every 50 ms until the process exits (a Ctrl-C held down). Returns what the
+    process printed, after checking that none of it is a traceback."""
+    for _ in range(times):
+        proc.send_signal(signal.SIGINT)
+        time.sleep(gap_s)
+    while held and proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+    proc.wait(timeout=60)
+    out = proc.stdout.read()
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    return out
