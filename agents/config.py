@@ -32,7 +32,8 @@ class RunConfig:
 
     # ---- exploration (Tables B.3 to B.5)
     beta_ub: float = 0.0             # level of optimism beta_UB (eq. 3.6)
-    delta: float = 1.0               # KL bound delta (eq. 3.5, 4.1); OAC, NGOAC; inf: no bound (not OAC)
+    delta: float = 1.0               # KL bound delta (eq. 3.5, 4.1); OAC, NGOAC; inf: no bound (not OAC; NGOAC then
+                                     # stops at half the PD limit, exploration.PD_SHARE_WITHOUT_BOUND)
     lambda_: float = 1.0             # KL penalty lambda (eq. 5.2); OAC-RepTrick
     n_mc: int = 100                  # Monte-Carlo samples (NGOAC, OAC-RepTrick)
     n_bs: int = 1000                 # max bracketing-search iterations (NGOAC)

@@ -243,10 +243,17 @@ def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, nois
 # sigma_T, the mean at the Newton point), and far below float32's overflow (3.4e38).
 BETA_CEILING = 1e30
 
+# delta = inf (no trust region): where Q_UCB is convex it has no maximum, and a step up to
+# the PD limit widens Sigma_E without end (sigma_E -> inf as beta -> beta_PD; at 1 - 1e-6 of
+# it, 1000 sigma_T and pre-tanh means of ~1e6). With no KL bound to stop it, the step stops
+# at this share of the PD limit: Sigma_E^-1 >= Sigma_T^-1 / 2 there, sigma_E <= sqrt(2) sigma_T.
+PD_SHARE_WITHOUT_BOUND = 0.5
+
 
 def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Tensor,
                  cfg: ExplorationConfig, rtol: float = 1e-6) -> tuple[Tensor, Tensor, Tensor]:
-    """Per state, the largest beta in (0, beta_max] with Sigma PD and KL <= delta, the
+    """Per state, the largest beta in (0, beta_max] with Sigma PD (with delta = inf: at most
+    PD_SHARE_WITHOUT_BOUND of the PD limit) and KL <= delta, the
     line-search iterations, and whether the KL bound limited beta (`binds`: beta stopped
     below min(beta_max, the PD limit)).
 
@@ -263,7 +270,7 @@ def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Ten
     # Sigma^-1 = Sigma_T^-1 - 2 beta grad_sigma stays PD for beta below this bound (eq. 4.2)
     ratio = torch.where(grad_sigma > 0, prec_t / (2.0 * grad_sigma.clamp_min(1e-30)), torch.full_like(prec_t, math.inf))
     beta_pd = ratio.min(-1).values
-    hi = torch.clamp(beta_pd * (1.0 - 1e-6), max=cfg.beta_max)
+    hi = torch.clamp(beta_pd * (PD_SHARE_WITHOUT_BOUND if math.isinf(cfg.delta) else 1.0 - 1e-6), max=cfg.beta_max)
     unbounded = torch.isinf(hi)
     hi = torch.where(unbounded, torch.ones_like(hi), hi)
     feasible = kl(hi) <= cfg.delta

@@ -179,6 +179,25 @@ def test_ngoac_keeps_sigma_positive_definite_in_convex_directions():
     assert (e.step < 1.0 / (2 * 5.0 * 0.25)).all()  # below the PD bound beta < Sigma^-1 / (2 grad_Sigma J)
 
 
+def test_ngoac_without_a_kl_bound_stays_sane_in_convex_directions():
+    """delta = inf: no trust region, so in a direction where Q_UCB is convex only the PD
+    limit would stop beta, and Sigma_E would widen without end (1000 sigma_T at the PD
+    margin of 1e-6, pre-tanh means ~1e5). The step stops at half the PD limit instead:
+    Sigma_E^-1 >= Sigma_T^-1 / 2 there, so sigma_E <= sqrt(2) sigma_T."""
+    q_fn = lambda a: ((5.0 * a[..., 0] ** 2 - 50.0 * a[..., 1] ** 2 + 30.0 * a[..., 0]),) * 2  # noqa: E731
+    mu_t, sigma_t = torch.zeros(4, 2), torch.full((4, 2), 0.5)
+    e = explore(mu_t, sigma_t, q_fn, ExplorationConfig("ngoac", delta=math.inf, beta_max=1.0, n_mc=64),
+                noise=matched_noise(64, 4, 2))
+    beta_pd = 1.0 / (2 * 5.0 * 0.25)   # Sigma_T^-1 / (2 grad_Sigma J), grad_Sigma J = 5 (Stein, exact noise)
+    assert torch.allclose(e.step, torch.full_like(e.step, beta_pd / 2))
+    assert (e.sigma[:, 0] <= math.sqrt(2) * sigma_t[:, 0] * (1 + 1e-9)).all() and (e.sigma[:, 0] > sigma_t[:, 0]).all()
+    assert (e.mu.abs() < 10).all() and torch.isfinite(e.kl).all()
+    # a concave Q_UCB has no PD limit: there delta = inf still takes the cap, as before
+    concave = explore(mu_t, sigma_t, quadratic(torch.tensor([2.0, 8.0]), torch.tensor([1.0, -0.5])),
+                      ExplorationConfig("ngoac", delta=math.inf, beta_max=1.0, n_mc=64), noise=matched_noise(64, 4, 2))
+    assert torch.allclose(concave.step, torch.ones_like(concave.step))
+
+
 def test_ngoac_without_a_cap_is_limited_by_the_kl_bound_alone():
     """beta_max = inf on a concave Q_UCB (no PD limit): the search grows beta until KL = delta,
     far beyond Algorithm 3's beta = 1, and every state reports the bound as binding."""
