@@ -29,13 +29,13 @@ from typing import TextIO
 from agents import schema
 
 from . import slurm
+from .backends import check_launch
 from .local import LocalReport, StopRequests, run_local
 from .results import (DAMAGED, DEFAULT_RESULTS, check_owner, command, local_sweep, local_sweep_running,
                       make_trainable, process_start, read_local, read_manifest, run_states, set_aside, sweep_dir,
                       write_manifest)
 from .sweepfile import Sweep, SweepError
 
-BACKENDS = ("local", "slurm")
 WIDE = 40  # tables longer than this print their head and tail (--all prints every row)
 
 
@@ -46,8 +46,8 @@ def status(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
     check_owner(sweep, folder)
     if sweep.tune is not None:
         from .tune import study as tune_study
-        return run_states(tune_study.planned(sweep, folder), folder, tune_study.run_jobs(sweep, folder))
-    return run_states(sweep, folder, slurm.job_states(folder) if (folder / "slurm_jobs.json").exists() else None)
+        return run_states(tune_study.planned(sweep, folder), folder, slurm.as_jobs(tune_study.run_jobs(sweep, folder)))
+    return run_states(sweep, folder, slurm.run_jobs(folder))
 
 
 def _planned(sweep: Sweep, results: str | Path) -> Sweep:
@@ -77,19 +77,6 @@ class RunSummary:
     set_aside: list[str] = field(default_factory=list)      # what retry_failed moved aside, one line each
     local: LocalReport | None = None
     submissions: list[dict] = field(default_factory=list)   # SLURM arrays submitted
-
-
-def check_launch(backend: str, workers: int | None, threads: int) -> None:
-    """The launch arguments of `sweep run` and `sweep tune`, checked before anything starts."""
-    if backend not in BACKENDS:
-        raise SweepError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    if backend == "slurm" and not slurm.available():
-        raise SweepError("the slurm backend needs SLURM's sbatch and srun on PATH (none found here); "
-                         "use --backend local")
-    if workers is not None and workers < 1:
-        raise SweepError(f"--workers {workers}: need at least one worker")
-    if threads < 1:
-        raise SweepError(f"--threads {threads}: need at least one thread")
 
 
 def run(sweep: Sweep, backend: str = "local", workers: int | None = None, results: str | Path = DEFAULT_RESULTS,

@@ -6,8 +6,8 @@
     <run_id>/         one run directory per run (agents.schema), written by agents.train
     local.json        the local sweep's processes (parent and workers), for status and cancel
     .local.lock       held (flock) by every process of a running local sweep
-    slurm_jobs.json   every SLURM submission: array job id, each run's job id, cancelled
-    .submitit/        submitit's job pickles and logs
+    slurm_jobs.json,  the SLURM backend's (launcher.slurm): its submissions and submitit's
+    .submitit/        files; this module knows a run's job only as a Job the backend reports
     _damaged/         what `sweep run --retry-failed` and `sweep adopt` moved out of the way
                       (set_aside): <run_id>-<UTC time>/ (a damaged run's folder, or the
                       unreadable files of one) and sweep.json-<UTC time> (an unreadable
@@ -27,7 +27,7 @@ import fcntl
 import os
 import socket
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, NamedTuple
 
 from agents import schema
 
@@ -36,8 +36,6 @@ from .sweepfile import Sweep, SweepError
 DEFAULT_RESULTS = Path("results")
 LOCAL = "local.json"
 LOCK = ".local.lock"
-SLURM_JOBS = "slurm_jobs.json"
-SUBMITIT = ".submitit"
 DAMAGED = "_damaged"
 
 # What `sweep status` calls a run: status.json's status, or pending (nothing written yet,
@@ -320,17 +318,25 @@ def make_trainable(folder: Path, run_id: str, epochs: int) -> str | None:
     return f"{run_id}: unreadable {schema.STATUS} moved to {dest}; it continues from its checkpoint"
 
 
-def run_states(sweep: Sweep, folder: Path, jobs: dict[str, tuple[str, str]] | None = None):
+class Job(NamedTuple):
+    """A run's latest job, as the backend that queued it reports it (launcher.slurm): its
+    id, its state in the scheduler's words (shown as is), whether it may still train the
+    run (queued, running, requeued) and whether it runs now."""
+    id: str
+    state: str | None
+    active: bool
+    running: bool
+
+
+def run_states(sweep: Sweep, folder: Path, jobs: dict[str, Job] | None = None):
     """One row per planned run: run_id, the varying fields, state (STATES), epoch, epochs,
     score, disk_mb (the size of its files), reason, traceback, note, job_id, job_state,
-    run_dir, repair (retry_plan). `jobs` maps run ids to their latest SLURM (job id, state);
-    a run marked running whose process is gone (no local sweep holds the lock, its job is
+    run_dir, repair (retry_plan). `jobs` maps run ids to their latest Job; a run marked running whose process is gone (no local sweep holds the lock, its job is
     not active) is stale: interrupted or pending. A finished or interrupted run with an
     unreadable file is damaged, its reason the files (damage_of); a failed one's reason is
     its own, then the unreadable files."""
     import pandas as pd
 
-    from .slurm import ACTIVE_STATES
     jobs = jobs or {}
     local_alive = local_sweep_running(folder)
     rows = []
@@ -338,9 +344,9 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, tuple[str, str]] | No
         run_dir = folder / run.run_id
         st = read_status(run_dir)
         state, note = st.get("status") or "pending", ""
-        job_id, job_state = jobs.get(run.run_id, (None, None))
-        job_active = job_state in ACTIVE_STATES
-        if state == "running" and not local_alive and job_state != "RUNNING":
+        job = jobs.get(run.run_id, Job(None, None, False, False))
+        job_id, job_state, job_active = job.id, job.state, job.active
+        if state == "running" and not local_alive and not job.running:
             state = "interrupted" if (run_dir / schema.CHECKPOINT).exists() else "pending"
             note = "" if job_active else "stale: its process is gone"
         elif state not in (*schema.STATUSES, "pending"):

@@ -33,13 +33,15 @@ from pathlib import Path
 
 from agents import schema
 
-from .results import SLURM_JOBS, SUBMITIT, now
+from .results import Job, now
 from .sweepfile import Run, Sweep, SweepError
 
 # sacct/squeue states of a job that is still queued or running (it may still run the run)
 ACTIVE_STATES = {"PENDING", "RUNNING", "REQUEUED", "REQUEUE_HOLD", "REQUEUE_FED", "SUSPENDED", "CONFIGURING",
                  "COMPLETING", "RESIZING", "SIGNALING", "STAGE_OUT", "RESV_DEL_HOLD"}
 DEFAULT_MAX_ARRAY_SIZE = 1001
+SLURM_JOBS = "slurm_jobs.json"  # in a sweep folder: the job arrays submitted for it, each run's job id
+SUBMITIT = ".submitit"          # in a sweep folder: submitit's job files and logs
 
 
 def available() -> bool:
@@ -172,6 +174,16 @@ def job_states(folder: Path) -> dict[str, tuple[str, str]]:
     # sacct lags the controller: for a while after an array's tasks end it may list only
     # the array's own record ("12|COMPLETED"); that record stands for tasks nothing else knows
     return {run: (j, states.get(j, states.get(j.split("_")[0], "UNKNOWN"))) for run, j in ids.items()}
+
+
+def as_jobs(states: dict[str, tuple[str, str | None]]) -> dict[str, Job]:
+    """{run_id: (job id, sacct/squeue state)} as the results folder's Jobs."""
+    return {run: Job(j, s, s in ACTIVE_STATES, s == "RUNNING") for run, (j, s) in states.items()}
+
+
+def run_jobs(folder: Path) -> dict[str, Job]:
+    """The latest job of each run that a job array of this sweep folder trained (none: {})."""
+    return as_jobs(job_states(folder)) if (folder / SLURM_JOBS).exists() else {}
 
 
 def _query_states(arrays: list[str]) -> dict[str, str]:

@@ -750,8 +750,7 @@ def test_a_job_that_just_finished_is_known_while_accounting_lags(tmp_path, monke
     only the array's own record (`1|COMPLETED`, no `1_0`), and plain squeue no longer shows
     the tasks. The controller still knows them (squeue --states=all, for MinJobAge), so the
     state must come from there, not read as UNKNOWN."""
-    from launcher.results import SLURM_JOBS
-    from launcher.slurm import job_states
+    from launcher.slurm import SLURM_JOBS, job_states
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "sacct").write_text("#!/bin/sh\necho '1|COMPLETED'\n")
@@ -768,8 +767,7 @@ def test_a_job_that_just_finished_is_known_while_accounting_lags(tmp_path, monke
 def test_sacct_s_array_record_stands_for_its_tasks_when_nothing_else_knows_them(tmp_path, monkeypatch):
     """Past the controller's MinJobAge with sacct still lagging: the array's own record
     is the only word on its tasks."""
-    from launcher.results import SLURM_JOBS
-    from launcher.slurm import job_states
+    from launcher.slurm import SLURM_JOBS, job_states
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "sacct").write_text("#!/bin/sh\necho '7|COMPLETED'\n")

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from ..backends import check_launch
 from ..local import StopRequests
 from ..results import DEFAULT_RESULTS, check_owner, local_sweep_running, sweep_dir
 from ..sweepfile import Sweep, SweepError
@@ -50,7 +51,6 @@ def tune(sweep: Sweep, backend: str = "local", workers: int | None = None, resul
     Run again, it continues the study: first the continuations of interrupted trials and
     the retries of trials whose worker died (marked failed here, retried once)."""
     spec = S.spec_of(sweep)
-    from ..api import check_launch
     check_launch(backend, workers, threads)
     S.check_sampler(spec)
     folder = sweep_dir(sweep, results)

@@ -24,8 +24,8 @@ import signal
 import subprocess
 from pathlib import Path
 
-from ..results import SLURM_JOBS, SUBMITIT, now
-from ..slurm import ACTIVE_STATES, _cancelled, available, job_states, read_jobs
+from ..results import now
+from ..slurm import ACTIVE_STATES, SLURM_JOBS, SUBMITIT, _cancelled, available, job_states, read_jobs
 from ..sweepfile import Sweep, SweepError
 from . import study as S
 
