@@ -13,7 +13,6 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 ALGORITHMS = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
-BUILTIN_ENVS = ("cartpole", "ant", "humanoid")
 
 
 class ConfigError(ValueError):

@@ -40,9 +40,8 @@ import numpy as np
 import torch
 
 from agents import schema
-from agents.config import (BUILTIN_ENVS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity, preset,
-                           run_id)
-from agents.envs import make_env
+from agents.config import FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity, preset, run_id
+from agents.envs import check_env, make_env
 from agents.exploration import ExplorationConfig, explore
 from agents.sac import SAC, ReplayBuffer, keep_freed_memory
 
@@ -455,31 +454,6 @@ def stop_signals():
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
-
-
-def check_env(name: str) -> None:
-    """An unknown environment, or a Gymnasium one this learner cannot batch (discrete actions,
-    say), is a config error, found before anything is written: one env is made and closed."""
-    if name in BUILTIN_ENVS:
-        return
-    import gymnasium
-
-    from agents.envs import check_spaces
-    try:
-        gymnasium.spec(name)
-    except gymnasium.error.Error:
-        raise ConfigError(f"field 'env' = {name!r}: unknown environment; use one of {', '.join(BUILTIN_ENVS)} "
-                          "or a registered Gymnasium id with a Box action space") from None
-    try:
-        env = gymnasium.make(name)
-    except Exception as e:
-        raise ConfigError(f"field 'env' = {name!r}: cannot make it ({type(e).__name__}: {e})".splitlines()[0]) from None
-    try:
-        check_spaces(env, name)
-    except ValueError as e:
-        raise ConfigError(f"field 'env' = {name!r}: {e}") from None
-    finally:
-        env.close()
 
 
 _FOLDER_FILES = (schema.SWEEP_MANIFEST, schema.REFERENCE, schema.STUDY)

@@ -48,8 +48,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from agents.config import (BUILTIN_ENVS, ENV_PRESETS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, coerce,
-                           make_config, run_id, suggest)
+from agents.config import (ENV_PRESETS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, coerce, make_config, run_id,
+                           suggest)
+from agents.envs import check_env
 
 TOP_LEVEL_KEYS = ("name", "description", "base", "grid", "slurm", "tune")
 ALIASES = {"lambda": "lambda_", "seeds": "seed"}  # what a sweep file may write -> the RunConfig field
@@ -346,9 +347,6 @@ def _resolve(base: dict[str, Any], point: dict[str, Any], where: str, check_env:
 
 
 def _check_env(env: str, where: str) -> None:
-    if env in BUILTIN_ENVS:
-        return
-    from agents.train import check_env  # imports torch: only for a Gymnasium id
     try:
         check_env(env)
     except ConfigError as e:

@@ -1,4 +1,5 @@
-"""Tests of agents/envs.py: the MuJoCo cart-pole (IsaacGymEnvs semantics) and the Gymnasium wrapper."""
+"""Tests of agents/envs/: the MuJoCo cart-pole (IsaacGymEnvs semantics), the Gymnasium wrapper and the
+batched MuJoCo tasks."""
 
 from __future__ import annotations
 
@@ -10,8 +11,7 @@ import numpy as np
 import pytest
 
 import agents.envs as agents_envs
-from agents.envs import CartPoleEnv, GymnasiumBatchedEnv, Step, make_env
-from agents.mujoco_batch import AntBatchedEnv, HumanoidBatchedEnv
+from agents.envs import AntBatchedEnv, CartPoleEnv, GymnasiumBatchedEnv, HumanoidBatchedEnv, Step, make_env
 
 MAX_STEPS = 499  # IsaacGymEnvs: reset when progress >= max_episode_length (500) - 1
 
@@ -428,7 +428,7 @@ def test_bad_names_raise_value_error():
         make_env("cartpole", 0, 0)
 
 
-# -- batched Ant-v5 (agents/mujoco_batch.py) against Gymnasium's ------------------------------------
+# -- batched Ant-v5 (agents/envs/mujoco_batch.py) against Gymnasium's ------------------------------------
 
 REWARD_TERMS = ("reward_forward", "reward_ctrl", "reward_contact", "reward_survive",
                 "x_velocity", "y_velocity", "x_position", "y_position")

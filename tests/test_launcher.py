@@ -250,6 +250,18 @@ def test_bad_sweep_file_gives_one_clear_error_and_launches_nothing(case, tmp_pat
     assert not results.exists()
 
 
+def test_validating_a_sweep_file_with_gymnasium_envs_imports_no_torch(tmp_path):
+    """check_env (agents.envs) makes the Gymnasium env to check its spaces, without the training code."""
+    path = sweep_file(tmp_path / "gym.toml", "gym", "[grid]\nenv = ['cartpole', 'Pendulum-v1']\nseeds = 1\n")
+    bad = sweep_file(tmp_path / "bad.toml", "bad", "[grid]\nenv = ['CartPole-v1']\n")
+    code = (f"import sys; from launcher import load_sweep, SweepError; print(len(load_sweep({str(path)!r})))\n"
+            f"try:\n    load_sweep({str(bad)!r})\nexcept SweepError as e:\n    print('non-Box' in str(e))\n"
+            "print('torch' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["2", "True", "False"]
+
+
 def test_a_grid_too_large_is_refused_fast_before_anything_is_expanded(tmp_path):
     axes = ["delta", "beta_ub", "lambda", "lr_actor", "lr_critic", "lr_alpha", "tau", "init_alpha", "lr_explore"]
     grid = "".join(f"{a} = {[round(0.1 * (i + 1), 1) for i in range(10)]}\n" for a in axes) + "seeds = 10\n"

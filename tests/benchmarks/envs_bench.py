@@ -14,7 +14,7 @@ test suite:
 
 Implementations:
   * project: `make_env(...)`, i.e. CartPoleEnv (mujoco.rollout), AntBatchedEnv / HumanoidBatchedEnv
-    (agents/mujoco_batch.py: one MjData per env on a thread pool of --nthread threads, default: all
+    (agents/envs/mujoco_batch.py: one MjData per env on a thread pool of --nthread threads, default: all
     CPUs);
   * project GymnasiumBatchedEnv: the Gymnasium envs in one Python loop (Ant-v5, Humanoid-v5);
   * gymnasium SyncVectorEnv: `gymnasium.vector.SyncVectorEnv` of `gymnasium.make(id)` (cartpole: of a
@@ -95,7 +95,7 @@ class ChunkEnv(gym.Env):
 
 
 class PhysicsTimer:
-    """Stands in for the `mujoco` module inside a project env (agents/mujoco_batch.py calls
+    """Stands in for the `mujoco` module inside a project env (agents/envs/mujoco_batch.py calls
     MuJoCo through `env._mujoco`): times its physics calls, per calling thread."""
 
     TIMED = ("mj_step", "mj_rnePostConstraint", "mj_resetData", "mj_forward")

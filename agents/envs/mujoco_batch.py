@@ -1,7 +1,7 @@
 """Gymnasium's Ant-v5 and Humanoid-v5 re-implemented as batched environments stepped on a thread pool.
 
 `AntBatchedEnv(num_envs, seed, nthread=..., **options)` (and `HumanoidBatchedEnv`) is a `BatchedEnv`
-(agents/envs.py) that gives, bit for bit, what `GymnasiumBatchedEnv("Ant-v5", num_envs, seed,
+(agents/envs/base.py) that gives, bit for bit, what `GymnasiumBatchedEnv("Ant-v5", num_envs, seed,
 **options)` gives for the same actions: the same observations, rewards, terminations, truncations and
 auto-resets (the parity tests in tests/test_envs.py compare them with plain `gymnasium.make` instances,
 reward terms included). They are what `make_env("ant" / "humanoid", ...)` returns;
@@ -34,8 +34,9 @@ reward_forward, reward_ctrl, reward_contact, reward_survive, x_velocity, y_veloc
 y_position (of the finished episode's last state where an env was reset).
 
 `state_dict()` saves, per env, the MuJoCo state as `GymnasiumBatchedEnv` does (integration state +
-every fixed-size MjData array), the reset generator's state and the TimeLimit counter; it is tagged
-with backend "mujoco_batch" and cannot be loaded into the Gymnasium envs or vice versa.
+every fixed-size MjData array: `gym_adapter.save_mujoco_state`), the reset generator's state and the
+TimeLimit counter; it is tagged with backend "mujoco_batch" (this module's name, and what
+`make_env(..., backend=...)` calls it) and cannot be loaded into the Gymnasium envs or vice versa.
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.envs import BatchedEnv, Step, _check_num_envs, _check_state, _load_mujoco_state, _mujoco_state
+from agents.envs.base import BoxActionEnv, check_num_envs, check_state
+from agents.envs.gym_adapter import load_mujoco_state, save_mujoco_state
 
 __all__ = ["AntBatchedEnv", "HumanoidBatchedEnv", "ANT_KWARGS", "HUMANOID_KWARGS", "BATCHED_ENVS",
            "default_nthread"]
@@ -83,7 +85,7 @@ def _gym_xml(name: str) -> str:
     return os.path.join(os.path.dirname(gm.__file__), "assets", name)
 
 
-class _GymMujocoBatchedEnv(BatchedEnv):
+class _GymMujocoBatchedEnv(BoxActionEnv):
     """N simulations of one Gymnasium MuJoCo task, one MjData each, stepped on a thread pool.
 
     Subclasses give the task: `name`, `XML`, `DEFAULTS` (its options, `frame_skip` and
@@ -108,7 +110,7 @@ class _GymMujocoBatchedEnv(BatchedEnv):
                             f"env (use make_env({self.name!r}, ...) for Gymnasium's)")
         self.options = {**self.DEFAULTS, **kwargs}
         o = self.options
-        self.num_envs = _check_num_envs(num_envs, self.name)
+        self.num_envs = check_num_envs(num_envs, self.name)
         self.seed = int(seed)
         self.frame_skip = int(o["frame_skip"])
         if o["max_episode_steps"] is None:  # gymnasium.make: the registered limit
@@ -122,11 +124,9 @@ class _GymMujocoBatchedEnv(BatchedEnv):
         self.init_qpos = np.array(m.qpos0, dtype=np.float64)
         self.init_qvel = np.zeros(m.nv, dtype=np.float64)
         self.act_dim = m.nu
-        low = np.asarray(m.actuator_ctrlrange[:, 0], dtype=np.float32).astype(np.float64)
-        high = np.asarray(m.actuator_ctrlrange[:, 1], dtype=np.float32).astype(np.float64)
-        self.action_low, self.action_high = low, high  # Gymnasium's float32 Box bounds
-        self._act_center = (high + low) / 2.0
-        self._act_half = (high - low) / 2.0
+        low = np.asarray(m.actuator_ctrlrange[:, 0], dtype=np.float32)
+        high = np.asarray(m.actuator_ctrlrange[:, 1], dtype=np.float32)
+        self._set_action_box(low, high, np.float32)  # Gymnasium's float32 Box
 
         n = self.num_envs
         self.datas = [mujoco.MjData(m) for _ in range(n)]
@@ -138,13 +138,11 @@ class _GymMujocoBatchedEnv(BatchedEnv):
         self._ctrl = np.zeros((n, m.nu), dtype=np.float32)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._elapsed = np.zeros(n, dtype=np.int64)
-        self._needs_reset = True
         self.last_info: dict[str, np.ndarray] = {}
         self.obs_dim = int(self._observe(slice(0, 1)).shape[1])
         bounds = np.linspace(0, n, self.nthread + 1).round().astype(int)
         self._chunks = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
         self._pool = ThreadPoolExecutor(self.nthread) if len(self._chunks) > 1 else None
-        self._closed = False
 
     # -- task hooks ---------------------------------------------------------------------------------
 
@@ -152,9 +150,6 @@ class _GymMujocoBatchedEnv(BatchedEnv):
         raise NotImplementedError
 
     def _noise(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        raise NotImplementedError
-
-    def _observe(self, ids: np.ndarray | slice = slice(None)) -> np.ndarray:
         raise NotImplementedError
 
     def _reward(self, xy_velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -194,24 +189,13 @@ class _GymMujocoBatchedEnv(BatchedEnv):
         self._gather(i)
         self._elapsed[i] = 0
 
-    # -- BatchedEnv ---------------------------------------------------------------------------------
+    # -- BatchedEnv's hooks -------------------------------------------------------------------------
 
-    def scale_action(self, action: np.ndarray) -> np.ndarray:
-        """(N, act_dim) in [-1, 1] (clipped) -> the actuators' bounds, float32 (Gymnasium's Box)."""
-        a = self._check_action(action)
-        return (self._act_center + self._act_half * a).astype(np.float32)
+    def _reset_envs(self, ids: np.ndarray) -> None:
+        for i in ids:
+            self._reset_one(int(i))
 
-    def reset(self) -> np.ndarray:
-        self._check_open()
-        for i in range(self.num_envs):
-            self._reset_one(i)
-        self._needs_reset = False
-        return self._observe()
-
-    def step(self, action: np.ndarray) -> Step:
-        self._check_open()
-        if self._needs_reset:
-            raise RuntimeError(f"{self.name}: call reset() before step()")
+    def _advance(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         self._ctrl[:] = self.scale_action(action)
         if self._pool is None:
             self._step_range(0, self.num_envs)
@@ -230,16 +214,11 @@ class _GymMujocoBatchedEnv(BatchedEnv):
         qpos = self._buf["qpos"]
         self.last_info = {**info, "x_velocity": xy_velocity[:, 0], "y_velocity": xy_velocity[:, 1],
                           "x_position": qpos[:, 0].copy(), "y_position": qpos[:, 1].copy()}
+        return reward, terminated, truncated
 
-        final_obs = self._observe()
-        obs = final_obs.copy()
-        done = np.flatnonzero(terminated | truncated)
-        for i in done:
-            self._reset_one(int(i))
-        if done.size:
-            obs[done] = self._observe(done)
-        return Step(obs=obs, reward=reward.astype(np.float32), terminated=terminated,
-                    truncated=truncated, final_obs=final_obs)
+    def _release(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
 
     # -- state --------------------------------------------------------------------------------------
 
@@ -251,16 +230,16 @@ class _GymMujocoBatchedEnv(BatchedEnv):
             "needs_reset": self._needs_reset,
             "elapsed": self._elapsed.copy(),
             "rngs": [None if r is None else copy.deepcopy(r.bit_generator.state) for r in self._rngs],
-            "mujoco": [_mujoco_state(self.model, d) for d in self.datas],
+            "mujoco": [save_mujoco_state(self.model, d) for d in self.datas],
         }
 
     def load_state_dict(self, state: dict) -> None:
-        _check_state(state, self.name, self.num_envs)
+        check_state(state, self.name, self.num_envs)
         if state.get("backend") != self.backend:
             raise ValueError(f"{self.name}: state saved by the {state.get('backend', 'gymnasium')!r} "
                              f"backend cannot be loaded into the {self.backend!r} one")
         for i, (d, st) in enumerate(zip(self.datas, state["mujoco"])):
-            _load_mujoco_state(self.model, d, st)
+            load_mujoco_state(self.model, d, st)
             self._gather(i)
         for i, rs in enumerate(state["rngs"]):
             if rs is None:
@@ -270,16 +249,6 @@ class _GymMujocoBatchedEnv(BatchedEnv):
                 self._rngs[i].bit_generator.state = copy.deepcopy(rs)
         self._elapsed[:] = np.asarray(state["elapsed"], dtype=np.int64)
         self._needs_reset = bool(state["needs_reset"])
-
-    def close(self) -> None:
-        if not self._closed:
-            if self._pool is not None:
-                self._pool.shutdown(wait=True)
-            self._closed = True
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise RuntimeError(f"{self.name}: environment is closed")
 
 
 class AntBatchedEnv(_GymMujocoBatchedEnv):
