@@ -1,8 +1,10 @@
-"""One typed config for one training run, and the presets.
+"""One typed config for one training run, the exploration strategies' part of it, and the presets.
 
-Every hyperparameter of the thesis (Tables B.1 to B.5) is a named field here; a sweep
-file's axes and `sweep train`'s flags set these fields by name. Import-light (no torch):
-the launcher validates sweep files against it without loading the training code.
+Every hyperparameter of the thesis (Tables B.1 to B.5) is a named field of RunConfig; a sweep
+file's axes and `sweep train`'s flags set these fields by name. ExplorationConfig, what the
+strategies (agents.exploration) read, is built from RunConfig's exploration fields, so each of
+them is declared and checked once (check_exploration). Import-light (no torch): the launcher validates sweep
+files against it without loading the training code.
 """
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-ALGORITHMS = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
+from agents.schema import STRATEGIES
 
 
 class ConfigError(ValueError):
@@ -23,7 +25,7 @@ class ConfigError(ValueError):
 class RunConfig:
     # ---- task
     env: str = "cartpole"            # cartpole | ant | humanoid | any Gymnasium id with a Box action space
-    algorithm: str = "sac"           # the exploration strategy: one of ALGORITHMS
+    algorithm: str = "sac"           # the exploration strategy: one of agents.schema.STRATEGIES
     seed: int = 0
     preset: str = "thesis"           # the preset the other defaults came from (recorded, not re-applied)
     device: str = "auto"             # auto | cpu | cuda | cuda:N
@@ -72,8 +74,12 @@ class RunConfig:
     keep_checkpoint: bool = False    # a finished run keeps checkpoint.pt (replay buffer, optimizers) beside policy.pt
 
     def exploration_fields(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in
-                ("beta_ub", "delta", "lambda_", "n_mc", "n_bs", "beta_max", "lr_explore", "reptrick_steps")}
+        """The values of EXPLORATION_FIELDS."""
+        return {k: getattr(self, k) for k in EXPLORATION_FIELDS}
+
+    def exploration(self) -> ExplorationConfig:
+        """What the exploration strategy of this run reads: its algorithm and exploration fields."""
+        return ExplorationConfig(self.algorithm, **self.exploration_fields())
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -82,7 +88,32 @@ class RunConfig:
 
 
 FIELD_TYPES = {f.name: f.type for f in fields(RunConfig)}
-_DEFAULTS = RunConfig()
+
+# The fields the exploration strategies read (RunConfig's exploration section, Tables B.3 to B.5).
+EXPLORATION_FIELDS = ("beta_ub", "delta", "lambda_", "n_mc", "n_bs", "beta_max", "lr_explore", "reptrick_steps")
+# The float fields for which inf is a value: NGOAC's KL bound and its step cap.
+INFINITE_ALLOWED = ("delta", "beta_max")
+
+
+def _check_exploration_config(cfg: ExplorationConfig) -> None:
+    prefix = "exploration: "
+    for name in EXPLORATION_FIELDS:  # the types RunConfig's fields have (ints stay ints, floats floats)
+        object.__setattr__(cfg, name, coerce(name, getattr(cfg, name), prefix))
+    check_exploration(cfg, "strategy", prefix)
+
+
+# The exploration policy's settings: a strategy (one of STRATEGIES) and RunConfig's exploration
+# fields, with their names, types and defaults taken from RunConfig (so they are declared once);
+# checked on construction by check_exploration, as RunConfig's are by validate.
+# ExplorationConfig("ngoac", delta=5.0, n_mc=16), or RunConfig.exploration().
+ExplorationConfig = dataclasses.make_dataclass(
+    "ExplorationConfig",
+    [("strategy", "str", dataclasses.field(default="sac"))]
+    + [(f.name, f.type, dataclasses.field(default=f.default)) for f in fields(RunConfig) if f.name in EXPLORATION_FIELDS],
+    frozen=True,
+    namespace={"__module__": __name__, "__post_init__": _check_exploration_config,
+               "__doc__": "The exploration strategy and its settings (RunConfig's exploration fields)."},
+)
 
 
 # ----------------------------------------------------------------------------- presets
@@ -168,44 +199,66 @@ def coerce(name: str, value: Any, prefix: str = "") -> Any:
     raise AssertionError(f"unhandled field type {kind}")  # pragma: no cover
 
 
-def validate(cfg: RunConfig, prefix: str = "") -> None:
+def _failing(cfg: Any, prefix: str):
     def fail(name: str, why: str) -> None:
         raise ConfigError(f"{prefix}field {name!r} = {getattr(cfg, name)!r}: {why}")
+    return fail
 
-    if cfg.algorithm not in ALGORITHMS:
-        raise ConfigError(f"{prefix}field 'algorithm' = {cfg.algorithm!r}: unknown algorithm; "
-                          f"choose one of {', '.join(ALGORITHMS)}{suggest(cfg.algorithm, ALGORITHMS)}")
+
+def check_exploration(cfg: Any, strategy_field: str = "algorithm", prefix: str = "") -> None:
+    """The rules of the strategy and the exploration fields, for a RunConfig (whose strategy is
+    its `algorithm`) or an ExplorationConfig (`strategy_field="strategy"`). ConfigError names
+    the field and the value."""
+    fail = _failing(cfg, prefix)
+    strategy = getattr(cfg, strategy_field)
+    if strategy not in STRATEGIES:
+        fail(strategy_field, f"unknown {strategy_field}; choose one of {', '.join(STRATEGIES)}"
+                             f"{suggest(str(strategy), STRATEGIES)}")
+    for name in EXPLORATION_FIELDS:
+        if FIELD_TYPES[name] == "float" and name not in INFINITE_ALLOWED and not math.isfinite(getattr(cfg, name)):
+            fail(name, "must be a finite number")
+    if not cfg.delta > 0 or math.isnan(cfg.delta):
+        fail("delta", "the KL bound must be > 0")
+    if math.isinf(cfg.delta) and strategy == "oac":
+        fail("delta", "OAC needs a finite KL bound (its shift is sqrt(2 delta)); inf is for NGOAC")
+    if not cfg.lambda_ >= 0:
+        fail("lambda_", "must be >= 0")
+    if not cfg.beta_ub >= 0:
+        fail("beta_ub", "must be a finite number >= 0")
+    for name in ("n_mc", "n_bs", "reptrick_steps"):
+        if getattr(cfg, name) < 1:
+            fail(name, "must be >= 1")
+    for name in ("lr_explore", "beta_max"):
+        if not getattr(cfg, name) > 0:  # also rejects NaN; beta_max inf: the KL bound alone limits NGOAC's step
+            fail(name, "must be > 0")
+    if math.isinf(cfg.beta_max) and math.isinf(cfg.delta):
+        fail("beta_max", "NGOAC needs a finite KL bound delta or a finite beta_max (else its step is unbounded)")
+
+
+def validate(cfg: RunConfig, prefix: str = "") -> None:
+    fail = _failing(cfg, prefix)
+    check_exploration(cfg, "algorithm", prefix)
     if not cfg.env:
         fail("env", "must name an environment")
     if cfg.preset not in PRESETS:
         fail("preset", f"unknown preset; choose one of {sorted(PRESETS)}")
     if not (cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:")):
         fail("device", "must be auto, cpu, cuda or cuda:N")
-    for name, kind in FIELD_TYPES.items():  # inf is a value only for delta (NGOAC) and beta_max
-        if kind == "float" and name not in ("delta", "beta_max") and not math.isfinite(getattr(cfg, name)):
+    for name, kind in FIELD_TYPES.items():
+        if kind == "float" and name not in EXPLORATION_FIELDS and not math.isfinite(getattr(cfg, name)):
             fail(name, "must be a finite number")
-    if not cfg.delta > 0 or math.isnan(cfg.delta):
-        fail("delta", "the KL bound must be > 0")
-    if math.isinf(cfg.delta) and cfg.algorithm == "oac":
-        fail("delta", "OAC needs a finite KL bound (its shift is sqrt(2 delta)); inf is for NGOAC")
-    if not cfg.lambda_ >= 0:
-        fail("lambda_", "must be >= 0")
-    if not cfg.beta_ub >= 0 or math.isinf(cfg.beta_ub):
-        fail("beta_ub", "must be a finite number >= 0")
     if not 0.0 <= cfg.online_fraction <= 1.0:
         fail("online_fraction", "must lie in [0, 1]")
-    for name in ("n_mc", "n_bs", "reptrick_steps", "epochs", "num_envs", "n_steps", "batch_size",
-                 "buffer_size", "eval_interval", "eval_episodes", "online_size"):
+    for name in ("epochs", "num_envs", "n_steps", "batch_size", "buffer_size", "eval_interval", "eval_episodes",
+                 "online_size"):
         if getattr(cfg, name) < 1:
             fail(name, "must be >= 1")
     for name in ("updates_per_step", "warmup_epochs", "checkpoint_interval", "seed"):
         if getattr(cfg, name) < 0:
             fail(name, "must be >= 0")
-    for name in ("lr_actor", "lr_critic", "lr_alpha", "lr_explore", "init_alpha", "beta_max"):
+    for name in ("lr_actor", "lr_critic", "lr_alpha", "init_alpha"):
         if not getattr(cfg, name) > 0:
             fail(name, "must be > 0")
-    if math.isinf(cfg.beta_max) and math.isinf(cfg.delta):
-        fail("beta_max", "NGOAC needs a finite KL bound delta or a finite beta_max (else its step is unbounded)")
     if not 0 < cfg.tau <= 1:
         fail("tau", "must lie in (0, 1]")
     if not 0 <= cfg.gamma < 1:

@@ -36,47 +36,11 @@ from typing import Callable
 import torch
 from torch import Tensor
 
+from agents.config import ExplorationConfig  # the strategy and its settings (RunConfig's exploration fields)
+
 # pre-tanh actions (S, N, d) -> (Q1, Q2), each (S, N). A q_fn may also offer
 # `ucb_and_grad(actions, beta_ub) -> (Q_UCB, its gradient)`, computed by hand (SAC.q_fn does).
 QFn = Callable[[Tensor], tuple[Tensor, Tensor]]
-STRATEGIES = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
-
-
-@dataclass(frozen=True)
-class ExplorationConfig:
-    strategy: str = "sac"
-    beta_ub: float = 0.0        # level of optimism (eq. 3.6)
-    delta: float = 1.0          # KL bound (eq. 3.5, 4.1); math.inf: no bound (NGOAC only)
-    lambda_: float = 1.0        # KL penalty (eq. 5.2)
-    n_mc: int = 100             # Monte-Carlo samples (NGOAC, OAC-RepTrick)
-    n_bs: int = 1000            # max line-search iterations (NGOAC)
-    beta_max: float = 1.0       # NGOAC's initial and largest step (Alg. 3 line 3); math.inf: no cap
-    lr_explore: float = 0.05    # OAC-RepTrick's learning rate
-    reptrick_steps: int = 1     # OAC-RepTrick's gradient steps
-
-    def __post_init__(self) -> None:
-        def bad(name: str, why: str) -> ValueError:
-            return ValueError(f"exploration: {name} = {getattr(self, name)!r}: {why}")
-
-        if self.strategy not in STRATEGIES:
-            raise bad("strategy", f"unknown; choose one of {', '.join(STRATEGIES)}")
-        if not self.delta > 0:  # also rejects NaN
-            raise bad("delta", "the KL bound must be > 0")
-        if math.isinf(self.delta) and self.strategy == "oac":
-            raise bad("delta", "OAC needs a finite KL bound (its shift is sqrt(2 delta))")
-        if not (self.beta_ub >= 0 and math.isfinite(self.beta_ub)):
-            raise bad("beta_ub", "must be a finite number >= 0")
-        if not self.lambda_ >= 0:
-            raise bad("lambda_", "must be >= 0")
-        for name in ("n_mc", "n_bs", "reptrick_steps"):
-            if isinstance(getattr(self, name), bool) or not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
-                raise bad(name, "must be an integer >= 1")
-        if not self.lr_explore > 0 or math.isinf(self.lr_explore):
-            raise bad("lr_explore", "must be a finite number > 0")
-        if not self.beta_max > 0:  # also rejects NaN; inf: the KL bound alone limits NGOAC's step
-            raise bad("beta_max", "must be > 0")
-        if math.isinf(self.beta_max) and math.isinf(self.delta):
-            raise bad("beta_max", "NGOAC needs a finite KL bound delta or a finite beta_max (else its step is unbounded)")
 
 
 @dataclass

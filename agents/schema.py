@@ -59,6 +59,14 @@ SWEEP_MANIFEST = "sweep.json"
 REFERENCE = "reference.json"   # a reference folder (published numbers: results/thesis/) holds it instead of runs
 STUDY = "study.json"           # a committed study (results/reproduction/) holds it beside its sweep folders
 
+# config.json "algorithm": the exploration strategies, in the thesis's order, with the names the
+# thesis writes them by. The one list: agents.config validates a run's algorithm against it,
+# agents.exploration dispatches on it, analysis orders and labels by it (and may read only this
+# module of agents, so the list lives here rather than beside the training code).
+STRATEGY_NAMES = {"sac": "SAC", "oac": "OAC", "ngoac": "NGOAC", "oac_reptrick": "OAC-RepTrick",
+                  "sac_bangbang": "SAC-Bang-Bang"}
+STRATEGIES = tuple(STRATEGY_NAMES)
+
 # status.json "status": running while training; interrupted after a clean stop with a
 # checkpoint (SIGTERM, SIGUSR2, Ctrl-C); finished or failed at the end.
 STATUSES = ("running", "interrupted", "finished", "failed")

@@ -42,7 +42,7 @@ import torch
 from agents import schema
 from agents.config import FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity, preset, run_id
 from agents.envs import check_env, make_env
-from agents.exploration import ExplorationConfig, explore
+from agents.exploration import explore
 from agents.sac import SAC, ReplayBuffer, keep_freed_memory
 
 
@@ -193,7 +193,7 @@ class _Training:
         self.obs_dim, self.act_dim = self.env.obs_dim, self.env.act_dim
         self.sac = SAC(self.obs_dim, self.act_dim, cfg).to(device)
         self.buffer = ReplayBuffer(cfg.buffer_size, self.obs_dim, self.act_dim, device)
-        self.explore_cfg = ExplorationConfig(cfg.algorithm, **cfg.exploration_fields())
+        self.explore_cfg = cfg.exploration()
         self.gen = torch.Generator(device=device).manual_seed(cfg.seed)
         self.epoch, self.env_steps, self.wall = 0, 0, 0.0
         self.checkpointed = 0  # the epoch of the last checkpoint

@@ -3,9 +3,8 @@ from __future__ import annotations
 
 import math
 
-ALGORITHM_NAMES = {"sac": "SAC", "oac": "OAC", "ngoac": "NGOAC", "oac_reptrick": "OAC-RepTrick",
-                   "sac_bangbang": "SAC-Bang-Bang"}
-ALGORITHM_ORDER = tuple(ALGORITHM_NAMES)
+from agents.schema import STRATEGIES, STRATEGY_NAMES  # the strategies, in order, and how the thesis names them
+
 # Fixed colours per strategy, so every benchmark figure uses the same ones.
 ALGORITHM_COLORS = {"sac": "tab:blue", "oac": "tab:orange", "ngoac": "tab:green",
                     "oac_reptrick": "tab:purple", "sac_bangbang": "tab:red"}
@@ -34,7 +33,7 @@ THESIS_BEST_PAIR_TABLES = {"oac": "5.2", "ngoac": "5.3", "oac_reptrick": "C.1"}
 
 
 def algorithm_name(a: str) -> str:
-    return ALGORITHM_NAMES.get(a, str(a))
+    return STRATEGY_NAMES.get(a, str(a))
 
 
 def env_name(e: str) -> str:
@@ -71,4 +70,4 @@ def sort_key_env(e: str):
 
 
 def sort_key_algorithm(a: str):
-    return (ALGORITHM_ORDER.index(a) if a in ALGORITHM_ORDER else len(ALGORITHM_ORDER), str(a))
+    return (STRATEGIES.index(a) if a in STRATEGIES else len(STRATEGIES), str(a))

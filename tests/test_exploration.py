@@ -1,9 +1,12 @@
 """The exploration strategies against closed forms and autograd, not only shapes."""
+import dataclasses
 import math
 
 import pytest
 import torch
 
+from agents import schema
+from agents.config import EXPLORATION_FIELDS, RunConfig, preset
 from agents.exploration import (Exploration, ExplorationConfig, explore, gaussian_kl, natural_gradient,
                                 q_ucb, ucb_and_grad)
 
@@ -325,6 +328,26 @@ def test_sample_is_tanh_of_the_gaussian():
 def test_bad_config_raises_a_clear_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ExplorationConfig(**kwargs)
+
+
+def test_exploration_config_is_run_configs_exploration_fields():
+    """One source: ExplorationConfig has RunConfig's exploration fields, their types and defaults,
+    and RunConfig.exploration() carries a run's values over."""
+    mine = {f.name: (f.type, f.default) for f in dataclasses.fields(ExplorationConfig)}
+    runs = {f.name: (f.type, f.default) for f in dataclasses.fields(RunConfig) if f.name in EXPLORATION_FIELDS}
+    assert mine == {"strategy": ("str", "sac"), **runs}
+    cfg = preset("grid", "cartpole", algorithm="ngoac", delta=5.0, beta_ub=2.0, beta_max=math.inf)
+    assert cfg.exploration() == ExplorationConfig("ngoac", **cfg.exploration_fields())
+    assert (cfg.exploration().delta, cfg.exploration().n_mc, cfg.exploration().beta_max) == (5.0, 32, math.inf)
+    with pytest.raises(ValueError, match="n_mc"):
+        ExplorationConfig("ngoac", n_mc=2.5)  # RunConfig's types: an int field takes no float
+
+
+@pytest.mark.parametrize("strategy", schema.STRATEGIES)
+def test_every_strategy_of_the_one_list_explores(strategy):
+    mu_t, sigma_t = policy(4, 2)
+    e = explore(mu_t, sigma_t, toy_critics, ExplorationConfig(strategy, beta_ub=1.0, n_mc=8), gen(2))
+    assert e.mu.shape == e.sigma.shape == (4, 2) and e.sample(gen(3)).abs().max() <= 1
 
 
 def test_bad_inputs_raise_clear_errors():

@@ -20,7 +20,7 @@ import torch
 
 from _common import emit, parser, table
 
-STRATEGIES = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
+from agents.schema import STRATEGIES
 PRESETS = ("laptop", "grid")
 
 

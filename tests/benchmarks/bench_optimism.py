@@ -34,13 +34,13 @@ OBS_DIM, ACT_DIM = 4, 1  # cartpole
 
 def explore_step(cfg):
     """One vectorized step's exploration policy at cfg's shapes, on a fresh (untrained) learner."""
-    from agents.exploration import ExplorationConfig, explore
+    from agents.exploration import explore
     from agents.sac import SAC
     sac = SAC(OBS_DIM, ACT_DIM, cfg)
     g = torch.Generator().manual_seed(0)
     obs = torch.randn(cfg.num_envs, OBS_DIM, generator=g)
     sac.normalizer.update(obs)
-    ecfg = ExplorationConfig(cfg.algorithm, **cfg.exploration_fields())
+    ecfg = cfg.exploration()
 
     def step() -> None:
         with torch.no_grad():
