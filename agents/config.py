@@ -3,7 +3,8 @@
 Every hyperparameter of the thesis (Tables B.1 to B.5) is a named field of RunConfig; a sweep
 file's axes and `sweep train`'s flags set these fields by name. ExplorationConfig, what the
 strategies (agents.exploration) read, is built from RunConfig's exploration fields, so each of
-them is declared and checked once (check_exploration). Import-light (no torch): the launcher validates sweep
+them is declared and checked once (check_exploration). resolve_config is the one place that
+layers a preset under a run's values. Import-light (no torch): the launcher validates sweep
 files against it without loading the training code.
 """
 from __future__ import annotations
@@ -146,11 +147,24 @@ def preset(name: str, env: str = "cartpole", **overrides: Any) -> RunConfig:
     """The config of preset `name` for `env`, with `overrides` applied and validated."""
     if name not in PRESETS:
         raise ConfigError(f"preset: unknown preset {name!r}; choose one of {sorted(PRESETS)}")
-    values: dict[str, Any] = {"preset": name, "env": env}
-    values.update(PRESETS[name])
-    values.update(ENV_PRESETS.get((name, env), {}))
-    values.update(overrides)
-    return make_config(values)
+    return resolve_config({"preset": name, "env": env, **overrides})
+
+
+def resolve_config(values: dict[str, Any], where: str = "") -> RunConfig:
+    """The run config of `values` (RunConfig fields): the preset's values (`values["preset"]`,
+    default "thesis"), then its entries for the run's env (ENV_PRESETS), then `values` themselves,
+    each overriding the one before; validated by make_config (errors name `where`). The one place
+    presets are layered: `preset`, `sweep train`'s flags and every sweep file's runs come here. An
+    unknown preset adds nothing, and make_config then names it."""
+    name = values.get("preset", "thesis")
+    env = values.get("env", "cartpole")
+    layered: dict[str, Any] = {"preset": name, "env": env}
+    if isinstance(name, str) and name in PRESETS:
+        layered.update(PRESETS[name])
+        if isinstance(env, str):
+            layered.update(ENV_PRESETS.get((name, env), {}))
+    layered.update(values)
+    return make_config(layered, where=where)
 
 
 def make_config(values: dict[str, Any], where: str = "") -> RunConfig:

@@ -48,8 +48,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from agents.config import (ENV_PRESETS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, coerce, make_config, run_id,
-                           suggest)
+from agents.config import FIELD_TYPES, PRESETS, ConfigError, RunConfig, coerce, resolve_config, run_id, suggest
 from agents.envs import check_env
 
 TOP_LEVEL_KEYS = ("name", "description", "base", "grid", "slurm", "tune")
@@ -327,18 +326,11 @@ def _check_value(base: dict[str, Any], name: str, value: Any, where: str) -> Any
 
 
 def _resolve(base: dict[str, Any], point: dict[str, Any], where: str, check_env: bool = False) -> RunConfig:
-    """The preset's values (with its entries for this run's env), then [base], then the axis values."""
-    values = {**base, **point}
-    preset_name = values.get("preset", "thesis")
-    env = values.get("env", "cartpole")
-    resolved: dict[str, Any] = {"preset": preset_name, "env": env}
-    if isinstance(preset_name, str) and preset_name in PRESETS:
-        resolved.update(PRESETS[preset_name])
-        if isinstance(env, str):
-            resolved.update(ENV_PRESETS.get((preset_name, env), {}))
-    resolved.update(values)
+    """The preset's values (with its entries for this run's env), then [base], then the axis values
+    (agents.config.resolve_config); with `check_env`, the env is checked too (agents.envs.check_env:
+    a Gymnasium id is made once, without torch)."""
     try:
-        cfg = make_config(resolved, where=where)
+        cfg = resolve_config({**base, **point}, where=where)
     except ConfigError as e:
         raise SweepError(str(e)) from None
     if check_env:

@@ -262,6 +262,18 @@ def test_validating_a_sweep_file_with_gymnasium_envs_imports_no_torch(tmp_path):
     assert out.stdout.split() == ["2", "True", "False"]
 
 
+def test_a_sweep_run_is_layered_as_preset_layers_it(tmp_path):
+    """One function layers presets (agents.config.resolve_config): a sweep file's runs and preset()
+    give the same config, the preset's per-environment entries included."""
+    path = tmp_path / "layers.toml"
+    path.write_text("name = 'layers'\n[base]\npreset = 'thesis'\nalgorithm = 'ngoac'\nepochs = 2\n"
+                    "[grid]\nenv = ['cartpole', 'ant']\n")
+    runs = {r.config.env: r.config for r in load_sweep(path).runs}
+    for env in ("cartpole", "ant"):
+        assert runs[env] == preset("thesis", env, algorithm="ngoac", epochs=2)
+    assert (runs["cartpole"].num_envs, runs["ant"].num_envs) == (512, 4096)
+
+
 def test_a_grid_too_large_is_refused_fast_before_anything_is_expanded(tmp_path):
     axes = ["delta", "beta_ub", "lambda", "lr_actor", "lr_critic", "lr_alpha", "tau", "init_alpha", "lr_explore"]
     grid = "".join(f"{a} = {[round(0.1 * (i + 1), 1) for i in range(10)]}\n" for a in axes) + "seeds = 10\n"
