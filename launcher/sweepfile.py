@@ -46,27 +46,20 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
-from agents.config import FIELD_TYPES, PRESETS, ConfigError, RunConfig, coerce, resolve_config, run_id, suggest
-from agents.envs import check_env
+from agents.config import FIELD_TYPES, PRESETS, run_id, suggest
+
+from .fields import Run, SweepError, check_value, resolve, table_fields, varying
+from .tune.spec import TuneSpec, parse_tune
+
+__all__ = ["MAX_RUNS", "Run", "SlurmResources", "Sweep", "SweepError", "load_sweep"]
 
 TOP_LEVEL_KEYS = ("name", "description", "base", "grid", "slurm", "tune")
-ALIASES = {"lambda": "lambda_", "seeds": "seed"}  # what a sweep file may write -> the RunConfig field
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 # The most runs one sweep may plan (the sum over its grid tables, counted from the axis lengths
 # before anything is expanded): more is a typo's product, or several sweeps' worth.
 MAX_RUNS = 100_000
-
-
-class SweepError(ValueError):
-    """A sweep file that cannot be expanded, or a results folder it cannot use."""
-
-
-class Run(NamedTuple):
-    """One planned run: its stable identity (agents.config.run_id) and resolved config."""
-    run_id: str
-    config: RunConfig
 
 
 # ----------------------------------------------------------------------------- [slurm]
@@ -161,7 +154,7 @@ class Sweep:
     slurm: SlurmResources
     sha256: str                      # of the file's bytes
     varying: tuple[str, ...]         # the config fields whose value differs between runs
-    tune: Any = None                 # a [tune] sweep: its launcher.tune.spec.TuneSpec
+    tune: TuneSpec | None = None     # a [tune] sweep: its search space and sampler
 
     def __len__(self) -> int:
         return len(self.runs)
@@ -198,12 +191,11 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(base, dict):
         raise SweepError(f"{file}: base: expected a table [base], got {base!r}")
     if "tune" in doc:  # a search: the trials plan the runs
-        from .tune.spec import parse_tune
         tune = parse_tune(file, doc["tune"], base, doc.get("grid"))
         slurm = _slurm(doc.get("slurm", {}), file)
         runs = tune.known_runs()  # the enqueued points', a full grid's; the trials plan the others
         return Sweep(name=name, file=path, description=description, runs=tuple(runs), slurm=slurm,
-                     sha256=hashlib.sha256(data).hexdigest(), varying=_varying(runs), tune=tune)
+                     sha256=hashlib.sha256(data).hexdigest(), varying=varying(runs), tune=tune)
     if "grid" not in doc:
         raise SweepError(f"{file}: no [grid]: a sweep needs at least one axis (e.g. seeds = 5), "
                          "or a [tune] section (a hyperparameter search)")
@@ -220,25 +212,10 @@ def load_sweep(path: str | Path) -> Sweep:
     runs = _expand(file, base, grids, labels)
     slurm = _slurm(doc.get("slurm", {}), file)
     return Sweep(name=name, file=path, description=description, runs=tuple(runs), slurm=slurm,
-                 sha256=hashlib.sha256(data).hexdigest(), varying=_varying(runs))
+                 sha256=hashlib.sha256(data).hexdigest(), varying=varying(runs))
 
 
 # ----------------------------------------------------------------------------- expansion
-def _fields(table: dict, place: str, file: str) -> dict[str, tuple[str, str, Any]]:
-    """{RunConfig field: (place, key as written, value)}; an unknown key, or two keys that set
-    one field (seed/seeds, lambda/lambda_), is an error."""
-    out: dict[str, tuple[str, str, Any]] = {}
-    valid = sorted(set(FIELD_TYPES) | set(ALIASES))
-    for key, value in table.items():
-        name = ALIASES.get(key, key)
-        if name not in FIELD_TYPES:
-            raise SweepError(f"{file}: {place}: unknown field {key!r}{suggest(key, valid)}")
-        if name in out:
-            raise SweepError(f"{file}: {place}: {out[name][1]!r} and {key!r} both set the field {name!r}; keep one")
-        out[name] = (place, key, value)
-    return out
-
-
 def _axis_values(name: str, key: str, value: Any, where: str) -> list[Any]:
     """The values of one axis: a list, or a single value that fixes the field. `seeds = N`
     means seeds 0..N-1. For `hidden` (itself a list) an axis is a list of lists."""
@@ -256,7 +233,7 @@ def _axis_values(name: str, key: str, value: Any, where: str) -> list[Any]:
 
 
 def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -> list[Run]:
-    base = _fields(base_table, "base", file)
+    base = table_fields(base_table, "base", file)
     base_seeds = base.pop("seed", None)  # `seeds` in [base]: the seed axis of every grid
     base_values = {name: value for name, (_, _, value) in base.items()}
     preset_name = base_values.get("preset", "thesis")
@@ -266,9 +243,9 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
     for grid, label in zip(grids, labels):
         if not grid:
             raise SweepError(f"{file}: {label} is empty: give it at least one axis (e.g. seeds = 5)")
-    all_axes = [_fields(grid, label, file) for grid, label in zip(grids, labels)]
+    all_axes = [table_fields(grid, label, file) for grid, label in zip(grids, labels)]
     try:  # the base alone must be valid, but for what the axes set
-        _resolve(base_values, {}, f"{file}: base", check_env=True)
+        resolve(base_values, {}, f"{file}: base", check_env=True)
     except SweepError as e:
         if not any(f"field {name!r}" in str(e) for axes in all_axes for name in axes):
             raise
@@ -285,7 +262,7 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
             checked: list[Any] = []
             for i, v in enumerate(_axis_values(name, key, value, f"{file}: {place}.{key}")):
                 where = f"{file}: {place}.{key}" + (f"[{i}]" if isinstance(value, list) else "")
-                v = _check_value(base_values, name, v, where)
+                v = check_value(base_values, name, v, where)
                 if v in checked:
                     raise SweepError(f"{where} = {v!r}: the value appears twice in the axis")
                 checked.append(v)
@@ -294,7 +271,7 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
         for combo in itertools.product(*value_lists):
             point = dict(zip(names, combo))
             where = f"{file}: {label}, the run " + ", ".join(f"{k}={v!r}" for k, v in point.items())
-            cfg = _resolve(base_values, point, where)
+            cfg = resolve(base_values, point, where)
             rid = run_id(cfg)
             runs.setdefault(rid, Run(rid, cfg))  # sub-grids may overlap: their union
     return list(runs.values())
@@ -312,42 +289,3 @@ def _check_size(file: str, all_axes: list[dict], labels: list[str]) -> None:
                          "split it into several sweeps")
 
 
-def _check_value(base: dict[str, Any], name: str, value: Any, where: str) -> Any:
-    """One axis value, checked on its own (type, range) so that its error names its place;
-    returns it coerced. A value that is wrong only with other fields (batch_size >
-    buffer_size) is left to the check of each run."""
-    try:
-        cfg = _resolve(base, {name: value}, where, check_env=name == "env")
-    except SweepError as e:
-        if f"field {name!r}" in str(e) or "unknown environment" in str(e):
-            raise
-        return coerce(name, value)
-    return getattr(cfg, name)
-
-
-def _resolve(base: dict[str, Any], point: dict[str, Any], where: str, check_env: bool = False) -> RunConfig:
-    """The preset's values (with its entries for this run's env), then [base], then the axis values
-    (agents.config.resolve_config); with `check_env`, the env is checked too (agents.envs.check_env:
-    a Gymnasium id is made once, without torch)."""
-    try:
-        cfg = resolve_config({**base, **point}, where=where)
-    except ConfigError as e:
-        raise SweepError(str(e)) from None
-    if check_env:
-        _check_env(cfg.env, where)
-    return cfg
-
-
-def _check_env(env: str, where: str) -> None:
-    try:
-        check_env(env)
-    except ConfigError as e:
-        raise SweepError(f"{where}: {e}") from None
-
-
-def _varying(runs: list[Run]) -> tuple[str, ...]:
-    if len(runs) < 2:
-        return ()
-    first = runs[0].config.to_dict()
-    dicts = [r.config.to_dict() for r in runs]
-    return tuple(k for k in first if any(d[k] != first[k] for d in dicts))

@@ -38,7 +38,7 @@ from typing import Any
 
 from agents.config import FIELD_TYPES, PRESETS, RunConfig, run_id, suggest
 
-from ..sweepfile import Run, SweepError, _check_value, _fields, _resolve
+from ..fields import Run, SweepError, check_value, resolve, table_fields
 
 SAMPLERS = ("tpe", "grid", "cmaes")
 DIRECTIONS = ("maximize", "minimize")
@@ -123,7 +123,7 @@ class TuneSpec:
 
     def config(self, params: dict[str, Any], seed: int, where: str = "") -> RunConfig:
         """The run config of one seed of a trial: preset, [base], the trial's params, the seed."""
-        return _resolve(dict(self.base), {**params, "seed": seed}, where or f"{self.file}: the trial {_point(params)}")
+        return resolve(dict(self.base), {**params, "seed": seed}, where or f"{self.file}: the trial {_point(params)}")
 
     def runs(self, params: dict[str, Any]) -> list[Run]:
         out = []
@@ -184,7 +184,7 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
         if not _int(startup) or startup < 0:
             raise SweepError(f"{file}: tune.startup_trials = {startup!r}: expected an integer >= 0")
 
-    base = _fields(base_table, "base", file)
+    base = table_fields(base_table, "base", file)
     if "seed" in base:
         raise SweepError(f"{file}: base: {base['seed'][1]!r}: the seeds of a tune sweep are [tune] seeds "
                          "(each trial's value is the mean over them); move it there")
@@ -195,12 +195,12 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
                          f"{suggest(str(preset_name), PRESETS)}; choose one of {', '.join(PRESETS)}")
 
     space, space_place, grid_seeds = _space_table(file, sampler, table.get("space"), grid)
-    fields = _fields(space, space_place, file)
+    fields = table_fields(space, space_place, file)
     if "seed" in fields:
         raise SweepError(f"{file}: {space_place}: {fields['seed'][1]!r}: the seeds are not a parameter of the "
                          "search; each trial runs every seed of [tune] seeds")
     try:  # the base alone must be valid, but for what the space sets
-        _resolve(base_values, {}, f"{file}: base", check_env=True)
+        resolve(base_values, {}, f"{file}: base", check_env=True)
     except SweepError as e:
         if not any(f"field {name!r}" in str(e) for name in fields):
             raise
@@ -250,7 +250,7 @@ def _enqueue(file: str, value: Any, sampler: str, params: tuple[Param, ...], bas
     out: list[tuple[tuple[str, Any], ...]] = []
     for i, point in enumerate(value):
         place = f"tune.enqueue[{i}]"
-        fields = _fields(point, place, file)
+        fields = table_fields(point, place, file)
         missing = [p.key for p in params if p.name not in fields]
         if missing:
             raise SweepError(f"{file}: {place}: no value for {', '.join(map(repr, missing))}: an enqueued point "
@@ -273,13 +273,13 @@ def _in_space(where: str, p: Param, v: Any, base: dict) -> Any:
     if p.kind == "categorical":
         if not isinstance(v, (str, int, float, bool)):
             raise SweepError(f"{where} = {v!r}: expected one of {list(p.choices)}")
-        v = _check_value(base, p.name, v, where)
+        v = check_value(base, p.name, v, where)
         if v not in p.choices:
             raise SweepError(f"{where} = {v!r}: not one of the choices {list(p.choices)}")
         return v
     if (p.kind == "int" and not _int(v)) or not _number(v):
         raise SweepError(f"{where} = {v!r}: expected {'an integer' if p.kind == 'int' else 'a number'}")
-    v = _check_value(base, p.name, v, where)
+    v = check_value(base, p.name, v, where)
     if not p.low <= v <= p.high:
         raise SweepError(f"{where} = {v!r}: outside the range [{p.low}, {p.high}]")
     if p.step:
@@ -325,7 +325,7 @@ def _seeds(file: str, place: str, value: Any, base_values: dict) -> tuple[int, .
         raise SweepError(f"{file}: {place} = {value!r}: expected a count (seeds 0..N-1) or a list of seeds")
     out: list[int] = []
     for i, v in enumerate(value):
-        v = _check_value(base_values, "seed", v, f"{file}: {place}[{i}]")
+        v = check_value(base_values, "seed", v, f"{file}: {place}[{i}]")
         if v in out:
             raise SweepError(f"{file}: {place}[{i}] = {v!r}: the seed appears twice")
         out.append(v)
@@ -386,8 +386,8 @@ def _param(file: str, place: str, name: str, key: str, value: Any, sampler: str,
         n = (high - low) / step
         if abs(n - round(n)) > 1e-9 * max(1.0, abs(n)):
             raise SweepError(f"{where}: high - low = {high - low!r} is not a multiple of step = {step!r}")
-    low = _check_value(base, name, low, f"{where}.low")
-    high = _check_value(base, name, high, f"{where}.high")
+    low = check_value(base, name, low, f"{where}.low")
+    high = check_value(base, name, high, f"{where}.high")
     return Param(name, key, kind, low=low, high=high, log=log, step=step)
 
 
@@ -399,7 +399,7 @@ def _choices(where: str, name: str, values: list, base: dict, indexed: bool) -> 
         place = f"{where}[{i}]" if indexed else where
         if not isinstance(v, (str, int, float, bool)):
             raise SweepError(f"{place} = {v!r}: expected a number, string or boolean")
-        v = _check_value(base, name, v, place)
+        v = check_value(base, name, v, place)
         if v in out:
             raise SweepError(f"{place} = {v!r}: the value appears twice")
         out.append(v)

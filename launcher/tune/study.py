@@ -65,7 +65,8 @@ from agents import schema
 from agents.config import ConfigError, make_config
 
 from ..results import now, process_start, read_manifest, read_status, write_manifest
-from ..sweepfile import Run, Sweep, SweepError, _varying
+from ..fields import Run, SweepError, varying
+from ..sweepfile import Sweep
 from .spec import JOURNAL, TuneSpec
 
 STUDY_JOURNAL = "study.journal"
@@ -426,7 +427,7 @@ def planned(sweep: Sweep, folder: Path) -> Sweep:
     for r in sweep.runs:
         runs.setdefault(r.run_id, r)
     out = list(runs.values())
-    return dataclasses.replace(sweep, runs=tuple(out), varying=_varying(out))
+    return dataclasses.replace(sweep, runs=tuple(out), varying=varying(out))
 
 
 def trial_run_ids(sweep: Sweep, folder: Path) -> set[str]:
