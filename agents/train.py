@@ -27,11 +27,9 @@ import datetime as dt
 import math
 import os
 import platform
-import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 import traceback
 from pathlib import Path
@@ -44,6 +42,7 @@ from agents.config import FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity
 from agents.envs import check_env, make_env
 from agents.exploration import explore
 from agents.sac import SAC, ReplayBuffer, keep_freed_memory
+from agents.stops import StopRequests
 
 
 LOCK_WAIT_S = 2.0  # how long a second trainer waits for the run folder's lock before it is refused
@@ -76,12 +75,13 @@ def resolve_device(name: str) -> torch.device:
 
 
 # ----------------------------------------------------------------------------- the run
-def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: "StopFlag | None" = None) -> dict:
+def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: StopRequests | None = None) -> dict:
     """Train `cfg` into `run_dir` (continuing from its checkpoint if there is one) and
     return the final status (schema.STATUS). Raises after recording a failure.
 
     The loop stops at the end of an epoch once `stop.requested` is true; without `stop`,
-    train installs its own handlers for SIGTERM, SIGUSR2 and Ctrl-C (stop_signals)."""
+    train counts SIGTERM, SIGUSR2 and Ctrl-C itself (agents.stops.StopRequests; a second
+    Ctrl-C stops the epoch at once)."""
     run_dir = Path(run_dir)
     check_env(cfg.env)
     if _existing_status(run_dir).get("status") == "finished":  # final: read (and tidied) without the lock
@@ -108,7 +108,7 @@ def _checkpoint_epoch(run_dir: Path) -> int:
         return 0
 
 
-def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: "StopFlag | None") -> dict:
+def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | None) -> dict:
     status = _existing_status(run_dir)
     if status.get("status") == "finished":
         _check_same_config(run_dir, cfg)
@@ -124,7 +124,7 @@ def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: "StopFlag | None
     keep_freed_memory()
     state = None
     try:
-        with (stop_signals() if stop is None else contextlib.nullcontext(stop)) as stop:
+        with (StopRequests(interrupt=True) if stop is None else contextlib.nullcontext(stop)) as stop:
             state = _Training(cfg, run_dir, device)
             state.write_status("running")
             state.loop(stop, progress)
@@ -231,7 +231,7 @@ class _Training:
                                   "older version of agents/sac.py: move it away to start the run over") from e
 
     # -------------------------------------------------------------- the loop
-    def loop(self, stop: "StopFlag", progress: bool) -> None:
+    def loop(self, stop: StopRequests, progress: bool) -> None:
         cfg = self.cfg
         bar = _progress_bar(cfg, self.epoch, self.run_dir.name, progress)
         while self.epoch < cfg.epochs and not stop.requested:
@@ -447,32 +447,6 @@ def save_torch(obj, f) -> None:
         if errors:
             raise errors[0] from None
         raise
-
-
-class StopFlag:
-    requested = False
-
-
-@contextlib.contextmanager
-def stop_signals():
-    """SIGTERM, SIGUSR2 and the first Ctrl-C ask the loop to stop at the end of the epoch."""
-    flag = StopFlag()
-    if threading.current_thread() is not threading.main_thread():
-        yield flag
-        return
-
-    def handler(signum, frame):
-        if signum == signal.SIGINT and flag.requested:
-            raise KeyboardInterrupt
-        flag.requested = True
-
-    names = [signal.SIGTERM, signal.SIGINT] + ([signal.SIGUSR2] if hasattr(signal, "SIGUSR2") else [])
-    previous = {s: signal.signal(s, handler) for s in names}
-    try:
-        yield flag
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 _FOLDER_FILES = (schema.SWEEP_MANIFEST, schema.REFERENCE, schema.STUDY)

@@ -9,7 +9,7 @@ metrics file), and records its processes in local.json for `sweep status` and `s
 cancel`.
 
 Stopping: the workers run in their own process group, so Ctrl-C (SIGINT), SIGTERM and
-SIGHUP reach the parent only (StopRequests counts them). Every one of them makes the parent
+SIGHUP reach the parent only (agents.stops.StopRequests counts them). Every one of them makes the parent
 hand out no more runs, however quickly they come. The first sends SIGTERM to the workers:
 train stops at the end of the current epoch, saves its checkpoint and returns
 "interrupted"; every interrupted run continues from its checkpoint at the next `sweep
@@ -29,7 +29,6 @@ import os
 import queue
 import signal
 import sys
-import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -37,12 +36,12 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from agents import schema
+from agents.stops import POOL_SIGNALS, StopRequests
 
 from .results import LOCK, LocalLock, now, process_start, read_status, write_local
 from .sweepfile import Run, Sweep, SweepError
 
 NO_SPACE = "no space"  # a worker's word for a run interrupted by a full disk
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 KILL_LEVEL = 3       # the stop request that kills the workers
 RESIGNAL_S = 2.0     # while stopping, SIGTERM the busy workers again this often (a run just starting)
 REFRESH_S = 1.0      # progress bars
@@ -149,36 +148,6 @@ class _Slot:
     closed: bool = False
 
 
-class StopRequests:
-    """SIGINT, SIGTERM and SIGHUP, counted and never raised, while a pool runs (signals
-    reach the main thread only; elsewhere nothing is installed). The pool reads `count`:
-    1 asks for a stop at the end of the epoch, 2 at once, 3 and more kill the workers.
-
-    `linger` is for the `sweep` commands: once a request was counted, the block's end
-    leaves the three ignored rather than restoring the previous handlers, since the process
-    only shuts down from there and a Ctrl-C held down must not end in a traceback. Library
-    callers (a notebook) get their handlers back."""
-
-    def __init__(self, linger: bool = False):
-        self.count = 0
-        self.linger = linger
-        self.previous = {}
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for s in STOP_SIGNALS:
-                self.previous[s] = signal.signal(s, self._handle)
-        return self
-
-    def _handle(self, signum, frame):
-        self.count += 1
-
-    def __exit__(self, *exc):
-        for s, h in self.previous.items():
-            signal.signal(s, signal.SIG_IGN if self.linger and self.count else h)
-        self.previous = {}
-
-
 def run_local(sweep: Sweep, folder: Path, runs: list[Run], workers: int | None = None, threads: int = 1,
               progress: bool = True, out: TextIO | None = None, stop: StopRequests | None = None) -> LocalReport:
     """Train `runs` of `sweep` into `folder` with `workers` processes; returns when all are
@@ -220,7 +189,7 @@ class _Pool:
         t0 = time.monotonic()
         self._open_bars()
         handled, last_signal = 0, 0.0
-        with (StopRequests() if stop is None else contextlib.nullcontext(stop)) as stop:
+        with (StopRequests(POOL_SIGNALS) if stop is None else contextlib.nullcontext(stop)) as stop:
             self.slots = [self._start_worker(i) for i in range(self.nworkers)]
             self._record()
             last_refresh = 0.0

@@ -32,6 +32,7 @@ import sys
 from pathlib import Path
 
 from agents import schema
+from agents.stops import StopRequests
 
 from .results import Job, now
 from .sweepfile import Run, Sweep, SweepError
@@ -60,8 +61,8 @@ class SweepJob:
         # submitit's handler checkpoints, requeues and exits at once; outside train (which
         # installs its own) a USR2 is only noted, and acted on once train is done
         requeue = signal.getsignal(signal.SIGUSR2)
-        noted: list[int] = []
-        signal.signal(signal.SIGUSR2, lambda signum, frame: noted.append(signum))
+        early = StopRequests((signal.SIGUSR2,))
+        early.install()
         import torch
 
         from agents.config import make_config
@@ -72,7 +73,7 @@ class SweepJob:
             print(f"{run_id}: continues from its checkpoint at epoch {_status(run_dir).get('epoch')}", flush=True)
         else:
             print(f"{run_id}: starts at epoch 0", flush=True)
-        status = None if noted else train(make_config(config), run_dir, progress=False)
+        status = None if early.requested else train(make_config(config), run_dir, progress=False)
         print(f"{run_id}: {status['status']} at epoch {status['epoch']}" if status else
               f"{run_id}: signalled before training started", flush=True)
         if status is None or status["status"] == "interrupted":

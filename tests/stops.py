@@ -3,6 +3,8 @@ import signal
 import subprocess
 import time
 
+from agents.stops import StopRequests
+
 
 def press_ctrl_c(proc: subprocess.Popen, times: int, gap_s: float = 0.01, held: bool = False) -> str:
     """SIGINT `times` times, `gap_s` apart (10 ms: within one poll of the pool), and with
@@ -18,3 +20,16 @@ def press_ctrl_c(proc: subprocess.Popen, times: int, gap_s: float = 0.01, held: 
     out = proc.stdout.read()
     assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
     return out
+
+
+class StopAfter(StopRequests):
+    """Stop requests as train reads them (once per epoch): none for `epochs` epochs, then one."""
+
+    def __init__(self, epochs: int):
+        super().__init__()
+        self.left = epochs
+
+    @property
+    def requested(self) -> bool:
+        self.left -= 1
+        return self.left < 0

@@ -21,7 +21,7 @@ from agents.config import preset, run_id
 from launcher import SweepError, cancel, load_sweep, plan, plan_text, run, status, status_text
 from launcher.cli import main as sweep
 from launcher.results import DAMAGED, local_sweep_running, read_status
-from stops import press_ctrl_c
+from stops import StopAfter, press_ctrl_c
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "sweeps").rglob("*.toml"))
@@ -534,15 +534,6 @@ def test_a_garbage_status_json_says_what_to_do_and_retry_failed_keeps_its_progre
 def test_a_garbage_status_json_of_an_interrupted_run_continues_from_its_checkpoint(tmp_path):
     from agents.train import train
     from launcher.results import write_manifest
-
-    class StopAfter:  # train's stop flag, asked once per epoch: stop after `n` epochs
-        def __init__(self, n):
-            self.n = n
-
-        @property
-        def requested(self):
-            self.n -= 1
-            return self.n < 0
 
     s = load_sweep(sweep_file(tmp_path / "g.toml", "g", "[grid]\nalgorithm = 'sac'", epochs=12, eval_interval=2))
     results = tmp_path / "results"

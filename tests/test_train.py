@@ -16,8 +16,10 @@ import torch
 from agents import schema
 from agents.config import NOT_IDENTITY, ConfigError, identity, preset, run_id
 from agents.sac import SAC, Normalizer, ReplayBuffer, confidence_bound, tanh_gaussian
+from agents.stops import StopRequests
 from agents.train import RunDirError, train
 from launcher.cli import main as sweep
+from stops import StopAfter
 
 TINY = dict(num_envs=4, n_steps=4, batch_size=32, hidden=(32, 32), epochs=8, warmup_epochs=2, eval_interval=2,
             eval_episodes=2, buffer_size=2000, n_mc=8, updates_per_step=1, checkpoint_interval=0)
@@ -255,10 +257,9 @@ def test_a_second_trainer_of_a_run_folder_is_refused_and_the_first_goes_on(tmp_p
 
 
 def _stopped():
-    from agents.train import StopFlag
-    flag = StopFlag()
-    flag.requested = True
-    return flag
+    stop = StopRequests()
+    stop.request()
+    return stop
 
 
 def test_run_id_is_stable_and_distinct():
@@ -556,16 +557,6 @@ def test_a_finished_run_left_with_its_checkpoint_drops_it_when_trained_again(tmp
 
 
 def test_an_interrupted_run_keeps_its_checkpoint_and_no_policy_until_it_finishes(tmp_path):
-    from agents.train import StopFlag
-
-    class StopAfter(StopFlag):
-        def __init__(self, epochs):
-            self.left = epochs
-
-        @property
-        def requested(self):
-            self.left -= 1
-            return self.left < 0
     cfg = tiny(epochs=4, eval_interval=2)
     assert train(cfg, tmp_path / "run", progress=False, stop=StopAfter(2))["status"] == "interrupted"
     assert (tmp_path / "run" / schema.CHECKPOINT).is_file() and not (tmp_path / "run" / schema.POLICY).exists()

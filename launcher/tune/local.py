@@ -31,7 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from ..local import KILL_LEVEL, StopRequests, drain, join_workers
+from agents.stops import POOL_SIGNALS, RUN_SIGNALS, StopRequests
+
+from ..local import KILL_LEVEL, drain, join_workers
 from ..results import LocalLock, now, process_start, write_local
 from ..sweepfile import Sweep, SweepError
 from . import study as S
@@ -53,7 +55,7 @@ class LocalTuneReport:
 # ----------------------------------------------------------------------------- the worker process
 def _worker_main(index: int, sweep: Sweep, folder: str, threads: int, parent: int, events) -> None:
     os.setpgrp()  # the terminal's Ctrl-C goes to the parent only; it decides
-    stop = S.Stop()
+    stop = StopRequests(RUN_SIGNALS)  # for its whole life (a second Ctrl-C interrupts only a training run)
     stop.install()
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
     folder_path = Path(folder)
@@ -119,7 +121,7 @@ class _Pool:
     def run(self, stop: StopRequests | None = None) -> LocalTuneReport:
         self._open_bar()
         handled = 0
-        with (StopRequests() if stop is None else contextlib.nullcontext(stop)) as stop:
+        with (StopRequests(POOL_SIGNALS) if stop is None else contextlib.nullcontext(stop)) as stop:
             self.slots = [self._start_worker(i) for i in range(self.nworkers)]
             self._record()
             last = 0.0

@@ -24,6 +24,8 @@ import signal
 import subprocess
 from pathlib import Path
 
+from agents.stops import StopRequests
+
 from ..results import now
 from ..slurm import ACTIVE_STATES, SLURM_JOBS, SUBMITIT, _cancelled, available, job_states, read_jobs
 from ..sweepfile import Sweep, SweepError
@@ -43,8 +45,8 @@ class TuneJob:
         # submitit's USR2 handler checkpoints, requeues and exits at once; the worker notes
         # the signal instead, stops its trial cleanly, then hands over to that handler
         requeue = signal.getsignal(signal.SIGUSR2)
-        stop = S.Stop()
-        stop.install((signal.SIGUSR2, signal.SIGTERM))
+        stop = StopRequests((signal.SIGUSR2, signal.SIGTERM))
+        stop.install()
         import dataclasses
 
         import torch

@@ -51,7 +51,6 @@ import dataclasses
 import fcntl
 import os
 import shutil
-import signal
 import socket
 import statistics
 import time
@@ -63,6 +62,7 @@ from typing import Any, Callable, Iterator
 
 from agents import schema
 from agents.config import ConfigError, make_config
+from agents.stops import StopRequests
 
 from ..results import now, process_start, read_manifest, read_status, write_manifest
 from ..fields import Run, SweepError, varying
@@ -218,7 +218,7 @@ def study_lock(folder: Path) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def run_lock(folder: Path, run_id: str, stop: "Stop") -> Iterator[bool]:
+def run_lock(folder: Path, run_id: str, stop: StopRequests) -> Iterator[bool]:
     """Hold the run's flock while training it; True once held, False if stopped while
     another trial (same params) trains the run. Without flock support: no lock."""
     path = folder / RUN_LOCKS / f"{run_id}.lock"
@@ -482,35 +482,16 @@ def run_jobs(sweep: Sweep, folder: Path, study=None) -> dict[str, tuple[str, str
 
 
 # ----------------------------------------------------------------------------- the worker loop
-class Stop:
-    """SIGTERM, SIGUSR2 and Ctrl-C: stop at the end of the epoch (train's semantics: its
-    loop reads this flag); a second SIGINT while training interrupts the epoch."""
-
-    def __init__(self):
-        self.requested = False
-        self.training = False
-        self.signal: int | None = None
-
-    def handle(self, signum, frame) -> None:
-        if signum == signal.SIGINT and self.requested and self.training:
-            raise KeyboardInterrupt
-        self.requested = True
-        self.signal = signum
-
-    def install(self, signals=(signal.SIGTERM, signal.SIGINT, signal.SIGUSR2)) -> dict:
-        return {s: signal.signal(s, self.handle) for s in signals}
-
-
 @contextlib.contextmanager
-def _training(stop: Stop):
-    """While a run trains, a second Ctrl-C stops at once; the worker's flag is handed to
-    agents.train (train(..., stop=)), so a signal between two epochs, runs or trials is
+def _training(stop: StopRequests):
+    """While a run trains, a second Ctrl-C stops at once; the worker's requests are handed
+    to agents.train (train(..., stop=)), so a signal between two epochs, runs or trials is
     never lost."""
-    stop.training = True
+    stop.interrupt = True
     try:
         yield stop
     finally:
-        stop.training = False
+        stop.interrupt = False
 
 
 @dataclass
@@ -524,7 +505,7 @@ class WorkerReport:
     note: str = ""
 
 
-def work(sweep: Sweep, folder: Path, here: Identity, stop: Stop, emit: Callable[[dict], None],
+def work(sweep: Sweep, folder: Path, here: Identity, stop: StopRequests, emit: Callable[[dict], None],
          index: int = 0, should_stop: Callable[[], bool] = lambda: False) -> WorkerReport:
     """The worker loop (module docstring). Trains in this process; returns when the study
     has its trials or the worker is stopped."""
@@ -588,7 +569,7 @@ def _ask(study, sweep: Sweep, folder: Path, here: Identity, dists: dict):
     return trial, runs
 
 
-def _train_trial(train, sweep: Sweep, folder: Path, runs: list[Run], stop: Stop):
+def _train_trial(train, sweep: Sweep, folder: Path, runs: list[Run], stop: StopRequests):
     """Train the trial's runs, one seed after the other: ("complete", mean, scores),
     ("interrupted", None, run_id) or ("failed", None, reason)."""
     scores = []
