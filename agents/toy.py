@@ -13,8 +13,6 @@ curvature), and shown in every delta panel as the same policy.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import math
 from pathlib import Path
 
@@ -139,22 +137,3 @@ def run_toy(out: Path, beta_ub: float = BETA_UB, seed: int = 0) -> list[Path]:
     write_json(out / "toy.json", {"beta_ub": beta_ub, "seed": seed, "mu_T": MU_T, "sigma_T": SIGMA_T,
                                   "reptrick": REPTRICK, "rows": rows})
     return [csv, out / "toy.json"] + plot(rows, beta_ub, out, "raw") + plot(rows, beta_ub, out, "tanh")
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, default=Path("results/toy"), help="output folder (default: results/toy)")
-    p.add_argument("--beta-ub", type=float, default=BETA_UB, help=f"level of optimism beta_UB (default {BETA_UB:g})")
-    p.add_argument("--seed", type=int, default=0, help="seed of the Monte-Carlo draws (default 0)")
-
-
-def main(args: argparse.Namespace) -> int:
-    paths = run_toy(args.out, args.beta_ub, args.seed)
-    rows = json.loads((args.out / "toy.json").read_text())["rows"]
-    print(f"{'strategy':<13} {'delta':>7} {'tanh(mu_E)':>10} {'sigma_E':>8} {'KL':>8} {'E[Q_UCB]':>9} {'|a|>0.95':>9}")
-    for r in rows:
-        print(f"{r['strategy']:<13} {r['delta']:>7g} {r['tanh_mu_E']:>10.3f} {r['sigma_E']:>8.3f} {r['kl']:>8.3g} "
-              f"{r['expected_q_ucb']:>9.2f} {r['bound_fraction']:>9.3f}")
-    print("wrote:")
-    for p in paths:
-        print(f"  {p}")
-    return 0

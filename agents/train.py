@@ -20,9 +20,7 @@ on it removes.
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
-import dataclasses
 import datetime as dt
 import math
 import os
@@ -30,7 +28,6 @@ import platform
 import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 import traceback
@@ -40,8 +37,7 @@ import numpy as np
 import torch
 
 from agents import schema
-from agents.config import (BUILTIN_ENVS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, identity, preset,
-                           run_id)
+from agents.config import BUILTIN_ENVS, ConfigError, RunConfig, identity
 from agents.envs import make_env
 from agents.exploration import ExplorationConfig, explore
 from agents.sac import SAC, ReplayBuffer, keep_freed_memory
@@ -595,84 +591,3 @@ def _postfix(row: dict, cfg: RunConfig, seconds: float, metrics: list[dict]) -> 
     last_eval = next((r["eval_return"] for r in reversed(metrics) if r["eval_return"] is not None), None)
     return {"steps/s": f"{cfg.n_steps * cfg.num_envs / max(seconds, 1e-9):.0f}",
             "eval": "-" if last_eval is None else f"{last_eval:.1f}"}
-
-
-# ----------------------------------------------------------------------------- command
-def _flag(name: str) -> str:
-    return "--" + name.rstrip("_").replace("_", "-")
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--preset", default="laptop", choices=sorted(PRESETS), help="the defaults to start from (default: laptop)")
-    p.add_argument("--out", default=None,
-                   help="the run directory (default: results/train/RUN_ID); started again, it continues; "
-                        "not a folder of runs (a sweep folder, a results root)")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    fields = p.add_argument_group("config fields (any RunConfig field; unset ones come from the preset)")
-    for f in dataclasses.fields(RunConfig):
-        if f.name == "preset":
-            continue
-        kind = FIELD_TYPES[f.name]
-        kwargs: dict = dict(dest=f.name, default=None, help=f"default {getattr(RunConfig(), f.name)!r} (thesis)")
-        if kind == "bool":
-            kwargs.update(type=_parse_bool, metavar="true|false")
-        elif kind == "tuple[int, ...]":
-            kwargs.update(type=int, nargs="+", metavar="N")
-        else:
-            kwargs.update(type=str, metavar=kind.upper())
-        fields.add_argument(_flag(f.name), **kwargs)
-
-
-def _parse_bool(s: str) -> bool:
-    if s.lower() in ("true", "1", "yes"):
-        return True
-    if s.lower() in ("false", "0", "no"):
-        return False
-    raise argparse.ArgumentTypeError(f"expected true or false, got {s!r}")
-
-
-def config_from_args(args: argparse.Namespace) -> RunConfig:
-    overrides = {}
-    for f in dataclasses.fields(RunConfig):
-        value = getattr(args, f.name, None)
-        if value is None or f.name == "preset":
-            continue
-        kind = FIELD_TYPES[f.name]
-        if kind in ("int", "float"):
-            try:
-                value = int(value) if kind == "int" else float(value)
-            except ValueError:
-                raise ConfigError(f"{_flag(f.name)}: expected {kind}, got {value!r}") from None
-        overrides[f.name] = value
-    env = overrides.pop("env", "cartpole")
-    return preset(args.preset, env, **overrides)
-
-
-def main(args: argparse.Namespace) -> int:
-    if args.threads is not None and args.threads < 1:
-        print(f"sweep train: --threads {args.threads}: need at least one thread", file=sys.stderr)
-        return 2
-    try:
-        cfg = config_from_args(args)
-        run_dir = Path("results/train") / run_id(cfg) if args.out is None else out_dir(args.out)
-    except (ConfigError, RunDirError) as e:
-        print(f"sweep train: {e}", file=sys.stderr)
-        return 2
-    if args.threads is not None:
-        torch.set_num_threads(args.threads)
-    try:
-        status = train(cfg, run_dir, progress=not args.no_progress)
-    except (ConfigError, RunDirError, schema.RunFileError) as e:
-        print(f"sweep train: {e}", file=sys.stderr)
-        return 2
-    except NoSpaceLeft as e:
-        print(f"sweep train: {e}", file=sys.stderr)
-        return 3
-    except Exception as e:  # recorded in the run directory
-        print(f"sweep train: run failed: {type(e).__name__}: {e} (see {run_dir / schema.TRACEBACK})", file=sys.stderr)
-        return 1
-    score = status.get("score")
-    print(f"{run_dir}: {status['status']} at epoch {status['epoch']}"
-          + (f", score {score:.2f} (mean of the last {schema.SCORE_LAST_EVALS} evaluations)" if score is not None else ""))
-    return 0 if status["status"] == "finished" else 3

@@ -24,12 +24,13 @@ Sensitivity (analysis.sensitivity) and statistics over seeds and tasks (analysis
                                 analysis.probability_of_improvement)
     analysis.performance_profile(m.scores)               # plot_interval_estimates, plot_performance_profiles
 
-`sweep report` (analysis.report) writes all of them into a folder with an index page.
+`sweep report` (analysis.report, launcher.commands.report) writes all of them into a folder with
+an index page.
 """
 from agents.schema import RunFileError
 
 from .figures import curve_stats, plot_curves, plot_histograms, plot_sensitivity, save_figure
-from .load import STATUSES, THESIS_DIR, BrokenFile, Results, load
+from .load import STATUSES, THESIS_DIR, BrokenFile, NotAResultsFolder, Results, load
 from .sensitivity import (describe_sensitivity, importance, importance_frame, importance_interval, plot_importance,
                           plot_robustness, robustness, robustness_frame, sensitivity_table)
 from .stats import (ScoreMatrix, interval_estimates, iqm, performance_profile, plot_interval_estimates,
@@ -38,7 +39,7 @@ from .tables import (BestPairs, GridTable, best_pairs, difference, grid_table, t
                      to_latex, to_markdown)
 
 __all__ = [
-    "load", "Results", "BrokenFile", "STATUSES", "THESIS_DIR", "RunFileError",
+    "load", "Results", "BrokenFile", "STATUSES", "THESIS_DIR", "RunFileError", "NotAResultsFolder",
     "grid_table", "best_pairs", "thesis_best_pairs", "difference", "GridTable", "BestPairs",
     "to_markdown", "to_latex", "to_csv",
     "plot_curves", "plot_sensitivity", "plot_histograms", "curve_stats", "save_figure",

@@ -50,6 +50,11 @@ THESIS_DIR = Path(__file__).resolve().parents[1] / "results" / "thesis"
 _PROGRESS_SCHEMA = pa.schema([schema.METRICS_SCHEMA.field(n) for n in ("epoch", "env_steps", "eval_return")])
 
 
+class NotAResultsFolder(RunFileError):
+    """The path names no results folder: it does not exist, is not a folder or holds no runs
+    (a wrong path, where any other RunFileError is a results file that cannot be read)."""
+
+
 @dataclass(frozen=True)
 class BrokenFile:
     """A file that load could not read: `run` is the run's key (None for a sweep's
@@ -228,16 +233,16 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
     """
     path = Path(path)
     if not path.exists():
-        raise RunFileError(f"{path}: no such results folder")
+        raise NotAResultsFolder(f"{path}: no such results folder")
     if not path.is_dir():
-        raise RunFileError(f"{path}: not a folder (give a run directory, a sweep folder or a results root)")
+        raise NotAResultsFolder(f"{path}: not a folder (give a run directory, a sweep folder or a results root)")
     if (path / REFERENCE).is_file():
         return _load_reference(path)
     problems: list[str] = []
     found = _Found(strict, problems, [])
     sweeps = _discover(path)
     if not sweeps:
-        raise RunFileError(
+        raise NotAResultsFolder(
             f"{path}: no runs found (expected {schema.SWEEP_MANIFEST}, run directories holding "
             f"{schema.CONFIG}, or a reference folder holding {REFERENCE})")
 
@@ -270,8 +275,8 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
         groups.append((sweep_dir, hist_pairs))
 
     if not rows:
-        raise RunFileError(f"{path}: no runs found ({schema.SWEEP_MANIFEST} plans none and no run directory "
-                           f"holds {schema.CONFIG})")
+        raise NotAResultsFolder(f"{path}: no runs found ({schema.SWEEP_MANIFEST} plans none and no run "
+                                f"directory holds {schema.CONFIG})")
     runs = _runs_frame(rows)
     progress = _read_parquet(metric_groups, schema.METRICS, _PROGRESS_SCHEMA, list(runs["run"]), found)
     runs = _add_scores(runs, progress)

@@ -1,10 +1,5 @@
-"""Every table and figure that a results folder allows, in one folder with an index page.
-
-    sweep report FILE_OR_RESULTS_DIR [--out DIR] [--thesis [DIR]] [--include-unfinished] [--strict]
-
-FILE_OR_RESULTS_DIR is a results folder (a run, a sweep folder, a root of sweeps, or the
-thesis reference results/thesis), or a sweep TOML file: its `name` key names the results
-folder results/<name>/ (relative to the current directory).
+"""Every table and figure that a results folder allows, in one folder with an index page
+(Report; the command `sweep report` is launcher.commands.report).
 
 Per sweep folder it writes, where the runs allow: the grid tables (Tables C.2 to C.10)
 and best-pair tables (5.2, 5.3, C.1) as Markdown, LaTeX and CSV; reward curves for each
@@ -17,21 +12,19 @@ table, two figures and a paragraph of plain words; a "Statistics" section per be
 sweep gives IQMs with stratified bootstrap CIs, the probability of improvement of NGOAC
 over each strategy and performance profiles (analysis.stats, after Agarwal et al. 2021).
 DIR/index.md shows them all and lists what was skipped and why (a figure with nothing to
-plot says so, checked before matplotlib is called). Tables and figures count finished runs
-only (unless --include-unfinished); cells short of seeds are marked †. With --thesis, each
-grid and best-pair table gets the thesis's table beside it and the difference (reproduced −
-thesis).
+plot says so, checked before matplotlib is called). Tables and figures count the runs of
+`statuses` (finished only, by default); cells short of seeds are marked †. Given the
+thesis's reference, each grid and best-pair table gets the thesis's table beside it and the
+difference (reproduced − thesis).
 
-A run file that cannot be read does not stop the report: every readable run is reported,
-and the unreadable files are listed (file, what is wrong, what to do: usually `sweep run
-FILE --retry-failed`, which trains the run again) in index.md under "Unreadable run files"
-and on stderr; a finished run that lost its metrics is "damaged" and, like a failed run,
-counts in no table. The exit status is 0 unless no run at all could be read (1). --strict
-stops at the first unreadable file instead (exit 1, one line naming it).
+Results loaded with strict=False may hold unreadable files (Results.broken): every readable
+run is reported, and the unreadable files are listed (file, what is wrong, what to do:
+usually `sweep run FILE --retry-failed`, which trains the run again) in index.md under
+"Unreadable run files"; a finished run that lost its metrics is "damaged" and, like a failed
+run, counts in no table.
 """
 from __future__ import annotations
 
-import argparse
 import datetime
 import re
 import sys
@@ -49,7 +42,7 @@ from . import figures as F
 from . import sensitivity as SE
 from . import stats as ST
 from . import tables as T
-from .load import THESIS_DIR, Results, load
+from .load import Results
 from .names import GRID_PARAM, algorithm_name, env_name, fmt_value, param_label, sort_key_algorithm, sort_key_env
 
 ERRATUM_7 = (
@@ -71,61 +64,8 @@ class Skip(Exception):
     """An output the data does not allow; the message says why."""
 
 
-# ----------------------------------------------------------------------------- CLI
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("target", metavar="FILE_OR_RESULTS_DIR",
-                        help="a results folder (run, sweep, root of sweeps, or results/thesis) or a sweep "
-                             "TOML file (its `name` gives results/<name>/)")
-    parser.add_argument("--out", metavar="DIR", type=Path,
-                        help="where to write the report (default: FILE_OR_RESULTS_DIR/report)")
-    parser.add_argument("--thesis", metavar="DIR", nargs="?", const=str(THESIS_DIR), default=None,
-                        help="put the thesis's numbers beside the reproduced ones, with the difference "
-                             f"(DIR defaults to {THESIS_DIR}; give FILE_OR_RESULTS_DIR before --thesis)")
-    parser.add_argument("--include-unfinished", action="store_true",
-                        help="count running and interrupted runs (their scores so far); failed runs never count")
-    parser.add_argument("--std", action="store_true", help="grid tables show mean ± standard deviation over seeds")
-    parser.add_argument("--seeds", action="store_true", help="grid tables show the number of seeds of every cell")
-    parser.add_argument("--tables-only", action="store_true", help="write the tables, no figures")
-    parser.add_argument("--strict", action="store_true",
-                        help="stop with an error (exit 1) at the first corrupt or foreign run file, instead of "
-                             "reporting the readable runs and listing the unreadable files")
-    parser.add_argument("--lenient", action="store_true",
-                        help="the default now (kept for old scripts): list corrupt or foreign run files and go on "
-                             "without them")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-def main(args: argparse.Namespace) -> int:
-    try:
-        path = resolve_target(args.target)
-        res = load(path, strict=args.strict)
-        readable = res.runs["status"].isin(["running", "interrupted", "finished", "failed"])
-        if res.broken and not readable.any():
-            raise RunFileError(f"{path}: no run of it could be read: {len(res.broken)} run files are unreadable, the "
-                               f"first: {res.broken[0].line}")
-        thesis = None
-        if args.thesis:
-            thesis = load(args.thesis)
-            if not thesis.reference:
-                raise RunFileError(f"{args.thesis}: not a reference folder (no reference.json)")
-    except (RunFileError, ValueError) as e:
-        print(f"sweep report: error: {e}", file=sys.stderr)
-        return 1
-    out = args.out or (path / "report")
-    statuses = UNFINISHED if args.include_unfinished else T.FINISHED
-    rep = Report(res, Path(out), thesis, statuses, std=args.std, seeds=args.seeds, figures=not args.tables_only)
-    rep.build(progress=not args.no_progress)
-    print(rep.summary_text())
-    if res.broken:
-        print(f"sweep report: warning: {len(res.broken)} run files are unreadable and left out (listed in "
-              f"{rep.out / 'index.md'}):", file=sys.stderr)
-        for b in res.broken:
-            print(f"  {b.file}: {b.error}; {b.remedy}", file=sys.stderr)
-    return 0
-
-
-def resolve_target(target: str | Path) -> Path:
-    """A results folder as given, or results/<name>/ of a sweep TOML file."""
+def resolve_target(target: str | Path, results: str | Path = "results") -> Path:
+    """A results folder as given, or <results>/<name>/ of a sweep TOML file (its `name` key)."""
     p = Path(target)
     if p.suffix == ".toml":
         try:
@@ -136,8 +76,8 @@ def resolve_target(target: str | Path) -> Path:
         except tomllib.TOMLDecodeError as e:
             raise RunFileError(f"{p}: not valid TOML ({e})") from None
         if not name or not isinstance(name, str):
-            raise RunFileError(f"{p}: no `name` key (the sweep's results folder is results/<name>/)")
-        return Path("results") / name
+            raise RunFileError(f"{p}: no `name` key (the sweep's results folder is {Path(results)}/<name>/)")
+        return Path(results) / name
     return p
 
 

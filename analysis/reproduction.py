@@ -2,6 +2,8 @@
 
     sweep reproduction [--results results/reproduction] [--out REPRODUCTION.md] [--check]
 
+(the command: launcher.commands.reproduction; here: Study.load and render).
+
 The study is the four sweep files of sweeps/reproduction/ (run with `--results
 results/reproduction`) and the toy example (`sweep toy --out results/reproduction/toy`);
 their run files are committed. This module reads them (and the thesis's numbers in
@@ -26,10 +28,7 @@ Conventions (the same in every section):
 """
 from __future__ import annotations
 
-import argparse
-import difflib
 import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,7 +41,7 @@ from . import figures
 from . import sensitivity
 from . import stats
 from . import tables
-from .load import THESIS_DIR, Results, load
+from .load import THESIS_DIR, NotAResultsFolder, Results, load
 from .names import ALGORITHM_COLORS, algorithm_name, fmt_value
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,38 +61,6 @@ DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shif
 PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS   # what Study adds to a run's row
 
 
-# ----------------------------------------------------------------------------- command
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--results", type=Path, default=RESULTS_DIR,
-                        help=f"the study's results folder (default: {RESULTS_DIR.relative_to(ROOT)})")
-    parser.add_argument("--out", type=Path, default=DOCUMENT, help="the document to write (default: REPRODUCTION.md)")
-    parser.add_argument("--thesis", type=Path, default=THESIS_DIR, help="the thesis's reference folder")
-    parser.add_argument("--check", action="store_true",
-                        help="write nothing; exit 1 if the document differs from what the data gives")
-
-
-def main(args: argparse.Namespace) -> int:
-    try:
-        study = Study.load(args.results, args.thesis)
-        text = render(study, args.results / FIGURES, document=args.out, write_figures=not args.check)
-    except (RunFileError, ValueError) as e:
-        print(f"sweep reproduction: error: {e}", file=sys.stderr)
-        return 1
-    if args.check:
-        old = args.out.read_text() if args.out.exists() else ""
-        if old == text:
-            print(f"{args.out}: up to date with {args.results}")
-            return 0
-        diff = difflib.unified_diff(old.splitlines(), text.splitlines(), str(args.out), "rebuilt", lineterm="", n=1)
-        print("\n".join(list(diff)[:60]))
-        print(f"{args.out}: differs from what {args.results} gives; rebuild it with `sweep reproduction`",
-              file=sys.stderr)
-        return 1
-    args.out.write_text(text)
-    print(f"wrote {args.out} and its figures in {args.results / FIGURES}")
-    return 0
-
-
 # ----------------------------------------------------------------------------- data
 @dataclass
 class Study:
@@ -108,7 +75,7 @@ class Study:
     def load(cls, path: Path, thesis: Path = THESIS_DIR) -> "Study":
         path = Path(path)
         if not path.is_dir():
-            raise RunFileError(f"{path}: no such results folder (run the sweeps of sweeps/reproduction/ first)")
+            raise NotAResultsFolder(f"{path}: no such results folder (run the sweeps of sweeps/reproduction/ first)")
         sweeps = {}
         for key, name in SWEEPS.items():
             folder = path / name

@@ -1,4 +1,4 @@
-"""The `sweep` command. Each subcommand lives in its own module, which exposes
+"""The `sweep` command. Each subcommand is the module launcher.commands.<name>, which exposes
 `add_arguments(parser)` and `main(args) -> int`; only the chosen one is imported, so
 `sweep --help` and the light commands start fast."""
 from __future__ import annotations
@@ -7,18 +7,20 @@ import argparse
 import importlib
 import sys
 
-# name: (module, one-line help)
-COMMANDS: dict[str, tuple[str, str]] = {
-    "toy": ("agents.toy", "the 1-D toy example: OAC, NGOAC and OAC-RepTrick across delta (Figures 3.1, 4.1-4.4, 5.1)"),
-    "train": ("agents.train", "train one agent (one job of a sweep) into a run directory"),
-    "report": ("analysis.report", "tables and figures of a sweep's results folder (or of results/thesis)"),
-    "reproduction": ("analysis.reproduction", "rebuild REPRODUCTION.md (claims C1 to C5) from the committed study"),
-    "plan": ("launcher.commands.plan", "show the runs a sweep file expands to; launches nothing"),
-    "run": ("launcher.commands.run", "run a sweep file's runs that are not finished, locally or on SLURM"),
-    "status": ("launcher.commands.status", "finished / running / pending / failed / damaged runs of a sweep, and its jobs"),
-    "cancel": ("launcher.commands.cancel", "stop a sweep's local workers or SLURM jobs, keeping their checkpoints"),
-    "adopt": ("launcher.commands.adopt", "restore a sweep folder's lost or unreadable sweep.json, keeping its runs"),
-    "tune": ("launcher.commands.tune", "search a sweep file's [tune] space with Optuna (TPE, grid, CMA-ES), locally or on SLURM"),
+PACKAGE = "launcher.commands"  # the module of command NAME is PACKAGE.NAME
+
+# name: one-line help
+COMMANDS: dict[str, str] = {
+    "toy": "the 1-D toy example: OAC, NGOAC and OAC-RepTrick across delta (Figures 3.1, 4.1-4.4, 5.1)",
+    "train": "train one agent (one job of a sweep) into a run directory",
+    "report": "tables and figures of a sweep's results folder (or of results/thesis)",
+    "reproduction": "rebuild REPRODUCTION.md (claims C1 to C5) from the committed study",
+    "plan": "show the runs a sweep file expands to; launches nothing",
+    "run": "run a sweep file's runs that are not finished, locally or on SLURM",
+    "status": "finished / running / pending / failed / damaged runs of a sweep, and its jobs",
+    "cancel": "stop a sweep's local workers or SLURM jobs, keeping their checkpoints",
+    "adopt": "restore a sweep folder's lost or unreadable sweep.json, keeping its runs",
+    "tune": "search a sweep file's [tune] space with Optuna (TPE, grid, CMA-ES), locally or on SLURM",
 }
 
 DESCRIPTION = """\
@@ -26,14 +28,17 @@ An experiment platform for optimistic exploration in RL: SAC whose exploration p
 maximizes an upper confidence bound of its critics, by OAC's mean shift, NGOAC's
 natural-gradient step or OAC-RepTrick's SGD step.
 
-Run `sweep COMMAND --help` for the options of a command."""
+Run `sweep COMMAND --help` for the options of a command. Every command exits 0 when done,
+1 when runs failed or nothing could be read, 2 on bad input (nothing is started), 3 when
+stopped (Ctrl-C, SIGTERM, a full disk: the same command continues), 130 when a Ctrl-C
+interrupts a command where it is no clean stop (README, "Exit status")."""
 
 
 def _top_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sweep", description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for name, (_, text) in COMMANDS.items():
+    for name, text in COMMANDS.items():
         sub.add_parser(name, help=text)
     return p
 
@@ -48,9 +53,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.parse_args(argv)  # prints the usage error for an unknown command, or --help
         return 2
     name, rest = argv[0], argv[1:]
-    module_name, text = COMMANDS[name]
-    module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(prog=f"sweep {name}", description=getattr(module, "__doc__", None) or text,
+    module = importlib.import_module(f"{PACKAGE}.{name}")
+    parser = argparse.ArgumentParser(prog=f"sweep {name}", description=module.__doc__ or COMMANDS[name],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     module.add_arguments(parser)
     args = parser.parse_args(rest)

@@ -1,5 +1,6 @@
 """Figures and `sweep report`: every figure written and non-empty, the index page, what was
-skipped and why, the thesis beside reproduced numbers, TOML targets and bad input."""
+skipped and why, the thesis beside reproduced numbers, TOML targets (with --results) and bad
+input (exit 2) apart from unreadable runs (exit 1)."""
 import argparse
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import pytest
 import analysis
 from analysis import figures as F
 from analysis import report
+from launcher.commands import report as report_command
 
 import analysis_data as ad
 
@@ -30,8 +32,8 @@ def res(root):
 
 def run_report(argv, capsys):
     p = argparse.ArgumentParser(prog="sweep report")
-    report.add_arguments(p)
-    rc = report.main(p.parse_args(argv))
+    report_command.add_arguments(p)
+    rc = report_command.main(p.parse_args(argv))
     out = capsys.readouterr()
     return rc, out.out, out.err
 
@@ -179,16 +181,40 @@ def test_report_of_a_sweep_file(root, tmp_path, capsys, monkeypatch):
     assert rc == 0 and "wrote 0 tables and 1 figures" in stdout
     (tmp_path / "bad.toml").write_text("title = 'x'\n")
     rc, _, err = run_report([str(tmp_path / "bad.toml")], capsys)
-    assert rc == 1 and "no `name` key" in err
+    assert rc == 2 and "no `name` key" in err
+
+
+def test_report_of_a_sweep_file_and_its_results_root(root, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)        # no results/ here: --results names the root
+    toml = tmp_path / "replay.toml"
+    toml.write_text('name = "replay"\n')
+    assert report.resolve_target(toml, root) == root / "replay"
+    out = tmp_path / "rep"
+    rc, stdout, _ = run_report([str(toml), "--results", str(root), "--out", str(out), "--no-progress"], capsys)
+    assert rc == 0 and "wrote 0 tables and 1 figures" in stdout and (out / "index.md").is_file()
+    rc, _, err = run_report([str(toml), "--results", str(tmp_path / "elsewhere")], capsys)
+    assert rc == 2 and f"{tmp_path / 'elsewhere' / 'replay'}: no such results folder" in err
+    (tmp_path / "afile").write_text("")
+    rc, _, err = run_report([str(toml), "--results", str(tmp_path / "afile")], capsys)
+    assert rc == 2 and err.strip() == f"sweep report: error: --results {tmp_path / 'afile'}: not a folder (the " \
+        "results root holds one folder per sweep)"
+    rc, _, err = run_report([str(root / "replay"), "--results", str(root)], capsys)   # a folder is its own place
+    assert rc == 2 and "--results" in err and "sweep file" in err and len(err.strip().splitlines()) == 1
 
 
 def test_report_errors_name_the_file(tmp_path, capsys):
     rc, _, err = run_report([str(tmp_path)], capsys)
-    assert rc == 1 and f"sweep report: error: {tmp_path}: no runs found" in err
+    assert rc == 2 and f"sweep report: error: {tmp_path}: no runs found" in err
+    rc, _, err = run_report([str(tmp_path / "nowhere")], capsys)
+    assert rc == 2 and f"sweep report: error: {tmp_path / 'nowhere'}: no such results folder" in err
+    rc, _, err = run_report([str(tmp_path / "nowhere.toml")], capsys)
+    assert rc == 2 and f"{tmp_path / 'nowhere.toml'}: no such sweep file" in err
     sweep = ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0, 1], [1.0], [0]))
     bad = sorted(d for d in sweep.iterdir() if d.is_dir())[0] / "metrics.parquet"
     bad.write_bytes(b"garbage")
-    rc, _, err = run_report([str(sweep), "--strict"], capsys)
+    rc, _, err = run_report([str(sweep), "--thesis", str(tmp_path)], capsys)   # not a reference folder: bad input
+    assert rc == 2 and f"{tmp_path}: not a reference folder" in err
+    rc, _, err = run_report([str(sweep), "--strict"], capsys)  # an unreadable run file is no bad input: 1
     assert rc == 1 and f"{bad}: corrupt Parquet file" in err
     assert f"`sweep run sweeps/s.toml --results {tmp_path} --retry-failed` retrains it" in err
     assert len(err.strip().splitlines()) == 1

@@ -35,3 +35,89 @@ def test_unknown_command_is_an_error(capsys):
 def test_console_script_is_installed():
     out = subprocess.run([sys.executable, "-m", "launcher.cli", "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "toy" in out.stdout
+
+
+# ----------------------------------------------------------------------------- one package of commands
+def test_every_command_is_a_module_of_launcher_commands():
+    import importlib
+    from launcher.cli import PACKAGE
+    assert PACKAGE == "launcher.commands"
+    for name in COMMANDS:
+        module = importlib.import_module(f"{PACKAGE}.{name}")
+        assert callable(module.add_arguments) and callable(module.main), name
+        assert module.__doc__, name  # the description of `sweep NAME --help`
+
+
+def test_help_imports_only_what_the_command_needs():
+    """`sweep --help` imports no command; the --help of every command but `toy` (whose defaults
+    are the toy module's, which draws with torch) imports no torch, `report` no training code."""
+    code = """if True:
+        import argparse, importlib, sys
+        from launcher.cli import COMMANDS, PACKAGE, main
+        try:
+            main(["--help"])
+        except SystemExit:
+            pass
+        loaded = sorted(m for m in sys.modules if m.startswith(PACKAGE + "."))
+        assert not loaded, loaded
+        for name in COMMANDS:
+            if name == "toy":
+                continue
+            p = argparse.ArgumentParser(prog=f"sweep {name}")
+            importlib.import_module(f"{PACKAGE}.{name}").add_arguments(p)
+            p.format_help()
+            assert "torch" not in sys.modules, name
+        import launcher.commands.report as command
+        assert not [m for m in sys.modules if m in ("agents.train", "agents.sac", "launcher.local")]
+        print("ok")
+    """
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr
+
+
+# ----------------------------------------------------------------------------- --wait and --timeout
+def _parser(name):
+    import argparse
+    import importlib
+    from launcher.cli import PACKAGE
+    p = argparse.ArgumentParser(prog=f"sweep {name}")
+    importlib.import_module(f"{PACKAGE}.{name}").add_arguments(p)
+    return p
+
+
+def test_wait_is_a_switch_wherever_it_is_an_option():
+    with_wait = []
+    for name in COMMANDS:
+        for action in _parser(name)._actions:
+            if "--wait" in action.option_strings:
+                with_wait.append(name)
+                assert action.nargs == 0 and action.default is False, name  # a switch: wait until done
+    assert sorted(with_wait) == ["run", "tune"]
+
+
+def test_cancel_waits_for_a_local_sweep_at_most_timeout_seconds(tmp_path, monkeypatch, capsys):
+    import launcher.api
+    seen = []
+    monkeypatch.setattr(launcher.api, "cancel", lambda sweep, results, wait_s: seen.append(wait_s) or [])
+    path = tmp_path / "c.toml"
+    path.write_text('name = "c"\n[base]\npreset = "grid"\n[grid]\nseeds = 1\n')
+    assert main(["cancel", str(path), "--results", str(tmp_path / "r"), "--timeout", "7.5"]) == 0
+    assert main(["cancel", str(path), "--results", str(tmp_path / "r")]) == 0
+    assert seen == [7.5, 60.0] and "nothing is running" in capsys.readouterr().out
+    assert main(["cancel", str(path), "--timeout=-1"]) == 2 and seen == [7.5, 60.0]
+    assert capsys.readouterr().err.strip() == "sweep cancel: --timeout -1: the seconds to wait must be >= 0"
+    with pytest.raises(SystemExit) as e:  # the old spelling of the seconds
+        main(["cancel", str(path), "--wait", "5"])
+    assert e.value.code == 2
+
+
+# ----------------------------------------------------------------------------- sweep train's defaults
+def test_train_help_shows_the_default_presets_values():
+    lines = {a.option_strings[-1]: a.help for a in _parser("train")._actions}
+    assert "default: laptop" in lines["--preset"]
+    assert "default: 1500 (--preset laptop; grid: 1000; thesis: 1000)" in lines["--epochs"]   # the laptop preset's
+    assert "default: 256 256 (--preset laptop; grid: 64 64; thesis: 512 256)" in lines["--hidden"]
+    assert "default: 32 (--preset laptop; grid: 32; thesis: 512, for ant and humanoid 4096)" in lines["--num-envs"]
+    assert lines["--gamma"] == "default: 0.99"                   # the same in every preset
+    assert "(thesis)" not in lines["--gamma"] and "(thesis)" not in lines["--epochs"]
+    assert lines["--env"] == "default: cartpole" and lines["--keep-checkpoint"] == "default: false"

@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from analysis import reproduction as R
+from launcher.commands import reproduction as reproduction_command
 
 
 def test_the_committed_document_is_what_the_committed_data_gives():
@@ -34,13 +35,23 @@ def test_check_fails_on_a_document_that_drifted(tmp_path, capsys):
     drifted = tmp_path / "REPRODUCTION.md"
     drifted.write_text(R.DOCUMENT.read_text().replace("| C1 |", "| C1 (edited) |"))
     p = argparse.ArgumentParser()
-    R.add_arguments(p)
+    reproduction_command.add_arguments(p)
     argv = ["--results", str(tmp_path / "results" / "reproduction"), "--out", str(drifted), "--check"]
-    assert R.main(p.parse_args(argv)) == 1
+    assert reproduction_command.main(p.parse_args(argv)) == 1
     assert "differs" in capsys.readouterr().err
     drifted.write_text(R.DOCUMENT.read_text())
-    assert R.main(p.parse_args(argv)) == 0
+    assert reproduction_command.main(p.parse_args(argv)) == 0
     assert drifted.read_text() == R.DOCUMENT.read_text()     # --check writes nothing
+
+
+def test_a_missing_study_or_thesis_folder_is_bad_input(tmp_path, capsys):
+    from launcher.cli import main as sweep
+    assert sweep(["reproduction", "--results", str(tmp_path / "nowhere"), "--check"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"sweep reproduction: error: {tmp_path / 'nowhere'}: no such results folder (run the sweeps of "
+                   "sweeps/reproduction/ first)"]
+    assert sweep(["reproduction", "--thesis", str(tmp_path / "nothesis"), "--check"]) == 2
+    assert f"{tmp_path / 'nothesis'}: no such results folder" in capsys.readouterr().err
 
 
 def _grid(effect: float, sd: float, seeds: int = 4) -> pd.DataFrame:

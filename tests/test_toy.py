@@ -71,3 +71,17 @@ def test_sweep_toy_writes_its_files(tmp_path, capsys):
     assert set(table.columns) >= {"strategy", "delta", "mu_E", "sigma_E", "kl", "expected_q_ucb", "bound_fraction"}
     assert len(table) == 3 * len(toy.DELTAS)
     assert len(json.loads((tmp_path / "toy.json").read_text())["rows"]) == len(table)
+
+
+@pytest.mark.parametrize("flags, words", [
+    (["--beta-ub", "nan"], "--beta-ub: exploration: beta_ub = nan: must be a finite number >= 0"),
+    (["--beta-ub=-1"], "--beta-ub: exploration: beta_ub = -1.0: must be a finite number >= 0"),
+    (["--out", "{tmp}/a-file"], "--out {tmp}/a-file: not a folder"),
+])
+def test_sweep_toy_bad_input_is_one_line_and_exit_2(tmp_path, capsys, flags, words):
+    (tmp_path / "a-file").write_text("")
+    flags = [f.format(tmp=tmp_path) for f in flags]
+    out = ["--out", str(tmp_path / "never")] if "--out" not in flags else []
+    assert sweep(["toy", *out, *flags]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [f"sweep toy: {words.format(tmp=tmp_path)}"]
+    assert not (tmp_path / "never").exists()

@@ -1,6 +1,7 @@
-"""The sweep subcommands plan, run, status, cancel and adopt: one module each (launcher.cli
-imports only the one asked for). What they share: the FILE and --results arguments, and
-turning a SweepError into one line on stderr and exit status 2."""
+"""The sweep subcommands, one module each (launcher.cli imports only the one asked for): thin
+commands that parse their arguments and call the library (agents, launcher, analysis). What
+they share: the FILE and --results arguments, and turning bad input into one line on stderr
+and exit status 2 (every command's exit statuses: `sweep --help`, README "Exit status")."""
 from __future__ import annotations
 
 import argparse
@@ -8,11 +9,19 @@ import os
 import sys
 from pathlib import Path
 
+RESULTS = Path("results")  # the default results root (launcher.results.DEFAULT_RESULTS, without its imports)
+
 
 def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", type=Path, help="the sweep file (TOML), e.g. sweeps/quickstart.toml")
-    p.add_argument("--results", metavar="DIR", type=Path, default=Path("results"),
-                   help="the results root; the sweep's folder is DIR/<sweep name> (default: results)")
+    add_results(p)
+
+
+def add_results(p: argparse.ArgumentParser, default: Path | None = RESULTS, when: str = "") -> None:
+    """--results DIR; `when` says when it applies ("with a sweep FILE: "), `default` None
+    tells a given --results from the default one."""
+    p.add_argument("--results", metavar="DIR", type=Path, default=default,
+                   help=f"{when}the results root; the sweep's folder is DIR/<sweep name> (default: {RESULTS})")
 
 
 def error(command: str, e: Exception) -> int:

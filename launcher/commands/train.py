@@ -1,0 +1,133 @@
+"""Train one agent, one job of a sweep, into a run directory (agents.train): the preset's
+config (--preset, default laptop) with the fields given as flags over it. Each flag's help
+shows its value in the default preset and in the others. Started again on the same --out, a
+run continues from its checkpoint; a finished run is never overwritten. Ctrl-C, SIGTERM or
+SIGUSR2 stop it at the end of the epoch with a checkpoint (exit 3); a second Ctrl-C at once,
+keeping the last one. Exit 0 finished, 1 failed (recorded in the run directory, with the
+traceback), 2 bad input (nothing written), 3 stopped or out of disk space."""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from agents.config import ENV_PRESETS, FIELD_TYPES, PRESETS, ConfigError, RunConfig, preset, run_id
+
+from . import error
+
+DEFAULT_PRESET = "laptop"  # a sweep file's [base] without `preset` starts from thesis instead
+
+
+def flag(name: str) -> str:
+    """The flag of a RunConfig field: lambda_ -> --lambda, beta_ub -> --beta-ub."""
+    return "--" + name.rstrip("_").replace("_", "-")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
+                   help=f"the preset the unset fields come from (default: {DEFAULT_PRESET}; a sweep file's [base] "
+                        "without `preset` starts from thesis)")
+    p.add_argument("--out", default=None,
+                   help="the run directory (default: results/train/RUN_ID); started again, it continues; "
+                        "not a folder of runs (a sweep folder, a results root)")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    fields = p.add_argument_group(f"config fields (any RunConfig field; unset ones come from the preset, "
+                                  f"--preset {DEFAULT_PRESET} unless given)")
+    for f in dataclasses.fields(RunConfig):
+        if f.name == "preset":
+            continue
+        kind = FIELD_TYPES[f.name]
+        kwargs: dict = dict(dest=f.name, default=None, help=default_help(f.name))
+        if kind == "bool":
+            kwargs.update(type=parse_bool, metavar="true|false")
+        elif kind == "tuple[int, ...]":
+            kwargs.update(type=int, nargs="+", metavar="N")
+        else:
+            kwargs.update(type=str, metavar=kind.upper())
+        fields.add_argument(flag(f.name), **kwargs)
+
+
+def default_help(name: str) -> str:
+    """"default: 1500 (--preset laptop; grid: 1000; thesis: 1000)": the field's value in the
+    default preset, then in the others; one value where every preset has the same."""
+    values = {p: _preset_value(p, name) for p in sorted(PRESETS)}
+    if len(set(values.values())) == 1:
+        return f"default: {values[DEFAULT_PRESET]}"
+    others = "; ".join(f"{p}: {v}" for p, v in values.items() if p != DEFAULT_PRESET)
+    return f"default: {values[DEFAULT_PRESET]} (--preset {DEFAULT_PRESET}; {others})"
+
+
+def _preset_value(preset_name: str, name: str) -> str:
+    """The field's value in the preset as typed on the command line, with the preset's
+    per-environment values: "512, for ant and humanoid 4096"."""
+    by_value: dict[str, list[str]] = {}
+    for (p, env), values in sorted(ENV_PRESETS.items()):
+        if p == preset_name and name in values:
+            by_value.setdefault(_typed(values[name]), []).append(env)
+    value = _typed(getattr(preset(preset_name), name))
+    return value + "".join(f", for {' and '.join(envs)} {v}" for v, envs in by_value.items())
+
+
+def _typed(value) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (tuple, list)):
+        return " ".join(map(str, value))
+    return str(value)
+
+
+def parse_bool(s: str) -> bool:
+    if s.lower() in ("true", "1", "yes"):
+        return True
+    if s.lower() in ("false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {s!r}")
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    """The preset's config with the fields given as flags over it (validated: ConfigError)."""
+    overrides = {}
+    for f in dataclasses.fields(RunConfig):
+        value = getattr(args, f.name, None)
+        if value is None or f.name == "preset":
+            continue
+        kind = FIELD_TYPES[f.name]
+        if kind in ("int", "float"):
+            try:
+                value = int(value) if kind == "int" else float(value)
+            except ValueError:
+                raise ConfigError(f"{flag(f.name)}: expected {kind}, got {value!r}") from None
+        overrides[f.name] = value
+    env = overrides.pop("env", RunConfig.env)
+    return preset(args.preset, env, **overrides)
+
+
+def main(args: argparse.Namespace) -> int:
+    from agents import schema
+    from agents.train import NoSpaceLeft, RunDirError, out_dir, train
+    if args.threads is not None and args.threads < 1:
+        return error("train", f"--threads {args.threads}: need at least one thread")
+    try:
+        cfg = config_from_args(args)
+        run_dir = Path("results/train") / run_id(cfg) if args.out is None else out_dir(args.out)
+    except (ConfigError, RunDirError) as e:
+        return error("train", e)
+    if args.threads is not None:
+        import torch
+        torch.set_num_threads(args.threads)
+    try:
+        status = train(cfg, run_dir, progress=not args.no_progress)
+    except (ConfigError, RunDirError, schema.RunFileError) as e:
+        return error("train", e)
+    except NoSpaceLeft as e:
+        print(f"sweep train: {e}", file=sys.stderr)
+        return 3
+    except Exception as e:  # recorded in the run directory
+        print(f"sweep train: run failed: {type(e).__name__}: {e} (see {run_dir / schema.TRACEBACK})", file=sys.stderr)
+        return 1
+    score = status.get("score")
+    print(f"{run_dir}: {status['status']} at epoch {status['epoch']}"
+          + (f", score {score:.2f} (mean of the last {schema.SCORE_LAST_EVALS} evaluations)" if score is not None else ""))
+    return 0 if status["status"] == "finished" else 3
