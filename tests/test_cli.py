@@ -50,7 +50,8 @@ def test_every_command_is_a_module_of_launcher_commands():
 
 def test_help_imports_only_what_the_command_needs():
     """`sweep --help` imports no command; the --help of every command but `toy` (whose defaults
-    are the toy module's, which draws with torch) imports no torch, `report` no training code."""
+    are the toy module's, which draws with torch) imports no torch; `sweep report` imports no
+    training code and no torch (analysis reads only run files)."""
     code = """if True:
         import argparse, importlib, sys
         from launcher.cli import COMMANDS, PACKAGE, main
@@ -67,7 +68,8 @@ def test_help_imports_only_what_the_command_needs():
             importlib.import_module(f"{PACKAGE}.{name}").add_arguments(p)
             p.format_help()
             assert "torch" not in sys.modules, name
-        import launcher.commands.report as command
+        assert main(["report", "no-such-results-folder"]) == 2    # all that report imports, analysis included
+        assert "analysis.report" in sys.modules and "torch" not in sys.modules
         assert not [m for m in sys.modules if m in ("agents.train", "agents.sac", "launcher.local")]
         print("ok")
     """
