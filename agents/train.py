@@ -290,8 +290,8 @@ class _Training:
             if not warmup:
                 for _ in range(cfg.updates_per_step):
                     batch = self.buffer.sample(cfg.batch_size, self.gen, cfg.online_fraction, cfg.online_size)
-                    l = sac.update(batch, self.gen)
-                    losses.append(torch.stack([l.critic, l.actor]))
+                    loss = sac.update(batch, self.gen)
+                    losses.append(torch.stack([loss.critic, loss.actor]))
         row = {name: None for name in schema.METRICS_SCHEMA.names}
         row.update(epoch=self.epoch, env_steps=self.env_steps, temperature=sac.alpha.item(),
                    train_return=float(np.mean(returns)) if returns else None)

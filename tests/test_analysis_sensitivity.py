@@ -44,9 +44,9 @@ def test_importance_interval_brackets_the_estimate_and_shrinks_with_less_noise()
         assert list(ci.index) == ["delta", "beta_ub", "interaction"]
         assert ci["estimate"].tolist() == pytest.approx(SE.importance(runs, "oac", "cartpole").tolist())
         assert ((ci["low"] <= ci["estimate"] + 1e-12) & (ci["estimate"] <= ci["high"] + 1e-12)).all()
-    q, l = SE.importance_interval(quiet, "oac", "cartpole", reps=500), SE.importance_interval(loud, "oac", "cartpole", reps=500)
+    q, wide = SE.importance_interval(quiet, "oac", "cartpole", reps=500), SE.importance_interval(loud, "oac", "cartpole", reps=500)
     assert q.loc["delta", "low"] > 0.95                               # delta dominates, whatever the resample
-    assert (l["high"] - l["low"]).loc["delta"] > 5 * (q["high"] - q["low"]).loc["delta"]
+    assert (wide["high"] - wide["low"]).loc["delta"] > 5 * (q["high"] - q["low"]).loc["delta"]
     exact = ad.grid_runs(lambda b, v, s: 100 - 30 * math.log10(v) + b)  # no seed noise: no width
     ci = SE.importance_interval(exact, "oac", "cartpole", reps=200)
     assert np.allclose(ci["low"], ci["estimate"]) and np.allclose(ci["high"], ci["estimate"])

@@ -109,7 +109,7 @@ def test_cartpole_force_is_400_times_clipped_action_over_two_substeps():
     env = make_env("cartpole", 5, seed=0)
     env.reset()
     env.set_state(qpos, qvel)
-    s = env.step(acts)
+    env.step(acts)
     m = mujoco.MjModel.from_xml_path(agents_envs.CARTPOLE_XML)
     for i in range(5):
         d = mujoco.MjData(m)

@@ -70,10 +70,14 @@ def matmul_limit(obs_dim: int, act_dim: int):
                 shapes.extend([(i, BATCH, o)] * copies)       # dW = x^T dy
             if n > 0 or not weights:
                 shapes.extend([(BATCH, o, i)] * copies)       # dx = dy W^T
-    forward(actor); forward(critic, 2)                       # target
-    forward(critic, 2); backward(critic, True, 2)            # critic step
-    forward(actor); forward(critic, 2)                       # actor step
-    backward(critic, False, 2); backward(actor, True)
+    forward(actor)                                           # target
+    forward(critic, 2)
+    forward(critic, 2)                                       # critic step
+    backward(critic, True, 2)
+    forward(actor)                                           # actor step
+    forward(critic, 2)
+    backward(critic, False, 2)
+    backward(actor, True)
     mats = [(torch.randn(m, k), torch.randn(k, n), torch.empty(m, n)) for m, k, n in shapes]
     flops = sum(2 * m * k * n for m, k, n in shapes)
 
