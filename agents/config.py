@@ -7,6 +7,7 @@ them is declared and checked once (check_exploration). resolve_config is the one
 layers a preset under a run's values. Import-light (no torch): the launcher validates sweep
 files against it without loading the training code.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -25,55 +26,55 @@ class ConfigError(ValueError):
 @dataclass(frozen=True)
 class RunConfig:
     # ---- task
-    env: str = "cartpole"            # cartpole | ant | humanoid | any Gymnasium id with a Box action space
-    algorithm: str = "sac"           # the exploration strategy: one of agents.schema.STRATEGIES
+    env: str = "cartpole"  # cartpole | ant | humanoid | any Gymnasium id with a Box action space
+    algorithm: str = "sac"  # the exploration strategy: one of agents.schema.STRATEGIES
     seed: int = 0
-    preset: str = "thesis"           # the preset the other defaults came from (recorded, not re-applied)
-    device: str = "auto"             # auto | cpu | cuda | cuda:N
-    compile: bool = False            # torch.compile the SAC update (same numbers up to float rounding; CPU: needs a C++ compiler)
+    preset: str = "thesis"  # the preset the other defaults came from (recorded, not re-applied)
+    device: str = "auto"  # auto | cpu | cuda | cuda:N
+    compile: bool = False  # torch.compile the SAC update (same numbers up to float rounding; CPU: needs a C++ compiler)
 
     # ---- exploration (Tables B.3 to B.5)
-    beta_ub: float = 0.0             # level of optimism beta_UB (eq. 3.6)
-    delta: float = 1.0               # KL bound delta (eq. 3.5, 4.1); OAC, NGOAC; inf: no bound (not OAC; NGOAC then
-                                     # stops at half the PD limit, exploration.PD_SHARE_WITHOUT_BOUND)
-    lambda_: float = 1.0             # KL penalty lambda (eq. 5.2); OAC-RepTrick
-    n_mc: int = 100                  # Monte-Carlo samples (NGOAC, OAC-RepTrick)
-    n_bs: int = 1000                 # max bracketing-search iterations (NGOAC)
-    beta_max: float = 1.0            # NGOAC's largest natural-gradient step (Alg. 3 line 3: beta <- 1); inf: no cap
-    lr_explore: float = 0.05         # OAC-RepTrick's learning rate alpha_expl
-    reptrick_steps: int = 1          # OAC-RepTrick's gradient steps (Alg. 4 takes one; erratum 5)
+    beta_ub: float = 0.0  # level of optimism beta_UB (eq. 3.6)
+    delta: float = 1.0  # KL bound delta (eq. 3.5, 4.1); OAC, NGOAC; inf: no bound (not OAC; NGOAC then
+    # stops at half the PD limit, exploration.PD_SHARE_WITHOUT_BOUND)
+    lambda_: float = 1.0  # KL penalty lambda (eq. 5.2); OAC-RepTrick
+    n_mc: int = 100  # Monte-Carlo samples (NGOAC, OAC-RepTrick)
+    n_bs: int = 1000  # max bracketing-search iterations (NGOAC)
+    beta_max: float = 1.0  # NGOAC's largest natural-gradient step (Alg. 3 line 3: beta <- 1); inf: no cap
+    lr_explore: float = 0.05  # OAC-RepTrick's learning rate alpha_expl
+    reptrick_steps: int = 1  # OAC-RepTrick's gradient steps (Alg. 4 takes one; erratum 5)
 
     # ---- SAC (Table B.2) and rl_games' network for these tasks
-    epochs: int = 1000               # epochs_max
-    num_envs: int = 512              # Table B.1 (cartpole 512; ant, humanoid 4096)
-    n_steps: int = 8                 # vectorized env steps per epoch
-    updates_per_step: int = 12       # gradient updates after each vectorized step (erratum 8)
+    epochs: int = 1000  # epochs_max
+    num_envs: int = 512  # Table B.1 (cartpole 512; ant, humanoid 4096)
+    n_steps: int = 8  # vectorized env steps per epoch
+    updates_per_step: int = 12  # gradient updates after each vectorized step (erratum 8)
     batch_size: int = 4096
     gamma: float = 0.99
-    tau: float = 0.005               # Polyak factor of the target critics
+    tau: float = 0.005  # Polyak factor of the target critics
     lr_actor: float = 5e-4
     lr_critic: float = 5e-4
-    lr_alpha: float = 5e-3           # learning rate of the temperature (entropy)
+    lr_alpha: float = 5e-3  # learning rate of the temperature (entropy)
     init_alpha: float = 1.0
-    beta_lb: float = -1.0            # Q_LCB = mu_Q + beta_LB * sigma_Q (eq. 3.9); -1 is min(Q1, Q2)
-    warmup_epochs: int = 5           # epochs of uniform random actions before learning starts
+    beta_lb: float = -1.0  # Q_LCB = mu_Q + beta_LB * sigma_Q (eq. 3.9); -1 is min(Q1, Q2)
+    warmup_epochs: int = 5  # epochs of uniform random actions before learning starts
     buffer_size: int = 1_000_000
     hidden: tuple[int, ...] = (512, 256)
-    normalize_obs: bool = True       # running mean/std input normalization (rl_games)
+    normalize_obs: bool = True  # running mean/std input normalization (rl_games)
     log_std_min: float = -5.0
     log_std_max: float = 2.0
-    grad_clip: float = 0.0           # max gradient norm; 0 disables
+    grad_clip: float = 0.0  # max gradient norm; 0 disables
 
     # ---- replay (Chapter 5.3, eq. 5.4/5.5)
-    online_fraction: float = 0.0     # fraction of each batch from the newest online_size transitions
+    online_fraction: float = 0.0  # fraction of each batch from the newest online_size transitions
     online_size: int = 65536
 
     # ---- evaluation and checkpoints
-    eval_interval: int = 10          # epochs between evaluations
-    eval_episodes: int = 10          # deterministic episodes per evaluation
-    checkpoint_interval: int = 50    # epochs between checkpoints (0: only on signals and at the end)
-    histograms: bool = True          # write action histograms at every evaluation
-    keep_checkpoint: bool = False    # a finished run keeps checkpoint.pt (replay buffer, optimizers) beside policy.pt
+    eval_interval: int = 10  # epochs between evaluations
+    eval_episodes: int = 10  # deterministic episodes per evaluation
+    checkpoint_interval: int = 50  # epochs between checkpoints (0: only on signals and at the end)
+    histograms: bool = True  # write action histograms at every evaluation
+    keep_checkpoint: bool = False  # a finished run keeps checkpoint.pt (replay buffer, optimizers) beside policy.pt
 
     def exploration_fields(self) -> dict[str, Any]:
         """The values of EXPLORATION_FIELDS."""
@@ -111,10 +112,17 @@ def _check_exploration_config(cfg: ExplorationConfig) -> None:
 ExplorationConfig = dataclasses.make_dataclass(
     "ExplorationConfig",
     [("strategy", "str", dataclasses.field(default="sac"))]
-    + [(f.name, f.type, dataclasses.field(default=f.default)) for f in fields(RunConfig) if f.name in EXPLORATION_FIELDS],
+    + [
+        (f.name, f.type, dataclasses.field(default=f.default))
+        for f in fields(RunConfig)
+        if f.name in EXPLORATION_FIELDS
+    ],
     frozen=True,
-    namespace={"__module__": __name__, "__post_init__": _check_exploration_config,
-               "__doc__": "The exploration strategy and its settings (RunConfig's exploration fields)."},
+    namespace={
+        "__module__": __name__,
+        "__post_init__": _check_exploration_config,
+        "__doc__": "The exploration strategy and its settings (RunConfig's exploration fields).",
+    },
 )
 
 
@@ -130,14 +138,34 @@ ExplorationConfig = dataclasses.make_dataclass(
 PRESETS: dict[str, dict[str, Any]] = {
     "thesis": {},
     "laptop": dict(
-        epochs=1500, num_envs=32, n_steps=8, updates_per_step=2, batch_size=512, hidden=(256, 256),
-        buffer_size=200_000, warmup_epochs=4, lr_actor=3e-4, lr_critic=3e-4, lr_alpha=5e-3, init_alpha=0.1,
-        eval_interval=20, eval_episodes=4, checkpoint_interval=100, online_size=8192,
+        epochs=1500,
+        num_envs=32,
+        n_steps=8,
+        updates_per_step=2,
+        batch_size=512,
+        hidden=(256, 256),
+        buffer_size=200_000,
+        warmup_epochs=4,
+        lr_actor=3e-4,
+        lr_critic=3e-4,
+        lr_alpha=5e-3,
+        init_alpha=0.1,
+        eval_interval=20,
+        eval_episodes=4,
+        checkpoint_interval=100,
+        online_size=8192,
         n_mc=32,  # Monte-Carlo samples per state: NGOAC's and RepTrick's cost scales with it on a CPU
     ),
 }
-PRESETS["grid"] = dict(PRESETS["laptop"], epochs=1000, hidden=(64, 64), batch_size=256, lr_actor=1e-3, lr_critic=1e-3,
-                       checkpoint_interval=200)
+PRESETS["grid"] = dict(
+    PRESETS["laptop"],
+    epochs=1000,
+    hidden=(64, 64),
+    batch_size=256,
+    lr_actor=1e-3,
+    lr_critic=1e-3,
+    checkpoint_interval=200,
+)
 ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("thesis", "ant"): dict(num_envs=4096),
     ("thesis", "humanoid"): dict(num_envs=4096),
@@ -207,8 +235,11 @@ def coerce(name: str, value: Any, prefix: str = "") -> Any:
             raise bad
         return value
     if kind == "tuple[int, ...]":
-        if not isinstance(value, (list, tuple)) or not value or not all(
-                isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value):
+        if (
+            not isinstance(value, (list, tuple))
+            or not value
+            or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)
+        ):
             raise bad
         return tuple(value)
     raise AssertionError(f"unhandled field type {kind}")  # pragma: no cover
@@ -217,6 +248,7 @@ def coerce(name: str, value: Any, prefix: str = "") -> Any:
 def _failing(cfg: Any, prefix: str):
     def fail(name: str, why: str) -> None:
         raise ConfigError(f"{prefix}field {name!r} = {getattr(cfg, name)!r}: {why}")
+
     return fail
 
 
@@ -227,8 +259,10 @@ def check_exploration(cfg: Any, strategy_field: str = "algorithm", prefix: str =
     fail = _failing(cfg, prefix)
     strategy = getattr(cfg, strategy_field)
     if strategy not in STRATEGIES:
-        fail(strategy_field, f"unknown {strategy_field}; choose one of {', '.join(STRATEGIES)}"
-                             f"{suggest(str(strategy), STRATEGIES)}")
+        fail(
+            strategy_field,
+            f"unknown {strategy_field}; choose one of {', '.join(STRATEGIES)}{suggest(str(strategy), STRATEGIES)}",
+        )
     for name in EXPLORATION_FIELDS:
         if FIELD_TYPES[name] == "float" and name not in INFINITE_ALLOWED and not math.isfinite(getattr(cfg, name)):
             fail(name, "must be a finite number")
@@ -264,8 +298,16 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
             fail(name, "must be a finite number")
     if not 0.0 <= cfg.online_fraction <= 1.0:
         fail("online_fraction", "must lie in [0, 1]")
-    for name in ("epochs", "num_envs", "n_steps", "batch_size", "buffer_size", "eval_interval", "eval_episodes",
-                 "online_size"):
+    for name in (
+        "epochs",
+        "num_envs",
+        "n_steps",
+        "batch_size",
+        "buffer_size",
+        "eval_interval",
+        "eval_episodes",
+        "online_size",
+    ):
         if getattr(cfg, name) < 1:
             fail(name, "must be >= 1")
     for name in ("updates_per_step", "warmup_epochs", "checkpoint_interval", "seed"):
@@ -300,11 +342,43 @@ NOT_IDENTITY = ("device", "compile", "keep_checkpoint")
 # run); from version 2 on it enters the hash.
 IDENTITY_VERSION = 1
 IDENTITY_FIELDS_V1 = (
-    "env", "algorithm", "seed", "preset", "beta_ub", "delta", "lambda_", "n_mc", "n_bs", "beta_max", "lr_explore",
-    "reptrick_steps", "epochs", "num_envs", "n_steps", "updates_per_step", "batch_size", "gamma", "tau", "lr_actor",
-    "lr_critic", "lr_alpha", "init_alpha", "beta_lb", "warmup_epochs", "buffer_size", "hidden", "normalize_obs",
-    "log_std_min", "log_std_max", "grad_clip", "online_fraction", "online_size", "eval_interval", "eval_episodes",
-    "checkpoint_interval", "histograms",
+    "env",
+    "algorithm",
+    "seed",
+    "preset",
+    "beta_ub",
+    "delta",
+    "lambda_",
+    "n_mc",
+    "n_bs",
+    "beta_max",
+    "lr_explore",
+    "reptrick_steps",
+    "epochs",
+    "num_envs",
+    "n_steps",
+    "updates_per_step",
+    "batch_size",
+    "gamma",
+    "tau",
+    "lr_actor",
+    "lr_critic",
+    "lr_alpha",
+    "init_alpha",
+    "beta_lb",
+    "warmup_epochs",
+    "buffer_size",
+    "hidden",
+    "normalize_obs",
+    "log_std_min",
+    "log_std_max",
+    "grad_clip",
+    "online_fraction",
+    "online_size",
+    "eval_interval",
+    "eval_episodes",
+    "checkpoint_interval",
+    "histograms",
 )
 
 
@@ -314,8 +388,13 @@ def identity(values: dict[str, Any], kind: type[RunConfig] = RunConfig) -> dict[
     value is not `kind`'s default (a field missing from `values` counts as at its default)."""
     defaults = _defaults(kind)
     ident = {k: values[k] for k in IDENTITY_FIELDS_V1 if k in values}
-    ident.update({k: v for k, v in values.items() if k not in IDENTITY_FIELDS_V1 and k not in NOT_IDENTITY
-                  and (k not in defaults or v != defaults[k])})
+    ident.update(
+        {
+            k: v
+            for k, v in values.items()
+            if k not in IDENTITY_FIELDS_V1 and k not in NOT_IDENTITY and (k not in defaults or v != defaults[k])
+        }
+    )
     if IDENTITY_VERSION != 1:
         ident["identity_version"] = IDENTITY_VERSION
     return ident
@@ -330,6 +409,7 @@ def run_id(cfg: RunConfig) -> str:
     same id (so a sweep run twice finds its finished runs), a different one never."""
     import hashlib
     import json
+
     ident = identity(cfg.to_dict(), type(cfg))
     digest = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]
     return f"{cfg.algorithm}-{cfg.env.replace('/', '_')}-s{cfg.seed}-{digest}"

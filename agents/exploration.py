@@ -27,6 +27,7 @@ Readings chosen where the thesis is ambiguous (see ../shared/thesis/README.md):
   since grad KL = 0 at pi_T (erratum 5); `reptrick_steps` > 1 makes lambda matter.
 - SAC-Bang-Bang's pi_E is pi_T (KL 0); only its samples are projected onto the bounds.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,10 +47,11 @@ QFn = Callable[[Tensor], tuple[Tensor, Tensor]]
 @dataclass
 class Exploration:
     """pi_E as a pre-tanh diagonal Gaussian, with per-state diagnostics."""
-    mu: Tensor          # (N, d)
-    sigma: Tensor       # (N, d)
-    kl: Tensor          # (N,) KL(pi_E || pi_T)
-    step: Tensor        # (N,) step length: OAC's multiplier of Sigma g, NGOAC's beta, RepTrick's lr * steps
+
+    mu: Tensor  # (N, d)
+    sigma: Tensor  # (N, d)
+    kl: Tensor  # (N,) KL(pi_E || pi_T)
+    step: Tensor  # (N,) step length: OAC's multiplier of Sigma g, NGOAC's beta, RepTrick's lr * steps
     iterations: Tensor  # (N,) line-search iterations (NGOAC) or gradient steps (RepTrick)
     bang_bang: bool = False
     binds: Tensor | None = None  # (N,) bool: the KL bound limited the step (OAC: always; NGOAC: beta below its ceiling)
@@ -101,8 +103,10 @@ def _ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float) -> tuple[Tensor, Te
     if by_hand is not None:
         ucb, grad = by_hand(action, beta_ub)
         if ucb.shape != action.shape[:-1] or grad.shape != action.shape:
-            raise ValueError(f"q_fn.ucb_and_grad returned shapes {tuple(ucb.shape)}, {tuple(grad.shape)} for actions "
-                             f"{tuple(action.shape)}")
+            raise ValueError(
+                f"q_fn.ucb_and_grad returned shapes {tuple(ucb.shape)}, {tuple(grad.shape)} for actions "
+                f"{tuple(action.shape)}"
+            )
         return ucb, grad
     with torch.enable_grad():
         a = action.detach().requires_grad_(True)
@@ -116,8 +120,10 @@ def _ucb_and_grad(q_fn: QFn, action: Tensor, beta_ub: float) -> tuple[Tensor, Te
 def _checked(q: tuple[Tensor, Tensor], a: Tensor) -> tuple[Tensor, Tensor]:
     q1, q2 = q
     if q1.shape != a.shape[:-1] or q2.shape != a.shape[:-1]:
-        raise ValueError(f"q_fn returned shapes {tuple(q1.shape)}, {tuple(q2.shape)} for actions "
-                         f"{tuple(a.shape)}; expected {tuple(a.shape[:-1])} each")
+        raise ValueError(
+            f"q_fn returned shapes {tuple(q1.shape)}, {tuple(q2.shape)} for actions "
+            f"{tuple(a.shape)}; expected {tuple(a.shape[:-1])} each"
+        )
     return q1, q2
 
 
@@ -130,8 +136,16 @@ def _check_policy(mu_t: Tensor, sigma_t: Tensor) -> None:
         raise ValueError("sigma_t must be > 0 everywhere")
 
 
-def _diagnostics(mu: Tensor, sigma: Tensor, mu_t: Tensor, sigma_t: Tensor, step: Tensor | float,
-                 iterations: Tensor | int, bang_bang: bool = False, binds: Tensor | bool = False) -> Exploration:
+def _diagnostics(
+    mu: Tensor,
+    sigma: Tensor,
+    mu_t: Tensor,
+    sigma_t: Tensor,
+    step: Tensor | float,
+    iterations: Tensor | int,
+    bang_bang: bool = False,
+    binds: Tensor | bool = False,
+) -> Exploration:
     n = mu.shape[0]
     step = torch.as_tensor(step, dtype=mu.dtype, device=mu.device).expand(n).clone()
     iterations = torch.as_tensor(iterations, dtype=torch.long, device=mu.device).expand(n).clone()
@@ -149,7 +163,7 @@ class Noise:
     def __call__(self, shape: tuple[int, ...]) -> Tensor:
         if self.given is None:
             return torch.randn(shape, generator=self.generator, device=self.like.device, dtype=self.like.dtype)
-        if tuple(self.given.shape) == shape:           # one draw (NGOAC)
+        if tuple(self.given.shape) == shape:  # one draw (NGOAC)
             return self.given.to(self.like)
         if tuple(self.given.shape[1:]) == shape and self.used < self.given.shape[0]:  # one per step (RepTrick)
             self.used += 1
@@ -168,11 +182,11 @@ def sac_bangbang(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfi
 
 def oac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
     _, grad = ucb_and_grad(q_fn, mu_t.unsqueeze(0), cfg.beta_ub)
-    grad = grad.squeeze(0)                                            # grad_a Q_UCB at a = mu_T
-    var_t = sigma_t ** 2
-    norm = torch.sqrt((grad * grad * var_t).sum(-1, keepdim=True))   # ||g||_Sigma_T
+    grad = grad.squeeze(0)  # grad_a Q_UCB at a = mu_T
+    var_t = sigma_t**2
+    norm = torch.sqrt((grad * grad * var_t).sum(-1, keepdim=True))  # ||g||_Sigma_T
     step = torch.where(norm > 0, math.sqrt(2.0 * cfg.delta) / norm.clamp_min(1e-30), torch.zeros_like(norm))
-    mu_e = mu_t + step * var_t * grad                                 # eq. 3.8; Sigma_E = Sigma_T
+    mu_e = mu_t + step * var_t * grad  # eq. 3.8; Sigma_E = Sigma_T
     return _diagnostics(mu_e, sigma_t, mu_t, sigma_t, step.squeeze(-1), 1, binds=(norm > 0).squeeze(-1))
 
 
@@ -180,16 +194,16 @@ def natural_gradient(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, beta_ub: float, e
     """Monte-Carlo estimates under pi_T of grad_mu J and the diagonal of grad_Sigma J (eq. 4.3),
     from the standard-normal draws `eps` (n_mc, N, d)."""
     _, grad = ucb_and_grad(q_fn, mu_t + sigma_t * eps, beta_ub)
-    grad_mu = grad.mean(0)                                   # E[grad_a Q_UCB]
-    grad_sigma = 0.5 * (eps / sigma_t * grad).mean(0)       # 1/2 E[Sigma^-1 (a - mu) grad_a Q_UCB^T], diagonal
+    grad_mu = grad.mean(0)  # E[grad_a Q_UCB]
+    grad_sigma = 0.5 * (eps / sigma_t * grad).mean(0)  # 1/2 E[Sigma^-1 (a - mu) grad_a Q_UCB^T], diagonal
     return grad_mu, grad_sigma
 
 
 def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
     grad_mu, grad_sigma = natural_gradient(mu_t, sigma_t, q_fn, cfg.beta_ub, noise((cfg.n_mc, *mu_t.shape)))
-    prec_t = sigma_t ** -2
+    prec_t = sigma_t**-2
 
-    def policy(beta: Tensor) -> tuple[Tensor, Tensor]:      # eq. 4.2, beta (N, 1): Sigma first, then mu with the new Sigma
+    def policy(beta: Tensor) -> tuple[Tensor, Tensor]:  # eq. 4.2, beta (N, 1): Sigma first, then mu with the new Sigma
         prec = prec_t - 2.0 * beta * grad_sigma
         return mu_t + beta * grad_mu / prec, prec.rsqrt()
 
@@ -214,8 +228,9 @@ BETA_CEILING = 1e30
 PD_SHARE_WITHOUT_BOUND = 0.5
 
 
-def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Tensor,
-                 cfg: ExplorationConfig, rtol: float = 1e-6) -> tuple[Tensor, Tensor, Tensor]:
+def _line_search(
+    kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Tensor, cfg: ExplorationConfig, rtol: float = 1e-6
+) -> tuple[Tensor, Tensor, Tensor]:
     """Per state, the largest beta in (0, beta_max] with Sigma PD (with delta = inf: at most
     PD_SHARE_WITHOUT_BOUND of the PD limit) and KL <= delta, the
     line-search iterations, and whether the KL bound limited beta (`binds`: beta stopped
@@ -246,7 +261,7 @@ def _line_search(kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Ten
         hi = torch.where(growing, torch.clamp(hi * 16.0, max=BETA_CEILING), hi)
         iterations = iterations + growing.long()
         ok = kl(hi) <= cfg.delta
-        at_ceiling = growing & ok & (hi >= BETA_CEILING)   # feasible at the float ceiling: stop there
+        at_ceiling = growing & ok & (hi >= BETA_CEILING)  # feasible at the float ceiling: stop there
         feasible = feasible & ~(growing & ~ok)
         unbounded = unbounded & ~at_ceiling
         growing = growing & ok & ~at_ceiling
@@ -288,8 +303,14 @@ def oac_reptrick(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfi
 _STRATEGY_FNS = {"sac": sac, "oac": oac, "ngoac": ngoac, "oac_reptrick": oac_reptrick, "sac_bangbang": sac_bangbang}
 
 
-def explore(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig,
-            generator: torch.Generator | None = None, noise: Tensor | None = None) -> Exploration:
+def explore(
+    mu_t: Tensor,
+    sigma_t: Tensor,
+    q_fn: QFn,
+    cfg: ExplorationConfig,
+    generator: torch.Generator | None = None,
+    noise: Tensor | None = None,
+) -> Exploration:
     """The exploration policy of `cfg.strategy` for the target policy (mu_t, sigma_t).
 
     Monte-Carlo draws come from `generator`, or from `noise` if given (common random

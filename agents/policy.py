@@ -9,6 +9,7 @@ policy tanh(mu), the action the evaluations play.
 
 README.md ("Using a trained agent") plays one episode with it.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -67,6 +68,7 @@ def load_policy(path: str | Path, device: str | torch.device = "cpu") -> Policy:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:
-        raise schema.RunFileError(f"{path}: not a policy file ({type(e).__name__}: "
-                                  f"{str(e).splitlines()[0] if str(e) else ''})") from None
+        raise schema.RunFileError(
+            f"{path}: not a policy file ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
+        ) from None
     return Policy(state, device)

@@ -7,6 +7,7 @@ the activations its forward pass kept, `EnsembleMLP.backward`) instead of buildi
 autograd graph: the same numbers as autograd (tests/test_sac.py), 1.27x (one thread) to
 1.48x (two) faster on a CPU, where an autograd step of these small networks is largely
 per-op overhead (BENCHMARKS.md, section 6)."""
+
 from __future__ import annotations
 
 import ctypes
@@ -33,7 +34,7 @@ def keep_freed_memory() -> None:
     except OSError:  # musl or another libc
         return
     m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
-    libc.mallopt(m_mmap_threshold, 64 << 20)   # blocks up to 64 MiB from the heap, not from mmap
+    libc.mallopt(m_mmap_threshold, 64 << 20)  # blocks up to 64 MiB from the heap, not from mmap
     libc.mallopt(m_trim_threshold, 256 << 20)  # and the heap not trimmed below 256 MiB free
 
 
@@ -75,7 +76,7 @@ class EnsembleMLP(nn.Module):
         views, at = [], 0
         for w, b in self.shapes:
             nw, nb = math.prod(w), math.prod(b)
-            views.append((flat[at:at + nw].view(w), flat[at + nw:at + nw + nb].view(b)))
+            views.append((flat[at : at + nw].view(w), flat[at + nw : at + nw + nb].view(b)))
             at += nw + nb
         return views
 
@@ -94,8 +95,9 @@ class EnsembleMLP(nn.Module):
                 h = h.relu_()  # in place: the backward needs each layer's input, not its pre-activation
         return h, inputs
 
-    def backward(self, inputs: list[Tensor], d_out: Tensor, weights: bool = True,
-                 input_grad: bool = False) -> Tensor | None:
+    def backward(
+        self, inputs: list[Tensor], d_out: Tensor, weights: bool = True, input_grad: bool = False
+    ) -> Tensor | None:
         """Backpropagation by hand of d loss / d output (E, M, out) through `forward_cached`:
         d loss / d flat into `self.flat.grad` (overwritten) when `weights`; returns
         d loss / d input (E, M, in) when `input_grad`."""
@@ -107,11 +109,11 @@ class EnsembleMLP(nn.Module):
         for i in reversed(range(len(layers))):
             h = inputs[i]
             if grads is not None:
-                torch.bmm(h.transpose(1, 2), d, out=grads[i][0])       # dW = h^T d
-                torch.sum(d, dim=1, keepdim=True, out=grads[i][1])      # db = sum over rows
+                torch.bmm(h.transpose(1, 2), d, out=grads[i][0])  # dW = h^T d
+                torch.sum(d, dim=1, keepdim=True, out=grads[i][1])  # db = sum over rows
             if i == 0 and not input_grad:
                 return None
-            d = torch.bmm(d, layers[i][0].transpose(1, 2))             # dh = d W^T
+            d = torch.bmm(d, layers[i][0].transpose(1, 2))  # dh = d W^T
             if i > 0:  # ReLU: no gradient where its output is 0 (in place into d)
                 torch.ops.aten.threshold_backward.grad_input(d, h, 0.0, grad_input=d)
         return d
@@ -133,8 +135,11 @@ class Adam:
         """The moments, the step count (shape (1,): see SAC.log_alpha) and the gradient buffer,
         made once, on the parameter's device."""
         if not self.state:
-            self.state = {"step": torch.zeros(1, device=self.param.device), "exp_avg": torch.zeros_like(self.param),
-                          "exp_avg_sq": torch.zeros_like(self.param)}
+            self.state = {
+                "step": torch.zeros(1, device=self.param.device),
+                "exp_avg": torch.zeros_like(self.param),
+                "exp_avg_sq": torch.zeros_like(self.param),
+            }
         if self.param.grad is None:
             self.param.grad = torch.zeros_like(self.param)
 
@@ -146,12 +151,24 @@ class Adam:
             st["exp_avg"].lerp_(grad, 1 - b1)
             st["exp_avg_sq"].mul_(b2).addcmul_(grad, grad, value=1 - b2)
             t = st["step"].to(grad.dtype)
-            denom = (st["exp_avg_sq"].sqrt() / (1 - b2 ** t).sqrt()).add_(self.eps)
-            self.param.detach().addcdiv_(st["exp_avg"], denom * (1 - b1 ** t), value=-self.lr)
+            denom = (st["exp_avg_sq"].sqrt() / (1 - b2**t).sqrt()).add_(self.eps)
+            self.param.detach().addcdiv_(st["exp_avg"], denom * (1 - b1**t), value=-self.lr)
             return
-        torch._fused_adam_([self.param.detach()], [grad], [st["exp_avg"]], [st["exp_avg_sq"]], [], [st["step"]],
-                           lr=self.lr, beta1=b1, beta2=b2, weight_decay=0.0, eps=self.eps, amsgrad=False,
-                           maximize=False)
+        torch._fused_adam_(
+            [self.param.detach()],
+            [grad],
+            [st["exp_avg"]],
+            [st["exp_avg_sq"]],
+            [],
+            [st["step"]],
+            lr=self.lr,
+            beta1=b1,
+            beta2=b2,
+            weight_decay=0.0,
+            eps=self.eps,
+            amsgrad=False,
+            maximize=False,
+        )
 
     def state_dict(self) -> dict[str, Tensor]:
         return dict(self.state)
@@ -184,7 +201,7 @@ class Normalizer(nn.Module):
         total = self.count + n
         delta = mean - self.mean
         # in place (a compiled update holds these tensors)
-        self.var.copy_((self.var * self.count + var * n + delta ** 2 * self.count * n / total) / total)
+        self.var.copy_((self.var * self.count + var * n + delta**2 * self.count * n / total) / total)
         self.mean += delta * n / total
         self.count.copy_(total)
 
@@ -257,13 +274,15 @@ class ReplayBuffer:
     def add(self, obs: Tensor, action: Tensor, reward: Tensor, next_obs: Tensor, terminated: Tensor) -> None:
         n = obs.shape[0]
         idx = (self.ptr + torch.arange(n, device=self.device)) % self.capacity
-        self.data[idx] = torch.cat([v.to(self.device, torch.float32).reshape(n, -1)
-                                    for v in (obs, action, reward, next_obs, terminated)], 1)
+        self.data[idx] = torch.cat(
+            [v.to(self.device, torch.float32).reshape(n, -1) for v in (obs, action, reward, next_obs, terminated)], 1
+        )
         self.ptr = (self.ptr + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
 
-    def sample(self, batch_size: int, generator: torch.Generator, online_fraction: float = 0.0,
-               online_size: int = 0) -> tuple[Tensor, ...]:
+    def sample(
+        self, batch_size: int, generator: torch.Generator, online_fraction: float = 0.0, online_size: int = 0
+    ) -> tuple[Tensor, ...]:
         """(obs, action, reward, next_obs, terminated) of `batch_size` transitions."""
         n_online = int(round(batch_size * online_fraction)) if online_fraction > 0 else 0
         uniform = torch.randint(0, self.size, (batch_size - n_online,), generator=generator, device=self.device)
@@ -337,9 +356,10 @@ class SAC(nn.Module):
             a = torch.tanh(pre_tanh)
             inp = torch.cat([x.expand(a.shape[0], *x.shape), a], -1)
             qv, inputs = self.critics.net.forward_cached(inp.reshape(-1, inp.shape[-1]))
-            ucb = confidence_bound(qv[0, :, 0], qv[1, :, 0], beta_ub)                     # eq. 3.6
+            ucb = confidence_bound(qv[0, :, 0], qv[1, :, 0], beta_ub)  # eq. 3.6
             d_a = self._action_grad(inputs, self._bound_grad(qv, beta_ub, 1.0))
             return ucb.reshape(a.shape[:-1]), (d_a * (1 - a.reshape(d_a.shape) ** 2)).reshape(a.shape)
+
         q.ucb_and_grad = ucb_and_grad
         return q
 
@@ -351,10 +371,17 @@ class SAC(nn.Module):
     def _action_grad(self, inputs: list[Tensor], d_q: Tensor) -> Tensor:
         """d / d action (M, d) of a loss with d loss / d(Q1, Q2) = d_q (2, M, 1), through both
         critics (whose input is [observation, action])."""
-        return self.critics.net.backward(inputs, d_q, weights=False, input_grad=True)[..., -self.act_dim:].sum(0)
+        return self.critics.net.backward(inputs, d_q, weights=False, input_grad=True)[..., -self.act_dim :].sum(0)
 
-    def td_target(self, reward: Tensor, next_obs: Tensor, next_action: Tensor, next_log_prob: Tensor,
-                  terminated: Tensor, alpha: Tensor) -> Tensor:
+    def td_target(
+        self,
+        reward: Tensor,
+        next_obs: Tensor,
+        next_action: Tensor,
+        next_log_prob: Tensor,
+        terminated: Tensor,
+        alpha: Tensor,
+    ) -> Tensor:
         """eq. 3.10 at normalized next observations: r + gamma (1 - terminated)
         (Q_LCB(s', a') - alpha log pi(a'|s')) from the target critics; no bootstrap past a
         termination, a bootstrap past a truncation."""
@@ -395,7 +422,7 @@ class SAC(nn.Module):
         # critics: eq. 3.3, the squared error of both to the target of eq. 3.10
         target = self.td_target(reward, x[n:], a[n:], log_prob[n:], terminated, alpha)
         q, inputs = self.critics.net.forward_cached(torch.cat([s, action], -1))
-        err = q - target.unsqueeze(-1)                                            # (2, B, 1)
+        err = q - target.unsqueeze(-1)  # (2, B, 1)
         critic_loss = err.pow(2).sum() / n
         self.critics.net.backward(inputs, err.mul_(2.0 / n))
         self._step(self.critic_opt, self.critics.net.flat)
@@ -431,8 +458,12 @@ class SAC(nn.Module):
         opt.step()
 
     def checkpoint(self) -> dict:
-        return {"model": self.state_dict(), "actor_opt": self.actor_opt.state_dict(),
-                "critic_opt": self.critic_opt.state_dict(), "alpha_opt": self.alpha_opt.state_dict()}
+        return {
+            "model": self.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "alpha_opt": self.alpha_opt.state_dict(),
+        }
 
     def restore(self, state: dict) -> None:
         self.load_state_dict(state["model"])
@@ -454,6 +485,8 @@ class SAC(nn.Module):
         missing, unexpected = self.load_state_dict(state, strict=False)
         missing = [k for k in missing if k.split(".")[0] in self.POLICY_PARTS]
         if missing or unexpected:
-            raise KeyError(f"not a policy state of this learner: {', '.join(missing)} missing"
-                           + (f", {', '.join(unexpected)} unexpected" if unexpected else ""))
+            raise KeyError(
+                f"not a policy state of this learner: {', '.join(missing)} missing"
+                + (f", {', '.join(unexpected)} unexpected" if unexpected else "")
+            )
         self.target_critics.load_state_dict(self.critics.state_dict())

@@ -35,6 +35,7 @@ crashed machine never leaves a half-written file. A disk that fails, a copy cut 
 hand that edits can still damage one: check_run_files finds what is unreadable in a run
 directory cheaply (the JSON files and the Parquet footers), naming each file.
 """
+
 from __future__ import annotations
 
 import errno
@@ -58,15 +59,20 @@ POLICY = "policy.pt"
 TRACEBACK = "traceback.txt"
 RUN_LOCK = ".train.lock"
 SWEEP_MANIFEST = "sweep.json"
-REFERENCE = "reference.json"   # a reference folder (published numbers: results/thesis/) holds it instead of runs
-STUDY = "study.json"           # a committed study (results/reproduction/) holds it beside its sweep folders
+REFERENCE = "reference.json"  # a reference folder (published numbers: results/thesis/) holds it instead of runs
+STUDY = "study.json"  # a committed study (results/reproduction/) holds it beside its sweep folders
 
 # config.json "algorithm": the exploration strategies, in the thesis's order, with the names the
 # thesis writes them by. The one list: agents.config validates a run's algorithm against it,
 # agents.exploration dispatches on it, analysis orders and labels by it (and may read only this
 # module of agents, so the list lives here rather than beside the training code).
-STRATEGY_NAMES = {"sac": "SAC", "oac": "OAC", "ngoac": "NGOAC", "oac_reptrick": "OAC-RepTrick",
-                  "sac_bangbang": "SAC-Bang-Bang"}
+STRATEGY_NAMES = {
+    "sac": "SAC",
+    "oac": "OAC",
+    "ngoac": "NGOAC",
+    "oac_reptrick": "OAC-RepTrick",
+    "sac_bangbang": "SAC-Bang-Bang",
+}
 STRATEGIES = tuple(STRATEGY_NAMES)
 
 # status.json "status": running while training; interrupted after a clean stop with a
@@ -85,33 +91,37 @@ HIST_BINS = 40
 HIST_EDGES = np.linspace(-1.0, 1.0, HIST_BINS + 1)
 HIST_SOURCES = ("exploration", "evaluation")
 
-METRICS_SCHEMA = pa.schema([
-    pa.field("epoch", pa.int64(), nullable=False),          # 1-based epoch index
-    pa.field("env_steps", pa.int64(), nullable=False),      # transitions collected so far (all envs)
-    pa.field("wall_seconds", pa.float64(), nullable=False), # training wall time so far (over restarts)
-    pa.field("train_return", pa.float64()),                 # mean return of episodes finished this epoch
-    pa.field("eval_return", pa.float64()),                  # mean deterministic return; null if not evaluated
-    pa.field("critic_loss", pa.float64()),
-    pa.field("actor_loss", pa.float64()),
-    pa.field("temperature", pa.float64()),                  # alpha
-    pa.field("kl", pa.float64()),                           # mean KL(pi_E || pi_T) over exploration steps
-    pa.field("mean_shift", pa.float64()),                   # mean |mu_E - mu_T| (pre-tanh)
-    pa.field("ls_step", pa.float64()),                      # mean step length (NGOAC: line-search beta)
-    pa.field("bound_fraction", pa.float64()),               # fraction of exploration actions with |a| > 0.95
-    pa.field("binding_fraction", pa.float64()),             # share of exploration states whose step the KL bound limited
-])
+METRICS_SCHEMA = pa.schema(
+    [
+        pa.field("epoch", pa.int64(), nullable=False),  # 1-based epoch index
+        pa.field("env_steps", pa.int64(), nullable=False),  # transitions collected so far (all envs)
+        pa.field("wall_seconds", pa.float64(), nullable=False),  # training wall time so far (over restarts)
+        pa.field("train_return", pa.float64()),  # mean return of episodes finished this epoch
+        pa.field("eval_return", pa.float64()),  # mean deterministic return; null if not evaluated
+        pa.field("critic_loss", pa.float64()),
+        pa.field("actor_loss", pa.float64()),
+        pa.field("temperature", pa.float64()),  # alpha
+        pa.field("kl", pa.float64()),  # mean KL(pi_E || pi_T) over exploration steps
+        pa.field("mean_shift", pa.float64()),  # mean |mu_E - mu_T| (pre-tanh)
+        pa.field("ls_step", pa.float64()),  # mean step length (NGOAC: line-search beta)
+        pa.field("bound_fraction", pa.float64()),  # fraction of exploration actions with |a| > 0.95
+        pa.field("binding_fraction", pa.float64()),  # share of exploration states whose step the KL bound limited
+    ]
+)
 
 # Nullable columns added to the schema after run files were first written: a file without
 # them is still of this schema, and reads them as nulls.
 ADDED_COLUMNS = frozenset({"binding_fraction"})
 
-HISTOGRAM_SCHEMA = pa.schema([
-    pa.field("epoch", pa.int64(), nullable=False),   # the evaluation epoch
-    pa.field("source", pa.string(), nullable=False), # "exploration" (since the last evaluation) or "evaluation"
-    pa.field("dim", pa.int32(), nullable=False),     # action dimension
-    pa.field("bin", pa.int32(), nullable=False),     # 0 .. HIST_BINS-1 over HIST_EDGES
-    pa.field("count", pa.int64(), nullable=False),
-])
+HISTOGRAM_SCHEMA = pa.schema(
+    [
+        pa.field("epoch", pa.int64(), nullable=False),  # the evaluation epoch
+        pa.field("source", pa.string(), nullable=False),  # "exploration" (since the last evaluation) or "evaluation"
+        pa.field("dim", pa.int32(), nullable=False),  # action dimension
+        pa.field("bin", pa.int32(), nullable=False),  # 0 .. HIST_BINS-1 over HIST_EDGES
+        pa.field("count", pa.int64(), nullable=False),
+    ]
+)
 
 
 class RunFileError(ValueError):

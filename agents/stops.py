@@ -3,6 +3,7 @@ of its epoch once one came; a pool of workers (launcher.local) stops handing out
 escalates with their count; a search worker (launcher.tune) and a SLURM job note them
 between runs. Nothing here imports torch, so a pool's parent holds one without importing
 the training code."""
+
 from __future__ import annotations
 
 import signal

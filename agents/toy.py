@@ -11,6 +11,7 @@ OAC-RepTrick has no KL bound (lambda is a soft penalty, eq. 5.2): it is run once
 lambda = 1 and enough SGD steps to converge (300, lr 0.002, which is stable for this
 curvature), and shown in every delta panel as the same policy.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,7 +36,7 @@ COLORS = {"oac": "tab:red", "ngoac": "tab:blue", "oac_reptrick": "tab:green", "t
 def critics(a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(Q1, Q2) at pre-tanh actions a (..., 1), evaluated at tanh(a)."""
     x = torch.tanh(a[..., 0])
-    mean, spread = -SCALE * x ** 2, SCALE / 3 * (x + 1)
+    mean, spread = -SCALE * x**2, SCALE / 3 * (x + 1)
     return mean + spread, mean - spread
 
 
@@ -64,10 +65,20 @@ def solve(beta_ub: float = BETA_UB, seed: int = 0, n_mc: int = 1000) -> list[dic
             cfg = ExplorationConfig(strategy, beta_ub=beta_ub, delta=delta, n_mc=n_mc, **extra)
             e = explore(mu_t, sigma_t, critics, cfg, torch.Generator().manual_seed(seed))
             mu, sigma = float(e.mu), float(e.sigma)
-            rows.append(dict(strategy=strategy, delta=delta, mu_E=mu, sigma_E=sigma, tanh_mu_E=math.tanh(mu),
-                             kl=float(e.kl), expected_q_ucb=expected_ucb(mu, sigma, beta_ub),
-                             bound_fraction=bound_fraction(mu, sigma), step=float(e.step),
-                             iterations=int(e.iterations)))
+            rows.append(
+                dict(
+                    strategy=strategy,
+                    delta=delta,
+                    mu_E=mu,
+                    sigma_E=sigma,
+                    tanh_mu_E=math.tanh(mu),
+                    kl=float(e.kl),
+                    expected_q_ucb=expected_ucb(mu, sigma, beta_ub),
+                    bound_fraction=bound_fraction(mu, sigma),
+                    step=float(e.step),
+                    iterations=int(e.iterations),
+                )
+            )
     return rows
 
 
@@ -78,6 +89,7 @@ def _density(a: np.ndarray, mu: float, sigma: float) -> np.ndarray:
 def plot(rows: list[dict], beta_ub: float, out: Path, space: str) -> list[Path]:
     """One panel per delta: Q1, Q2, Q_UCB and the policies, in raw (pre-tanh) or tanh space."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -116,8 +128,11 @@ def plot(rows: list[dict], beta_ub: float, out: Path, space: str) -> list[Path]:
             h1, l1 = ax.get_legend_handles_labels()
             h2, l2 = dens.get_legend_handles_labels()
     fig.legend(h1 + h2, l1 + l2, loc="lower center", ncol=len(l1 + l2), frameon=False)
-    fig.suptitle(f"Toy example, β_UB = {beta_ub:g}: exploration policies in {'raw (pre-tanh)' if space == 'raw' else 'tanh'}"
-                 " action space (policy densities on a free scale)", fontsize=11)
+    fig.suptitle(
+        f"Toy example, β_UB = {beta_ub:g}: exploration policies in {'raw (pre-tanh)' if space == 'raw' else 'tanh'}"
+        " action space (policy densities on a free scale)",
+        fontsize=11,
+    )
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     paths = [out / f"toy_{space}.png", out / f"toy_{space}.pdf"]
     for p in paths:
@@ -131,9 +146,12 @@ def run_toy(out: Path, beta_ub: float = BETA_UB, seed: int = 0) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     rows = solve(beta_ub, seed)
     import pandas as pd
+
     table = pd.DataFrame(rows)
     csv = out / "toy.csv"
     table.to_csv(csv, index=False, float_format="%.6g")
-    write_json(out / "toy.json", {"beta_ub": beta_ub, "seed": seed, "mu_T": MU_T, "sigma_T": SIGMA_T,
-                                  "reptrick": REPTRICK, "rows": rows})
+    write_json(
+        out / "toy.json",
+        {"beta_ub": beta_ub, "seed": seed, "mu_T": MU_T, "sigma_T": SIGMA_T, "reptrick": REPTRICK, "rows": rows},
+    )
     return [csv, out / "toy.json"] + plot(rows, beta_ub, out, "raw") + plot(rows, beta_ub, out, "tanh")

@@ -18,6 +18,7 @@ finished, then the checkpoint removed; a crash before "finished" leaves a run th
 from its last checkpoint, a crash after it a finished run whose checkpoint the next train
 on it removes.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -61,8 +62,10 @@ class NoSpaceLeft(OSError):
     def __init__(self, run_dir: Path, epoch: int):
         self.run_dir, self.epoch = Path(run_dir), epoch
         self.device = schema.mount_point(run_dir)
-        super().__init__(f"no space left on {self.device} ({run_dir}): the run is interrupted at its last "
-                         f"checkpoint (epoch {epoch}); free space and run again")
+        super().__init__(
+            f"no space left on {self.device} ({run_dir}): the run is interrupted at its last "
+            f"checkpoint (epoch {epoch}); free space and run again"
+        )
 
 
 def resolve_device(name: str) -> torch.device:
@@ -121,7 +124,7 @@ def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | N
     keep_freed_memory()
     state = None
     try:
-        with (StopRequests(interrupt=True) if stop is None else contextlib.nullcontext(stop)) as stop:
+        with StopRequests(interrupt=True) if stop is None else contextlib.nullcontext(stop) as stop:
             state = _Training(cfg, run_dir, device)
             state.write_status("running")
             state.loop(stop, progress)
@@ -136,8 +139,14 @@ def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | N
             raise state.out_of_space() from e
         (run_dir / schema.TRACEBACK).write_text(traceback.format_exc())
         reason = f"{type(e).__name__}: {e}".splitlines()[0]
-        failed = {"status": "failed", "reason": reason, "traceback": str(run_dir / schema.TRACEBACK),
-                  "epoch": state.epoch if state else 0, "score": None, "updated": _now()}
+        failed = {
+            "status": "failed",
+            "reason": reason,
+            "traceback": str(run_dir / schema.TRACEBACK),
+            "epoch": state.epoch if state else 0,
+            "score": None,
+            "updated": _now(),
+        }
         if state is not None:
             state.flush()
         schema.write_json(run_dir / schema.STATUS, failed)
@@ -155,8 +164,14 @@ def _finished_status(run_dir: Path, cfg: RunConfig) -> dict | None:
         return None
     if [r["epoch"] for r in rows] != list(range(1, cfg.epochs + 1)):
         return None
-    status = {"status": "finished", "reason": f"{schema.STATUS} rebuilt from the run's files", "traceback": None,
-              "epoch": cfg.epochs, "score": schema.score(r["eval_return"] for r in rows), "updated": _now()}
+    status = {
+        "status": "finished",
+        "reason": f"{schema.STATUS} rebuilt from the run's files",
+        "traceback": None,
+        "epoch": cfg.epochs,
+        "score": schema.score(r["eval_return"] for r in rows),
+        "updated": _now(),
+    }
     schema.write_json(run_dir / schema.STATUS, status)
     return status
 
@@ -176,6 +191,7 @@ def run_lock(run_dir: Path):
     the lock when the process dies, however it dies. flock holds on one machine, and across
     machines on the shared file systems that support it (NFSv4, Lustre mounted with flock)."""
     import fcntl
+
     run_dir.mkdir(parents=True, exist_ok=True)
     fd = os.open(run_dir / schema.RUN_LOCK, os.O_RDWR | os.O_CREAT, 0o666)
     try:
@@ -187,8 +203,10 @@ def run_lock(run_dir: Path):
             except BlockingIOError:
                 if time.monotonic() > deadline:
                     holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
-                    raise RunDirError(f"{run_dir}: is being trained by {holder}; two trainers would write the "
-                                      "same files: wait for it to end, or stop it (`sweep cancel`)") from None
+                    raise RunDirError(
+                        f"{run_dir}: is being trained by {holder}; two trainers would write the "
+                        "same files: wait for it to end, or stop it (`sweep cancel`)"
+                    ) from None
                 time.sleep(0.1)
         try:  # who holds it, for the message above; informational, so a full disk may skip it
             os.ftruncate(fd, 0)
@@ -198,6 +216,8 @@ def run_lock(run_dir: Path):
         yield
     finally:
         os.close(fd)  # releases the lock
+
+
 class _Training:
     """The state of one run, and the loop. Continues from run_dir's checkpoint if any."""
 
@@ -223,9 +243,11 @@ class _Training:
             try:  # on the CPU: RNG states must stay CPU byte tensors; load_state_dict moves the rest to the device
                 self._restore(torch.load(path, map_location="cpu", weights_only=False))
             except Exception as e:
-                raise RunDirError(f"{path}: cannot continue from this checkpoint ({type(e).__name__}: "
-                                  f"{str(e).splitlines()[0] if str(e) else ''}); it is damaged or was written by an "
-                                  "older version of agents/sac.py: move it away to start the run over") from e
+                raise RunDirError(
+                    f"{path}: cannot continue from this checkpoint ({type(e).__name__}: "
+                    f"{str(e).splitlines()[0] if str(e) else ''}); it is damaged or was written by an "
+                    "older version of agents/sac.py: move it away to start the run over"
+                ) from e
 
     # -------------------------------------------------------------- the loop
     def loop(self, stop: StopRequests, progress: bool) -> None:
@@ -272,13 +294,26 @@ class _Training:
                         raise Diverged(f"diverged at epoch {self.epoch}: {err}") from err
                     raise
                 action = e.sample(self.gen)
-                diag.append(torch.stack([e.kl.mean(), (e.mu - mu_t).abs().mean(), e.step.mean(),
-                                         (action.abs() > schema.BOUND_THRESHOLD).float().mean(),
-                                         e.binds.float().mean()]))
+                diag.append(
+                    torch.stack(
+                        [
+                            e.kl.mean(),
+                            (e.mu - mu_t).abs().mean(),
+                            e.step.mean(),
+                            (action.abs() > schema.BOUND_THRESHOLD).float().mean(),
+                            e.binds.float().mean(),
+                        ]
+                    )
+                )
             action_np = action.cpu().numpy()
             step = self.env.step(action_np)
-            self.buffer.add(obs, action, torch.as_tensor(step.reward), torch.as_tensor(step.final_obs),
-                            torch.as_tensor(step.terminated, dtype=torch.float32))
+            self.buffer.add(
+                obs,
+                action,
+                torch.as_tensor(step.reward),
+                torch.as_tensor(step.final_obs),
+                torch.as_tensor(step.terminated, dtype=torch.float32),
+            )
             sac.normalizer.update(obs)
             self._count_actions(self.explore_counts, action_np)
             self.episode_return += step.reward
@@ -293,21 +328,32 @@ class _Training:
                     loss = sac.update(batch, self.gen)
                     losses.append(torch.stack([loss.critic, loss.actor]))
         row = {name: None for name in schema.METRICS_SCHEMA.names}
-        row.update(epoch=self.epoch, env_steps=self.env_steps, temperature=sac.alpha.item(),
-                   train_return=float(np.mean(returns)) if returns else None)
+        row.update(
+            epoch=self.epoch,
+            env_steps=self.env_steps,
+            temperature=sac.alpha.item(),
+            train_return=float(np.mean(returns)) if returns else None,
+        )
         if losses:
             critic_loss, actor_loss = self._mean_losses(losses)
             row.update(critic_loss=critic_loss, actor_loss=actor_loss)
         if diag:
-            row.update(zip(("kl", "mean_shift", "ls_step", "bound_fraction", "binding_fraction"),
-                           torch.stack(diag).mean(0).tolist()))
+            row.update(
+                zip(
+                    ("kl", "mean_shift", "ls_step", "bound_fraction", "binding_fraction"),
+                    torch.stack(diag).mean(0).tolist(),
+                )
+            )
         return row
 
     def _mean_losses(self, losses: list[torch.Tensor]) -> list[float]:
         """The mean (critic, actor) loss of the updates so far this epoch; Diverged names a NaN or inf one."""
         means = torch.stack(losses).mean(0).tolist() if losses else []
-        bad = [f"{name} loss is {'NaN' if math.isnan(v) else v}" for name, v in zip(("critic", "actor"), means)
-               if not math.isfinite(v)]
+        bad = [
+            f"{name} loss is {'NaN' if math.isnan(v) else v}"
+            for name, v in zip(("critic", "actor"), means)
+            if not math.isfinite(v)
+        ]
         if bad:
             raise Diverged(f"diverged at epoch {self.epoch}: {', '.join(bad)}")
         return means
@@ -332,8 +378,10 @@ class _Training:
         if self.cfg.histograms:
             for source, c in (("exploration", self.explore_counts), ("evaluation", counts)):
                 dims, bins = np.nonzero(c)
-                self.histograms.extend(dict(epoch=self.epoch, source=source, dim=int(d), bin=int(b), count=int(c[d, b]))
-                                       for d, b in zip(dims, bins))
+                self.histograms.extend(
+                    dict(epoch=self.epoch, source=source, dim=int(d), bin=int(b), count=int(c[d, b]))
+                    for d, b in zip(dims, bins)
+                )
         self.explore_counts[:] = 0
         return float(total.mean())
 
@@ -352,11 +400,18 @@ class _Training:
         """Checkpoint and metrics together, so a restart never repeats or skips an epoch."""
         self.flush()
         state = {
-            "epoch": self.epoch, "env_steps": self.env_steps, "wall": self.wall,
-            "sac": self.sac.checkpoint(), "buffer": self.buffer.state_dict(),
-            "env": self.env.state_dict(), "eval_env": self.eval_env.state_dict(), "obs": self.obs,
-            "episode_return": self.episode_return, "explore_counts": self.explore_counts,
-            "gen": self.gen.get_state(), "torch_rng": torch.get_rng_state(),
+            "epoch": self.epoch,
+            "env_steps": self.env_steps,
+            "wall": self.wall,
+            "sac": self.sac.checkpoint(),
+            "buffer": self.buffer.state_dict(),
+            "env": self.env.state_dict(),
+            "eval_env": self.eval_env.state_dict(),
+            "obs": self.obs,
+            "episode_return": self.episode_return,
+            "explore_counts": self.explore_counts,
+            "gen": self.gen.get_state(),
+            "torch_rng": torch.get_rng_state(),
         }
         schema.atomic_write(self.run_dir / schema.CHECKPOINT, lambda f: save_torch(state, f))
         self.checkpointed = self.epoch
@@ -377,9 +432,16 @@ class _Training:
         """policy.pt (schema.POLICY): what using or inspecting the agent needs."""
         ones = np.ones(self.act_dim)  # the cart-pole acts in [-1, 1] itself; the others' step scales to their bounds
         low, high = getattr(self.env, "action_low", -ones), getattr(self.env, "action_high", ones)
-        policy = {"config": self.cfg.to_dict(), "obs_dim": self.obs_dim, "act_dim": self.act_dim,
-                  "action_low": [float(v) for v in low], "action_high": [float(v) for v in high],
-                  "epoch": self.epoch, "env_steps": self.env_steps, "model": self.sac.policy_state()}
+        policy = {
+            "config": self.cfg.to_dict(),
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+            "action_low": [float(v) for v in low],
+            "action_high": [float(v) for v in high],
+            "epoch": self.epoch,
+            "env_steps": self.env_steps,
+            "model": self.sac.policy_state(),
+        }
         schema.atomic_write(self.run_dir / schema.POLICY, lambda f: torch.save(policy, f))
 
     def _restore(self, state: dict) -> None:
@@ -415,8 +477,16 @@ class _Training:
 
     def write_status(self, status: str, reason: str | None = None, epoch: int | None = None) -> dict:
         evals = [r["eval_return"] for r in self.metrics]
-        out = {"status": status, "reason": reason, "traceback": None, "epoch": self.epoch if epoch is None else epoch,
-               "score": schema.score(evals), "updated": _now(), "pid": os.getpid(), "host": socket.gethostname()}
+        out = {
+            "status": status,
+            "reason": reason,
+            "traceback": None,
+            "epoch": self.epoch if epoch is None else epoch,
+            "score": schema.score(evals),
+            "updated": _now(),
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+        }
         schema.write_json(self.run_dir / schema.STATUS, out)
         return out
 
@@ -454,8 +524,11 @@ def out_dir(out: str) -> Path:
     not a folder of runs (a sweep folder, a results root, a reference folder or a study),
     whose runs the analysis would no longer tell apart from this one."""
     path = Path(out)
-    why = "an empty path (it would write the run into the current folder)" if not out.strip() else (
-        "not a directory" if path.exists() and not path.is_dir() else _holds_runs(path))
+    why = (
+        "an empty path (it would write the run into the current folder)"
+        if not out.strip()
+        else ("not a directory" if path.exists() and not path.is_dir() else _holds_runs(path))
+    )
     if why:
         raise RunDirError(f"--out {out!r}: {why}; name a run directory of its own")
     return path
@@ -486,8 +559,10 @@ def _existing_status(run_dir: Path) -> dict:
             raise schema.RunFileError(f"{path}: not an object")
         return status
     except schema.RunFileError as e:
-        raise RunDirError(f"{e}; move it away and train again: the run continues from its checkpoint (a sweep's run: "
-                          "`sweep run FILE --retry-failed` does both, keeping it in _damaged/)") from None
+        raise RunDirError(
+            f"{e}; move it away and train again: the run continues from its checkpoint (a sweep's run: "
+            "`sweep run FILE --retry-failed` does both, keeping it in _damaged/)"
+        ) from None
 
 
 def _check_same_config(run_dir: Path, cfg: RunConfig) -> None:
@@ -497,29 +572,46 @@ def _check_same_config(run_dir: Path, cfg: RunConfig) -> None:
             stored = schema.read_json(path)
             stored = stored.get("config", {}) if isinstance(stored, dict) else {}
         except schema.RunFileError as e:
-            raise RunDirError(f"{e}; move the run directory away to train the run again (a sweep's run: "
-                              "`sweep run FILE --retry-failed` moves it to _damaged/)") from None
+            raise RunDirError(
+                f"{e}; move the run directory away to train the run again (a sweep's run: "
+                "`sweep run FILE --retry-failed` moves it to _damaged/)"
+            ) from None
         mine, theirs = identity(cfg.to_dict(), type(cfg)), identity(stored, type(cfg))
         if mine != theirs:
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
-            raise RunDirError(f"{run_dir}: holds a run of another config (differs in {', '.join(diff)}); "
-                              "use another run directory")
+            raise RunDirError(
+                f"{run_dir}: holds a run of another config (differs in {', '.join(diff)}); use another run directory"
+            )
 
 
 def _write_config(run_dir: Path, cfg: RunConfig, device: torch.device) -> None:
     import gymnasium
     import mujoco
-    schema.write_json(run_dir / schema.CONFIG, {
-        "config": cfg.to_dict(), "run_id": run_dir.name, "git_commit": _git_commit(), "device": str(device),
-        "versions": {"python": platform.python_version(), "torch": torch.__version__, "numpy": np.__version__,
-                     "gymnasium": gymnasium.__version__, "mujoco": mujoco.__version__},
-        "created": _now()})
+
+    schema.write_json(
+        run_dir / schema.CONFIG,
+        {
+            "config": cfg.to_dict(),
+            "run_id": run_dir.name,
+            "git_commit": _git_commit(),
+            "device": str(device),
+            "versions": {
+                "python": platform.python_version(),
+                "torch": torch.__version__,
+                "numpy": np.__version__,
+                "gymnasium": gymnasium.__version__,
+                "mujoco": mujoco.__version__,
+            },
+            "created": _now(),
+        },
+    )
 
 
 def _git_commit() -> str:
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-                             text=True, timeout=5)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
+        )
         return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -533,10 +625,13 @@ def _progress_bar(cfg: RunConfig, start: int, name: str, enabled: bool):
     if not enabled:
         return None
     from tqdm import tqdm
+
     return tqdm(total=cfg.epochs, initial=start, desc=name, unit="epoch", dynamic_ncols=True, leave=True)
 
 
 def _postfix(row: dict, cfg: RunConfig, seconds: float, metrics: list[dict]) -> dict:
     last_eval = next((r["eval_return"] for r in reversed(metrics) if r["eval_return"] is not None), None)
-    return {"steps/s": f"{cfg.n_steps * cfg.num_envs / max(seconds, 1e-9):.0f}",
-            "eval": "-" if last_eval is None else f"{last_eval:.1f}"}
+    return {
+        "steps/s": f"{cfg.n_steps * cfg.num_envs / max(seconds, 1e-9):.0f}",
+        "eval": "-" if last_eval is None else f"{last_eval:.1f}",
+    }

@@ -27,24 +27,81 @@ Sensitivity (analysis.sensitivity) and statistics over seeds and tasks (analysis
 `sweep report` (analysis.report, launcher.commands.report) writes all of them into a folder with
 an index page.
 """
+
 from agents.schema import RunFileError
 
 from .figures import curve_stats, plot_curves, plot_histograms, plot_sensitivity, save_figure
 from .load import STATUSES, THESIS_DIR, BrokenFile, NotAResultsFolder, Results, load
-from .sensitivity import (describe_sensitivity, importance, importance_frame, importance_interval, plot_importance,
-                          plot_robustness, robustness, robustness_frame, sensitivity_table)
-from .stats import (ScoreMatrix, interval_estimates, iqm, performance_profile, plot_interval_estimates,
-                    plot_performance_profiles, probability_of_improvement, score_matrix)
-from .tables import (BestPairs, GridTable, best_pairs, difference, grid_table, thesis_best_pairs, to_csv,
-                     to_latex, to_markdown)
+from .sensitivity import (
+    describe_sensitivity,
+    importance,
+    importance_frame,
+    importance_interval,
+    plot_importance,
+    plot_robustness,
+    robustness,
+    robustness_frame,
+    sensitivity_table,
+)
+from .stats import (
+    ScoreMatrix,
+    interval_estimates,
+    iqm,
+    performance_profile,
+    plot_interval_estimates,
+    plot_performance_profiles,
+    probability_of_improvement,
+    score_matrix,
+)
+from .tables import (
+    BestPairs,
+    GridTable,
+    best_pairs,
+    difference,
+    grid_table,
+    thesis_best_pairs,
+    to_csv,
+    to_latex,
+    to_markdown,
+)
 
 __all__ = [
-    "load", "Results", "BrokenFile", "STATUSES", "THESIS_DIR", "RunFileError", "NotAResultsFolder",
-    "grid_table", "best_pairs", "thesis_best_pairs", "difference", "GridTable", "BestPairs",
-    "to_markdown", "to_latex", "to_csv",
-    "plot_curves", "plot_sensitivity", "plot_histograms", "curve_stats", "save_figure",
-    "importance", "importance_interval", "robustness", "sensitivity_table", "importance_frame", "robustness_frame", "describe_sensitivity",
-    "plot_importance", "plot_robustness",
-    "iqm", "probability_of_improvement", "interval_estimates", "performance_profile", "score_matrix", "ScoreMatrix",
-    "plot_interval_estimates", "plot_performance_profiles",
+    "load",
+    "Results",
+    "BrokenFile",
+    "STATUSES",
+    "THESIS_DIR",
+    "RunFileError",
+    "NotAResultsFolder",
+    "grid_table",
+    "best_pairs",
+    "thesis_best_pairs",
+    "difference",
+    "GridTable",
+    "BestPairs",
+    "to_markdown",
+    "to_latex",
+    "to_csv",
+    "plot_curves",
+    "plot_sensitivity",
+    "plot_histograms",
+    "curve_stats",
+    "save_figure",
+    "importance",
+    "importance_interval",
+    "robustness",
+    "sensitivity_table",
+    "importance_frame",
+    "robustness_frame",
+    "describe_sensitivity",
+    "plot_importance",
+    "plot_robustness",
+    "iqm",
+    "probability_of_improvement",
+    "interval_estimates",
+    "performance_profile",
+    "score_matrix",
+    "ScoreMatrix",
+    "plot_interval_estimates",
+    "plot_performance_profiles",
 ]

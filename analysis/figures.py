@@ -13,6 +13,7 @@ figures behind and Jupyter shows the returned Figure); `save_figure` writes PNG 
 - plot_histograms: exploration (training) and evaluation actions for several values of a
   hyperparameter (Figures 5.8, 5.9, C.6).
 """
+
 from __future__ import annotations
 
 import os
@@ -27,15 +28,53 @@ from matplotlib.figure import Figure
 
 from agents import schema
 
-from .names import (ALGORITHM_COLORS, algorithm_name, default_param, env_name, fmt_value, param_description,
-                    param_label, sort_key_algorithm, sort_key_env)
+from .names import (
+    ALGORITHM_COLORS,
+    algorithm_name,
+    default_param,
+    env_name,
+    fmt_value,
+    param_description,
+    param_label,
+    sort_key_algorithm,
+    sort_key_env,
+)
 
 FINISHED = ("finished",)
 
 # Two-sided 95% quantiles of Student's t for 1..30 degrees of freedom (no scipy needed).
-_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
-         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
-         2.045, 2.042]
+_T975 = [
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+]
 
 
 def t975(df: np.ndarray | int) -> np.ndarray:
@@ -43,7 +82,7 @@ def t975(df: np.ndarray | int) -> np.ndarray:
     df = np.asarray(df, dtype=float)
     z = 1.959964
     with np.errstate(divide="ignore", invalid="ignore"):  # df > 30: a Cornish-Fisher expansion
-        out = z + (z ** 3 + z) / (4 * df) + (5 * z ** 5 + 16 * z ** 3 + 3 * z) / (96 * df ** 2)
+        out = z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
     small = (df >= 1) & (df <= 30)
     out = np.where(small, np.take(_T975, np.clip(df, 1, 30).astype(int) - 1), out)
     return np.where(df >= 1, out, np.nan)
@@ -90,8 +129,9 @@ def _values_of(frame: pd.DataFrame, runs: pd.DataFrame, col: str) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- curves
-def curve_stats(runs: pd.DataFrame, metrics: pd.DataFrame, by: str, *, y: str = "eval_return",
-                statuses: Iterable[str] = FINISHED) -> pd.DataFrame:
+def curve_stats(
+    runs: pd.DataFrame, metrics: pd.DataFrame, by: str, *, y: str = "eval_return", statuses: Iterable[str] = FINISHED
+) -> pd.DataFrame:
     """Per (value of `by`, epoch): env_steps (mean), mean, std, n and the 95% CI half-width of y."""
     sel = runs[runs["status"].isin(list(statuses))]
     m = metrics[metrics["run"].isin(list(sel["run"])) & metrics[y].notna()]
@@ -100,15 +140,28 @@ def curve_stats(runs: pd.DataFrame, metrics: pd.DataFrame, by: str, *, y: str = 
         return pd.DataFrame(columns=cols)
     m = m.assign(_by=_values_of(m, sel, by))
     g = m.groupby(["_by", "epoch"])
-    out = pd.DataFrame({"env_steps": g["env_steps"].mean(), "mean": g[y].mean(), "std": g[y].std(ddof=1),
-                        "n": g[y].count()}).reset_index().rename(columns={"_by": by})
+    out = (
+        pd.DataFrame(
+            {"env_steps": g["env_steps"].mean(), "mean": g[y].mean(), "std": g[y].std(ddof=1), "n": g[y].count()}
+        )
+        .reset_index()
+        .rename(columns={"_by": by})
+    )
     out["ci95"] = t975(out["n"].to_numpy() - 1) * out["std"] / np.sqrt(out["n"])
     return out[cols]
 
 
-def plot_curves(runs: pd.DataFrame, metrics: pd.DataFrame, by: str, *, panels: str | None = None,
-                y: str = "eval_return", statuses: Iterable[str] = FINISHED, title: str | None = None,
-                ax=None) -> Figure:
+def plot_curves(
+    runs: pd.DataFrame,
+    metrics: pd.DataFrame,
+    by: str,
+    *,
+    panels: str | None = None,
+    y: str = "eval_return",
+    statuses: Iterable[str] = FINISHED,
+    title: str | None = None,
+    ax=None,
+) -> Figure:
     """Reward over environment steps, one line (mean) and band (95% CI) per value of `by`;
     one panel per value of `panels` (e.g. "algorithm" for OAC beside NGOAC)."""
     sel = runs[runs["status"].isin(list(statuses))]
@@ -136,8 +189,14 @@ def plot_curves(runs: pd.DataFrame, metrics: pd.DataFrame, by: str, *, panels: s
             name = _label(by, v) if by in ("algorithm", "env") else fmt_value(v)
             axis.plot(s["env_steps"], s["mean"], color=colors[v], lw=1.6, label=f"{name} (n={n_runs})")
             band = s["ci95"].notna()
-            axis.fill_between(s.loc[band, "env_steps"], (s["mean"] - s["ci95"])[band], (s["mean"] + s["ci95"])[band],
-                              color=colors[v], alpha=0.2, lw=0)
+            axis.fill_between(
+                s.loc[band, "env_steps"],
+                (s["mean"] - s["ci95"])[band],
+                (s["mean"] + s["ci95"])[band],
+                color=colors[v],
+                alpha=0.2,
+                lw=0,
+            )
             drawn += 1
         axis.set_xlabel("environment steps")
         axis.ticklabel_format(axis="x", style="sci", scilimits=(0, 3))
@@ -145,13 +204,22 @@ def plot_curves(runs: pd.DataFrame, metrics: pd.DataFrame, by: str, *, panels: s
         if pv is not None:
             axis.set_title(_label(panels, pv))
         if axis.lines:
-            axis.legend(fontsize="small", title=param_label(by) if by not in ("algorithm", "env") else None,
-                        title_fontsize="small")
+            axis.legend(
+                fontsize="small",
+                title=param_label(by) if by not in ("algorithm", "env") else None,
+                title_fontsize="small",
+            )
     axes[0].set_ylabel("evaluation return" if y == "eval_return" else y)
     if drawn == 0:
         raise ValueError(f"plot_curves: no {y} values for the selected runs (statuses {tuple(statuses)})")
-    _suptitle(fig, title or _default_title(sel, f"for different values of the {param_description(by)}"
-                                           if by not in ("algorithm",) else "of all strategies"))
+    _suptitle(
+        fig,
+        title
+        or _default_title(
+            sel,
+            f"for different values of the {param_description(by)}" if by not in ("algorithm",) else "of all strategies",
+        ),
+    )
     return fig
 
 
@@ -173,8 +241,15 @@ def _default_title(sel: pd.DataFrame, what: str) -> str:
 
 
 # ----------------------------------------------------------------------------- sensitivity
-def plot_sensitivity(runs: pd.DataFrame, param: str, *, algorithms: Iterable[str] | None = None,
-                     env: str | None = None, statuses: Iterable[str] = FINISHED, title: str | None = None) -> Figure:
+def plot_sensitivity(
+    runs: pd.DataFrame,
+    param: str,
+    *,
+    algorithms: Iterable[str] | None = None,
+    env: str | None = None,
+    statuses: Iterable[str] = FINISHED,
+    title: str | None = None,
+) -> Figure:
     """Box plots of the run scores for each value of `param`, pooled over the other
     hyperparameter and the seeds; one panel per strategy, sharing the y axis."""
     sel = _select(runs, statuses, env=env)
@@ -192,30 +267,58 @@ def plot_sensitivity(runs: pd.DataFrame, param: str, *, algorithms: Iterable[str
         values = _sorted_values(part[param], param)
         data = [part.loc[part[param] == v, "score"].to_numpy() for v in values]
         pos = np.arange(len(values))
-        axis.boxplot(data, positions=pos, widths=0.55, showfliers=False, medianprops=dict(color="black"),
-                     boxprops=dict(color="0.35"), whiskerprops=dict(color="0.35"), capprops=dict(color="0.35"))
+        axis.boxplot(
+            data,
+            positions=pos,
+            widths=0.55,
+            showfliers=False,
+            medianprops=dict(color="black"),
+            boxprops=dict(color="0.35"),
+            whiskerprops=dict(color="0.35"),
+            capprops=dict(color="0.35"),
+        )
         for p, d in zip(pos, data):
-            axis.scatter(p + rng.uniform(-0.16, 0.16, len(d)), d, s=10, alpha=0.6,
-                         color=ALGORITHM_COLORS.get(a, "C0"), zorder=3, lw=0)
+            axis.scatter(
+                p + rng.uniform(-0.16, 0.16, len(d)),
+                d,
+                s=10,
+                alpha=0.6,
+                color=ALGORITHM_COLORS.get(a, "C0"),
+                zorder=3,
+                lw=0,
+            )
             if len(d):
                 axis.scatter([p], [d.mean()], marker="D", s=22, color="black", zorder=4)
         axis.set_xticks(pos, [fmt_value(v) for v in values])
         axis.set_xlabel(param_description(param))
         axis.set_title(algorithm_name(a))
         axis.grid(alpha=0.3, axis="y")
-    axes[0].set_ylabel("cell mean of the score (5 seeds each)" if cell_means
-                       else "score (mean of the last 5 evaluations)")
+    axes[0].set_ylabel(
+        "cell mean of the score (5 seeds each)" if cell_means else "score (mean of the last 5 evaluations)"
+    )
     pooled = "β_UB" if param != "beta_ub" else " / ".join(sorted({param_label(default_param(a)) for a in algs}))
     e = env_name(env) if env else ", ".join(env_name(x) for x in _sorted_values(sel["env"], "env"))
-    _suptitle(fig, title or f"{e}: score for each {param_label(param)}, pooled over {pooled} and seeds "
-                            "(box: quartiles, ◆: mean)")
+    _suptitle(
+        fig,
+        title or f"{e}: score for each {param_label(param)}, pooled over {pooled} and seeds (box: quartiles, ◆: mean)",
+    )
     return fig
 
 
 # ----------------------------------------------------------------------------- histograms
-def plot_histograms(runs: pd.DataFrame, histograms: pd.DataFrame, param: str, *, values: Iterable | None = None,
-                    algorithm: str | None = None, env: str | None = None, beta_ub: float | None = None,
-                    epoch: int | str = "last", statuses: Iterable[str] = FINISHED, title: str | None = None) -> Figure:
+def plot_histograms(
+    runs: pd.DataFrame,
+    histograms: pd.DataFrame,
+    param: str,
+    *,
+    values: Iterable | None = None,
+    algorithm: str | None = None,
+    env: str | None = None,
+    beta_ub: float | None = None,
+    epoch: int | str = "last",
+    statuses: Iterable[str] = FINISHED,
+    title: str | None = None,
+) -> Figure:
     """Action histograms for several values of `param`: top row exploration (training)
     actions, bottom row evaluation actions, as fractions of all actions over the runs
     with that value (seeds pooled; all action dimensions pooled). epoch: "last" (each run's
@@ -247,13 +350,21 @@ def plot_histograms(runs: pd.DataFrame, histograms: pd.DataFrame, param: str, *,
             except KeyError:
                 c = np.zeros(schema.HIST_BINS)
             frac = c / c.sum() if c.sum() else c
-            axis.bar(centers, frac, width=width, color="tab:orange" if source == "exploration" else "tab:blue",
-                     alpha=0.85, lw=0)
+            axis.bar(
+                centers,
+                frac,
+                width=width,
+                color="tab:orange" if source == "exploration" else "tab:blue",
+                alpha=0.85,
+                lw=0,
+            )
             for side in (-1, 1):
                 lo, hi = sorted((side * schema.BOUND_THRESHOLD, side * 1.0))
                 axis.axvspan(lo, hi, color="0.85", zorder=0, lw=0)
             if i == 0:
-                axis.set_title(f"{param_label(param)} = {fmt_value(v)} (n={int(runs_per.get(v, 0))})", fontsize="medium")
+                axis.set_title(
+                    f"{param_label(param)} = {fmt_value(v)} (n={int(runs_per.get(v, 0))})", fontsize="medium"
+                )
             if i == 1:
                 axis.set_xlabel("action")
             if j == 0:
@@ -263,15 +374,22 @@ def plot_histograms(runs: pd.DataFrame, histograms: pd.DataFrame, param: str, *,
     a = ", ".join(algorithm_name(x) for x in _sorted_values(sub["algorithm"], "algorithm"))
     e = ", ".join(env_name(x) for x in _sorted_values(sub["env"], "env"))
     b = f", {param_label('beta_ub')} = {fmt_value(beta_ub)}" if beta_ub is not None else ""
-    when = {"last": "last evaluation", "all": "all evaluations"}.get(epoch, f"epoch {epoch}") if isinstance(epoch, str) \
+    when = (
+        {"last": "last evaluation", "all": "all evaluations"}.get(epoch, f"epoch {epoch}")
+        if isinstance(epoch, str)
         else f"epoch {epoch}"
-    _suptitle(fig, title or f"Action histogram of {a} in the {e} environment{b}\n"
-                            f"({when}; grey: |a| > {schema.BOUND_THRESHOLD})")
+    )
+    _suptitle(
+        fig,
+        title or f"Action histogram of {a} in the {e} environment{b}\n({when}; grey: |a| > {schema.BOUND_THRESHOLD})",
+    )
     return fig
 
 
 # ----------------------------------------------------------------------------- saving
-def save_figure(fig: Figure, path: str | os.PathLike, formats: Iterable[str] = ("png", "pdf"), dpi: int = 150) -> list[Path]:
+def save_figure(
+    fig: Figure, path: str | os.PathLike, formats: Iterable[str] = ("png", "pdf"), dpi: int = 150
+) -> list[Path]:
     """Write `fig` as path.png and path.pdf (path without suffix); returns the files."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -11,6 +11,7 @@ run goes without it, the file is listed in `Results.broken` (BrokenFile: the fil
 wrong, what to do) and in `Results.problems`, and a finished run that lost its config.json
 or metrics.parquet this way is "damaged": left out of tables and figures, like a failed run.
 """
+
 from __future__ import annotations
 
 import os
@@ -35,8 +36,7 @@ from agents.schema import RunFileError
 STATUSES = ("pending", "running", "interrupted", "finished", "damaged", "failed", "unknown")
 
 # The columns every `Results.runs` has, before the config fields (env, algorithm, seed, ...).
-RUN_COLUMNS = ["run", "sweep", "run_id", "status", "score", "evals", "epoch", "env_steps",
-               "seeds", "reason", "path"]
+RUN_COLUMNS = ["run", "sweep", "run_id", "status", "score", "evals", "epoch", "env_steps", "seeds", "reason", "path"]
 
 # A reference folder (published numbers, e.g. the thesis's) holds this file instead of runs.
 REFERENCE = schema.REFERENCE
@@ -59,6 +59,7 @@ class NotAResultsFolder(RunFileError):
 class BrokenFile:
     """A file that load could not read: `run` is the run's key (None for a sweep's
     sweep.json), `error` what is wrong with `file`, `remedy` what to do about it."""
+
     run: str | None
     file: Path
     error: str
@@ -76,8 +77,10 @@ def remedy(file: Path) -> str:
     folder's parent (`--results` where that is not `results`)."""
     file = Path(file)
     if file.name == schema.SWEEP_MANIFEST:
-        return (f"`sweep adopt SWEEP_FILE{_results_flag(file.parent)}` (SWEEP_FILE: the sweep file named "
-                f"{file.parent.name!r}) checks the runs and rewrites it, keeping them")
+        return (
+            f"`sweep adopt SWEEP_FILE{_results_flag(file.parent)}` (SWEEP_FILE: the sweep file named "
+            f"{file.parent.name!r}) checks the runs and rewrites it, keeping them"
+        )
     sweep_dir = file.parent.parent
     manifest_file = sweep_dir / schema.SWEEP_MANIFEST
     if not manifest_file.is_file():
@@ -89,13 +92,17 @@ def remedy(file: Path) -> str:
         sweep_file = None
     if not isinstance(sweep_file, str):
         flag = _results_flag(sweep_dir)
-        return (f"`sweep adopt SWEEP_FILE{flag}` restores its unreadable {schema.SWEEP_MANIFEST}, then "
-                f"`sweep run SWEEP_FILE{flag} --retry-failed` retrains it (SWEEP_FILE: the sweep file named "
-                f"{sweep_dir.name!r})")
+        return (
+            f"`sweep adopt SWEEP_FILE{flag}` restores its unreadable {schema.SWEEP_MANIFEST}, then "
+            f"`sweep run SWEEP_FILE{flag} --retry-failed` retrains it (SWEEP_FILE: the sweep file named "
+            f"{sweep_dir.name!r})"
+        )
     retry = f"`sweep run {sweep_file}{_results_flag(sweep_dir)} --retry-failed`"
     if file.name == schema.STATUS:
-        return (f"{retry} trains it again (from its checkpoint where it has one), keeping the unreadable "
-                f"{schema.STATUS} aside")
+        return (
+            f"{retry} trains it again (from its checkpoint where it has one), keeping the unreadable "
+            f"{schema.STATUS} aside"
+        )
     return f"{retry} retrains it, keeping the damaged files aside"
 
 
@@ -114,7 +121,7 @@ class _Found:
         """`msg` (a RunFileError's text, naming `file`) about `file` of `run`; strict and
         fatal: raise it, with the remedy."""
         file = Path(file)
-        error = msg[len(f"{file}: "):] if msg.startswith(f"{file}: ") else msg
+        error = msg[len(f"{file}: ") :] if msg.startswith(f"{file}: ") else msg
         b = BrokenFile(run, file, error, remedy(file))
         if self.strict and fatal:
             raise RunFileError(f"{file}: {error}; {b.remedy}")
@@ -144,10 +151,11 @@ class Results:
     broken      the unreadable files (BrokenFile: run, file, error, remedy), with strict=False;
                 histograms.parquet files are found as `histograms` reads them.
     """
+
     path: Path
     runs: pd.DataFrame = field(repr=False)
     problems: list[str] = field(default_factory=list, repr=False)
-    reference: bool = False          # a folder of published numbers (the thesis), not of runs
+    reference: bool = False  # a folder of published numbers (the thesis), not of runs
     _groups: dict = field(default_factory=dict, repr=False)  # file name -> [(sweep dir, [(run, dirname)])]
     _strict: bool = field(default=True, repr=False)
     broken: list[BrokenFile] = field(default_factory=list, repr=False)
@@ -187,8 +195,9 @@ class Results:
         runs = self.runs[mask].reset_index(drop=True)
         keys = set(runs["run"])
         paths = set(runs["path"])
-        problems = [p for p in self.problems
-                    if (head := p.split(": ", 1)[0]) in paths or os.path.dirname(head) in paths]
+        problems = [
+            p for p in self.problems if (head := p.split(": ", 1)[0]) in paths or os.path.dirname(head) in paths
+        ]
         broken = [b for b in self.broken if b.run in keys]
         sub = Results(self.path, runs, problems, self.reference, self._groups, self._strict, broken, self)
         for name in ("metrics", "histograms"):  # already read: subset; else read on demand
@@ -244,10 +253,11 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
     if not sweeps:
         raise NotAResultsFolder(
             f"{path}: no runs found (expected {schema.SWEEP_MANIFEST}, run directories holding "
-            f"{schema.CONFIG}, or a reference folder holding {REFERENCE})")
+            f"{schema.CONFIG}, or a reference folder holding {REFERENCE})"
+        )
 
     rows: list[dict] = []
-    groups: list[tuple[Path, list[tuple[str, str]]]] = []       # per sweep: (dir, [(run key, dirname)])
+    groups: list[tuple[Path, list[tuple[str, str]]]] = []  # per sweep: (dir, [(run key, dirname)])
     metric_groups: list[tuple[Path, list[tuple[str, str]]]] = []
     for sweep_dir, sweep_key, run_dirs, manifest_file in sweeps:
         planned = _read_manifest(manifest_file, found) if manifest_file else {}
@@ -269,21 +279,31 @@ def load(path: str | os.PathLike, *, strict: bool = True) -> Results:
                 hist_pairs.append((key, name))
         for run_id, cfg in planned.items():
             if run_id not in seen:
-                rows.append(dict(run=f"{sweep_key}/{run_id}", sweep=sweep_key, run_id=run_id, status="pending",
-                                 path=str(sweep_dir / run_id), _config=cfg))
+                rows.append(
+                    dict(
+                        run=f"{sweep_key}/{run_id}",
+                        sweep=sweep_key,
+                        run_id=run_id,
+                        status="pending",
+                        path=str(sweep_dir / run_id),
+                        _config=cfg,
+                    )
+                )
         metric_groups.append((sweep_dir, metric_pairs))
         groups.append((sweep_dir, hist_pairs))
 
     if not rows:
-        raise NotAResultsFolder(f"{path}: no runs found ({schema.SWEEP_MANIFEST} plans none and no run "
-                                f"directory holds {schema.CONFIG})")
+        raise NotAResultsFolder(
+            f"{path}: no runs found ({schema.SWEEP_MANIFEST} plans none and no run directory holds {schema.CONFIG})"
+        )
     runs = _runs_frame(rows)
     progress = _read_parquet(metric_groups, schema.METRICS, _PROGRESS_SCHEMA, list(runs["run"]), found)
     runs = _add_scores(runs, progress)
     runs = _mark_damaged(runs, metric_groups, found)
     problems[:0] = _status_problems(runs)
-    return Results(path, runs, problems, False, {schema.METRICS: metric_groups, schema.HISTOGRAMS: groups}, strict,
-                   found.broken)
+    return Results(
+        path, runs, problems, False, {schema.METRICS: metric_groups, schema.HISTOGRAMS: groups}, strict, found.broken
+    )
 
 
 def _discover(path: Path) -> list[tuple[Path, str, list[str], Path | None]]:
@@ -320,7 +340,11 @@ def _read_manifest(path: Path, found: _Found) -> dict[str, dict]:
         runs = m["runs"]
         return {r["run_id"]: dict(r.get("config") or {}) for r in runs}
     except (RunFileError, KeyError, TypeError) as e:
-        msg = str(e) if isinstance(e, RunFileError) else f"{path}: not a sweep manifest (needs runs: [{{run_id, config}}])"
+        msg = (
+            str(e)
+            if isinstance(e, RunFileError)
+            else f"{path}: not a sweep manifest (needs runs: [{{run_id, config}}])"
+        )
         found.bad(path, msg, None)
         return {}
 
@@ -347,8 +371,9 @@ def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, found: _Found
     if cfg is None:
         cfg = planned_cfg
     if cfg is None:
-        found.problems.append(f"{run_dir}: {schema.CONFIG} missing and the run is not in {schema.SWEEP_MANIFEST}; "
-                              "skipped")
+        found.problems.append(
+            f"{run_dir}: {schema.CONFIG} missing and the run is not in {schema.SWEEP_MANIFEST}; skipped"
+        )
         return None
     row["_config"] = cfg
     if schema.STATUS in files:
@@ -357,10 +382,14 @@ def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, found: _Found
             status = st.get("status")
             if status not in schema.STATUSES:
                 raise RunFileError(f"{run_dir / schema.STATUS}: status {status!r} is not one of {schema.STATUSES}")
-            row.update(status=status, reason=st.get("reason"), _status_epoch=st.get("epoch"),
-                       _status_score=st.get("score"))
+            row.update(
+                status=status, reason=st.get("reason"), _status_epoch=st.get("epoch"), _status_score=st.get("score")
+            )
         except (RunFileError, AttributeError) as e:
-            bad(schema.STATUS, str(e) if isinstance(e, RunFileError) else f"{run_dir / schema.STATUS}: not a status object")
+            bad(
+                schema.STATUS,
+                str(e) if isinstance(e, RunFileError) else f"{run_dir / schema.STATUS}: not a status object",
+            )
             row["status"] = "unknown"
     else:
         row["status"] = "unknown" if schema.METRICS in files else "pending"
@@ -383,8 +412,9 @@ def _runs_frame(rows: list[dict]) -> pd.DataFrame:
             v = cfg.get(k)
             rec[k] = tuple(v) if isinstance(v, list) else v
         records.append(rec)
-    df = pd.DataFrame.from_records(records, columns=RUN_COLUMNS + ["_status_epoch", "_status_score",
-                                                                   "_config_unreadable"] + list(cfg_keys))
+    df = pd.DataFrame.from_records(
+        records, columns=RUN_COLUMNS + ["_status_epoch", "_status_score", "_config_unreadable"] + list(cfg_keys)
+    )
     df["seeds"] = 1
     for c in ("beta_ub", "delta", "lambda_", "online_fraction"):
         if c in df.columns:
@@ -398,8 +428,11 @@ def _add_scores(runs: pd.DataFrame, metrics: pd.DataFrame) -> pd.DataFrame:
     if not metrics.empty:
         ev = metrics.loc[metrics["eval_return"].notna(), ["run", "eval_return"]]
         g_ev = ev.groupby("run", observed=True, sort=False)
-        score = ev[g_ev.cumcount(ascending=False) < schema.SCORE_LAST_EVALS].groupby(
-            "run", observed=True, sort=False)["eval_return"].mean()
+        score = (
+            ev[g_ev.cumcount(ascending=False) < schema.SCORE_LAST_EVALS]
+            .groupby("run", observed=True, sort=False)["eval_return"]
+            .mean()
+        )
         last = metrics.groupby("run", observed=True, sort=False)[["epoch", "env_steps"]].max()
         key = runs["run"]
         runs["score"] = key.map(score).astype(float)
@@ -429,7 +462,9 @@ def _mark_damaged(runs: pd.DataFrame, metric_groups, found: _Found) -> pd.DataFr
             found.bad(Path(r.path) / schema.METRICS, "missing", r.run, fatal=False)
     lost = {b.run for b in found.broken if b.file.name in (schema.METRICS, schema.CONFIG)}
     runs = runs.copy()
-    runs.loc[(runs["status"] == "finished") & (runs["run"].isin(lost) | runs["_config_unreadable"]), "status"] = "damaged"
+    runs.loc[(runs["status"] == "finished") & (runs["run"].isin(lost) | runs["_config_unreadable"]), "status"] = (
+        "damaged"
+    )
     return runs.drop(columns="_config_unreadable")
 
 
@@ -438,8 +473,12 @@ def _status_problems(runs: pd.DataFrame) -> list[str]:
     for r in runs.itertuples(index=False):
         st = r.status
         epochs = getattr(r, "epochs", None)
-        at = "" if pd.isna(r.epoch) else f" at epoch {int(r.epoch)}" + (
-            f" of {int(epochs)}" if isinstance(epochs, (int, float)) and not pd.isna(epochs) else "")
+        at = (
+            ""
+            if pd.isna(r.epoch)
+            else f" at epoch {int(r.epoch)}"
+            + (f" of {int(epochs)}" if isinstance(epochs, (int, float)) and not pd.isna(epochs) else "")
+        )
         if st == "failed":
             out.append(f"{r.path}: failed{at}: {r.reason or 'no reason given'}")
         elif st in ("running", "interrupted"):
@@ -505,8 +544,9 @@ def _scan(base: Path, dirnames: list[str], filename: str, sch: pa.Schema) -> pa.
     full = pa.schema(list(sch) + [pa.field("_dir", pa.string())])
     part = ds.DirectoryPartitioning(pa.schema([("_dir", pa.string())]), segment_encoding="none")
     try:
-        return ds.dataset(files, format="parquet", schema=full, partitioning=part,
-                          partition_base_dir=str(base)).to_table()
+        return ds.dataset(
+            files, format="parquet", schema=full, partitioning=part, partition_base_dir=str(base)
+        ).to_table()
     except (pa.ArrowException, OSError) as e:
         for d, f in zip(dirnames, files):  # find the file to name
             try:
@@ -551,22 +591,34 @@ def _load_reference(path: Path) -> Results:
         raise RunFileError(f"{grid_file}: columns {sorted(need - set(grid.columns))} missing")
     seeds = int(meta.get("seeds_per_cell", 1))
     param = grid["param"].replace({"lambda": "lambda_"})
-    runs = pd.DataFrame({
-        "run": [f"{name}/{t}/beta_ub={b:g}/{p}={v:g}" for t, b, p, v in
-                zip(grid["table"], grid["beta_ub"], param, grid["value"])],
-        "sweep": name,
-        "run_id": [f"{t}:beta_ub={b:g},{p}={v:g}" for t, b, p, v in zip(grid["table"], grid["beta_ub"], param, grid["value"])],
-        "status": "finished",
-        "score": grid["mean_reward"].astype(float),
-        "evals": 0, "epoch": np.nan, "env_steps": np.nan, "seeds": seeds, "reason": None,
-        "path": str(grid_file),
-        "table": grid["table"].astype(str),
-        "env": grid["env"], "algorithm": grid["algorithm"],
-        "seed": np.nan,
-        "beta_ub": grid["beta_ub"].astype(float),
-        "delta": np.where(param == "delta", grid["value"], np.nan).astype(float),
-        "lambda_": np.where(param == "lambda_", grid["value"], np.nan).astype(float),
-    })
+    runs = pd.DataFrame(
+        {
+            "run": [
+                f"{name}/{t}/beta_ub={b:g}/{p}={v:g}"
+                for t, b, p, v in zip(grid["table"], grid["beta_ub"], param, grid["value"])
+            ],
+            "sweep": name,
+            "run_id": [
+                f"{t}:beta_ub={b:g},{p}={v:g}"
+                for t, b, p, v in zip(grid["table"], grid["beta_ub"], param, grid["value"])
+            ],
+            "status": "finished",
+            "score": grid["mean_reward"].astype(float),
+            "evals": 0,
+            "epoch": np.nan,
+            "env_steps": np.nan,
+            "seeds": seeds,
+            "reason": None,
+            "path": str(grid_file),
+            "table": grid["table"].astype(str),
+            "env": grid["env"],
+            "algorithm": grid["algorithm"],
+            "seed": np.nan,
+            "beta_ub": grid["beta_ub"].astype(float),
+            "delta": np.where(param == "delta", grid["value"], np.nan).astype(float),
+            "lambda_": np.where(param == "lambda_", grid["value"], np.nan).astype(float),
+        }
+    )
     if "printed_value" in grid.columns:
         runs["printed_value"] = grid["printed_value"].astype(float)
     return Results(path, runs, [], True, {}, True)

@@ -1,4 +1,5 @@
 """How the thesis writes the names of algorithms, environments and hyperparameters."""
+
 from __future__ import annotations
 
 import math
@@ -6,8 +7,13 @@ import math
 from agents.schema import STRATEGIES, STRATEGY_NAMES  # the strategies, in order, and how the thesis names them
 
 # Fixed colours per strategy, so every benchmark figure uses the same ones.
-ALGORITHM_COLORS = {"sac": "tab:blue", "oac": "tab:orange", "ngoac": "tab:green",
-                    "oac_reptrick": "tab:purple", "sac_bangbang": "tab:red"}
+ALGORITHM_COLORS = {
+    "sac": "tab:blue",
+    "oac": "tab:orange",
+    "ngoac": "tab:green",
+    "oac_reptrick": "tab:purple",
+    "sac_bangbang": "tab:red",
+}
 ENV_NAMES = {"cartpole": "Cartpole", "ant": "Ant", "humanoid": "Humanoid"}
 ENV_ORDER = tuple(ENV_NAMES)
 
@@ -25,9 +31,15 @@ GRID_PARAM = {"oac": "delta", "ngoac": "delta", "oac_reptrick": "lambda_"}
 
 # Which thesis table holds which grid (for titles: "cf. Table C.2").
 THESIS_GRID_TABLES = {
-    ("oac", "cartpole"): "C.2", ("ngoac", "cartpole"): "C.3", ("oac_reptrick", "cartpole"): "C.4",
-    ("oac", "ant"): "C.5", ("ngoac", "ant"): "C.6", ("oac_reptrick", "ant"): "C.7",
-    ("oac", "humanoid"): "C.8", ("ngoac", "humanoid"): "C.9", ("oac_reptrick", "humanoid"): "C.10",
+    ("oac", "cartpole"): "C.2",
+    ("ngoac", "cartpole"): "C.3",
+    ("oac_reptrick", "cartpole"): "C.4",
+    ("oac", "ant"): "C.5",
+    ("ngoac", "ant"): "C.6",
+    ("oac_reptrick", "ant"): "C.7",
+    ("oac", "humanoid"): "C.8",
+    ("ngoac", "humanoid"): "C.9",
+    ("oac_reptrick", "humanoid"): "C.10",
 }
 THESIS_BEST_PAIR_TABLES = {"oac": "5.2", "ngoac": "5.3", "oac_reptrick": "C.1"}
 

@@ -23,6 +23,7 @@ usually `sweep run FILE --retry-failed`, which trains the run again) in index.md
 "Unreadable run files"; a finished run that lost its metrics is "damaged" and, like a failed
 run, counts in no table.
 """
+
 from __future__ import annotations
 
 import datetime
@@ -50,7 +51,8 @@ ERRATUM_7 = (
     "Humanoid; this platform's Ant and Humanoid are Gymnasium's MuJoCo tasks (different observations, "
     "rewards and episode lengths) and its Cartpole reimplements the Isaac Gym reward (erratum 6). Compare "
     "patterns (which δ, λ and β_UB work, how the reward falls with δ), not the numbers: a difference "
-    "below is reproduced − thesis in each environment's own reward units.")
+    "below is reproduced − thesis in each environment's own reward units."
+)
 
 UNFINISHED = ("finished", "running", "interrupted")
 # The statistics need this many scored runs of every strategy in every environment.
@@ -119,8 +121,9 @@ class Report:
         links = " · ".join(f"[{x}](tables/{stem}.{x})" for x in ("md", "tex", "csv"))
         return f"{'#' * level} {heading or table.title}\n\n{md}\n{links}\n\n"
 
-    def _write_frame(self, frame: pd.DataFrame, stem: str, heading: str, *, csv: pd.DataFrame | None = None,
-                     level: int = 4) -> str:
+    def _write_frame(
+        self, frame: pd.DataFrame, stem: str, heading: str, *, csv: pd.DataFrame | None = None, level: int = 4
+    ) -> str:
         """A table of strings (index: first column) as Markdown and LaTeX, and `csv` (its numbers;
         default the table itself) as CSV, with the index as first column where it has a name."""
         d = self.out / "tables"
@@ -153,6 +156,7 @@ class Report:
         self._plan()
         try:
             from tqdm import tqdm
+
             it = tqdm(self.items, desc="report", unit="item", disable=not progress, file=sys.stderr)
         except ImportError:  # pragma: no cover
             it = self.items
@@ -202,8 +206,11 @@ class Report:
                     param = GRID_PARAM[alg]
                     extra = set(T.varying_fields(unit)) - {"beta_ub", param, "online_fraction"}
                     if extra:
-                        self.skip(what, f"the runs differ in {', '.join(sorted(extra))} beyond β_UB and "
-                                        f"{param_label(param)}; select them in the notebook")
+                        self.skip(
+                            what,
+                            f"the runs differ in {', '.join(sorted(extra))} beyond β_UB and "
+                            f"{param_label(param)}; select them in the notebook",
+                        )
                         continue
                     if unit["beta_ub"].nunique() < 2 and unit[param].nunique() < 2:
                         no_grid.append((what, f"one (β_UB, {param_label(param)}) pair only: not a grid"))
@@ -213,8 +220,10 @@ class Report:
             if units:
                 self.skipped += no_grid
             elif no_grid:
-                self.skip(f"{sweep}: grid tables, best pairs and their figures{suffix}",
-                          "no strategy ran a grid of β_UB × δ or λ here")
+                self.skip(
+                    f"{sweep}: grid tables, best pairs and their figures{suffix}",
+                    "no strategy ran a grid of β_UB × δ or λ here",
+                )
             self._plan_best_pairs(sweep, sec, units, fslug, suffix)
             self._plan_sensitivity(sweep, sec, sres, units, fslug, suffix)
             if self.figures:
@@ -222,8 +231,10 @@ class Report:
         if not self.figures:
             self.skip(f"{sweep}: figures", "--tables-only")
         elif sres.reference:
-            self.skip(f"{sweep}: reward curves, action histograms, benchmark and replay figures",
-                      "the thesis reference holds only its tables (no per-epoch metrics, no histograms)")
+            self.skip(
+                f"{sweep}: reward curves, action histograms, benchmark and replay figures",
+                "the thesis reference holds only its tables (no per-epoch metrics, no histograms)",
+            )
         else:
             self._plan_benchmark(sweep, sec, sres, envs, slug)
             self._plan_replay(sweep, sec, sres, slug)
@@ -240,6 +251,7 @@ class Report:
             if self.thesis is not None:
                 md += self._compare_grid(t, stem)
             return md
+
         return make
 
     def _compare_grid(self, t: T.GridTable, stem: str) -> str:
@@ -273,6 +285,7 @@ class Report:
                     except (ValueError, RunFileError) as e:
                         self.skip(f"thesis comparison of {bp.title}", str(e))
                 return md
+
             self.add(f"{sweep}: best pairs {algorithm_name(alg)}{suffix}", sec, make)
 
     # -- sensitivity of grids
@@ -292,23 +305,46 @@ class Report:
             ok = table[table["note"] == ""]
             source = "the thesis's tables" if sres.reference else "these grids"
             pct = f"{SE.THRESHOLD:.0%}"
-            md = [SE.describe_sensitivity(ok, source=source), "",
-                  "*Importance* is the share of the variance of a grid's cell means (over seeds) that one "
-                  "hyperparameter explains on its own: functional ANOVA (fANOVA, Hutter et al. 2014) with every "
-                  "cell of the grid weighted equally, computed exactly from the complete grid; the *interaction* "
-                  f"is the rest (with the seed noise of the cell means). A cell is *within {pct} of the best* "
-                  f"when its mean ≥ best − {SE.THRESHOLD:g} × |best|; the *spread* is the standard deviation of "
-                  "the cell means, in reward units.", ""]
-            md.append(self._write_frame(SE.importance_frame(ok), f"{fslug}-importance",
-                                        f"Hyperparameter importance (fANOVA){suffix}", csv=table))
-            md.append(self._write_frame(SE.robustness_frame(ok), f"{fslug}-robustness",
-                                        f"Cells within {pct} of the best cell{suffix}", csv=table))
+            md = [
+                SE.describe_sensitivity(ok, source=source),
+                "",
+                "*Importance* is the share of the variance of a grid's cell means (over seeds) that one "
+                "hyperparameter explains on its own: functional ANOVA (fANOVA, Hutter et al. 2014) with every "
+                "cell of the grid weighted equally, computed exactly from the complete grid; the *interaction* "
+                f"is the rest (with the seed noise of the cell means). A cell is *within {pct} of the best* "
+                f"when its mean ≥ best − {SE.THRESHOLD:g} × |best|; the *spread* is the standard deviation of "
+                "the cell means, in reward units.",
+                "",
+            ]
+            md.append(
+                self._write_frame(
+                    SE.importance_frame(ok),
+                    f"{fslug}-importance",
+                    f"Hyperparameter importance (fANOVA){suffix}",
+                    csv=table,
+                )
+            )
+            md.append(
+                self._write_frame(
+                    SE.robustness_frame(ok),
+                    f"{fslug}-robustness",
+                    f"Cells within {pct} of the best cell{suffix}",
+                    csv=table,
+                )
+            )
             if self.figures:
-                md.append(self._write_figure(SE.plot_importance(ok), f"{fslug}-importance",
-                                             f"Hyperparameter importance{suffix}"))
-                md.append(self._write_figure(SE.plot_robustness(runs, statuses=self.statuses),
-                                             f"{fslug}-robustness", f"Robustness{suffix}"))
+                md.append(
+                    self._write_figure(
+                        SE.plot_importance(ok), f"{fslug}-importance", f"Hyperparameter importance{suffix}"
+                    )
+                )
+                md.append(
+                    self._write_figure(
+                        SE.plot_robustness(runs, statuses=self.statuses), f"{fslug}-robustness", f"Robustness{suffix}"
+                    )
+                )
             return "\n".join(md) + "\n"
+
         self.add(what, f"Sensitivity: {sec}", make)
 
     # -- statistics of benchmarks
@@ -320,8 +356,11 @@ class Report:
         what = f"{sweep}: statistics over seeds and environments"
         multi = [a for a in algs if any(T.varying_fields(g) for _, g in runs[runs["algorithm"] == a].groupby("env"))]
         if multi:
-            self.skip(what, f"{', '.join(algorithm_name(a) for a in multi)} ran several hyperparameter settings here; "
-                            "the statistics compare one setting per strategy")
+            self.skip(
+                what,
+                f"{', '.join(algorithm_name(a) for a in multi)} ran several hyperparameter settings here; "
+                "the statistics compare one setting per strategy",
+            )
             return
         section = f"Statistics: {sec}"
 
@@ -330,11 +369,17 @@ class Report:
                 m = ST.score_matrix(runs, statuses=self.statuses)
             except ValueError as e:
                 raise Skip(str(e)) from None
-            few = [f"{algorithm_name(a)} has {n} on {env_name(e)}" for a, ns in m.runs.items()
-                   for e, n in zip(m.tasks, ns) if n < MIN_RUNS]
+            few = [
+                f"{algorithm_name(a)} has {n} on {env_name(e)}"
+                for a, ns in m.runs.items()
+                for e, n in zip(m.tasks, ns)
+                if n < MIN_RUNS
+            ]
             if few:
-                raise Skip(f"too few scored runs ({'; '.join(few)}); the interval estimates need at least "
-                           f"{MIN_RUNS} runs of every strategy in every environment")
+                raise Skip(
+                    f"too few scored runs ({'; '.join(few)}); the interval estimates need at least "
+                    f"{MIN_RUNS} runs of every strategy in every environment"
+                )
             return m
 
         def iqm_item():
@@ -342,23 +387,38 @@ class Report:
             est = ST.interval_estimates(m.scores, ST.iqm, reps=BOOTSTRAP_REPS)
             envs = ", ".join(env_name(e) for e in m.tasks)
             bounds = "; ".join(f"{env_name(e)} {lo:.1f} to {hi:.1f}" for e, (lo, hi) in m.bounds.items())
-            frame = pd.DataFrame({
-                "IQM": [f"{r.estimate:.3f}" for r in est.itertuples()],
-                "95% CI": [f"[{r.low:.3f}, {r.high:.3f}]" for r in est.itertuples()],
-                "runs": [str(r.runs) for r in est.itertuples()]},
-                index=pd.Index([algorithm_name(k) for k in est.index], name="strategy"))
-            md = [f"Tasks: {envs} ({len(m.tasks)} environment{'s' if len(m.tasks) > 1 else ''}); the runs of a "
-                  "task are its seeds. Scores are normalized per environment by min-max over all runs of this "
-                  f"comparison (0: the worst run of any strategy, 1: the best; raw bounds {bounds}). The "
-                  "interquartile mean (IQM) is the mean of the middle 50% of all runs' normalized scores; its 95% "
-                  f"confidence interval is the percentile interval of {BOOTSTRAP_REPS} stratified bootstrap "
-                  "resamples (runs drawn with replacement within each environment), as Agarwal et al. (2021, "
-                  "\"Deep RL at the Edge of the Statistical Precipice\") and their rliable library recommend.", ""]
-            md.append(self._write_frame(frame, f"{slug}-stats-iqm", "Interquartile mean with 95% stratified "
-                                        "bootstrap confidence intervals", csv=est.rename_axis("algorithm")))
+            frame = pd.DataFrame(
+                {
+                    "IQM": [f"{r.estimate:.3f}" for r in est.itertuples()],
+                    "95% CI": [f"[{r.low:.3f}, {r.high:.3f}]" for r in est.itertuples()],
+                    "runs": [str(r.runs) for r in est.itertuples()],
+                },
+                index=pd.Index([algorithm_name(k) for k in est.index], name="strategy"),
+            )
+            md = [
+                f"Tasks: {envs} ({len(m.tasks)} environment{'s' if len(m.tasks) > 1 else ''}); the runs of a "
+                "task are its seeds. Scores are normalized per environment by min-max over all runs of this "
+                f"comparison (0: the worst run of any strategy, 1: the best; raw bounds {bounds}). The "
+                "interquartile mean (IQM) is the mean of the middle 50% of all runs' normalized scores; its 95% "
+                f"confidence interval is the percentile interval of {BOOTSTRAP_REPS} stratified bootstrap "
+                "resamples (runs drawn with replacement within each environment), as Agarwal et al. (2021, "
+                '"Deep RL at the Edge of the Statistical Precipice") and their rliable library recommend.',
+                "",
+            ]
+            md.append(
+                self._write_frame(
+                    frame,
+                    f"{slug}-stats-iqm",
+                    "Interquartile mean with 95% stratified bootstrap confidence intervals",
+                    csv=est.rename_axis("algorithm"),
+                )
+            )
             if self.figures:
-                md.append(self._write_figure(ST.plot_interval_estimates(est), f"{slug}-stats-iqm",
-                                             "IQM of the normalized score"))
+                md.append(
+                    self._write_figure(
+                        ST.plot_interval_estimates(est), f"{slug}-stats-iqm", "IQM of the normalized score"
+                    )
+                )
             return "\n".join(md) + "\n"
 
         def poi_item():
@@ -367,33 +427,57 @@ class Report:
                 raise Skip("no NGOAC runs to compare the other strategies with")
             pairs = {a: (m.scores["ngoac"], m.scores[a]) for a in m.scores if a != "ngoac"}
             est = ST.interval_estimates(pairs, ST.probability_of_improvement, reps=BOOTSTRAP_REPS)
-            frame = pd.DataFrame({
-                "P(NGOAC > X)": [f"{r.estimate:.3f}" for r in est.itertuples()],
-                "95% CI": [f"[{r.low:.3f}, {r.high:.3f}]" for r in est.itertuples()]},
-                index=pd.Index([algorithm_name(k) for k in est.index], name="X"))
-            md = ["P(NGOAC > X) is the probability that a run of NGOAC scores higher than a run of X in the same "
-                  "environment (ties count half: the Mann-Whitney U statistic over the number of pairs), averaged "
-                  "over the environments; 0.5 means neither is better. It compares runs within an environment "
-                  "only, so it does not depend on the normalization. The 95% intervals resample the runs of both "
-                  "strategies independently within each environment.", ""]
-            md.append(self._write_frame(frame, f"{slug}-stats-improvement", "Probability of improvement of NGOAC",
-                                        csv=est.drop(columns="tasks").rename_axis("other")))
+            frame = pd.DataFrame(
+                {
+                    "P(NGOAC > X)": [f"{r.estimate:.3f}" for r in est.itertuples()],
+                    "95% CI": [f"[{r.low:.3f}, {r.high:.3f}]" for r in est.itertuples()],
+                },
+                index=pd.Index([algorithm_name(k) for k in est.index], name="X"),
+            )
+            md = [
+                "P(NGOAC > X) is the probability that a run of NGOAC scores higher than a run of X in the same "
+                "environment (ties count half: the Mann-Whitney U statistic over the number of pairs), averaged "
+                "over the environments; 0.5 means neither is better. It compares runs within an environment "
+                "only, so it does not depend on the normalization. The 95% intervals resample the runs of both "
+                "strategies independently within each environment.",
+                "",
+            ]
+            md.append(
+                self._write_frame(
+                    frame,
+                    f"{slug}-stats-improvement",
+                    "Probability of improvement of NGOAC",
+                    csv=est.drop(columns="tasks").rename_axis("other"),
+                )
+            )
             if self.figures:
-                md.append(self._write_figure(
-                    ST.plot_interval_estimates(est, xlabel="P(NGOAC > X)", reference=0.5,
-                                               title="Probability of improvement of NGOAC over each strategy "
-                                                     "(95% stratified bootstrap CIs)"),
-                    f"{slug}-stats-improvement", "Probability of improvement of NGOAC"))
+                md.append(
+                    self._write_figure(
+                        ST.plot_interval_estimates(
+                            est,
+                            xlabel="P(NGOAC > X)",
+                            reference=0.5,
+                            title="Probability of improvement of NGOAC over each strategy "
+                            "(95% stratified bootstrap CIs)",
+                        ),
+                        f"{slug}-stats-improvement",
+                        "Probability of improvement of NGOAC",
+                    )
+                )
             return "\n".join(md) + "\n"
 
         def profile_item():
             m = matrix()
             prof = ST.performance_profile(m.scores, np.linspace(0, 1, 101), reps=BOOTSTRAP_REPS)
-            return ("For each normalized score τ, the fraction of runs (all environments, each weighted equally) "
-                    "that score above τ, with 95% pointwise stratified bootstrap bands: a curve above another "
-                    "is better everywhere.\n\n"
-                    + self._write_figure(ST.plot_performance_profiles(prof), f"{slug}-stats-profiles",
-                                         "Performance profiles"))
+            return (
+                "For each normalized score τ, the fraction of runs (all environments, each weighted equally) "
+                "that score above τ, with 95% pointwise stratified bootstrap bands: a curve above another "
+                "is better everywhere.\n\n"
+                + self._write_figure(
+                    ST.plot_performance_profiles(prof), f"{slug}-stats-profiles", "Performance profiles"
+                )
+            )
+
         self.add(f"{what}: interquartile mean", section, iqm_item)
         self.add(f"{what}: probability of improvement", section, poi_item)
         if self.figures:
@@ -413,20 +497,40 @@ class Report:
                 for by in (param, "beta_ub"):
                     what = f"{sweep}: reward curves of {names} / {env_name(env)} for each {param_label(by)}{suffix}"
                     if not sres.reference:
-                        self.add(what, sec, self._curves_item(sres, runs, by,
-                                                              f"{fslug}-curves-{fam}-{env}-{_slug(by)}",
-                                                              what.split(": ", 1)[1]))
+                        self.add(
+                            what,
+                            sec,
+                            self._curves_item(
+                                sres, runs, by, f"{fslug}-curves-{fam}-{env}-{_slug(by)}", what.split(": ", 1)[1]
+                            ),
+                        )
                     what = f"{sweep}: sensitivity of {names} / {env_name(env)} to {param_label(by)}{suffix}"
-                    self.add(what, sec, self._sensitivity_item(runs, by, algs, env,
-                                                               f"{fslug}-sensitivity-{fam}-{env}-{_slug(by)}",
-                                                               what.split(": ", 1)[1]))
+                    self.add(
+                        what,
+                        sec,
+                        self._sensitivity_item(
+                            runs, by, algs, env, f"{fslug}-sensitivity-{fam}-{env}-{_slug(by)}", what.split(": ", 1)[1]
+                        ),
+                    )
                 for a in algs if not sres.reference else []:
                     what = f"{sweep}: action histograms of {algorithm_name(a)} / {env_name(env)}{suffix}"
-                    self.add(what, sec, self._histogram_item(sres, units[(a, env)], a, env, param,
-                                                             f"{fslug}-histograms-{a}-{env}", what.split(": ", 1)[1]))
+                    self.add(
+                        what,
+                        sec,
+                        self._histogram_item(
+                            sres,
+                            units[(a, env)],
+                            a,
+                            env,
+                            param,
+                            f"{fslug}-histograms-{a}-{env}",
+                            what.split(": ", 1)[1],
+                        ),
+                    )
 
-    def _to_plot(self, runs: pd.DataFrame, metrics: pd.DataFrame | None = None, y: str = "eval_return",
-                 scored: bool = False) -> pd.DataFrame:
+    def _to_plot(
+        self, runs: pd.DataFrame, metrics: pd.DataFrame | None = None, y: str = "eval_return", scored: bool = False
+    ) -> pd.DataFrame:
         """The runs a figure counts (self.statuses), or Skip in plain words where there is
         nothing to plot: checked before matplotlib is called, so no skip reason is its error.
         metrics: the runs also need a `y` value; scored: a score."""
@@ -439,8 +543,11 @@ class Report:
         if metrics is not None:
             m = metrics[metrics["run"].isin(list(counted["run"]))]
             if not m[y].notna().any():
-                raise Skip("nothing to plot: no evaluation yet" if y == "eval_return"
-                           else f"nothing to plot: no {y} values yet")
+                raise Skip(
+                    "nothing to plot: no evaluation yet"
+                    if y == "eval_return"
+                    else f"nothing to plot: no {y} values yet"
+                )
         return counted
 
     def _metrics_of(self, sres: Results, runs: pd.DataFrame) -> pd.DataFrame:
@@ -462,6 +569,7 @@ class Report:
             except ValueError as e:
                 raise Skip(str(e)) from None
             return self._write_figure(fig, stem, heading[0].upper() + heading[1:])
+
         return make
 
     def _sensitivity_item(self, runs, by, algs, env, stem, heading):
@@ -472,6 +580,7 @@ class Report:
             except ValueError as e:
                 raise Skip(str(e)) from None
             return self._write_figure(fig, stem, heading[0].upper() + heading[1:])
+
         return make
 
     def _histogram_item(self, sres, unit, alg, env, param, stem, heading):
@@ -487,14 +596,20 @@ class Report:
             beta = cells.sort_values("mean", ascending=False)["beta_ub"].iloc[0]
             at = self._to_plot(unit[unit["beta_ub"] == beta])
             if not h["run"].isin(list(at["run"])).any():
-                raise Skip(f"nothing to plot: the runs at the best {param_label('beta_ub')} = {fmt_value(beta)} "
-                           "have no action histograms")
+                raise Skip(
+                    f"nothing to plot: the runs at the best {param_label('beta_ub')} = {fmt_value(beta)} "
+                    "have no action histograms"
+                )
             try:
                 fig = F.plot_histograms(unit, h, param, beta_ub=beta, statuses=self.statuses)
             except ValueError as e:
                 raise Skip(str(e)) from None
-            return self._write_figure(fig, stem, f"{heading[0].upper() + heading[1:]} at the best "
-                                                 f"{param_label('beta_ub')} = {fmt_value(beta)}")
+            return self._write_figure(
+                fig,
+                stem,
+                f"{heading[0].upper() + heading[1:]} at the best {param_label('beta_ub')} = {fmt_value(beta)}",
+            )
+
         return make
 
     # -- benchmark and replay
@@ -508,8 +623,11 @@ class Report:
                 continue
             multi = [a for a in algs if T.varying_fields(er[er["algorithm"] == a])]
             if multi:
-                self.skip(what, f"{', '.join(algorithm_name(a) for a in multi)} ran several hyperparameter settings "
-                                "here; a benchmark needs one setting per strategy")
+                self.skip(
+                    what,
+                    f"{', '.join(algorithm_name(a) for a in multi)} ran several hyperparameter settings "
+                    "here; a benchmark needs one setting per strategy",
+                )
                 continue
 
             def make(er=er, env=env):
@@ -520,8 +638,10 @@ class Report:
                     fig = F.plot_curves(er, m, "algorithm", statuses=self.statuses)
                 except ValueError as e:
                     raise Skip(str(e)) from None
-                return self._write_figure(fig, f"{slug}-benchmark-{env}", f"Performance benchmark in the "
-                                                                         f"{env_name(env)} environment")
+                return self._write_figure(
+                    fig, f"{slug}-benchmark-{env}", f"Performance benchmark in the {env_name(env)} environment"
+                )
+
             self.add(what, sec, make)
 
     def _plan_replay(self, sweep, sec, sres, slug):
@@ -538,11 +658,21 @@ class Report:
                 self._to_plot(ar)
                 m = self._metrics_of(sres, ar)
                 self._to_plot(ar, m)
-                fig = F.plot_curves(ar, m, "online_fraction", panels="env", statuses=self.statuses,
-                                    title=f"Reward of {algorithm_name(alg)} for different prioritized replay buffers "
-                                          "(α: online fraction of each batch)")
-                return self._write_figure(fig, f"{slug}-replay-{alg}", f"Reward of {algorithm_name(alg)} for "
-                                                                       "different prioritized replay buffers")
+                fig = F.plot_curves(
+                    ar,
+                    m,
+                    "online_fraction",
+                    panels="env",
+                    statuses=self.statuses,
+                    title=f"Reward of {algorithm_name(alg)} for different prioritized replay buffers "
+                    "(α: online fraction of each batch)",
+                )
+                return self._write_figure(
+                    fig,
+                    f"{slug}-replay-{alg}",
+                    f"Reward of {algorithm_name(alg)} for different prioritized replay buffers",
+                )
+
             self.add(what, sec, make)
 
     # -- index and summary
@@ -550,11 +680,18 @@ class Report:
         res = self.res
         now = datetime.datetime.now().isoformat(timespec="seconds")
         counted = "finished runs" if self.statuses == T.FINISHED else "finished, running and interrupted runs"
-        lines = [f"# Report: {res.path}", "",
-                 f"Written by `sweep report` on {now}: {self.n_tables} tables, {self.n_figures} figures. "
-                 f"Tables and figures count {counted}; failed runs never count. Scores are the mean of "
-                 "the last five evaluations of a run; a cell marked † has fewer seeds than planned.", "",
-                 "## Runs", "", _status_table(res), ""]
+        lines = [
+            f"# Report: {res.path}",
+            "",
+            f"Written by `sweep report` on {now}: {self.n_tables} tables, {self.n_figures} figures. "
+            f"Tables and figures count {counted}; failed runs never count. Scores are the mean of "
+            "the last five evaluations of a run; a cell marked † has fewer seeds than planned.",
+            "",
+            "## Runs",
+            "",
+            _status_table(res),
+            "",
+        ]
         broken = {b.line for b in res.broken}
         problems = [p for p in res.problems if p not in broken]
         if problems:
@@ -564,16 +701,27 @@ class Report:
                 lines.append(f"- ... and {len(problems) - 50} more")
             lines.append("")
         if res.broken:
-            lines += ["## Unreadable run files", "",
-                      f"{len(res.broken)} run files could not be read; their runs go without them (a finished run "
-                      "without its metrics is *damaged* and counts in no table).", "",
-                      _md_line(["file", "what is wrong", "what to do"]), _md_line(["---"] * 3)]
+            lines += [
+                "## Unreadable run files",
+                "",
+                f"{len(res.broken)} run files could not be read; their runs go without them (a finished run "
+                "without its metrics is *damaged* and counts in no table).",
+                "",
+                _md_line(["file", "what is wrong", "what to do"]),
+                _md_line(["---"] * 3),
+            ]
             lines += [_md_line([f"`{b.file}`", b.error, b.remedy]) for b in res.broken]
             lines.append("")
         if self.thesis is not None:
-            lines += ["## Comparison with the thesis", "", f"> {ERRATUM_7}", "",
-                      "Each grid and best-pair table below is followed by the thesis's table in the same "
-                      "layout and, for grids, the difference reproduced − thesis.", ""]
+            lines += [
+                "## Comparison with the thesis",
+                "",
+                f"> {ERRATUM_7}",
+                "",
+                "Each grid and best-pair table below is followed by the thesis's table in the same "
+                "layout and, for grids, the difference reproduced − thesis.",
+                "",
+            ]
         for title, parts in self.sections.items():
             lines += [f"## {title}", ""] + parts
         if self.skipped:
@@ -584,8 +732,9 @@ class Report:
         lines = [self.res.summary(max_problems=10)]
         if self.thesis is not None:
             lines.append("Note: " + re.sub(r"\*\*", "", ERRATUM_7))
-        lines.append(f"wrote {self.n_tables} tables and {self.n_figures} figures to {self.out} "
-                     f"(index: {self.out / 'index.md'})")
+        lines.append(
+            f"wrote {self.n_tables} tables and {self.n_figures} figures to {self.out} (index: {self.out / 'index.md'})"
+        )
         if self.skipped:
             lines.append(f"skipped {len(self.skipped)}:")
             lines += [f"  {n}: {r}" for n, r in self.skipped]
@@ -593,7 +742,7 @@ class Report:
 
 
 def _not_counted(runs: pd.DataFrame, statuses) -> str:
-    """" (4 unfinished, 1 failed)": the runs a figure does not count, by kind."""
+    """ " (4 unfinished, 1 failed)": the runs a figure does not count, by kind."""
     st = runs.loc[~runs["status"].isin(list(statuses)), "status"]
     kinds = {"failed": "failed", "damaged": "damaged"}
     counts = st.map(lambda s: kinds.get(s, "unfinished")).value_counts()
@@ -603,11 +752,13 @@ def _not_counted(runs: pd.DataFrame, statuses) -> str:
 
 def _status_table(res: Results) -> str:
     from .load import STATUSES
+
     counts = res.runs.groupby(["sweep", "status"]).size().unstack(fill_value=0)
     cols = [s for s in STATUSES if s in counts.columns]
     head = ["sweep", "runs" if not res.reference else "cells"] + cols
-    rows = [[f"`{s}`", str(int(counts.loc[s].sum()))] + [str(int(counts.loc[s, c])) for c in cols]
-            for s in counts.index]
+    rows = [
+        [f"`{s}`", str(int(counts.loc[s].sum()))] + [str(int(counts.loc[s, c])) for c in cols] for s in counts.index
+    ]
     return "\n".join(T._md_row(r) for r in [head, ["---"] + ["---:"] * (len(head) - 1)] + rows)
 
 
@@ -623,12 +774,16 @@ def _frame_markdown(frame: pd.DataFrame) -> str:
 
 
 def _frame_latex(frame: pd.DataFrame, caption: str, label: str) -> str:
-    out = [r"\begin{table}[htbp]", r"\centering", r"\begin{tabular}{l" + "r" * len(frame.columns) + "}",
-           r"\toprule", " & ".join(T._tex(c) for c in [frame.index.name or ""] + list(frame.columns)) + r" \\",
-           r"\midrule"]
+    out = [
+        r"\begin{table}[htbp]",
+        r"\centering",
+        r"\begin{tabular}{l" + "r" * len(frame.columns) + "}",
+        r"\toprule",
+        " & ".join(T._tex(c) for c in [frame.index.name or ""] + list(frame.columns)) + r" \\",
+        r"\midrule",
+    ]
     out += [" & ".join(T._tex(v) for v in [i] + list(r)) + r" \\" for i, r in zip(frame.index, frame.values)]
-    out += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{T._tex(caption)}}}", rf"\label{{{label}}}",
-            r"\end{table}"]
+    out += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{T._tex(caption)}}}", rf"\label{{{label}}}", r"\end{table}"]
     return "\n".join(out) + "\n"
 
 

@@ -26,6 +26,7 @@ Conventions (the same in every section):
   step the KL bound limited, the KL used, NGOAC's beta) are means over its epochs after
   the warm-up (the epochs that explore with the strategy).
 """
+
 from __future__ import annotations
 
 import os
@@ -47,7 +48,7 @@ from .names import ALGORITHM_COLORS, algorithm_name, fmt_value
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS_DIR = ROOT / "results" / "reproduction"
 DOCUMENT = ROOT / "REPRODUCTION.md"
-FIGURES = "figures"                       # under the results folder
+FIGURES = "figures"  # under the results folder
 SWEEPS = dict(grid="c2-grid", benchmark="c4-benchmark", replay="c5-replay", beta_max="ngoac-beta-max")
 TOY = "toy"
 
@@ -55,16 +56,17 @@ BOOTSTRAP_REPS = 2000
 SEED = 0
 SMALL_DELTA = (0.1, 1.0)
 LARGE_DELTA = (100.0, 200.0, 1000.0)
-SOLVED = 450.0                            # the evaluation return that counts as solved (the issue's bar)
-AT_BOUND = 0.95                           # agents.schema.BOUND_THRESHOLD, restated for the text
+SOLVED = 450.0  # the evaluation return that counts as solved (the issue's bar)
+AT_BOUND = 0.95  # agents.schema.BOUND_THRESHOLD, restated for the text
 DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift")
-PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS   # what Study adds to a run's row
+PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS  # what Study adds to a run's row
 
 
 # ----------------------------------------------------------------------------- data
 @dataclass
 class Study:
     """The study's results, one Results per sweep (None where a sweep has no run yet)."""
+
     path: Path
     sweeps: dict[str, Results | None]
     thesis: Results
@@ -122,11 +124,18 @@ class Study:
             evals = m.dropna(subset=["eval_return"])
             solved = evals[evals["eval_return"] >= SOLVED].groupby("run")["env_steps"].min()
             explore = m.dropna(subset=["kl"]).groupby("run")[list(DIAGNOSTICS)].mean()
-            extra = pd.DataFrame({"auc": evals.groupby("run")["eval_return"].mean(), "solved_at": solved,
-                                  "wall": m.groupby("run")["wall_seconds"].max()}).join(explore)
+            extra = pd.DataFrame(
+                {
+                    "auc": evals.groupby("run")["eval_return"].mean(),
+                    "solved_at": solved,
+                    "wall": m.groupby("run")["wall_seconds"].max(),
+                }
+            ).join(explore)
             frames.append(runs.join(extra, on="run"))
         if not frames:
-            raise RunFileError(f"{self.path}: no finished runs in any of the study's sweeps ({', '.join(SWEEPS.values())})")
+            raise RunFileError(
+                f"{self.path}: no finished runs in any of the study's sweeps ({', '.join(SWEEPS.values())})"
+            )
         return pd.concat(frames, ignore_index=True)
 
 
@@ -145,15 +154,19 @@ def mean_interval(x, reps: int = BOOTSTRAP_REPS, seed: int = SEED) -> tuple[floa
     return float(x.mean()), float(low), float(high)
 
 
-def cell_bootstrap(runs: pd.DataFrame, keys: list[str], value: str = "score", reps: int = BOOTSTRAP_REPS,
-                   seed: int = SEED) -> tuple[pd.DataFrame, np.ndarray]:
+def cell_bootstrap(
+    runs: pd.DataFrame, keys: list[str], value: str = "score", reps: int = BOOTSTRAP_REPS, seed: int = SEED
+) -> tuple[pd.DataFrame, np.ndarray]:
     """The cells of `keys` (their means of `value` over seeds, n) and (cells, reps) bootstrap
     replicates of those means, each cell's seeds resampled with replacement."""
     g = runs.dropna(subset=[value]).groupby(keys)[value]
     cells = g.agg(["mean", "count"]).reset_index().rename(columns={"count": "n"})
     rng = np.random.default_rng(seed)
-    boot = np.stack([s.to_numpy(float)[rng.integers(0, len(s), size=(reps, len(s)))].mean(1) for _, s in g]) \
-        if len(cells) else np.empty((0, reps))
+    boot = (
+        np.stack([s.to_numpy(float)[rng.integers(0, len(s), size=(reps, len(s)))].mean(1) for _, s in g])
+        if len(cells)
+        else np.empty((0, reps))
+    )
     return cells, boot
 
 
@@ -168,13 +181,21 @@ def delta_effect(runs: pd.DataFrame, keys: list[str], value: str = "score") -> d
     point = cells["mean"].to_numpy()
     reps = boot[large].mean(0) - boot[small].mean(0)
     low, high = np.percentile(reps, [2.5, 97.5])
-    return dict(small=float(point[small].mean()), large=float(point[large].mean()),
-                effect=float(point[large].mean() - point[small].mean()), low=float(low), high=float(high))
+    return dict(
+        small=float(point[small].mean()),
+        large=float(point[large].mean()),
+        effect=float(point[large].mean() - point[small].mean()),
+        low=float(low),
+        high=float(high),
+    )
 
 
 def thesis_delta_effect(thesis: Results, algorithm: str, beta_ubs) -> dict:
-    cells = thesis.runs[(thesis.runs["algorithm"] == algorithm) & (thesis.runs["env"] == "cartpole")
-                        & thesis.runs["beta_ub"].isin(list(beta_ubs))]
+    cells = thesis.runs[
+        (thesis.runs["algorithm"] == algorithm)
+        & (thesis.runs["env"] == "cartpole")
+        & thesis.runs["beta_ub"].isin(list(beta_ubs))
+    ]
     small = cells[cells["delta"].isin(SMALL_DELTA)]["score"].mean()
     large = cells[cells["delta"].isin(LARGE_DELTA)]["score"].mean()
     return dict(small=small, large=large, effect=large - small)
@@ -211,6 +232,7 @@ def _sign(effect: dict) -> str:
 @dataclass
 class Doc:
     """The document being written, and its figures."""
+
     figures_dir: Path
     document: Path
     write_figures: bool = True
@@ -254,8 +276,12 @@ def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_fig
     _scale(study, body)
     _cost(study, body)
     doc.add(_header(study))
-    doc.add(_table(["claim", "verdict", "in one line"], [[c, v, w.split(". ")[0].rstrip(".") + "."]
-                                                         for c, v, w in body.verdicts]))
+    doc.add(
+        _table(
+            ["claim", "verdict", "in one line"],
+            [[c, v, w.split(". ")[0].rstrip(".") + "."] for c, v, w in body.verdicts],
+        )
+    )
     return "\n".join(doc.parts + body.parts)
 
 
@@ -297,25 +323,51 @@ unless said otherwise). "Small δ" means δ ∈ {{{", ".join(fmt_value(d) for d 
 # ----------------------------------------------------------------------------- C1
 def _c1(study: Study, doc: Doc) -> None:
     doc.add("## C1: the toy example (Figures 3.1, 4.1 to 4.4, 5.1)\n")
-    doc.add("**The thesis:** OAC's mean shift grows as √(2δ), so for large δ its tanh-squashed exploration "
-            "actions sit at the action bounds; NGOAC's and OAC-RepTrick's exploration policies move toward "
-            "the maximum of Q_UCB and stop there, whatever δ is. (Figures only, no numbers.)\n")
+    doc.add(
+        "**The thesis:** OAC's mean shift grows as √(2δ), so for large δ its tanh-squashed exploration "
+        "actions sit at the action bounds; NGOAC's and OAC-RepTrick's exploration policies move toward "
+        "the maximum of Q_UCB and stop there, whatever δ is. (Figures only, no numbers.)\n"
+    )
     toy = study.toy
     if toy is None:
         doc.verdict("C1", "not measured", "There is no results/reproduction/toy/toy.csv (run `sweep toy`).")
         return
     piv = toy.pivot(index="delta", columns="strategy", values=["bound_fraction", "expected_q_ucb", "mu_E"])
-    rows = [[fmt_value(d), _f(piv.loc[d, ("mu_E", "oac")], 3), _f(piv.loc[d, ("bound_fraction", "oac")], 3),
-             _f(piv.loc[d, ("expected_q_ucb", "oac")]), _f(piv.loc[d, ("mu_E", "ngoac")], 3),
-             _f(piv.loc[d, ("bound_fraction", "ngoac")], 3), _f(piv.loc[d, ("expected_q_ucb", "ngoac")])]
-            for d in piv.index]
-    doc.add("**Measured** (`sweep toy`, β_UB = 3, π_T = N(0, 0.3²), the maximum of Q_UCB is at tanh(a) = 0.5; "
-            f"share of actions with |a| > {AT_BOUND} in closed form, E[Q_UCB] by quadrature):\n")
-    doc.add(_table(["δ", "OAC μ_E", "OAC share at bounds", "OAC E[Q_UCB]", "NGOAC μ_E", "NGOAC share at bounds",
-                    "NGOAC E[Q_UCB]"], rows))
+    rows = [
+        [
+            fmt_value(d),
+            _f(piv.loc[d, ("mu_E", "oac")], 3),
+            _f(piv.loc[d, ("bound_fraction", "oac")], 3),
+            _f(piv.loc[d, ("expected_q_ucb", "oac")]),
+            _f(piv.loc[d, ("mu_E", "ngoac")], 3),
+            _f(piv.loc[d, ("bound_fraction", "ngoac")], 3),
+            _f(piv.loc[d, ("expected_q_ucb", "ngoac")]),
+        ]
+        for d in piv.index
+    ]
+    doc.add(
+        "**Measured** (`sweep toy`, β_UB = 3, π_T = N(0, 0.3²), the maximum of Q_UCB is at tanh(a) = 0.5; "
+        f"share of actions with |a| > {AT_BOUND} in closed form, E[Q_UCB] by quadrature):\n"
+    )
+    doc.add(
+        _table(
+            [
+                "δ",
+                "OAC μ_E",
+                "OAC share at bounds",
+                "OAC E[Q_UCB]",
+                "NGOAC μ_E",
+                "NGOAC share at bounds",
+                "NGOAC E[Q_UCB]",
+            ],
+            rows,
+        )
+    )
     rep = toy[toy["strategy"] == "oac_reptrick"]
-    doc.add(f"OAC-RepTrick (no KL bound; λ = 1, 300 SGD steps): E[Q_UCB] = {_f(rep['expected_q_ucb'].iloc[0])}, "
-            f"share at the bounds {_f(rep['bound_fraction'].iloc[0], 3)}.\n")
+    doc.add(
+        f"OAC-RepTrick (no KL bound; λ = 1, 300 SGD steps): E[Q_UCB] = {_f(rep['expected_q_ucb'].iloc[0])}, "
+        f"share at the bounds {_f(rep['bound_fraction'].iloc[0], 3)}.\n"
+    )
     doc.add(f"![The toy example in tanh space]({_relative(study.path / TOY / 'toy_tanh.png', doc.document.parent)})\n")
     oac, ng = piv[("bound_fraction", "oac")], piv[("bound_fraction", "ngoac")]
     q = piv[("expected_q_ucb", "ngoac")]
@@ -323,11 +375,14 @@ def _c1(study: Study, doc: Doc) -> None:
     ng_inside = (ng < 0.01).all()
     ng_stops = (q.iloc[-1] - q[q.index >= 10]).abs().max() < 1e-6 if (q.index >= 10).any() else False
     ok = oac_bang and ng_inside and ng_stops
-    doc.verdict("C1", "reproduced" if ok else "not reproduced",
-                f"OAC's share of actions at the bounds goes from {_f(oac.iloc[0], 3)} at δ = {fmt_value(oac.index[0])} "
-                f"to {_f(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}, while NGOAC's stays at most "
-                f"{_f(ng.max(), 3)} and its E[Q_UCB] is the same ({_f(q.iloc[-1])}) for every δ ≥ 10: its step "
-                "reaches the maximum of Q_UCB and stops.")
+    doc.verdict(
+        "C1",
+        "reproduced" if ok else "not reproduced",
+        f"OAC's share of actions at the bounds goes from {_f(oac.iloc[0], 3)} at δ = {fmt_value(oac.index[0])} "
+        f"to {_f(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}, while NGOAC's stays at most "
+        f"{_f(ng.max(), 3)} and its E[Q_UCB] is the same ({_f(q.iloc[-1])}) for every δ ≥ 10: its step "
+        "reaches the maximum of Q_UCB and stops.",
+    )
 
 
 # ----------------------------------------------------------------------------- C2
@@ -341,8 +396,13 @@ def _grid_pair(study: Study, algorithm: str) -> tuple[tables.GridTable, tables.G
     mine = tables.grid_table(sel, algorithm, "cartpole")
     ref = tables.grid_table(study.thesis.runs, algorithm, "cartpole")
     betas = set(mine.cells["beta_ub"])
-    ref = tables.GridTable(ref.algorithm, ref.env, ref.param, ref.cells[ref.cells["beta_ub"].isin(betas)]
-                           .reset_index(drop=True), ref.title.replace("Mean rewards", "The thesis's mean rewards"))
+    ref = tables.GridTable(
+        ref.algorithm,
+        ref.env,
+        ref.param,
+        ref.cells[ref.cells["beta_ub"].isin(betas)].reset_index(drop=True),
+        ref.title.replace("Mean rewards", "The thesis's mean rewards"),
+    )
     return mine, ref
 
 
@@ -364,55 +424,113 @@ def _c2(study: Study, doc: Doc) -> None:
         eff = delta_effect(runs[runs["algorithm"] == alg], ["beta_ub", "delta"])
         th = thesis_delta_effect(study.thesis, alg, betas)
         effects[alg] = eff
-        imp = sensitivity.importance_interval(runs.drop(columns=list(PER_RUN)), alg, "cartpole", reps=BOOTSTRAP_REPS,
-                                              seed=SEED) \
-            if _complete(runs[runs["algorithm"] == alg]) else None
+        imp = (
+            sensitivity.importance_interval(
+                runs.drop(columns=list(PER_RUN)), alg, "cartpole", reps=BOOTSTRAP_REPS, seed=SEED
+            )
+            if _complete(runs[runs["algorithm"] == alg])
+            else None
+        )
         th_imp = sensitivity.importance(study.thesis.runs[study.thesis.runs["beta_ub"].isin(betas)], alg, "cartpole")
-        lines.append([algorithm_name(alg), _f(th["small"]), _f(th["large"]), _f(th["effect"]),
-                      _f(eff["small"]), _f(eff["large"]), _ci(eff["effect"], eff["low"], eff["high"]),
-                      _f(th_imp["delta"], 2),
-                      "–" if imp is None else _ci(*imp.loc["delta", ["estimate", "low", "high"]], d=2)])
+        lines.append(
+            [
+                algorithm_name(alg),
+                _f(th["small"]),
+                _f(th["large"]),
+                _f(th["effect"]),
+                _f(eff["small"]),
+                _f(eff["large"]),
+                _ci(eff["effect"], eff["low"], eff["high"]),
+                _f(th_imp["delta"], 2),
+                "–" if imp is None else _ci(*imp.loc["delta", ["estimate", "low", "high"]], d=2),
+            ]
+        )
     if not effects:
         doc.verdict("C2", "not measured", "The c2-grid sweep has no finished runs yet.")
         return
     doc.add("### The effect of δ\n")
-    doc.add(f"Mean score over the small-δ and the large-δ cells (every β_UB in "
-            f"{{{', '.join(fmt_value(b) for b in betas)}}} weighted the same), their difference (large − small), "
-            "and the fANOVA importance of δ (the share of the grid's variance of cell means explained by δ alone; "
-            "analysis.sensitivity), the thesis's from its cells of the same β_UB rows:\n")
-    doc.add(_table(["strategy", "thesis: small δ", "thesis: large δ", "thesis: effect", "measured: small δ",
-                    "measured: large δ", "measured: effect [95% CI]", "thesis: importance of δ",
-                    "measured: importance of δ [95% CI]"], lines))
+    doc.add(
+        f"Mean score over the small-δ and the large-δ cells (every β_UB in "
+        f"{{{', '.join(fmt_value(b) for b in betas)}}} weighted the same), their difference (large − small), "
+        "and the fANOVA importance of δ (the share of the grid's variance of cell means explained by δ alone; "
+        "analysis.sensitivity), the thesis's from its cells of the same β_UB rows:\n"
+    )
+    doc.add(
+        _table(
+            [
+                "strategy",
+                "thesis: small δ",
+                "thesis: large δ",
+                "thesis: effect",
+                "measured: small δ",
+                "measured: large δ",
+                "measured: effect [95% CI]",
+                "thesis: importance of δ",
+                "measured: importance of δ [95% CI]",
+            ],
+            lines,
+        )
+    )
     oac, ng = effects.get("oac"), effects.get("ngoac")
     if oac is None or ng is None or pd.isna(oac["effect"]) or pd.isna(ng["effect"]):
-        doc.verdict("C2", "not measured", "OAC and NGOAC need finished runs at small and at large δ.",
-                    study.partial("grid"))
+        doc.verdict(
+            "C2", "not measured", "OAC and NGOAC need finished runs at small and at large δ.", study.partial("grid")
+        )
         return
-    columns = {(a, b): delta_effect(runs[(runs["algorithm"] == a) & (runs["beta_ub"] == b)], ["delta"])
-               for a in ("oac", "ngoac") for b in betas}
+    columns = {
+        (a, b): delta_effect(runs[(runs["algorithm"] == a) & (runs["beta_ub"] == b)], ["delta"])
+        for a in ("oac", "ngoac")
+        for b in betas
+    }
     doc.add("The same effect in each β_UB column (large − small δ, [95% CI]):\n")
-    doc.add(_table(["strategy"] + [f"β_UB = {fmt_value(b)}" for b in betas],
-                   [[algorithm_name(a)] + [f"{_ci(columns[(a, b)]['effect'], columns[(a, b)]['low'], columns[(a, b)]['high'])}"
-                                           f" ({_sign(columns[(a, b)])})" for b in betas] for a in ("oac", "ngoac")]))
+    doc.add(
+        _table(
+            ["strategy"] + [f"β_UB = {fmt_value(b)}" for b in betas],
+            [
+                [algorithm_name(a)]
+                + [
+                    f"{_ci(columns[(a, b)]['effect'], columns[(a, b)]['low'], columns[(a, b)]['high'])}"
+                    f" ({_sign(columns[(a, b)])})"
+                    for b in betas
+                ]
+                for a in ("oac", "ngoac")
+            ],
+        )
+    )
     ng_columns_fall = [b for b in betas if _sign(columns[("ngoac", b)]) == "falls"]
     oac_falls = _sign(oac) == "falls"
-    ng_holds = _sign(ng) != "falls" and not ng_columns_fall      # pooled and in every column
-    verdict = "reproduced" if oac_falls and ng_holds else "partly reproduced" if oac_falls or _sign(ng) != "falls" \
+    ng_holds = _sign(ng) != "falls" and not ng_columns_fall  # pooled and in every column
+    verdict = (
+        "reproduced"
+        if oac_falls and ng_holds
+        else "partly reproduced"
+        if oac_falls or _sign(ng) != "falls"
         else "not reproduced"
-    parts = [f"OAC's score {_sign(oac)} from small to large δ ({_ci(oac['effect'], oac['low'], oac['high'])})",
-             f"NGOAC's: {_sign(ng)} ({_ci(ng['effect'], ng['low'], ng['high'])})"
-             + (f", but it falls in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} column"
-                if ng_columns_fall else "")]
+    )
+    parts = [
+        f"OAC's score {_sign(oac)} from small to large δ ({_ci(oac['effect'], oac['low'], oac['high'])})",
+        f"NGOAC's: {_sign(ng)} ({_ci(ng['effect'], ng['low'], ng['high'])})"
+        + (
+            f", but it falls in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} column"
+            if ng_columns_fall
+            else ""
+        ),
+    ]
     binding = study.runs("grid", algorithm="ngoac")["binding_fraction"].mean()
-    note = (f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {_f(100 * binding)}% of "
-            "the exploration states (next section), the only ones where δ acts; the section after it lifts the cap."
-            if not pd.isna(binding) else "")
+    note = (
+        f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {_f(100 * binding)}% of "
+        "the exploration states (next section), the only ones where δ acts; the section after it lifts the cap."
+        if not pd.isna(binding)
+        else ""
+    )
     doc.verdict("C2", verdict, "; ".join(parts) + ". " + note, study.partial("grid"))
 
 
 def _complete(runs: pd.DataFrame) -> bool:
-    return len(runs) > 0 and runs.groupby(["beta_ub", "delta"]).ngroups == runs["beta_ub"].nunique() * \
-        runs["delta"].nunique()
+    return (
+        len(runs) > 0
+        and runs.groupby(["beta_ub", "delta"]).ngroups == runs["beta_ub"].nunique() * runs["delta"].nunique()
+    )
 
 
 # ----------------------------------------------------------------------------- NGOAC's bound
@@ -420,8 +538,10 @@ def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | 
     g = runs.groupby([rows, "delta"], sort=rows != "setting")[value].mean().unstack("delta")  # settings come ordered
     g = g[sorted(g.columns)]
     header = [(label or rows.replace("beta_ub", "β_UB")) + " \\ δ"] + [fmt_value(c) for c in g.columns]
-    return _table(header, [[i if isinstance(i, str) else fmt_value(i)] + [_f(v, d) for v in r]
-                           for i, r in zip(g.index, g.to_numpy())])
+    return _table(
+        header,
+        [[i if isinstance(i, str) else fmt_value(i)] + [_f(v, d) for v in r] for i, r in zip(g.index, g.to_numpy())],
+    )
 
 
 def _beta_max_runs(study: Study) -> pd.DataFrame:
@@ -432,8 +552,9 @@ def _beta_max_runs(study: Study) -> pd.DataFrame:
         return lifted.assign(setting=pd.Series(dtype=str))
     capped = study.runs("grid", algorithm="ngoac", beta_ub=sorted(lifted["beta_ub"].unique()))
     both = pd.concat([capped, lifted], ignore_index=True).sort_values(["beta_ub", "beta_max", "delta"], kind="stable")
-    return both.assign(setting=[f"β_UB {fmt_value(b)}, β_max {fmt_value(m)}"
-                                for b, m in zip(both["beta_ub"], both["beta_max"])])
+    return both.assign(
+        setting=[f"β_UB {fmt_value(b)}, β_max {fmt_value(m)}" for b, m in zip(both["beta_ub"], both["beta_max"])]
+    )
 
 
 def _ngoac_bound(study: Study, doc: Doc) -> None:
@@ -442,10 +563,12 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
     if ng.empty:
         doc.add("No finished NGOAC run of the grid yet.\n")
         return
-    doc.add("NGOAC's line search returns the largest β ≤ β_max that keeps Σ positive definite and KL ≤ δ "
-            "(Algorithm 3 starts at β = 1: β_max = 1). Where β stops at its ceiling the bound does not bind and δ "
-            "cannot matter. Per cell of the grid (β_max = 1), the share of exploration states whose step the KL "
-            "bound limited, and the KL(π_E ‖ π_T) actually used (means over training after the warm-up):\n")
+    doc.add(
+        "NGOAC's line search returns the largest β ≤ β_max that keeps Σ positive definite and KL ≤ δ "
+        "(Algorithm 3 starts at β = 1: β_max = 1). Where β stops at its ceiling the bound does not bind and δ "
+        "cannot matter. Per cell of the grid (β_max = 1), the share of exploration states whose step the KL "
+        "bound limited, and the KL(π_E ‖ π_T) actually used (means over training after the warm-up):\n"
+    )
     doc.add("Share of states where the bound binds:\n")
     doc.add(_diag_table(ng, "binding_fraction", "beta_ub", 3))
     doc.add("KL used:\n")
@@ -455,25 +578,38 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
         doc.add("The ngoac-beta-max sweep has no finished runs yet.\n")
         return
     doc.add("### NGOAC with the cap lifted\n")
-    doc.add("With β_max = 1e3 or ∞ (∞: the KL bound alone limits the step; `sweeps/reproduction/ngoac-beta-max.toml`) "
-            "the bound binds, and δ sets how far NGOAC moves. Per setting, the score (mean ± sd over seeds), the "
-            "share of states where the bound binds, the KL used, and the share of exploration actions at the bounds; "
-            "the rows with β_max = 1 are the grid's:\n")
+    doc.add(
+        "With β_max = 1e3 or ∞ (∞: the KL bound alone limits the step; `sweeps/reproduction/ngoac-beta-max.toml`) "
+        "the bound binds, and δ sets how far NGOAC moves. Per setting, the score (mean ± sd over seeds), the "
+        "share of states where the bound binds, the KL used, and the share of exploration actions at the bounds; "
+        "the rows with β_max = 1 are the grid's:\n"
+    )
     g = bm.groupby(["setting", "delta"], sort=False)["score"].agg(["mean", "std"])
     cols = sorted(bm["delta"].unique())
-    rows = [[name] + [f"{_f(g.loc[(name, d), 'mean'])} ± {_f(g.loc[(name, d), 'std'])}" if (name, d) in g.index
-                      else "–" for d in cols] for name in bm["setting"].unique()]
+    rows = [
+        [name]
+        + [
+            f"{_f(g.loc[(name, d), 'mean'])} ± {_f(g.loc[(name, d), 'std'])}" if (name, d) in g.index else "–"
+            for d in cols
+        ]
+        for name in bm["setting"].unique()
+    ]
     doc.add("Score:\n")
     doc.add(_table(["setting \\ δ"] + [fmt_value(c) for c in cols], rows))
-    for value, what, d in (("binding_fraction", "Share of states where the bound binds", 3), ("kl", "KL used", 3),
-                           ("bound_fraction", f"Share of exploration actions with |a| > {AT_BOUND}", 3)):
+    for value, what, d in (
+        ("binding_fraction", "Share of states where the bound binds", 3),
+        ("kl", "KL used", 3),
+        ("bound_fraction", f"Share of exploration actions with |a| > {AT_BOUND}", 3),
+    ):
         doc.add(f"{what}:\n")
         doc.add(_diag_table(bm, value, "setting", d, label="setting"))
     lines, effects = [], {}
     for name, part in bm.groupby("setting", sort=False):
         eff = delta_effect(part, ["delta"])
         effects[name] = (part["beta_max"].iloc[0], eff)
-        lines.append([name, _f(eff["small"]), _f(eff["large"]), _ci(eff["effect"], eff["low"], eff["high"]), _sign(eff)])
+        lines.append(
+            [name, _f(eff["small"]), _f(eff["large"]), _ci(eff["effect"], eff["low"], eff["high"]), _sign(eff)]
+        )
     doc.add("The effect of δ on the score (large − small):\n")
     doc.add(_table(["setting", "small δ", "large δ", "effect [95% CI]", "score with δ"], lines))
     lifted = [n for n, (m, _) in effects.items() if m > 1 and not pd.isna(effects[n][1]["effect"])]
@@ -486,29 +622,44 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
     binds = bm[bm["beta_max"] > 1]["binding_fraction"].mean()
     free = bm[np.isinf(bm["beta_max"]) & bm["delta"].isin(LARGE_DELTA)]
     if len(free):
-        doc.add(f"With β_max = ∞ and a large δ the bound binds in only {_f(100 * free['binding_fraction'].mean())}% "
-                "of the states. In the others the step reaches the Newton limit before its KL reaches δ (β at the "
-                "line search's ceiling of 1e30: the mean at the maximum of Q_UCB, Σ ≈ 0; KL grows only like ½ log β "
-                "in Cartpole's one action dimension), and a larger δ changes nothing more there.\n")
-    doc.add(f"**Which form of the claim the data supports.** At β_max = 1 the bound binds in "
-            f"{_f(100 * ng['binding_fraction'].mean())}% of the exploration states (over the whole grid); with the "
-            f"cap lifted in {_f(100 * binds)}%. The score falls with δ in {len(falls)} of the {len(lifted)} lifted "
-            "settings" + (f" ({'; '.join(falls)})" if falls else "") + ". " + (
-                "So where NGOAC's bound binds, a large δ harms it too: its insensitivity to δ at β_max = 1 comes from "
-                "Algorithm 3's β ≤ 1 keeping the bound slack (the weak form of the claim), not from a step that stops "
-                "at the maximum of Q_UCB whatever δ is (the strong form)."
-                if len(falls) == len(lifted) else
-                "So even where NGOAC's bound binds, a large δ does not harm it: the data supports the strong form of "
-                "the claim (NGOAC's step moves toward the maximum of Q_UCB and stops there), not only the weak one (a "
-                "cap that keeps the bound slack)."
-                if not falls else
-                "The data is mixed: it supports the strong form of the claim (a step that stops at the maximum of "
-                "Q_UCB whatever δ is) in some settings and only the weak form (a cap that keeps the bound slack) in "
-                "others.") + (f" (At β_max = 1 the score falls with δ in {len(capped_falls)} of these {len(capped)} "
-                              "β_UB columns too" + (f": {'; '.join(capped_falls)}" if capped_falls else "") +
-                              f"; pooled over the whole grid (C2) its score shows: "
-                              f"{_sign(delta_effect(ng, ['beta_ub', 'delta']))}.)" if capped else "")
-                + study.partial("beta_max") + "\n")
+        doc.add(
+            f"With β_max = ∞ and a large δ the bound binds in only {_f(100 * free['binding_fraction'].mean())}% "
+            "of the states. In the others the step reaches the Newton limit before its KL reaches δ (β at the "
+            "line search's ceiling of 1e30: the mean at the maximum of Q_UCB, Σ ≈ 0; KL grows only like ½ log β "
+            "in Cartpole's one action dimension), and a larger δ changes nothing more there.\n"
+        )
+    doc.add(
+        f"**Which form of the claim the data supports.** At β_max = 1 the bound binds in "
+        f"{_f(100 * ng['binding_fraction'].mean())}% of the exploration states (over the whole grid); with the "
+        f"cap lifted in {_f(100 * binds)}%. The score falls with δ in {len(falls)} of the {len(lifted)} lifted "
+        "settings"
+        + (f" ({'; '.join(falls)})" if falls else "")
+        + ". "
+        + (
+            "So where NGOAC's bound binds, a large δ harms it too: its insensitivity to δ at β_max = 1 comes from "
+            "Algorithm 3's β ≤ 1 keeping the bound slack (the weak form of the claim), not from a step that stops "
+            "at the maximum of Q_UCB whatever δ is (the strong form)."
+            if len(falls) == len(lifted)
+            else "So even where NGOAC's bound binds, a large δ does not harm it: the data supports the strong form of "
+            "the claim (NGOAC's step moves toward the maximum of Q_UCB and stops there), not only the weak one (a "
+            "cap that keeps the bound slack)."
+            if not falls
+            else "The data is mixed: it supports the strong form of the claim (a step that stops at the maximum of "
+            "Q_UCB whatever δ is) in some settings and only the weak form (a cap that keeps the bound slack) in "
+            "others."
+        )
+        + (
+            f" (At β_max = 1 the score falls with δ in {len(capped_falls)} of these {len(capped)} "
+            "β_UB columns too"
+            + (f": {'; '.join(capped_falls)}" if capped_falls else "")
+            + f"; pooled over the whole grid (C2) its score shows: "
+            f"{_sign(delta_effect(ng, ['beta_ub', 'delta']))}.)"
+            if capped
+            else ""
+        )
+        + study.partial("beta_max")
+        + "\n"
+    )
 
 
 # ----------------------------------------------------------------------------- C3 to C5
@@ -526,10 +677,15 @@ def _claim(study: Study, doc: Doc, claim: str, key: str, title: str, thesis: str
 
 # ----------------------------------------------------------------------------- C3
 def _c3(study: Study, doc: Doc) -> None:
-    grid = _claim(study, doc, "C3", "grid",
-                  "## C3: OAC with large δ explores at the action bounds; NGOAC does not (Figures 5.8, 5.9)\n",
-                  "**The thesis:** action histograms of OAC and NGOAC on Cartpole for several δ (figures only): "
-                  "OAC's exploration actions pile up at ±1 for large δ, NGOAC's do not.\n")
+    grid = _claim(
+        study,
+        doc,
+        "C3",
+        "grid",
+        "## C3: OAC with large δ explores at the action bounds; NGOAC does not (Figures 5.8, 5.9)\n",
+        "**The thesis:** action histograms of OAC and NGOAC on Cartpole for several δ (figures only): "
+        "OAC's exploration actions pile up at ±1 for large δ, NGOAC's do not.\n",
+    )
     if grid is None:
         return
     variants = [(algorithm_name(a) + " (all β_UB)", grid[grid["algorithm"] == a]) for a in ("oac", "ngoac")]
@@ -543,13 +699,24 @@ def _c3(study: Study, doc: Doc) -> None:
     rows = []
     for name, r in variants:
         cells = r.groupby("delta")["bound_fraction"]
-        rows.append([name] + [_ci(*mean_interval(cells.get_group(d)), d=3) if d in cells.groups else "–"
-                              for d in deltas])
-    doc.add(f"**Measured:** the share of exploration actions with |a| > {AT_BOUND} (mean over training after the "
-            "warm-up; mean over runs [95% bootstrap CI]):\n")
-    doc.add(_table(["strategy \\ δ"] + [fmt_value(d) for d in deltas], rows, ))
-    doc.figure(lambda: _bound_fraction_figure(variants), "c3-bound-fraction", "Share of exploration actions at the bounds against δ (band: 95% t-interval "
-                                         "over runs)")
+        rows.append(
+            [name] + [_ci(*mean_interval(cells.get_group(d)), d=3) if d in cells.groups else "–" for d in deltas]
+        )
+    doc.add(
+        f"**Measured:** the share of exploration actions with |a| > {AT_BOUND} (mean over training after the "
+        "warm-up; mean over runs [95% bootstrap CI]):\n"
+    )
+    doc.add(
+        _table(
+            ["strategy \\ δ"] + [fmt_value(d) for d in deltas],
+            rows,
+        )
+    )
+    doc.figure(
+        lambda: _bound_fraction_figure(variants),
+        "c3-bound-fraction",
+        "Share of exploration actions at the bounds against δ (band: 95% t-interval over runs)",
+    )
     res = study.sweeps["grid"]
     for alg in ("oac", "ngoac"):
         sel = res.runs[(res.runs["algorithm"] == alg) & (res.runs["status"] == "finished")]
@@ -558,36 +725,50 @@ def _c3(study: Study, doc: Doc) -> None:
             continue
         beta = 16.0 if (sel["beta_ub"] == 16).any() else sel["beta_ub"].max()
         sel = sel[sel["beta_ub"] == beta]
-        doc.figure(lambda: figures.plot_histograms(sel, res.histograms, "delta", algorithm=alg, env="cartpole",
-                                                   beta_ub=beta, epoch="all"), f"c3-histograms-{alg}", f"Action histograms of {algorithm_name(alg)}, β_UB = "
-                                                f"{fmt_value(beta)}, seeds and all evaluations pooled (cf. Figure "
-                                                f"{'5.8' if alg == 'oac' else '5.9'})")
+        doc.figure(
+            lambda: figures.plot_histograms(
+                sel, res.histograms, "delta", algorithm=alg, env="cartpole", beta_ub=beta, epoch="all"
+            ),
+            f"c3-histograms-{alg}",
+            f"Action histograms of {algorithm_name(alg)}, β_UB = "
+            f"{fmt_value(beta)}, seeds and all evaluations pooled (cf. Figure "
+            f"{'5.8' if alg == 'oac' else '5.9'})",
+        )
     oac = grid[grid["algorithm"] == "oac"].groupby("delta")["bound_fraction"].mean()
     ng = grid[grid["algorithm"] == "ngoac"].groupby("delta")["bound_fraction"].mean()
     if len(oac) < 2 or len(ng) < 2:
-        doc.verdict("C3", "not measured", "OAC and NGOAC need finished runs at two δ or more.",
-                    study.partial("grid", "beta_max"))
+        doc.verdict(
+            "C3",
+            "not measured",
+            "OAC and NGOAC need finished runs at two δ or more.",
+            study.partial("grid", "beta_max"),
+        )
         return
     oac_bang = len(oac) and oac.iloc[-1] > 0.5 and oac.iloc[-1] > 5 * max(oac.iloc[0], 1e-3)
     cells = grid[grid["algorithm"] == "ngoac"].groupby(["beta_ub", "delta"])["bound_fraction"].mean()
     worst = cells.idxmax()
-    ng_inside = cells.max() < 0.25     # in every cell of the grid, not only pooled over beta_UB
-    verdict = "reproduced" if oac_bang and ng_inside else "partly reproduced" if oac_bang or ng_inside \
-        else "not reproduced"
-    why = (f"OAC's share of exploration actions at the bounds grows from {_f(oac.iloc[0], 3)} at δ = "
-           f"{fmt_value(oac.index[0])} to {_f(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}; NGOAC's "
-           f"(β_max = 1) stays between {_f(ng.min(), 3)} and {_f(ng.max(), 3)} over the β_UB of the grid, though "
-           f"in its worst cell (β_UB = {fmt_value(worst[0])}, δ = {fmt_value(worst[1])}) it reaches "
-           f"{_f(cells.max(), 3)}.")
+    ng_inside = cells.max() < 0.25  # in every cell of the grid, not only pooled over beta_UB
+    verdict = (
+        "reproduced" if oac_bang and ng_inside else "partly reproduced" if oac_bang or ng_inside else "not reproduced"
+    )
+    why = (
+        f"OAC's share of exploration actions at the bounds grows from {_f(oac.iloc[0], 3)} at δ = "
+        f"{fmt_value(oac.index[0])} to {_f(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}; NGOAC's "
+        f"(β_max = 1) stays between {_f(ng.min(), 3)} and {_f(ng.max(), 3)} over the β_UB of the grid, though "
+        f"in its worst cell (β_UB = {fmt_value(worst[0])}, δ = {fmt_value(worst[1])}) it reaches "
+        f"{_f(cells.max(), 3)}."
+    )
     if len(lifted):
         share = lifted.groupby("delta")["bound_fraction"].mean()
-        why += (f" With the cap lifted, NGOAC's share is at most {_f(share.max(), 3)} "
-                f"(at δ = {fmt_value(share.idxmax())}).")
+        why += (
+            f" With the cap lifted, NGOAC's share is at most {_f(share.max(), 3)} (at δ = {fmt_value(share.idxmax())})."
+        )
     doc.verdict("C3", verdict, why, study.partial("grid", "beta_max"))
 
 
 def _bound_fraction_figure(variants: list[tuple[str, pd.DataFrame]]):
     from matplotlib.figure import Figure
+
     fig = Figure(figsize=(6.4, 3.8), layout="constrained")
     ax = fig.subplots()
     styles = ["-", "-", "--", "--", ":", "-."]
@@ -622,39 +803,78 @@ def _bound_share(res: Results, runs: pd.DataFrame, source: str) -> dict[str, flo
 
 
 def _c4(study: Study, doc: Doc) -> None:
-    runs = _claim(study, doc, "C4", "benchmark",
-                  "## C4: SAC-Bang-Bang fails on Cartpole; NGOAC converges fastest (Figure 5.2)\n",
-                  "**The thesis:** learning curves of the five strategies at their best pairs (Tables 5.2, 5.3, "
-                  "C.1, rank 1), 5 seeds (figure only): SAC-Bang-Bang does not learn Cartpole, NGOAC reaches the "
-                  "top first.\n")
+    runs = _claim(
+        study,
+        doc,
+        "C4",
+        "benchmark",
+        "## C4: SAC-Bang-Bang fails on Cartpole; NGOAC converges fastest (Figure 5.2)\n",
+        "**The thesis:** learning curves of the five strategies at their best pairs (Tables 5.2, 5.3, "
+        "C.1, rank 1), 5 seeds (figure only): SAC-Bang-Bang does not learn Cartpole, NGOAC reaches the "
+        "top first.\n",
+    )
     if runs is None:
         return
     res = study.sweeps["benchmark"]
     algs = [a for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang") if (runs["algorithm"] == a).any()]
-    iqm = stats.interval_estimates({a: runs.loc[runs["algorithm"] == a, "score"].to_numpy() for a in algs},
-                                   stats.iqm, reps=BOOTSTRAP_REPS, seed=SEED)
+    iqm = stats.interval_estimates(
+        {a: runs.loc[runs["algorithm"] == a, "score"].to_numpy() for a in algs},
+        stats.iqm,
+        reps=BOOTSTRAP_REPS,
+        seed=SEED,
+    )
     at_bounds = _bound_share(res, runs, "evaluation")
     rows = []
     for a in algs:
         r = runs[runs["algorithm"] == a]
         solved = r["solved_at"].dropna()
-        rows.append([algorithm_name(a), len(r), _ci(*mean_interval(r["score"])),
-                     _ci(*iqm.loc[a, ["estimate", "low", "high"]]), _ci(*mean_interval(r["auc"])),
-                     f"{len(solved)}/{len(r)}", _f(solved.median() / 1e3, 0) + "k" if len(solved) else "–",
-                     _f(at_bounds.get(a), 3), _f(r["bound_fraction"].mean(), 3)])
-    doc.add(f"**Measured:** score, its IQM (stratified bootstrap), the mean of all evaluations of a run (the area "
-            f"under its learning curve: higher is faster), the runs whose evaluation reached {_f(SOLVED, 0)} with "
-            f"the median environment steps they took, and the share of actions with |a| > {AT_BOUND} of the "
-            "deterministic evaluation policy tanh(μ) (all evaluations, seeds pooled) and of the exploration:\n")
-    doc.add(_table(["strategy", "runs", "score [95% CI]", "IQM [95% CI]", "mean of all evaluations [95% CI]",
-                    f"reached {_f(SOLVED, 0)}", "median steps to it", "evaluation actions at the bounds",
-                    "exploration actions at the bounds"], rows))
+        rows.append(
+            [
+                algorithm_name(a),
+                len(r),
+                _ci(*mean_interval(r["score"])),
+                _ci(*iqm.loc[a, ["estimate", "low", "high"]]),
+                _ci(*mean_interval(r["auc"])),
+                f"{len(solved)}/{len(r)}",
+                _f(solved.median() / 1e3, 0) + "k" if len(solved) else "–",
+                _f(at_bounds.get(a), 3),
+                _f(r["bound_fraction"].mean(), 3),
+            ]
+        )
+    doc.add(
+        f"**Measured:** score, its IQM (stratified bootstrap), the mean of all evaluations of a run (the area "
+        f"under its learning curve: higher is faster), the runs whose evaluation reached {_f(SOLVED, 0)} with "
+        f"the median environment steps they took, and the share of actions with |a| > {AT_BOUND} of the "
+        "deterministic evaluation policy tanh(μ) (all evaluations, seeds pooled) and of the exploration:\n"
+    )
+    doc.add(
+        _table(
+            [
+                "strategy",
+                "runs",
+                "score [95% CI]",
+                "IQM [95% CI]",
+                "mean of all evaluations [95% CI]",
+                f"reached {_f(SOLVED, 0)}",
+                "median steps to it",
+                "evaluation actions at the bounds",
+                "exploration actions at the bounds",
+            ],
+            rows,
+        )
+    )
     if "sac" in algs:
         sac = runs[runs["algorithm"] == "sac"]["score"]
-        doc.add(f"Plain SAC scores at least {_f(SOLVED, 0)} in {int((sac >= SOLVED).sum())} of {len(sac)} seeds at the "
-                f"`grid` preset (its bar: 4 of 5); its scores: {', '.join(_f(v) for v in sac)}.\n")
-    doc.figure(lambda: figures.plot_curves(res.runs, res.metrics, "algorithm"), "c4-curves", "Evaluation return of the five strategies at their best pairs on Cartpole "
-                                 "(mean and 95% t-band over seeds; cf. Figure 5.2)")
+        doc.add(
+            f"Plain SAC scores at least {_f(SOLVED, 0)} in {int((sac >= SOLVED).sum())} of {len(sac)} seeds at the "
+            f"`grid` preset (its bar: 4 of 5); its scores: {', '.join(_f(v) for v in sac)}.\n"
+        )
+    doc.figure(
+        lambda: figures.plot_curves(res.runs, res.metrics, "algorithm"),
+        "c4-curves",
+        "Evaluation return of the five strategies at their best pairs on Cartpole "
+        "(mean and 95% t-band over seeds; cf. Figure 5.2)",
+    )
     diffs = {}
     if "ngoac" in algs:
         cells, boot = cell_bootstrap(runs, ["algorithm"], "auc")
@@ -662,48 +882,75 @@ def _c4(study: Study, doc: Doc) -> None:
         for a in algs:
             if a != "ngoac":
                 d = boot[idx["ngoac"]] - boot[idx[a]]
-                diffs[a] = (float(cells["mean"].iloc[idx["ngoac"]] - cells["mean"].iloc[idx[a]]),
-                            *np.percentile(d, [2.5, 97.5]))
-        doc.add("NGOAC's mean of all evaluations minus each other strategy's [95% bootstrap CI]: " +
-                ", ".join(f"{algorithm_name(a)} {_ci(*v)}" for a, v in diffs.items()) + ".\n")
-    bang_fails = "sac_bangbang" in algs and "sac" in algs and \
-        iqm.loc["sac_bangbang", "high"] < iqm.loc["sac", "low"]
+                diffs[a] = (
+                    float(cells["mean"].iloc[idx["ngoac"]] - cells["mean"].iloc[idx[a]]),
+                    *np.percentile(d, [2.5, 97.5]),
+                )
+        doc.add(
+            "NGOAC's mean of all evaluations minus each other strategy's [95% bootstrap CI]: "
+            + ", ".join(f"{algorithm_name(a)} {_ci(*v)}" for a, v in diffs.items())
+            + ".\n"
+        )
+    bang_fails = "sac_bangbang" in algs and "sac" in algs and iqm.loc["sac_bangbang", "high"] < iqm.loc["sac", "low"]
     ng_fastest = bool(diffs) and all(v[1] > 0 for v in diffs.values())
     ng_first = bool(diffs) and all(v[0] > 0 for v in diffs.values())
-    verdict = "reproduced" if bang_fails and ng_fastest else "partly reproduced" if bang_fails or ng_fastest \
+    verdict = (
+        "reproduced"
+        if bang_fails and ng_fastest
+        else "partly reproduced"
+        if bang_fails or ng_fastest
         else "not reproduced"
+    )
     why = []
     if "sac_bangbang" in algs:
-        why.append(f"SAC-Bang-Bang {'fails' if bang_fails else 'does not fail'}: its IQM is "
-                   f"{_ci(*iqm.loc['sac_bangbang', ['estimate', 'low', 'high']])} against SAC's "
-                   f"{_ci(*iqm.loc['sac', ['estimate', 'low', 'high']])}" if "sac" in algs else "")
+        why.append(
+            f"SAC-Bang-Bang {'fails' if bang_fails else 'does not fail'}: its IQM is "
+            f"{_ci(*iqm.loc['sac_bangbang', ['estimate', 'low', 'high']])} against SAC's "
+            f"{_ci(*iqm.loc['sac', ['estimate', 'low', 'high']])}"
+            if "sac" in algs
+            else ""
+        )
     if diffs:
-        why.append("NGOAC is the fastest learner with confidence" if ng_fastest else
-                   "NGOAC has the highest mean of all evaluations but not with confidence" if ng_first else
-                   "NGOAC is not the fastest learner")
+        why.append(
+            "NGOAC is the fastest learner with confidence"
+            if ng_fastest
+            else "NGOAC has the highest mean of all evaluations but not with confidence"
+            if ng_first
+            else "NGOAC is not the fastest learner"
+        )
     doc.verdict("C4", verdict, "; ".join(w for w in why if w) + ".", study.partial("benchmark"))
     if "sac_bangbang" in algs and not bang_fails:
         bang = runs[runs["algorithm"] == "sac_bangbang"]
         solved = runs.dropna(subset=["solved_at"]).groupby("algorithm")["solved_at"].median()
         first = solved.idxmin() if len(solved) else None
-        doc.add(f"**Why SAC-Bang-Bang does not fail here.** Its exploration is bang-bang as eq. 5.3 says (a share of "
-                f"{_f(bang['bound_fraction'].mean(), 3)} of its exploration actions at the bounds), so its critics "
-                "learn from a = ±1 only; yet the deterministic policy tanh(μ) that SAC's actor learns from them keeps "
-                f"{_f(100 * (1 - at_bounds.get('sac_bangbang', np.nan)))}% of its evaluation actions inside. "
-                + (f"It is even the first to reach {_f(SOLVED, 0)} (median {_f(solved['sac_bangbang'] / 1e3, 0)}k "
-                   "environment steps): full-force pushes seem to cover Cartpole's states faster than Gaussian noise. "
-                   if first == "sac_bangbang" else "")
-                + "The thesis does not say why its SAC-Bang-Bang failed; its scale (see \"Where the claims may depend on scale\") is one "
-                "difference we could not test on CPUs.\n")
+        doc.add(
+            f"**Why SAC-Bang-Bang does not fail here.** Its exploration is bang-bang as eq. 5.3 says (a share of "
+            f"{_f(bang['bound_fraction'].mean(), 3)} of its exploration actions at the bounds), so its critics "
+            "learn from a = ±1 only; yet the deterministic policy tanh(μ) that SAC's actor learns from them keeps "
+            f"{_f(100 * (1 - at_bounds.get('sac_bangbang', np.nan)))}% of its evaluation actions inside. "
+            + (
+                f"It is even the first to reach {_f(SOLVED, 0)} (median {_f(solved['sac_bangbang'] / 1e3, 0)}k "
+                "environment steps): full-force pushes seem to cover Cartpole's states faster than Gaussian noise. "
+                if first == "sac_bangbang"
+                else ""
+            )
+            + 'The thesis does not say why its SAC-Bang-Bang failed; its scale (see "Where the claims may depend on scale") is one '
+            "difference we could not test on CPUs.\n"
+        )
 
 
 # ----------------------------------------------------------------------------- C5
 def _c5(study: Study, doc: Doc) -> None:
-    runs = _claim(study, doc, "C5", "replay",
-                  "## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n",
-                  "**The thesis:** learning curves with online fractions α ∈ {0.25, 0.5, 0.75} against uniform "
-                  "replay (α = 0) for OAC, NGOAC and OAC-RepTrick (Figures 5.17 to 5.19, figures only): no fraction "
-                  "helps.\n")
+    runs = _claim(
+        study,
+        doc,
+        "C5",
+        "replay",
+        "## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n",
+        "**The thesis:** learning curves with online fractions α ∈ {0.25, 0.5, 0.75} against uniform "
+        "replay (α = 0) for OAC, NGOAC and OAC-RepTrick (Figures 5.17 to 5.19, figures only): no fraction "
+        "helps.\n",
+    )
     if runs is None:
         return
     rows, gains = [], {}
@@ -714,30 +961,63 @@ def _c5(study: Study, doc: Doc) -> None:
         by = {f: r.loc[r["online_fraction"] == f, "score"].to_numpy() for f in sorted(r["online_fraction"].unique())}
         iqm = stats.interval_estimates(by, stats.iqm, reps=BOOTSTRAP_REPS, seed=SEED)
         base, other = min(by), max(by)
-        poi = stats.interval_estimates({"p": (by[other], by[base])}, stats.probability_of_improvement,
-                                       reps=BOOTSTRAP_REPS, seed=SEED).loc["p"]
+        poi = stats.interval_estimates(
+            {"p": (by[other], by[base])}, stats.probability_of_improvement, reps=BOOTSTRAP_REPS, seed=SEED
+        ).loc["p"]
         gains[a] = poi
         for f in by:
-            rows.append([algorithm_name(a), fmt_value(f), len(by[f]), _ci(*iqm.loc[f, ["estimate", "low", "high"]]),
-                         _ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
-                         _ci(poi["estimate"], poi["low"], poi["high"], 2) if f == other else ""])
+            rows.append(
+                [
+                    algorithm_name(a),
+                    fmt_value(f),
+                    len(by[f]),
+                    _ci(*iqm.loc[f, ["estimate", "low", "high"]]),
+                    _ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
+                    _ci(poi["estimate"], poi["low"], poi["high"], 2) if f == other else "",
+                ]
+            )
     if not gains:
         doc.verdict("C5", "not measured", "The c5-replay sweep has no strategy with both fractions finished yet.")
         return
-    doc.add("**Measured:** IQM of the score (stratified bootstrap), the mean of all evaluations, and the "
-            "probability that a run with α = 0.5 scores higher than one with α = 0 [95% CI]:\n")
-    doc.add(_table(["strategy", "online fraction α", "runs", "IQM of the score [95% CI]",
-                    "mean of all evaluations [95% CI]", "P(α = 0.5 beats α = 0)"], rows))
+    doc.add(
+        "**Measured:** IQM of the score (stratified bootstrap), the mean of all evaluations, and the "
+        "probability that a run with α = 0.5 scores higher than one with α = 0 [95% CI]:\n"
+    )
+    doc.add(
+        _table(
+            [
+                "strategy",
+                "online fraction α",
+                "runs",
+                "IQM of the score [95% CI]",
+                "mean of all evaluations [95% CI]",
+                "P(α = 0.5 beats α = 0)",
+            ],
+            rows,
+        )
+    )
     res = study.sweeps["replay"]
-    doc.figure(lambda: figures.plot_curves(res.runs, res.metrics, "online_fraction", panels="algorithm"), "c5-curves", "Evaluation return with uniform replay (α = 0) and half of each batch from the "
-                                 "newest transitions (α = 0.5), mean and 95% t-band over seeds")
+    doc.figure(
+        lambda: figures.plot_curves(res.runs, res.metrics, "online_fraction", panels="algorithm"),
+        "c5-curves",
+        "Evaluation return with uniform replay (α = 0) and half of each batch from the "
+        "newest transitions (α = 0.5), mean and 95% t-band over seeds",
+    )
     helped = [a for a, p in gains.items() if p["low"] > 0.5]
     verdict = "reproduced" if not helped else "partly reproduced" if len(helped) < len(gains) else "not reproduced"
-    doc.verdict("C5", verdict, ("No strategy gains from the online fraction with confidence" if not helped else
-                                "The online fraction helps " + " and ".join(algorithm_name(a) for a in helped)) +
-                " (" + ", ".join(f"{algorithm_name(a)}: P = {_ci(p['estimate'], p['low'], p['high'], 2)}"
-                                 for a, p in gains.items()) + "); with 3 seeds, only a large gain would show.",
-                study.partial("replay"))
+    doc.verdict(
+        "C5",
+        verdict,
+        (
+            "No strategy gains from the online fraction with confidence"
+            if not helped
+            else "The online fraction helps " + " and ".join(algorithm_name(a) for a in helped)
+        )
+        + " ("
+        + ", ".join(f"{algorithm_name(a)}: P = {_ci(p['estimate'], p['low'], p['high'], 2)}" for a, p in gains.items())
+        + "); with 3 seeds, only a large gain would show.",
+        study.partial("replay"),
+    )
 
 
 # ----------------------------------------------------------------------------- scale
@@ -759,19 +1039,34 @@ def _scale(study: Study, doc: Doc) -> None:
         steps = c["epochs"] * c["n_steps"] * c["num_envs"]
         updates = c["epochs"] * c["n_steps"] * c["updates_per_step"]
         return steps, updates, updates * c["batch_size"]
+
     o, t = numbers(ours), numbers(THESIS_SCALE)
-    uniform = all(r[k].astype(str).nunique() == 1 for k in ("num_envs", "n_steps", "updates_per_step", "batch_size",
-                                                              "epochs", "hidden"))
-    doc.add(_table(["per run", "this study" + ("" if uniform else " (first run)"), "the thesis (Tables B.1, B.2)",
-                    "thesis / ours"],
-                   [["environment steps", f"{o[0]:,.0f}", f"{t[0]:,.0f}", _f(t[0] / o[0])],
-                    ["gradient updates (warm-up included)", f"{o[1]:,.0f}", f"{t[1]:,.0f}", _f(t[1] / o[1])],
-                    ["transitions drawn by the updates", f"{o[2]:,.0f}", f"{t[2]:,.0f}", _f(t[2] / o[2])],
-                    ["hidden layers", "-".join(str(h) for h in hidden), "-".join(map(str, THESIS_SCALE["hidden"])), ""]]))
-    doc.add("The reward is the thesis's (Isaac Gym's Cartpole, erratum 6: at most 499 per episode here), so scores "
-            "are in the same units; what differs is how much each agent learns from. The C4 claims are about "
-            "learning speed, which depends on that scale most; the δ effects of C2 and C3 come from the geometry of "
-            "the exploration step (OAC's shift of √(2δ) in Σ-norm), which does not.\n")
+    uniform = all(
+        r[k].astype(str).nunique() == 1
+        for k in ("num_envs", "n_steps", "updates_per_step", "batch_size", "epochs", "hidden")
+    )
+    doc.add(
+        _table(
+            [
+                "per run",
+                "this study" + ("" if uniform else " (first run)"),
+                "the thesis (Tables B.1, B.2)",
+                "thesis / ours",
+            ],
+            [
+                ["environment steps", f"{o[0]:,.0f}", f"{t[0]:,.0f}", _f(t[0] / o[0])],
+                ["gradient updates (warm-up included)", f"{o[1]:,.0f}", f"{t[1]:,.0f}", _f(t[1] / o[1])],
+                ["transitions drawn by the updates", f"{o[2]:,.0f}", f"{t[2]:,.0f}", _f(t[2] / o[2])],
+                ["hidden layers", "-".join(str(h) for h in hidden), "-".join(map(str, THESIS_SCALE["hidden"])), ""],
+            ],
+        )
+    )
+    doc.add(
+        "The reward is the thesis's (Isaac Gym's Cartpole, erratum 6: at most 499 per episode here), so scores "
+        "are in the same units; what differs is how much each agent learns from. The C4 claims are about "
+        "learning speed, which depends on that scale most; the δ effects of C2 and C3 come from the geometry of "
+        "the exploration step (OAC's shift of √(2δ) in Σ-norm), which does not.\n"
+    )
 
 
 # ----------------------------------------------------------------------------- cost
@@ -779,9 +1074,14 @@ def _cost(study: Study, doc: Doc) -> None:
     doc.add("## What the study cost\n")
     r = study.per_run
     g = r.groupby("algorithm")["wall"]
-    rows = [[algorithm_name(a), int(g.get_group(a).count()), _f(g.get_group(a).median()), _f(g.get_group(a).max())]
-            for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang") if a in g.groups]
-    doc.add("Training seconds per run (one torch thread, two runs at a time on this 2-core machine), from the "
-            "runs' own `wall_seconds`:\n")
+    rows = [
+        [algorithm_name(a), int(g.get_group(a).count()), _f(g.get_group(a).median()), _f(g.get_group(a).max())]
+        for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
+        if a in g.groups
+    ]
+    doc.add(
+        "Training seconds per run (one torch thread, two runs at a time on this 2-core machine), from the "
+        "runs' own `wall_seconds`:\n"
+    )
     doc.add(_table(["strategy", "runs", "median s", "max s"], rows))
     doc.add(f"In all {len(r)} finished runs took {_f(r['wall'].sum() / 3600, 2)} core-hours.\n")

@@ -43,6 +43,7 @@ best cell's: mean >= best - threshold * |best| (so also for negative or zero sco
 Importances are shares of each grid's own variance; robustness and the spread (the standard
 deviation of the cell means) say how much the score varies in absolute terms.
 """
+
 from __future__ import annotations
 
 from typing import Iterable
@@ -52,13 +53,37 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from .figures import _suptitle
-from .names import (ALGORITHM_COLORS, GRID_PARAM, algorithm_name, env_name, fmt_value, param_label,
-                    sort_key_algorithm, sort_key_env)
+from .names import (
+    ALGORITHM_COLORS,
+    GRID_PARAM,
+    algorithm_name,
+    env_name,
+    fmt_value,
+    param_label,
+    sort_key_algorithm,
+    sort_key_env,
+)
 
 FINISHED = ("finished",)
 THRESHOLD = 0.1
-TABLE_COLUMNS = ["algorithm", "env", "param", "importance_param", "importance_beta_ub", "interaction", "noise",
-                 "cells", "within", "robustness", "best", "best_beta_ub", "best_value", "spread", "method", "note"]
+TABLE_COLUMNS = [
+    "algorithm",
+    "env",
+    "param",
+    "importance_param",
+    "importance_beta_ub",
+    "interaction",
+    "noise",
+    "cells",
+    "within",
+    "robustness",
+    "best",
+    "best_beta_ub",
+    "best_value",
+    "spread",
+    "method",
+    "note",
+]
 
 
 # ----------------------------------------------------------------------------- cells
@@ -70,12 +95,19 @@ def _params_of(algorithm: str, params: Iterable[str] | None) -> tuple[str, ...]:
     return (GRID_PARAM[algorithm], "beta_ub")
 
 
-def grid_cells(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[str] | None = None, *,
-               statuses: Iterable[str] = FINISHED) -> pd.DataFrame:
+def grid_cells(
+    runs: pd.DataFrame,
+    algorithm: str,
+    env: str,
+    params: Iterable[str] | None = None,
+    *,
+    statuses: Iterable[str] = FINISHED,
+) -> pd.DataFrame:
     """One row per cell of the grid of `params` (default: delta or lambda_, and beta_ub) with
     a scored run: the params, mean (over seeds, weighted by `seeds`), n (seeds), var (the
     variance of the run scores over the seeds; NaN for fewer than two, or for reference cells)."""
     from .tables import _check_uniform
+
     params = _params_of(algorithm, params)
     sel = runs[(runs["algorithm"] == algorithm) & (runs["env"] == env)]
     if sel.empty:
@@ -89,8 +121,9 @@ def grid_cells(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[st
         raise ValueError(f"no finished run of {algorithm_name(algorithm)} on {env_name(env)} with a score")
     g = ok.assign(w=ok["score"] * ok["seeds"]).groupby(list(params))
     n = g["seeds"].sum()
-    cells = pd.DataFrame({"mean": g["w"].sum() / n, "n": n,
-                          "var": g["score"].var(ddof=1).where(g["seeds"].max() == 1)}).reset_index()
+    cells = pd.DataFrame(
+        {"mean": g["w"].sum() / n, "n": n, "var": g["score"].var(ddof=1).where(g["seeds"].max() == 1)}
+    ).reset_index()
     cells.attrs["levels"] = {p: sorted(sel[p].dropna().unique()) for p in params}
     return cells
 
@@ -110,15 +143,17 @@ def _cell_index(cells: pd.DataFrame, params: tuple[str, ...]) -> tuple[tuple[int
         have = set(map(tuple, cells[list(params)].to_numpy()))
         missing = [c for c in pd.MultiIndex.from_product([levels[p] for p in params]) if tuple(c) not in have]
         cell = ", ".join(f"{param_label(p)} = {fmt_value(v)}" for p, v in zip(params, missing[0]))
-        raise ValueError(f"the grid is incomplete: {len(missing)} of {int(np.prod(shape))} cells have no scored run "
-                         f"(e.g. {cell}); method='fanova' (scikit-learn) fits a forest over the gaps")
+        raise ValueError(
+            f"the grid is incomplete: {len(missing)} of {int(np.prod(shape))} cells have no scored run "
+            f"(e.g. {cell}); method='fanova' (scikit-learn) fits a forest over the gaps"
+        )
     return shape, tuple(cells[p].map({v: i for i, v in enumerate(levels[p])}).to_numpy() for p in params)
 
 
 def _grid_array(cells: pd.DataFrame, params: tuple[str, ...], values: np.ndarray) -> np.ndarray:
     """`values` (cells, ...) placed on the grid: shape (..., *grid)."""
     shape, idx = _cell_index(cells, params)
-    values = np.moveaxis(np.asarray(values, float), 0, -1)        # (..., cells)
+    values = np.moveaxis(np.asarray(values, float), 0, -1)  # (..., cells)
     f = np.empty(values.shape[:-1] + shape)
     f[(Ellipsis, *idx)] = values
     return f
@@ -141,16 +176,22 @@ def _fanova(cells: pd.DataFrame, params: tuple[str, ...], seed: int, n_trees: in
     try:
         import sklearn  # noqa: F401  (Optuna's fANOVA fits sklearn's RandomForestRegressor)
     except ImportError:
-        raise ImportError("method='fanova' needs scikit-learn (Optuna's FanovaImportanceEvaluator fits "
-                          "sklearn's RandomForestRegressor); method='exact' needs nothing beyond numpy") from None
+        raise ImportError(
+            "method='fanova' needs scikit-learn (Optuna's FanovaImportanceEvaluator fits "
+            "sklearn's RandomForestRegressor); method='exact' needs nothing beyond numpy"
+        ) from None
     import optuna
     from optuna.distributions import FloatDistribution
+
     levels = cells.attrs["levels"]
     dists = {p: FloatDistribution(-0.5, len(levels[p]) - 0.5) for p in params}
     index = {p: {v: float(i) for i, v in enumerate(levels[p])} for p in params}
-    trials = [optuna.trial.create_trial(params={p: index[p][getattr(r, p)] for p in params}, distributions=dists,
-                                        value=float(r.mean))
-              for r in cells.itertuples(index=False)]
+    trials = [
+        optuna.trial.create_trial(
+            params={p: index[p][getattr(r, p)] for p in params}, distributions=dists, value=float(r.mean)
+        )
+        for r in cells.itertuples(index=False)
+    ]
     verbosity = optuna.logging.get_verbosity()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
@@ -168,9 +209,18 @@ def _fanova(cells: pd.DataFrame, params: tuple[str, ...], seed: int, n_trees: in
     return out
 
 
-def importance(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[str] | None = None, *,
-               method: str = "exact", statuses: Iterable[str] = FINISHED, seed: int = 0, n_trees: int = 64,
-               max_depth: int = 64) -> pd.Series:
+def importance(
+    runs: pd.DataFrame,
+    algorithm: str,
+    env: str,
+    params: Iterable[str] | None = None,
+    *,
+    method: str = "exact",
+    statuses: Iterable[str] = FINISHED,
+    seed: int = 0,
+    n_trees: int = 64,
+    max_depth: int = 64,
+) -> pd.Series:
     """fANOVA importance of each hyperparameter of the grid of `algorithm` on `env` (default
     params: delta or lambda_, then beta_ub): the share V_i / V of the variance of the cell
     means explained by its main effect, and `interaction`, the rest (1 minus their sum).
@@ -187,9 +237,17 @@ def importance(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[st
     raise ValueError(f"importance: method must be 'exact' or 'fanova', not {method!r}")
 
 
-def importance_interval(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[str] | None = None, *,
-                        reps: int = 2000, confidence: float = 0.95, seed: int = 0,
-                        statuses: Iterable[str] = FINISHED) -> pd.DataFrame:
+def importance_interval(
+    runs: pd.DataFrame,
+    algorithm: str,
+    env: str,
+    params: Iterable[str] | None = None,
+    *,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+    statuses: Iterable[str] = FINISHED,
+) -> pd.DataFrame:
     """The exact importances (method="exact") with percentile bootstrap confidence intervals
     over seeds: each replicate resamples every cell's run scores with replacement (as many as
     it has) and decomposes the grid of the resampled cell means. A cell of one seed does not
@@ -200,11 +258,17 @@ def importance_interval(runs: pd.DataFrame, algorithm: str, env: str, params: It
         raise ValueError(f"importance_interval: confidence must lie in (0, 1), not {confidence}")
     params = _params_of(algorithm, params)
     cells = grid_cells(runs, algorithm, env, params, statuses=statuses)
-    sel = runs[(runs["algorithm"] == algorithm) & (runs["env"] == env) & runs["status"].isin(list(statuses))
-               & runs["score"].notna()].dropna(subset=list(params))
+    sel = runs[
+        (runs["algorithm"] == algorithm)
+        & (runs["env"] == env)
+        & runs["status"].isin(list(statuses))
+        & runs["score"].notna()
+    ].dropna(subset=list(params))
     if (sel["seeds"] > 1).any():
-        raise ValueError("importance_interval: the runs stand for several seeds each (a reference such as the "
-                         "thesis's tables): there are no per-seed scores to resample")
+        raise ValueError(
+            "importance_interval: the runs stand for several seeds each (a reference such as the "
+            "thesis's tables): there are no per-seed scores to resample"
+        )
     scores = sel.groupby(list(params))["score"].apply(lambda x: x.to_numpy(float))
     rng = np.random.default_rng(seed)
     boot = np.empty((len(cells), reps))
@@ -212,7 +276,7 @@ def importance_interval(runs: pd.DataFrame, algorithm: str, env: str, params: It
         s = scores.loc[key if len(params) > 1 else key[0]]
         boot[i] = s[rng.integers(0, len(s), size=(reps, len(s)))].mean(1)
     estimate, _ = _shares(_grid_array(cells, params, cells["mean"].to_numpy(float)), len(params))
-    shares, _ = _shares(_grid_array(cells, params, boot), len(params))     # (reps, k + 1)
+    shares, _ = _shares(_grid_array(cells, params, boot), len(params))  # (reps, k + 1)
     tail = 100 * (1 - confidence) / 2
     low, high = np.percentile(shares, [tail, 100 - tail], axis=0)
     return pd.DataFrame({"estimate": estimate, "low": low, "high": high}, index=pd.Index([*params, "interaction"]))
@@ -224,8 +288,15 @@ def _near_best(means: np.ndarray, threshold: float) -> np.ndarray:
     return means >= best - threshold * abs(best)
 
 
-def robustness(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[str] | None = None, *,
-               threshold: float = THRESHOLD, statuses: Iterable[str] = FINISHED) -> float:
+def robustness(
+    runs: pd.DataFrame,
+    algorithm: str,
+    env: str,
+    params: Iterable[str] | None = None,
+    *,
+    threshold: float = THRESHOLD,
+    statuses: Iterable[str] = FINISHED,
+) -> float:
     """The fraction of the grid's cells (those with a scored run) whose mean is within
     `threshold` of the best cell's: mean >= best - threshold * |best|."""
     cells = grid_cells(runs, algorithm, env, params, statuses=statuses)
@@ -234,15 +305,25 @@ def robustness(runs: pd.DataFrame, algorithm: str, env: str, params: Iterable[st
 
 # ----------------------------------------------------------------------------- all grids
 def _grid_units(runs: pd.DataFrame, algorithms, envs) -> list[tuple[str, str]]:
-    algs = list(algorithms) if algorithms is not None else \
-        sorted((a for a in runs["algorithm"].dropna().unique() if a in GRID_PARAM), key=sort_key_algorithm)
+    algs = (
+        list(algorithms)
+        if algorithms is not None
+        else sorted((a for a in runs["algorithm"].dropna().unique() if a in GRID_PARAM), key=sort_key_algorithm)
+    )
     es = list(envs) if envs is not None else sorted(runs["env"].dropna().unique(), key=sort_key_env)
     return [(a, e) for e in es for a in algs if ((runs["algorithm"] == a) & (runs["env"] == e)).any()]
 
 
-def sensitivity_table(runs: pd.DataFrame, algorithms: Iterable[str] | None = None, envs: Iterable[str] | None = None,
-                      *, threshold: float = THRESHOLD, method: str = "exact", statuses: Iterable[str] = FINISHED,
-                      seed: int = 0) -> pd.DataFrame:
+def sensitivity_table(
+    runs: pd.DataFrame,
+    algorithms: Iterable[str] | None = None,
+    envs: Iterable[str] | None = None,
+    *,
+    threshold: float = THRESHOLD,
+    method: str = "exact",
+    statuses: Iterable[str] = FINISHED,
+    seed: int = 0,
+) -> pd.DataFrame:
     """One row per (algorithm, env) grid (default: every strategy with a δ or λ grid):
     importance_param (of delta or lambda_, named in `param`), importance_beta_ub,
     interaction, noise (the share of V that seed noise alone would give, from the cells
@@ -266,12 +347,21 @@ def sensitivity_table(runs: pd.DataFrame, algorithms: Iterable[str] | None = Non
             near = _near_best(means, threshold)
             best = cells.iloc[int(np.argmax(means))]
             k = len(cells)
-            per_cell = (cells["var"] / cells["n"]).dropna()    # cells with two or more seeds
+            per_cell = (cells["var"] / cells["n"]).dropna()  # cells with two or more seeds
             noise = (1 - 1 / k) * per_cell.mean() / total if total > 0 and len(per_cell) else np.nan
-            row.update(importance_param=imp[param], importance_beta_ub=imp["beta_ub"], interaction=imp["interaction"],
-                       noise=noise, cells=k, within=int(near.sum()), robustness=float(near.mean()),
-                       best=float(best["mean"]), best_beta_ub=float(best["beta_ub"]), best_value=float(best[param]),
-                       spread=float(np.std(means)))
+            row.update(
+                importance_param=imp[param],
+                importance_beta_ub=imp["beta_ub"],
+                interaction=imp["interaction"],
+                noise=noise,
+                cells=k,
+                within=int(near.sum()),
+                robustness=float(near.mean()),
+                best=float(best["mean"]),
+                best_beta_ub=float(best["beta_ub"]),
+                best_value=float(best[param]),
+                spread=float(np.std(means)),
+            )
         except (ValueError, ImportError) as err:
             row["note"] = str(err)
         rows.append(row)
@@ -285,20 +375,32 @@ def _fmt(v, d=2) -> str:
 def importance_frame(table: pd.DataFrame) -> pd.DataFrame:
     """The importances as the report prints them: one row per environment, strategies side by
     side (OAC, NGOAC, then OAC-RepTrick), each with δ or λ, β_UB and their interaction."""
-    return _wide(table, lambda r: {param_label(r.param): _fmt(r.importance_param),
-                                   param_label("beta_ub"): _fmt(r.importance_beta_ub),
-                                   "interaction": _fmt(r.interaction)})
+    return _wide(
+        table,
+        lambda r: {
+            param_label(r.param): _fmt(r.importance_param),
+            param_label("beta_ub"): _fmt(r.importance_beta_ub),
+            "interaction": _fmt(r.interaction),
+        },
+    )
 
 
 def robustness_frame(table: pd.DataFrame, threshold: float = THRESHOLD) -> pd.DataFrame:
     """Cells within `threshold` of the best cell, per environment, strategies side by side."""
     pct = f"{threshold:.0%}"
-    return _wide(table, lambda r: {f"within {pct} of best": "–" if pd.isna(r.robustness) else
-                                   f"{int(r.within)}/{int(r.cells)} ({r.robustness:.0%})",
-                                   "best cell": "–" if pd.isna(r.best) else
-                                   f"{_num(r.best)} ({param_label('beta_ub')} {fmt_value(r.best_beta_ub)}, "
-                                   f"{param_label(r.param)} {fmt_value(r.best_value)})",
-                                   "spread (sd)": "–" if pd.isna(r.spread) else _num(r.spread)})
+    return _wide(
+        table,
+        lambda r: {
+            f"within {pct} of best": "–"
+            if pd.isna(r.robustness)
+            else f"{int(r.within)}/{int(r.cells)} ({r.robustness:.0%})",
+            "best cell": "–"
+            if pd.isna(r.best)
+            else f"{_num(r.best)} ({param_label('beta_ub')} {fmt_value(r.best_beta_ub)}, "
+            f"{param_label(r.param)} {fmt_value(r.best_value)})",
+            "spread (sd)": "–" if pd.isna(r.spread) else _num(r.spread),
+        },
+    )
 
 
 def _num(v: float) -> str:
@@ -321,8 +423,9 @@ def _wide(table: pd.DataFrame, cells) -> pd.DataFrame:
 
 
 # ----------------------------------------------------------------------------- words
-def describe_sensitivity(table: pd.DataFrame, threshold: float = THRESHOLD,
-                         compare: tuple[str, str] = ("oac", "ngoac"), source: str = "") -> str:
+def describe_sensitivity(
+    table: pd.DataFrame, threshold: float = THRESHOLD, compare: tuple[str, str] = ("oac", "ngoac"), source: str = ""
+) -> str:
     """A paragraph in plain words, from sensitivity_table's numbers: per environment which
     hyperparameter each strategy's score depends on and how many cells are near the best;
     then whether the second of `compare` (NGOAC) is less sensitive than the first (OAC): δ
@@ -350,8 +453,10 @@ def describe_sensitivity(table: pd.DataFrame, threshold: float = THRESHOLD,
             nums = f"{p} {r.importance_param:.2f}, {b} {r.importance_beta_ub:.2f}"
             cells = f"{r.within} of {r.cells} cells ({r.robustness:.0%})"
             if i == 0:
-                said.append(f"{algorithm_name(r.algorithm)}'s score depends {lead} ({nums}) and {cells} score "
-                            f"within {pct} of its best cell")
+                said.append(
+                    f"{algorithm_name(r.algorithm)}'s score depends {lead} ({nums}) and {cells} score "
+                    f"within {pct} of its best cell"
+                )
             else:
                 said.append(f"{algorithm_name(r.algorithm)}'s {lead} ({nums}), {cells}")
         parts.append(f"On {env_name(e)}, " + "; ".join(said) + ".")
@@ -363,6 +468,7 @@ def describe_sensitivity(table: pd.DataFrame, threshold: float = THRESHOLD,
 
         def row(alg, e):
             return t[(t["algorithm"] == alg) & (t["env"] == e)].iloc[0]
+
         less_imp = sum(row(b, e).importance_param < row(a, e).importance_param for e in both)
         more_rob = sum(row(b, e).robustness >= row(a, e).robustness for e in both)
         less_spread = sum(row(b, e).spread < row(a, e).spread for e in both)
@@ -370,25 +476,31 @@ def describe_sensitivity(table: pd.DataFrame, threshold: float = THRESHOLD,
         order = sorted(both, key=sort_key_env)
         equal = [env_name(e) for e in order if row(b, e).within == row(a, e).within]
         one = [env_name(e) for e in order if row(b, e).within - row(a, e).within == 1]
-        notes = ([f"equal on {' and '.join(equal)}"] if equal else []) + \
-            ([f"by one cell on {' and '.join(one)}"] if one else [])
+        notes = ([f"equal on {' and '.join(equal)}"] if equal else []) + (
+            [f"by one cell on {' and '.join(one)}"] if one else []
+        )
         by_one = f" ({'; '.join(notes)})" if notes else ""
         counts = (less_imp, more_rob, less_spread)
-        verdict = ("support" if min(counts) == n else
-                   "do not support" if max(counts) <= n / 2 else "partly support")
+        verdict = "support" if min(counts) == n else "do not support" if max(counts) <= n / 2 else "partly support"
         spreads = ", ".join(f"{_num(row(b, e).spread)} vs {_num(row(a, e).spread)} on {env_name(e)}" for e in order)
-        parts.append(f"Across {'the ' + str(n) + ' environments' if n > 1 else 'this environment'}, {p} explains "
-                     f"less of {B}'s variation than of {A}'s in {less_imp} of {n}, {B} has at least as large a share "
-                     f"of cells near its best in {more_rob} of {n}{by_one}, and {B}'s cell means vary less in "
-                     f"{less_spread} of {n} (standard deviation {spreads}): {source or 'these numbers'} {verdict} "
-                     f"the claim that {B} is less sensitive to its hyperparameters than {A}.")
+        parts.append(
+            f"Across {'the ' + str(n) + ' environments' if n > 1 else 'this environment'}, {p} explains "
+            f"less of {B}'s variation than of {A}'s in {less_imp} of {n}, {B} has at least as large a share "
+            f"of cells near its best in {more_rob} of {n}{by_one}, and {B}'s cell means vary less in "
+            f"{less_spread} of {n} (standard deviation {spreads}): {source or 'these numbers'} {verdict} "
+            f"the claim that {B} is less sensitive to its hyperparameters than {A}."
+        )
     rest = _span(t["interaction"])
     if t["noise"].isna().all():
-        parts.append(f"The rest of each grid's variance ({rest}) is the interaction of the two hyperparameters "
-                     "together with the seed noise of the cell means, which cell means alone cannot separate.")
+        parts.append(
+            f"The rest of each grid's variance ({rest}) is the interaction of the two hyperparameters "
+            "together with the seed noise of the cell means, which cell means alone cannot separate."
+        )
     else:
-        parts.append(f"The rest of each grid's variance ({rest}) is the interaction of the two hyperparameters "
-                     f"and seed noise; seed noise alone would give {_span(t['noise'].dropna())} of it.")
+        parts.append(
+            f"The rest of each grid's variance ({rest}) is the interaction of the two hyperparameters "
+            f"and seed noise; seed noise alone would give {_span(t['noise'].dropna())} of it."
+        )
     return " ".join(parts)
 
 
@@ -407,8 +519,11 @@ def plot_importance(table: pd.DataFrame, *, title: str | None = None) -> Figure:
     envs = sorted(t["env"].unique(), key=sort_key_env)
     fig = Figure(figsize=(1.1 * t["algorithm"].nunique() * len(envs) + 2.2, 3.8), layout="constrained")
     axes = fig.subplots(1, len(envs), sharey=True, squeeze=False)[0]
-    parts = [("importance_param", "δ or λ", "tab:blue"), ("importance_beta_ub", "β_UB", "tab:orange"),
-             ("interaction", "interaction (and seed noise)", "0.75")]
+    parts = [
+        ("importance_param", "δ or λ", "tab:blue"),
+        ("importance_beta_ub", "β_UB", "tab:orange"),
+        ("interaction", "interaction (and seed noise)", "0.75"),
+    ]
     for ax, e in zip(axes, envs):
         r = t[t["env"] == e].sort_values("algorithm", key=lambda s: s.map(sort_key_algorithm))
         x = np.arange(len(r))
@@ -417,8 +532,11 @@ def plot_importance(table: pd.DataFrame, *, title: str | None = None) -> Figure:
             v = r[col].to_numpy(float)
             ax.bar(x, v, bottom=bottom, color=color, width=0.6, label=label)
             bottom += v
-        ax.set_xticks(x, [f"{algorithm_name(a)}\n({param_label(p)})" for a, p in zip(r["algorithm"], r["param"])],
-                      fontsize="small")
+        ax.set_xticks(
+            x,
+            [f"{algorithm_name(a)}\n({param_label(p)})" for a, p in zip(r["algorithm"], r["param"])],
+            fontsize="small",
+        )
         ax.set_title(env_name(e))
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3, axis="y")
@@ -429,9 +547,15 @@ def plot_importance(table: pd.DataFrame, *, title: str | None = None) -> Figure:
     return fig
 
 
-def plot_robustness(runs: pd.DataFrame, *, algorithms: Iterable[str] | None = None, envs: Iterable[str] | None = None,
-                    threshold: float = THRESHOLD, statuses: Iterable[str] = FINISHED,
-                    title: str | None = None) -> Figure:
+def plot_robustness(
+    runs: pd.DataFrame,
+    *,
+    algorithms: Iterable[str] | None = None,
+    envs: Iterable[str] | None = None,
+    threshold: float = THRESHOLD,
+    statuses: Iterable[str] = FINISHED,
+    title: str | None = None,
+) -> Figure:
     """Left: the fraction of grid cells within `threshold` of the best cell, bars per
     environment with the strategies side by side. Right: that fraction as the threshold
     grows from 0 to 50% (one line per strategy and environment)."""
@@ -460,8 +584,14 @@ def plot_robustness(runs: pd.DataFrame, *, algorithms: Iterable[str] | None = No
             means = m[0][2]
             xs.append(j - 0.4 + width * (i + 0.5))
             hs.append(_near_best(means, threshold).mean())
-            right.plot(100 * thresholds, [_near_best(means, th).mean() for th in thresholds], color=color,
-                       ls=styles[j % len(styles)], lw=1.5, label=f"{algorithm_name(a)}, {env_name(e)}")
+            right.plot(
+                100 * thresholds,
+                [_near_best(means, th).mean() for th in thresholds],
+                color=color,
+                ls=styles[j % len(styles)],
+                lw=1.5,
+                label=f"{algorithm_name(a)}, {env_name(e)}",
+            )
         left.bar(xs, hs, width=width * 0.95, color=color, label=algorithm_name(a))
     left.set_xticks(range(len(es)), [env_name(e) for e in es])
     left.set_ylim(0, 1)
@@ -474,6 +604,10 @@ def plot_robustness(runs: pd.DataFrame, *, algorithms: Iterable[str] | None = No
     right.set_ylim(0, 1.02)
     right.grid(alpha=0.3)
     right.legend(fontsize="x-small", loc="center left", bbox_to_anchor=(1.01, 0.5))
-    _suptitle(fig, title or f"Robustness: the share of each grid's (β_UB, δ or λ) cells that score within "
-                            f"{threshold:.0%} of its best cell")
+    _suptitle(
+        fig,
+        title
+        or f"Robustness: the share of each grid's (β_UB, δ or λ) cells that score within "
+        f"{threshold:.0%} of its best cell",
+    )
     return fig

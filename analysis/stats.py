@@ -38,6 +38,7 @@ strategy and seed), so 0 is the worst run and 1 the best run in that environment
 performance profiles depend on it; the probability of improvement does not (it compares
 runs within a task only).
 """
+
 from __future__ import annotations
 
 import zlib
@@ -54,7 +55,7 @@ from .names import ALGORITHM_COLORS, algorithm_name, env_name, sort_key_algorith
 FINISHED = ("finished",)
 NORMALIZATION = {
     "minmax": "per environment, min-max over all runs of the comparison (0: the worst run of any strategy "
-              "in that environment, 1: the best)",
+    "in that environment, 1: the best)",
     "none": "raw scores (no normalization)",
 }
 
@@ -76,9 +77,9 @@ def iqm(scores: np.ndarray) -> float | np.ndarray:
     if a.ndim == 1:
         a = a[:, None]
     flat = a.reshape(a.shape[:-2] + (-1,))
-    s = np.sort(flat, axis=-1)                       # NaN sorts last
+    s = np.sort(flat, axis=-1)  # NaN sorts last
     n = np.sum(~np.isnan(flat), axis=-1)
-    g = (0.25 * n).astype(int)                       # floor, like int(0.25 * n) in trim_mean
+    g = (0.25 * n).astype(int)  # floor, like int(0.25 * n) in trim_mean
     idx = np.arange(flat.shape[-1])
     keep = (idx >= g[..., None]) & (idx < (n - g)[..., None])
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -100,7 +101,7 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float | np.ndarr
         y = y[:, None]
     if x.shape[-1] != y.shape[-1]:
         raise ValueError(f"probability_of_improvement: x has {x.shape[-1]} tasks, y has {y.shape[-1]}")
-    d = x[..., :, None, :] - y[..., None, :, :]      # (..., runs_x, runs_y, tasks)
+    d = x[..., :, None, :] - y[..., None, :, :]  # (..., runs_x, runs_y, tasks)
     valid = ~np.isnan(d)
     s = np.where(valid, (d > 0) + 0.5 * (d == 0), 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -117,7 +118,7 @@ def score_distribution(scores: np.ndarray, taus: Iterable[float]) -> np.ndarray:
         a = a[:, None]
     t = np.asarray(list(taus), dtype=float)
     valid = ~np.isnan(a)
-    above = (a[..., None] > t) & valid[..., None]              # (..., runs, tasks, taus)
+    above = (a[..., None] > t) & valid[..., None]  # (..., runs, tasks, taus)
     with np.errstate(invalid="ignore", divide="ignore"):
         per_task = above.sum(axis=-3) / valid.sum(axis=-2)[..., None]
     return np.nanmean(per_task, axis=-2)
@@ -148,14 +149,15 @@ def stratified_bootstrap(scores: np.ndarray, reps: int, rng: np.random.Generator
 
 
 def _replicates(func: Callable, data: tuple, reps: int, rng: np.random.Generator) -> np.ndarray:
-    boots = [stratified_bootstrap(d, reps, rng) for d in data]   # independent per argument
+    boots = [stratified_bootstrap(d, reps, rng) for d in data]  # independent per argument
     if getattr(func, "batched", False):
         return np.asarray(func(*boots), dtype=float)
     return np.asarray([func(*(b[r] for b in boots)) for r in range(reps)], dtype=float)
 
 
-def interval_estimates(scores: Mapping, func: Callable = iqm, *, reps: int = 2000, confidence: float = 0.95,
-                       seed: int = 0) -> pd.DataFrame:
+def interval_estimates(
+    scores: Mapping, func: Callable = iqm, *, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> pd.DataFrame:
     """Point estimate and stratified bootstrap percentile CI of `func` for every entry of
     `scores` (rliable's get_interval_estimates). An entry is an array (runs, tasks), or a
     tuple of arrays that `func` takes together, e.g. (x, y) for probability_of_improvement
@@ -169,30 +171,46 @@ def interval_estimates(scores: Mapping, func: Callable = iqm, *, reps: int = 200
     tail = 100 * (1 - confidence) / 2
     rows = {}
     for key, value in scores.items():
-        data = tuple(np.asarray(v, dtype=float) for v in value) if isinstance(value, tuple) else \
-            (np.asarray(value, dtype=float),)
+        data = (
+            tuple(np.asarray(v, dtype=float) for v in value)
+            if isinstance(value, tuple)
+            else (np.asarray(value, dtype=float),)
+        )
         data = tuple(d[:, None] if d.ndim == 1 else d for d in data)
         point = float(func(*data))
         boot = _replicates(func, data, reps, _rng(seed, key))
         boot = boot[np.isfinite(boot)]
         low, high = np.percentile(boot, [tail, 100 - tail]) if len(boot) else (np.nan, np.nan)
-        rows[key] = dict(estimate=point, low=float(low), high=float(high),
-                         runs=int(np.sum(~np.isnan(data[0]))), tasks=int(data[0].shape[1]))
+        rows[key] = dict(
+            estimate=point,
+            low=float(low),
+            high=float(high),
+            runs=int(np.sum(~np.isnan(data[0]))),
+            tasks=int(data[0].shape[1]),
+        )
     out = pd.DataFrame.from_dict(rows, orient="index", columns=["estimate", "low", "high", "runs", "tasks"])
     out.index.name = "key"
     return out
 
 
-def performance_profile(scores: Mapping[str, np.ndarray], taus: Iterable[float] | None = None, *,
-                        reps: int = 2000, confidence: float = 0.95, seed: int = 0) -> pd.DataFrame:
+def performance_profile(
+    scores: Mapping[str, np.ndarray],
+    taus: Iterable[float] | None = None,
+    *,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> pd.DataFrame:
     """Score distributions (rliable's create_performance_profile with use_score_distribution):
     for every strategy and threshold tau, the fraction of runs scoring above tau (tasks
     weighted equally) and its pointwise stratified bootstrap percentile band.
 
     taus: default 101 points from the lowest to the highest score of all strategies.
     Returns a long DataFrame: key, tau, fraction, low, high."""
-    arrays = {k: (np.asarray(v, dtype=float)[:, None] if np.ndim(v) == 1 else np.asarray(v, dtype=float))
-              for k, v in scores.items()}
+    arrays = {
+        k: (np.asarray(v, dtype=float)[:, None] if np.ndim(v) == 1 else np.asarray(v, dtype=float))
+        for k, v in scores.items()
+    }
     if taus is None:
         allv = np.concatenate([a[~np.isnan(a)] for a in arrays.values()]) if arrays else np.array([0.0, 1.0])
         taus = np.linspace(allv.min(), allv.max(), 101) if len(allv) else np.linspace(0, 1, 101)
@@ -200,12 +218,16 @@ def performance_profile(scores: Mapping[str, np.ndarray], taus: Iterable[float] 
     tail = 100 * (1 - confidence) / 2
     parts = []
     for key, a in arrays.items():
-        boot = score_distribution(stratified_bootstrap(a, reps, _rng(seed, key)), t)   # (reps, taus)
+        boot = score_distribution(stratified_bootstrap(a, reps, _rng(seed, key)), t)  # (reps, taus)
         low, high = np.nanpercentile(boot, [tail, 100 - tail], axis=0)
-        parts.append(pd.DataFrame({"key": key, "tau": t, "fraction": score_distribution(a, t),
-                                   "low": low, "high": high}))
-    return pd.concat(parts, ignore_index=True) if parts else \
-        pd.DataFrame(columns=["key", "tau", "fraction", "low", "high"])
+        parts.append(
+            pd.DataFrame({"key": key, "tau": t, "fraction": score_distribution(a, t), "low": low, "high": high})
+        )
+    return (
+        pd.concat(parts, ignore_index=True)
+        if parts
+        else pd.DataFrame(columns=["key", "tau", "fraction", "low", "high"])
+    )
 
 
 # ----------------------------------------------------------------------------- runs -> scores
@@ -215,6 +237,7 @@ class ScoreMatrix:
     NaN where a strategy has fewer scored runs on a task than its most; tasks: the
     environments (columns); bounds: env -> (low, high) that mapped to 0 and 1 (min-max);
     raw: the same arrays unnormalized; normalization: a key of NORMALIZATION."""
+
     scores: dict
     tasks: list
     raw: dict = field(repr=False)
@@ -227,8 +250,14 @@ class ScoreMatrix:
         return {k: [int(n) for n in np.sum(~np.isnan(v), axis=0)] for k, v in self.scores.items()}
 
 
-def score_matrix(runs: pd.DataFrame, algorithms: Iterable[str] | None = None, envs: Iterable[str] | None = None,
-                 *, normalize: str | Mapping = "minmax", statuses: Iterable[str] = FINISHED) -> ScoreMatrix:
+def score_matrix(
+    runs: pd.DataFrame,
+    algorithms: Iterable[str] | None = None,
+    envs: Iterable[str] | None = None,
+    *,
+    normalize: str | Mapping = "minmax",
+    statuses: Iterable[str] = FINISHED,
+) -> ScoreMatrix:
     """The scored runs as strategy -> array (runs, tasks), tasks = the environments that every
     strategy ran (or `envs`). Each (strategy, environment) must have one hyperparameter
     setting (a benchmark); its runs are its seeds.
@@ -237,9 +266,13 @@ def score_matrix(runs: pd.DataFrame, algorithms: Iterable[str] | None = None, en
     0, the best 1), "none", or a dict env -> (low, high) mapping low to 0 and high to 1
     (e.g. a random policy's and a reference score)."""
     from .tables import varying_fields
+
     sel = runs[runs["status"].isin(list(statuses)) & runs["score"].notna()]
-    algs = list(algorithms) if algorithms is not None else sorted(sel["algorithm"].dropna().unique(),
-                                                                  key=sort_key_algorithm)
+    algs = (
+        list(algorithms)
+        if algorithms is not None
+        else sorted(sel["algorithm"].dropna().unique(), key=sort_key_algorithm)
+    )
     if not algs:
         raise ValueError("score_matrix: no scored runs")
     have = {a: set(sel.loc[sel["algorithm"] == a, "env"].dropna()) for a in algs}
@@ -250,8 +283,11 @@ def score_matrix(runs: pd.DataFrame, algorithms: Iterable[str] | None = None, en
         tasks = list(envs)
     missing = [f"{algorithm_name(a)} on {env_name(e)}" for a in algs for e in tasks if e not in have[a]]
     if missing or not tasks:
-        raise ValueError("score_matrix: no environment that every strategy ran" if not tasks else
-                         f"score_matrix: no scored runs of {', '.join(missing)}")
+        raise ValueError(
+            "score_matrix: no environment that every strategy ran"
+            if not tasks
+            else f"score_matrix: no scored runs of {', '.join(missing)}"
+        )
     raw = {}
     for a in algs:
         cols = []
@@ -259,14 +295,16 @@ def score_matrix(runs: pd.DataFrame, algorithms: Iterable[str] | None = None, en
             g = sel[(sel["algorithm"] == a) & (sel["env"] == e)]
             multi = varying_fields(g)
             if multi:
-                raise ValueError(f"score_matrix: the runs of {algorithm_name(a)} on {env_name(e)} differ in "
-                                 f"{', '.join(multi)}; select one setting per strategy first")
+                raise ValueError(
+                    f"score_matrix: the runs of {algorithm_name(a)} on {env_name(e)} differ in "
+                    f"{', '.join(multi)}; select one setting per strategy first"
+                )
             order = g.sort_values("seed", kind="stable") if "seed" in g else g
             cols.append(order["score"].to_numpy(float))
         n = max(len(c) for c in cols)
         arr = np.full((n, len(tasks)), np.nan)
         for j, c in enumerate(cols):
-            arr[:len(c), j] = c
+            arr[: len(c), j] = c
         raw[a] = arr
     bounds = {}
     if isinstance(normalize, Mapping):
@@ -280,12 +318,13 @@ def score_matrix(runs: pd.DataFrame, algorithms: Iterable[str] | None = None, en
     elif normalize == "none":
         kind = "none"
     else:
-        raise ValueError(f"score_matrix: normalize must be 'minmax', 'none' or a dict env -> (low, high), "
-                         f"not {normalize!r}")
+        raise ValueError(
+            f"score_matrix: normalize must be 'minmax', 'none' or a dict env -> (low, high), not {normalize!r}"
+        )
     if bounds:
         lo = np.array([bounds[e][0] for e in tasks])
         span = np.array([bounds[e][1] - bounds[e][0] for e in tasks])
-        span = np.where(span > 0, span, 1.0)           # one score only: everything maps to 0
+        span = np.where(span > 0, span, 1.0)  # one score only: everything maps to 0
         scores = {a: (v - lo) / span for a, v in raw.items()}
     else:
         scores = {a: v.copy() for a, v in raw.items()}
@@ -297,8 +336,13 @@ def _label(key) -> str:
     return algorithm_name(key) if isinstance(key, str) else str(key)
 
 
-def plot_interval_estimates(estimates: pd.DataFrame, *, xlabel: str = "IQM of the normalized score",
-                            title: str | None = None, reference: float | None = None) -> Figure:
+def plot_interval_estimates(
+    estimates: pd.DataFrame,
+    *,
+    xlabel: str = "IQM of the normalized score",
+    title: str | None = None,
+    reference: float | None = None,
+) -> Figure:
     """One row per entry of interval_estimates' result: the CI as a bar, the estimate as a
     tick (rliable's plot_interval_estimates). reference: a vertical line (0.5 for P(X > Y))."""
     keys = list(estimates.index)
@@ -309,7 +353,7 @@ def plot_interval_estimates(estimates: pd.DataFrame, *, xlabel: str = "IQM of th
         color = ALGORITHM_COLORS.get(k, f"C{i}") if isinstance(k, str) else f"C{i}"
         ax.barh(i, r["high"] - r["low"], left=r["low"], height=0.6, color=color, alpha=0.75)
         ax.vlines(r["estimate"], i - 0.3, i + 0.3, color="black", lw=2)
-        if r["high"] - r["low"] <= 0:              # no spread: show where the point is
+        if r["high"] - r["low"] <= 0:  # no spread: show where the point is
             ax.plot([r["estimate"]], [i], "o", color=color, ms=7, mec="black")
     if reference is not None:
         ax.axvline(reference, color="0.4", ls="--", lw=1)
@@ -327,8 +371,9 @@ def plot_interval_estimates(estimates: pd.DataFrame, *, xlabel: str = "IQM of th
     return fig
 
 
-def plot_performance_profiles(profiles: pd.DataFrame, *, xlabel: str = "normalized score τ",
-                              title: str | None = None) -> Figure:
+def plot_performance_profiles(
+    profiles: pd.DataFrame, *, xlabel: str = "normalized score τ", title: str | None = None
+) -> Figure:
     """Fraction of runs with score > tau against tau, one line and band per strategy."""
     fig = Figure(figsize=(5.6, 3.9), layout="constrained")
     ax = fig.subplots()

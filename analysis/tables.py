@@ -7,6 +7,7 @@ cell with fewer such seeds than planned (sweep.json, or the run directories pres
 flagged with †. Ties in the best-pair tables share their rank ("5=") and are all listed,
 so a tie at the cut-off gives more than n rows for that environment.
 """
+
 from __future__ import annotations
 
 import os
@@ -18,17 +19,33 @@ import numpy as np
 import pandas as pd
 
 from .load import RUN_COLUMNS, THESIS_DIR, RunFileError
-from .names import (THESIS_BEST_PAIR_TABLES, THESIS_GRID_TABLES, algorithm_name, default_param, env_name,
-                    fmt_value, param_label, sort_key_env)
+from .names import (
+    THESIS_BEST_PAIR_TABLES,
+    THESIS_GRID_TABLES,
+    algorithm_name,
+    default_param,
+    env_name,
+    fmt_value,
+    param_label,
+    sort_key_env,
+)
 
 FINISHED = ("finished",)
 # Config fields that may differ between the runs of one cell without changing the result.
-_NOT_RESULT_FIELDS = {"seed", "device", "checkpoint_interval", "histograms", "keep_checkpoint", "table",
-                      "printed_value"}
+_NOT_RESULT_FIELDS = {
+    "seed",
+    "device",
+    "checkpoint_interval",
+    "histograms",
+    "keep_checkpoint",
+    "table",
+    "printed_value",
+}
 SHORT_MARK = "†"
 TIE_NOTE = "A rank written k= is shared by tied pairs (equal means); all tied pairs are listed."
-SHORT_NOTE = (f"{SHORT_MARK} fewer seeds than planned (seeds with a score / planned); "
-              "unfinished and failed runs are left out.")
+SHORT_NOTE = (
+    f"{SHORT_MARK} fewer seeds than planned (seeds with a score / planned); unfinished and failed runs are left out."
+)
 
 
 # ----------------------------------------------------------------------------- grid tables
@@ -36,6 +53,7 @@ SHORT_NOTE = (f"{SHORT_MARK} fewer seeds than planned (seeds with a score / plan
 class GridTable:
     """One grid: rows beta_ub, columns `param` (delta or lambda_). `cells` is long and
     numeric: beta_ub, value, mean, std, n (seeds with a score), planned (seeds planned)."""
+
     algorithm: str
     env: str
     param: str
@@ -72,8 +90,9 @@ class GridTable:
     def frame(self, std: bool = False, seeds: bool = False, decimals: int | None = None) -> pd.DataFrame:
         """The table as the thesis prints it (strings): rows β_UB, columns δ or λ."""
         d = self.decimals if decimals is None else decimals
-        text = self.cells.assign(text=[_cell_text(r.mean, r.std, r.n, r.planned, d, std, seeds)
-                                       for r in self.cells.itertuples(index=False)])
+        text = self.cells.assign(
+            text=[_cell_text(r.mean, r.std, r.n, r.planned, d, std, seeds) for r in self.cells.itertuples(index=False)]
+        )
         w = text.pivot(index="beta_ub", columns="value", values="text")
         w.index = [fmt_value(v) for v in w.index]
         w.columns = [fmt_value(v) for v in w.columns]
@@ -104,8 +123,9 @@ def _cell_text(mean, sd, n, planned, d: int, std: bool, seeds: bool) -> str:
     return s
 
 
-def grid_table(runs: pd.DataFrame, algorithm: str, env: str, param: str | None = None, *,
-               statuses: Iterable[str] = FINISHED) -> GridTable:
+def grid_table(
+    runs: pd.DataFrame, algorithm: str, env: str, param: str | None = None, *, statuses: Iterable[str] = FINISHED
+) -> GridTable:
     """The grid table of `algorithm` on `env`: rows beta_ub, columns param (delta for OAC and
     NGOAC, lambda_ for OAC-RepTrick), cells the mean over seeds of the run scores."""
     param = param or default_param(algorithm)
@@ -147,8 +167,10 @@ def _check_uniform(sel: pd.DataFrame, axes: set, what: str) -> None:
     if varying:
         c, vals = varying[0]
         others = f" (and in {', '.join(v[0] for v in varying[1:])})" if len(varying) > 1 else ""
-        raise ValueError(f"the runs of {what} differ in {c} ({', '.join(map(fmt_value, vals))}){others}: "
-                         f"select one first, e.g. runs[runs[{c!r}] == {vals[0]!r}]")
+        raise ValueError(
+            f"the runs of {what} differ in {c} ({', '.join(map(fmt_value, vals))}){others}: "
+            f"select one first, e.g. runs[runs[{c!r}] == {vals[0]!r}]"
+        )
 
 
 def varying_fields(runs: pd.DataFrame) -> list[str]:
@@ -159,13 +181,18 @@ def varying_fields(runs: pd.DataFrame) -> list[str]:
 
 def difference(a: GridTable, b: GridTable, title: str | None = None) -> GridTable:
     """a − b cell by cell (e.g. reproduced − thesis), on the cells of a (– where b has none)."""
-    m = a.cells.merge(b.cells[["beta_ub", "value", "mean"]], on=["beta_ub", "value"], how="left",
-                      suffixes=("", "_b"))
+    m = a.cells.merge(b.cells[["beta_ub", "value", "mean"]], on=["beta_ub", "value"], how="left", suffixes=("", "_b"))
     m["mean"] = m["mean"] - m.pop("mean_b")
     m["std"] = np.nan
     m[["n", "planned"]] = m[["n", "planned"]].fillna(0).astype(int)
-    return GridTable(a.algorithm, a.env, a.param, m.sort_values(["beta_ub", "value"]).reset_index(drop=True),
-                     title or f"Difference (reproduced − reference): {a.title}", a.decimals)
+    return GridTable(
+        a.algorithm,
+        a.env,
+        a.param,
+        m.sort_values(["beta_ub", "value"]).reset_index(drop=True),
+        title or f"Difference (reproduced − reference): {a.title}",
+        a.decimals,
+    )
 
 
 # ----------------------------------------------------------------------------- best pairs
@@ -173,6 +200,7 @@ def difference(a: GridTable, b: GridTable, title: str | None = None) -> GridTabl
 class BestPairs:
     """The best (beta_ub, param) pairs per environment. `pairs` is long: env, rank, tied,
     beta_ub, value, mean, std, n, planned; tied pairs share a rank and are all kept."""
+
     algorithm: str
     param: str
     pairs: pd.DataFrame
@@ -189,12 +217,16 @@ class BestPairs:
         blocks = []
         for env in self.envs:
             p = self.pairs[self.pairs["env"] == env].reset_index(drop=True)
-            blocks.append(pd.DataFrame({
-                (env_name(env), "#"): [f"{r}=" if t else str(r) for r, t in zip(p["rank"], p["tied"])],
-                (env_name(env), param_label("beta_ub")): [fmt_value(v) for v in p["beta_ub"]],
-                (env_name(env), param_label(self.param)): [fmt_value(v) for v in p["value"]],
-                (env_name(env), "reward"): [f"{v:.{d}f}" for v in p["mean"]],
-            }))
+            blocks.append(
+                pd.DataFrame(
+                    {
+                        (env_name(env), "#"): [f"{r}=" if t else str(r) for r, t in zip(p["rank"], p["tied"])],
+                        (env_name(env), param_label("beta_ub")): [fmt_value(v) for v in p["beta_ub"]],
+                        (env_name(env), param_label(self.param)): [fmt_value(v) for v in p["value"]],
+                        (env_name(env), "reward"): [f"{v:.{d}f}" for v in p["mean"]],
+                    }
+                )
+            )
         out = pd.concat(blocks, axis=1).fillna("") if blocks else pd.DataFrame()
         out.index = range(1, len(out) + 1)
         return out
@@ -206,9 +238,16 @@ class BestPairs:
         return f"<p><b>{self.title}</b></p>{self.frame().to_html()}"
 
 
-def best_pairs(runs: pd.DataFrame, algorithm: str, *, param: str | None = None, n: int = 5,
-               envs: Iterable[str] | None = None, statuses: Iterable[str] = FINISHED,
-               decimals: int = 2) -> BestPairs:
+def best_pairs(
+    runs: pd.DataFrame,
+    algorithm: str,
+    *,
+    param: str | None = None,
+    n: int = 5,
+    envs: Iterable[str] | None = None,
+    statuses: Iterable[str] = FINISHED,
+    decimals: int = 2,
+) -> BestPairs:
     """The n best (beta_ub, param) cells of each environment's grid table, ranked by mean.
     Equal means share a rank (pandas rank method="min"); all pairs of rank <= n are kept."""
     param = param or default_param(algorithm)
@@ -239,14 +278,28 @@ def thesis_best_pairs(algorithm: str, path: str | os.PathLike = THESIS_DIR) -> B
     if bp.empty:
         raise ValueError(f"{f}: no best pairs of {algorithm}")
     param = bp["param"].iloc[0].replace("lambda", "lambda_")
-    pairs = pd.DataFrame({"env": bp["env"], "rank": bp["rank"].astype(int), "tied": False,
-                          "beta_ub": bp["beta_ub"].astype(float), "value": bp["value"].astype(float),
-                          "mean": bp["mean_reward"].astype(float), "std": np.nan, "n": 5, "planned": 5})
+    pairs = pd.DataFrame(
+        {
+            "env": bp["env"],
+            "rank": bp["rank"].astype(int),
+            "tied": False,
+            "beta_ub": bp["beta_ub"].astype(float),
+            "value": bp["value"].astype(float),
+            "mean": bp["mean_reward"].astype(float),
+            "std": np.nan,
+            "n": 5,
+            "planned": 5,
+        }
+    )
     pairs["tied"] = pairs.duplicated(["env", "rank"], keep=False)
     pairs = pairs.sort_values(["env", "rank"], key=lambda s: s.map(sort_key_env) if s.name == "env" else s)
     table = bp["table"].iloc[0]
-    return BestPairs(algorithm, param, pairs.reset_index(drop=True),
-                     f"Best hyperparameter pairs of {algorithm_name(algorithm)} (Table {table}, as printed)")
+    return BestPairs(
+        algorithm,
+        param,
+        pairs.reset_index(drop=True),
+        f"Best hyperparameter pairs of {algorithm_name(algorithm)} (Table {table}, as printed)",
+    )
 
 
 # ----------------------------------------------------------------------------- writers
@@ -283,23 +336,34 @@ def _md_row(cells) -> str:
 def _tex(s: str) -> str:
     s = str(s).replace("\\", r"\textbackslash{}").replace("&", r"\&").replace("%", r"\%").replace("_", r"\_")
     s = s.replace("#", r"\#")
-    return (s.replace("±", r"$\pm$").replace(SHORT_MARK, r"$^\dagger$").replace("–", "--").replace("−", "$-$")
-            .replace("β\\_UB", r"$\beta_{UB}$").replace("δ", r"$\delta$").replace("λ", r"$\lambda$")
-            .replace("α", r"$\alpha$"))
+    return (
+        s.replace("±", r"$\pm$")
+        .replace(SHORT_MARK, r"$^\dagger$")
+        .replace("–", "--")
+        .replace("−", "$-$")
+        .replace("β\\_UB", r"$\beta_{UB}$")
+        .replace("δ", r"$\delta$")
+        .replace("λ", r"$\lambda$")
+        .replace("α", r"$\alpha$")
+    )
 
 
-def to_latex(table: Table, *, std: bool = False, seeds: bool = False, decimals: int | None = None,
-             label: str | None = None) -> str:
+def to_latex(
+    table: Table, *, std: bool = False, seeds: bool = False, decimals: int | None = None, label: str | None = None
+) -> str:
     """The table as a LaTeX table environment (booktabs), captioned with its title."""
     out = [r"\begin{table}[htbp]", r"\centering"]
     if isinstance(table, GridTable):
         f = table.frame(std=std, seeds=seeds, decimals=decimals)
         k = len(f.columns)
-        out += [r"\begin{tabular}{l" + "r" * k + "}", r"\toprule",
-                rf" & \multicolumn{{{k}}}{{c}}{{{param_label(table.param, latex=True)}}} \\",
-                rf"\cmidrule(lr){{2-{k + 1}}}",
-                param_label("beta_ub", latex=True) + " & " + " & ".join(_tex(c) for c in f.columns) + r" \\",
-                r"\midrule"]
+        out += [
+            r"\begin{tabular}{l" + "r" * k + "}",
+            r"\toprule",
+            rf" & \multicolumn{{{k}}}{{c}}{{{param_label(table.param, latex=True)}}} \\",
+            rf"\cmidrule(lr){{2-{k + 1}}}",
+            param_label("beta_ub", latex=True) + " & " + " & ".join(_tex(c) for c in f.columns) + r" \\",
+            r"\midrule",
+        ]
         out += [_tex(i) + " & " + " & ".join(_tex(v) for v in r) + r" \\" for i, r in zip(f.index, f.values)]
         note = SHORT_NOTE if table.any_short else ""
     else:
@@ -307,8 +371,11 @@ def to_latex(table: Table, *, std: bool = False, seeds: bool = False, decimals: 
         envs = list(dict.fromkeys(e for e, _ in f.columns))
         widths = [sum(1 for x, _ in f.columns if x == e) for e in envs]
         spec = "".join("r" * w for w in widths)
-        out += [r"\begin{tabular}{" + spec + "}", r"\toprule",
-                " & ".join(rf"\multicolumn{{{w}}}{{c}}{{{_tex(e)}}}" for e, w in zip(envs, widths)) + r" \\"]
+        out += [
+            r"\begin{tabular}{" + spec + "}",
+            r"\toprule",
+            " & ".join(rf"\multicolumn{{{w}}}{{c}}{{{_tex(e)}}}" for e, w in zip(envs, widths)) + r" \\",
+        ]
         start, rules = 1, []
         for w in widths:
             rules.append(rf"\cmidrule(lr){{{start}-{start + w - 1}}}")
@@ -329,10 +396,12 @@ def to_csv(table: Table, path: str | os.PathLike | None = None) -> str:
     """The numeric cells in long form (one row per cell or pair); written to `path` if given."""
     if isinstance(table, GridTable):
         df = table.cells.assign(algorithm=table.algorithm, env=table.env, param=table.param)[
-            ["algorithm", "env", "beta_ub", "param", "value", "mean", "std", "n", "planned"]]
+            ["algorithm", "env", "beta_ub", "param", "value", "mean", "std", "n", "planned"]
+        ]
     else:
         df = table.pairs.assign(algorithm=table.algorithm, param=table.param)[
-            ["algorithm", "env", "rank", "tied", "beta_ub", "param", "value", "mean", "std", "n", "planned"]]
+            ["algorithm", "env", "rank", "tied", "beta_ub", "param", "value", "mean", "std", "n", "planned"]
+        ]
     text = df.to_csv(index=False, float_format="%.10g")
     if path is not None:
         Path(path).write_text(text)

@@ -11,16 +11,28 @@
 
 The names load lazily, so that `sweep --help` does not import pandas or submitit.
 """
+
 from __future__ import annotations
 
 import importlib
 
 _EXPORTS = {
-    "load_sweep": "sweepfile", "Sweep": "sweepfile", "Run": "sweepfile", "SweepError": "sweepfile",
+    "load_sweep": "sweepfile",
+    "Sweep": "sweepfile",
+    "Run": "sweepfile",
+    "SweepError": "sweepfile",
     "SlurmResources": "sweepfile",
-    "plan": "api", "plan_text": "api", "run": "api", "wait": "api", "status": "api", "status_text": "api", "cancel": "api",
+    "plan": "api",
+    "plan_text": "api",
+    "run": "api",
+    "wait": "api",
+    "status": "api",
+    "status_text": "api",
+    "cancel": "api",
     "adopt": "api",
-    "RunSummary": "api", "DEFAULT_RESULTS": "results", "STATES": "results",
+    "RunSummary": "api",
+    "DEFAULT_RESULTS": "results",
+    "STATES": "results",
 }
 __all__ = sorted(_EXPORTS)
 

@@ -15,6 +15,7 @@ leaves the failed and damaged ones (unless retry_failed) and, after an axis valu
 added, runs only the new runs. retry_failed also trains the damaged runs again (a finished
 run is never overwritten; a damaged one's files go aside first, results.make_trainable).
 """
+
 from __future__ import annotations
 
 import os
@@ -31,9 +32,22 @@ from agents import schema
 from . import slurm
 from .backends import check_launch
 from .local import LocalReport, StopRequests, run_local
-from .results import (DAMAGED, DEFAULT_RESULTS, check_owner, command, local_sweep, local_sweep_running,
-                      make_trainable, process_start, read_local, read_manifest, run_states, set_aside, sweep_dir,
-                      write_manifest)
+from .results import (
+    DAMAGED,
+    DEFAULT_RESULTS,
+    check_owner,
+    command,
+    local_sweep,
+    local_sweep_running,
+    make_trainable,
+    process_start,
+    read_local,
+    read_manifest,
+    run_states,
+    set_aside,
+    sweep_dir,
+    write_manifest,
+)
 from .sweepfile import Sweep, SweepError
 
 WIDE = 40  # tables longer than this print their head and tail (--all prints every row)
@@ -46,6 +60,7 @@ def status(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
     check_owner(sweep, folder)
     if sweep.tune is not None:
         from .tune import study as tune_study
+
         return run_states(tune_study.planned(sweep, folder), folder, slurm.as_jobs(tune_study.run_jobs(sweep, folder)))
     return run_states(sweep, folder, slurm.run_jobs(folder))
 
@@ -55,6 +70,7 @@ def _planned(sweep: Sweep, results: str | Path) -> Sweep:
     if sweep.tune is None:
         return sweep
     from .tune.study import planned
+
     return planned(sweep, sweep_dir(sweep, results))
 
 
@@ -70,40 +86,56 @@ class RunSummary:
     backend: str
     planned: int
     finished_before: int
-    todo: list[str] = field(default_factory=list)           # the runs launched
-    left_to_jobs: list[str] = field(default_factory=list)   # queued or running on SLURM already
-    failed_left: int = 0                                    # failed runs not retried
-    damaged_left: int = 0                                   # damaged runs not retried
-    set_aside: list[str] = field(default_factory=list)      # what retry_failed moved aside, one line each
+    todo: list[str] = field(default_factory=list)  # the runs launched
+    left_to_jobs: list[str] = field(default_factory=list)  # queued or running on SLURM already
+    failed_left: int = 0  # failed runs not retried
+    damaged_left: int = 0  # damaged runs not retried
+    set_aside: list[str] = field(default_factory=list)  # what retry_failed moved aside, one line each
     local: LocalReport | None = None
-    submissions: list[dict] = field(default_factory=list)   # SLURM arrays submitted
+    submissions: list[dict] = field(default_factory=list)  # SLURM arrays submitted
 
 
-def run(sweep: Sweep, backend: str = "local", workers: int | None = None, results: str | Path = DEFAULT_RESULTS,
-        retry_failed: bool = False, threads: int = 1, progress: bool = True, out: TextIO | None = None,
-        array_size: int | None = None, stop: StopRequests | None = None) -> RunSummary:
+def run(
+    sweep: Sweep,
+    backend: str = "local",
+    workers: int | None = None,
+    results: str | Path = DEFAULT_RESULTS,
+    retry_failed: bool = False,
+    threads: int = 1,
+    progress: bool = True,
+    out: TextIO | None = None,
+    array_size: int | None = None,
+    stop: StopRequests | None = None,
+) -> RunSummary:
     """Launch the runs of `sweep` that are not finished: pending and interrupted ones, or
     with retry_failed only the failed and damaged ones, whose unreadable files are first
     moved aside (results.make_trainable; one line each to `out`). Local: returns when they
     are done (or the sweep was stopped; `stop`, the caller's StopRequests, see
     launcher.local). SLURM: returns once the job arrays are submitted."""
     if sweep.tune is not None:
-        raise SweepError(f"{sweep.file}: a [tune] sweep: its trials choose the runs; run it with "
-                         f"`sweep tune {sweep.file}`")
+        raise SweepError(
+            f"{sweep.file}: a [tune] sweep: its trials choose the runs; run it with `sweep tune {sweep.file}`"
+        )
     check_launch(backend, workers, threads)
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
     if local_sweep_running(folder):
-        raise SweepError(f"{folder}: a local sweep of {sweep.name!r} is already running "
-                         f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)")
+        raise SweepError(
+            f"{folder}: a local sweep of {sweep.name!r} is already running "
+            f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)"
+        )
     table = status(sweep, results)
     wanted = ("failed", "damaged") if retry_failed else ("pending", "interrupted")
     active = table["job_state"].isin(slurm.ACTIVE_STATES)
     todo_ids = list(table.loc[table["state"].isin(wanted) & ~active, "run_id"])
-    summary = RunSummary(backend, len(sweep.runs), int((table["state"] == "finished").sum()),
-                         left_to_jobs=list(table.loc[table["state"].isin(wanted) & active, "run_id"]),
-                         failed_left=0 if retry_failed else int((table["state"] == "failed").sum()),
-                         damaged_left=0 if retry_failed else int((table["state"] == "damaged").sum()))
+    summary = RunSummary(
+        backend,
+        len(sweep.runs),
+        int((table["state"] == "finished").sum()),
+        left_to_jobs=list(table.loc[table["state"].isin(wanted) & active, "run_id"]),
+        failed_left=0 if retry_failed else int((table["state"] == "failed").sum()),
+        damaged_left=0 if retry_failed else int((table["state"] == "damaged").sum()),
+    )
     write_manifest(sweep, folder)
     by_id = {r.run_id: r for r in sweep.runs}
     runs = [by_id[i] for i in todo_ids]
@@ -122,8 +154,13 @@ def run(sweep: Sweep, backend: str = "local", workers: int | None = None, result
     return summary
 
 
-def wait(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, poll_s: float = 5.0, timeout_s: float | None = None,
-         out: TextIO | None = None):
+def wait(
+    sweep: Sweep,
+    results: str | Path = DEFAULT_RESULTS,
+    poll_s: float = 5.0,
+    timeout_s: float | None = None,
+    out: TextIO | None = None,
+):
     """Wait until no run of the sweep is queued or running on SLURM; returns status()."""
     out = out or sys.stdout
     t0, last = time.monotonic(), None
@@ -154,7 +191,9 @@ def cancel(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, wait_s: float = 
         pids = [(info.get("pid"), info.get("pid_start"))]
         targets = [p for p, start in pids if p and process_start(p) == start]
         if not targets:  # the parent is gone but workers hold the lock: stop them directly
-            targets = [w["pid"] for w in info.get("workers", []) if w.get("pid") and process_start(w["pid"]) == w.get("start")]
+            targets = [
+                w["pid"] for w in info.get("workers", []) if w.get("pid") and process_start(w["pid"]) == w.get("start")
+            ]
         for pid in targets:
             try:
                 os.kill(pid, signal.SIGTERM)
@@ -164,14 +203,17 @@ def cancel(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, wait_s: float = 
         while local_sweep_running(folder) and time.monotonic() - t0 < wait_s:
             time.sleep(0.2)
         if local_sweep_running(folder):
-            done.append(f"local sweep (pid {', '.join(map(str, targets)) or '?'}): sent SIGTERM; still stopping "
-                        f"after {wait_s:.0f} s (its runs save a checkpoint at the end of their epoch)")
+            done.append(
+                f"local sweep (pid {', '.join(map(str, targets)) or '?'}): sent SIGTERM; still stopping "
+                f"after {wait_s:.0f} s (its runs save a checkpoint at the end of their epoch)"
+            )
         else:
             done.append(f"local sweep (pid {', '.join(map(str, targets))}): stopped; its runs saved checkpoints")
     arrays = slurm.cancel(folder) if (folder / "slurm_jobs.json").exists() and slurm.available() else []
     if arrays:
-        done.append(f"SLURM: cancelled job array(s) {', '.join(arrays)}; running jobs save a checkpoint and "
-                    "are not requeued")
+        done.append(
+            f"SLURM: cancelled job array(s) {', '.join(arrays)}; running jobs save a checkpoint and are not requeued"
+        )
     return done
 
 
@@ -185,11 +227,13 @@ def adopt(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> str:
     the sweep file as it is now. No run is touched: `sweep run` then skips the finished ones.
     Returns what was done, as text; SweepError where the folder is not this sweep's."""
     from agents.config import ConfigError, make_config, run_id
+
     folder = sweep_dir(sweep, results)
     path = folder / schema.SWEEP_MANIFEST
     if not folder.is_dir():
-        raise SweepError(f"{sweep.file}: {folder} does not exist: nothing to adopt (`{command(sweep, folder, 'run')}` "
-                         "creates it)")
+        raise SweepError(
+            f"{sweep.file}: {folder} does not exist: nothing to adopt (`{command(sweep, folder, 'run')}` creates it)"
+        )
     try:
         manifest = read_manifest(folder)
     except SweepError:
@@ -201,6 +245,7 @@ def adopt(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> str:
     trial_runs = set()
     if sweep.tune is not None:
         from .tune.study import trial_run_ids
+
         trial_runs = trial_run_ids(sweep, folder) - set(planned)
     foreign, kept, unplanned = [], [], []
     for p in sorted(folder.iterdir()):
@@ -227,22 +272,30 @@ def adopt(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> str:
             foreign.append(p.name)
     if foreign:
         shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
-        raise SweepError(f"{sweep.file}: {folder} holds {len(foreign)} run folder(s) that are not runs of this sweep "
-                         f"file ({shown}): it is not (only) this sweep's folder; move them out, or use another "
-                         "--results or another name; nothing was written")
+        raise SweepError(
+            f"{sweep.file}: {folder} holds {len(foreign)} run folder(s) that are not runs of this sweep "
+            f"file ({shown}): it is not (only) this sweep's folder; move them out, or use another "
+            "--results or another name; nothing was written"
+        )
     lines = []
     if manifest is False:
         lines.append(f"{path}: unreadable, moved to {set_aside(folder, schema.SWEEP_MANIFEST)}")
     runs = [{"run_id": i, "config": c} for i, c in planned.items()] if sweep.tune is not None else None
     write_manifest(sweep, folder, runs)
     todo = len(planned) - len(kept)
-    lines.append(f"{path}: rewritten for {sweep.file}: {len(kept)} run folders are its runs and are kept"
-                 + (f" ({todo} of its {len(planned)} planned runs have no folder yet)" if todo else ""))
+    lines.append(
+        f"{path}: rewritten for {sweep.file}: {len(kept)} run folders are its runs and are kept"
+        + (f" ({todo} of its {len(planned)} planned runs have no folder yet)" if todo else "")
+    )
     if unplanned:
-        lines.append(f"{len(unplanned)} run folder(s) of its trials have no readable {schema.CONFIG} and stay out of "
-                     f"the plan: {', '.join(unplanned)}")
-    lines.append(f"`{command(sweep, folder, 'status')}` shows them; `{command(sweep, folder, 'run')}` trains "
-                 "what is not finished")
+        lines.append(
+            f"{len(unplanned)} run folder(s) of its trials have no readable {schema.CONFIG} and stay out of "
+            f"the plan: {', '.join(unplanned)}"
+        )
+    lines.append(
+        f"`{command(sweep, folder, 'status')}` shows them; `{command(sweep, folder, 'run')}` trains "
+        "what is not finished"
+    )
     return "\n".join(lines)
 
 
@@ -251,10 +304,13 @@ def _counts(table) -> str:
     n = table["state"].value_counts()
     interrupted = int(n.get("interrupted", 0))
     pending = int(n.get("pending", 0)) + interrupted
-    parts = [f"{int(n.get('finished', 0))} finished", f"{int(n.get('running', 0))} running",
-             f"{pending} pending" + (f" ({interrupted} interrupted: continue from their checkpoints)"
-                                     if interrupted else ""),
-             f"{int(n.get('failed', 0))} failed"]
+    parts = [
+        f"{int(n.get('finished', 0))} finished",
+        f"{int(n.get('running', 0))} running",
+        f"{pending} pending"
+        + (f" ({interrupted} interrupted: continue from their checkpoints)" if interrupted else ""),
+        f"{int(n.get('failed', 0))} failed",
+    ]
     if n.get("damaged", 0):
         parts.append(f"{int(n['damaged'])} damaged")
     return f"{len(table)} runs: " + ", ".join(parts)
@@ -268,14 +324,18 @@ def _local_line(sweep: Sweep, folder: Path) -> str | None:
     if state == "running":
         return f"local: running ({where}, {len(info.get('workers', []))} workers)"
     if state == "orphaned":
-        return (f"local: the sweep process ({where}) is dead; its workers still hold the lock, finishing their "
-                f"runs (`{command(sweep, folder, 'cancel')}` stops them)")
+        return (
+            f"local: the sweep process ({where}) is dead; its workers still hold the lock, finishing their "
+            f"runs (`{command(sweep, folder, 'cancel')}` stops them)"
+        )
     if state == "dead":
         pid = info.get("pid")
         reused = isinstance(pid, int) and process_start(pid) is not None and info.get("host") == socket.gethostname()
-        return (f"local: dead ({where}{', a pid now of another process' if reused else ''}, since "
-                f"{info.get('updated', '?')}): it stopped without finishing (killed, or the machine went down); "
-                f"`{command(sweep, folder, 'run')}` continues its runs")
+        return (
+            f"local: dead ({where}{', a pid now of another process' if reused else ''}, since "
+            f"{info.get('updated', '?')}): it stopped without finishing (killed, or the machine went down); "
+            f"`{command(sweep, folder, 'run')}` continues its runs"
+        )
     return None
 
 
@@ -303,8 +363,9 @@ def _table(table, columns: list[str], show_all: bool) -> str:
         return view.to_string(index=False)
     lines = view.to_string(index=False).splitlines()  # all rows: the columns align
     head, tail = WIDE // 2, 5
-    return "\n".join(lines[:head + 1] + [f"  ... {len(view) - head - tail} more runs (--all prints every run) ..."]
-                     + lines[-tail:])
+    return "\n".join(
+        lines[: head + 1] + [f"  ... {len(view) - head - tail} more runs (--all prints every run) ..."] + lines[-tail:]
+    )
 
 
 def _size(mb: float) -> str:
@@ -329,13 +390,22 @@ def plan_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: boo
     folder = sweep_dir(sweep, results)
     sweep = _planned(sweep, results)
     todo = int(table["state"].isin(("pending", "interrupted")).sum())
-    lines = [f"sweep {sweep.name} ({sweep.file}): {len(table)} runs, "
-             f"{int((table['state'] == 'finished').sum())} already finished, {todo} to run"
-             + (f", {int((table['state'] == 'failed').sum())} failed (--retry-failed reruns them)"
-                if (table["state"] == "failed").any() else "")
-             + (f", {int((table['state'] == 'damaged').sum())} damaged (--retry-failed retrains them, "
-                f"keeping their files aside in {DAMAGED}/)" if (table["state"] == "damaged").any() else ""),
-             f"results: {folder}"]
+    lines = [
+        f"sweep {sweep.name} ({sweep.file}): {len(table)} runs, "
+        f"{int((table['state'] == 'finished').sum())} already finished, {todo} to run"
+        + (
+            f", {int((table['state'] == 'failed').sum())} failed (--retry-failed reruns them)"
+            if (table["state"] == "failed").any()
+            else ""
+        )
+        + (
+            f", {int((table['state'] == 'damaged').sum())} damaged (--retry-failed retrains them, "
+            f"keeping their files aside in {DAMAGED}/)"
+            if (table["state"] == "damaged").any()
+            else ""
+        ),
+        f"results: {folder}",
+    ]
     if sweep.description:
         lines.insert(1, sweep.description)
     if sweep.varying and sweep.tune is None:
@@ -343,8 +413,11 @@ def plan_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: boo
         lines += _values(sweep)
     if sweep.tune is not None:
         from .tune.api import trials_text
-        lines[0] = f"sweep {sweep.name} ({sweep.file}): a search ({sweep.tune.describe()}); " \
-                   f"{len(table)} runs planned so far, {int((table['state'] == 'finished').sum())} finished"
+
+        lines[0] = (
+            f"sweep {sweep.name} ({sweep.file}): a search ({sweep.tune.describe()}); "
+            f"{len(table)} runs planned so far, {int((table['state'] == 'finished').sum())} finished"
+        )
         lines.append("search space:")
         lines += [f"  {p.describe()}" for p in sweep.tune.params]
         lines += ["", trials_text(sweep, results, show_all)]
@@ -360,8 +433,10 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     folder = sweep_dir(sweep, results)
     table = status(sweep, results)
     sweep = _planned(sweep, results)
-    lines = [f"sweep {sweep.name} ({sweep.file}): {_counts(table)}",
-             f"results: {folder} ({_size(table['disk_mb'].sum())} on disk)"]
+    lines = [
+        f"sweep {sweep.name} ({sweep.file}): {_counts(table)}",
+        f"results: {folder} ({_size(table['disk_mb'].sum())} on disk)",
+    ]
     local = _local_line(sweep, folder)
     if local:
         lines.append(local)
@@ -369,8 +444,7 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     if has_jobs and sweep.tune is None:  # a tune sweep's jobs are workers: its trials' text shows them
         states = table["job_state"].fillna("none").value_counts()
         arrays = sorted({str(j).split("_")[0] for j in table["job_id"].dropna()}, key=int)
-        lines.append(f"SLURM: job arrays {', '.join(arrays)}: "
-                     + ", ".join(f"{n} {s}" for s, n in states.items()))
+        lines.append(f"SLURM: job arrays {', '.join(arrays)}: " + ", ".join(f"{n} {s}" for s, n in states.items()))
     columns = ["run_id", *sweep.varying, "state", "epoch", "epochs", "score", "disk_mb"]
     columns += ["job_id", "job_state"] if has_jobs else []
     columns += ["note"]
@@ -378,8 +452,11 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     retry = command(sweep, folder, "run", "--retry-failed")
     failed = table[table["state"] == "failed"]
     if len(failed):
-        rerun = ("a trial whose run failed is a result: these params fail" if sweep.tune is not None
-                 else f"`{retry}` reruns them")
+        rerun = (
+            "a trial whose run failed is a result: these params fail"
+            if sweep.tune is not None
+            else f"`{retry}` reruns them"
+        )
         lines += ["", f"failed runs ({len(failed)}; {rerun}):"]
         for _, row in failed.iterrows():
             where = f"traceback: {row['traceback']}" if row["traceback"] else "no traceback"
@@ -388,10 +465,14 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
             lines.append(f"  {row['run_id']}: {row['reason']} ({where}{_unreadable_note(row)})")
     damaged = table[table["state"] == "damaged"]
     if len(damaged):
-        lines += ["", f"damaged runs ({len(damaged)}: finished or interrupted, but a file is unreadable; "
-                      f"`{retry}` moves each one's folder to {folder / DAMAGED}/ and trains it again from the start):"]
+        lines += [
+            "",
+            f"damaged runs ({len(damaged)}: finished or interrupted, but a file is unreadable; "
+            f"`{retry}` moves each one's folder to {folder / DAMAGED}/ and trains it again from the start):",
+        ]
         lines += [f"  {row['run_id']}: {row['reason']}" for _, row in damaged.iterrows()]
     if sweep.tune is not None:
         from .tune.api import trials_text
+
         lines += ["", trials_text(sweep, results, show_all)]
     return "\n".join(lines)

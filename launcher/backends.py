@@ -1,5 +1,6 @@
 """The backends a sweep launches on, and the launch options they take: what `sweep run`
 and `sweep tune` check before anything starts (a grid and a search launch on the same ones)."""
+
 from __future__ import annotations
 
 from . import slurm
@@ -13,8 +14,9 @@ def check_launch(backend: str, workers: int | None, threads: int) -> None:
     if backend not in BACKENDS:
         raise SweepError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     if backend == "slurm" and not slurm.available():
-        raise SweepError("the slurm backend needs SLURM's sbatch and srun on PATH (none found here); "
-                         "use --backend local")
+        raise SweepError(
+            "the slurm backend needs SLURM's sbatch and srun on PATH (none found here); use --backend local"
+        )
     if workers is not None and workers < 1:
         raise SweepError(f"--workers {workers}: need at least one worker")
     if threads < 1:

@@ -1,6 +1,7 @@
 """The `sweep` command. Each subcommand is the module launcher.commands.<name>, which exposes
 `add_arguments(parser)` and `main(args) -> int`; only the chosen one is imported, so
 `sweep --help` and the light commands start fast."""
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +36,9 @@ interrupts a command where it is no clean stop (README, "Exit status")."""
 
 
 def _top_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sweep", description=DESCRIPTION,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="sweep", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name, text in COMMANDS.items():
         sub.add_parser(name, help=text)
@@ -54,8 +56,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     name, rest = argv[0], argv[1:]
     module = importlib.import_module(f"{PACKAGE}.{name}")
-    parser = argparse.ArgumentParser(prog=f"sweep {name}", description=module.__doc__ or COMMANDS[name],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=f"sweep {name}",
+        description=module.__doc__ or COMMANDS[name],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     module.add_arguments(parser)
     args = parser.parse_args(rest)
     try:

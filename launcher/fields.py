@@ -2,6 +2,7 @@
 (launcher.tune.spec): the keys a table may write, one value checked where it is written, a
 [base] plus a point resolved into a RunConfig, and the error that names the file, the
 place, the field and the value. Nothing here imports torch."""
+
 from __future__ import annotations
 
 from typing import Any, NamedTuple
@@ -18,6 +19,7 @@ class SweepError(ValueError):
 
 class Run(NamedTuple):
     """One planned run: its stable identity (agents.config.run_id) and resolved config."""
+
     run_id: str
     config: RunConfig
 

@@ -21,6 +21,7 @@ A run that raises is recorded as failed by train (status.json, traceback.txt) an
 others go on; a worker that dies (killed, out of memory) gets its run recorded as failed
 and is replaced.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -42,9 +43,9 @@ from .results import LOCK, LocalLock, now, process_start, read_status, write_loc
 from .sweepfile import Run, Sweep, SweepError
 
 NO_SPACE = "no space"  # a worker's word for a run interrupted by a full disk
-KILL_LEVEL = 3       # the stop request that kills the workers
-RESIGNAL_S = 2.0     # while stopping, SIGTERM the busy workers again this often (a run just starting)
-REFRESH_S = 1.0      # progress bars
+KILL_LEVEL = 3  # the stop request that kills the workers
+RESIGNAL_S = 2.0  # while stopping, SIGTERM the busy workers again this often (a run just starting)
+REFRESH_S = 1.0  # progress bars
 RUN_FORMAT = "  {desc} {n_fmt}/{total_fmt} epochs{postfix}"
 IDLE_FORMAT = "  {desc}"
 
@@ -86,12 +87,13 @@ def join_workers(processes, stop: StopRequests, timeout: float = 10.0) -> None:
 @dataclass
 class LocalReport:
     """What one local `sweep run` did."""
+
     finished: list[str] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)
-    interrupted: list[str] = field(default_factory=list)   # stopped with a checkpoint
+    interrupted: list[str] = field(default_factory=list)  # stopped with a checkpoint
     not_started: list[str] = field(default_factory=list)
-    stopped: bool = False                                  # by a signal, `sweep cancel` or a full disk
-    no_space: str | None = None                            # the full file system, if one stopped the sweep
+    stopped: bool = False  # by a signal, `sweep cancel` or a full disk
+    no_space: str | None = None  # the full file system, if one stopped the sweep
     seconds: float = 0.0
 
 
@@ -107,6 +109,7 @@ def _worker_main(index: int, inbox, events, lock_path: str, threads: int, parent
     import torch
 
     from agents.train import NoSpaceLeft, train
+
     torch.set_num_threads(threads)
     events.put(("ready", index, os.getpid(), process_start(os.getpid())))
     while True:
@@ -148,16 +151,26 @@ class _Slot:
     closed: bool = False
 
 
-def run_local(sweep: Sweep, folder: Path, runs: list[Run], workers: int | None = None, threads: int = 1,
-              progress: bool = True, out: TextIO | None = None, stop: StopRequests | None = None) -> LocalReport:
+def run_local(
+    sweep: Sweep,
+    folder: Path,
+    runs: list[Run],
+    workers: int | None = None,
+    threads: int = 1,
+    progress: bool = True,
+    out: TextIO | None = None,
+    stop: StopRequests | None = None,
+) -> LocalReport:
     """Train `runs` of `sweep` into `folder` with `workers` processes; returns when all are
     done or the sweep was stopped. `stop`: the caller's StopRequests (requests counted
     before the pool starts stop it at once); without it the pool counts its own."""
     out = out or sys.stdout
     lock = LocalLock(folder)
     if not lock.acquire_exclusive():
-        raise SweepError(f"{folder}: a local sweep of {sweep.name!r} is already running "
-                         f"(see `sweep status {sweep.file}`; `sweep cancel {sweep.file}` stops it)")
+        raise SweepError(
+            f"{folder}: a local sweep of {sweep.name!r} is already running "
+            f"(see `sweep status {sweep.file}`; `sweep cancel {sweep.file}` stops it)"
+        )
     lock.share()
     try:
         return _Pool(sweep, folder, runs, workers or default_workers(), threads, progress, out).run(stop)
@@ -166,8 +179,9 @@ def run_local(sweep: Sweep, folder: Path, runs: list[Run], workers: int | None =
 
 
 class _Pool:
-    def __init__(self, sweep: Sweep, folder: Path, runs: list[Run], workers: int, threads: int, progress: bool,
-                 out: TextIO):
+    def __init__(
+        self, sweep: Sweep, folder: Path, runs: list[Run], workers: int, threads: int, progress: bool, out: TextIO
+    ):
         self.sweep, self.folder, self.threads, self.out = sweep, folder, threads, out
         self.todo = deque(runs)
         self.total = len(runs)
@@ -189,7 +203,7 @@ class _Pool:
         t0 = time.monotonic()
         self._open_bars()
         handled, last_signal = 0, 0.0
-        with (StopRequests(POOL_SIGNALS) if stop is None else contextlib.nullcontext(stop)) as stop:
+        with StopRequests(POOL_SIGNALS) if stop is None else contextlib.nullcontext(stop) as stop:
             self.slots = [self._start_worker(i) for i in range(self.nworkers)]
             self._record()
             last_refresh = 0.0
@@ -216,17 +230,24 @@ class _Pool:
 
     def _start_worker(self, index: int) -> _Slot:
         inbox = self.ctx.Queue()
-        p = self.ctx.Process(target=_worker_main, name=f"sweep-worker-{index}",
-                             args=(index, inbox, self.events, str(self.folder / LOCK), self.threads, os.getpid()))
+        p = self.ctx.Process(
+            target=_worker_main,
+            name=f"sweep-worker-{index}",
+            args=(index, inbox, self.events, str(self.folder / LOCK), self.threads, os.getpid()),
+        )
         p.start()
         return _Slot(index, p, inbox)
 
     def _record(self, ended: bool = False) -> None:
         """local.json, what `sweep status` and `sweep cancel` know of the pool (the lock says
         whether it runs); on a full disk it stays as it was."""
-        info = {"pid": os.getpid(), "pid_start": process_start(os.getpid()), "sweep": self.sweep.name,
-                "workers": [{"pid": s.pid or s.process.pid, "start": s.start} for s in self.slots],
-                "runs": self.total}
+        info = {
+            "pid": os.getpid(),
+            "pid_start": process_start(os.getpid()),
+            "sweep": self.sweep.name,
+            "workers": [{"pid": s.pid or s.process.pid, "start": s.start} for s in self.slots],
+            "runs": self.total,
+        }
         if ended:
             info["ended"] = now()
         try:
@@ -326,16 +347,26 @@ class _Pool:
         code = slot.process.exitcode
         if self.killing:
             state = "interrupted"
-            reason = ("killed by a stop request: continues from its last checkpoint"
-                      if (run_dir / schema.CHECKPOINT).exists() else "killed by a stop request before its first "
-                      "checkpoint: starts over")
+            reason = (
+                "killed by a stop request: continues from its last checkpoint"
+                if (run_dir / schema.CHECKPOINT).exists()
+                else "killed by a stop request before its first checkpoint: starts over"
+            )
         else:
             state, reason = "failed", f"the worker process died (exit code {code})"
         if st.get("status") in (None, "running"):
             try:
-                schema.write_json(run_dir / schema.STATUS, {
-                    "status": state, "reason": reason, "traceback": None, "epoch": st.get("epoch", 0),
-                    "score": st.get("score") if state == "interrupted" else None, "updated": now()})
+                schema.write_json(
+                    run_dir / schema.STATUS,
+                    {
+                        "status": state,
+                        "reason": reason,
+                        "traceback": None,
+                        "epoch": st.get("epoch", 0),
+                        "score": st.get("score") if state == "interrupted" else None,
+                        "updated": now(),
+                    },
+                )
             except OSError as e:  # a full disk: status reads a running run without a process as stale
                 if not schema.no_space(e):
                     raise
@@ -362,8 +393,10 @@ class _Pool:
             for s in self.slots:
                 self._dispatch(s)  # idle workers get no more runs
         if level == 1:
-            self._write(f"stopping: {len(busy)} running run(s) save a checkpoint at the end of their epoch "
-                        "(Ctrl-C again to stop at once, keeping the last checkpoints)")
+            self._write(
+                f"stopping: {len(busy)} running run(s) save a checkpoint at the end of their epoch "
+                "(Ctrl-C again to stop at once, keeping the last checkpoints)"
+            )
             self._signal_busy(signal.SIGTERM)
         elif level < KILL_LEVEL:
             self._write("stopping at once: the runs keep their last checkpoint")
@@ -386,13 +419,21 @@ class _Pool:
         if not self.progress:
             return
         from tqdm import tqdm
+
         disable = None  # tqdm's choice: off where stderr is no terminal
-        self.bar = tqdm(total=self.epochs_total, desc=f"sweep {self.sweep.name}", unit="epoch", position=0,
-                        dynamic_ncols=True, disable=disable, bar_format="{desc}: {percentage:3.0f}%|{bar}| "
-                        "{n_fmt}/{total_fmt} epochs [{elapsed}<{remaining}]{postfix}")
-        self._slot_bars = [tqdm(total=1, position=i + 1, leave=False, dynamic_ncols=True, disable=disable,
-                                bar_format=IDLE_FORMAT)
-                           for i in range(self.nworkers)]
+        self.bar = tqdm(
+            total=self.epochs_total,
+            desc=f"sweep {self.sweep.name}",
+            unit="epoch",
+            position=0,
+            dynamic_ncols=True,
+            disable=disable,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} epochs [{elapsed}<{remaining}]{postfix}",
+        )
+        self._slot_bars = [
+            tqdm(total=1, position=i + 1, leave=False, dynamic_ncols=True, disable=disable, bar_format=IDLE_FORMAT)
+            for i in range(self.nworkers)
+        ]
         self._postfix()
 
     def _close_bars(self) -> None:
@@ -414,6 +455,7 @@ class _Pool:
         slot.metrics_mtime = mtime
         try:
             import pyarrow.parquet as pq
+
             t = pq.read_table(path, columns=["epoch", "eval_return"]).to_pydict()
         except Exception:  # being replaced: next time
             return
@@ -452,6 +494,7 @@ class _Pool:
     def _write(self, msg: str) -> None:
         if self.bar is not None:
             from tqdm import tqdm
+
             tqdm.write(msg, file=self.out)
         else:
             print(msg, file=self.out, flush=True)

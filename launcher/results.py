@@ -20,6 +20,7 @@ copied to another machine), is not. A sweep.json that was lost or became unreada
 restored by `sweep adopt FILE` (launcher.api.adopt), which checks that every run folder is
 one of FILE's planned runs. Nothing here imports torch.
 """
+
 from __future__ import annotations
 
 import datetime as dt
@@ -97,17 +98,21 @@ def check_owner(sweep: Sweep, folder: Path) -> None:
     files), and one whose sweep.json is unreadable or lost (`sweep adopt` restores it)."""
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"{sweep.file}: the results folder {folder} is not a directory")
-    adopt = (f"`{command(sweep, folder, 'adopt')}` checks that its runs are this sweep's and rewrites it, "
-             "keeping the finished runs")
+    adopt = (
+        f"`{command(sweep, folder, 'adopt')}` checks that its runs are this sweep's and rewrites it, "
+        "keeping the finished runs"
+    )
     try:
         manifest = read_manifest(folder)
     except SweepError as e:
         raise SweepError(f"{e}; if {folder} holds this sweep's runs, {adopt}") from None
     if manifest is None:
         if folder.is_dir() and any(not p.name.startswith(".") for p in folder.iterdir()):
-            raise SweepError(f"{sweep.file}: {folder} already holds files but no {schema.SWEEP_MANIFEST}: "
-                             "it is not this sweep's results folder (use another --results or another name), "
-                             f"or its {schema.SWEEP_MANIFEST} was lost: then {adopt}")
+            raise SweepError(
+                f"{sweep.file}: {folder} already holds files but no {schema.SWEEP_MANIFEST}: "
+                "it is not this sweep's results folder (use another --results or another name), "
+                f"or its {schema.SWEEP_MANIFEST} was lost: then {adopt}"
+            )
         return
     known = {manifest.get("sha256")} | {h.get("sha256") for h in manifest.get("history", []) if isinstance(h, dict)}
     same_file = _file_key(sweep.file) == manifest.get("file") or str(sweep.file.resolve()) == manifest.get("path")
@@ -115,7 +120,8 @@ def check_owner(sweep: Sweep, folder: Path) -> None:
         raise SweepError(
             f"{sweep.file}: the results folder {folder} belongs to another sweep file "
             f"({manifest.get('file')!r}, name {manifest.get('name')!r}); a sweep's results are never mixed "
-            "with another's: give this sweep another name, or use --results DIR")
+            "with another's: give this sweep another name, or use --results DIR"
+        )
 
 
 def write_manifest(sweep: Sweep, folder: Path, runs: list[dict] | None = None) -> None:
@@ -127,10 +133,19 @@ def write_manifest(sweep: Sweep, folder: Path, runs: list[dict] | None = None) -
     history = [h for h in old.get("history", []) if isinstance(h, dict)]
     if not any(h.get("sha256") == sweep.sha256 for h in history):
         history.append({"sha256": sweep.sha256, "runs": len(runs), "first_used": now()})
-    schema.write_json(folder / schema.SWEEP_MANIFEST, {
-        "name": sweep.name, "file": _file_key(sweep.file), "path": str(sweep.file.resolve()),
-        "description": sweep.description,
-        "sha256": sweep.sha256, "history": history, "updated": now(), "runs": runs})
+    schema.write_json(
+        folder / schema.SWEEP_MANIFEST,
+        {
+            "name": sweep.name,
+            "file": _file_key(sweep.file),
+            "path": str(sweep.file.resolve()),
+            "description": sweep.description,
+            "sha256": sweep.sha256,
+            "history": history,
+            "updated": now(),
+            "runs": runs,
+        },
+    )
 
 
 # ----------------------------------------------------------------------------- the local sweep's lock
@@ -309,8 +324,10 @@ def make_trainable(folder: Path, run_id: str, epochs: int) -> str | None:
     if plan == "restart":
         dest = set_aside(folder, run_id)
         if state == "finished":
-            return (f"{run_id}: damaged, moved to {dest}: a finished run is never overwritten, but "
-                    "--retry-failed trains a damaged one again from the start")
+            return (
+                f"{run_id}: damaged, moved to {dest}: a finished run is never overwritten, but "
+                "--retry-failed trains a damaged one again from the start"
+            )
         return f"{run_id}: unreadable files, moved to {dest}; it starts over"
     dest = set_aside(folder, run_id, [schema.STATUS])
     if plan == "restore":
@@ -322,6 +339,7 @@ class Job(NamedTuple):
     """A run's latest job, as the backend that queued it reports it (launcher.slurm): its
     id, its state in the scheduler's words (shown as is), whether it may still train the
     run (queued, running, requeued) and whether it runs now."""
+
     id: str
     state: str | None
     active: bool
@@ -368,13 +386,37 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, Job] | None = None):
             epoch = max(epoch, _metrics_rows(run_dir))
         row = {"run_id": run.run_id}
         row.update({k: _show(getattr(run.config, k)) for k in sweep.varying})
-        row.update(state=state, epoch=epoch, epochs=run.config.epochs, score=st.get("score"),
-                   disk_mb=disk_mb(run_dir),
-                   reason=reason, traceback=st.get("traceback") if state == "failed" else None,
-                   note=note, job_id=job_id, job_state=job_state, run_dir=str(run_dir), repair=repair)
+        row.update(
+            state=state,
+            epoch=epoch,
+            epochs=run.config.epochs,
+            score=st.get("score"),
+            disk_mb=disk_mb(run_dir),
+            reason=reason,
+            traceback=st.get("traceback") if state == "failed" else None,
+            note=note,
+            job_id=job_id,
+            job_state=job_state,
+            run_dir=str(run_dir),
+            repair=repair,
+        )
         rows.append(row)
-    columns = ["run_id", *sweep.varying, "state", "epoch", "epochs", "score", "disk_mb", "reason", "traceback",
-               "note", "job_id", "job_state", "run_dir", "repair"]
+    columns = [
+        "run_id",
+        *sweep.varying,
+        "state",
+        "epoch",
+        "epochs",
+        "score",
+        "disk_mb",
+        "reason",
+        "traceback",
+        "note",
+        "job_id",
+        "job_state",
+        "run_dir",
+        "repair",
+    ]
     return pd.DataFrame(rows, columns=columns)
 
 
@@ -399,6 +441,7 @@ def _metrics_rows(run_dir: Path) -> int:
     """The epochs in a run's metrics file (one row each, 1..n)."""
     try:
         import pyarrow.parquet as pq
+
         return int(pq.read_metadata(run_dir / schema.METRICS).num_rows)
     except Exception:  # absent, or being replaced
         return 0

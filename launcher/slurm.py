@@ -20,6 +20,7 @@ requeued job calls SweepJob again, and train continues from the checkpoint.
 `sweep cancel` marks the submissions cancelled in slurm_jobs.json before `scancel`: a job
 that stops on scancel's SIGTERM saves its checkpoint and is not requeued.
 """
+
 from __future__ import annotations
 
 import getpass
@@ -38,11 +39,23 @@ from .results import Job, now
 from .sweepfile import Run, Sweep, SweepError
 
 # sacct/squeue states of a job that is still queued or running (it may still run the run)
-ACTIVE_STATES = {"PENDING", "RUNNING", "REQUEUED", "REQUEUE_HOLD", "REQUEUE_FED", "SUSPENDED", "CONFIGURING",
-                 "COMPLETING", "RESIZING", "SIGNALING", "STAGE_OUT", "RESV_DEL_HOLD"}
+ACTIVE_STATES = {
+    "PENDING",
+    "RUNNING",
+    "REQUEUED",
+    "REQUEUE_HOLD",
+    "REQUEUE_FED",
+    "SUSPENDED",
+    "CONFIGURING",
+    "COMPLETING",
+    "RESIZING",
+    "SIGNALING",
+    "STAGE_OUT",
+    "RESV_DEL_HOLD",
+}
 DEFAULT_MAX_ARRAY_SIZE = 1001
 SLURM_JOBS = "slurm_jobs.json"  # in a sweep folder: the job arrays submitted for it, each run's job id
-SUBMITIT = ".submitit"          # in a sweep folder: submitit's job files and logs
+SUBMITIT = ".submitit"  # in a sweep folder: submitit's job files and logs
 
 
 def available() -> bool:
@@ -67,6 +80,7 @@ class SweepJob:
 
         from agents.config import make_config
         from agents.train import train
+
         torch.set_num_threads(int(os.environ.get("SLURM_CPUS_PER_TASK", "1")))
         run_dir = Path(self.folder) / run_id
         if (run_dir / schema.CHECKPOINT).exists():
@@ -74,8 +88,12 @@ class SweepJob:
         else:
             print(f"{run_id}: starts at epoch 0", flush=True)
         status = None if early.requested else train(make_config(config), run_dir, progress=False)
-        print(f"{run_id}: {status['status']} at epoch {status['epoch']}" if status else
-              f"{run_id}: signalled before training started", flush=True)
+        print(
+            f"{run_id}: {status['status']} at epoch {status['epoch']}"
+            if status
+            else f"{run_id}: signalled before training started",
+            flush=True,
+        )
         if status is None or status["status"] == "interrupted":
             if _cancelled(Path(self.folder)):
                 print(f"{run_id}: the sweep was cancelled: not requeued", flush=True)
@@ -86,6 +104,7 @@ class SweepJob:
 
     def checkpoint(self, run_id: str, config: dict):
         import submitit
+
         return submitit.helpers.DelayedSubmission(self, run_id, config)
 
 
@@ -125,14 +144,17 @@ def max_array_size() -> int:
 def submit(sweep: Sweep, folder: Path, runs: list[Run], array_size: int | None = None) -> list[dict]:
     """Submit `runs` as job arrays; record and return the submissions."""
     if not available():
-        raise SweepError("the slurm backend needs SLURM's sbatch and srun on PATH (none found here); "
-                         "use --backend local")
+        raise SweepError(
+            "the slurm backend needs SLURM's sbatch and srun on PATH (none found here); use --backend local"
+        )
     import submitit
+
     size = array_size or max_array_size()
-    chunks = [runs[i:i + size] for i in range(0, len(runs), size)]
+    chunks = [runs[i : i + size] for i in range(0, len(runs), size)]
     res = sweep.slurm
-    executor = submitit.AutoExecutor(folder=folder / SUBMITIT / "%j", cluster="slurm",
-                                     slurm_max_num_timeout=res.max_num_timeout)
+    executor = submitit.AutoExecutor(
+        folder=folder / SUBMITIT / "%j", cluster="slurm", slurm_max_num_timeout=res.max_num_timeout
+    )
     params = res.executor_parameters()
     params["slurm_array_parallelism"] = max(1, res.array_parallelism // len(chunks))
     executor.update_parameters(name=sweep.name, **params)
@@ -142,13 +164,22 @@ def submit(sweep: Sweep, folder: Path, runs: list[Run], array_size: int | None =
     for chunk in chunks:
         try:
             jobs = executor.map_array(job, [r.run_id for r in chunk], [r.config.to_dict() for r in chunk])
-        except (submitit.core.utils.FailedJobError, submitit.core.utils.FailedSubmissionError,
-                subprocess.SubprocessError, OSError) as e:
+        except (
+            submitit.core.utils.FailedJobError,
+            submitit.core.utils.FailedSubmissionError,
+            subprocess.SubprocessError,
+            OSError,
+        ) as e:
             lines = [line.removeprefix("sbatch: error: ") for line in str(e).splitlines() if line.strip()]
             done = f" ({len(submitted)} earlier arrays were submitted)" if submitted else ""
             raise SweepError(f"{sweep.file}: [slurm]: sbatch refused the job array: {'; '.join(lines)}{done}") from None
-        sub = {"array_id": jobs[0].job_id.split("_")[0], "submitted": now(), "cancelled": False,
-               "time_min": res.time_min, "jobs": {r.run_id: j.job_id for r, j in zip(chunk, jobs)}}
+        sub = {
+            "array_id": jobs[0].job_id.split("_")[0],
+            "submitted": now(),
+            "cancelled": False,
+            "time_min": res.time_min,
+            "jobs": {r.run_id: j.job_id for r, j in zip(chunk, jobs)},
+        }
         record["submissions"].append(sub)
         schema.write_json(folder / SLURM_JOBS, record)  # after every array: a failure later keeps these
         submitted.append(sub)
@@ -191,8 +222,12 @@ def _query_states(arrays: list[str]) -> dict[str, str]:
     states: dict[str, str] = {}
     if shutil.which("sacct"):
         try:
-            out = subprocess.run(["sacct", "-X", "-n", "-P", "-o", "JobID,State", "-j", ",".join(arrays)],
-                                 capture_output=True, text=True, timeout=60)
+            out = subprocess.run(
+                ["sacct", "-X", "-n", "-P", "-o", "JobID,State", "-j", ",".join(arrays)],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
             if out.returncode == 0:
                 states.update(_parse_states(out.stdout))
         except (OSError, subprocess.SubprocessError):
@@ -201,8 +236,12 @@ def _query_states(arrays: list[str]) -> dict[str, str]:
     # last MinJobAge seconds (300 s by default), which sacct may not list yet
     if shutil.which("squeue"):
         try:
-            out = subprocess.run(["squeue", "-h", "-r", "-t", "all", "-o", "%i|%T", "-u", getpass.getuser()],
-                                 capture_output=True, text=True, timeout=60)
+            out = subprocess.run(
+                ["squeue", "-h", "-r", "-t", "all", "-o", "%i|%T", "-u", getpass.getuser()],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
             if out.returncode == 0:
                 states.update({k: v for k, v in _parse_states(out.stdout).items() if k.split("_")[0] in arrays})
         except (OSError, subprocess.SubprocessError):
@@ -252,4 +291,3 @@ def cancel(folder: Path) -> list[str]:
         except (OSError, subprocess.SubprocessError) as e:
             print(f"scancel failed: {e}", file=sys.stderr)
     return active
-

@@ -37,6 +37,7 @@ table (`seed` and `seeds`, `lambda` and `lambda_`) are an error. Every value is
 validated by agents.config.make_config, and every error names the file, the place in it
 (`grid.delta[2]`), the field and the value. Nothing here imports torch.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -66,26 +67,30 @@ MAX_RUNS = 100_000
 @dataclass(frozen=True)
 class SlurmResources:
     """What one job (one run) asks SLURM for. Keys of the sweep file's [slurm] table."""
-    partition: str | None = None          # None: the cluster's default partition
-    time_min: int = 60                    # time limit of one job; a run that needs longer is requeued
-    cpus_per_task: int = 1                # also the run's torch threads
-    mem_gb: float | None = None           # None: the cluster's default (DefMemPerCPU)
+
+    partition: str | None = None  # None: the cluster's default partition
+    time_min: int = 60  # time limit of one job; a run that needs longer is requeued
+    cpus_per_task: int = 1  # also the run's torch threads
+    mem_gb: float | None = None  # None: the cluster's default (DefMemPerCPU)
     gpus_per_node: int = 0
-    array_parallelism: int = 256          # array tasks running at once (over all arrays of a sweep)
-    signal_delay_s: int = 90              # SIGUSR2 this long before the time limit: save and requeue
-    max_num_timeout: int = 3              # requeues after a time limit (preemptions do not count)
+    array_parallelism: int = 256  # array tasks running at once (over all arrays of a sweep)
+    signal_delay_s: int = 90  # SIGUSR2 this long before the time limit: save and requeue
+    max_num_timeout: int = 3  # requeues after a time limit (preemptions do not count)
     qos: str | None = None
     account: str | None = None
     constraint: str | None = None
     exclude: str | None = None
-    setup: tuple[str, ...] = ()           # shell lines run before the job (module load ...)
+    setup: tuple[str, ...] = ()  # shell lines run before the job (module load ...)
     additional_parameters: dict[str, Any] = field(default_factory=dict)  # any other sbatch option
 
     def executor_parameters(self) -> dict[str, Any]:
         """The parameters of submitit.AutoExecutor.update_parameters for one job."""
-        p: dict[str, Any] = dict(timeout_min=self.time_min, cpus_per_task=self.cpus_per_task,
-                                 slurm_array_parallelism=self.array_parallelism,
-                                 slurm_signal_delay_s=self.signal_delay_s)
+        p: dict[str, Any] = dict(
+            timeout_min=self.time_min,
+            cpus_per_task=self.cpus_per_task,
+            slurm_array_parallelism=self.array_parallelism,
+            slurm_signal_delay_s=self.signal_delay_s,
+        )
         if self.gpus_per_node:
             p["gpus_per_node"] = self.gpus_per_node
         if self.mem_gb is not None:
@@ -114,8 +119,10 @@ _SLURM_KINDS = {  # key: (check, what it must be)
     "constraint": (lambda v: isinstance(v, str), "a string"),
     "exclude": (lambda v: isinstance(v, str), "a string"),
     "setup": (lambda v: isinstance(v, list) and all(isinstance(s, str) for s in v), "a list of shell lines"),
-    "additional_parameters": (lambda v: isinstance(v, dict) and all(
-        isinstance(x, (str, int, float, bool)) for x in v.values()), "a table of sbatch options"),
+    "additional_parameters": (
+        lambda v: isinstance(v, dict) and all(isinstance(x, (str, int, float, bool)) for x in v.values()),
+        "a table of sbatch options",
+    ),
 }
 
 
@@ -132,8 +139,9 @@ def _slurm(table: Any, file: str) -> SlurmResources:
         raise SweepError(f"{file}: slurm: expected a table [slurm], got {table!r}")
     for key, value in table.items():
         if key not in _SLURM_KINDS:
-            raise SweepError(f"{file}: slurm: unknown key {key!r}{suggest(key, _SLURM_KINDS)}; "
-                             f"known keys: {', '.join(_SLURM_KINDS)}")
+            raise SweepError(
+                f"{file}: slurm: unknown key {key!r}{suggest(key, _SLURM_KINDS)}; known keys: {', '.join(_SLURM_KINDS)}"
+            )
         check, what = _SLURM_KINDS[key]
         if not check(value):
             raise SweepError(f"{file}: slurm.{key} = {value!r}: expected {what}")
@@ -147,14 +155,15 @@ def _slurm(table: Any, file: str) -> SlurmResources:
 @dataclass(frozen=True)
 class Sweep:
     """A loaded sweep file: its planned runs (grid order, no duplicates) and resources."""
+
     name: str
     file: Path
     description: str
     runs: tuple[Run, ...]
     slurm: SlurmResources
-    sha256: str                      # of the file's bytes
-    varying: tuple[str, ...]         # the config fields whose value differs between runs
-    tune: TuneSpec | None = None     # a [tune] sweep: its search space and sampler
+    sha256: str  # of the file's bytes
+    varying: tuple[str, ...]  # the config fields whose value differs between runs
+    tune: TuneSpec | None = None  # a [tune] sweep: its search space and sampler
 
     def __len__(self) -> int:
         return len(self.runs)
@@ -178,12 +187,16 @@ def load_sweep(path: str | Path) -> Sweep:
 
     for key in doc:
         if key not in TOP_LEVEL_KEYS:
-            raise SweepError(f"{file}: unknown key {key!r}{suggest(key, TOP_LEVEL_KEYS)}; "
-                             f"a sweep file has {', '.join(TOP_LEVEL_KEYS)}")
+            raise SweepError(
+                f"{file}: unknown key {key!r}{suggest(key, TOP_LEVEL_KEYS)}; "
+                f"a sweep file has {', '.join(TOP_LEVEL_KEYS)}"
+            )
     name = doc.get("name")
     if not isinstance(name, str) or not NAME_PATTERN.match(name):
-        raise SweepError(f"{file}: name = {name!r}: a sweep needs a name made of letters, digits, '.', '_' "
-                         "and '-' (it names the results folder)")
+        raise SweepError(
+            f"{file}: name = {name!r}: a sweep needs a name made of letters, digits, '.', '_' "
+            "and '-' (it names the results folder)"
+        )
     description = doc.get("description", "")
     if not isinstance(description, str):
         raise SweepError(f"{file}: description = {description!r}: expected a string")
@@ -194,11 +207,21 @@ def load_sweep(path: str | Path) -> Sweep:
         tune = parse_tune(file, doc["tune"], base, doc.get("grid"))
         slurm = _slurm(doc.get("slurm", {}), file)
         runs = tune.known_runs()  # the enqueued points', a full grid's; the trials plan the others
-        return Sweep(name=name, file=path, description=description, runs=tuple(runs), slurm=slurm,
-                     sha256=hashlib.sha256(data).hexdigest(), varying=varying(runs), tune=tune)
+        return Sweep(
+            name=name,
+            file=path,
+            description=description,
+            runs=tuple(runs),
+            slurm=slurm,
+            sha256=hashlib.sha256(data).hexdigest(),
+            varying=varying(runs),
+            tune=tune,
+        )
     if "grid" not in doc:
-        raise SweepError(f"{file}: no [grid]: a sweep needs at least one axis (e.g. seeds = 5), "
-                         "or a [tune] section (a hyperparameter search)")
+        raise SweepError(
+            f"{file}: no [grid]: a sweep needs at least one axis (e.g. seeds = 5), "
+            "or a [tune] section (a hyperparameter search)"
+        )
     grids = doc["grid"]
     if isinstance(grids, dict):
         grids, labels = [grids], ["grid"]
@@ -211,8 +234,15 @@ def load_sweep(path: str | Path) -> Sweep:
 
     runs = _expand(file, base, grids, labels)
     slurm = _slurm(doc.get("slurm", {}), file)
-    return Sweep(name=name, file=path, description=description, runs=tuple(runs), slurm=slurm,
-                 sha256=hashlib.sha256(data).hexdigest(), varying=varying(runs))
+    return Sweep(
+        name=name,
+        file=path,
+        description=description,
+        runs=tuple(runs),
+        slurm=slurm,
+        sha256=hashlib.sha256(data).hexdigest(),
+        varying=varying(runs),
+    )
 
 
 # ----------------------------------------------------------------------------- expansion
@@ -238,8 +268,10 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
     base_values = {name: value for name, (_, _, value) in base.items()}
     preset_name = base_values.get("preset", "thesis")
     if not isinstance(preset_name, str) or preset_name not in PRESETS:
-        raise SweepError(f"{file}: base.preset = {preset_name!r}: unknown preset"
-                         f"{suggest(str(preset_name), PRESETS)}; choose one of {', '.join(PRESETS)}")
+        raise SweepError(
+            f"{file}: base.preset = {preset_name!r}: unknown preset"
+            f"{suggest(str(preset_name), PRESETS)}; choose one of {', '.join(PRESETS)}"
+        )
     for grid, label in zip(grids, labels):
         if not grid:
             raise SweepError(f"{file}: {label} is empty: give it at least one axis (e.g. seeds = 5)")
@@ -279,13 +311,21 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
 
 def _check_size(file: str, all_axes: list[dict], labels: list[str]) -> None:
     """Refuse more than MAX_RUNS runs, counted from the axis lengths (a seed count is not listed)."""
-    lengths = [[value if key == "seeds" and _int(value) else len(_axis_values(name, key, value, f"{file}: {place}.{key}"))
-                for name, (place, key, value) in axes.items()] for axes in all_axes]
+    lengths = [
+        [
+            value if key == "seeds" and _int(value) else len(_axis_values(name, key, value, f"{file}: {place}.{key}"))
+            for name, (place, key, value) in axes.items()
+        ]
+        for axes in all_axes
+    ]
     sizes = [math.prod(ls) for ls in lengths]
     if sum(sizes) > MAX_RUNS:
-        terms = (f"{labels[0]}: {' x '.join(map(str, lengths[0]))}" if len(sizes) == 1
-                 else " + ".join(f"{label}: {n:,}" for label, n in zip(labels, sizes)))
-        raise SweepError(f"{file}: {terms} = {sum(sizes):,} runs, more than MAX_RUNS = {MAX_RUNS:,} in one sweep; "
-                         "split it into several sweeps")
-
-
+        terms = (
+            f"{labels[0]}: {' x '.join(map(str, lengths[0]))}"
+            if len(sizes) == 1
+            else " + ".join(f"{label}: {n:,}" for label, n in zip(labels, sizes))
+        )
+        raise SweepError(
+            f"{file}: {terms} = {sum(sizes):,} runs, more than MAX_RUNS = {MAX_RUNS:,} in one sweep; "
+            "split it into several sweeps"
+        )

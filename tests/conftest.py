@@ -1,4 +1,5 @@
 """Fixtures shared by the test modules."""
+
 import subprocess
 import uuid
 
@@ -16,11 +17,14 @@ def small_disk(tmp_path):
         def __init__(self, kib: int):
             self.path = tmp_path / f"disk-{uuid.uuid4().hex[:6]}"
             self.path.mkdir()
-            out = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={kib}k", "tmpfs", str(self.path)],
-                                 capture_output=True, text=True)
+            out = subprocess.run(
+                ["mount", "-t", "tmpfs", "-o", f"size={kib}k", "tmpfs", str(self.path)], capture_output=True, text=True
+            )
             if out.returncode != 0:
-                pytest.skip(f"cannot mount a small tmpfs to fill ({out.stderr.strip() or 'mount failed'}): "
-                            "the full-disk tests need root")
+                pytest.skip(
+                    f"cannot mount a small tmpfs to fill ({out.stderr.strip() or 'mount failed'}): "
+                    "the full-disk tests need root"
+                )
             mounted.append(self.path)
 
         def resize(self, kib: int) -> None:
@@ -29,4 +33,3 @@ def small_disk(tmp_path):
     yield Disk
     for path in mounted:
         subprocess.run(["umount", "-l", str(path)], capture_output=True)
-

@@ -1,5 +1,6 @@
 """The marks of tests that need the real SLURM cluster (.ci/run starts one): they skip with
 a clear reason where there is no sbatch or no slurmctld answers."""
+
 import shutil
 import subprocess
 
@@ -16,8 +17,13 @@ def cluster_up() -> bool:
 
 ON_SLURM = [
     pytest.mark.slurm,
-    pytest.mark.skipif(shutil.which("sbatch") is None, reason="SLURM's sbatch is not installed: no cluster to "
-                       "test the slurm backend against (.ci/run starts one with ../shared/slurm/start-slurm.sh)"),
-    pytest.mark.skipif(shutil.which("sbatch") is not None and not cluster_up(),
-                       reason="sbatch is installed but no slurmctld answers `scontrol ping`"),
+    pytest.mark.skipif(
+        shutil.which("sbatch") is None,
+        reason="SLURM's sbatch is not installed: no cluster to "
+        "test the slurm backend against (.ci/run starts one with ../shared/slurm/start-slurm.sh)",
+    ),
+    pytest.mark.skipif(
+        shutil.which("sbatch") is not None and not cluster_up(),
+        reason="sbatch is installed but no slurmctld answers `scontrol ping`",
+    ),
 ]

@@ -1,4 +1,5 @@
 """Stop requests as a user sends them to a `sweep run` or `sweep tune` process."""
+
 import signal
 import subprocess
 import time

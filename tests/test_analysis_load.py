@@ -1,4 +1,5 @@
 """analysis.load: a run, a sweep, a root of sweeps; scores, statuses, problems; bad input."""
+
 import subprocess
 import sys
 
@@ -98,7 +99,7 @@ def test_root_skips_a_committed_study_which_loads_by_its_own_path(tmp_path):
     ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0], [1.0], [0]))
     study = tmp_path / "reproduction"
     ad.make_sweep(study, "c2", ad.grid("ngoac", ["cartpole"], [0, 4], [1.0], [0, 1]))
-    assert set(analysis.load(tmp_path).runs["sweep"]) == {"s", "reproduction/c2"}   # unmarked: mixed in
+    assert set(analysis.load(tmp_path).runs["sweep"]) == {"s", "reproduction/c2"}  # unmarked: mixed in
     (study / "study.json").write_text("{}")
     assert set(analysis.load(tmp_path).runs["sweep"]) == {"s"}
     own = analysis.load(study)
@@ -108,15 +109,17 @@ def test_root_skips_a_committed_study_which_loads_by_its_own_path(tmp_path):
 def test_a_metrics_file_from_before_a_column_was_added_still_reads(tmp_path):
     """agents.schema.ADDED_COLUMNS: a run file without a column added later reads it as nulls."""
     from agents import schema
+
     ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0], [1.0], [0]))
     run = next(p for p in (tmp_path / "s").iterdir() if p.is_dir())
     table = schema.read_table(run / schema.METRICS, schema.METRICS_SCHEMA)
     import pyarrow.parquet as pq
+
     pq.write_table(table.drop_columns(sorted(schema.ADDED_COLUMNS)), run / schema.METRICS)
     again = schema.read_table(run / schema.METRICS, schema.METRICS_SCHEMA)
     assert again.schema == schema.METRICS_SCHEMA and again.column("binding_fraction").null_count == len(again)
     assert analysis.load(tmp_path).metrics["binding_fraction"].isna().all()
-    pq.write_table(table.drop_columns(["kl"]), run / schema.METRICS)     # a column of the first schema: an error
+    pq.write_table(table.drop_columns(["kl"]), run / schema.METRICS)  # a column of the first schema: an error
     with pytest.raises(RunFileError, match="kl"):
         schema.read_table(run / schema.METRICS, schema.METRICS_SCHEMA)
 
@@ -154,12 +157,14 @@ def test_corrupt_parquet_names_the_file(tmp_path):
     assert key not in set(res.metrics["run"]) and res.metrics["run"].nunique() == 2
     # its score falls back on the one status.json recorded
     assert res.runs.set_index("run_id").loc[bad.parent.name, "score"] == pytest.approx(
-        schema.read_json(bad.parent / schema.STATUS)["score"])
+        schema.read_json(bad.parent / schema.STATUS)["score"]
+    )
 
 
 def test_foreign_parquet_columns_name_the_file(tmp_path):
     import pyarrow as pa
     import pyarrow.parquet as pq
+
     sweep = _one_sweep(tmp_path)
     bad = sorted(sweep.iterdir())[0] / schema.HISTOGRAMS
     pq.write_table(pa.table({"foo": [1, 2]}), bad)

@@ -1,6 +1,7 @@
 """Figures and `sweep report`: every figure written and non-empty, the index page, what was
 skipped and why, the thesis beside reproduced numbers, TOML targets (with --results) and bad
 input (exit 2) apart from unreadable runs (exit 1)."""
+
 import argparse
 from pathlib import Path
 
@@ -86,15 +87,24 @@ def test_report_writes_every_table_and_figure(root, capsys):
             for p in ps:
                 expect += [f"grid-curves-{fam}-{env}-{p}", f"grid-sensitivity-{fam}-{env}-{p}"]
         expect += [f"grid-histograms-{a}-{env}" for a in ("oac", "ngoac", "oac_reptrick")]
-    expect += ["benchmark-benchmark-cartpole", "replay-replay-oac", "grid-importance", "grid-robustness",
-               "benchmark-stats-iqm", "benchmark-stats-improvement", "benchmark-stats-profiles"]
+    expect += [
+        "benchmark-benchmark-cartpole",
+        "replay-replay-oac",
+        "grid-importance",
+        "grid-robustness",
+        "benchmark-stats-iqm",
+        "benchmark-stats-improvement",
+        "benchmark-stats-profiles",
+    ]
     assert figs == sorted(f"{s}.{x}" for s in expect for x in ("png", "pdf"))
     for f in (out / "figures").iterdir():
         assert f.stat().st_size > 1000, f
     tables = sorted(p.name for p in (out / "tables").iterdir())
-    stems = [f"grid-grid-{a}-{e}" for a in ("oac", "ngoac", "oac_reptrick") for e in ("cartpole", "ant")] + \
-        [f"grid-best-{a}" for a in ("oac", "ngoac", "oac_reptrick")] + \
-        ["grid-importance", "grid-robustness", "benchmark-stats-iqm", "benchmark-stats-improvement"]
+    stems = (
+        [f"grid-grid-{a}-{e}" for a in ("oac", "ngoac", "oac_reptrick") for e in ("cartpole", "ant")]
+        + [f"grid-best-{a}" for a in ("oac", "ngoac", "oac_reptrick")]
+        + ["grid-importance", "grid-robustness", "benchmark-stats-iqm", "benchmark-stats-improvement"]
+    )
     assert tables == sorted(f"{s}.{x}" for s in stems for x in ("md", "tex", "csv"))
     index = (out / "index.md").read_text()
     for s in expect:
@@ -104,7 +114,7 @@ def test_report_writes_every_table_and_figure(root, capsys):
     assert "## Skipped" in index
     # what was skipped, and why, is printed
     assert "## Sensitivity: Sweep `grid`" in index and "## Statistics: Sweep `benchmark`" in index
-    assert "| SAC-Bang-Bang | 1.000 | [1.000, 1.000] |" in index     # P(NGOAC > SAC-Bang-Bang): 450+ vs 100+
+    assert "| SAC-Bang-Bang | 1.000 | [1.000, 1.000] |" in index  # P(NGOAC > SAC-Bang-Bang): 450+ vs 100+
     assert "wrote 13 tables and 29 figures" in stdout
     assert "grid: statistics over seeds and environments: OAC, NGOAC, OAC-RepTrick ran several" in stdout
     assert "grid: performance benchmark / Cartpole: OAC, NGOAC, OAC-RepTrick ran several" in stdout
@@ -120,8 +130,9 @@ def test_report_without_histograms_or_metrics_says_why(tmp_path, capsys):
     assert "nohist: action histograms of OAC / Cartpole: no action histograms (histograms.parquet) yet" in stdout
     assert (sweep / "report" / "index.md").exists()
     cfgs = ad.grid("oac", ["cartpole"], [0, 1], [0.1, 1.0], [0])
-    started = ad.make_sweep(tmp_path, "started", cfgs, overrides={ad.run_id(c): dict(status="running", epochs_done=0)
-                                                                  for c in cfgs})
+    started = ad.make_sweep(
+        tmp_path, "started", cfgs, overrides={ad.run_id(c): dict(status="running", epochs_done=0) for c in cfgs}
+    )
     rc, stdout, _ = run_report([str(started), "--no-progress", "--include-unfinished"], capsys)
     assert rc == 0 and "no per-epoch metrics (metrics.parquet) yet" in stdout
     for d in sweep.iterdir():  # finished runs that lost their metrics: damaged, and nothing is left to report
@@ -134,8 +145,9 @@ def test_report_without_histograms_or_metrics_says_why(tmp_path, capsys):
 
 def test_report_beside_the_thesis(root, capsys):
     out = root / "rep-thesis"
-    rc, stdout, _ = run_report([str(root / "grid"), "--out", str(out), "--thesis", "--tables-only", "--no-progress"],
-                               capsys)
+    rc, stdout, _ = run_report(
+        [str(root / "grid"), "--out", str(out), "--thesis", "--tables-only", "--no-progress"], capsys
+    )
     assert rc == 0 and "grid: figures: --tables-only" in stdout and not (out / "figures").exists()
     assert "differ in reward scale (erratum 7)" in stdout
     index = (out / "index.md").read_text()
@@ -156,12 +168,14 @@ def test_report_of_the_thesis_itself(tmp_path, capsys):
     assert rc == 0
     # 9 grids, 3 best pairs, importance and robustness; sensitivity plots of the cell means, importance, robustness
     assert "wrote 14 tables and 14 figures" in stdout
-    assert "thesis: reward curves, action histograms, benchmark and replay figures: the thesis reference " \
+    assert (
+        "thesis: reward curves, action histograms, benchmark and replay figures: the thesis reference "
         "holds only its tables (no per-epoch metrics, no histograms)" in stdout
+    )
     assert "skipped 1:" in stdout
     index = (out / "index.md").read_text()
     assert "## Sensitivity: Thesis reference" in index
-    assert "| Ant | 0.83 | 0.02 | 0.15 | 0.26 | 0.25 | 0.49 |" in index   # OAC's delta dominates, NGOAC's does not
+    assert "| Ant | 0.83 | 0.02 | 0.15 | 0.26 | 0.25 | 0.49 |" in index  # OAC's delta dominates, NGOAC's does not
     assert "| Cartpole | 18/48 (38%) | 472.5 (β_UB 8, δ 1) | 173.6 | 33/48 (69%) |" in index
     assert "the thesis's tables support the claim that NGOAC is less sensitive" in index
     assert "(figures/thesis-importance.png)" in index and "(figures/thesis-robustness.png)" in index
@@ -185,7 +199,7 @@ def test_report_of_a_sweep_file(root, tmp_path, capsys, monkeypatch):
 
 
 def test_report_of_a_sweep_file_and_its_results_root(root, tmp_path, capsys, monkeypatch):
-    monkeypatch.chdir(tmp_path)        # no results/ here: --results names the root
+    monkeypatch.chdir(tmp_path)  # no results/ here: --results names the root
     toml = tmp_path / "replay.toml"
     toml.write_text('name = "replay"\n')
     assert report.resolve_target(toml, root) == root / "replay"
@@ -196,9 +210,13 @@ def test_report_of_a_sweep_file_and_its_results_root(root, tmp_path, capsys, mon
     assert rc == 2 and f"{tmp_path / 'elsewhere' / 'replay'}: no such results folder" in err
     (tmp_path / "afile").write_text("")
     rc, _, err = run_report([str(toml), "--results", str(tmp_path / "afile")], capsys)
-    assert rc == 2 and err.strip() == f"sweep report: error: --results {tmp_path / 'afile'}: not a folder (the " \
+    assert (
+        rc == 2
+        and err.strip()
+        == f"sweep report: error: --results {tmp_path / 'afile'}: not a folder (the "
         "results root holds one folder per sweep)"
-    rc, _, err = run_report([str(root / "replay"), "--results", str(root)], capsys)   # a folder is its own place
+    )
+    rc, _, err = run_report([str(root / "replay"), "--results", str(root)], capsys)  # a folder is its own place
     assert rc == 2 and "--results" in err and "sweep file" in err and len(err.strip().splitlines()) == 1
 
 
@@ -212,7 +230,7 @@ def test_report_errors_name_the_file(tmp_path, capsys):
     sweep = ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0, 1], [1.0], [0]))
     bad = sorted(d for d in sweep.iterdir() if d.is_dir())[0] / "metrics.parquet"
     bad.write_bytes(b"garbage")
-    rc, _, err = run_report([str(sweep), "--thesis", str(tmp_path)], capsys)   # not a reference folder: bad input
+    rc, _, err = run_report([str(sweep), "--thesis", str(tmp_path)], capsys)  # not a reference folder: bad input
     assert rc == 2 and f"{tmp_path}: not a reference folder" in err
     rc, _, err = run_report([str(sweep), "--strict"], capsys)  # an unreadable run file is no bad input: 1
     assert rc == 1 and f"{bad}: corrupt Parquet file" in err
@@ -238,7 +256,7 @@ def test_a_corrupt_run_file_is_listed_and_every_readable_run_reported(tmp_path, 
     assert err.startswith("sweep report: warning: 2 run files are unreadable and left out") and todo in err
     index = (sweep / "report" / "index.md").read_text()
     assert "## Unreadable run files" in index and f"| `{bad}` | corrupt Parquet file" in index and todo in index
-    assert "| `s` | 4 | 3 | 1 |" in index   # 3 finished, 1 damaged: the tables count the 3
+    assert "| `s` | 4 | 3 | 1 |" in index  # 3 finished, 1 damaged: the tables count the 3
     grid = (sweep / "report" / "tables" / "s-grid-oac-cartpole.md").read_text()
     assert "†" in grid
     res = analysis.load(sweep, strict=False)
@@ -255,10 +273,13 @@ def test_a_figure_with_nothing_to_plot_says_so_in_plain_words(tmp_path, capsys):
     busy = {ad.run_id(c): dict(status="running", epochs_done=12) for c in cfgs}
     sweep = ad.make_sweep(tmp_path, "busy", cfgs, overrides=busy)
     bench = [ad.make_config(a, "cartpole", s, 1.0, 1.0) for a in ("sac", "oac") for s in (0, 1)]
-    bsweep = ad.make_sweep(tmp_path, "bench", bench, overrides={ad.run_id(c): dict(status="interrupted", epochs_done=3)
-                                                                for c in bench})
-    for target, what in ((sweep, "busy: reward curves of OAC / Cartpole for each δ"),
-                         (bsweep, "bench: performance benchmark / Cartpole")):
+    bsweep = ad.make_sweep(
+        tmp_path, "bench", bench, overrides={ad.run_id(c): dict(status="interrupted", epochs_done=3) for c in bench}
+    )
+    for target, what in (
+        (sweep, "busy: reward curves of OAC / Cartpole for each δ"),
+        (bsweep, "bench: performance benchmark / Cartpole"),
+    ):
         rc, stdout, _ = run_report([str(target), "--no-progress"], capsys)
         assert rc == 0 and "Number of columns" not in stdout and "plot_" not in stdout, stdout
         assert f"{what}: nothing to plot: no finished run yet (4 unfinished)" in stdout, stdout
@@ -268,6 +289,7 @@ def test_a_figure_with_nothing_to_plot_says_so_in_plain_words(tmp_path, capsys):
 
 def test_sweep_cli_runs_report(root, capsys):
     from launcher import cli
+
     if "report" not in cli.COMMANDS:
         pytest.skip("`report` is not registered in launcher/cli.py COMMANDS")
     rc = cli.main(["report", str(root / "replay"), "--no-progress"])
@@ -275,9 +297,9 @@ def test_sweep_cli_runs_report(root, capsys):
 
 
 def test_report_statistics_of_a_benchmark(tmp_path, capsys):
-    sweep = ad.benchmark_results(tmp_path, "bench")      # SAC < OAC < NGOAC by 10 on Cartpole and Ant, 4 seeds
+    sweep = ad.benchmark_results(tmp_path, "bench")  # SAC < OAC < NGOAC by 10 on Cartpole and Ant, 4 seeds
     rc, stdout, _ = run_report([str(sweep), "--no-progress"], capsys)
-    assert rc == 0 and "wrote 2 tables and 5 figures" in stdout      # 2 benchmark curves, 3 statistics figures
+    assert rc == 0 and "wrote 2 tables and 5 figures" in stdout  # 2 benchmark curves, 3 statistics figures
     index = (sweep / "report" / "index.md").read_text()
     assert "## Statistics: Sweep `bench`" in index and "Tasks: Cartpole, Ant (2 environments)" in index
     assert "min-max over all runs of this comparison" in index and "raw bounds Cartpole 400.0 to 423.0" in index
@@ -295,8 +317,12 @@ def test_report_statistics_of_a_benchmark(tmp_path, capsys):
 def test_report_statistics_need_enough_runs_and_ngoac(tmp_path, capsys):
     few = ad.benchmark_results(tmp_path, "few", seeds=(0, 1))
     rc, stdout, _ = run_report([str(few), "--no-progress", "--tables-only"], capsys)
-    assert rc == 0 and "few: statistics over seeds and environments: interquartile mean: too few scored runs " \
-        "(SAC has 2 on Cartpole; SAC has 2 on Ant;" in stdout
+    assert (
+        rc == 0
+        and "few: statistics over seeds and environments: interquartile mean: too few scored runs "
+        "(SAC has 2 on Cartpole; SAC has 2 on Ant;"
+        in stdout
+    )
     assert "need at least 3 runs of every strategy in every environment" in stdout
     no_ng = ad.benchmark_results(tmp_path, "nong", algorithms=("sac", "oac"), envs=("cartpole",))
     rc, stdout, _ = run_report([str(no_ng), "--no-progress", "--tables-only"], capsys)

@@ -1,6 +1,7 @@
 """analysis.stats against the definitions of Agarwal et al. (2021) and data with known answers:
 IQM, stratified bootstrap CIs (coverage on normal data), probability of improvement
 (0.5, 1, Phi(d / sqrt 2)), performance profiles, and runs -> normalized score matrices."""
+
 import math
 
 import matplotlib
@@ -23,17 +24,17 @@ def trim_mean_25(values) -> float:
     """The paper's IQM written out: sort, drop floor(N/4) at each end, average the rest."""
     v = np.sort(np.asarray(values, float).ravel())
     g = int(0.25 * len(v))
-    return float(v[g:len(v) - g].mean())
+    return float(v[g : len(v) - g].mean())
 
 
 # ----------------------------------------------------------------------------- IQM
 def test_iqm_is_the_mean_of_the_middle_half():
-    assert S.iqm(np.arange(1, 9)) == 4.5                      # drops 1, 2 and 7, 8
-    assert S.iqm(np.arange(10)) == 4.5                        # floor(2.5) = 2 dropped at each end
-    assert S.iqm(np.arange(8.0).reshape(4, 2)) == 3.5          # pooled over runs and tasks
+    assert S.iqm(np.arange(1, 9)) == 4.5  # drops 1, 2 and 7, 8
+    assert S.iqm(np.arange(10)) == 4.5  # floor(2.5) = 2 dropped at each end
+    assert S.iqm(np.arange(8.0).reshape(4, 2)) == 3.5  # pooled over runs and tasks
     outliers = np.array([[1, 2], [3, 4], [-1e9, 1e9], [2.5, 3.5]])
     assert S.iqm(outliers) == pytest.approx(trim_mean_25(outliers)) == pytest.approx(2.75)
-    assert S.iqm(np.array([7.0, 7.0, 7.0])) == 7.0              # three runs: nothing to cut
+    assert S.iqm(np.array([7.0, 7.0, 7.0])) == 7.0  # three runs: nothing to cut
     rng = np.random.default_rng(0)
     for shape in [(5, 3), (7, 2), (13, 4), (3, 1)]:
         a = rng.normal(size=shape)
@@ -50,15 +51,15 @@ def test_iqm_leaves_out_missing_runs_and_takes_stacks():
 # ----------------------------------------------------------------------------- probability of improvement
 def test_probability_of_improvement_known_values():
     x = np.random.default_rng(1).normal(size=(6, 3))
-    assert S.probability_of_improvement(x, x) == 0.5            # identical: every tie counts 1/2
-    assert S.probability_of_improvement(x + 100, x) == 1.0     # separated
+    assert S.probability_of_improvement(x, x) == 0.5  # identical: every tie counts 1/2
+    assert S.probability_of_improvement(x + 100, x) == 1.0  # separated
     assert S.probability_of_improvement(x, x + 100) == 0.0
     # one task by hand: pairs (1,2) < (1,3) < (2,2) = (2,3) <  ->  0.5 / 4
     assert S.probability_of_improvement(np.array([1.0, 2.0]), np.array([2.0, 3.0])) == 0.125
     # averaged over tasks, each task weighted equally: 1 and 0.5
     xs = np.c_[np.ones(4) * 5, np.arange(4.0)]
     ys = np.c_[np.zeros(3), np.arange(4.0)[:3]]
-    ys = np.vstack([ys, [np.nan, 3.0]])                        # a missing run of y on task 0
+    ys = np.vstack([ys, [np.nan, 3.0]])  # a missing run of y on task 0
     assert S.probability_of_improvement(xs, ys) == pytest.approx((1.0 + 0.5) / 2)
     with pytest.raises(ValueError, match="tasks"):
         S.probability_of_improvement(np.ones((3, 2)), np.ones((3, 3)))
@@ -66,7 +67,7 @@ def test_probability_of_improvement_known_values():
 
 def test_probability_of_improvement_of_shifted_normals_is_phi_d_over_sqrt2():
     rng = np.random.default_rng(2)
-    for d in (0.0, 0.5, 1.0, 2.0):     # 40 tasks of 300 runs each: standard error about 0.004
+    for d in (0.0, 0.5, 1.0, 2.0):  # 40 tasks of 300 runs each: standard error about 0.004
         x = rng.normal(d, 1, size=(300, 40))
         y = rng.normal(0, 1, size=(300, 40))
         assert S.probability_of_improvement(x, y) == pytest.approx(phi(d / math.sqrt(2)), abs=0.015)
@@ -75,7 +76,7 @@ def test_probability_of_improvement_of_shifted_normals_is_phi_d_over_sqrt2():
 def test_probability_of_improvement_is_the_mann_whitney_u_over_nm():
     rng = np.random.default_rng(3)
     x, y = rng.integers(0, 4, 7).astype(float), rng.integers(0, 4, 5).astype(float)
-    u = sum((xi > yj) + 0.5 * (xi == yj) for xi in x for yj in y)    # U statistic of x
+    u = sum((xi > yj) + 0.5 * (xi == yj) for xi in x for yj in y)  # U statistic of x
     assert S.probability_of_improvement(x, y) == pytest.approx(u / (len(x) * len(y)))
 
 
@@ -84,9 +85,9 @@ def test_stratified_bootstrap_resamples_within_tasks():
     a = np.c_[np.zeros(5), np.ones(5), np.r_[np.arange(3.0) + 10, np.nan, np.nan]]
     b = S.stratified_bootstrap(a, 400, np.random.default_rng(0))
     assert b.shape == (400, 5, 3)
-    assert (b[:, :, 0] == 0).all() and (b[:, :, 1] == 1).all()       # tasks never mix
+    assert (b[:, :, 0] == 0).all() and (b[:, :, 1] == 1).all()  # tasks never mix
     assert np.isnan(b[:, 3:, 2]).all() and np.isin(b[:, :3, 2], [10, 11, 12]).all()
-    assert len(np.unique(b[:, :3, 2].sum(axis=1))) > 3                # runs are drawn with replacement
+    assert len(np.unique(b[:, :3, 2].sum(axis=1))) > 3  # runs are drawn with replacement
 
 
 def test_interval_estimates_cover_the_known_mean():
@@ -115,16 +116,19 @@ def test_interval_estimates_frame_pairs_and_reproducibility():
     est = S.interval_estimates(scores, S.iqm, reps=300)
     assert list(est.columns) == ["estimate", "low", "high", "runs", "tasks"]
     assert (est["low"] <= est["estimate"]).all() and (est["estimate"] <= est["high"]).all()
-    assert est.loc["same"].tolist() == [2.0, 2.0, 2.0, 8, 2]          # no spread, no interval
+    assert est.loc["same"].tolist() == [2.0, 2.0, 2.0, 8, 2]  # no spread, no interval
     assert est.loc["ngoac", "estimate"] == S.iqm(scores["ngoac"])
     again = S.interval_estimates({"ngoac": scores["ngoac"]}, S.iqm, reps=300)
-    assert again.loc["ngoac"].equals(est.loc["ngoac"])                 # one stream per key and seed
+    assert again.loc["ngoac"].equals(est.loc["ngoac"])  # one stream per key and seed
     # any function of a (runs, tasks) array, called per replicate
     med = S.interval_estimates({"oac": scores["oac"]}, lambda s: float(np.median(s[:, 0])), reps=200)
     assert med.loc["oac", "estimate"] == np.median(scores["oac"][:, 0])
     # pairs: probability of improvement
-    poi = S.interval_estimates({"oac": (scores["ngoac"], scores["oac"]), "sep": (scores["ngoac"] + 50, scores["oac"])},
-                               S.probability_of_improvement, reps=500)
+    poi = S.interval_estimates(
+        {"oac": (scores["ngoac"], scores["oac"]), "sep": (scores["ngoac"] + 50, scores["oac"])},
+        S.probability_of_improvement,
+        reps=500,
+    )
     assert poi.loc["sep"][["estimate", "low", "high"]].tolist() == [1.0, 1.0, 1.0]
     assert 0.5 < poi.loc["oac", "low"] < poi.loc["oac", "estimate"] < poi.loc["oac", "high"] <= 1.0
     with pytest.raises(ValueError, match="confidence"):
@@ -143,7 +147,7 @@ def test_performance_profile_is_the_fraction_of_runs_above_tau():
     x, y = rng.normal(size=(8, 3)), rng.normal(1, 1, (8, 3))
     prof = S.performance_profile({"x": x, "y": y}, reps=300)
     for _, p in prof.groupby("key"):
-        assert (np.diff(p["fraction"].to_numpy()) <= 1e-12).all()       # non-increasing in tau
+        assert (np.diff(p["fraction"].to_numpy()) <= 1e-12).all()  # non-increasing in tau
         assert ((p["low"] <= p["fraction"] + 1e-12) & (p["fraction"] <= p["high"] + 1e-12)).all()
         assert p["low"].min() >= 0 and p["high"].max() <= 1
     both = np.r_[x.ravel(), y.ravel()]
@@ -153,9 +157,21 @@ def test_performance_profile_is_the_fraction_of_runs_above_tau():
 # ----------------------------------------------------------------------------- runs -> scores
 def bench_runs(envs=("cartpole", "ant"), algs=("sac", "oac", "ngoac"), seeds=(0, 1, 2)):
     base = {"cartpole": 400.0, "ant": 3000.0}
-    rows = [dict(run=f"b/{a}_{e}_{s}", status="finished", seeds=1, algorithm=a, env=e, seed=s, beta_ub=1.0,
-                 score=base[e] + (10.0 if e == "cartpole" else 100.0) * i + s)
-            for e in envs for i, a in enumerate(algs) for s in seeds]
+    rows = [
+        dict(
+            run=f"b/{a}_{e}_{s}",
+            status="finished",
+            seeds=1,
+            algorithm=a,
+            env=e,
+            seed=s,
+            beta_ub=1.0,
+            score=base[e] + (10.0 if e == "cartpole" else 100.0) * i + s,
+        )
+        for e in envs
+        for i, a in enumerate(algs)
+        for s in seeds
+    ]
     return pd.DataFrame(rows)
 
 
@@ -168,8 +184,11 @@ def test_score_matrix_normalizes_each_environment_by_min_max():
     assert m.raw["oac"][:, 1].tolist() == [3100.0, 3101.0, 3102.0] and m.runs["oac"] == [3, 3]
     # the probability of improvement does not depend on the normalization
     raw = S.score_matrix(runs, normalize="none")
-    assert S.probability_of_improvement(m.scores["ngoac"], m.scores["oac"]) == \
-        S.probability_of_improvement(raw.scores["ngoac"], raw.scores["oac"]) == 1.0
+    assert (
+        S.probability_of_improvement(m.scores["ngoac"], m.scores["oac"])
+        == S.probability_of_improvement(raw.scores["ngoac"], raw.scores["oac"])
+        == 1.0
+    )
     ref = S.score_matrix(runs, normalize={"cartpole": (0, 500), "ant": (0, 5000)})
     assert ref.scores["sac"][0].tolist() == [0.8, 0.6]
 

@@ -1,4 +1,5 @@
 """Grid tables, best pairs and their writers, on generated sweeps whose scores are known."""
+
 import io
 
 import numpy as np
@@ -20,10 +21,17 @@ def res(tmp_path_factory):
     failed = ad.run_id(ad.make_config("oac", "cartpole", 2, 2, 10.0, epochs=25))
     running = ad.run_id(ad.make_config("oac", "cartpole", 1, 2, 10.0, epochs=25))
     absent = ad.run_id(ad.make_config("oac", "cartpole", 0, 1, 0.1, epochs=25))
-    ad.make_sweep(root, "g", cfgs, histograms=False,
-                  overrides={failed: dict(status="failed", reason="NaN loss", epochs_done=10),
-                             running: dict(status="running", epochs_done=24),
-                             absent: dict(status="absent")})
+    ad.make_sweep(
+        root,
+        "g",
+        cfgs,
+        histograms=False,
+        overrides={
+            failed: dict(status="failed", reason="NaN loss", epochs_done=10),
+            running: dict(status="running", epochs_done=24),
+            absent: dict(status="absent"),
+        },
+    )
     return analysis.load(root / "g")
 
 
@@ -83,12 +91,28 @@ def test_grid_refuses_runs_that_differ_in_other_fields(tmp_path):
 
 def test_best_pairs_order_and_ties(tmp_path):
     # cartpole cell means: a tie at rank 2 and a tie at the cut-off (rank 4 with n=4)
-    means = {(0, 0.1): 10.0, (0, 1.0): 50.0, (1, 0.1): 40.0, (1, 1.0): 40.0, (2, 0.1): 30.0, (2, 1.0): 30.0,
-             (3, 0.1): 5.0, (3, 1.0): 1.0}
+    means = {
+        (0, 0.1): 10.0,
+        (0, 1.0): 50.0,
+        (1, 0.1): 40.0,
+        (1, 1.0): 40.0,
+        (2, 0.1): 30.0,
+        (2, 1.0): 30.0,
+        (3, 0.1): 5.0,
+        (3, 1.0): 1.0,
+    }
     cfgs = ad.grid("oac", ["cartpole", "ant"], [0, 1, 2, 3], [0.1, 1.0], [0, 1])
-    r = analysis.load(ad.make_sweep(tmp_path, "x", cfgs, histograms=False,
-                                    score=lambda c: means[(c["beta_ub"], c["delta"])] + (2 * c["seed"] - 1)
-                                    + (1000.0 if c["env"] == "ant" else 0.0)))
+    r = analysis.load(
+        ad.make_sweep(
+            tmp_path,
+            "x",
+            cfgs,
+            histograms=False,
+            score=lambda c: (
+                means[(c["beta_ub"], c["delta"])] + (2 * c["seed"] - 1) + (1000.0 if c["env"] == "ant" else 0.0)
+            ),
+        )
+    )
     bp = best_pairs(r.runs, "oac", n=4)
     cp = bp.pairs[bp.pairs["env"] == "cartpole"]
     assert list(cp["rank"]) == [1, 2, 2, 4, 4]

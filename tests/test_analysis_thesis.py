@@ -1,5 +1,6 @@
 """The thesis's own numbers (results/thesis/) load like a results folder, and the same table
 code rebuilds its best-pair Tables 5.2, 5.3 and C.1 from its grid Tables C.2 to C.10."""
+
 import pandas as pd
 import pytest
 

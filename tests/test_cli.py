@@ -1,4 +1,5 @@
 """`sweep --help` and every subcommand's --help explain themselves."""
+
 import subprocess
 import sys
 
@@ -41,6 +42,7 @@ def test_console_script_is_installed():
 def test_every_command_is_a_module_of_launcher_commands():
     import importlib
     from launcher.cli import PACKAGE
+
     assert PACKAGE == "launcher.commands"
     for name in COMMANDS:
         module = importlib.import_module(f"{PACKAGE}.{name}")
@@ -82,6 +84,7 @@ def _parser(name):
     import argparse
     import importlib
     from launcher.cli import PACKAGE
+
     p = argparse.ArgumentParser(prog=f"sweep {name}")
     importlib.import_module(f"{PACKAGE}.{name}").add_arguments(p)
     return p
@@ -99,6 +102,7 @@ def test_wait_is_a_switch_wherever_it_is_an_option():
 
 def test_cancel_waits_for_a_local_sweep_at_most_timeout_seconds(tmp_path, monkeypatch, capsys):
     import launcher.api
+
     seen = []
     monkeypatch.setattr(launcher.api, "cancel", lambda sweep, results, wait_s: seen.append(wait_s) or [])
     path = tmp_path / "c.toml"
@@ -117,9 +121,9 @@ def test_cancel_waits_for_a_local_sweep_at_most_timeout_seconds(tmp_path, monkey
 def test_train_help_shows_the_default_presets_values():
     lines = {a.option_strings[-1]: a.help for a in _parser("train")._actions}
     assert "default: laptop" in lines["--preset"]
-    assert "default: 1500 (--preset laptop; grid: 1000; thesis: 1000)" in lines["--epochs"]   # the laptop preset's
+    assert "default: 1500 (--preset laptop; grid: 1000; thesis: 1000)" in lines["--epochs"]  # the laptop preset's
     assert "default: 256 256 (--preset laptop; grid: 64 64; thesis: 512 256)" in lines["--hidden"]
     assert "default: 32 (--preset laptop; grid: 32; thesis: 512, for ant and humanoid 4096)" in lines["--num-envs"]
-    assert lines["--gamma"] == "default: 0.99"                   # the same in every preset
+    assert lines["--gamma"] == "default: 0.99"  # the same in every preset
     assert "(thesis)" not in lines["--gamma"] and "(thesis)" not in lines["--epochs"]
     assert lines["--env"] == "default: cartpole" and lines["--keep-checkpoint"] == "default: false"

@@ -76,8 +76,9 @@ def assert_in_reset_ranges(obs):
 
 
 def steps_equal(a: Step, b: Step) -> bool:
-    return all(np.array_equal(getattr(a, f), getattr(b, f))
-               for f in ("obs", "reward", "terminated", "truncated", "final_obs"))
+    return all(
+        np.array_equal(getattr(a, f), getattr(b, f)) for f in ("obs", "reward", "terminated", "truncated", "final_obs")
+    )
 
 
 # -- cart-pole -------------------------------------------------------------------------------------------
@@ -121,8 +122,8 @@ def test_cartpole_force_is_400_times_clipped_action_over_two_substeps():
     # Masses/lengths of IsaacGymEnvs' cartpole.urdf: cart 1 kg, pole 1 kg with its centre of mass
     # 0.47 m above the hinge, box inertia of a 1 m pole. From rest the cart's effective mass is
     # m_c + m_p - (m_p l)^2 / (I_com + m_p l^2), so 100 N gives x_dot ~ 100 / m_eff * (1/60).
-    i_hinge = (0.06 ** 2 + 1.0) / 12 + 0.47 ** 2
-    m_eff = 2.0 - 0.47 ** 2 / i_hinge
+    i_hinge = (0.06**2 + 1.0) / 12 + 0.47**2
+    m_eff = 2.0 - 0.47**2 / i_hinge
     assert env.qvel[0, 0] == pytest.approx(100.0 / m_eff / 60, rel=0.01)
 
 
@@ -134,7 +135,7 @@ def test_cartpole_reward_formula():
     env.set_state(qpos, qvel)
     s = env.step(np.zeros((4, 1)))
     x, xd, th, thd = (s.final_obs[:, i].astype(np.float64) for i in range(4))
-    expected = 1.0 - th ** 2 - 0.01 * np.abs(xd) - 0.005 * np.abs(thd)
+    expected = 1.0 - th**2 - 0.01 * np.abs(xd) - 0.005 * np.abs(thd)
     np.testing.assert_allclose(s.reward, expected, rtol=0, atol=1e-5)
     # the terms matter: the tilted / moving envs earn clearly less than the resting one
     assert s.reward[0] == pytest.approx(1.0, abs=1e-6)
@@ -156,8 +157,9 @@ def test_cartpole_termination_reward_and_auto_reset(qpos, qvel, why):
     env = make_env("cartpole", 3, seed=1)
     env.reset()
     # env 0: about to fail; env 1: just inside the limits and staying there; env 2: a normal state
-    env.set_state([qpos, (2.9 * np.sign(qpos[0] or 1), 1.5 * np.sign(qpos[1] or 1)), (0, 0.05)],
-                  [qvel, (0.0, 0.0), (0.0, 0.0)])
+    env.set_state(
+        [qpos, (2.9 * np.sign(qpos[0] or 1), 1.5 * np.sign(qpos[1] or 1)), (0, 0.05)], [qvel, (0.0, 0.0), (0.0, 0.0)]
+    )
     s = env.step(np.zeros((3, 1)))
     assert s.terminated.tolist() == [True, False, False], why
     assert not s.truncated.any()
@@ -165,7 +167,7 @@ def test_cartpole_termination_reward_and_auto_reset(qpos, qvel, why):
     assert s.reward[1] > -2.0 and s.reward[2] > 0.9
     x, th = float(s.final_obs[0, 0]), float(s.final_obs[0, 2])
     assert abs(x) > 3.0 or abs(th) > math.pi / 2  # final_obs is the terminal observation
-    assert_in_reset_ranges(s.obs[0])               # obs is a fresh reset observation
+    assert_in_reset_ranges(s.obs[0])  # obs is a fresh reset observation
     assert not np.array_equal(s.obs[0], s.final_obs[0])
     np.testing.assert_array_equal(s.obs[1:], s.final_obs[1:])
     assert env.episode_steps.tolist() == [0, 1, 1]
@@ -186,8 +188,8 @@ def test_cartpole_reset_distribution():
     assert_in_reset_ranges(obs)
     for i, half in enumerate([0.1, 0.25, 0.1, 0.25]):
         col = obs[:, i]
-        assert col.min() < -0.95 * half and col.max() > 0.95 * half     # fills the range
-        assert abs(col.mean()) < 0.05 * half                             # centred
+        assert col.min() < -0.95 * half and col.max() > 0.95 * half  # fills the range
+        assert abs(col.mean()) < 0.05 * half  # centred
         assert col.std() == pytest.approx(2 * half / math.sqrt(12), rel=0.05)  # uniform
     assert abs(np.corrcoef(obs.T)[0, 2]) < 0.1  # x and theta drawn independently
 
@@ -205,34 +207,36 @@ def test_cartpole_balancing_controller_is_truncated_at_the_limit():
         obs = s.obs
     assert s.truncated.all() and not s.terminated.any()
     assert np.all(total > 0.99 * MAX_STEPS)
-    assert_in_reset_ranges(s.obs)                 # auto-reset into new episodes
+    assert_in_reset_ranges(s.obs)  # auto-reset into new episodes
     assert not np.array_equal(s.obs, s.final_obs)
     assert env.episode_steps.tolist() == [0] * 8
-    s = env.step(lqr_policy(s.obs))               # the new episodes go on
+    s = env.step(lqr_policy(s.obs))  # the new episodes go on
     assert not s.done.any() and env.episode_steps.tolist() == [1] * 8
 
 
 def test_cartpole_bang_bang_fails_while_smooth_control_survives():
     n = 32
-    length, ret, term, trunc, max_a = run_episodes(make_env("cartpole", n, seed=5), lqr_policy,
-                                                   MAX_STEPS)
+    length, ret, term, trunc, max_a = run_episodes(make_env("cartpole", n, seed=5), lqr_policy, MAX_STEPS)
     assert np.all(length == MAX_STEPS) and trunc.all() and not term.any()
     assert max_a < 0.5  # smooth: far from the bounds
     for push in (1.0, -1.0):
-        length, ret, term, trunc, _ = run_episodes(make_env("cartpole", n, seed=5),
-                                                   lambda o: np.full((len(o), 1), push), 30)
+        length, ret, term, trunc, _ = run_episodes(
+            make_env("cartpole", n, seed=5), lambda o: np.full((len(o), 1), push), 30
+        )
         assert term.all() and np.all(length < 10) and np.all(ret < 5)
     # bang-bang on the pole angle, in the right direction (theta > 0 tilts the tip towards -x)
-    length, ret, term, trunc, _ = run_episodes(make_env("cartpole", n, seed=5),
-                                               lambda o: -np.sign(o[:, 2:3]), MAX_STEPS)
+    length, ret, term, trunc, _ = run_episodes(
+        make_env("cartpole", n, seed=5), lambda o: -np.sign(o[:, 2:3]), MAX_STEPS
+    )
     assert term.all() and not trunc.any()
     assert np.median(length) < 100 and length.max() < 250
     assert np.all(ret < 0.5 * MAX_STEPS)
     # Full-state bang-bang (the sign of the LQR force) does survive, but the +-400 N chatter costs
     # return through the velocity terms of the reward (about 472 against 498.5 for the LQR).
     _, smooth_ret, _, _, _ = run_episodes(make_env("cartpole", n, seed=5), lqr_policy, MAX_STEPS)
-    length, ret, term, trunc, _ = run_episodes(make_env("cartpole", n, seed=5),
-                                               lambda o: np.sign(lqr_policy(o)), MAX_STEPS)
+    length, ret, term, trunc, _ = run_episodes(
+        make_env("cartpole", n, seed=5), lambda o: np.sign(lqr_policy(o)), MAX_STEPS
+    )
     assert trunc.all() and np.all(ret < smooth_ret.min() - 10)
 
 
@@ -284,7 +288,7 @@ def test_cartpole_batched_equals_single_envs():
     for i in range(n):
         e = make_env("cartpole", 1, seed=100 + i)
         e.reset()
-        e.set_state(qpos[i:i + 1], qvel[i:i + 1])
+        e.set_state(qpos[i : i + 1], qvel[i : i + 1])
         singles.append(e)
     rng = np.random.default_rng(3)
     alive = np.ones(n, bool)  # compare each env up to its first reset (reset draws differ)
@@ -297,7 +301,7 @@ def test_cartpole_batched_equals_single_envs():
         for i, e in enumerate(singles):
             if not alive[i]:
                 continue
-            si = e.step(a[i:i + 1])
+            si = e.step(a[i : i + 1])
             for f in ("reward", "terminated", "truncated", "final_obs"):
                 np.testing.assert_array_equal(getattr(sb, f)[i], getattr(si, f)[0])
             if si.done[0]:
@@ -360,8 +364,7 @@ def test_ant_matches_plain_gymnasium_across_truncation_resets():
     assert (env.obs_dim, env.act_dim, env.max_episode_steps) == (105, 8, 5)
     first = env.reset()
     steps = [env.step(a) for a in actions]
-    plain_first, plain = _plain_rollout("Ant-v5", [seed + i for i in range(n)], actions,
-                                        max_episode_steps=5)
+    plain_first, plain = _plain_rollout("Ant-v5", [seed + i for i in range(n)], actions, max_episode_steps=5)
     _compare_with_plain(first, steps, plain_first, plain)
     trunc = np.array([s.truncated for s in steps])
     assert trunc[[4, 9]].all() and trunc.sum() == 4  # steps 5 and 10 of each env
@@ -430,8 +433,16 @@ def test_bad_names_raise_value_error():
 
 # -- batched Ant-v5 (agents/envs/mujoco_batch.py) against Gymnasium's ------------------------------------
 
-REWARD_TERMS = ("reward_forward", "reward_ctrl", "reward_contact", "reward_survive",
-                "x_velocity", "y_velocity", "x_position", "y_position")
+REWARD_TERMS = (
+    "reward_forward",
+    "reward_ctrl",
+    "reward_contact",
+    "reward_survive",
+    "x_velocity",
+    "y_velocity",
+    "x_position",
+    "y_position",
+)
 
 
 def _ant_parity(n, seed, n_steps, action_seed, nthread, cls=AntBatchedEnv, **kwargs):
@@ -473,23 +484,28 @@ def _ant_parity(n, seed, n_steps, action_seed, nthread, cls=AntBatchedEnv, **kwa
 def test_batched_ant_parity_with_gymnasium_default_options_and_time_limit():
     """Default Ant-v5 options (105-dim observation with contact forces); 300 steps with a 60-step
     time limit (5 auto-resets per env), 2 threads."""
-    n_term, n_trunc = _ant_parity(3, seed=11, n_steps=300, action_seed=1, nthread=2,
-                                  max_episode_steps=60)
+    n_term, n_trunc = _ant_parity(3, seed=11, n_steps=300, action_seed=1, nthread=2, max_episode_steps=60)
     assert n_trunc >= 3 and n_term >= 1  # random actions also flip the torso above z = 1
 
 
 def test_batched_ant_parity_with_gymnasium_across_terminations():
     """A narrow healthy z range: many unhealthy terminations and resets within 300 steps."""
-    n_term, n_trunc = _ant_parity(4, seed=2, n_steps=300, action_seed=2, nthread=2,
-                                  healthy_z_range=(0.6, 1.0))
+    n_term, n_trunc = _ant_parity(4, seed=2, n_steps=300, action_seed=2, nthread=2, healthy_z_range=(0.6, 1.0))
     assert n_term >= 20 and n_trunc == 0
 
 
 def test_batched_ant_parity_with_other_options():
-    kwargs = dict(exclude_current_positions_from_observation=False,
-                  include_cfrc_ext_in_observation=False, ctrl_cost_weight=0.1,
-                  contact_cost_weight=1e-3, healthy_reward=0.5, reset_noise_scale=0.3,
-                  terminate_when_unhealthy=False, healthy_z_range=(0.6, 1.0), max_episode_steps=40)
+    kwargs = dict(
+        exclude_current_positions_from_observation=False,
+        include_cfrc_ext_in_observation=False,
+        ctrl_cost_weight=0.1,
+        contact_cost_weight=1e-3,
+        healthy_reward=0.5,
+        reset_noise_scale=0.3,
+        terminate_when_unhealthy=False,
+        healthy_z_range=(0.6, 1.0),
+        max_episode_steps=40,
+    )
     env = AntBatchedEnv(1, 0, **kwargs)
     assert env.obs_dim == 15 + 14
     env.close()
@@ -511,16 +527,23 @@ def test_batched_ant_results_do_not_depend_on_threads():
 def test_batched_humanoid_parity_with_gymnasium():
     """Humanoid-v5 (348-dim observation: cinert, cvel, qfrc_actuator, cfrc_ext; centre-of-mass
     forward reward): 300 steps, falls (terminations) and a 22-step time limit, 2 threads."""
-    n_term, n_trunc = _ant_parity(3, seed=4, n_steps=300, action_seed=8, nthread=2,
-                                  cls=HumanoidBatchedEnv, max_episode_steps=22)
+    n_term, n_trunc = _ant_parity(
+        3, seed=4, n_steps=300, action_seed=8, nthread=2, cls=HumanoidBatchedEnv, max_episode_steps=22
+    )
     assert n_term >= 3 and n_trunc >= 1
 
 
 def test_batched_humanoid_parity_with_other_options():
-    kwargs = dict(include_cinert_in_observation=False, include_cvel_in_observation=False,
-                  include_qfrc_actuator_in_observation=False,
-                  exclude_current_positions_from_observation=False, contact_cost_weight=1e-3,
-                  contact_cost_range=(0.0, 0.5), healthy_z_range=(0.8, 2.0), reset_noise_scale=0.05)
+    kwargs = dict(
+        include_cinert_in_observation=False,
+        include_cvel_in_observation=False,
+        include_qfrc_actuator_in_observation=False,
+        exclude_current_positions_from_observation=False,
+        contact_cost_weight=1e-3,
+        contact_cost_range=(0.0, 0.5),
+        healthy_z_range=(0.8, 2.0),
+        reset_noise_scale=0.05,
+    )
     _ant_parity(2, seed=1, n_steps=100, action_seed=9, nthread=1, cls=HumanoidBatchedEnv, **kwargs)
 
 
@@ -530,8 +553,7 @@ def test_make_env_humanoid_backends():
     np.testing.assert_allclose(env.action_high, 0.4)
     env.reset()
     env.step(np.linspace(-2.0, 2.0, 17)[None].repeat(2, 0))
-    np.testing.assert_allclose(env.datas[1].ctrl, 0.4 * np.clip(np.linspace(-2, 2, 17), -1, 1),
-                               atol=1e-7)
+    np.testing.assert_allclose(env.datas[1].ctrl, 0.4 * np.clip(np.linspace(-2, 2, 17), -1, 1), atol=1e-7)
     env.close()
     for name, kwargs in [("Humanoid-v5", {}), ("humanoid", {"backend": "gymnasium"})]:
         env = make_env(name, 1, 0, **kwargs)
@@ -545,8 +567,11 @@ def test_make_env_ant_backends():
     assert env.max_episode_steps == 1000
     np.testing.assert_array_equal(env.action_low, -1.0)
     env.close()
-    for name, kwargs in [("Ant-v5", {}), ("ant", {"backend": "gymnasium"}),
-                         ("ant", {"xml_file": "ant.xml"})]:  # an option the batched Ant lacks
+    for name, kwargs in [
+        ("Ant-v5", {}),
+        ("ant", {"backend": "gymnasium"}),
+        ("ant", {"xml_file": "ant.xml"}),
+    ]:  # an option the batched Ant lacks
         env = make_env(name, 2, 0, **kwargs)
         assert isinstance(env, GymnasiumBatchedEnv) and env.name == "Ant-v5", (name, kwargs)
         env.close()

@@ -1,4 +1,5 @@
 """The exploration strategies against closed forms and autograd, not only shapes."""
+
 import dataclasses
 import math
 
@@ -7,9 +8,15 @@ import torch
 
 from agents import schema
 from agents.config import EXPLORATION_FIELDS, RunConfig, preset
-from agents.exploration import (Exploration, ExplorationConfig, explore, gaussian_kl, natural_gradient,
-                                q_ucb, ucb_and_grad)
-
+from agents.exploration import (
+    Exploration,
+    ExplorationConfig,
+    explore,
+    gaussian_kl,
+    natural_gradient,
+    q_ucb,
+    ucb_and_grad,
+)
 
 
 @pytest.fixture(autouse=True)
@@ -27,19 +34,21 @@ def gen(seed=0):
 
 def quadratic(A, c, spread=None):
     """Q1 = Q2 = -1/2 sum A (a - c)^2 (+- a linear spread): a concave quadratic Q_UCB in closed form."""
+
     def q_fn(a):
         q = -0.5 * (A * (a - c) ** 2).sum(-1)
         if spread is None:
             return q, q
         s = 10.0 + (spread * a).sum(-1)  # > 0 on the region sampled: |Q1 - Q2| / 2 = s
         return q + s, q - s
+
     return q_fn
 
 
 def toy_critics(a):
     """Non-quadratic critics evaluated at tanh(a)."""
     x = torch.tanh(a)
-    q0 = -(30 * x ** 2).sum(-1)
+    q0 = -(30 * x**2).sum(-1)
     u = (10 * (x + 1) + 3 * torch.sin(3 * x)).sum(-1)
     return q0 + u, q0 - u
 
@@ -69,7 +78,8 @@ def test_gaussian_kl_matches_torch_distributions():
     mu_t, sigma_t = policy(7, 4, seed=3)
     ref = torch.distributions.kl_divergence(
         torch.distributions.Independent(torch.distributions.Normal(mu, sigma), 1),
-        torch.distributions.Independent(torch.distributions.Normal(mu_t, sigma_t), 1))
+        torch.distributions.Independent(torch.distributions.Normal(mu_t, sigma_t), 1),
+    )
     assert torch.allclose(gaussian_kl(mu, sigma, mu_t, sigma_t), ref)
 
 
@@ -111,7 +121,7 @@ def test_oac_mean_shift_closed_form_for_a_linear_ucb():
     q_fn = lambda a: ((a * w).sum(-1),) * 2  # noqa: E731, grad = w everywhere
     mu_t, sigma_t = policy(4, 3)
     e = explore(mu_t, sigma_t, q_fn, ExplorationConfig("oac", delta=2.0))
-    var = sigma_t ** 2
+    var = sigma_t**2
     expected = mu_t + math.sqrt(4.0) * var * w / torch.sqrt((w * w * var).sum(-1, keepdim=True))  # eq. 3.8
     assert torch.allclose(e.mu, expected)
 
@@ -133,8 +143,9 @@ def test_stein_hessian_agrees_with_autograd_hessian():
     a = (mu_t + sigma_t * eps).requires_grad_(True)
     ucb = q_ucb(*toy_critics(a), 1.5)
     (g,) = torch.autograd.grad(ucb.sum(), a, create_graph=True)
-    hess_diag = torch.stack([torch.autograd.grad(g[..., i].sum(), a, retain_graph=True)[0][..., i]
-                             for i in range(2)], -1)                     # per sample, (S, N, d)
+    hess_diag = torch.stack(
+        [torch.autograd.grad(g[..., i].sum(), a, retain_graph=True)[0][..., i] for i in range(2)], -1
+    )  # per sample, (S, N, d)
     ref, sem = hess_diag.mean(0), hess_diag.std(0) / math.sqrt(n_mc)
     stein = 2 * grad_sigma
     stein_sem = (eps / sigma_t * g.detach()).std(0) / math.sqrt(n_mc)
@@ -151,8 +162,8 @@ def test_ngoac_without_a_bound_tends_to_the_newton_step():
     for beta_max in (0.1, 1.0, 10.0, 1e3, 1e6):
         cfg = ExplorationConfig("ngoac", beta_ub=2.0, delta=math.inf, beta_max=beta_max, n_mc=64)
         e = explore(mu_t, sigma_t, quadratic(A, c, spread=w), cfg, noise=matched_noise(64, 1, 3))
-        assert torch.allclose(e.step, torch.tensor([beta_max]))                  # unbounded: beta = cap
-        assert torch.allclose(e.sigma ** -2, sigma_t ** -2 + beta_max * A)       # eq. 4.2: the covariance shrinks
+        assert torch.allclose(e.step, torch.tensor([beta_max]))  # unbounded: beta = cap
+        assert torch.allclose(e.sigma**-2, sigma_t**-2 + beta_max * A)  # eq. 4.2: the covariance shrinks
         errors.append((e.mu - target).norm().item())
     assert errors == sorted(errors, reverse=True) and errors[-1] < 1e-5 < 0.1 < errors[0]
 
@@ -175,10 +186,11 @@ def test_ngoac_keeps_sigma_positive_definite_in_convex_directions():
     """Q_UCB convex in one dimension: grad_Sigma J > 0 there, beta must stay below the PD bound."""
     q_fn = lambda a: ((5.0 * a[..., 0] ** 2 - 50.0 * a[..., 1] ** 2),) * 2  # noqa: E731
     mu_t, sigma_t = torch.zeros(4, 2), torch.full((4, 2), 0.5)
-    e = explore(mu_t, sigma_t, q_fn, ExplorationConfig("ngoac", delta=1e6, beta_max=1.0, n_mc=64),
-                noise=matched_noise(64, 4, 2))
+    e = explore(
+        mu_t, sigma_t, q_fn, ExplorationConfig("ngoac", delta=1e6, beta_max=1.0, n_mc=64), noise=matched_noise(64, 4, 2)
+    )
     assert torch.isfinite(e.sigma).all() and (e.sigma > 0).all()
-    assert (e.sigma[:, 0] > sigma_t[:, 0]).all()   # widened along the convex direction
+    assert (e.sigma[:, 0] > sigma_t[:, 0]).all()  # widened along the convex direction
     assert (e.step < 1.0 / (2 * 5.0 * 0.25)).all()  # below the PD bound beta < Sigma^-1 / (2 grad_Sigma J)
 
 
@@ -189,15 +201,25 @@ def test_ngoac_without_a_kl_bound_stays_sane_in_convex_directions():
     Sigma_E^-1 >= Sigma_T^-1 / 2 there, so sigma_E <= sqrt(2) sigma_T."""
     q_fn = lambda a: ((5.0 * a[..., 0] ** 2 - 50.0 * a[..., 1] ** 2 + 30.0 * a[..., 0]),) * 2  # noqa: E731
     mu_t, sigma_t = torch.zeros(4, 2), torch.full((4, 2), 0.5)
-    e = explore(mu_t, sigma_t, q_fn, ExplorationConfig("ngoac", delta=math.inf, beta_max=1.0, n_mc=64),
-                noise=matched_noise(64, 4, 2))
-    beta_pd = 1.0 / (2 * 5.0 * 0.25)   # Sigma_T^-1 / (2 grad_Sigma J), grad_Sigma J = 5 (Stein, exact noise)
+    e = explore(
+        mu_t,
+        sigma_t,
+        q_fn,
+        ExplorationConfig("ngoac", delta=math.inf, beta_max=1.0, n_mc=64),
+        noise=matched_noise(64, 4, 2),
+    )
+    beta_pd = 1.0 / (2 * 5.0 * 0.25)  # Sigma_T^-1 / (2 grad_Sigma J), grad_Sigma J = 5 (Stein, exact noise)
     assert torch.allclose(e.step, torch.full_like(e.step, beta_pd / 2))
     assert (e.sigma[:, 0] <= math.sqrt(2) * sigma_t[:, 0] * (1 + 1e-9)).all() and (e.sigma[:, 0] > sigma_t[:, 0]).all()
     assert (e.mu.abs() < 10).all() and torch.isfinite(e.kl).all()
     # a concave Q_UCB has no PD limit: there delta = inf still takes the cap, as before
-    concave = explore(mu_t, sigma_t, quadratic(torch.tensor([2.0, 8.0]), torch.tensor([1.0, -0.5])),
-                      ExplorationConfig("ngoac", delta=math.inf, beta_max=1.0, n_mc=64), noise=matched_noise(64, 4, 2))
+    concave = explore(
+        mu_t,
+        sigma_t,
+        quadratic(torch.tensor([2.0, 8.0]), torch.tensor([1.0, -0.5])),
+        ExplorationConfig("ngoac", delta=math.inf, beta_max=1.0, n_mc=64),
+        noise=matched_noise(64, 4, 2),
+    )
     assert torch.allclose(concave.step, torch.ones_like(concave.step))
 
 
@@ -207,13 +229,23 @@ def test_ngoac_without_a_cap_is_limited_by_the_kl_bound_alone():
     A, c = torch.tensor([2.0, 8.0, 1.0]), torch.tensor([1.0, -0.5, 0.3])
     mu_t, sigma_t = policy(8, 3)
     for delta in (0.01, 1.0, 50.0):
-        e = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("ngoac", delta=delta, beta_max=math.inf, n_mc=64),
-                    noise=matched_noise(64, 8, 3))
+        e = explore(
+            mu_t,
+            sigma_t,
+            quadratic(A, c),
+            ExplorationConfig("ngoac", delta=delta, beta_max=math.inf, n_mc=64),
+            noise=matched_noise(64, 8, 3),
+        )
         assert torch.allclose(e.kl, torch.full_like(e.kl, delta), rtol=1e-4)
         assert e.binds.all() and torch.isfinite(e.step).all()
     assert (e.step > 1.0).all()  # delta = 50 needs steps no cap of 1 allows
-    capped = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("ngoac", delta=50.0, beta_max=1.0, n_mc=64),
-                     noise=matched_noise(64, 8, 3))
+    capped = explore(
+        mu_t,
+        sigma_t,
+        quadratic(A, c),
+        ExplorationConfig("ngoac", delta=50.0, beta_max=1.0, n_mc=64),
+        noise=matched_noise(64, 8, 3),
+    )
     assert not capped.binds.any() and (capped.kl < 50.0).all()  # at beta = 1 the bound is slack
 
 
@@ -223,15 +255,20 @@ def test_ngoac_without_a_cap_reaches_the_newton_limit_when_delta_is_never_reache
     where pi_E is the Newton step to the maximum of Q_UCB with Sigma ~ 0, in a few dozen
     iterations (not n_bs), finite, with KL < delta and the bound reported as not binding."""
     from agents.exploration import BETA_CEILING
+
     A, c = torch.tensor([4.0]), torch.tensor([0.7])
     mu_t, sigma_t = torch.zeros(3, 1), torch.full((3, 1), 0.4)
     for dtype in (torch.float32, torch.float64):
-        e = explore(mu_t.to(dtype), sigma_t.to(dtype), quadratic(A.to(dtype), c.to(dtype)),
-                    ExplorationConfig("ngoac", delta=100.0, beta_max=math.inf, n_mc=64),
-                    noise=matched_noise(64, 3, 1).to(dtype))
+        e = explore(
+            mu_t.to(dtype),
+            sigma_t.to(dtype),
+            quadratic(A.to(dtype), c.to(dtype)),
+            ExplorationConfig("ngoac", delta=100.0, beta_max=math.inf, n_mc=64),
+            noise=matched_noise(64, 3, 1).to(dtype),
+        )
         assert torch.isfinite(e.mu).all() and torch.isfinite(e.sigma).all() and (e.sigma > 0).all()
         assert torch.allclose(e.step, torch.full_like(e.step, BETA_CEILING))
-        assert torch.allclose(e.mu, c.to(dtype).expand(3, 1), atol=1e-4)     # the maximum of Q_UCB
+        assert torch.allclose(e.mu, c.to(dtype).expand(3, 1), atol=1e-4)  # the maximum of Q_UCB
         assert (e.kl < 100.0).all() and not e.binds.any() and (e.iterations < 60).all()
 
 
@@ -274,7 +311,9 @@ def test_reptrick_lambda_has_no_effect_with_one_step_and_does_with_more():
     mu_t, sigma_t = policy(4, 2)
 
     def run(lam, steps):
-        cfg = ExplorationConfig("oac_reptrick", lambda_=lam, reptrick_steps=steps, n_mc=64, lr_explore=0.01, beta_ub=1.0)
+        cfg = ExplorationConfig(
+            "oac_reptrick", lambda_=lam, reptrick_steps=steps, n_mc=64, lr_explore=0.01, beta_ub=1.0
+        )
         return explore(mu_t, sigma_t, toy_critics, cfg, gen(11))
 
     one_small, one_large = run(0.01, 1), run(5.0, 1)
@@ -289,13 +328,18 @@ def test_reptrick_multi_step_includes_the_kl_gradient():
     mu_t, sigma_t = torch.zeros(1, 1), torch.full((1, 1), 0.5)
     lam, lr = 3.0, 0.05
     eps = torch.randn(2, 10, 1, 1, generator=gen(8))
-    e = explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig("oac_reptrick", lambda_=lam, lr_explore=lr,
-                                                                   n_mc=10, reptrick_steps=2), noise=eps)
+    e = explore(
+        mu_t,
+        sigma_t,
+        quadratic(A, c),
+        ExplorationConfig("oac_reptrick", lambda_=lam, lr_explore=lr, n_mc=10, reptrick_steps=2),
+        noise=eps,
+    )
     mu, sigma = mu_t.clone(), sigma_t.clone()
     for k in range(2):  # by hand: reparameterized E[Q] gradient minus lambda times the KL gradient
         a = mu + sigma * eps[k]
-        g_mu = (-A * (a - c)).mean(0) - lam * (mu - mu_t) / sigma_t ** 2
-        g_sigma = (-A * (a - c) * eps[k]).mean(0) - lam * (sigma / sigma_t ** 2 - 1 / sigma)
+        g_mu = (-A * (a - c)).mean(0) - lam * (mu - mu_t) / sigma_t**2
+        g_sigma = (-A * (a - c) * eps[k]).mean(0) - lam * (sigma / sigma_t**2 - 1 / sigma)
         mu, sigma = mu + lr * g_mu, sigma + lr * g_sigma
     assert torch.allclose(e.mu, mu) and torch.allclose(e.sigma, sigma)
 
@@ -309,9 +353,9 @@ def test_batched_equals_per_state(strategy):
     noise = torch.randn(shape, generator=gen(12))
     batch = explore(mu_t, sigma_t, toy_critics, cfg, noise=noise)
     for i in range(6):
-        one = explore(mu_t[i:i + 1], sigma_t[i:i + 1], toy_critics, cfg, noise=noise[..., i:i + 1, :])
+        one = explore(mu_t[i : i + 1], sigma_t[i : i + 1], toy_critics, cfg, noise=noise[..., i : i + 1, :])
         for name in ("mu", "sigma", "kl", "step"):
-            assert torch.allclose(getattr(batch, name)[i:i + 1], getattr(one, name), rtol=1e-9, atol=1e-12), name
+            assert torch.allclose(getattr(batch, name)[i : i + 1], getattr(one, name), rtol=1e-9, atol=1e-12), name
 
 
 @pytest.mark.parametrize("strategy", ["ngoac", "oac_reptrick"])
@@ -331,19 +375,22 @@ def test_sample_is_tanh_of_the_gaussian():
     assert torch.allclose(e.sample(gen(4)), torch.tanh(mu + sigma * eps))
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(strategy="ngoa"), "strategy"),
-    (dict(strategy="oac", delta=0.0), "delta"),
-    (dict(strategy="oac", delta=-1.0), "delta"),
-    (dict(strategy="oac", delta=math.nan), "delta"),
-    (dict(strategy="oac", delta=math.inf), "delta"),
-    (dict(strategy="ngoac", delta=math.inf, beta_max=math.inf), "beta_max"),
-    (dict(strategy="ngoac", beta_max=math.nan), "beta_max"),
-    (dict(strategy="ngoac", n_mc=-3), "n_mc"),
-    (dict(strategy="ngoac", n_bs=0), "n_bs"),
-    (dict(strategy="oac", beta_ub=-1.0), "beta_ub"),
-    (dict(strategy="oac_reptrick", lambda_=-0.1), "lambda_"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(strategy="ngoa"), "strategy"),
+        (dict(strategy="oac", delta=0.0), "delta"),
+        (dict(strategy="oac", delta=-1.0), "delta"),
+        (dict(strategy="oac", delta=math.nan), "delta"),
+        (dict(strategy="oac", delta=math.inf), "delta"),
+        (dict(strategy="ngoac", delta=math.inf, beta_max=math.inf), "beta_max"),
+        (dict(strategy="ngoac", beta_max=math.nan), "beta_max"),
+        (dict(strategy="ngoac", n_mc=-3), "n_mc"),
+        (dict(strategy="ngoac", n_bs=0), "n_bs"),
+        (dict(strategy="oac", beta_ub=-1.0), "beta_ub"),
+        (dict(strategy="oac_reptrick", lambda_=-0.1), "lambda_"),
+    ],
+)
 def test_bad_config_raises_a_clear_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ExplorationConfig(**kwargs)

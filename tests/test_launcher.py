@@ -2,6 +2,7 @@
 shipped sweeps, plan / status output, and the local backend on tiny runs (finished
 results, rerun skips, failures and --retry-failed, a new axis value, cancel and Ctrl-C
 with continuation from the checkpoints)."""
+
 import csv
 import io
 import math
@@ -45,8 +46,9 @@ checkpoint_interval = 0
 
 
 def sweep_file(path: Path, name: str, grid: str, epochs: int = 6, eval_interval: int = 2, extra: str = "") -> Path:
-    path.write_text(f'name = "{name}"\n{extra}\n[base]\n{TINY.format(epochs=epochs, eval_interval=eval_interval)}'
-                    f"\n{grid}\n")
+    path.write_text(
+        f'name = "{name}"\n{extra}\n[base]\n{TINY.format(epochs=epochs, eval_interval=eval_interval)}\n{grid}\n'
+    )
     return path
 
 
@@ -55,9 +57,18 @@ def metrics(run_dir) -> pd.DataFrame:
 
 
 # ----------------------------------------------------------------------------- the shipped sweeps
-EXPECTED_RUNS = {"thesis-oac-grid": 720, "thesis-ngoac-grid": 720, "thesis-reptrick-grid": 480,
-                 "thesis-benchmark": 375, "thesis-replay": 180, "quickstart": 12,
-                 "c2-grid": 144, "c4-benchmark": 25, "c5-replay": 12, "ngoac-beta-max": 54}
+EXPECTED_RUNS = {
+    "thesis-oac-grid": 720,
+    "thesis-ngoac-grid": 720,
+    "thesis-reptrick-grid": 480,
+    "thesis-benchmark": 375,
+    "thesis-replay": 180,
+    "quickstart": 12,
+    "c2-grid": 144,
+    "c4-benchmark": 25,
+    "c5-replay": 12,
+    "ngoac-beta-max": 54,
+}
 # The preset of each folder of shipped sweep files (the quick start runs at the grid preset).
 SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "sweeps": "grid"}
 
@@ -93,29 +104,42 @@ def test_the_benchmark_uses_the_best_pairs_of_tables_5_2_5_3_c_1():
     cells = {}
     for r in bench.runs:
         cells.setdefault((r.config.algorithm, r.config.env), set()).add(r.config.seed)
-    assert set(cells) == {(a, e) for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
-                          for e in ("cartpole", "ant", "humanoid")}
+    assert set(cells) == {
+        (a, e) for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang") for e in ("cartpole", "ant", "humanoid")
+    }
     assert all(seeds == set(range(25)) for seeds in cells.values())
     with open(ROOT / "results/thesis/best_pairs.csv") as f:
         best = [row for row in csv.DictReader(f) if row["rank"] == "1"]
     for row in best:
-        (cfg,) = {(r.config.beta_ub, r.config.delta if row["param"] == "delta" else r.config.lambda_)
-                  for r in bench.runs if (r.config.algorithm, r.config.env) == (row["algorithm"], row["env"])}
+        (cfg,) = {
+            (r.config.beta_ub, r.config.delta if row["param"] == "delta" else r.config.lambda_)
+            for r in bench.runs
+            if (r.config.algorithm, r.config.env) == (row["algorithm"], row["env"])
+        }
         assert cfg == (float(row["beta_ub"]), float(row["value"]))
 
 
 def test_the_reproduction_study_runs_what_issue_11_asks():
     def cells(name):
         return load_sweep(ROOT / f"sweeps/reproduction/{name}.toml").runs
+
     grid = cells("c2-grid")
     assert {(r.config.algorithm, r.config.delta, r.config.beta_ub, r.config.seed) for r in grid} == {
-        (a, d, b, s) for a in ("oac", "ngoac") for d in (0.1, 1, 10, 100, 200, 1000) for b in (0, 4, 16, 64)
-        for s in range(3)}
-    assert {r.config.beta_max for r in grid} == {1.0}                      # Algorithm 3's NGOAC
+        (a, d, b, s)
+        for a in ("oac", "ngoac")
+        for d in (0.1, 1, 10, 100, 200, 1000)
+        for b in (0, 4, 16, 64)
+        for s in range(3)
+    }
+    assert {r.config.beta_max for r in grid} == {1.0}  # Algorithm 3's NGOAC
     lifted = cells("ngoac-beta-max")
     assert {r.config.beta_max for r in lifted} == {1e3, math.inf} and {r.config.algorithm for r in lifted} == {"ngoac"}
-    assert {r.config.delta for r in lifted} == {0.1, 1, 10, 100, 200, 1000} and {r.config.seed for r in lifted} == {0, 1, 2}
-    assert {r.config.beta_ub for r in lifted} <= {r.config.beta_ub for r in grid}   # a column of the grid
+    assert {r.config.delta for r in lifted} == {0.1, 1, 10, 100, 200, 1000} and {r.config.seed for r in lifted} == {
+        0,
+        1,
+        2,
+    }
+    assert {r.config.beta_ub for r in lifted} <= {r.config.beta_ub for r in grid}  # a column of the grid
     bench = cells("c4-benchmark")
     assert {r.config.algorithm for r in bench} == {"sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang"}
     assert {r.config.seed for r in bench} == set(range(5))
@@ -128,7 +152,8 @@ def test_the_reproduction_study_runs_what_issue_11_asks():
             assert (r.config.beta_ub, value) == (float(b["beta_ub"]), float(b["value"]))
     replay = cells("c5-replay")
     assert {(r.config.algorithm, r.config.online_fraction) for r in replay} == {
-        (a, f) for a in ("oac", "ngoac") for f in (0.0, 0.5)} and {r.config.seed for r in replay} == {0, 1, 2}
+        (a, f) for a in ("oac", "ngoac") for f in (0.0, 0.5)
+    } and {r.config.seed for r in replay} == {0, 1, 2}
 
 
 def test_quickstart_shows_oac_against_ngoac_across_delta():
@@ -140,20 +165,31 @@ def test_quickstart_shows_oac_against_ngoac_across_delta():
 
 # ----------------------------------------------------------------------------- expansion and identity
 def test_expansion_seeds_as_count_or_list_and_scalar_axes(tmp_path):
-    s = load_sweep(sweep_file(tmp_path / "a.toml", "a", '[grid]\nalgorithm = ["oac", "ngoac"]\ndelta = [0.1, 10]\n'
-                                                      "beta_ub = 4\nseeds = 3"))
+    s = load_sweep(
+        sweep_file(
+            tmp_path / "a.toml", "a", '[grid]\nalgorithm = ["oac", "ngoac"]\ndelta = [0.1, 10]\nbeta_ub = 4\nseeds = 3'
+        )
+    )
     assert len(s.runs) == 2 * 2 * 3 and set(s.varying) == {"algorithm", "delta", "seed"}
     assert {r.config.seed for r in s.runs} == {0, 1, 2} and {r.config.beta_ub for r in s.runs} == {4.0}
     s = load_sweep(sweep_file(tmp_path / "b.toml", "b", "[grid]\nseeds = [3, 7]"))
     assert [r.config.seed for r in s.runs] == [3, 7]
     (tmp_path / "c.toml").write_text('name = "c"\n[grid]\nlambda = [0.1, 1]\nhidden = [[16], [32, 32]]\n')
     s = load_sweep(tmp_path / "c.toml")
-    assert {(r.config.lambda_, r.config.hidden) for r in s.runs} == {(0.1, (16,)), (0.1, (32, 32)),
-                                                                     (1.0, (16,)), (1.0, (32, 32))}
+    assert {(r.config.lambda_, r.config.hidden) for r in s.runs} == {
+        (0.1, (16,)),
+        (0.1, (32, 32)),
+        (1.0, (16,)),
+        (1.0, (32, 32)),
+    }
 
 
 def test_sub_grids_are_unioned_without_duplicates(tmp_path):
-    s = load_sweep(sweep_file(tmp_path / "u.toml", "u", """
+    s = load_sweep(
+        sweep_file(
+            tmp_path / "u.toml",
+            "u",
+            """
 [[grid]]
 algorithm = ["sac", "sac_bangbang"]
 [[grid]]
@@ -162,21 +198,36 @@ delta = [1, 10]
 [[grid]]
 algorithm = "oac"
 delta = 10
-""", extra=""))
-    assert [(r.config.algorithm, r.config.delta) for r in s.runs] == [("sac", 1.0), ("sac_bangbang", 1.0),
-                                                                      ("oac", 1.0), ("oac", 10.0)]
+""",
+            extra="",
+        )
+    )
+    assert [(r.config.algorithm, r.config.delta) for r in s.runs] == [
+        ("sac", 1.0),
+        ("sac_bangbang", 1.0),
+        ("oac", 1.0),
+        ("oac", 10.0),
+    ]
 
 
 def test_layers_preset_then_base_then_axes(tmp_path):
     path = tmp_path / "s.toml"
-    path.write_text('name = "s"\n[base]\npreset = "thesis"\nseeds = 2\ndelta = 5\n[[grid]]\nenv = ["cartpole", "ant"]\n'
-                    '[[grid]]\nenv = "humanoid"\nalgorithm = "oac"\ndelta = 7\nseeds = [9]\n')
+    path.write_text(
+        'name = "s"\n[base]\npreset = "thesis"\nseeds = 2\ndelta = 5\n[[grid]]\nenv = ["cartpole", "ant"]\n'
+        '[[grid]]\nenv = "humanoid"\nalgorithm = "oac"\ndelta = 7\nseeds = [9]\n'
+    )
     s = load_sweep(path)
     assert len(s.runs) == 5  # base seeds for the first grid, its own for the second
-    assert {(r.config.env, r.config.num_envs) for r in s.runs} == {("cartpole", 512), ("ant", 4096),
-                                                                   ("humanoid", 4096)}  # the preset's per env
+    assert {(r.config.env, r.config.num_envs) for r in s.runs} == {
+        ("cartpole", 512),
+        ("ant", 4096),
+        ("humanoid", 4096),
+    }  # the preset's per env
     assert {(r.config.env, r.config.delta, r.config.seed) for r in s.runs if r.config.env != "ant"} == {
-        ("cartpole", 5.0, 0), ("cartpole", 5.0, 1), ("humanoid", 7.0, 9)}
+        ("cartpole", 5.0, 0),
+        ("cartpole", 5.0, 1),
+        ("humanoid", 7.0, 9),
+    }
 
 
 def test_run_ids_are_stable_and_derived_from_the_resolved_config(tmp_path):
@@ -186,9 +237,24 @@ def test_run_ids_are_stable_and_derived_from_the_resolved_config(tmp_path):
     assert [r.run_id for r in a.runs] == [r.run_id for r in load_sweep(tmp_path / "a.toml").runs]
     for r in a.runs:
         assert r.run_id == run_id(r.config)
-    direct = preset("laptop", "cartpole", algorithm="oac", delta=10.0, num_envs=4, n_steps=4, batch_size=32,
-                    hidden=(32, 32), epochs=6, warmup_epochs=2, eval_interval=2, eval_episodes=2,
-                    buffer_size=2000, n_mc=8, updates_per_step=1, checkpoint_interval=0)
+    direct = preset(
+        "laptop",
+        "cartpole",
+        algorithm="oac",
+        delta=10.0,
+        num_envs=4,
+        n_steps=4,
+        batch_size=32,
+        hidden=(32, 32),
+        epochs=6,
+        warmup_epochs=2,
+        eval_interval=2,
+        eval_episodes=2,
+        buffer_size=2000,
+        n_mc=8,
+        updates_per_step=1,
+        checkpoint_interval=0,
+    )
     assert run_id(direct) in {r.run_id for r in a.runs}
 
 
@@ -216,19 +282,33 @@ BAD = {  # name: (file text after the name line, what the one error must say)
     "unknown top-level key": ("[gird]\ndelta = [1]", ["'gird'", "did you mean 'grid'"]),
     "unknown slurm key": ("[grid]\nseeds = 1\n[slurm]\ntime = 60", ["slurm", "'time'", "did you mean 'time_min'"]),
     "bad slurm value": ("[grid]\nseeds = 1\n[slurm]\ntime_min = '1h'", ["slurm.time_min", "'1h'", "minutes"]),
-    "unknown algorithm": ("[grid]\nalgorithm = ['oac', 'ngoak']", ["grid.algorithm[1]", "'ngoak'", "did you mean 'ngoac'"]),
+    "unknown algorithm": (
+        "[grid]\nalgorithm = ['oac', 'ngoak']",
+        ["grid.algorithm[1]", "'ngoak'", "did you mean 'ngoac'"],
+    ),
     "unknown env": ("[grid]\nenv = ['cartpole', 'cartpol']", ["grid.env[1]", "'cartpol'", "unknown environment"]),
-    "discrete actions": ("[grid]\nenv = ['cartpole', 'CartPole-v1']",
-                         ["grid.env[1]", "'CartPole-v1'", "non-Box action space", "Discrete(2)"]),
-    "discrete actions in base": ("[base]\nenv = 'CartPole-v1'\n[grid]\nseeds = 1",
-                                 ["base", "'CartPole-v1'", "non-Box"]),
+    "discrete actions": (
+        "[grid]\nenv = ['cartpole', 'CartPole-v1']",
+        ["grid.env[1]", "'CartPole-v1'", "non-Box action space", "Discrete(2)"],
+    ),
+    "discrete actions in base": (
+        "[base]\nenv = 'CartPole-v1'\n[grid]\nseeds = 1",
+        ["base", "'CartPole-v1'", "non-Box"],
+    ),
     "infinite lr": ("[grid]\nlr_alpha = [0.1, inf]", ["grid.lr_alpha[1]", "'lr_alpha' = inf", "finite"]),
     "nan grad clip": ("[base]\ngrad_clip = nan\n[grid]\nseeds = 1", ["base", "'grad_clip' = nan", "finite"]),
-    "oac without a kl bound": ("[base]\nalgorithm = 'oac'\n[grid]\ndelta = [1, inf]",
-                               ["grid.delta[1]", "'delta' = inf", "OAC needs a finite KL bound"]),
-    "unknown preset": ("[base]\npreset = 'laptp'\n[grid]\nseeds = 1", ["base.preset", "'laptp'", "did you mean 'laptop'"]),
-    "combination": ("[base]\nbuffer_size = 100\n[grid]\nbatch_size = [32, 256]",
-                    ["batch_size", "256", "buffer_size = 100"]),
+    "oac without a kl bound": (
+        "[base]\nalgorithm = 'oac'\n[grid]\ndelta = [1, inf]",
+        ["grid.delta[1]", "'delta' = inf", "OAC needs a finite KL bound"],
+    ),
+    "unknown preset": (
+        "[base]\npreset = 'laptp'\n[grid]\nseeds = 1",
+        ["base.preset", "'laptp'", "did you mean 'laptop'"],
+    ),
+    "combination": (
+        "[base]\nbuffer_size = 100\n[grid]\nbatch_size = [32, 256]",
+        ["batch_size", "256", "buffer_size = 100"],
+    ),
     "toml syntax": ("[grid]\ndelta = [1, 2", ["not valid TOML"]),
 }
 
@@ -256,9 +336,11 @@ def test_validating_a_sweep_file_with_gymnasium_envs_imports_no_torch(tmp_path):
     """check_env (agents.envs) makes the Gymnasium env to check its spaces, without the training code."""
     path = sweep_file(tmp_path / "gym.toml", "gym", "[grid]\nenv = ['cartpole', 'Pendulum-v1']\nseeds = 1\n")
     bad = sweep_file(tmp_path / "bad.toml", "bad", "[grid]\nenv = ['CartPole-v1']\n")
-    code = (f"import sys; from launcher import load_sweep, SweepError; print(len(load_sweep({str(path)!r})))\n"
-            f"try:\n    load_sweep({str(bad)!r})\nexcept SweepError as e:\n    print('non-Box' in str(e))\n"
-            "print('torch' in sys.modules)")
+    code = (
+        f"import sys; from launcher import load_sweep, SweepError; print(len(load_sweep({str(path)!r})))\n"
+        f"try:\n    load_sweep({str(bad)!r})\nexcept SweepError as e:\n    print('non-Box' in str(e))\n"
+        "print('torch' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["2", "True", "False"]
@@ -268,8 +350,10 @@ def test_a_sweep_run_is_layered_as_preset_layers_it(tmp_path):
     """One function layers presets (agents.config.resolve_config): a sweep file's runs and preset()
     give the same config, the preset's per-environment entries included."""
     path = tmp_path / "layers.toml"
-    path.write_text("name = 'layers'\n[base]\npreset = 'thesis'\nalgorithm = 'ngoac'\nepochs = 2\n"
-                    "[grid]\nenv = ['cartpole', 'ant']\n")
+    path.write_text(
+        "name = 'layers'\n[base]\npreset = 'thesis'\nalgorithm = 'ngoac'\nepochs = 2\n"
+        "[grid]\nenv = ['cartpole', 'ant']\n"
+    )
     runs = {r.config.env: r.config for r in load_sweep(path).runs}
     for env in ("cartpole", "ant"):
         assert runs[env] == preset("thesis", env, algorithm="ngoac", epochs=2)
@@ -281,8 +365,11 @@ def test_a_grid_too_large_is_refused_fast_before_anything_is_expanded(tmp_path):
     grid = "".join(f"{a} = {[round(0.1 * (i + 1), 1) for i in range(10)]}\n" for a in axes) + "seeds = 10\n"
     path = sweep_file(tmp_path / "huge.toml", "huge", f"[grid]\n{grid}")
     t0 = time.perf_counter()
-    with pytest.raises(SweepError, match=r"huge.toml: grid: 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 = "
-                                         r"10,000,000,000 runs, more than MAX_RUNS = 100,000"):
+    with pytest.raises(
+        SweepError,
+        match=r"huge.toml: grid: 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 x 10 = "
+        r"10,000,000,000 runs, more than MAX_RUNS = 100,000",
+    ):
         load_sweep(path)
     assert time.perf_counter() - t0 < 1.0
     # the limit is on the union: two tables below it, together above it (seeds as a count is never listed)
@@ -292,20 +379,24 @@ def test_a_grid_too_large_is_refused_fast_before_anything_is_expanded(tmp_path):
         load_sweep(path)
     assert time.perf_counter() - t0 < 1.0
     from launcher.sweepfile import MAX_RUNS
+
     assert MAX_RUNS == 100_000
 
 
 NOT_A_FOLDER = "--results {file}: not a folder (the results root holds one folder per sweep)"
 
 
-@pytest.mark.parametrize("command, flags, message", [
-    ("run", ["--threads", "-3"], "--threads -3: need at least one thread"),
-    ("run", ["--workers", "0"], "--workers 0: need at least one worker"),
-    ("run", ["--results", "{file}"], NOT_A_FOLDER),
-    ("plan", ["--results", "{file}"], NOT_A_FOLDER),
-    ("status", ["--results", "{file}"], NOT_A_FOLDER),
-    ("cancel", ["--results", "{file}"], NOT_A_FOLDER),
-])
+@pytest.mark.parametrize(
+    "command, flags, message",
+    [
+        ("run", ["--threads", "-3"], "--threads -3: need at least one thread"),
+        ("run", ["--workers", "0"], "--workers 0: need at least one worker"),
+        ("run", ["--results", "{file}"], NOT_A_FOLDER),
+        ("plan", ["--results", "{file}"], NOT_A_FOLDER),
+        ("status", ["--results", "{file}"], NOT_A_FOLDER),
+        ("cancel", ["--results", "{file}"], NOT_A_FOLDER),
+    ],
+)
 def test_bad_command_line_values_give_one_line_and_launch_nothing(tmp_path, capsys, command, flags, message):
     path = sweep_file(tmp_path / "s.toml", "s", "[grid]\nseeds = 1")
     a_file = tmp_path / "a-file"
@@ -340,13 +431,17 @@ def done(tmp_path_factory):
     """A sweep run once locally (2 workers): OAC and NGOAC finish, a Pendulum-v1 run whose critics
     blow up (lr 1e30) fails by divergence at epoch 3 (a discrete-action env is refused by the plan)."""
     base = tmp_path_factory.mktemp("local")
-    path = sweep_file(base / "sweep.toml", "local", """
+    path = sweep_file(
+        base / "sweep.toml",
+        "local",
+        """
 [[grid]]
 algorithm = ["oac", "ngoac"]
 [[grid]]
 env = "Pendulum-v1"
 lr_critic = 1e30
-""")
+""",
+    )
     s = load_sweep(path)
     t0 = time.monotonic()
     summary = run(s, "local", workers=2, results=base / "results", progress=False)
@@ -360,7 +455,8 @@ def failed_id(s):
 def test_local_run_writes_finished_parquet_results(done):
     s, results, summary, _ = done
     assert len(summary.todo) == 3 and sorted(summary.local.finished) == sorted(
-        r.run_id for r in s.runs if r.config.env == "cartpole")
+        r.run_id for r in s.runs if r.config.env == "cartpole"
+    )
     assert summary.local.failed == [failed_id(s)]
     for rid in summary.local.finished:
         m = metrics(results / "local" / rid)
@@ -430,8 +526,9 @@ def test_retry_failed_reruns_the_failed_runs_only(done, tmp_path):
     s, results, _, _ = done
     copy = tmp_path / "results"
     shutil.copytree(results, copy)
-    finished = {p: p.stat().st_mtime_ns for p in copy.rglob("status.json")
-                if schema.read_json(p)["status"] == "finished"}
+    finished = {
+        p: p.stat().st_mtime_ns for p in copy.rglob("status.json") if schema.read_json(p)["status"] == "finished"
+    }
     summary = run(s, "local", workers=1, results=copy, retry_failed=True, progress=False)
     assert summary.todo == [failed_id(s)] and summary.local.failed == [failed_id(s)]  # it fails again, for real
     assert finished == {p: p.stat().st_mtime_ns for p in finished}
@@ -504,6 +601,7 @@ def test_a_finished_run_with_a_corrupt_metrics_file_is_damaged_and_retry_failed_
     assert list(metrics(results / "local" / hurt)["epoch"]) == list(range(1, 7))
     assert kept == {p: p.stat().st_mtime_ns for p in kept}
     import analysis
+
     assert sorted(analysis.load(results / "local").runs["run_id"]) == sorted(r.run_id for r in s.runs)
 
 
@@ -519,6 +617,7 @@ def test_a_garbage_status_json_says_what_to_do_and_retry_failed_keeps_its_progre
     assert f"sweep run {s.file} --results {results} --retry-failed" in text
     assert f"{rid}: {run_dir / schema.STATUS}: corrupt JSON" in text and "rebuilds it (the run had finished)" in text
     from agents.train import RunDirError, train
+
     with pytest.raises(RunDirError, match=r"status.json: corrupt JSON .*--retry-failed"):  # what `sweep train` says
         train(s.runs[0].config, run_dir, progress=False)
     buf = io.StringIO()
@@ -566,8 +665,11 @@ def test_a_lost_or_corrupt_sweep_json_is_restored_by_sweep_adopt_keeping_the_fin
             assert sweep([command, *args]) == 2
             err = capsys.readouterr().err
             assert len(err.strip().splitlines()) == 1 and f"`sweep adopt {s.file} --results {results}`" in err, err
-            assert (f"{folder / schema.SWEEP_MANIFEST}: corrupt JSON" if damage == "corrupt"
-                    else f"no {schema.SWEEP_MANIFEST}") in err
+            assert (
+                f"{folder / schema.SWEEP_MANIFEST}: corrupt JSON"
+                if damage == "corrupt"
+                else f"no {schema.SWEEP_MANIFEST}"
+            ) in err
         assert sweep(["adopt", *args]) == 0
         out = capsys.readouterr().out
         assert f"{folder / schema.SWEEP_MANIFEST}: rewritten for {s.file}" in out and "3 run folders" in out
@@ -575,7 +677,7 @@ def test_a_lost_or_corrupt_sweep_json_is_restored_by_sweep_adopt_keeping_the_fin
         assert run(s, results=results, progress=False).todo == []
     (aside,) = (folder / DAMAGED).glob(f"{schema.SWEEP_MANIFEST}-*")
     assert aside.read_text() == '{"name": "loc'
-    assert runs_before == {p: p.stat().st_mtime_ns for p in runs_before}   # no run trained again
+    assert runs_before == {p: p.stat().st_mtime_ns for p in runs_before}  # no run trained again
     assert sweep(["adopt", *args]) == 0 and "already belongs to" in capsys.readouterr().out
     # a folder holding runs that are not this sweep's is refused, and nothing is written
     (folder / schema.SWEEP_MANIFEST).unlink()
@@ -604,18 +706,21 @@ def unused_pid() -> int:
 
 def test_status_shows_a_dead_local_sweep_process_as_dead(tmp_path):
     from launcher.results import LOCK, write_local, write_manifest
+
     s = load_sweep(sweep_file(tmp_path / "z.toml", "z", "[grid]\nseeds = 2"))
     folder = tmp_path / "results" / "z"
     folder.mkdir(parents=True)
     write_manifest(s, folder)
     (folder / LOCK).touch()  # left behind; nobody holds it
     gone = unused_pid()
-    write_local(folder, {"pid": gone, "pid_start": "4242", "sweep": "z", "workers": [{"pid": gone, "start": "4242"}],
-                         "runs": 2})
+    write_local(
+        folder, {"pid": gone, "pid_start": "4242", "sweep": "z", "workers": [{"pid": gone, "start": "4242"}], "runs": 2}
+    )
     line = next(x for x in status_text(s, tmp_path / "results").splitlines() if x.startswith("local:"))
     assert line.startswith(f"local: dead (pid {gone} on ") and "running" not in line
     assert f"`sweep run {s.file} --results {tmp_path / 'results'}` continues" in line
     from launcher.results import process_start
+
     write_local(folder, {"pid": os.getpid(), "pid_start": "1", "sweep": "z", "workers": [], "runs": 2})  # pid reused
     assert process_start(os.getpid()) != "1"
     line = next(x for x in status_text(s, tmp_path / "results").splitlines() if x.startswith("local:"))
@@ -625,9 +730,23 @@ def test_status_shows_a_dead_local_sweep_process_as_dead(tmp_path):
 
 
 def start_sweep(path: Path, results: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "launcher.cli", "run", str(path), "--results", str(results),
-                             "--workers", "1", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "launcher.cli",
+            "run",
+            str(path),
+            "--results",
+            str(results),
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
 
 
 def wait_for_epoch(s, results, epoch: int, proc, timeout: float = 60) -> None:
@@ -671,8 +790,7 @@ def test_ctrl_c_stops_the_hand_out_at_every_level_and_says_how_to_continue(tmp_p
     """However quickly the Ctrl-Cs come (10 ms apart: within one poll of the pool), the
     hand-out of runs stops: the running run is interrupted (killed at the third), the other
     three never start, and no signal, not even one during shutdown, gives a traceback."""
-    path = sweep_file(tmp_path / "q.toml", "q", "[grid]\nalgorithm = 'sac'\nseeds = 4", epochs=400,
-                      eval_interval=5)
+    path = sweep_file(tmp_path / "q.toml", "q", "[grid]\nalgorithm = 'sac'\nseeds = 4", epochs=400, eval_interval=5)
     s = load_sweep(path)
     results = tmp_path / "results"
     proc = start_sweep(path, results)
@@ -693,12 +811,28 @@ def test_a_full_disk_interrupts_the_runs_and_ends_the_sweep_with_one_line(tmp_pa
     is interrupted (not failed), the sweep stops with one line that names the device, no
     temporary file is left, and after space is freed the sweep finishes from there."""
     disk = small_disk(150)  # a checkpoint of this config is ~100 KB, written next to the old one
-    path = sweep_file(tmp_path / "full.toml", "full", "[grid]\nalgorithm = 'sac'\nseeds = 4", epochs=30,
-                      eval_interval=2, extra="")
+    path = sweep_file(
+        tmp_path / "full.toml", "full", "[grid]\nalgorithm = 'sac'\nseeds = 4", epochs=30, eval_interval=2, extra=""
+    )
     path.write_text(path.read_text().replace("checkpoint_interval = 0", "checkpoint_interval = 5"))
     s = load_sweep(path)
-    proc = subprocess.run([sys.executable, "-m", "launcher.cli", "run", str(path), "--results", str(disk.path),
-                           "--workers", "1", "--no-progress"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "launcher.cli",
+            "run",
+            str(path),
+            "--results",
+            str(disk.path),
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     out = proc.stdout + proc.stderr
     assert proc.returncode == 3 and "Traceback" not in out, out
     (line,) = [x for x in out.splitlines() if x.startswith("no space left")]
@@ -716,10 +850,37 @@ def test_a_full_disk_interrupts_the_runs_and_ends_the_sweep_with_one_line(tmp_pa
 def test_a_full_disk_under_sweep_train_is_one_line_and_the_run_resumes(tmp_path, small_disk):
     disk = small_disk(150)
     out_dir = disk.path / "run"
-    args = ["train", "--out", str(out_dir), "--no-progress", "--algorithm", "sac", "--num-envs", "4",
-            "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32", "--epochs", "30", "--warmup-epochs", "2",
-            "--eval-interval", "2", "--eval-episodes", "2", "--buffer-size", "2000", "--n-mc", "8",
-            "--checkpoint-interval", "5"]
+    args = [
+        "train",
+        "--out",
+        str(out_dir),
+        "--no-progress",
+        "--algorithm",
+        "sac",
+        "--num-envs",
+        "4",
+        "--n-steps",
+        "4",
+        "--batch-size",
+        "32",
+        "--hidden",
+        "32",
+        "32",
+        "--epochs",
+        "30",
+        "--warmup-epochs",
+        "2",
+        "--eval-interval",
+        "2",
+        "--eval-episodes",
+        "2",
+        "--buffer-size",
+        "2000",
+        "--n-mc",
+        "8",
+        "--checkpoint-interval",
+        "5",
+    ]
     proc = subprocess.run([sys.executable, "-m", "launcher.cli", *args], capture_output=True, text=True, timeout=120)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 3 and "Traceback" not in out and len(proc.stderr.strip().splitlines()) == 1, out
@@ -755,9 +916,17 @@ def test_plan_is_a_table_of_the_runs_and_nothing_is_written(tmp_path):
 
 def test_sacct_and_squeue_lines_with_array_ranges_are_read():
     from launcher.slurm import _parse_states
+
     text = "12_0|COMPLETED\n12_1|RUNNING\n12_[2-4,7%2]|PENDING\n13|CANCELLED by 0\n13.batch|CANCELLED\n"
-    assert _parse_states(text) == {"12_0": "COMPLETED", "12_1": "RUNNING", "12_2": "PENDING", "12_3": "PENDING",
-                                   "12_4": "PENDING", "12_7": "PENDING", "13": "CANCELLED"}
+    assert _parse_states(text) == {
+        "12_0": "COMPLETED",
+        "12_1": "RUNNING",
+        "12_2": "PENDING",
+        "12_3": "PENDING",
+        "12_4": "PENDING",
+        "12_7": "PENDING",
+        "13": "CANCELLED",
+    }
 
 
 def test_a_job_that_just_finished_is_known_while_accounting_lags(tmp_path, monkeypatch):
@@ -766,11 +935,13 @@ def test_a_job_that_just_finished_is_known_while_accounting_lags(tmp_path, monke
     the tasks. The controller still knows them (squeue --states=all, for MinJobAge), so the
     state must come from there, not read as UNKNOWN."""
     from launcher.slurm import SLURM_JOBS, job_states
+
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "sacct").write_text("#!/bin/sh\necho '1|COMPLETED'\n")
-    (bin_dir / "squeue").write_text('#!/bin/sh\ncase " $* " in *" -t all "*|*" --states=all "*)'
-                                    " printf '1_0|COMPLETED\\n1_1|FAILED\\n';; esac\n")
+    (bin_dir / "squeue").write_text(
+        '#!/bin/sh\ncase " $* " in *" -t all "*|*" --states=all "*) printf \'1_0|COMPLETED\\n1_1|FAILED\\n\';; esac\n'
+    )
     for tool in ("sacct", "squeue"):
         (bin_dir / tool).chmod(0o755)
     monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
@@ -783,6 +954,7 @@ def test_sacct_s_array_record_stands_for_its_tasks_when_nothing_else_knows_them(
     """Past the controller's MinJobAge with sacct still lagging: the array's own record
     is the only word on its tasks."""
     from launcher.slurm import SLURM_JOBS, job_states
+
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "sacct").write_text("#!/bin/sh\necho '7|COMPLETED'\n")

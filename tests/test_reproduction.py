@@ -1,5 +1,6 @@
 """REPRODUCTION.md is rebuilt from the committed study and must equal the committed file;
 its statistics on data with known answers; `sweep reproduction --check`."""
+
 import argparse
 import re
 
@@ -20,12 +21,14 @@ def test_the_committed_document_is_what_the_committed_data_gives():
     text = R.render(study, R.RESULTS_DIR / R.FIGURES, R.DOCUMENT, write_figures=False)
     committed = R.DOCUMENT.read_text()
     assert text == committed, "REPRODUCTION.md differs from the committed data: rebuild it with `sweep reproduction`"
-    for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", committed):    # every figure it shows is committed
+    for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", committed):  # every figure it shows is committed
         assert (R.DOCUMENT.parent / link).is_file(), link
     for claim in ("C1", "C2", "C3", "C4", "C5"):
-        assert re.search(rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|not measured)( \(preliminary\))? \|",
-                         committed,
-                         re.M), claim
+        assert re.search(
+            rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|not measured)( \(preliminary\))? \|",
+            committed,
+            re.M,
+        ), claim
 
 
 def test_check_fails_on_a_document_that_drifted(tmp_path, capsys):
@@ -41,24 +44,35 @@ def test_check_fails_on_a_document_that_drifted(tmp_path, capsys):
     assert "differs" in capsys.readouterr().err
     drifted.write_text(R.DOCUMENT.read_text())
     assert reproduction_command.main(p.parse_args(argv)) == 0
-    assert drifted.read_text() == R.DOCUMENT.read_text()     # --check writes nothing
+    assert drifted.read_text() == R.DOCUMENT.read_text()  # --check writes nothing
 
 
 def test_a_missing_study_or_thesis_folder_is_bad_input(tmp_path, capsys):
     from launcher.cli import main as sweep
+
     assert sweep(["reproduction", "--results", str(tmp_path / "nowhere"), "--check"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"sweep reproduction: error: {tmp_path / 'nowhere'}: no such results folder (run the sweeps of "
-                   "sweeps/reproduction/ first)"]
+    assert err == [
+        f"sweep reproduction: error: {tmp_path / 'nowhere'}: no such results folder (run the sweeps of "
+        "sweeps/reproduction/ first)"
+    ]
     assert sweep(["reproduction", "--thesis", str(tmp_path / "nothesis"), "--check"]) == 2
     assert f"{tmp_path / 'nothesis'}: no such results folder" in capsys.readouterr().err
 
 
 def _grid(effect: float, sd: float, seeds: int = 4) -> pd.DataFrame:
     rng = np.random.default_rng(1)
-    rows = [dict(beta_ub=b, delta=d, seed=s, score=300.0 + (effect if d in R.LARGE_DELTA else 0.0) + 10 * b
-                 + sd * rng.normal())
-            for b in (0.0, 4.0) for d in (0.1, 1.0, 10.0, 100.0, 1000.0) for s in range(seeds)]
+    rows = [
+        dict(
+            beta_ub=b,
+            delta=d,
+            seed=s,
+            score=300.0 + (effect if d in R.LARGE_DELTA else 0.0) + 10 * b + sd * rng.normal(),
+        )
+        for b in (0.0, 4.0)
+        for d in (0.1, 1.0, 10.0, 100.0, 1000.0)
+        for s in range(seeds)
+    ]
     return pd.DataFrame(rows)
 
 
@@ -68,7 +82,7 @@ def test_delta_effect_finds_a_fall_and_brackets_it():
     assert eff["effect"] == pytest.approx(-150.0, abs=25.0)
     flat = R.delta_effect(_grid(0.0, 20.0), ["beta_ub", "delta"])
     assert flat["low"] < 0 < flat["high"] and R._sign(flat) == "no clear change"
-    exact = R.delta_effect(_grid(40.0, 0.0), ["beta_ub", "delta"])   # no seed noise: no width, a clear rise
+    exact = R.delta_effect(_grid(40.0, 0.0), ["beta_ub", "delta"])  # no seed noise: no width, a clear rise
     assert exact["low"] == pytest.approx(40.0) and exact["high"] == pytest.approx(40.0) and R._sign(exact) == "rises"
 
 

@@ -1,5 +1,6 @@
 """The learner's update, whose gradients are computed by hand, against the same step by
 autograd and torch.optim.Adam (in float64, so only summation order separates them)."""
+
 import copy
 
 import pytest
@@ -24,10 +25,13 @@ def learner(**kw) -> SAC:
 def batch(seed: int) -> tuple[torch.Tensor, ...]:
     g = torch.Generator().manual_seed(seed)
     terminated = (torch.rand(BATCH, generator=g) < 0.3).double()
-    return (torch.randn(BATCH, OBS, generator=g, dtype=torch.float64),
-            torch.rand(BATCH, ACT, generator=g, dtype=torch.float64) * 2 - 1,
-            torch.randn(BATCH, generator=g, dtype=torch.float64),
-            torch.randn(BATCH, OBS, generator=g, dtype=torch.float64), terminated)
+    return (
+        torch.randn(BATCH, OBS, generator=g, dtype=torch.float64),
+        torch.rand(BATCH, ACT, generator=g, dtype=torch.float64) * 2 - 1,
+        torch.randn(BATCH, generator=g, dtype=torch.float64),
+        torch.randn(BATCH, OBS, generator=g, dtype=torch.float64),
+        terminated,
+    )
 
 
 def reference_step(ref: SAC, data: tuple[torch.Tensor, ...], eps: torch.Tensor, opts: dict) -> dict:
@@ -66,18 +70,25 @@ def reference_step(ref: SAC, data: tuple[torch.Tensor, ...], eps: torch.Tensor, 
 
 
 def params(sac: SAC) -> dict[str, torch.Tensor]:
-    return {"critics": sac.critics.net.flat, "actor": sac.actor.net.flat, "log_alpha": sac.log_alpha,
-            "target": sac.target_critics.net.flat}
+    return {
+        "critics": sac.critics.net.flat,
+        "actor": sac.actor.net.flat,
+        "log_alpha": sac.log_alpha,
+        "target": sac.target_critics.net.flat,
+    }
 
 
-@pytest.mark.parametrize("overrides", [dict(), dict(beta_lb=0.4, grad_clip=0.05, gamma=0.9)],
-                         ids=["min-of-two", "beta_lb-0.4-clipped"])
+@pytest.mark.parametrize(
+    "overrides", [dict(), dict(beta_lb=0.4, grad_clip=0.05, gamma=0.9)], ids=["min-of-two", "beta_lb-0.4-clipped"]
+)
 def test_update_equals_autograd_and_torch_adam(overrides):
     sac = learner(**overrides)
     ref = copy.deepcopy(sac)
-    opts = {"critic": torch.optim.Adam([ref.critics.net.flat], lr=ref.cfg.lr_critic),
-            "actor": torch.optim.Adam([ref.actor.net.flat], lr=ref.cfg.lr_actor),
-            "alpha": torch.optim.Adam([ref.log_alpha], lr=ref.cfg.lr_alpha)}
+    opts = {
+        "critic": torch.optim.Adam([ref.critics.net.flat], lr=ref.cfg.lr_critic),
+        "actor": torch.optim.Adam([ref.actor.net.flat], lr=ref.cfg.lr_actor),
+        "alpha": torch.optim.Adam([ref.log_alpha], lr=ref.cfg.lr_alpha),
+    }
     for seed in range(3):  # three steps: Adam's moments and the target critics carry over
         data = batch(seed)
         losses = sac.update(data, torch.Generator().manual_seed(10 + seed))
@@ -97,7 +108,7 @@ def test_update_equals_autograd_and_torch_adam(overrides):
 def test_ensemble_backward_equals_autograd_for_every_member():
     torch.manual_seed(3)
     net = EnsembleMLP([4, 7, 5, 3], ensemble=3).double()
-    x = torch.randn(3, 11, 4, dtype=torch.float64, requires_grad=True)   # a different input per member
+    x = torch.randn(3, 11, 4, dtype=torch.float64, requires_grad=True)  # a different input per member
     d_out = torch.randn(3, 11, 3, dtype=torch.float64)
     out, inputs = net.forward_cached(x)
     flat_grad, x_grad = torch.autograd.grad((out * d_out).sum(), [net.flat, x])
@@ -106,7 +117,7 @@ def test_ensemble_backward_equals_autograd_for_every_member():
     torch.testing.assert_close(net.flat.grad, flat_grad, rtol=1e-12, atol=1e-14)
     torch.testing.assert_close(d_x, x_grad, rtol=1e-12, atol=1e-14)
     # members are independent: member 1's weights do not see member 0's gradient
-    (w0, _), = net.layers(net.flat.grad)[:1]
+    ((w0, _),) = net.layers(net.flat.grad)[:1]
     assert w0.shape == (3, 4, 7) and not torch.equal(w0[0], w0[1])
 
 
@@ -115,17 +126,22 @@ def test_ensemble_is_initialized_like_linear_layers():
     net = EnsembleMLP([300, 50, 1], ensemble=2)
     (w1, b1), (w2, b2) = net.layers(net.flat.detach())
     for w, b, fan_in in ((w1, b1, 300), (w2, b2, 50)):
-        bound = fan_in ** -0.5
+        bound = fan_in**-0.5
         assert w.abs().max() <= bound and b.abs().max() <= bound
-        assert w.abs().max() > 0.95 * bound and abs(w.std().item() - bound / 3 ** 0.5) < 0.05 * bound
+        assert w.abs().max() > 0.95 * bound and abs(w.std().item() - bound / 3**0.5) < 0.05 * bound
     assert net.flat.numel() == 2 * (300 * 50 + 50 + 50 * 1 + 1)
 
 
 def test_replay_buffer_rows_keep_each_transition_together():
     buf = ReplayBuffer(50, 2, 1, torch.device("cpu"))
     ids = torch.arange(30, dtype=torch.float64)  # float64 rewards (numpy's) are stored as float32
-    buf.add(torch.stack([ids, -ids], 1).float(), ids[:, None].float() / 100, ids, ids[:, None].repeat(1, 2).float() + 0.5,
-            (ids % 2 == 0).float())
+    buf.add(
+        torch.stack([ids, -ids], 1).float(),
+        ids[:, None].float() / 100,
+        ids,
+        ids[:, None].repeat(1, 2).float() + 0.5,
+        (ids % 2 == 0).float(),
+    )
     obs, action, reward, next_obs, terminated = buf.sample(200, torch.Generator().manual_seed(0))
     assert obs.shape == (200, 2) and action.shape == (200, 1) and reward.shape == (200,) and terminated.shape == (200,)
     assert reward.dtype == torch.float32
@@ -158,6 +174,7 @@ def test_compiled_update_equals_the_eager_one_and_compiles_once():
 @pytest.mark.parametrize("beta_ub", [0.0, 3.0])
 def test_critics_ucb_gradient_by_hand_equals_autograd(beta_ub):
     from agents import exploration
+
     sac = learner()
     obs = torch.randn(7, OBS, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
     pre_tanh = torch.randn(5, 7, ACT, generator=torch.Generator().manual_seed(1), dtype=torch.float64) * 2

@@ -3,6 +3,7 @@
 reported by status, a job killed by its time limit that is requeued and continues from
 its checkpoint, and a partly finished (cancelled) sweep resumed. Skipped where sbatch is
 absent or no cluster answers."""
+
 import subprocess
 import sys
 import tempfile
@@ -22,8 +23,20 @@ from slurm_cluster import ON_SLURM
 
 pytestmark = ON_SLURM
 
-TINY = dict(preset="laptop", env="cartpole", num_envs=4, n_steps=4, batch_size=32, hidden=[32, 32], warmup_epochs=2,
-            eval_episodes=2, buffer_size=2000, n_mc=8, updates_per_step=1, checkpoint_interval=0)
+TINY = dict(
+    preset="laptop",
+    env="cartpole",
+    num_envs=4,
+    n_steps=4,
+    batch_size=32,
+    hidden=[32, 32],
+    warmup_epochs=2,
+    eval_episodes=2,
+    buffer_size=2000,
+    n_mc=8,
+    updates_per_step=1,
+    checkpoint_interval=0,
+)
 
 
 def write_sweep(path: Path, name: str, grid: str, slurm_table: str = "time_min = 5", **base) -> Path:
@@ -68,8 +81,12 @@ def array(tmp_path_factory):
     """OAC, NGOAC and a run that fails (Pendulum-v1 diverging at lr 1e30) as job arrays of at
     most 2 tasks, so the sweep is split into two submissions."""
     base = tmp_path_factory.mktemp("slurm")
-    path = write_sweep(base / "array.toml", "array", '[[grid]]\nalgorithm = ["oac", "ngoac"]\n'
-                       '[[grid]]\nenv = "Pendulum-v1"\nlr_critic = 1e30', "time_min = 5\narray_parallelism = 2")
+    path = write_sweep(
+        base / "array.toml",
+        "array",
+        '[[grid]]\nalgorithm = ["oac", "ngoac"]\n[[grid]]\nenv = "Pendulum-v1"\nlr_critic = 1e30',
+        "time_min = 5\narray_parallelism = 2",
+    )
     s = load_sweep(path)
     results = base / "results"
     summary = run(s, "slurm", results=results, array_size=2)
@@ -115,8 +132,14 @@ def test_a_job_killed_by_its_time_limit_is_requeued_and_continues_from_its_check
     # With a 1-minute limit SLURM sends the warning USR2 at its first time-limit check (every
     # 30 s), so no attempt trains for more than ~30 s: a ~40 s run needs at least two.
     epochs = epochs_for(40)
-    path = write_sweep(tmp_path / "rq.toml", "rq", "[grid]\nalgorithm = 'oac'", "time_min = 1\nmax_num_timeout = 8",
-                       epochs=epochs, eval_interval=50)
+    path = write_sweep(
+        tmp_path / "rq.toml",
+        "rq",
+        "[grid]\nalgorithm = 'oac'",
+        "time_min = 1\nmax_num_timeout = 8",
+        epochs=epochs,
+        eval_interval=50,
+    )
     s = load_sweep(path)
     results = tmp_path / "results"
     (sub,) = run(s, "slurm", results=results).submissions
@@ -132,16 +155,20 @@ def test_a_job_killed_by_its_time_limit_is_requeued_and_continues_from_its_check
     # submitit logs "Requeued job" after `scontrol requeue`: on a loaded machine SLURM's KillWait can
     # end an attempt between the two, so the log may miss a line; sacct below counts the requeues
     assert 1 <= log.count("Requeued job") <= len(resumed)
-    attempts = subprocess.run(["sacct", "--duplicates", "-X", "-n", "-P", "-o", "State", "-j", sub["array_id"]],
-                              capture_output=True, text=True).stdout.split()
+    attempts = subprocess.run(
+        ["sacct", "--duplicates", "-X", "-n", "-P", "-o", "State", "-j", sub["array_id"]],
+        capture_output=True,
+        text=True,
+    ).stdout.split()
     assert attempts.count("REQUEUED") == len(resumed) and attempts[-1] == "COMPLETED"
 
 
 # ----------------------------------------------------------------------------- resume
 def test_a_partly_finished_cancelled_sweep_resumes_where_it_stopped(tmp_path):
     long = epochs_for(25)
-    path = write_sweep(tmp_path / "resume.toml", "resume", f"[grid]\nalgorithm = 'sac'\nepochs = [6, {long}]",
-                       eval_interval=10)
+    path = write_sweep(
+        tmp_path / "resume.toml", "resume", f"[grid]\nalgorithm = 'sac'\nepochs = [6, {long}]", eval_interval=10
+    )
     s = load_sweep(path)
     results = tmp_path / "results"
     run(s, "slurm", results=results)
@@ -173,5 +200,6 @@ def test_a_partly_finished_cancelled_sweep_resumes_where_it_stopped(tmp_path):
     assert list(table["state"]) == ["finished"] * 3, status_text(grown, results)
     assert (Path(short.run_dir) / schema.STATUS).stat().st_mtime_ns == finished_stamp
     assert f"continues from its checkpoint at epoch {cut.epoch}" in job_stdout(
-        results / "resume", table.set_index("run_id").loc[cut.run_id, "job_id"])
+        results / "resume", table.set_index("run_id").loc[cut.run_id, "job_id"]
+    )
     assert_contiguous(metrics(cut.run_dir), long)

@@ -1,4 +1,5 @@
 """The toy example shows claim C1, and `sweep toy` writes its files."""
+
 import json
 import math
 
@@ -49,6 +50,7 @@ def test_ngoac_result_stops_growing_with_delta(rows):
 def test_expected_ucb_quadrature_matches_monte_carlo():
     import numpy as np
     import torch
+
     z = np.random.default_rng(0).standard_normal(400_000)
     a = torch.as_tensor(0.4 + 0.2 * z)[:, None]
     mc = toy.q_ucb(*toy.critics(a), 3.0).mean().item()
@@ -57,6 +59,7 @@ def test_expected_ucb_quadrature_matches_monte_carlo():
 
 def test_bound_fraction_closed_form_matches_sampling():
     import numpy as np
+
     a = 1.5 + 0.6 * np.random.default_rng(1).standard_normal(400_000)
     assert toy.bound_fraction(1.5, 0.6) == pytest.approx(np.mean(np.abs(np.tanh(a)) > 0.95), abs=3e-3)
 
@@ -73,11 +76,14 @@ def test_sweep_toy_writes_its_files(tmp_path, capsys):
     assert len(json.loads((tmp_path / "toy.json").read_text())["rows"]) == len(table)
 
 
-@pytest.mark.parametrize("flags, words", [
-    (["--beta-ub", "nan"], "--beta-ub: exploration: field 'beta_ub' = nan: must be a finite number"),
-    (["--beta-ub=-1"], "--beta-ub: exploration: field 'beta_ub' = -1.0: must be a finite number >= 0"),
-    (["--out", "{tmp}/a-file"], "--out {tmp}/a-file: not a folder"),
-])
+@pytest.mark.parametrize(
+    "flags, words",
+    [
+        (["--beta-ub", "nan"], "--beta-ub: exploration: field 'beta_ub' = nan: must be a finite number"),
+        (["--beta-ub=-1"], "--beta-ub: exploration: field 'beta_ub' = -1.0: must be a finite number >= 0"),
+        (["--out", "{tmp}/a-file"], "--out {tmp}/a-file: not a folder"),
+    ],
+)
 def test_sweep_toy_bad_input_is_one_line_and_exit_2(tmp_path, capsys, flags, words):
     (tmp_path / "a-file").write_text("")
     flags = [f.format(tmp=tmp_path) for f in flags]

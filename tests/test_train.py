@@ -1,5 +1,6 @@
 """SAC's pieces against closed forms, and whole (tiny) training runs: output files,
 determinism, resume after a signal, divergence, bad input."""
+
 import dataclasses
 import math
 import os
@@ -21,8 +22,20 @@ from agents.train import RunDirError, train
 from launcher.cli import main as sweep
 from stops import StopAfter
 
-TINY = dict(num_envs=4, n_steps=4, batch_size=32, hidden=(32, 32), epochs=8, warmup_epochs=2, eval_interval=2,
-            eval_episodes=2, buffer_size=2000, n_mc=8, updates_per_step=1, checkpoint_interval=0)
+TINY = dict(
+    num_envs=4,
+    n_steps=4,
+    batch_size=32,
+    hidden=(32, 32),
+    epochs=8,
+    warmup_epochs=2,
+    eval_interval=2,
+    eval_episodes=2,
+    buffer_size=2000,
+    n_mc=8,
+    updates_per_step=1,
+    checkpoint_interval=0,
+)
 
 
 def tiny(**kw):
@@ -46,13 +59,15 @@ def test_tanh_gaussian_log_prob_matches_torch_distributions():
     mu, std = torch.randn(50, 3, generator=g), torch.rand(50, 3, generator=g) + 0.1
     action, log_prob = tanh_gaussian(mu, std, torch.randn(50, 3, generator=g))
     dist = torch.distributions.TransformedDistribution(
-        torch.distributions.Independent(torch.distributions.Normal(mu, std), 1),
-        [torch.distributions.TanhTransform()])
+        torch.distributions.Independent(torch.distributions.Normal(mu, std), 1), [torch.distributions.TanhTransform()]
+    )
     assert torch.allclose(log_prob, dist.log_prob(action.clamp(-1 + 1e-6, 1 - 1e-6)), atol=1e-3)
 
 
 def test_normalizer_tracks_the_mean_and_variance_of_all_batches():
-    x = torch.randn(1000, 3, generator=torch.Generator().manual_seed(2)) * torch.tensor([1.0, 5.0, 0.1]) + torch.tensor([2.0, -1.0, 0.0])
+    x = torch.randn(1000, 3, generator=torch.Generator().manual_seed(2)) * torch.tensor([1.0, 5.0, 0.1]) + torch.tensor(
+        [2.0, -1.0, 0.0]
+    )
     n = Normalizer(3)
     for chunk in x.split(64):
         n.update(chunk)
@@ -85,8 +100,9 @@ def test_critic_target_bootstraps_on_truncation_not_on_termination():
     next_obs, next_action = torch.randn(2, 4, generator=g), torch.rand(2, 1, generator=g) * 2 - 1
     log_prob, alpha = torch.tensor([0.3, -0.7]), torch.tensor(0.2)
     with torch.no_grad():
-        target = sac.td_target(torch.tensor([1.0, 1.0]), next_obs, next_action, log_prob,
-                               torch.tensor([1.0, 0.0]), alpha)
+        target = sac.td_target(
+            torch.tensor([1.0, 1.0]), next_obs, next_action, log_prob, torch.tensor([1.0, 0.0]), alpha
+        )
         q_min = torch.minimum(*sac.target_critics(next_obs, next_action))
     assert target[0].item() == pytest.approx(1.0)  # terminated: the reward alone
     # eq. 3.10 with beta_LB = -1: r + gamma (min(Q1', Q2') - alpha log pi)
@@ -148,12 +164,15 @@ def test_a_finished_run_is_never_overwritten(finished):
         train(tiny(algorithm="oac"), run_dir, progress=False)
 
 
-@pytest.mark.parametrize("algorithm, check", [
-    ("sac", lambda m: (m.kl == 0).all() and (m.mean_shift == 0).all()),
-    ("oac", lambda m: np.allclose(m.kl, 3.0, rtol=1e-4)),
-    ("oac_reptrick", lambda m: np.allclose(m.ls_step, 0.05) and (m.mean_shift > 0).all()),
-    ("sac_bangbang", lambda m: (m.bound_fraction == 1.0).all()),
-])
+@pytest.mark.parametrize(
+    "algorithm, check",
+    [
+        ("sac", lambda m: (m.kl == 0).all() and (m.mean_shift == 0).all()),
+        ("oac", lambda m: np.allclose(m.kl, 3.0, rtol=1e-4)),
+        ("oac_reptrick", lambda m: np.allclose(m.ls_step, 0.05) and (m.mean_shift > 0).all()),
+        ("sac_bangbang", lambda m: (m.bound_fraction == 1.0).all()),
+    ],
+)
 def test_every_strategy_drives_the_exploration(tmp_path, algorithm, check):
     cfg = tiny(algorithm=algorithm, delta=3.0, beta_ub=1.0, epochs=4, eval_interval=4)
     train(cfg, tmp_path / algorithm, progress=False)
@@ -163,12 +182,14 @@ def test_every_strategy_drives_the_exploration(tmp_path, algorithm, check):
 
 def test_divergence_is_recorded_as_failed(tmp_path, monkeypatch):
     from agents import sac as sac_module
+
     original = sac_module.SAC.update
 
     def poisoned(self, batch, generator):
         losses = original(self, batch, generator)
         losses.critic = losses.critic * math.nan
         return losses
+
     monkeypatch.setattr(sac_module.SAC, "update", poisoned)
     with pytest.raises(FloatingPointError, match="diverged"):
         train(tiny(), tmp_path / "nan", progress=False)
@@ -189,10 +210,40 @@ def test_a_real_divergence_is_named_by_its_loss_not_by_the_nan_policy_it_leaves(
 
 def test_sigterm_checkpoints_and_a_restart_continues_exactly(tmp_path):
     """A run stopped by SIGTERM and started again has the uninterrupted run's metrics."""
-    args = ["--preset", "laptop", "--num-envs", "4", "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32",
-            "--epochs", "60", "--warmup-epochs", "2", "--eval-interval", "5", "--eval-episodes", "2",
-            "--buffer-size", "5000", "--checkpoint-interval", "5", "--algorithm", "oac", "--delta", "2",
-            "--beta-ub", "1", "--threads", "1", "--no-progress"]
+    args = [
+        "--preset",
+        "laptop",
+        "--num-envs",
+        "4",
+        "--n-steps",
+        "4",
+        "--batch-size",
+        "32",
+        "--hidden",
+        "32",
+        "32",
+        "--epochs",
+        "60",
+        "--warmup-epochs",
+        "2",
+        "--eval-interval",
+        "5",
+        "--eval-episodes",
+        "2",
+        "--buffer-size",
+        "5000",
+        "--checkpoint-interval",
+        "5",
+        "--algorithm",
+        "oac",
+        "--delta",
+        "2",
+        "--beta-ub",
+        "1",
+        "--threads",
+        "1",
+        "--no-progress",
+    ]
     cmd = [sys.executable, "-m", "launcher.cli", "train", *args]
     proc = subprocess.Popen(cmd + ["--out", str(tmp_path / "stopped")], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     status_file = tmp_path / "stopped" / schema.STATUS
@@ -231,11 +282,42 @@ def test_a_killed_run_continues_from_its_last_checkpoint(tmp_path):
 def test_a_second_trainer_of_a_run_folder_is_refused_and_the_first_goes_on(tmp_path):
     """Two `sweep train --out` on one folder (or a requeued job overlapping the one still
     running) would write the same files: the second is refused with one line, exit 2."""
-    args = ["--preset", "laptop", "--num-envs", "4", "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32",
-            "--epochs", "400", "--warmup-epochs", "2", "--eval-interval", "5", "--eval-episodes", "2",
-            "--buffer-size", "2000", "--n-mc", "8", "--updates-per-step", "1", "--checkpoint-interval", "0",
-            "--algorithm", "sac", "--threads", "1",
-            "--no-progress", "--out", str(tmp_path / "run")]
+    args = [
+        "--preset",
+        "laptop",
+        "--num-envs",
+        "4",
+        "--n-steps",
+        "4",
+        "--batch-size",
+        "32",
+        "--hidden",
+        "32",
+        "32",
+        "--epochs",
+        "400",
+        "--warmup-epochs",
+        "2",
+        "--eval-interval",
+        "5",
+        "--eval-episodes",
+        "2",
+        "--buffer-size",
+        "2000",
+        "--n-mc",
+        "8",
+        "--updates-per-step",
+        "1",
+        "--checkpoint-interval",
+        "0",
+        "--algorithm",
+        "sac",
+        "--threads",
+        "1",
+        "--no-progress",
+        "--out",
+        str(tmp_path / "run"),
+    ]
     cmd = [sys.executable, "-m", "launcher.cli", "train", *args]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -252,8 +334,12 @@ def test_a_second_trainer_of_a_run_folder_is_refused_and_the_first_goes_on(tmp_p
         first.send_signal(signal.SIGTERM)
         first.communicate(timeout=60)
     assert schema.read_json(tmp_path / "run" / schema.STATUS)["status"] == "interrupted"
-    assert train(tiny(epochs=400, eval_interval=5, checkpoint_interval=0), tmp_path / "run", progress=False,
-                 stop=_stopped())["status"] == "interrupted"  # the lock went with the first: a third may train
+    assert (
+        train(
+            tiny(epochs=400, eval_interval=5, checkpoint_interval=0), tmp_path / "run", progress=False, stop=_stopped()
+        )["status"]
+        == "interrupted"
+    )  # the lock went with the first: a third may train
 
 
 def _stopped():
@@ -268,19 +354,22 @@ def test_run_id_is_stable_and_distinct():
     assert run_id(tiny()) != run_id(tiny(seed=1)) != run_id(tiny(delta=2.0))
 
 
-@pytest.mark.parametrize("flags, field", [
-    (["--env", "cartpol"], "env"),
-    (["--algorithm", "ngoa"], "algorithm"),
-    (["--delta", "0"], "delta"),
-    (["--delta", "-3"], "delta"),
-    (["--batch-size", "5000", "--buffer-size", "1000"], "batch_size"),
-    (["--online-fraction", "1.5"], "online_fraction"),
-    (["--epochs", "ten"], "epochs"),
-    (["--lr-alpha", "inf"], "lr_alpha"),
-    (["--grad-clip", "nan"], "grad_clip"),
-    (["--algorithm", "oac", "--delta", "inf"], "delta"),
-    (["--env", "CartPole-v1"], "env"),
-])
+@pytest.mark.parametrize(
+    "flags, field",
+    [
+        (["--env", "cartpol"], "env"),
+        (["--algorithm", "ngoa"], "algorithm"),
+        (["--delta", "0"], "delta"),
+        (["--delta", "-3"], "delta"),
+        (["--batch-size", "5000", "--buffer-size", "1000"], "batch_size"),
+        (["--online-fraction", "1.5"], "online_fraction"),
+        (["--epochs", "ten"], "epochs"),
+        (["--lr-alpha", "inf"], "lr_alpha"),
+        (["--grad-clip", "nan"], "grad_clip"),
+        (["--algorithm", "oac", "--delta", "inf"], "delta"),
+        (["--env", "CartPole-v1"], "env"),
+    ],
+)
 def test_bad_values_give_one_clear_error_before_training(tmp_path, capsys, flags, field):
     out = tmp_path / "never"
     assert sweep(["train", *flags, "--out", str(out), "--no-progress"]) == 2
@@ -297,8 +386,12 @@ def test_the_grid_preset_is_laptop_with_a_cheaper_update():
     assert changed == {"preset", "epochs", "hidden", "batch_size", "lr_actor", "lr_critic", "checkpoint_interval"}
     assert grid.hidden == (64, 64) and grid.batch_size == 256 and grid.epochs == 1000
     assert sum(grid.hidden) < sum(lap.hidden) and grid.batch_size < lap.batch_size
-    assert (grid.num_envs, grid.n_mc, grid.n_steps, grid.updates_per_step) == (lap.num_envs, lap.n_mc, lap.n_steps,
-                                                                                lap.updates_per_step)
+    assert (grid.num_envs, grid.n_mc, grid.n_steps, grid.updates_per_step) == (
+        lap.num_envs,
+        lap.n_mc,
+        lap.n_steps,
+        lap.updates_per_step,
+    )
 
 
 def test_ngoac_without_a_step_cap_needs_a_finite_kl_bound():
@@ -307,11 +400,23 @@ def test_ngoac_without_a_step_cap_needs_a_finite_kl_bound():
         preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf, delta=math.inf)
 
 
-@pytest.mark.parametrize("field, value", [
-    ("lr_alpha", math.inf), ("grad_clip", math.nan), ("lr_critic", math.inf), ("init_alpha", math.inf),
-    ("log_std_min", math.nan), ("log_std_max", math.inf), ("gamma", math.nan), ("lambda_", math.inf),
-    ("beta_lb", -math.inf), ("online_fraction", math.nan), ("tau", math.nan), ("lr_explore", math.inf),
-])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("lr_alpha", math.inf),
+        ("grad_clip", math.nan),
+        ("lr_critic", math.inf),
+        ("init_alpha", math.inf),
+        ("log_std_min", math.nan),
+        ("log_std_max", math.inf),
+        ("gamma", math.nan),
+        ("lambda_", math.inf),
+        ("beta_lb", -math.inf),
+        ("online_fraction", math.nan),
+        ("tau", math.nan),
+        ("lr_explore", math.inf),
+    ],
+)
 def test_every_float_field_must_be_finite(field, value):
     with pytest.raises(ConfigError) as e:
         preset("laptop", "cartpole", **{field: value})
@@ -336,6 +441,7 @@ def test_unknown_field_suggests_the_closest():
 def test_compile_and_device_are_not_part_of_a_runs_identity(tmp_path):
     import dataclasses
     from agents.train import _check_same_config, _write_config
+
     cfg = tiny()
     other_machine = dataclasses.replace(cfg, compile=True, device="cuda")
     assert run_id(cfg) == run_id(other_machine) and run_id(cfg) != run_id(dataclasses.replace(cfg, seed=1))
@@ -368,8 +474,10 @@ TODAYS_IDS = [
     (lambda: preset("laptop", "cartpole"), "sac-cartpole-s0-91eeb551a7"),
     (lambda: preset("grid", "cartpole", algorithm="ngoac", beta_ub=16, delta=10), "ngoac-cartpole-s0-3fdcebf4c0"),
     (lambda: preset("thesis", "ant", algorithm="oac", beta_ub=4, delta=1000, seed=3), "oac-ant-s3-4d3d7a155b"),
-    (lambda: preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf, delta=10, beta_ub=4),
-     "ngoac-cartpole-s0-86d4c94018"),
+    (
+        lambda: preset("grid", "cartpole", algorithm="ngoac", beta_max=math.inf, delta=10, beta_ub=4),
+        "ngoac-cartpole-s0-86d4c94018",
+    ),
 ]
 
 
@@ -386,11 +494,13 @@ def _with_a_later_field(cfg, **value):
     @dataclasses.dataclass(frozen=True)
     class Later(RunConfig):
         later_knob: float = 0.5
+
     return Later(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}, **value)
 
 
 def test_a_field_added_later_changes_no_id_at_its_default(tmp_path):
     from agents.train import _check_same_config, _write_config
+
     cfg = preset("grid", "cartpole", algorithm="ngoac", beta_ub=16, delta=10)
     at_default, off_default = _with_a_later_field(cfg), _with_a_later_field(cfg, later_knob=0.7)
     assert run_id(at_default) == run_id(cfg) == "ngoac-cartpole-s0-3fdcebf4c0"
@@ -407,14 +517,41 @@ def test_a_field_added_later_changes_no_id_at_its_default(tmp_path):
 
 def test_the_frozen_identity_fields_are_fields():
     from agents.config import FIELD_TYPES, IDENTITY_FIELDS_V1, NOT_IDENTITY
+
     assert set(IDENTITY_FIELDS_V1) <= set(FIELD_TYPES) - set(NOT_IDENTITY)
     assert len(set(IDENTITY_FIELDS_V1)) == len(IDENTITY_FIELDS_V1)
 
 
 # ----------------------------------------------------------------------------- --out
-TINY_FLAGS = ["--preset", "laptop", "--num-envs", "4", "--n-steps", "4", "--batch-size", "32", "--hidden", "32", "32",
-              "--epochs", "3", "--warmup-epochs", "2", "--eval-interval", "3", "--eval-episodes", "2",
-              "--buffer-size", "2000", "--n-mc", "8", "--updates-per-step", "1", "--checkpoint-interval", "0"]
+TINY_FLAGS = [
+    "--preset",
+    "laptop",
+    "--num-envs",
+    "4",
+    "--n-steps",
+    "4",
+    "--batch-size",
+    "32",
+    "--hidden",
+    "32",
+    "32",
+    "--epochs",
+    "3",
+    "--warmup-epochs",
+    "2",
+    "--eval-interval",
+    "3",
+    "--eval-episodes",
+    "2",
+    "--buffer-size",
+    "2000",
+    "--n-mc",
+    "8",
+    "--updates-per-step",
+    "1",
+    "--checkpoint-interval",
+    "0",
+]
 
 
 def _folders(tmp_path):
@@ -429,16 +566,19 @@ def _folders(tmp_path):
     return root
 
 
-@pytest.mark.parametrize("out, why", [
-    ("{tmp}/results", "holds sweep-a/sweep.json"),
-    ("{tmp}/results/sweep-a", "holds sweep.json"),
-    ("{tmp}/results/thesis", "holds reference.json"),
-    ("{tmp}/study", "holds study.json"),
-    ("{tmp}/loose", "holds the run directory run-2"),
-    ("{tmp}/results/sweep-a/sweep.json", "not a directory"),
-    ("", "an empty path"),
-    ("  ", "an empty path"),
-])
+@pytest.mark.parametrize(
+    "out, why",
+    [
+        ("{tmp}/results", "holds sweep-a/sweep.json"),
+        ("{tmp}/results/sweep-a", "holds sweep.json"),
+        ("{tmp}/results/thesis", "holds reference.json"),
+        ("{tmp}/study", "holds study.json"),
+        ("{tmp}/loose", "holds the run directory run-2"),
+        ("{tmp}/results/sweep-a/sweep.json", "not a directory"),
+        ("", "an empty path"),
+        ("  ", "an empty path"),
+    ],
+)
 def test_out_must_name_a_run_directory_not_a_results_folder(tmp_path, capsys, monkeypatch, out, why):
     _folders(tmp_path)
     out = out.format(tmp=tmp_path)
@@ -468,6 +608,7 @@ def test_out_may_be_a_new_or_an_existing_run_directory(tmp_path, capsys):
 # ----------------------------------------------------------------------------- atomic checkpoints
 def test_a_checkpoint_that_fails_mid_write_leaves_the_old_one_and_no_temporary_file(tmp_path, monkeypatch):
     from agents.train import _Training
+
     run_dir = tmp_path / "run"
     cfg = tiny(epochs=2, checkpoint_interval=1, keep_checkpoint=True)
     train(cfg, run_dir, progress=False)
@@ -478,6 +619,7 @@ def test_a_checkpoint_that_fails_mid_write_leaves_the_old_one_and_no_temporary_f
     def disk_full(obj, f, *args, **kwargs):
         (open(f, "wb") if isinstance(f, (str, os.PathLike)) else f).write(b"half a checkpoint")
         raise OSError(28, "No space left on device")
+
     monkeypatch.setattr(torch, "save", disk_full)
     with pytest.raises(OSError, match="No space left"):
         state.save()
@@ -506,7 +648,8 @@ def test_a_finished_run_keeps_its_policy_not_its_checkpoint(finished):
     # the actor, the critics, the normalizer and the temperature; no target critics, optimizers or replay
     assert {k.split(".")[0] for k in policy["model"]} == {"actor", "critics", "normalizer", "log_alpha"}
     assert sorted(p.name for p in run_dir.iterdir()) == sorted(
-        [schema.CONFIG, schema.METRICS, schema.HISTOGRAMS, schema.STATUS, schema.POLICY])
+        [schema.CONFIG, schema.METRICS, schema.HISTOGRAMS, schema.STATUS, schema.POLICY]
+    )
 
 
 def test_keep_checkpoint_keeps_both_and_names_the_same_run(tmp_path):
@@ -519,13 +662,16 @@ def test_keep_checkpoint_keeps_both_and_names_the_same_run(tmp_path):
     assert torch.load(tmp_path / "kept" / schema.CHECKPOINT, weights_only=False)["epoch"] == 4  # the last epoch's
     train(cfg, tmp_path / "dropped", progress=False)  # its checkpoint of epoch 2 goes at the end
     assert (tmp_path / "dropped" / schema.POLICY).is_file() and not (tmp_path / "dropped" / schema.CHECKPOINT).exists()
-    pd.testing.assert_frame_equal(metrics(tmp_path / "kept").drop(columns="wall_seconds"),
-                                  metrics(tmp_path / "dropped").drop(columns="wall_seconds"))
+    pd.testing.assert_frame_equal(
+        metrics(tmp_path / "kept").drop(columns="wall_seconds"),
+        metrics(tmp_path / "dropped").drop(columns="wall_seconds"),
+    )
 
 
 def test_keep_checkpoint_is_a_sweep_train_flag(tmp_path):
-    assert sweep(["train", *TINY_FLAGS, "--keep-checkpoint", "true", "--out", str(tmp_path / "run"),
-                  "--no-progress"]) == 0
+    assert (
+        sweep(["train", *TINY_FLAGS, "--keep-checkpoint", "true", "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    )
     assert (tmp_path / "run" / schema.CHECKPOINT).is_file() and (tmp_path / "run" / schema.POLICY).is_file()
     assert schema.read_json(tmp_path / "run" / schema.CONFIG)["config"]["keep_checkpoint"] is True
 
@@ -533,6 +679,7 @@ def test_keep_checkpoint_is_a_sweep_train_flag(tmp_path):
 def test_the_checkpoint_goes_only_after_the_run_is_recorded_finished(tmp_path, monkeypatch):
     """A crash at any point of the finish leaves a run that is finished or continues from its checkpoint."""
     from agents.train import _Training
+
     run_dir, seen = tmp_path / "run", []
     original = _Training.write_status
 
@@ -540,6 +687,7 @@ def test_the_checkpoint_goes_only_after_the_run_is_recorded_finished(tmp_path, m
         out = original(self, status, reason)
         seen.append((status, (run_dir / schema.POLICY).exists(), (run_dir / schema.CHECKPOINT).exists()))
         return out
+
     monkeypatch.setattr(_Training, "write_status", write_status)
     train(tiny(epochs=4, checkpoint_interval=2, eval_interval=2), run_dir, progress=False)
     assert seen[-1] == ("finished", True, True)  # policy.pt written first, the checkpoint still there
@@ -578,6 +726,7 @@ def pendulum(tmp_path_factory):
 def test_the_loaded_policy_acts_as_the_trained_actor(pendulum):
     from agents.envs import make_env
     from agents.policy import load_policy
+
     cfg, run_dir = pendulum
     sac = SAC(3, 1, cfg)
     sac.restore(torch.load(run_dir / schema.CHECKPOINT, weights_only=False)["sac"])
@@ -603,6 +752,7 @@ def test_the_loaded_policy_acts_as_the_trained_actor(pendulum):
 
 def test_a_run_without_a_policy_gives_one_error_naming_it(tmp_path):
     from agents.policy import load_policy
+
     with pytest.raises(schema.RunFileError, match=r"policy\.pt: missing.*finished"):
         load_policy(tmp_path)
 
@@ -611,6 +761,7 @@ def _readme_snippets():
     """The python blocks of README.md's section 'Using a trained agent'."""
     import re
     from pathlib import Path
+
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     section = text.split("\n## Using a trained agent", 1)[1].split("\n## ", 1)[0]
     return re.findall(r"```python\n(.*?)```", section, re.S)
@@ -619,6 +770,7 @@ def _readme_snippets():
 def _on(block, run_dir):
     """A snippet with its `run = "..."` line naming `run_dir`."""
     import re
+
     assert re.search(r'^run = ".*"', block, re.M), block
     return re.sub(r'^run = ".*"', lambda _: f"run = {str(run_dir)!r}", block, count=1, flags=re.M)
 

@@ -4,6 +4,7 @@ status, report's loader and the manifest), the grid sampler reproducing a [grid]
 interrupted (Ctrl-C) and continued from its checkpoints, a worker killed mid-trial whose
 trial is marked failed and retried once, and a tiny study on the real SLURM cluster
 (skipped where sbatch is absent or no slurmctld answers)."""
+
 import os
 import signal
 import statistics
@@ -46,11 +47,20 @@ beta_ub = { low = 0, high = 64 }
 """
 
 
-def tune_file(path: Path, name: str, tune_table: str, space: str = SPACE, epochs: int = 4, eval_interval: int = 2,
-              checkpoint_interval: int = 0, extra: str = "") -> Path:
+def tune_file(
+    path: Path,
+    name: str,
+    tune_table: str,
+    space: str = SPACE,
+    epochs: int = 4,
+    eval_interval: int = 2,
+    checkpoint_interval: int = 0,
+    extra: str = "",
+) -> Path:
     base = TINY.format(epochs=epochs, eval_interval=eval_interval, checkpoint_interval=checkpoint_interval)
-    path.write_text(f'name = "{name}"\ndescription = "a tiny study"\n[base]\n{base}\n[tune]\n{tune_table}\n'
-                    f"{space}\n{extra}\n")
+    path.write_text(
+        f'name = "{name}"\ndescription = "a tiny study"\n[base]\n{base}\n[tune]\n{tune_table}\n{space}\n{extra}\n'
+    )
     return path
 
 
@@ -73,57 +83,116 @@ BAD = {  # name: ([tune] table, [tune.space] and what follows, what the one erro
     "zero seeds": ("trials = 3\nseeds = 0", SPACE, ["tune.seeds = 0", "at least one seed"]),
     "bad direction": ("trials = 3\ndirection = 'max'", SPACE, ["tune.direction", "'max'", "maximize"]),
     "bad storage": ("trials = 3\nstorage = 'sqlite.db'", SPACE, ["tune.storage", "'sqlite.db'", "RDB URL"]),
-    "low above high": ("trials = 3", "[tune.space]\ndelta = { low = 10, high = 1 }",
-                       ["tune.space.delta", "low = 10", "below high = 1"]),
-    "log with low 0": ("trials = 3", "[tune.space]\nbeta_ub = { low = 0, high = 64, log = true }",
-                       ["tune.space.beta_ub.low", "log range needs low > 0"]),
-    "delta bound <= 0": ("trials = 3", "[tune.space]\ndelta = { low = 0, high = 10 }",
-                         ["tune.space.delta.low", "'delta'", "0.0", "> 0"]),
-    "beta_ub bound < 0": ("trials = 3", "[tune.space]\nbeta_ub = { low = -1, high = 8 }",
-                          ["tune.space.beta_ub.low", "'beta_ub'", ">= 0"]),
-    "lambda bound < 0": ("trials = 3", "[tune.space]\nlambda = { low = -0.5, high = 1 }",
-                         ["tune.space.lambda.low", "'lambda_'", ">= 0"]),
-    "unknown field": ("trials = 3", "[tune.space]\ndetla = { low = 1, high = 10 }",
-                      ["tune.space", "'detla'", "did you mean 'delta'"]),
-    "unknown param key": ("trials = 3", "[tune.space]\ndelta = { low = 1, hihg = 10 }",
-                          ["tune.space.delta", "'hihg'", "did you mean 'high'"]),
-    "float bounds of an int field": ("trials = 3", "[tune.space]\nn_mc = { low = 1.5, high = 8 }",
-                                     ["tune.space.n_mc.low", "1.5", "integer"]),
-    "range of a string field": ("trials = 3", "[tune.space]\nalgorithm = { low = 1, high = 2 }",
-                                ["tune.space.algorithm", "choices"]),
-    "bad choice": ("trials = 3", "[tune.space]\nalgorithm = { choices = ['oac', 'ngoak'] }",
-                   ["tune.space.algorithm.choices[1]", "'ngoak'", "did you mean 'ngoac'"]),
+    "low above high": (
+        "trials = 3",
+        "[tune.space]\ndelta = { low = 10, high = 1 }",
+        ["tune.space.delta", "low = 10", "below high = 1"],
+    ),
+    "log with low 0": (
+        "trials = 3",
+        "[tune.space]\nbeta_ub = { low = 0, high = 64, log = true }",
+        ["tune.space.beta_ub.low", "log range needs low > 0"],
+    ),
+    "delta bound <= 0": (
+        "trials = 3",
+        "[tune.space]\ndelta = { low = 0, high = 10 }",
+        ["tune.space.delta.low", "'delta'", "0.0", "> 0"],
+    ),
+    "beta_ub bound < 0": (
+        "trials = 3",
+        "[tune.space]\nbeta_ub = { low = -1, high = 8 }",
+        ["tune.space.beta_ub.low", "'beta_ub'", ">= 0"],
+    ),
+    "lambda bound < 0": (
+        "trials = 3",
+        "[tune.space]\nlambda = { low = -0.5, high = 1 }",
+        ["tune.space.lambda.low", "'lambda_'", ">= 0"],
+    ),
+    "unknown field": (
+        "trials = 3",
+        "[tune.space]\ndetla = { low = 1, high = 10 }",
+        ["tune.space", "'detla'", "did you mean 'delta'"],
+    ),
+    "unknown param key": (
+        "trials = 3",
+        "[tune.space]\ndelta = { low = 1, hihg = 10 }",
+        ["tune.space.delta", "'hihg'", "did you mean 'high'"],
+    ),
+    "float bounds of an int field": (
+        "trials = 3",
+        "[tune.space]\nn_mc = { low = 1.5, high = 8 }",
+        ["tune.space.n_mc.low", "1.5", "integer"],
+    ),
+    "range of a string field": (
+        "trials = 3",
+        "[tune.space]\nalgorithm = { low = 1, high = 2 }",
+        ["tune.space.algorithm", "choices"],
+    ),
+    "bad choice": (
+        "trials = 3",
+        "[tune.space]\nalgorithm = { choices = ['oac', 'ngoak'] }",
+        ["tune.space.algorithm.choices[1]", "'ngoak'", "did you mean 'ngoac'"],
+    ),
     "repeated choice": ("trials = 3", "[tune.space]\nn_mc = [8, 8]", ["tune.space.n_mc[1]", "twice"]),
     "a list field": ("trials = 3", "[tune.space]\nhidden = { choices = [16, 32] }", ["'hidden'", "cannot be searched"]),
     "seeds in the space": ("trials = 3", "[tune.space]\nseeds = [1, 2]", ["tune.space", "'seeds'", "not a parameter"]),
     "fixed value in the space": ("trials = 3", "[tune.space]\ndelta = 3", ["tune.space.delta = 3", "[base]"]),
     "empty space": ("trials = 3", "[tune.space]", ["tune.space is empty"]),
     "no space": ("trials = 3", "", ["no [tune.space]"]),
-    "log and step": ("trials = 3", "[tune.space]\ndelta = { low = 1, high = 9, log = true, step = 2 }",
-                     ["tune.space.delta", "log and step"]),
-    "step not dividing": ("trials = 3", "[tune.space]\nbeta_ub = { low = 0, high = 10, step = 3 }",
-                          ["tune.space.beta_ub", "multiple of step"]),
-    "a bound breaks a joint rule": ("trials = 3", "[tune.space]\nbatch_size = { low = 32, high = 4096 }",
-                                    ["tune.space.batch_size.high", "4096", "buffer_size = 2000"]),
-    "a corner is no valid run": ("trials = 3", "[tune.space]\nbatch_size = { low = 32, high = 1024 }\n"
-                                 "buffer_size = { low = 512, high = 4096 }",
-                                 ["tune.space: the trial batch_size=1024, buffer_size=512", "larger than the replay"]),
-    "grid larger than trials": ("trials = 5\nsampler = 'grid'", "[tune.space]\ndelta = [1, 10]\nbeta_ub = [0, 4]",
-                                ["tune.trials = 5", "only 4 points"]),
+    "log and step": (
+        "trials = 3",
+        "[tune.space]\ndelta = { low = 1, high = 9, log = true, step = 2 }",
+        ["tune.space.delta", "log and step"],
+    ),
+    "step not dividing": (
+        "trials = 3",
+        "[tune.space]\nbeta_ub = { low = 0, high = 10, step = 3 }",
+        ["tune.space.beta_ub", "multiple of step"],
+    ),
+    "a bound breaks a joint rule": (
+        "trials = 3",
+        "[tune.space]\nbatch_size = { low = 32, high = 4096 }",
+        ["tune.space.batch_size.high", "4096", "buffer_size = 2000"],
+    ),
+    "a corner is no valid run": (
+        "trials = 3",
+        "[tune.space]\nbatch_size = { low = 32, high = 1024 }\nbuffer_size = { low = 512, high = 4096 }",
+        ["tune.space: the trial batch_size=1024, buffer_size=512", "larger than the replay"],
+    ),
+    "grid larger than trials": (
+        "trials = 5\nsampler = 'grid'",
+        "[tune.space]\ndelta = [1, 10]\nbeta_ub = [0, 4]",
+        ["tune.trials = 5", "only 4 points"],
+    ),
     "grid table with tpe": ("trials = 3", "[grid]\ndelta = [1, 10]", ["[grid]", "grid sampler", "[tune.space]"]),
     "grid and space": ("sampler = 'grid'", "[tune.space]\ndelta = [1]\n[grid]\nbeta_ub = [0]", ["both give the grid"]),
     "sub-grids": ("sampler = 'grid'", "[[grid]]\ndelta = [1]\n[[grid]]\ndelta = [2]", ["single [grid]"]),
-    "grid seeds and tune seeds": ("sampler = 'grid'\nseeds = 2", "[grid]\ndelta = [1, 10]\nseeds = 2",
-                                  ["tune.seeds and grid.seeds"]),
-    "grid space as ranges": ("sampler = 'grid'", "[tune.space]\ndelta = { low = 1, high = 10 }",
-                             ["tune.space.delta", "lists of values"]),
+    "grid seeds and tune seeds": (
+        "sampler = 'grid'\nseeds = 2",
+        "[grid]\ndelta = [1, 10]\nseeds = 2",
+        ["tune.seeds and grid.seeds"],
+    ),
+    "grid space as ranges": (
+        "sampler = 'grid'",
+        "[tune.space]\ndelta = { low = 1, high = 10 }",
+        ["tune.space.delta", "lists of values"],
+    ),
     "bad grid value": ("sampler = 'grid'", "[grid]\ndelta = [1, 0]", ["grid.delta[1]", "'delta'", "> 0"]),
-    "enqueued point outside": ("trials = 3\nenqueue = [{ delta = 2000, beta_ub = 4 }]", SPACE,
-                               ["tune.enqueue[0].delta", "2000", "outside the range"]),
-    "enqueued point partial": ("trials = 3\nenqueue = [{ delta = 10 }]", SPACE,
-                               ["tune.enqueue[0]", "'beta_ub'", "every parameter"]),
-    "startup with grid": ("sampler = 'grid'\nstartup_trials = 3", "[grid]\ndelta = [1, 10]",
-                          ["tune.startup_trials", "tpe and cmaes"]),
+    "enqueued point outside": (
+        "trials = 3\nenqueue = [{ delta = 2000, beta_ub = 4 }]",
+        SPACE,
+        ["tune.enqueue[0].delta", "2000", "outside the range"],
+    ),
+    "enqueued point partial": (
+        "trials = 3\nenqueue = [{ delta = 10 }]",
+        SPACE,
+        ["tune.enqueue[0]", "'beta_ub'", "every parameter"],
+    ),
+    "startup with grid": (
+        "sampler = 'grid'\nstartup_trials = 3",
+        "[grid]\ndelta = [1, 10]",
+        ["tune.startup_trials", "tpe and cmaes"],
+    ),
 }
 
 
@@ -161,6 +230,7 @@ def test_seeds_in_base_are_refused_and_a_grid_file_is_no_tune_file(tmp_path, cap
 def test_cmaes_needs_its_package_and_says_so_before_anything_runs(tmp_path):
     pytest.importorskip("optuna")
     import importlib.util
+
     if importlib.util.find_spec("cmaes") is not None:
         pytest.skip("cmaes is installed here")
     s = load_sweep(tune_file(tmp_path / "c.toml", "c", "trials = 2\nsampler = 'cmaes'"))
@@ -171,9 +241,16 @@ def test_cmaes_needs_its_package_and_says_so_before_anything_runs(tmp_path):
 
 def test_the_space_becomes_optuna_distributions(tmp_path):
     from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
-    s = load_sweep(tune_file(tmp_path / "d.toml", "d", "trials = 4\nseeds = [3, 5]",
-                             SPACE + "n_mc = { choices = [8, 16] }\nreptrick_steps = { low = 1, high = 3 }\n"
-                                     "lambda = { low = 0.01, high = 10, log = true }\n"))
+
+    s = load_sweep(
+        tune_file(
+            tmp_path / "d.toml",
+            "d",
+            "trials = 4\nseeds = [3, 5]",
+            SPACE + "n_mc = { choices = [8, 16] }\nreptrick_steps = { low = 1, high = 3 }\n"
+            "lambda = { low = 0.01, high = 10, log = true }\n",
+        )
+    )
     d = s.tune.distributions()
     assert d["delta"] == FloatDistribution(0.1, 1000.0, log=True) and d["beta_ub"] == FloatDistribution(0.0, 64.0)
     assert d["n_mc"] == CategoricalDistribution([8, 16]) and d["reptrick_steps"] == IntDistribution(1, 3)
@@ -211,8 +288,9 @@ def test_a_tiny_study_runs_to_completion_locally(study_done):
         assert row.value == pytest.approx(statistics.fmean(scores))
         configs = [schema.read_json(folder / rid / schema.CONFIG)["config"] for rid in row.runs]
         assert [c["seed"] for c in configs] == [0, 1]
-        assert all(c["delta"] == pytest.approx(row.delta) and c["beta_ub"] == pytest.approx(row.beta_ub)
-                   for c in configs)
+        assert all(
+            c["delta"] == pytest.approx(row.delta) and c["beta_ub"] == pytest.approx(row.beta_ub) for c in configs
+        )
         assert list(metrics(folder / row.runs[0])["epoch"]) == [1, 2, 3, 4]
     best = table.loc[table["value"].idxmax()]
     assert summary.best["number"] == best["number"] and summary.best["run_ids"] == best["runs"]
@@ -235,6 +313,7 @@ def test_the_trials_runs_are_ordinary_runs_of_the_sweep(study_done, capsys):
     out = capsys.readouterr().out
     assert "COMPLETE" in out and "number" in out
     from analysis.load import load
+
     res = load(folder)
     assert sorted(res.runs["run_id"]) == sorted(run_ids) and set(res.runs["status"]) == {"finished"}
 
@@ -251,6 +330,7 @@ def test_tuning_again_continues_the_study_and_runs_nothing_when_it_is_done(study
 
 def test_a_lost_sweep_json_of_a_study_is_restored_by_sweep_adopt_from_its_trials(study_done, tmp_path, capsys):
     import shutil
+
     s, results, _, _ = study_done
     copy = tmp_path / "results"
     shutil.copytree(results, copy)
@@ -272,13 +352,15 @@ def test_the_grid_sampler_reproduces_a_grid(tmp_path):
     grid = "delta = [0.1, 10]\nbeta_ub = [0, 8]\nseeds = 1\n"
     as_tune = tune_file(tmp_path / "g.toml", "g", 'sampler = "grid"', space=f"[grid]\n{grid}")
     as_grid = tmp_path / "grid.toml"
-    as_grid.write_text(f'name = "grid"\n[base]\n{TINY.format(epochs=4, eval_interval=2, checkpoint_interval=0)}'
-                       f"\n[grid]\n{grid}")
+    as_grid.write_text(
+        f'name = "grid"\n[base]\n{TINY.format(epochs=4, eval_interval=2, checkpoint_interval=0)}\n[grid]\n{grid}'
+    )
     s, g = load_sweep(as_tune), load_sweep(as_grid)
     assert s.tune.trials == 4 and s.tune.seeds == (0,)
     assert sorted(r.run_id for r in s.runs) == sorted(r.run_id for r in g.runs)  # known before any trial
-    same = tune_file(tmp_path / "g2.toml", "g2", 'sampler = "grid"', space="[tune.space]\ndelta = [0.1, 10]\n"
-                                                                          "beta_ub = [0, 8]")
+    same = tune_file(
+        tmp_path / "g2.toml", "g2", 'sampler = "grid"', space="[tune.space]\ndelta = [0.1, 10]\nbeta_ub = [0, 8]"
+    )
     assert sorted(r.run_id for r in load_sweep(same).runs) == sorted(r.run_id for r in g.runs)
     summary = tune(s, workers=2, results=tmp_path / "results", progress=False)
     assert summary.complete == 4
@@ -289,8 +371,11 @@ def test_the_grid_sampler_reproduces_a_grid(tmp_path):
 
 
 def test_the_grid_sampler_covers_its_grid_once_though_a_trial_was_interrupted(tmp_path):
-    s = load_sweep(tune_file(tmp_path / "gi.toml", "gi", 'sampler = "grid"',
-                             space="[tune.space]\ndelta = [0.1, 10]\nbeta_ub = [0, 8]"))
+    s = load_sweep(
+        tune_file(
+            tmp_path / "gi.toml", "gi", 'sampler = "grid"', space="[tune.space]\ndelta = [0.1, 10]\nbeta_ub = [0, 8]"
+        )
+    )
     folder = tmp_path / "results" / "gi"
     study = S.start(s, folder)
     dists, here, rep, events = s.tune.distributions(), S.Identity.here("test"), S.WorkerReport(), []
@@ -310,9 +395,23 @@ def test_the_grid_sampler_covers_its_grid_once_though_a_trial_was_interrupted(tm
 
 # ----------------------------------------------------------------------------- interrupted, dead workers
 def start_tune(path: Path, results: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "launcher.cli", "tune", str(path), "--results", str(results),
-                             "--workers", "1", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "launcher.cli",
+            "tune",
+            str(path),
+            "--results",
+            str(results),
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
 
 
 def wait_for_running_epoch(s, results: Path, epoch: int, proc=None, timeout: float = 60) -> pd.Series:
@@ -342,8 +441,11 @@ def test_a_study_interrupted_by_ctrl_c_continues_its_trial_from_the_checkpoints(
     assert "stopping" in out and f"continue with `sweep tune {path}" in out and "trial 0 stopped" in out
     t = by_number(trials(s, results))
     assert t[0].state == "FAIL" and t[0].note == "interrupted: continued by 1"
-    assert t[1].state == "WAITING" and t[1].note == "continues 0" and (t[1].delta, t[1].beta_ub) == (t[0].delta,
-                                                                                                   t[0].beta_ub)
+    assert (
+        t[1].state == "WAITING"
+        and t[1].note == "continues 0"
+        and (t[1].delta, t[1].beta_ub) == (t[0].delta, t[0].beta_ub)
+    )
     (cut,) = status(s, results).itertuples()
     assert cut.run_id == row["run_id"] and cut.state == "interrupted" and 10 <= cut.epoch < 150
     before = metrics(cut.run_dir)
@@ -397,8 +499,14 @@ def dead_worker() -> dict:
     """A worker record of a process that is gone."""
     p = subprocess.Popen(["true"])
     p.wait()
-    return {"host": S.Identity.here().host, "pid": p.pid, "start": "gone", "job_id": None, "restart": 0,
-            "label": "local worker 9"}
+    return {
+        "host": S.Identity.here().host,
+        "pid": p.pid,
+        "start": "gone",
+        "job_id": None,
+        "restart": 0,
+        "label": "local worker 9",
+    }
 
 
 def test_a_dead_workers_trial_is_retried_exactly_once(tmp_path):
@@ -441,9 +549,9 @@ def test_which_workers_are_gone():
     assert S.worker_gone(me, here, {}) is False
     assert S.worker_gone({**me, "restart": 1}, here, {}) is True  # an earlier attempt of this job
     other = {**me, "job_id": "50_2", "host": "node2"}
-    assert S.worker_gone(other, here, {"50_2": "PENDING"}) is True   # requeued: no process runs it
+    assert S.worker_gone(other, here, {"50_2": "PENDING"}) is True  # requeued: no process runs it
     assert S.worker_gone(other, here, {"50_2": "FAILED"}) is True
-    assert S.worker_gone(other, here, {}) is None                     # SLURM does not say
+    assert S.worker_gone(other, here, {}) is None  # SLURM does not say
     assert S.worker_gone(other, here, {"50_2": "UNKNOWN"}) is None
     assert S.worker_gone({**other, "job_id": None}, here, {}) is None  # another host: cannot tell
     assert S.worker_gone({**me, "job_id": None, "pid": dead_worker()["pid"], "start": "x"}, here, {}) is True
@@ -486,8 +594,16 @@ def test_a_tiny_study_runs_to_completion_on_slurm(tmp_path):
 @needs_slurm
 def test_on_slurm_a_cancelled_trial_continues_and_a_killed_workers_trial_is_retried(tmp_path):
     from launcher import cancel
-    path = tune_file(tmp_path / "sk.toml", "sk", "trials = 1", epochs=1000, eval_interval=5, checkpoint_interval=10,
-                     extra="[slurm]\ntime_min = 5")
+
+    path = tune_file(
+        tmp_path / "sk.toml",
+        "sk",
+        "trials = 1",
+        epochs=1000,
+        eval_interval=5,
+        checkpoint_interval=10,
+        extra="[slurm]\ntime_min = 5",
+    )
     s = load_sweep(path)
     results = tmp_path / "results"
     first = tune(s, "slurm", workers=1, results=results).submission
@@ -522,11 +638,13 @@ def test_on_slurm_a_cancelled_trial_continues_and_a_killed_workers_trial_is_retr
 
 def slurm_log(folder: Path, submission: dict) -> str:
     from launcher.slurm import job_log
+
     return "".join(job_log(folder, j, "out").read_text() for j in submission["jobs"].values())
 
 
 def tune_summary_of(s, results):
     from launcher.tune import tune_summary
+
     return tune_summary(s, results)
 
 

@@ -91,8 +91,10 @@ def check_env(name: str) -> None:
     try:
         gymnasium.spec(name)
     except gymnasium.error.Error:
-        raise ConfigError(f"field 'env' = {name!r}: unknown environment; use one of {', '.join(BUILTIN_ENVS)} "
-                          "or a registered Gymnasium id with a Box action space") from None
+        raise ConfigError(
+            f"field 'env' = {name!r}: unknown environment; use one of {', '.join(BUILTIN_ENVS)} "
+            "or a registered Gymnasium id with a Box action space"
+        ) from None
     try:
         env = gymnasium.make(name)
     except Exception as e:

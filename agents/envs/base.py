@@ -29,11 +29,11 @@ import numpy as np
 class Step:
     """The result of one batched step (N = num_envs)."""
 
-    obs: np.ndarray         # (N, obs_dim) float32: what the agent acts on next (a reset obs where done)
-    reward: np.ndarray      # (N,) float32
+    obs: np.ndarray  # (N, obs_dim) float32: what the agent acts on next (a reset obs where done)
+    reward: np.ndarray  # (N,) float32
     terminated: np.ndarray  # (N,) bool: a true terminal state, no bootstrapping
-    truncated: np.ndarray   # (N,) bool: time limit, bootstrap from final_obs
-    final_obs: np.ndarray   # (N, obs_dim) float32: the true next observation of this transition
+    truncated: np.ndarray  # (N,) bool: time limit, bootstrap from final_obs
+    final_obs: np.ndarray  # (N, obs_dim) float32: the true next observation of this transition
 
     @property
     def done(self) -> np.ndarray:
@@ -53,7 +53,7 @@ class BatchedEnv:
     act_dim: int
     max_episode_steps: int  # the most transitions an episode can have (0: no time limit)
     name: str
-    _needs_reset = True     # step() before the first reset() is an error
+    _needs_reset = True  # step() before the first reset() is an error
     _closed = False
 
     # -- the contract -------------------------------------------------------------------------------
@@ -78,8 +78,9 @@ class BatchedEnv:
         if done.size:
             self._reset_envs(done)
             obs[done] = self._observe(done)
-        return Step(obs=obs, reward=reward.astype(np.float32), terminated=terminated,
-                    truncated=truncated, final_obs=final_obs)
+        return Step(
+            obs=obs, reward=reward.astype(np.float32), terminated=terminated, truncated=truncated, final_obs=final_obs
+        )
 
     def state_dict(self) -> dict:
         """Everything needed to continue bit for bit (picklable: numpy arrays, python scalars)."""
@@ -109,8 +110,7 @@ class BatchedEnv:
                 a = a.reshape(self.num_envs, self.act_dim)
             else:
                 raise ValueError(
-                    f"{self.name}: action of shape {np.shape(action)}, expected "
-                    f"({self.num_envs}, {self.act_dim})"
+                    f"{self.name}: action of shape {np.shape(action)}, expected ({self.num_envs}, {self.act_dim})"
                 )
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{self.name}: non-finite action")
@@ -145,7 +145,7 @@ class BoxActionEnv(BatchedEnv):
     in the Box's dtype. One place for the Gymnasium adapter and the batched MuJoCo tasks, whose
     actions must be scaled bit for bit alike."""
 
-    action_low: np.ndarray   # (act_dim,) float64
+    action_low: np.ndarray  # (act_dim,) float64
     action_high: np.ndarray  # (act_dim,) float64
 
     def _set_action_box(self, low: np.ndarray, high: np.ndarray, dtype: Any) -> None:
@@ -170,5 +170,6 @@ def check_num_envs(num_envs: int, name: str) -> int:
 def check_state(state: dict, name: str, num_envs: int) -> None:
     """ValueError unless `state` (a state_dict) was saved by an env `name` of `num_envs` envs."""
     if state.get("name") != name or state.get("num_envs") != num_envs:
-        raise ValueError(f"state of {state.get('name')!r} x{state.get('num_envs')} cannot be "
-                         f"loaded into {name!r} x{num_envs}")
+        raise ValueError(
+            f"state of {state.get('name')!r} x{state.get('num_envs')} cannot be loaded into {name!r} x{num_envs}"
+        )

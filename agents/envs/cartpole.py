@@ -139,10 +139,10 @@ class CartPoleEnv(BatchedEnv):
     def _observe(self, ids: np.ndarray | slice = slice(None)) -> np.ndarray:
         s = self._state[ids]
         obs = np.empty((s.shape[0], 4), dtype=np.float64)
-        obs[:, 0] = s[:, self._qpos.start]       # x
-        obs[:, 1] = s[:, self._qvel.start]       # x_dot
-        obs[:, 2] = s[:, self._qpos.start + 1]   # theta
-        obs[:, 3] = s[:, self._qvel.start + 1]   # theta_dot
+        obs[:, 0] = s[:, self._qpos.start]  # x
+        obs[:, 1] = s[:, self._qvel.start]  # x_dot
+        obs[:, 2] = s[:, self._qpos.start + 1]  # theta
+        obs[:, 3] = s[:, self._qvel.start + 1]  # theta_dot
         np.clip(obs, -self.clip_obs, self.clip_obs, out=obs)
         return obs.astype(np.float32)
 
@@ -158,8 +158,14 @@ class CartPoleEnv(BatchedEnv):
     def _advance(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         self._ctrl[:] = (self.max_push_effort * action)[:, None, :]
         self._rollout.rollout(
-            self._models, self._datas, self._state, self._ctrl, nstep=self.substeps,
-            state=self._out, sensordata=self._sensordata, skip_checks=True,
+            self._models,
+            self._datas,
+            self._state,
+            self._ctrl,
+            nstep=self.substeps,
+            state=self._out,
+            sensordata=self._sensordata,
+            skip_checks=True,
         )
         self._state[:] = self._out[:, -1]
 
@@ -192,8 +198,7 @@ class CartPoleEnv(BatchedEnv):
         check_state(state, self.name, self.num_envs)
         physics = np.asarray(state["physics"], dtype=np.float64)
         if physics.shape != self._state.shape:
-            raise ValueError(f"{self.name}: physics state of shape {physics.shape}, "
-                             f"expected {self._state.shape}")
+            raise ValueError(f"{self.name}: physics state of shape {physics.shape}, expected {self._state.shape}")
         self._state[:] = physics
         self._steps[:] = np.asarray(state["steps"], dtype=np.int64)
         self._rng.bit_generator.state = copy.deepcopy(state["rng"])

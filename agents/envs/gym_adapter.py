@@ -28,17 +28,20 @@ def check_spaces(env: Any, name: str) -> None:
     """Raise ValueError naming `name` unless the Gymnasium `env` has a 1-D Box action space with
     finite bounds and a 1-D Box observation space (what a GymnasiumBatchedEnv can batch)."""
     from gymnasium.spaces import Box
+
     if not isinstance(env.action_space, Box):
-        raise ValueError(f"environment {name!r} has a non-Box action space "
-                         f"({env.action_space}); only continuous Box actions are supported")
+        raise ValueError(
+            f"environment {name!r} has a non-Box action space "
+            f"({env.action_space}); only continuous Box actions are supported"
+        )
     if len(env.action_space.shape) != 1 or not (
         np.all(np.isfinite(env.action_space.low)) and np.all(np.isfinite(env.action_space.high))
     ):
-        raise ValueError(f"environment {name!r}: the action space must be a 1-D Box with "
-                         f"finite bounds, got {env.action_space}")
+        raise ValueError(
+            f"environment {name!r}: the action space must be a 1-D Box with finite bounds, got {env.action_space}"
+        )
     if not isinstance(env.observation_space, Box) or len(env.observation_space.shape) != 1:
-        raise ValueError(f"environment {name!r}: the observation space must be a 1-D Box, "
-                         f"got {env.observation_space}")
+        raise ValueError(f"environment {name!r}: the observation space must be a 1-D Box, got {env.observation_space}")
 
 
 class GymnasiumBatchedEnv(BoxActionEnv):
@@ -120,14 +123,13 @@ class GymnasiumBatchedEnv(BoxActionEnv):
         elif hasattr(u, "state"):
             st["state"] = copy.deepcopy(u.state)
         else:
-            raise NotImplementedError(f"{self.name}: state_dict supports MuJoCo envs and envs "
-                                      f"with a numpy `state` attribute")
-        st["np_random"] = (None if u._np_random is None
-                           else copy.deepcopy(u._np_random.bit_generator.state))
+            raise NotImplementedError(
+                f"{self.name}: state_dict supports MuJoCo envs and envs with a numpy `state` attribute"
+            )
+        st["np_random"] = None if u._np_random is None else copy.deepcopy(u._np_random.bit_generator.state)
         st["np_random_seed"] = u._np_random_seed
         st["wrappers"] = [
-            {k: getattr(w, k) for k in ("_elapsed_steps", "_has_reset") if hasattr(w, k)}
-            for w in self._wrappers(env)
+            {k: getattr(w, k) for k in ("_elapsed_steps", "_has_reset") if hasattr(w, k)} for w in self._wrappers(env)
         ]
         return st
 
@@ -192,8 +194,7 @@ def save_mujoco_state(model: Any, data: Any) -> dict:
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
     state = np.empty(mujoco.mj_stateSize(model, spec), dtype=np.float64)
     mujoco.mj_getState(model, data, state, spec)
-    return {"integration": state,
-            "arrays": {k: v.copy() for k, v in _mujoco_arrays(data).items()}}
+    return {"integration": state, "arrays": {k: v.copy() for k, v in _mujoco_arrays(data).items()}}
 
 
 def load_mujoco_state(model: Any, data: Any, st: dict) -> None:
@@ -201,8 +202,9 @@ def load_mujoco_state(model: Any, data: Any, st: dict) -> None:
     ones whose size depends on the contacts are recomputed from scratch by the next mj_step)."""
     import mujoco
 
-    mujoco.mj_setState(model, data, np.asarray(st["integration"], dtype=np.float64),
-                       mujoco.mjtState.mjSTATE_INTEGRATION)
+    mujoco.mj_setState(
+        model, data, np.asarray(st["integration"], dtype=np.float64), mujoco.mjtState.mjSTATE_INTEGRATION
+    )
     mujoco.mj_forward(model, data)
     current = _mujoco_arrays(data)
     for k, v in st["arrays"].items():

@@ -51,8 +51,7 @@ import numpy as np
 from agents.envs.base import BoxActionEnv, check_num_envs, check_state
 from agents.envs.gym_adapter import load_mujoco_state, save_mujoco_state
 
-__all__ = ["AntBatchedEnv", "HumanoidBatchedEnv", "ANT_KWARGS", "HUMANOID_KWARGS", "BATCHED_ENVS",
-           "default_nthread"]
+__all__ = ["AntBatchedEnv", "HumanoidBatchedEnv", "ANT_KWARGS", "HUMANOID_KWARGS", "BATCHED_ENVS", "default_nthread"]
 
 # Ant-v5's defaults (gymnasium/envs/mujoco/ant_v5.py) for the options this class supports.
 ANT_KWARGS: dict[str, Any] = dict(
@@ -106,8 +105,10 @@ class _GymMujocoBatchedEnv(BoxActionEnv):
         self._seeding = seeding
         unknown = set(kwargs) - set(self.DEFAULTS)
         if unknown:
-            raise TypeError(f"{self.name}: unsupported option(s) {sorted(unknown)} for the batched "
-                            f"env (use make_env({self.name!r}, ...) for Gymnasium's)")
+            raise TypeError(
+                f"{self.name}: unsupported option(s) {sorted(unknown)} for the batched "
+                f"env (use make_env({self.name!r}, ...) for Gymnasium's)"
+            )
         self.options = {**self.DEFAULTS, **kwargs}
         o = self.options
         self.num_envs = check_num_envs(num_envs, self.name)
@@ -212,8 +213,13 @@ class _GymMujocoBatchedEnv(BoxActionEnv):
         else:
             truncated = np.zeros(self.num_envs, bool)
         qpos = self._buf["qpos"]
-        self.last_info = {**info, "x_velocity": xy_velocity[:, 0], "y_velocity": xy_velocity[:, 1],
-                          "x_position": qpos[:, 0].copy(), "y_position": qpos[:, 1].copy()}
+        self.last_info = {
+            **info,
+            "x_velocity": xy_velocity[:, 0],
+            "y_velocity": xy_velocity[:, 1],
+            "x_position": qpos[:, 0].copy(),
+            "y_position": qpos[:, 1].copy(),
+        }
         return reward, terminated, truncated
 
     def _release(self) -> None:
@@ -236,8 +242,10 @@ class _GymMujocoBatchedEnv(BoxActionEnv):
     def load_state_dict(self, state: dict) -> None:
         check_state(state, self.name, self.num_envs)
         if state.get("backend") != self.backend:
-            raise ValueError(f"{self.name}: state saved by the {state.get('backend', 'gymnasium')!r} "
-                             f"backend cannot be loaded into the {self.backend!r} one")
+            raise ValueError(
+                f"{self.name}: state saved by the {state.get('backend', 'gymnasium')!r} "
+                f"backend cannot be loaded into the {self.backend!r} one"
+            )
         for i, (d, st) in enumerate(zip(self.datas, state["mujoco"])):
             load_mujoco_state(self.model, d, st)
             self._gather(i)
@@ -276,8 +284,7 @@ class AntBatchedEnv(_GymMujocoBatchedEnv):
     def _observe(self, ids=slice(None)):
         o, b = self.options, self._buf
         qpos = b["qpos"][ids]
-        parts = [qpos[:, 2:] if o["exclude_current_positions_from_observation"] else qpos,
-                 b["qvel"][ids]]
+        parts = [qpos[:, 2:] if o["exclude_current_positions_from_observation"] else qpos, b["qvel"][ids]]
         if o["include_cfrc_ext_in_observation"]:
             lo, hi = o["contact_force_range"]
             cf = np.clip(b["cfrc_ext"][ids, 1:], lo, hi)
@@ -295,11 +302,14 @@ class AntBatchedEnv(_GymMujocoBatchedEnv):
         # Gymnasium squares and sums the float32 action in float32; per-row sums equal np.sum of a row.
         ctrl_cost = o["ctrl_cost_weight"] * np.sum(np.square(self._ctrl), axis=1)
         c_lo, c_hi = o["contact_force_range"]
-        contact_cost = o["contact_cost_weight"] * np.sum(
-            np.square(np.clip(b["cfrc_ext"], c_lo, c_hi)), axis=(1, 2))
+        contact_cost = o["contact_cost_weight"] * np.sum(np.square(np.clip(b["cfrc_ext"], c_lo, c_hi)), axis=(1, 2))
         reward = (forward + survive) - (ctrl_cost + contact_cost)
-        info = {"reward_forward": forward, "reward_ctrl": -ctrl_cost.astype(np.float64),
-                "reward_contact": -contact_cost, "reward_survive": survive.astype(np.float64)}
+        info = {
+            "reward_forward": forward,
+            "reward_ctrl": -ctrl_cost.astype(np.float64),
+            "reward_contact": -contact_cost,
+            "reward_survive": survive.astype(np.float64),
+        }
         return reward, ~healthy, info
 
 
@@ -351,8 +361,7 @@ class HumanoidBatchedEnv(_GymMujocoBatchedEnv):
         o, b = self.options, self._buf
         qpos = b["qpos"][ids]
         k = qpos.shape[0]
-        parts = [qpos[:, 2:] if o["exclude_current_positions_from_observation"] else qpos,
-                 b["qvel"][ids]]
+        parts = [qpos[:, 2:] if o["exclude_current_positions_from_observation"] else qpos, b["qvel"][ids]]
         if o["include_cinert_in_observation"]:
             parts.append(b["cinert"][ids, 1:].reshape(k, -1))
         if o["include_cvel_in_observation"]:
@@ -373,11 +382,14 @@ class HumanoidBatchedEnv(_GymMujocoBatchedEnv):
         # Gymnasium: the cost of data.ctrl (the float32 action stored as float64)
         ctrl_cost = o["ctrl_cost_weight"] * np.sum(np.square(self._ctrl.astype(np.float64)), axis=1)
         c_lo, c_hi = o["contact_cost_range"]
-        contact_cost = np.clip(o["contact_cost_weight"] * np.sum(np.square(b["cfrc_ext"]), axis=(1, 2)),
-                               c_lo, c_hi)
+        contact_cost = np.clip(o["contact_cost_weight"] * np.sum(np.square(b["cfrc_ext"]), axis=(1, 2)), c_lo, c_hi)
         reward = (forward + survive) - (ctrl_cost + contact_cost)
-        info = {"reward_forward": forward, "reward_ctrl": -ctrl_cost,
-                "reward_contact": -contact_cost, "reward_survive": survive.astype(np.float64)}
+        info = {
+            "reward_forward": forward,
+            "reward_ctrl": -ctrl_cost,
+            "reward_contact": -contact_cost,
+            "reward_survive": survive.astype(np.float64),
+        }
         return reward, ~healthy, info
 
 

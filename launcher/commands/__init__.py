@@ -2,6 +2,7 @@
 commands that parse their arguments and call the library (agents, launcher, analysis). What
 they share: the FILE and --results arguments, and turning bad input into one line on stderr
 and exit status 2 (every command's exit statuses: `sweep --help`, README "Exit status")."""
+
 from __future__ import annotations
 
 import argparse
@@ -20,8 +21,13 @@ def add_common(p: argparse.ArgumentParser) -> None:
 def add_results(p: argparse.ArgumentParser, default: Path | None = RESULTS, when: str = "") -> None:
     """--results DIR; `when` says when it applies ("with a sweep FILE: "), `default` None
     tells a given --results from the default one."""
-    p.add_argument("--results", metavar="DIR", type=Path, default=default,
-                   help=f"{when}the results root; the sweep's folder is DIR/<sweep name> (default: {RESULTS})")
+    p.add_argument(
+        "--results",
+        metavar="DIR",
+        type=Path,
+        default=default,
+        help=f"{when}the results root; the sweep's folder is DIR/<sweep name> (default: {RESULTS})",
+    )
 
 
 def error(command: str, e: Exception) -> int:

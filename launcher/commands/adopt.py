@@ -4,6 +4,7 @@ in it must be one of the file's planned runs (by name, and by the config in its
 config.json where that is readable), else nothing is written. An unreadable sweep.json is
 moved to results/<name>/_damaged/; no run is touched, so `sweep run FILE` afterwards skips
 the finished runs and continues the others. Trains nothing."""
+
 from __future__ import annotations
 
 import argparse
@@ -18,6 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from launcher.api import adopt
     from launcher.sweepfile import SweepError, load_sweep
+
     try:
         emit(adopt(load_sweep(args.file), args.results))
     except SweepError as e:

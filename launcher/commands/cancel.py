@@ -3,6 +3,7 @@ end of its epoch) or its SLURM jobs (scancel; they save a checkpoint and are not
 requeued). It waits until the local sweep has stopped, at most --timeout seconds (its runs
 stop at the end of their epoch); SLURM's scancel returns at once. `sweep run FILE` continues
 the runs later."""
+
 from __future__ import annotations
 
 import argparse
@@ -12,13 +13,19 @@ from . import add_common, error
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common(p)
-    p.add_argument("--timeout", metavar="S", type=float, default=60.0,
-                   help="local: wait at most S seconds for the sweep to stop (default: 60; 0: do not wait)")
+    p.add_argument(
+        "--timeout",
+        metavar="S",
+        type=float,
+        default=60.0,
+        help="local: wait at most S seconds for the sweep to stop (default: 60; 0: do not wait)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
     from launcher.api import cancel
     from launcher.sweepfile import SweepError, load_sweep
+
     if not args.timeout >= 0:  # NaN too
         return error("cancel", f"--timeout {args.timeout:g}: the seconds to wait must be >= 0")
     try:

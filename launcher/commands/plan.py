@@ -1,5 +1,6 @@
 """Show the runs a sweep file expands to (their count, the fields that vary, how many are
 already finished); launches nothing and writes nothing."""
+
 from __future__ import annotations
 
 import argparse
@@ -15,6 +16,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from launcher.api import plan_text
     from launcher.sweepfile import SweepError, load_sweep
+
     try:
         emit(plan_text(load_sweep(args.file), args.results, show_all=args.all))
     except SweepError as e:

@@ -4,6 +4,7 @@ its figures (under the study's folder, figures/) from the study's committed run 
 what the data gives (the test suite runs it). A study or thesis folder that does not exist
 is bad input (exit 2); a study none of whose runs has finished, or a file that cannot be
 read, exits 1."""
+
 from __future__ import annotations
 
 import argparse
@@ -17,18 +18,25 @@ from . import error
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from analysis.load import THESIS_DIR
     from analysis.reproduction import DOCUMENT, RESULTS_DIR, ROOT
-    p.add_argument("--results", type=Path, default=RESULTS_DIR,
-                   help=f"the study's results folder (default: {RESULTS_DIR.relative_to(ROOT)})")
+
+    p.add_argument(
+        "--results",
+        type=Path,
+        default=RESULTS_DIR,
+        help=f"the study's results folder (default: {RESULTS_DIR.relative_to(ROOT)})",
+    )
     p.add_argument("--out", type=Path, default=DOCUMENT, help="the document to write (default: REPRODUCTION.md)")
     p.add_argument("--thesis", type=Path, default=THESIS_DIR, help="the thesis's reference folder")
-    p.add_argument("--check", action="store_true",
-                   help="write nothing; exit 1 if the document differs from what the data gives")
+    p.add_argument(
+        "--check", action="store_true", help="write nothing; exit 1 if the document differs from what the data gives"
+    )
 
 
 def main(args: argparse.Namespace) -> int:
     from agents.schema import RunFileError
     from analysis.load import NotAResultsFolder
     from analysis.reproduction import FIGURES, Study, render
+
     try:
         study = Study.load(args.results, args.thesis)
         text = render(study, args.results / FIGURES, document=args.out, write_figures=not args.check)
@@ -44,8 +52,9 @@ def main(args: argparse.Namespace) -> int:
             return 0
         diff = difflib.unified_diff(old.splitlines(), text.splitlines(), str(args.out), "rebuilt", lineterm="", n=1)
         print("\n".join(list(diff)[:60]))
-        print(f"{args.out}: differs from what {args.results} gives; rebuild it with `sweep reproduction`",
-              file=sys.stderr)
+        print(
+            f"{args.out}: differs from what {args.results} gives; rebuild it with `sweep reproduction`", file=sys.stderr
+        )
         return 1
     args.out.write_text(text)
     print(f"wrote {args.out} and its figures in {args.results / FIGURES}")

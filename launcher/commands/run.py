@@ -6,6 +6,7 @@ interrupted, but a file is unreadable: `sweep status` names it) are left alone u
 --retry-failed, which reruns only them: first it moves each damaged run's folder, or the
 unreadable status.json of a failed run with a checkpoint, to results/<name>/_damaged/ (a
 finished run is never overwritten; nothing is deleted), then trains them."""
+
 from __future__ import annotations
 
 import argparse
@@ -17,14 +18,21 @@ from . import add_common, error
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common(p)
-    p.add_argument("--backend", choices=("local", "slurm"), default="local",
-                   help="local: worker processes on this machine (default); slurm: job arrays through submitit")
-    p.add_argument("--workers", metavar="N", type=int, default=None,
-                   help="local: worker processes (default: one per core)")
-    p.add_argument("--threads", metavar="T", type=int, default=1,
-                   help="local: torch threads per worker (default: 1)")
-    p.add_argument("--retry-failed", action="store_true",
-                   help="rerun the failed and damaged runs only (their unreadable files are moved to _damaged/ first)")
+    p.add_argument(
+        "--backend",
+        choices=("local", "slurm"),
+        default="local",
+        help="local: worker processes on this machine (default); slurm: job arrays through submitit",
+    )
+    p.add_argument(
+        "--workers", metavar="N", type=int, default=None, help="local: worker processes (default: one per core)"
+    )
+    p.add_argument("--threads", metavar="T", type=int, default=1, help="local: torch threads per worker (default: 1)")
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="rerun the failed and damaged runs only (their unreadable files are moved to _damaged/ first)",
+    )
     p.add_argument("--wait", action="store_true", help="slurm: wait until the jobs are done")
     p.add_argument("--no-progress", action="store_true", help="local: no progress bars, one line per run")
 
@@ -35,34 +43,52 @@ def main(args: argparse.Namespace) -> int:
     from launcher.local import StopRequests
     from launcher.results import sweep_dir
     from launcher.sweepfile import SweepError, load_sweep
+
     try:
         sweep = load_sweep(args.file)
         api.check_launch(args.backend, args.workers, args.threads)  # one line before any other
         if args.backend == "local":
-            print(f"sweep {sweep.name}: {len(sweep.runs)} runs planned; results in "
-                  f"{sweep_dir(sweep, args.results)}", flush=True)
+            print(
+                f"sweep {sweep.name}: {len(sweep.runs)} runs planned; results in {sweep_dir(sweep, args.results)}",
+                flush=True,
+            )
         # local: a stop request from here on is counted, never raised (launcher.local)
         with StopRequests(linger=True) if args.backend == "local" else contextlib.nullcontext() as stop:
-            summary = api.run(sweep, args.backend, args.workers, args.results, args.retry_failed, args.threads,
-                              progress=not args.no_progress, stop=stop)
+            summary = api.run(
+                sweep,
+                args.backend,
+                args.workers,
+                args.results,
+                args.retry_failed,
+                args.threads,
+                progress=not args.no_progress,
+                stop=stop,
+            )
     except SweepError as e:
         return error("run", e)
     except OSError as e:
         if not schema.no_space(e):  # before any run started: the sweep's own files
             raise
-        return error("run", f"no space left on {schema.mount_point(args.results)} ({e.filename or args.results}): "
-                            "nothing was started; free space and run again")
+        return error(
+            "run",
+            f"no space left on {schema.mount_point(args.results)} ({e.filename or args.results}): "
+            "nothing was started; free space and run again",
+        )
     where = f" --results {args.results}" if str(args.results) != "results" else ""
     again = f"sweep run {args.file}{where}"
     if summary.left_to_jobs:
         print(f"{len(summary.left_to_jobs)} runs are queued or running as SLURM jobs already: left to them")
     if summary.failed_left:
-        print(f"{summary.failed_left} failed runs left alone (`{again} --retry-failed` reruns them; "
-              f"`sweep status {args.file}{where}` shows why they failed)")
+        print(
+            f"{summary.failed_left} failed runs left alone (`{again} --retry-failed` reruns them; "
+            f"`sweep status {args.file}{where}` shows why they failed)"
+        )
     if summary.damaged_left:
-        print(f"{summary.damaged_left} damaged runs left alone: a file of theirs is unreadable "
-              f"(`sweep status {args.file}{where}` names it; `{again} --retry-failed` trains them again, keeping the "
-              "damaged files aside)")
+        print(
+            f"{summary.damaged_left} damaged runs left alone: a file of theirs is unreadable "
+            f"(`sweep status {args.file}{where}` names it; `{again} --retry-failed` trains them again, keeping the "
+            "damaged files aside)"
+        )
     if not summary.todo:
         print(f"nothing to run: {summary.finished_before}/{summary.planned} runs finished")
         return 1 if summary.failed_left or summary.damaged_left else 0
@@ -76,18 +102,24 @@ def main(args: argparse.Namespace) -> int:
             return 0 if (table["state"] == "finished").all() else 1
         return 0
     rep = summary.local
-    print(f"sweep {sweep.name}: {len(rep.finished)} finished, {len(rep.failed)} failed, "
-          f"{len(rep.interrupted)} interrupted, {len(rep.not_started)} not started in {rep.seconds:.0f} s")
+    print(
+        f"sweep {sweep.name}: {len(rep.finished)} finished, {len(rep.failed)} failed, "
+        f"{len(rep.interrupted)} interrupted, {len(rep.not_started)} not started in {rep.seconds:.0f} s"
+    )
     if rep.no_space:
         n = len(rep.interrupted)
-        print(f"no space left on {rep.no_space} ({sweep_dir(sweep, args.results)}): {n} run{'s' * (n != 1)} "
-              f"interrupted, free space and run again (`{again}` continues them from their checkpoints)")
+        print(
+            f"no space left on {rep.no_space} ({sweep_dir(sweep, args.results)}): {n} run{'s' * (n != 1)} "
+            f"interrupted, free space and run again (`{again}` continues them from their checkpoints)"
+        )
         return 3
     if rep.stopped:
         print(f"stopped: continue with `{again}` (interrupted runs continue from their checkpoints)")
         return 3
     if rep.failed:
-        print(f"`sweep status {args.file}{where}` shows why runs failed; `{again} --retry-failed` reruns them",
-              file=sys.stderr)
+        print(
+            f"`sweep status {args.file}{where}` shows why runs failed; `{again} --retry-failed` reruns them",
+            file=sys.stderr,
+        )
         return 1
     return 0

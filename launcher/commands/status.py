@@ -4,6 +4,7 @@ failure's reason and traceback, each damaged run's unreadable file (`sweep run F
 --retry-failed` trains those again), the local sweep's processes (running, or dead: killed
 without finishing) and the SLURM job ids and states. Works from any shell (it reads the
 results folder)."""
+
 from __future__ import annotations
 
 import argparse
@@ -19,6 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from launcher.api import status_text
     from launcher.sweepfile import SweepError, load_sweep
+
     try:
         emit(status_text(load_sweep(args.file), args.results, show_all=args.all))
     except SweepError as e:

@@ -5,6 +5,7 @@ run continues from its checkpoint; a finished run is never overwritten. Ctrl-C, 
 SIGUSR2 stop it at the end of the epoch with a checkpoint (exit 3); a second Ctrl-C at once,
 keeping the last one. Exit 0 finished, 1 failed (recorded in the run directory, with the
 traceback), 2 bad input (nothing written), 3 stopped or out of disk space."""
+
 from __future__ import annotations
 
 import argparse
@@ -25,16 +26,24 @@ def flag(name: str) -> str:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
-                   help=f"the preset the unset fields come from (default: {DEFAULT_PRESET}; a sweep file's [base] "
-                        "without `preset` starts from thesis)")
-    p.add_argument("--out", default=None,
-                   help="the run directory (default: results/train/RUN_ID); started again, it continues; "
-                        "not a folder of runs (a sweep folder, a results root)")
+    p.add_argument(
+        "--preset",
+        default=DEFAULT_PRESET,
+        choices=sorted(PRESETS),
+        help=f"the preset the unset fields come from (default: {DEFAULT_PRESET}; a sweep file's [base] "
+        "without `preset` starts from thesis)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="the run directory (default: results/train/RUN_ID); started again, it continues; "
+        "not a folder of runs (a sweep folder, a results root)",
+    )
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    fields = p.add_argument_group(f"config fields (any RunConfig field; unset ones come from the preset, "
-                                  f"--preset {DEFAULT_PRESET} unless given)")
+    fields = p.add_argument_group(
+        f"config fields (any RunConfig field; unset ones come from the preset, --preset {DEFAULT_PRESET} unless given)"
+    )
     for f in dataclasses.fields(RunConfig):
         if f.name == "preset":
             continue
@@ -50,7 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def default_help(name: str) -> str:
-    """"default: 1500 (--preset laptop; grid: 1000; thesis: 1000)": the field's value in the
+    """ "default: 1500 (--preset laptop; grid: 1000; thesis: 1000)": the field's value in the
     default preset, then in the others; one value where every preset has the same."""
     values = {p: _preset_value(p, name) for p in sorted(PRESETS)}
     if len(set(values.values())) == 1:
@@ -107,6 +116,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 def main(args: argparse.Namespace) -> int:
     from agents import schema
     from agents.train import NoSpaceLeft, RunDirError, out_dir, train
+
     if args.threads is not None and args.threads < 1:
         return error("train", f"--threads {args.threads}: need at least one thread")
     try:
@@ -116,6 +126,7 @@ def main(args: argparse.Namespace) -> int:
         return error("train", e)
     if args.threads is not None:
         import torch
+
         torch.set_num_threads(args.threads)
     try:
         status = train(cfg, run_dir, progress=not args.no_progress)
@@ -128,6 +139,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"sweep train: run failed: {type(e).__name__}: {e} (see {run_dir / schema.TRACEBACK})", file=sys.stderr)
         return 1
     score = status.get("score")
-    print(f"{run_dir}: {status['status']} at epoch {status['epoch']}"
-          + (f", score {score:.2f} (mean of the last {schema.SCORE_LAST_EVALS} evaluations)" if score is not None else ""))
+    print(
+        f"{run_dir}: {status['status']} at epoch {status['epoch']}"
+        + (f", score {score:.2f} (mean of the last {schema.SCORE_LAST_EVALS} evaluations)" if score is not None else "")
+    )
     return 0 if status["status"] == "finished" else 3

@@ -5,6 +5,7 @@ each the mean score of one run per seed, run by local worker processes or by SLU
 The study lives in results/<name>/study.journal; run the command again and it continues:
 first the interrupted trials (from their checkpoints) and, once, the trials whose worker
 died. At the end it prints the best trial and each parameter's importance."""
+
 from __future__ import annotations
 
 import argparse
@@ -15,11 +16,20 @@ from . import add_common, error
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common(p)
-    p.add_argument("--backend", choices=("local", "slurm"), default="local",
-                   help="local: worker processes on this machine (default); slurm: a job array of workers")
-    p.add_argument("--workers", metavar="N", type=int, default=None,
-                   help="workers, each running one trial at a time (default: local, one per core; slurm, the "
-                        "trials left, at most [slurm] array_parallelism)")
+    p.add_argument(
+        "--backend",
+        choices=("local", "slurm"),
+        default="local",
+        help="local: worker processes on this machine (default); slurm: a job array of workers",
+    )
+    p.add_argument(
+        "--workers",
+        metavar="N",
+        type=int,
+        default=None,
+        help="workers, each running one trial at a time (default: local, one per core; slurm, the "
+        "trials left, at most [slurm] array_parallelism)",
+    )
     p.add_argument("--threads", metavar="T", type=int, default=1, help="local: torch threads per worker (default: 1)")
     p.add_argument("--wait", action="store_true", help="slurm: wait until the workers are done, then summarize")
     p.add_argument("--no-progress", action="store_true", help="local: no progress bar, one line per trial")
@@ -29,14 +39,16 @@ def main(args: argparse.Namespace) -> int:
     from launcher.local import StopRequests
     from launcher.sweepfile import SweepError, load_sweep
     from launcher.tune import api
+
     try:
         sweep = load_sweep(args.file)
         if sweep.tune is None:
             raise SweepError(f"{args.file}: no [tune] section: a grid sweep runs with `sweep run {args.file}`")
         # local: a stop request from here on is counted, never raised (launcher.local)
         with StopRequests(linger=True) if args.backend == "local" else contextlib.nullcontext() as stop:
-            summary = api.tune(sweep, args.backend, args.workers, args.results, args.threads,
-                               progress=not args.no_progress, stop=stop)
+            summary = api.tune(
+                sweep, args.backend, args.workers, args.results, args.threads, progress=not args.no_progress, stop=stop
+            )
         if args.backend == "slurm" and summary.submission and args.wait:
             sub = summary.submission
             print(f"submitted {len(sub['jobs'])} tune worker(s) as job array {sub['array_id']}; waiting", flush=True)
@@ -56,6 +68,7 @@ def main(args: argparse.Namespace) -> int:
 
 def summary_lines(sweep, s, again: str, file, where: str) -> list[str]:
     from launcher.tune.local import params_text
+
     lines = []
     if s.note:
         lines.append(s.note)
@@ -64,19 +77,25 @@ def summary_lines(sweep, s, again: str, file, where: str) -> list[str]:
         lines.append(f"follow it with: sweep status {file}{where}; stop it with: sweep cancel {file}{where}")
     rep = s.local
     if rep is not None:
-        lines.append(f"tune {sweep.name}: {len(rep.complete)} trials complete, {len(rep.failed)} failed, "
-                     f"{len(rep.interrupted)} interrupted in {rep.seconds:.0f} s")
-    lines.append(f"study: {s.complete + s.failed}/{s.trials} trials done ({s.complete} complete, {s.failed} failed"
-                 + (f", {s.running} running" if s.running else "") + (f", {s.waiting} waiting" if s.waiting else "")
-                 + (f"; {s.not_results} interrupted or lost: continued or retried, not results" if s.not_results else "")
-                 + f"); {s.storage}")
+        lines.append(
+            f"tune {sweep.name}: {len(rep.complete)} trials complete, {len(rep.failed)} failed, "
+            f"{len(rep.interrupted)} interrupted in {rep.seconds:.0f} s"
+        )
+    lines.append(
+        f"study: {s.complete + s.failed}/{s.trials} trials done ({s.complete} complete, {s.failed} failed"
+        + (f", {s.running} running" if s.running else "")
+        + (f", {s.waiting} waiting" if s.waiting else "")
+        + (f"; {s.not_results} interrupted or lost: continued or retried, not results" if s.not_results else "")
+        + f"); {s.storage}"
+    )
     if s.best:
         b = s.best
         lines.append(f"best: trial {b['number']}, value {b['value']:.2f} ({params_text(b['params'])})")
         lines.append(f"  runs: {', '.join(b['run_ids'])}")
     if s.importance:
-        lines.append("importance: " + ", ".join(f"{k} {v:.2f}" for k, v in s.importance.items())
-                     + f" ({s.importance_note})")
+        lines.append(
+            "importance: " + ", ".join(f"{k} {v:.2f}" for k, v in s.importance.items()) + f" ({s.importance_note})"
+        )
     elif s.best:
         lines.append(f"importance: {s.importance_note}")
     if rep is not None and rep.stopped:

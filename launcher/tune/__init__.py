@@ -19,14 +19,26 @@ that [tune] storage names; running `sweep tune` again continues it.
 The format: launcher.tune.spec. Workers, interruption, dead workers and retries:
 launcher.tune.study. The backends: launcher.tune.local, launcher.tune.slurm.
 """
+
 from __future__ import annotations
 
 import importlib
 
 _EXPORTS = {
-    "tune": "api", "tune_summary": "api", "trials": "api", "trials_text": "api", "wait": "api", "importance": "api",
-    "TuneSummary": "api", "TuneSpec": "spec", "Param": "spec", "parse_tune": "spec",
-    "load_study": "study", "recover": "study", "work": "study", "Identity": "study",
+    "tune": "api",
+    "tune_summary": "api",
+    "trials": "api",
+    "trials_text": "api",
+    "wait": "api",
+    "importance": "api",
+    "TuneSummary": "api",
+    "TuneSpec": "spec",
+    "Param": "spec",
+    "parse_tune": "spec",
+    "load_study": "study",
+    "recover": "study",
+    "work": "study",
+    "Identity": "study",
 }
 __all__ = sorted(_EXPORTS)
 

@@ -1,4 +1,5 @@
 """tune a [tune] sweep, and read its study: what `sweep tune` and `sweep status` call."""
+
 from __future__ import annotations
 
 import sys
@@ -20,20 +21,21 @@ WIDE = 40
 @dataclass
 class TuneSummary:
     """What one `sweep tune` did, and where the study stands."""
+
     backend: str
-    trials: int                                             # [tune] trials
+    trials: int  # [tune] trials
     storage: str = ""
     complete: int = 0
-    failed: int = 0                                         # trials whose run failed (they count)
-    not_results: int = 0                                    # interrupted or dead-worker trials (replaced)
+    failed: int = 0  # trials whose run failed (they count)
+    not_results: int = 0  # interrupted or dead-worker trials (replaced)
     running: int = 0
     waiting: int = 0
-    best: dict | None = None                                # number, value, params, run_ids
+    best: dict | None = None  # number, value, params, run_ids
     importance: dict[str, float] | None = None
     importance_note: str = ""
-    recovered: list[dict] = field(default_factory=list)     # dead workers' trials found at the start
+    recovered: list[dict] = field(default_factory=list)  # dead workers' trials found at the start
     local: LocalTuneReport | None = None
-    submission: dict | None = None                          # the SLURM job array of workers
+    submission: dict | None = None  # the SLURM job array of workers
     left_to_jobs: dict[str, tuple[str, str]] = field(default_factory=dict)  # workers queued or running already
     note: str = ""
 
@@ -42,9 +44,16 @@ class TuneSummary:
         return self.complete + self.failed >= self.trials and not self.running and not self.waiting
 
 
-def tune(sweep: Sweep, backend: str = "local", workers: int | None = None, results: str | Path = DEFAULT_RESULTS,
-         threads: int = 1, progress: bool = True, out: TextIO | None = None,
-         stop: StopRequests | None = None) -> TuneSummary:
+def tune(
+    sweep: Sweep,
+    backend: str = "local",
+    workers: int | None = None,
+    results: str | Path = DEFAULT_RESULTS,
+    threads: int = 1,
+    progress: bool = True,
+    out: TextIO | None = None,
+    stop: StopRequests | None = None,
+) -> TuneSummary:
     """Run the study of a [tune] sweep until it has its trials: local worker processes
     (returns when done or stopped; `stop`: the caller's StopRequests, see launcher.local)
     or SLURM workers (returns once they are submitted).
@@ -56,8 +65,10 @@ def tune(sweep: Sweep, backend: str = "local", workers: int | None = None, resul
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
     if local_sweep_running(folder):
-        raise SweepError(f"{folder}: a local sweep of {sweep.name!r} is already running "
-                         f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)")
+        raise SweepError(
+            f"{folder}: a local sweep of {sweep.name!r} is already running "
+            f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)"
+        )
     out = out or sys.stdout
     study = S.start(sweep, folder)
     summary = TuneSummary(backend, spec.trials, storage=S.storage_label(sweep, folder))
@@ -69,22 +80,30 @@ def tune(sweep: Sweep, backend: str = "local", workers: int | None = None, resul
     need = max(spec.trials - S.counted(trials), 0) + waiting
     if need == 0:
         running = sum(1 for t in trials if t.state.name == "RUNNING")
-        summary.note = (f"the study has its {spec.trials} trials" +
-                        (f" ({running} still running elsewhere)" if running else ""))
+        summary.note = f"the study has its {spec.trials} trials" + (
+            f" ({running} still running elsewhere)" if running else ""
+        )
     elif backend == "local":
         from ..local import default_workers
         from .local import run_local
+
         n = min(workers or default_workers(), need)
-        print(f"tune {sweep.name}: {spec.describe()}; {need} trial(s) to run with {n} worker(s); "
-              f"study {summary.storage}", file=out, flush=True)
+        print(
+            f"tune {sweep.name}: {spec.describe()}; {need} trial(s) to run with {n} worker(s); study {summary.storage}",
+            file=out,
+            flush=True,
+        )
         summary.local = run_local(sweep, folder, n, threads, progress, out, stop)
     else:
         from .slurm import active_workers, submit
+
         active = active_workers(folder)
         if active:
             summary.left_to_jobs = active
-            summary.note = (f"{len(active)} tune worker job(s) are queued or running already "
-                            f"({', '.join(j for j, _ in active.values())}): they continue the study")
+            summary.note = (
+                f"{len(active)} tune worker job(s) are queued or running already "
+                f"({', '.join(j for j, _ in active.values())}): they continue the study"
+            )
         else:
             n = min(workers or min(need, sweep.slurm.array_parallelism), need)
             summary.submission = submit(sweep, folder, n)
@@ -113,9 +132,13 @@ def _fill(summary: TuneSummary, study, spec) -> None:
     summary.waiting = sum(1 for t in trials if t.state.name == "WAITING")
     best = best_trial(trials, spec.direction)
     if best is not None:
-        summary.best = {"number": best.number, "value": best.value, "params": dict(best.params),
-                        "run_ids": list(best.user_attrs.get("run_ids") or []),
-                        "scores": list(best.user_attrs.get("scores") or [])}
+        summary.best = {
+            "number": best.number,
+            "value": best.value,
+            "params": dict(best.params),
+            "run_ids": list(best.user_attrs.get("run_ids") or []),
+            "scores": list(best.user_attrs.get("scores") or []),
+        }
     summary.importance, summary.importance_note = importance(study, spec)
 
 
@@ -131,9 +154,9 @@ def importance(study, spec) -> tuple[dict[str, float] | None, str]:
     try:
         import optuna
         from optuna.importance import PedAnovaImportanceEvaluator
+
         with _quiet():
-            imp = optuna.importance.get_param_importances(study, evaluator=PedAnovaImportanceEvaluator(),
-                                                          params=names)
+            imp = optuna.importance.get_param_importances(study, evaluator=PedAnovaImportanceEvaluator(), params=names)
     except Exception as e:  # too few distinct values, ...
         return None, f"not computable ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
     return dict(imp), "Optuna's PED-ANOVA evaluator"
@@ -142,6 +165,7 @@ def importance(study, spec) -> tuple[dict[str, float] | None, str]:
 class _quiet:
     def __enter__(self):
         import warnings
+
         self.w = warnings.catch_warnings()
         self.w.__enter__()
         warnings.simplefilter("ignore")
@@ -156,6 +180,7 @@ def trials(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
     continues or retries), runs (ids), worker, started, completed. Empty before the first
     `sweep tune`."""
     import pandas as pd
+
     spec = S.spec_of(sweep)
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
@@ -170,9 +195,15 @@ def trials(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
         params = dict(t.params) or dict(t.system_attrs.get("fixed_params") or {})
         row.update({k: params.get(k) for k in spec.names})
         w = t.user_attrs.get("worker") or {}
-        row.update(value=t.value, note=_note(t, all_trials), outcome=t.user_attrs.get("outcome"),
-                   runs=list(t.user_attrs.get("run_ids") or []),
-                   worker=w.get("label"), started=t.datetime_start, completed=t.datetime_complete)
+        row.update(
+            value=t.value,
+            note=_note(t, all_trials),
+            outcome=t.user_attrs.get("outcome"),
+            runs=list(t.user_attrs.get("run_ids") or []),
+            worker=w.get("label"),
+            started=t.datetime_start,
+            completed=t.datetime_complete,
+        )
         rows.append(row)
     return pd.DataFrame(rows, columns=columns)
 
@@ -204,24 +235,32 @@ def trials_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     outcome = table["outcome"].fillna("").astype(str)
     replaced = (table["state"] == "FAIL") & outcome.str.startswith(("interrupted", "worker died"))
     fail = int(n.get("FAIL", 0))
-    head = (f"study {sweep.name} ({spec.describe()}; {S.storage_label(sweep, folder)}): "
-            f"{int(n.get('COMPLETE', 0))} complete, {int(n.get('RUNNING', 0))} running, "
-            f"{int(n.get('WAITING', 0))} waiting, {fail} failed"
-            + (f" ({int(replaced.sum())} interrupted or lost with their worker: continued or retried, not results)"
-               if replaced.any() else ""))
+    head = (
+        f"study {sweep.name} ({spec.describe()}; {S.storage_label(sweep, folder)}): "
+        f"{int(n.get('COMPLETE', 0))} complete, {int(n.get('RUNNING', 0))} running, "
+        f"{int(n.get('WAITING', 0))} waiting, {fail} failed"
+        + (
+            f" ({int(replaced.sum())} interrupted or lost with their worker: continued or retried, not results)"
+            if replaced.any()
+            else ""
+        )
+    )
     lines = [head] + _worker_jobs(folder)
     if not len(table):
         return "\n".join(lines + [f"(no trials yet: `sweep tune {sweep.file}` runs them)"])
     done = table[table["state"] == "COMPLETE"]
     if len(done):
         best = done.loc[done["value"].idxmax() if spec.direction == "maximize" else done["value"].idxmin()]
-        lines.append(f"best: trial {best['number']}, value {best['value']:.2f} "
-                     f"({params_text({k: best[k] for k in spec.names})})")
+        lines.append(
+            f"best: trial {best['number']}, value {best['value']:.2f} ({params_text({k: best[k] for k in spec.names})})"
+        )
     continued = replaced & table["note"].str.contains("interrupted: continued by")
     shown = table if show_all else table[~continued]
     if len(shown) < len(table):
-        lines.append(f"({int(continued.sum())} interrupted trials continued by later ones are not shown; "
-                     "--all shows every trial)")
+        lines.append(
+            f"({int(continued.sum())} interrupted trials continued by later ones are not shown; "
+            "--all shows every trial)"
+        )
     view = shown[["number", "state", *spec.names, "value", "note"]].copy()
     view["value"] = view["value"].map(lambda x: "" if x is None or x != x else f"{x:.2f}")
     for k in spec.names:
@@ -229,8 +268,11 @@ def trials_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
     text = view.to_string(index=False).splitlines()
     if not show_all and len(view) > WIDE:
         head_n, tail = WIDE // 2, 5
-        text = text[:head_n + 1] + [f"  ... {len(view) - head_n - tail} more trials (--all prints every trial) ..."] \
+        text = (
+            text[: head_n + 1]
+            + [f"  ... {len(view) - head_n - tail} more trials (--all prints every trial) ..."]
             + text[-tail:]
+        )
     return "\n".join(lines + [""] + text)
 
 
@@ -239,6 +281,7 @@ def _worker_jobs(folder: Path) -> list[str]:
     if not (folder / "slurm_jobs.json").exists():
         return []
     from ..slurm import read_jobs
+
     subs = [sub for sub in read_jobs(folder)["submissions"] if sub.get("tune")]
     if not subs:
         return []
@@ -247,14 +290,22 @@ def _worker_jobs(folder: Path) -> list[str]:
     counts: dict[str, int] = {}
     for job in jobs:
         counts[states.get(job, "UNKNOWN")] = counts.get(states.get(job, "UNKNOWN"), 0) + 1
-    return [f"SLURM workers: job array(s) {', '.join(sub['array_id'] for sub in subs)}: "
-            + ", ".join(f"{c} {st}" for st, c in sorted(counts.items()))]
+    return [
+        f"SLURM workers: job array(s) {', '.join(sub['array_id'] for sub in subs)}: "
+        + ", ".join(f"{c} {st}" for st, c in sorted(counts.items()))
+    ]
 
 
-def wait(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, poll_s: float = 5.0, timeout_s: float | None = None,
-         out: TextIO | None = None):
+def wait(
+    sweep: Sweep,
+    results: str | Path = DEFAULT_RESULTS,
+    poll_s: float = 5.0,
+    timeout_s: float | None = None,
+    out: TextIO | None = None,
+):
     """Wait until no tune worker of the sweep is queued or running on SLURM; returns trials()."""
     from .slurm import active_workers
+
     out = out or sys.stdout
     folder = sweep_dir(sweep, results)
     t0, last = time.monotonic(), None

@@ -17,6 +17,7 @@ dead at the next start and retried once).
 A worker that dies (killed, out of memory) gets its trial marked failed ("worker died") and
 retried once, at once, by the parent, and is replaced while the study needs more trials.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -46,7 +47,7 @@ class LocalTuneReport:
     complete: list[int] = field(default_factory=list)
     failed: list[int] = field(default_factory=list)
     interrupted: list[int] = field(default_factory=list)
-    recovered: list[dict] = field(default_factory=list)   # trials of dead workers
+    recovered: list[dict] = field(default_factory=list)  # trials of dead workers
     errors: list[str] = field(default_factory=list)
     stopped: bool = False
     seconds: float = 0.0
@@ -63,12 +64,20 @@ def _worker_main(index: int, sweep: Sweep, folder: str, threads: int, parent: in
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(threads)
     import torch
+
     torch.set_num_threads(threads)
     here = S.Identity.here(label=f"local worker {index}")
     events.put(("ready", index, os.getpid(), process_start(os.getpid())))
     try:
-        rep = S.work(sweep, folder_path, here, stop, lambda e: events.put(("event", index, e)), index=index,
-                     should_stop=lambda: os.getppid() != parent)
+        rep = S.work(
+            sweep,
+            folder_path,
+            here,
+            stop,
+            lambda e: events.put(("event", index, e)),
+            index=index,
+            should_stop=lambda: os.getppid() != parent,
+        )
     except BaseException as e:  # a broken study or folder: the parent stops the tuning
         events.put(("error", index, f"{type(e).__name__}: {e}".splitlines()[0], traceback.format_exc()))
         raise SystemExit(1)
@@ -87,13 +96,22 @@ class _Slot:
     closed: bool = False
 
 
-def run_local(sweep: Sweep, folder: Path, workers: int, threads: int = 1, progress: bool = True,
-              out: TextIO | None = None, stop: StopRequests | None = None) -> LocalTuneReport:
+def run_local(
+    sweep: Sweep,
+    folder: Path,
+    workers: int,
+    threads: int = 1,
+    progress: bool = True,
+    out: TextIO | None = None,
+    stop: StopRequests | None = None,
+) -> LocalTuneReport:
     out = out or sys.stdout
     lock = LocalLock(folder)
     if not lock.acquire_exclusive():
-        raise SweepError(f"{folder}: a local sweep of {sweep.name!r} is already running "
-                         f"(see `sweep status {sweep.file}`; `sweep cancel {sweep.file}` stops it)")
+        raise SweepError(
+            f"{folder}: a local sweep of {sweep.name!r} is already running "
+            f"(see `sweep status {sweep.file}`; `sweep cancel {sweep.file}` stops it)"
+        )
     lock.share()
     try:
         return _Pool(sweep, folder, workers, threads, progress, out).run(stop)
@@ -121,7 +139,7 @@ class _Pool:
     def run(self, stop: StopRequests | None = None) -> LocalTuneReport:
         self._open_bar()
         handled = 0
-        with (StopRequests(POOL_SIGNALS) if stop is None else contextlib.nullcontext(stop)) as stop:
+        with StopRequests(POOL_SIGNALS) if stop is None else contextlib.nullcontext(stop) as stop:
             self.slots = [self._start_worker(i) for i in range(self.nworkers)]
             self._record()
             last = 0.0
@@ -144,15 +162,23 @@ class _Pool:
         return self.report
 
     def _start_worker(self, index: int) -> _Slot:
-        p = self.ctx.Process(target=_worker_main, name=f"tune-worker-{index}",
-                             args=(index, self.sweep, str(self.folder), self.threads, os.getpid(), self.events))
+        p = self.ctx.Process(
+            target=_worker_main,
+            name=f"tune-worker-{index}",
+            args=(index, self.sweep, str(self.folder), self.threads, os.getpid(), self.events),
+        )
         p.start()
         return _Slot(index, p)
 
     def _record(self, ended: bool = False) -> None:
-        info = {"pid": os.getpid(), "pid_start": process_start(os.getpid()), "sweep": self.sweep.name,
-                "tune": True, "trials": self.spec.trials,
-                "workers": [{"pid": s.pid or s.process.pid, "start": s.start} for s in self.slots if not s.closed]}
+        info = {
+            "pid": os.getpid(),
+            "pid_start": process_start(os.getpid()),
+            "sweep": self.sweep.name,
+            "tune": True,
+            "trials": self.spec.trials,
+            "workers": [{"pid": s.pid or s.process.pid, "start": s.start} for s in self.slots if not s.closed],
+        }
         if ended:
             info["ended"] = now()
         write_local(self.folder, info)
@@ -225,9 +251,11 @@ class _Pool:
         live = [s for s in self.slots if not s.closed and s.process.is_alive()]
         if level == 1:
             if not self.stopping:
-                self._write(f"stopping: {sum(1 for s in live if s.trial is not None)} running trial(s) save their "
-                            "runs' checkpoints at the end of the epoch and continue at the next `sweep tune` "
-                            "(Ctrl-C again to stop at once, keeping the last checkpoints)")
+                self._write(
+                    f"stopping: {sum(1 for s in live if s.trial is not None)} running trial(s) save their "
+                    "runs' checkpoints at the end of the epoch and continue at the next `sweep tune` "
+                    "(Ctrl-C again to stop at once, keeping the last checkpoints)"
+                )
             sig = signal.SIGTERM
         elif level < KILL_LEVEL:
             self._write("stopping at once: the runs keep their last checkpoint")
@@ -244,12 +272,17 @@ class _Pool:
 
     # -------------------------------------------------------------- progress
     def _done(self) -> int:
-        return sum(1 for t in self.study.get_trials(deepcopy=False)
-                   if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not S.not_a_result(t)))
+        return sum(
+            1
+            for t in self.study.get_trials(deepcopy=False)
+            if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not S.not_a_result(t))
+        )
 
     def _progress_text(self) -> str:
         trials = self.study.get_trials(deepcopy=False)
-        done = sum(1 for t in trials if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not S.not_a_result(t)))
+        done = sum(
+            1 for t in trials if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not S.not_a_result(t))
+        )
         parts = [f"{done}/{self.spec.trials} trials done"]
         best = best_trial(trials, self.spec.direction)
         if best is not None:
@@ -265,25 +298,35 @@ class _Pool:
         if not self.progress:
             return
         from tqdm import tqdm
-        self.bar = tqdm(total=self.spec.trials, initial=self.done_at_start, desc=f"tune {self.sweep.name}",
-                        unit="trial", dynamic_ncols=True, disable=None,
-                        bar_format="{desc}: {n_fmt}/{total_fmt} trials |{bar}| [{elapsed}<{remaining}]{postfix}")
+
+        self.bar = tqdm(
+            total=self.spec.trials,
+            initial=self.done_at_start,
+            desc=f"tune {self.sweep.name}",
+            unit="trial",
+            dynamic_ncols=True,
+            disable=None,
+            bar_format="{desc}: {n_fmt}/{total_fmt} trials |{bar}| [{elapsed}<{remaining}]{postfix}",
+        )
 
     def _refresh(self) -> None:
         if self.bar is None:
             return
         trials = self.study.get_trials(deepcopy=False)
-        self.bar.n = sum(1 for t in trials if t.state.name == "COMPLETE"
-                         or (t.state.name == "FAIL" and not S.not_a_result(t)))
+        self.bar.n = sum(
+            1 for t in trials if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not S.not_a_result(t))
+        )
         best = best_trial(trials, self.spec.direction)
         running = sum(1 for t in trials if t.state.name == "RUNNING")
-        self.bar.set_postfix_str((f"best {best.value:.1f} (trial {best.number}), " if best else "")
-                                 + f"{running} running", refresh=False)
+        self.bar.set_postfix_str(
+            (f"best {best.value:.1f} (trial {best.number}), " if best else "") + f"{running} running", refresh=False
+        )
         self.bar.refresh()
 
     def _write(self, msg: str) -> None:
         if self.bar is not None:
             from tqdm import tqdm
+
             tqdm.write(msg, file=self.out)
         else:
             print(msg, file=self.out, flush=True)
@@ -322,8 +365,9 @@ def describe(e: dict, progress: str = "") -> str:
     params = params_text(e.get("params") or {})
     tail = f" | {progress}" if progress else ""
     if kind == "started":
-        how = (f", continues trial {e['continues']}" if e.get("continues") is not None else "") + \
-              (f", retry of trial {e['retry_of']}" if e.get("retry_of") is not None and e.get("continues") is None else "")
+        how = (f", continues trial {e['continues']}" if e.get("continues") is not None else "") + (
+            f", retry of trial {e['retry_of']}" if e.get("retry_of") is not None and e.get("continues") is None else ""
+        )
         return f"trial {n} started on {e.get('worker')} ({params}; {_runs(e)}{how})"
     if kind == "complete":
         return f"trial {n}: value {e['value']:.2f} ({params}){tail}"
@@ -333,12 +377,16 @@ def describe(e: dict, progress: str = "") -> str:
         by = f"; trial {e['by']} continues it (same runs, from their checkpoints)" if e.get("by") is not None else ""
         return f"trial {n} stopped: its runs saved checkpoints{by}"
     if kind == "lost":
-        return (f"trial {n}: marked failed by another process while it ran (its worker was taken for dead); "
-                "its value is not recorded")
+        return (
+            f"trial {n}: marked failed by another process while it ran (its worker was taken for dead); "
+            "its value is not recorded"
+        )
     if kind == "recovered":
-        what = {"retried": f"marked failed, retried as trial {e.get('by')}",
-                "continued": f"marked failed; trial {e.get('by')} continues it",
-                "not retried": f"marked failed; not retried (it was the retry of trial {e.get('retry_of')})"}
+        what = {
+            "retried": f"marked failed, retried as trial {e.get('by')}",
+            "continued": f"marked failed; trial {e.get('by')} continues it",
+            "not retried": f"marked failed; not retried (it was the retry of trial {e.get('retry_of')})",
+        }
         return f"trial {n}: its worker ({e.get('worker')}) died: {what.get(e.get('action'), e.get('action'))}"
     return str(e)
 

@@ -17,6 +17,7 @@ A job killed outright (no signal in time, a lost node) leaves its trial RUNNING;
 workers, the requeued attempt or the next `sweep tune` see that its job no longer runs it
 and retry the trial once.
 """
+
 from __future__ import annotations
 
 import os
@@ -50,14 +51,19 @@ class TuneJob:
         import dataclasses
 
         import torch
+
         torch.set_num_threads(int(os.environ.get("SLURM_CPUS_PER_TASK", "1")))
         folder = Path(self.folder)
         here = S.Identity.here()
         print(f"{here.label}: tune worker {index} of {self.sweep.name} (attempt {here.restart})", flush=True)
         from .local import describe
+
         rep = S.work(self.sweep, folder, here, stop, lambda e: print(describe(e), flush=True), index=index)
-        print(f"{here.label}: {len(rep.complete)} trials complete, {len(rep.failed)} failed, "
-              f"{len(rep.interrupted)} interrupted" + (f"; {rep.note}" if rep.note else ""), flush=True)
+        print(
+            f"{here.label}: {len(rep.complete)} trials complete, {len(rep.failed)} failed, "
+            f"{len(rep.interrupted)} interrupted" + (f"; {rep.note}" if rep.note else ""),
+            flush=True,
+        )
         if rep.stopped and not rep.done:
             if _cancelled(folder):
                 print(f"{here.label}: the sweep was cancelled: not requeued", flush=True)
@@ -68,6 +74,7 @@ class TuneJob:
 
     def checkpoint(self, index: int):
         import submitit
+
         return submitit.helpers.DelayedSubmission(self, index)
 
 
@@ -81,23 +88,36 @@ def active_workers(folder: Path) -> dict[str, tuple[str, str]]:
 def submit(sweep: Sweep, folder: Path, workers: int) -> dict:
     """Submit `workers` workers as one job array; record and return the submission."""
     if not available():
-        raise SweepError("the slurm backend needs SLURM's sbatch and srun on PATH (none found here); "
-                         "use --backend local")
+        raise SweepError(
+            "the slurm backend needs SLURM's sbatch and srun on PATH (none found here); use --backend local"
+        )
     import submitit
 
     from agents import schema
+
     res = sweep.slurm
-    executor = submitit.AutoExecutor(folder=folder / SUBMITIT / "%j", cluster="slurm",
-                                     slurm_max_num_timeout=res.max_num_timeout)
+    executor = submitit.AutoExecutor(
+        folder=folder / SUBMITIT / "%j", cluster="slurm", slurm_max_num_timeout=res.max_num_timeout
+    )
     executor.update_parameters(name=f"tune-{sweep.name}", **res.executor_parameters())
     try:
         jobs = executor.map_array(TuneJob(folder, sweep), list(range(workers)))
-    except (submitit.core.utils.FailedJobError, submitit.core.utils.FailedSubmissionError,
-            subprocess.SubprocessError, OSError) as e:
+    except (
+        submitit.core.utils.FailedJobError,
+        submitit.core.utils.FailedSubmissionError,
+        subprocess.SubprocessError,
+        OSError,
+    ) as e:
         lines = [line.removeprefix("sbatch: error: ") for line in str(e).splitlines() if line.strip()]
         raise SweepError(f"{sweep.file}: [slurm]: sbatch refused the job array: {'; '.join(lines)}") from None
-    sub = {"array_id": jobs[0].job_id.split("_")[0], "submitted": now(), "cancelled": False, "tune": True,
-           "time_min": res.time_min, "jobs": {f"{WORKER_PREFIX}{i}": j.job_id for i, j in enumerate(jobs)}}
+    sub = {
+        "array_id": jobs[0].job_id.split("_")[0],
+        "submitted": now(),
+        "cancelled": False,
+        "tune": True,
+        "time_min": res.time_min,
+        "jobs": {f"{WORKER_PREFIX}{i}": j.job_id for i, j in enumerate(jobs)},
+    }
     record = read_jobs(folder)
     record["submissions"].append(sub)
     schema.write_json(folder / SLURM_JOBS, record)

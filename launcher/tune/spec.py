@@ -29,6 +29,7 @@ types, low < high, log with low > 0, every bound and choice through the RunConfi
 (with the [base] it joins), every corner of the space as a whole run config, trials >= 1.
 Errors name the file and the place (`tune.space.delta.low`). Imports no optuna and no torch.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -42,8 +43,7 @@ from ..fields import Run, SweepError, check_value, resolve, table_fields
 
 SAMPLERS = ("tpe", "grid", "cmaes")
 DIRECTIONS = ("maximize", "minimize")
-TUNE_KEYS = ("sampler", "trials", "seeds", "direction", "storage", "sampler_seed", "startup_trials", "enqueue",
-             "space")
+TUNE_KEYS = ("sampler", "trials", "seeds", "direction", "storage", "sampler_seed", "startup_trials", "enqueue", "space")
 PARAM_KEYS = ("low", "high", "log", "step", "choices")
 JOURNAL = "journal"
 MAX_CORNERS = 4096  # combinations of the space's bounds checked as whole run configs
@@ -52,9 +52,10 @@ MAX_CORNERS = 4096  # combinations of the space's bounds checked as whole run co
 @dataclass(frozen=True)
 class Param:
     """One dimension of the search space, named by its RunConfig field."""
-    name: str                          # the RunConfig field (lambda_ for `lambda`)
-    key: str                           # as the file writes it
-    kind: str                          # "float" | "int" | "categorical"
+
+    name: str  # the RunConfig field (lambda_ for `lambda`)
+    key: str  # as the file writes it
+    kind: str  # "float" | "int" | "categorical"
     low: float | int | None = None
     high: float | int | None = None
     log: bool = False
@@ -63,6 +64,7 @@ class Param:
 
     def distribution(self):
         from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+
         if self.kind == "categorical":
             return CategoricalDistribution(list(self.choices))
         if self.kind == "int":
@@ -80,17 +82,18 @@ class Param:
 @dataclass(frozen=True)
 class TuneSpec:
     """A validated [tune] section, with the [base] its trials' configs start from."""
+
     file: str
     sampler: str
     trials: int
     seeds: tuple[int, ...]
     direction: str
-    storage: str                             # JOURNAL or an RDB URL
+    storage: str  # JOURNAL or an RDB URL
     sampler_seed: int
     startup_trials: int | None
     params: tuple[Param, ...]
-    base: tuple[tuple[str, Any], ...]        # [base] as (field, value) pairs
-    enqueue: tuple[tuple[tuple[str, Any], ...], ...] = ()   # the first trials' params
+    base: tuple[tuple[str, Any], ...]  # [base] as (field, value) pairs
+    enqueue: tuple[tuple[tuple[str, Any], ...], ...] = ()  # the first trials' params
 
     @property
     def points(self) -> list[dict[str, Any]]:
@@ -134,7 +137,7 @@ class TuneSpec:
 
     def describe(self) -> str:
         seeds = f"seeds {list(self.seeds)}" if len(self.seeds) > 1 else f"seed {self.seeds[0]}"
-        return (f"{self.sampler} sampler, {self.trials} trials, {self.direction} the mean score over {seeds}")
+        return f"{self.sampler} sampler, {self.trials} trials, {self.direction} the mean score over {seeds}"
 
 
 def _point(params: dict[str, Any]) -> str:
@@ -157,23 +160,32 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
         raise SweepError(f"{file}: tune: expected a table [tune], got {table!r}")
     for key in table:
         if key == "seed":
-            raise SweepError(f"{file}: tune: unknown key 'seed': write sampler_seed for the sampler's seed, "
-                             "or seeds for the seeds each trial averages over")
+            raise SweepError(
+                f"{file}: tune: unknown key 'seed': write sampler_seed for the sampler's seed, "
+                "or seeds for the seeds each trial averages over"
+            )
         if key not in TUNE_KEYS:
-            raise SweepError(f"{file}: tune: unknown key {key!r}{suggest(key, TUNE_KEYS)}; "
-                             f"[tune] has {', '.join(TUNE_KEYS)}")
+            raise SweepError(
+                f"{file}: tune: unknown key {key!r}{suggest(key, TUNE_KEYS)}; [tune] has {', '.join(TUNE_KEYS)}"
+            )
     sampler = table.get("sampler", "tpe")
     if sampler not in SAMPLERS:
-        raise SweepError(f"{file}: tune.sampler = {sampler!r}: unknown sampler"
-                         f"{suggest(str(sampler), SAMPLERS)}; choose one of {', '.join(SAMPLERS)}")
+        raise SweepError(
+            f"{file}: tune.sampler = {sampler!r}: unknown sampler"
+            f"{suggest(str(sampler), SAMPLERS)}; choose one of {', '.join(SAMPLERS)}"
+        )
     direction = table.get("direction", "maximize")
     if direction not in DIRECTIONS:
-        raise SweepError(f"{file}: tune.direction = {direction!r}: expected \"maximize\" or \"minimize\""
-                         f"{suggest(str(direction), DIRECTIONS)}")
+        raise SweepError(
+            f'{file}: tune.direction = {direction!r}: expected "maximize" or "minimize"'
+            f"{suggest(str(direction), DIRECTIONS)}"
+        )
     storage = table.get("storage", JOURNAL)
     if not isinstance(storage, str) or not (storage == JOURNAL or "://" in storage):
-        raise SweepError(f"{file}: tune.storage = {storage!r}: expected \"journal\" (the study in "
-                         "results/<name>/study.journal) or an RDB URL (postgresql://..., mysql://..., sqlite:///...)")
+        raise SweepError(
+            f'{file}: tune.storage = {storage!r}: expected "journal" (the study in '
+            "results/<name>/study.journal) or an RDB URL (postgresql://..., mysql://..., sqlite:///...)"
+        )
     sampler_seed = table.get("sampler_seed", 0)
     if not _int(sampler_seed) or sampler_seed < 0:
         raise SweepError(f"{file}: tune.sampler_seed = {sampler_seed!r}: expected an integer >= 0")
@@ -186,34 +198,47 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
 
     base = table_fields(base_table, "base", file)
     if "seed" in base:
-        raise SweepError(f"{file}: base: {base['seed'][1]!r}: the seeds of a tune sweep are [tune] seeds "
-                         "(each trial's value is the mean over them); move it there")
+        raise SweepError(
+            f"{file}: base: {base['seed'][1]!r}: the seeds of a tune sweep are [tune] seeds "
+            "(each trial's value is the mean over them); move it there"
+        )
     base_values = {name: value for name, (_, _, value) in base.items()}
     preset_name = base_values.get("preset", "thesis")
     if not isinstance(preset_name, str) or preset_name not in PRESETS:
-        raise SweepError(f"{file}: base.preset = {preset_name!r}: unknown preset"
-                         f"{suggest(str(preset_name), PRESETS)}; choose one of {', '.join(PRESETS)}")
+        raise SweepError(
+            f"{file}: base.preset = {preset_name!r}: unknown preset"
+            f"{suggest(str(preset_name), PRESETS)}; choose one of {', '.join(PRESETS)}"
+        )
 
     space, space_place, grid_seeds = _space_table(file, sampler, table.get("space"), grid)
     fields = table_fields(space, space_place, file)
     if "seed" in fields:
-        raise SweepError(f"{file}: {space_place}: {fields['seed'][1]!r}: the seeds are not a parameter of the "
-                         "search; each trial runs every seed of [tune] seeds")
+        raise SweepError(
+            f"{file}: {space_place}: {fields['seed'][1]!r}: the seeds are not a parameter of the "
+            "search; each trial runs every seed of [tune] seeds"
+        )
     try:  # the base alone must be valid, but for what the space sets
         resolve(base_values, {}, f"{file}: base", check_env=True)
     except SweepError as e:
         if not any(f"field {name!r}" in str(e) for name in fields):
             raise
-    params = tuple(_param(file, space_place, name, key, value, sampler, base_values)
-                   for name, (_, key, value) in fields.items())
+    params = tuple(
+        _param(file, space_place, name, key, value, sampler, base_values) for name, (_, key, value) in fields.items()
+    )
     if not params:
-        raise SweepError(f"{file}: {space_place} is empty: give at least one parameter to search "
-                         "(e.g. delta = {{ low = 0.1, high = 1000, log = true }})")
+        raise SweepError(
+            f"{file}: {space_place} is empty: give at least one parameter to search "
+            "(e.g. delta = {{ low = 0.1, high = 1000, log = true }})"
+        )
 
     if "seeds" in table and grid_seeds is not None:
         raise SweepError(f"{file}: tune.seeds and grid.seeds both set the trials' seeds; keep one")
-    seeds = _seeds(file, "grid.seeds" if grid_seeds is not None else "tune.seeds",
-                   grid_seeds if grid_seeds is not None else table.get("seeds", 1), base_values)
+    seeds = _seeds(
+        file,
+        "grid.seeds" if grid_seeds is not None else "tune.seeds",
+        grid_seeds if grid_seeds is not None else table.get("seeds", 1),
+        base_values,
+    )
 
     grid_size = math.prod(len(p.choices) for p in params) if sampler == "grid" else None
     trials = table.get("trials", grid_size)
@@ -222,28 +247,43 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
     if not _int(trials) or trials < 1:
         raise SweepError(f"{file}: tune.trials = {trials!r}: expected an integer >= 1")
     if grid_size is not None and trials > grid_size:
-        raise SweepError(f"{file}: tune.trials = {trials}: the grid has only {grid_size} points "
-                         "(each point is one trial)")
+        raise SweepError(
+            f"{file}: tune.trials = {trials}: the grid has only {grid_size} points (each point is one trial)"
+        )
     enqueue = _enqueue(file, table.get("enqueue"), sampler, params, base_values, trials)
-    spec = TuneSpec(file=file, sampler=sampler, trials=trials, seeds=seeds, direction=direction, storage=storage,
-                    sampler_seed=sampler_seed, startup_trials=startup, params=params,
-                    base=tuple(base_values.items()), enqueue=enqueue)
+    spec = TuneSpec(
+        file=file,
+        sampler=sampler,
+        trials=trials,
+        seeds=seeds,
+        direction=direction,
+        storage=storage,
+        sampler_seed=sampler_seed,
+        startup_trials=startup,
+        params=params,
+        base=tuple(base_values.items()),
+        enqueue=enqueue,
+    )
     _check_corners(spec, space_place)
     for i, point in enumerate(spec.points):
         spec.config(point, spec.seeds[0], where=f"{file}: tune.enqueue[{i}]: the trial {_point(point)}")
     return spec
 
 
-def _enqueue(file: str, value: Any, sampler: str, params: tuple[Param, ...], base: dict,
-             trials: int) -> tuple[tuple[tuple[str, Any], ...], ...]:
+def _enqueue(
+    file: str, value: Any, sampler: str, params: tuple[Param, ...], base: dict, trials: int
+) -> tuple[tuple[tuple[str, Any], ...], ...]:
     if value is None:
         return ()
     if sampler == "grid":
-        raise SweepError(f"{file}: tune.enqueue: the grid sampler runs every point of its grid; enqueue is for "
-                         "the tpe and cmaes samplers")
+        raise SweepError(
+            f"{file}: tune.enqueue: the grid sampler runs every point of its grid; enqueue is for "
+            "the tpe and cmaes samplers"
+        )
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise SweepError(f"{file}: tune.enqueue = {value!r}: expected a list of tables, "
-                         "e.g. [{ delta = 10, beta_ub = 64 }]")
+        raise SweepError(
+            f"{file}: tune.enqueue = {value!r}: expected a list of tables, e.g. [{{ delta = 10, beta_ub = 64 }}]"
+        )
     if len(value) > trials:
         raise SweepError(f"{file}: tune.enqueue: {len(value)} points but tune.trials = {trials}")
     by_name = {p.name: p for p in params}
@@ -253,14 +293,17 @@ def _enqueue(file: str, value: Any, sampler: str, params: tuple[Param, ...], bas
         fields = table_fields(point, place, file)
         missing = [p.key for p in params if p.name not in fields]
         if missing:
-            raise SweepError(f"{file}: {place}: no value for {', '.join(map(repr, missing))}: an enqueued point "
-                             "gives every parameter of the space")
+            raise SweepError(
+                f"{file}: {place}: no value for {', '.join(map(repr, missing))}: an enqueued point "
+                "gives every parameter of the space"
+            )
         values = {}
         for name, (_, key, v) in fields.items():
             where = f"{file}: {place}.{key}"
             if name not in by_name:
-                raise SweepError(f"{where}: {key!r} is not a parameter of the space "
-                                 f"({', '.join(p.key for p in params)})")
+                raise SweepError(
+                    f"{where}: {key!r} is not a parameter of the space ({', '.join(p.key for p in params)})"
+                )
             values[name] = _in_space(where, by_name[name], v, base)
         item = tuple((p.name, values[p.name]) for p in params)
         if item in out:
@@ -295,13 +338,16 @@ def _space_table(file: str, sampler: str, space: Any, grid: Any) -> tuple[dict, 
         raise SweepError(f"{file}: tune.space: expected a table [tune.space], got {space!r}")
     if grid is None:
         if space is None:
-            raise SweepError(f"{file}: no [tune.space]: give the parameters to search, e.g. "
-                             "delta = { low = 0.1, high = 1000, log = true }"
-                             + (" (or a [grid] table)" if sampler == "grid" else ""))
+            raise SweepError(
+                f"{file}: no [tune.space]: give the parameters to search, e.g. "
+                "delta = { low = 0.1, high = 1000, log = true }" + (" (or a [grid] table)" if sampler == "grid" else "")
+            )
         return space, "tune.space", None
     if sampler != "grid":
-        raise SweepError(f"{file}: [grid] in a tune sweep is the space of the grid sampler; with sampler = "
-                         f"{sampler!r} give the space in [tune.space] (or set sampler = \"grid\")")
+        raise SweepError(
+            f"{file}: [grid] in a tune sweep is the space of the grid sampler; with sampler = "
+            f'{sampler!r} give the space in [tune.space] (or set sampler = "grid")'
+        )
     if space is not None:
         raise SweepError(f"{file}: [grid] and [tune.space] both give the grid; keep one")
     if not isinstance(grid, dict):
@@ -340,18 +386,25 @@ def _param(file: str, place: str, name: str, key: str, value: Any, sampler: str,
     if sampler == "grid":
         values = value if isinstance(value, list) else [value]
         if isinstance(value, dict):
-            raise SweepError(f"{where} = {value!r}: the grid sampler's space is lists of values "
-                             f"(e.g. {key} = [0.1, 1, 10])")
-        return Param(name, key, "categorical", choices=_choices(where, name, values, base, bool(isinstance(value, list))))
+            raise SweepError(
+                f"{where} = {value!r}: the grid sampler's space is lists of values (e.g. {key} = [0.1, 1, 10])"
+            )
+        return Param(
+            name, key, "categorical", choices=_choices(where, name, values, base, bool(isinstance(value, list)))
+        )
     if isinstance(value, list):
         return Param(name, key, "categorical", choices=_choices(where, name, value, base, True))
     if not isinstance(value, dict):
-        raise SweepError(f"{where} = {value!r}: expected a range {{ low = ..., high = ... }} or choices "
-                         "[...]; a fixed value belongs in [base]")
+        raise SweepError(
+            f"{where} = {value!r}: expected a range {{ low = ..., high = ... }} or choices "
+            "[...]; a fixed value belongs in [base]"
+        )
     for k in value:
         if k not in PARAM_KEYS:
-            raise SweepError(f"{where}: unknown key {k!r}{suggest(k, PARAM_KEYS)}; a parameter has "
-                             f"low, high (and log, step) or choices")
+            raise SweepError(
+                f"{where}: unknown key {k!r}{suggest(k, PARAM_KEYS)}; a parameter has "
+                f"low, high (and log, step) or choices"
+            )
     if "choices" in value:
         extra = [k for k in value if k != "choices"]
         if extra:

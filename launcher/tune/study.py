@@ -44,6 +44,7 @@ Two trials with the same params (the grid sampler under races, a categorical spa
 their runs: a per-run flock (`.tune-runs/<run_id>.lock`) makes the second wait for the
 first, and then it finds them finished.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -70,16 +71,17 @@ from ..sweepfile import Sweep
 from .spec import JOURNAL, TuneSpec
 
 STUDY_JOURNAL = "study.journal"
-LOCK = ".tune"                 # the symlink lock is LOCK + ".lock"
+LOCK = ".tune"  # the symlink lock is LOCK + ".lock"
 RUN_LOCKS = ".tune-runs"
 LOCK_GRACE_S = 60
-MAX_DEATHS = 3                 # a worker stops after this many dead-worker failures (and at least `trials`)
-UNCLAIMED_S = 120              # a RUNNING trial without a worker attribute this old: its asker died
+MAX_DEATHS = 3  # a worker stops after this many dead-worker failures (and at least `trials`)
+UNCLAIMED_S = 120  # a RUNNING trial without a worker attribute this old: its asker died
 SLURM_ALIVE = {"RUNNING", "COMPLETING", "CONFIGURING", "SUSPENDED", "SIGNALING", "STAGE_OUT", "RESIZING"}
 
 
 def quiet_optuna() -> None:
     import optuna
+
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
@@ -113,6 +115,7 @@ def open_storage(sweep: Sweep, folder: Path, create: bool = True):
             return None
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
+
         folder.mkdir(parents=True, exist_ok=True)
         try:
             return JournalStorage(JournalFileBackend(str(path)))
@@ -120,17 +123,23 @@ def open_storage(sweep: Sweep, folder: Path, create: bool = True):
             raise SweepError(f"{path}: cannot read the study journal ({e})") from None
     try:
         from optuna.storages import RDBStorage
+
         return RDBStorage(spec.storage, skip_compatibility_check=False)
     except ImportError as e:
-        raise SweepError(f"{sweep.file}: tune.storage = {_hide_password(spec.storage)!r}: an RDB storage needs "
-                         f"{e.name or 'sqlalchemy'} and the database's driver (not installed)") from None
+        raise SweepError(
+            f"{sweep.file}: tune.storage = {_hide_password(spec.storage)!r}: an RDB storage needs "
+            f"{e.name or 'sqlalchemy'} and the database's driver (not installed)"
+        ) from None
     except Exception as e:  # sqlalchemy's errors: a bad URL, no server
-        raise SweepError(f"{sweep.file}: tune.storage = {_hide_password(spec.storage)!r}: cannot open it "
-                         f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
+        raise SweepError(
+            f"{sweep.file}: tune.storage = {_hide_password(spec.storage)!r}: cannot open it "
+            f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
+        ) from None
 
 
 def make_sampler(spec: TuneSpec, seed: int | None = None):
     import optuna
+
     seed = spec.sampler_seed if seed is None else seed
     if spec.sampler == "grid":
         return _GridSampler({p.name: list(p.choices) for p in spec.params}, seed=spec.sampler_seed)
@@ -146,9 +155,12 @@ def check_sampler(spec: TuneSpec) -> None:
     """What the sampler needs beyond optuna: CMA-ES needs the package cmaes."""
     if spec.sampler == "cmaes":
         import importlib.util
+
         if importlib.util.find_spec("cmaes") is None:
-            raise SweepError(f"{spec.file}: tune.sampler = 'cmaes' needs the Python package cmaes, which is not "
-                             "installed here (pip install cmaes); or use sampler = \"tpe\"")
+            raise SweepError(
+                f"{spec.file}: tune.sampler = 'cmaes' needs the Python package cmaes, which is not "
+                'installed here (pip install cmaes); or use sampler = "tpe"'
+            )
 
 
 def _grid_sampler_class():
@@ -171,6 +183,7 @@ def _GridSampler(space, seed):
 def load_study(sweep: Sweep, folder: Path, create: bool = True, seed: int | None = None):
     """The sweep's study (created on first use); None where create is False and there is none."""
     import optuna
+
     quiet_optuna()
     spec = spec_of(sweep)
     storage = open_storage(sweep, folder, create)
@@ -183,12 +196,15 @@ def load_study(sweep: Sweep, folder: Path, create: bool = True, seed: int | None
         except KeyError:
             return None
     else:
-        study = optuna.create_study(study_name=sweep.name, storage=storage, sampler=sampler,
-                                    direction=spec.direction, load_if_exists=True)
+        study = optuna.create_study(
+            study_name=sweep.name, storage=storage, sampler=sampler, direction=spec.direction, load_if_exists=True
+        )
     if study.direction.name.lower() != spec.direction:
-        raise SweepError(f"{sweep.file}: tune.direction = {spec.direction!r}, but the study in "
-                         f"{storage_label(sweep, folder)} was made to {study.direction.name.lower()}; "
-                         "a study keeps its direction (give the sweep another name for a new study)")
+        raise SweepError(
+            f"{sweep.file}: tune.direction = {spec.direction!r}, but the study in "
+            f"{storage_label(sweep, folder)} was made to {study.direction.name.lower()}; "
+            "a study keeps its direction (give the sweep another name for a new study)"
+        )
     return study
 
 
@@ -205,6 +221,7 @@ def worker_seed(spec: TuneSpec, n_trials: int, index: int, restart: int = 0) -> 
 @contextlib.contextmanager
 def study_lock(folder: Path) -> Iterator[None]:
     from optuna.storages.journal import JournalFileSymlinkLock
+
     folder.mkdir(parents=True, exist_ok=True)
     lock = JournalFileSymlinkLock(str(folder / LOCK), grace_period=LOCK_GRACE_S)
     lock.acquire()
@@ -247,21 +264,31 @@ def run_lock(folder: Path, run_id: str, stop: StopRequests) -> Iterator[bool]:
 @dataclass(frozen=True)
 class Identity:
     """Who runs a trial, recorded in it, to tell later whether it is still alive."""
+
     host: str
     pid: int
     start: str | None
-    job_id: str | None          # SLURM: array_task (as squeue shows it) or the job id
-    restart: int                # SLURM_RESTART_COUNT: the attempt of a requeued job
+    job_id: str | None  # SLURM: array_task (as squeue shows it) or the job id
+    restart: int  # SLURM_RESTART_COUNT: the attempt of a requeued job
     label: str
 
     @classmethod
     def here(cls, label: str = "") -> "Identity":
         env = os.environ
-        job = (f"{env['SLURM_ARRAY_JOB_ID']}_{env['SLURM_ARRAY_TASK_ID']}" if env.get("SLURM_ARRAY_JOB_ID")
-               and env.get("SLURM_ARRAY_TASK_ID") else env.get("SLURM_JOB_ID"))
+        job = (
+            f"{env['SLURM_ARRAY_JOB_ID']}_{env['SLURM_ARRAY_TASK_ID']}"
+            if env.get("SLURM_ARRAY_JOB_ID") and env.get("SLURM_ARRAY_TASK_ID")
+            else env.get("SLURM_JOB_ID")
+        )
         pid = os.getpid()
-        return cls(socket.gethostname(), pid, process_start(pid), job, int(env.get("SLURM_RESTART_COUNT") or 0),
-                   label or (f"job {job}" if job else f"pid {pid}"))
+        return cls(
+            socket.gethostname(),
+            pid,
+            process_start(pid),
+            job,
+            int(env.get("SLURM_RESTART_COUNT") or 0),
+            label or (f"job {job}" if job else f"pid {pid}"),
+        )
 
     def attr(self) -> dict:
         return dataclasses.asdict(self)
@@ -300,6 +327,7 @@ def _process_gone(w: dict) -> bool:
 def _slurm_restarts(job: str) -> int | None:
     import re
     import subprocess
+
     try:
         out = subprocess.run(["scontrol", "show", "job", "-o", job], capture_output=True, text=True, timeout=30).stdout
     except (OSError, subprocess.SubprocessError):
@@ -312,6 +340,7 @@ def _job_states(jobs: set[str]) -> dict[str, str]:
     if not jobs or not (shutil.which("sacct") or shutil.which("squeue")):
         return {}
     from ..slurm import _query_states
+
     states = _query_states(sorted({j.split("_")[0] for j in jobs}))
     return {j: states.get(j, "UNKNOWN") for j in jobs}
 
@@ -319,6 +348,7 @@ def _job_states(jobs: set[str]) -> dict[str, str]:
 # ----------------------------------------------------------------------------- counting
 def _states():
     from optuna.trial import TrialState
+
     return TrialState
 
 
@@ -331,8 +361,12 @@ def not_a_result(t) -> bool:
 def counted(trials) -> int:
     """The trials that count toward [tune] trials: complete, running, waiting (enqueued),
     and failed ones whose run failed (a result too: these params fail)."""
-    return sum(1 for t in trials if t.state.name in ("COMPLETE", "RUNNING", "WAITING", "PRUNED")
-               or (t.state.name == "FAIL" and not not_a_result(t)))
+    return sum(
+        1
+        for t in trials
+        if t.state.name in ("COMPLETE", "RUNNING", "WAITING", "PRUNED")
+        or (t.state.name == "FAIL" and not not_a_result(t))
+    )
 
 
 def successors(trials, number: int) -> list:
@@ -347,7 +381,9 @@ def recover(study, sweep: Sweep, folder: Path, here: Identity) -> list[dict]:
     running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
     if not running:
         return []
-    jobs = {t.user_attrs.get("worker", {}).get("job_id") for t in running if isinstance(t.user_attrs.get("worker"), dict)}
+    jobs = {
+        t.user_attrs.get("worker", {}).get("job_id") for t in running if isinstance(t.user_attrs.get("worker"), dict)
+    }
     states = _job_states({j for j in jobs if j and j != here.job_id})
     stale = []
     for t in running:
@@ -375,14 +411,22 @@ def recover(study, sweep: Sweep, folder: Path, here: Identity) -> list[dict]:
             except Exception:  # finished meanwhile (optuna's UpdateFinishedTrialError)
                 continue
             w = t.user_attrs.get("worker") or {}
-            event = {"event": "recovered", "trial": t.number, "worker": w.get("label") or w.get("host") or "?",
-                     "params": dict(t.params)}
+            event = {
+                "event": "recovered",
+                "trial": t.number,
+                "worker": w.get("label") or w.get("host") or "?",
+                "params": dict(t.params),
+            }
             if after:
                 event.update(action="continued", by=after[0].number)
             elif t.user_attrs.get("retry_of") is not None:
                 event.update(action="not retried", retry_of=t.user_attrs["retry_of"])
-                _fail_runs(folder, t, f"the worker of trial {t.number} (a retry of trial "
-                                      f"{t.user_attrs['retry_of']}) died; not retried again")
+                _fail_runs(
+                    folder,
+                    t,
+                    f"the worker of trial {t.number} (a retry of trial "
+                    f"{t.user_attrs['retry_of']}) died; not retried again",
+                )
             else:
                 study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number})
                 event.update(action="retried", by=successors(study.get_trials(deepcopy=False), t.number)[0].number)
@@ -396,9 +440,17 @@ def _fail_runs(folder: Path, trial, reason: str) -> None:
         run_dir = folder / rid
         st = read_status(run_dir)
         if st.get("status") in (None, "running", "interrupted") and run_dir.is_dir():
-            schema.write_json(run_dir / schema.STATUS, {
-                "status": "failed", "reason": reason, "traceback": None, "epoch": st.get("epoch", 0),
-                "score": None, "updated": now()})
+            schema.write_json(
+                run_dir / schema.STATUS,
+                {
+                    "status": "failed",
+                    "reason": reason,
+                    "traceback": None,
+                    "epoch": st.get("epoch", 0),
+                    "score": None,
+                    "updated": now(),
+                },
+            )
 
 
 # ----------------------------------------------------------------------------- the manifest
@@ -447,8 +499,12 @@ def start(sweep: Sweep, folder: Path):
     with study_lock(folder):
         old = [r for r in (read_manifest(folder) or {}).get("runs", []) if isinstance(r, dict) and "run_id" in r]
         known = {r["run_id"] for r in old}
-        write_manifest(sweep, folder, runs=old + [{"run_id": r.run_id, "config": r.config.to_dict()}
-                                                  for r in sweep.runs if r.run_id not in known])
+        write_manifest(
+            sweep,
+            folder,
+            runs=old
+            + [{"run_id": r.run_id, "config": r.config.to_dict()} for r in sweep.runs if r.run_id not in known],
+        )
     study = load_study(sweep, folder)
     points = spec_of(sweep).points
     if points:
@@ -499,17 +555,25 @@ class WorkerReport:
     complete: list[int] = field(default_factory=list)
     failed: list[int] = field(default_factory=list)
     interrupted: list[int] = field(default_factory=list)
-    lost: list[int] = field(default_factory=list)       # told after another process had marked it failed
-    stopped: bool = False                               # by a signal or its parent's death
-    done: bool = False                                  # the study has its trials
+    lost: list[int] = field(default_factory=list)  # told after another process had marked it failed
+    stopped: bool = False  # by a signal or its parent's death
+    done: bool = False  # the study has its trials
     note: str = ""
 
 
-def work(sweep: Sweep, folder: Path, here: Identity, stop: StopRequests, emit: Callable[[dict], None],
-         index: int = 0, should_stop: Callable[[], bool] = lambda: False) -> WorkerReport:
+def work(
+    sweep: Sweep,
+    folder: Path,
+    here: Identity,
+    stop: StopRequests,
+    emit: Callable[[dict], None],
+    index: int = 0,
+    should_stop: Callable[[], bool] = lambda: False,
+) -> WorkerReport:
     """The worker loop (module docstring). Trains in this process; returns when the study
     has its trials or the worker is stopped."""
     from agents.train import train
+
     spec = spec_of(sweep)
     probe = load_study(sweep, folder)
     seed = worker_seed(spec, len(probe.get_trials(deepcopy=False)), index, here.restart)
@@ -529,9 +593,17 @@ def work(sweep: Sweep, folder: Path, here: Identity, stop: StopRequests, emit: C
             rep.done, rep.note = got == "done", got
             break
         trial, runs = got
-        emit({"event": "started", "trial": trial.number, "params": dict(trial.params),
-              "run_ids": [r.run_id for r in runs], "worker": here.label,
-              "continues": trial.user_attrs.get("continues"), "retry_of": trial.user_attrs.get("retry_of")})
+        emit(
+            {
+                "event": "started",
+                "trial": trial.number,
+                "params": dict(trial.params),
+                "run_ids": [r.run_id for r in runs],
+                "worker": here.label,
+                "continues": trial.user_attrs.get("continues"),
+                "retry_of": trial.user_attrs.get("retry_of"),
+            }
+        )
         outcome, value, detail = _train_trial(train, sweep, folder, runs, stop)
         _finish(study, sweep, folder, trial, outcome, value, detail, rep, emit)
         if outcome == "interrupted":
@@ -553,8 +625,9 @@ def _ask(study, sweep: Sweep, folder: Path, here: Identity, dists: dict):
             if counted(trials) >= spec.trials:
                 return "done"
             if deaths >= max(MAX_DEATHS, spec.trials):
-                return (f"stopped: the workers of {deaths} trials died (killed, out of memory?); "
-                        "no more trials are started")
+                return (
+                    f"stopped: the workers of {deaths} trials died (killed, out of memory?); no more trials are started"
+                )
         trial = study.ask(dists)
         trial.set_user_attr("worker", here.attr())
         try:

@@ -3,6 +3,7 @@
 Every figure the benchmarks report is a ratio of times measured side by side in one
 process (the contenders interleaved round by round), since the machines are shared and
 absolute times move; absolute times are printed too, for reference only."""
+
 from __future__ import annotations
 
 import argparse
@@ -29,8 +30,11 @@ def machine() -> str:
     except OSError:
         pass
     import torch
-    return (f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}, torch {torch.__version__}")
+
+    return (
+        f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}, torch {torch.__version__}"
+    )
 
 
 def interleaved(contenders: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
@@ -39,7 +43,7 @@ def interleaved(contenders: dict[str, Callable[[], float]], rounds: int) -> dict
     names = list(contenders)
     times: dict[str, list[float]] = {n: [] for n in names}
     for r in range(rounds):
-        for n in names[r % len(names):] + names[: r % len(names)]:
+        for n in names[r % len(names) :] + names[: r % len(names)]:
             times[n].append(contenders[n]())
     return {n: statistics.median(t) for n, t in times.items()}
 
@@ -49,6 +53,7 @@ def timed(fn: Callable[[], object], items: int) -> Callable[[], float]:
         start = time.perf_counter()
         fn()
         return (time.perf_counter() - start) / items
+
     return run
 
 
@@ -57,24 +62,33 @@ def learner_updates(sac_module, cfg, obs_dim: int, act_dim: int, fill: int):
     `fill` random transitions (seed 0; the normalizer has seen their observations), each
     with its batch sampled as `train` does. `sac_module` is agents.sac or an older copy of it."""
     import torch
+
     sac = sac_module.SAC(obs_dim, act_dim, cfg)
     buf = sac_module.ReplayBuffer(fill, obs_dim, act_dim, torch.device("cpu"))
     g = torch.Generator().manual_seed(0)
     obs = torch.randn(fill, obs_dim, generator=g)
-    buf.add(obs, torch.rand(fill, act_dim, generator=g) * 2 - 1, torch.randn(fill, generator=g),
-            torch.randn(fill, obs_dim, generator=g), torch.zeros(fill))
+    buf.add(
+        obs,
+        torch.rand(fill, act_dim, generator=g) * 2 - 1,
+        torch.randn(fill, generator=g),
+        torch.randn(fill, obs_dim, generator=g),
+        torch.zeros(fill),
+    )
     sac.normalizer.update(obs)
 
     def k_updates(k: int) -> None:
         for _ in range(k):
             sac.update(buf.sample(cfg.batch_size, g, cfg.online_fraction, cfg.online_size), g)
+
     return k_updates
 
 
 def parser(doc: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--markdown", type=Path, default=None, help="write this benchmark's section of BENCHMARKS.md here")
-    p.add_argument("--quick", action="store_true", help="fewer rounds and shorter runs (a smoke test, not a measurement)")
+    p.add_argument(
+        "--quick", action="store_true", help="fewer rounds and shorter runs (a smoke test, not a measurement)"
+    )
     return p
 
 
@@ -83,6 +97,7 @@ def table(header: list[str], rows: list[list[object]]) -> str:
         if isinstance(v, float):
             return f"{v:.3g}" if abs(v) < 1000 else f"{v:,.0f}"
         return str(v)
+
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
     return "\n".join(lines)

@@ -7,6 +7,7 @@ x 20 seeds on cartpole, ant and humanoid, written with the project's own run-fil
 `analysis.load` of the root and building every grid table (9) and best-pair table (3).
 
     .venv/bin/python tests/benchmarks/bench_analysis.py [--seeds 20] [--keep DIR]"""
+
 from __future__ import annotations
 
 import shutil
@@ -21,14 +22,19 @@ from _common import ROOT, emit, parser, table
 ALGORITHMS = ("oac", "ngoac", "oac_reptrick")
 ENVS = ("cartpole", "ant", "humanoid")
 BETAS = (0, 1, 2, 4, 8, 16, 32, 64)
-VALUES = {"oac": (0.01, 0.1, 1, 5, 10, 50, 100), "ngoac": (0.01, 0.1, 1, 5, 10, 50, 100),
-          "oac_reptrick": (0.001, 0.01, 0.1, 1, 10, 100, 1000)}
+VALUES = {
+    "oac": (0.01, 0.1, 1, 5, 10, 50, 100),
+    "ngoac": (0.01, 0.1, 1, 5, 10, 50, 100),
+    "oac_reptrick": (0.001, 0.01, 0.1, 1, 10, 100, 1000),
+}
 
 
 def generate(root: str, algorithm: str, seeds: int, epochs: int) -> int:
     import sys
+
     sys.path.insert(0, str(ROOT / "tests"))
     import analysis_data as ad
+
     cfgs = ad.grid(algorithm, ENVS, BETAS, VALUES[algorithm], range(seeds), epochs=epochs, eval_interval=10)
     ad.make_sweep(Path(root), f"grid-{algorithm}", cfgs, histograms=False)
     return len(cfgs)
@@ -51,6 +57,7 @@ def main() -> None:
                 n = sum(pool.map(generate, [str(root)] * 3, ALGORITHMS, [args.seeds] * 3, [args.epochs] * 3))
             print(f"generated {n} runs in {time.perf_counter() - start:.0f} s", flush=True)
         from analysis import best_pairs, grid_table, load
+
         rows = []
         for _ in range(args.rounds):
             t0 = time.perf_counter()
@@ -63,12 +70,17 @@ def main() -> None:
             rows.append([n_runs, len(grids), len(pairs), t1 - t0, t2 - t1, t2 - t0])
             print(rows[-1], flush=True)
         best = min(rows, key=lambda r: r[-1])
-        text = "\n".join([
-            "## 5. Analysis at scale", "",
-            f"{best[0]:,} generated finished runs x {args.epochs} epochs (evaluations every 10), in 3 sweep folders; "
-            f"`analysis.load` of the root, then all {best[1]} grid tables and {best[2]} best-pair tables. "
-            f"Best of {args.rounds} rounds (file cache warm after generation). Target: under 10 s.", "",
-            table(["runs", "grid tables", "best-pair tables", "load s", "tables s", "total s"], [best])])
+        text = "\n".join(
+            [
+                "## 5. Analysis at scale",
+                "",
+                f"{best[0]:,} generated finished runs x {args.epochs} epochs (evaluations every 10), in 3 sweep folders; "
+                f"`analysis.load` of the root, then all {best[1]} grid tables and {best[2]} best-pair tables. "
+                f"Best of {args.rounds} rounds (file cache warm after generation). Target: under 10 s.",
+                "",
+                table(["runs", "grid tables", "best-pair tables", "load s", "tables s", "total s"], [best]),
+            ]
+        )
         emit(args, text)
     finally:
         if args.keep is None:

@@ -14,6 +14,7 @@ apart: this tree's update at batch 256, 1 thread, in fresh processes with and wi
 alternating.
 
     .venv/bin/python tests/benchmarks/bench_before_after.py [--baselines REV ...]"""
+
 from __future__ import annotations
 
 import importlib.util
@@ -43,6 +44,7 @@ def baseline_module(rev: str, path: str, name: str, tmp: Path):
 
 def update_timer(mod, obs_dim: int, env: str, batch: int, k: int = 20):
     from agents.config import preset
+
     cfg = preset("laptop", env, hidden=(256, 256), batch_size=batch)
     updates = learner_updates(mod, cfg, obs_dim, 1, 5000)
     updates(k)
@@ -66,13 +68,14 @@ print(json.dumps(statistics.median(t() for _ in range(5))))
 def allocator_rows(rounds: int) -> list[list[object]]:
     times: dict[bool, list[float]] = {False: [], True: []}
     for r in range(rounds):
-        for keep in ((False, True) if r % 2 == 0 else (True, False)):
+        for keep in (False, True) if r % 2 == 0 else (True, False):
             code = ALLOCATOR_CHILD.format(root=str(ROOT), here=str(Path(__file__).parent), keep=keep)
             out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
             times[keep].append(json.loads(out.strip().splitlines()[-1]))
     off, on = statistics.median(times[False]), statistics.median(times[True])
-    return [["update, batch 256, 1 thread: glibc's default allocator / keep_freed_memory()", off * 1e3, on * 1e3,
-             off / on]]
+    return [
+        ["update, batch 256, 1 thread: glibc's default allocator / keep_freed_memory()", off * 1e3, on * 1e3, off / on]
+    ]
 
 
 def main() -> None:
@@ -84,12 +87,18 @@ def main() -> None:
         args.rounds = 2
     from agents import exploration as new_ex, sac as new_sac
     from agents.config import preset
+
     new_sac.keep_freed_memory()
     revs = list(args.baselines)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        mods = {rev: (baseline_module(rev, "agents/sac.py", f"sac_{rev}", Path(tmp)),
-                      baseline_module(rev, "agents/exploration.py", f"exploration_{rev}", Path(tmp))) for rev in revs}
+        mods = {
+            rev: (
+                baseline_module(rev, "agents/sac.py", f"sac_{rev}", Path(tmp)),
+                baseline_module(rev, "agents/exploration.py", f"exploration_{rev}", Path(tmp)),
+            )
+            for rev in revs
+        }
         mods["this tree"] = (new_sac, new_ex)
 
         def add(label: str, t: dict[str, float]) -> None:
@@ -97,11 +106,14 @@ def main() -> None:
             print(rows[-1], flush=True)
 
         for label, obs_dim, env, batch, threads in (
-                ("update, batch 256 (benchmark 1), 1 thread", 3, "Pendulum-v1", 256, 1),
-                ("update, batch 256 (benchmark 1), 2 threads", 3, "Pendulum-v1", 256, 2),
-                ("update, batch 512 (laptop preset), 1 thread", 4, "cartpole", 512, 1)):
+            ("update, batch 256 (benchmark 1), 1 thread", 3, "Pendulum-v1", 256, 1),
+            ("update, batch 256 (benchmark 1), 2 threads", 3, "Pendulum-v1", 256, 2),
+            ("update, batch 512 (laptop preset), 1 thread", 4, "cartpole", 512, 1),
+        ):
             torch.set_num_threads(threads)
-            add(label, interleaved({v: update_timer(s, obs_dim, env, batch) for v, (s, _) in mods.items()}, args.rounds))
+            add(
+                label, interleaved({v: update_timer(s, obs_dim, env, batch) for v, (s, _) in mods.items()}, args.rounds)
+            )
 
         torch.set_num_threads(1)
         for n, mc in ((512, 100), (32, 32)):
@@ -120,18 +132,31 @@ def main() -> None:
                     f = timed(lambda: [ex.explore(mu, sd, q, ecfg, g) for _ in range(reps)], reps)
                     f()
                     return f
-                add(f"{alg} exploration, {n} envs, n_mc {mc}, 1 thread",
-                    interleaved({v: maker(ex) for v, (_, ex) in mods.items()}, args.rounds))
+
+                add(
+                    f"{alg} exploration, {n} envs, n_mc {mc}, 1 thread",
+                    interleaved({v: maker(ex) for v, (_, ex) in mods.items()}, args.rounds),
+                )
     alloc = allocator_rows(max(2, args.rounds // 2 * 2))
-    emit(args, "\n".join([
-        "## 6. The optimizations against the code before them", "",
-        f"`agents/sac.py` and `agents/exploration.py` at {', '.join(f'`{r}`' for r in revs)} and in this tree, "
-        f"interleaved in one process, median of {args.rounds} rounds; exploration on the same critics. "
-        "The allocator setting is on for all of them (it is process-wide).", "",
-        table(["what", *(f"{v} ms" for v in mods), *(f"speed-up over {r}" for r in revs)], rows), "",
-        "The allocator setting alone: this tree's update in fresh processes without and with "
-        f"`keep_freed_memory()`, alternating, {len(alloc) and max(2, args.rounds // 2 * 2)} processes each:", "",
-        table(["what", "default ms", "kept ms", "speed-up"], alloc)]))
+    emit(
+        args,
+        "\n".join(
+            [
+                "## 6. The optimizations against the code before them",
+                "",
+                f"`agents/sac.py` and `agents/exploration.py` at {', '.join(f'`{r}`' for r in revs)} and in this tree, "
+                f"interleaved in one process, median of {args.rounds} rounds; exploration on the same critics. "
+                "The allocator setting is on for all of them (it is process-wide).",
+                "",
+                table(["what", *(f"{v} ms" for v in mods), *(f"speed-up over {r}" for r in revs)], rows),
+                "",
+                "The allocator setting alone: this tree's update in fresh processes without and with "
+                f"`keep_freed_memory()`, alternating, {len(alloc) and max(2, args.rounds // 2 * 2)} processes each:",
+                "",
+                table(["what", "default ms", "kept ms", "speed-up"], alloc),
+            ]
+        ),
+    )
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ wall time that the "at most 60 s of one core" target is about (run it on a quiet
 
     .venv/bin/python tests/benchmarks/bench_grid_preset.py [--epochs 100] [--no-full] [--markdown FILE]
 """
+
 from __future__ import annotations
 
 import tempfile
@@ -21,11 +22,13 @@ import torch
 from _common import emit, parser, table
 
 from agents.schema import STRATEGIES
+
 PRESETS = ("laptop", "grid")
 
 
 def config(preset_name: str, algorithm: str, epochs: int | None = None):
     from agents.config import preset
+
     extra = {} if epochs is None else dict(epochs=epochs)
     return preset(preset_name, "cartpole", algorithm=algorithm, beta_ub=4.0, delta=1.0, checkpoint_interval=0, **extra)
 
@@ -33,12 +36,13 @@ def config(preset_name: str, algorithm: str, epochs: int | None = None):
 def interleaved_epochs(epochs: int, out: Path) -> dict[tuple[str, str], float]:
     """Seconds per epoch (after the warm-up) of every (preset, strategy) run, all advancing in turn."""
     from agents.train import _Training
+
     keys = [(p, a) for p in PRESETS for a in STRATEGIES]
     runs = {k: _Training(config(*k, epochs=epochs), out / f"{k[0]}-{k[1]}", torch.device("cpu")) for k in keys}
     spent = dict.fromkeys(keys, 0.0)
     counted = dict.fromkeys(keys, 0)
     for e in range(epochs):
-        for k in keys[e % len(keys):] + keys[: e % len(keys)]:
+        for k in keys[e % len(keys) :] + keys[: e % len(keys)]:
             t = runs[k]
             start = time.perf_counter()
             t._train_epoch()
@@ -52,6 +56,7 @@ def interleaved_epochs(epochs: int, out: Path) -> dict[tuple[str, str], float]:
 
 def full_run(algorithm: str, out: Path) -> float:
     from agents.train import train
+
     start = time.perf_counter()
     status = train(config("grid", algorithm), out / f"full-{algorithm}", progress=False)
     assert status["status"] == "finished", status
@@ -62,8 +67,12 @@ def main() -> None:
     p = parser(__doc__)
     p.add_argument("--epochs", type=int, default=100)
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--no-full", dest="full", action="store_false",
-                   help="skip (b), the whole grid-preset run per strategy (about 4 minutes)")
+    p.add_argument(
+        "--no-full",
+        dest="full",
+        action="store_false",
+        help="skip (b), the whole grid-preset run per strategy (about 4 minutes)",
+    )
     args = p.parse_args()
     if args.quick:
         args.epochs, args.full = 10, False
@@ -75,23 +84,37 @@ def main() -> None:
     rows = []
     for a in STRATEGIES:
         lp, gp = per_epoch[("laptop", a)], per_epoch[("grid", a)]
-        rows.append([a, lp * 1e3, gp * 1e3, lp / gp, lp * lap.epochs, gp * grid.epochs, lp * lap.epochs / (gp * grid.epochs)]
-                    + ([full[a]] if full else []))
-    header = ["strategy", "laptop ms/epoch", "grid ms/epoch", "epoch ratio", "laptop run s (projected)",
-              "grid run s (projected)", "run ratio"] + (["grid whole run s (measured)"] if full else [])
-    text = "\n".join([
-        "## 7. The grid preset against laptop", "",
-        f"`grid` cuts `laptop` for grids with seeds on CPUs: MLP {'-'.join(map(str, grid.hidden))} (laptop "
-        f"{'-'.join(map(str, lap.hidden))}), batch {grid.batch_size} ({lap.batch_size}), {grid.epochs} epochs "
-        f"({lap.epochs}), lr {grid.lr_critic:g} ({lap.lr_critic:g}); the same {grid.num_envs} environments, "
-        f"{grid.n_steps} steps x {grid.updates_per_step} updates per epoch and n_mc {grid.n_mc}. Cartpole, beta_UB 4, "
-        f"delta 1, {args.threads} torch thread(s). (a) The {len(PRESETS) * len(STRATEGIES)} runs advance epoch by "
-        f"epoch in turn in one process for {args.epochs} epochs (the first {grid.warmup_epochs} are warm-up and not "
-        "counted; evaluations included, file writes not); a whole run is projected as seconds per epoch x the "
-        "preset's epochs. Early epochs are not the whole run (NGOAC's line search works harder once its critics "
-        "disagree), so the study's own run times are in REPRODUCTION.md, from the committed runs."
-        + (" (b) Measured: one whole `train` run per strategy at the grid preset, back to back." if full else ""),
-        "", table(header, rows)])
+        rows.append(
+            [a, lp * 1e3, gp * 1e3, lp / gp, lp * lap.epochs, gp * grid.epochs, lp * lap.epochs / (gp * grid.epochs)]
+            + ([full[a]] if full else [])
+        )
+    header = [
+        "strategy",
+        "laptop ms/epoch",
+        "grid ms/epoch",
+        "epoch ratio",
+        "laptop run s (projected)",
+        "grid run s (projected)",
+        "run ratio",
+    ] + (["grid whole run s (measured)"] if full else [])
+    text = "\n".join(
+        [
+            "## 7. The grid preset against laptop",
+            "",
+            f"`grid` cuts `laptop` for grids with seeds on CPUs: MLP {'-'.join(map(str, grid.hidden))} (laptop "
+            f"{'-'.join(map(str, lap.hidden))}), batch {grid.batch_size} ({lap.batch_size}), {grid.epochs} epochs "
+            f"({lap.epochs}), lr {grid.lr_critic:g} ({lap.lr_critic:g}); the same {grid.num_envs} environments, "
+            f"{grid.n_steps} steps x {grid.updates_per_step} updates per epoch and n_mc {grid.n_mc}. Cartpole, beta_UB 4, "
+            f"delta 1, {args.threads} torch thread(s). (a) The {len(PRESETS) * len(STRATEGIES)} runs advance epoch by "
+            f"epoch in turn in one process for {args.epochs} epochs (the first {grid.warmup_epochs} are warm-up and not "
+            "counted; evaluations included, file writes not); a whole run is projected as seconds per epoch x the "
+            "preset's epochs. Early epochs are not the whole run (NGOAC's line search works harder once its critics "
+            "disagree), so the study's own run times are in REPRODUCTION.md, from the committed runs."
+            + (" (b) Measured: one whole `train` run per strategy at the grid preset, back to back." if full else ""),
+            "",
+            table(header, rows),
+        ]
+    )
     emit(args, text)
 
 

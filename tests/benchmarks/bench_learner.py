@@ -11,6 +11,7 @@ steps: environment steps per second.
     .venv/bin/python tests/benchmarks/bench_learner.py [--threads 1 2] [--quick]
 
 Needs the `bench` extra (stable-baselines3)."""
+
 from __future__ import annotations
 
 import time
@@ -30,6 +31,7 @@ BATCH = 256
 def ours(obs_dim: int, act_dim: int, fill: int, compile: bool = False):
     from agents import sac
     from agents.config import preset
+
     sac.keep_freed_memory()  # as train() does; process-wide, so SB3's side has it too
     cfg = preset("laptop", ENV, hidden=HIDDEN, batch_size=BATCH, updates_per_step=1, num_envs=1, compile=compile)
     return learner_updates(sac, cfg, obs_dim, act_dim, fill)
@@ -38,14 +40,26 @@ def ours(obs_dim: int, act_dim: int, fill: int, compile: bool = False):
 def sb3(fill: int):
     from stable_baselines3 import SAC as SB3SAC
     import gymnasium as gym
+
     env = gym.make(ENV)
-    model = SB3SAC("MlpPolicy", env, policy_kwargs=dict(net_arch=list(HIDDEN)), batch_size=BATCH,
-                   learning_starts=fill, buffer_size=fill + 10, train_freq=1, gradient_steps=1,
-                   device="cpu", seed=0, verbose=0)
+    model = SB3SAC(
+        "MlpPolicy",
+        env,
+        policy_kwargs=dict(net_arch=list(HIDDEN)),
+        batch_size=BATCH,
+        learning_starts=fill,
+        buffer_size=fill + 10,
+        train_freq=1,
+        gradient_steps=1,
+        device="cpu",
+        seed=0,
+        verbose=0,
+    )
     model.learn(total_timesteps=fill)  # fills the buffer with random actions and sets up the logger
 
     def k_updates(k: int) -> None:
         model.train(gradient_steps=k, batch_size=BATCH)
+
     return k_updates
 
 
@@ -67,14 +81,15 @@ def matmul_limit(obs_dim: int, act_dim: int):
     def backward(sizes, weights: bool, copies=1):
         for n, (i, o) in enumerate(layers(sizes)):
             if weights:
-                shapes.extend([(i, BATCH, o)] * copies)       # dW = x^T dy
+                shapes.extend([(i, BATCH, o)] * copies)  # dW = x^T dy
             if n > 0 or not weights:
-                shapes.extend([(BATCH, o, i)] * copies)       # dx = dy W^T
-    forward(actor)                                           # target
+                shapes.extend([(BATCH, o, i)] * copies)  # dx = dy W^T
+
+    forward(actor)  # target
     forward(critic, 2)
-    forward(critic, 2)                                       # critic step
+    forward(critic, 2)  # critic step
     backward(critic, True, 2)
-    forward(actor)                                           # actor step
+    forward(actor)  # actor step
     forward(critic, 2)
     backward(critic, False, 2)
     backward(actor, True)
@@ -85,6 +100,7 @@ def matmul_limit(obs_dim: int, act_dim: int):
         for _ in range(k):
             for a, b, out in mats:
                 torch.mm(a, b, out=out)
+
     return k_updates, flops, len(shapes)
 
 
@@ -97,17 +113,42 @@ def whole_runs(steps: int, learning_starts: int, threads: int, chunk: int = 100)
     from agents.train import _Training
     from stable_baselines3 import SAC as SB3SAC
     import gymnasium as gym
+
     epochs = steps // chunk
-    cfg = preset("laptop", ENV, hidden=HIDDEN, batch_size=BATCH, updates_per_step=1, num_envs=1, n_steps=chunk,
-                 epochs=epochs, warmup_epochs=learning_starts // chunk, eval_interval=epochs,
-                 eval_episodes=1, checkpoint_interval=0, histograms=False, buffer_size=steps, init_alpha=1.0)
+    cfg = preset(
+        "laptop",
+        ENV,
+        hidden=HIDDEN,
+        batch_size=BATCH,
+        updates_per_step=1,
+        num_envs=1,
+        n_steps=chunk,
+        epochs=epochs,
+        warmup_epochs=learning_starts // chunk,
+        eval_interval=epochs,
+        eval_episodes=1,
+        checkpoint_interval=0,
+        histograms=False,
+        buffer_size=steps,
+        init_alpha=1.0,
+    )
     spent = {"ours": 0.0, "sb3": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
         torch.set_num_threads(threads)
         ours_run = _Training(cfg, Path(tmp) / "run", torch.device("cpu"))
-        model = SB3SAC("MlpPolicy", gym.make(ENV), policy_kwargs=dict(net_arch=list(HIDDEN)), batch_size=BATCH,
-                       learning_starts=learning_starts, buffer_size=steps, train_freq=1, gradient_steps=1,
-                       device="cpu", seed=0, verbose=0)
+        model = SB3SAC(
+            "MlpPolicy",
+            gym.make(ENV),
+            policy_kwargs=dict(net_arch=list(HIDDEN)),
+            batch_size=BATCH,
+            learning_starts=learning_starts,
+            buffer_size=steps,
+            train_freq=1,
+            gradient_steps=1,
+            device="cpu",
+            seed=0,
+            verbose=0,
+        )
         for e in range(epochs):
             start = time.perf_counter()
             ours_run._train_epoch()
@@ -131,6 +172,7 @@ def main() -> None:
     if args.quick:
         args.rounds, args.k, args.run_steps = 3, 10, 600
     import gymnasium as gym
+
     env = gym.make(ENV)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     fill = 5000 if not args.quick else 600
@@ -144,38 +186,68 @@ def main() -> None:
         compile_s.append(time.perf_counter() - start)
         for f in (ours_k, compiled_k, sb3_k, limit_k):
             f(5)  # warm up
-        t = interleaved({"ours": timed(lambda: ours_k(args.k), args.k),
-                         "compiled": timed(lambda: compiled_k(args.k), args.k),
-                         "sb3": timed(lambda: sb3_k(args.k), args.k),
-                         "limit": timed(lambda: limit_k(args.k), args.k)}, args.rounds)
-        rows.append([threads, 1 / t["ours"], 1 / t["compiled"], 1 / t["sb3"], 1 / t["limit"], t["sb3"] / t["ours"],
-                     t["sb3"] / t["compiled"], t["ours"] / t["limit"], t["compiled"] / t["limit"]])
+        t = interleaved(
+            {
+                "ours": timed(lambda: ours_k(args.k), args.k),
+                "compiled": timed(lambda: compiled_k(args.k), args.k),
+                "sb3": timed(lambda: sb3_k(args.k), args.k),
+                "limit": timed(lambda: limit_k(args.k), args.k),
+            },
+            args.rounds,
+        )
+        rows.append(
+            [
+                threads,
+                1 / t["ours"],
+                1 / t["compiled"],
+                1 / t["sb3"],
+                1 / t["limit"],
+                t["sb3"] / t["ours"],
+                t["sb3"] / t["compiled"],
+                t["ours"] / t["limit"],
+                t["compiled"] / t["limit"],
+            ]
+        )
         print(rows[-1], flush=True)
         if args.run_steps and threads in args.run_threads:
             r = whole_runs(args.run_steps, min(1000, args.run_steps // 5), threads)
             run_rows.append([threads, r["ours"], r["sb3"], r["ours"] / r["sb3"]])
             print(run_rows[-1], flush=True)
-    text = "\n".join([
-        "## 1. SAC learner speed against Stable-Baselines3",
-        "",
-        f"MLP 256-256, batch {BATCH}, {ENV} shapes (obs {obs_dim}, action {act_dim}), CPU. Updates per second: "
-        f"blocks of {args.k} updates, each side's median over {args.rounds} interleaved rounds; ours includes "
-        f"the replay sampling, as SB3's `train` does. Machine limit: the {n_mm} matrix products of one update "
-        f"({flops / 1e6:.0f} MFLOP) alone, raw `torch.mm` into preallocated outputs. \"compiled\": the same "
-        f"update with `compile = true` (torch.compile; its first update, the compilation, took "
-        f"{', '.join(f'{c:.0f}' for c in compile_s)} s and is not in the timing; torch's on-disk compile cache "
-        "makes it short after a first run, ~10 s cold).",
-        "",
-        table(["threads", "ours upd/s", "ours compiled upd/s", "SB3 upd/s", "limit upd/s", "ours / SB3",
-               "compiled / SB3", "ours time / limit time", "compiled time / limit time"], rows),
-        "",
-        f"Whole runs on {ENV}, one update per environment step, {args.run_steps} environment steps "
-        f"(the first {min(1000, args.run_steps // 5)} random), side by side: the two runs alternate in chunks of "
-        "100 environment steps (ours: one epoch of `_Training`, as `train` runs it, evaluation at the end; SB3: "
-        "`learn` continued), same threads:",
-        "",
-        table(["threads", "ours env steps/s", "SB3 env steps/s", "ours / SB3"], run_rows),
-    ])
+    text = "\n".join(
+        [
+            "## 1. SAC learner speed against Stable-Baselines3",
+            "",
+            f"MLP 256-256, batch {BATCH}, {ENV} shapes (obs {obs_dim}, action {act_dim}), CPU. Updates per second: "
+            f"blocks of {args.k} updates, each side's median over {args.rounds} interleaved rounds; ours includes "
+            f"the replay sampling, as SB3's `train` does. Machine limit: the {n_mm} matrix products of one update "
+            f'({flops / 1e6:.0f} MFLOP) alone, raw `torch.mm` into preallocated outputs. "compiled": the same '
+            f"update with `compile = true` (torch.compile; its first update, the compilation, took "
+            f"{', '.join(f'{c:.0f}' for c in compile_s)} s and is not in the timing; torch's on-disk compile cache "
+            "makes it short after a first run, ~10 s cold).",
+            "",
+            table(
+                [
+                    "threads",
+                    "ours upd/s",
+                    "ours compiled upd/s",
+                    "SB3 upd/s",
+                    "limit upd/s",
+                    "ours / SB3",
+                    "compiled / SB3",
+                    "ours time / limit time",
+                    "compiled time / limit time",
+                ],
+                rows,
+            ),
+            "",
+            f"Whole runs on {ENV}, one update per environment step, {args.run_steps} environment steps "
+            f"(the first {min(1000, args.run_steps // 5)} random), side by side: the two runs alternate in chunks of "
+            "100 environment steps (ours: one epoch of `_Training`, as `train` runs it, evaluation at the end; SB3: "
+            "`learn` continued), same threads:",
+            "",
+            table(["threads", "ours env steps/s", "SB3 env steps/s", "ours / SB3"], run_rows),
+        ]
+    )
     emit(args, text)
 
 

@@ -15,6 +15,7 @@
     at batch 4096), per strategy, as a ratio to SAC's.
 
     .venv/bin/python tests/benchmarks/bench_optimism.py [--threads 1] [--epochs 150] [--quick]"""
+
 from __future__ import annotations
 
 import tempfile
@@ -35,6 +36,7 @@ def explore_step(cfg):
     """One vectorized step's exploration policy at cfg's shapes, on a fresh (untrained) learner."""
     from agents.exploration import explore
     from agents.sac import SAC
+
     sac = SAC(OBS_DIM, ACT_DIM, cfg)
     g = torch.Generator().manual_seed(0)
     obs = torch.randn(cfg.num_envs, OBS_DIM, generator=g)
@@ -45,11 +47,13 @@ def explore_step(cfg):
         with torch.no_grad():
             mu_t, sigma_t = sac.policy(obs)
         explore(mu_t, sigma_t, sac.q_fn(obs), ecfg, g).sample(g)
+
     return step
 
 
 def update_step(cfg):
     from agents import sac
+
     updates = learner_updates(sac, cfg, OBS_DIM, ACT_DIM, 4 * cfg.batch_size)
     return lambda: updates(1)
 
@@ -58,17 +62,19 @@ def whole_run(algorithm: str, epochs: int, out: Path) -> tuple[float, float]:
     """One `train` run (what `sweep train` does): wall time, and the median epoch after warm-up."""
     from agents import schema
     from agents.train import train
+
     cfg = laptop(algorithm, epochs)
     start = time.perf_counter()
     status = train(cfg, out / algorithm, progress=False)
     wall = time.perf_counter() - start
     assert status["status"] == "finished", status
     m = pd.read_parquet(out / algorithm / schema.METRICS)
-    return wall, float(m.wall_seconds.diff().iloc[cfg.warmup_epochs + 1:].median())
+    return wall, float(m.wall_seconds.diff().iloc[cfg.warmup_epochs + 1 :].median())
 
 
 def laptop(algorithm: str, epochs: int):
     from agents.config import preset
+
     return preset("laptop", "cartpole", algorithm=algorithm, epochs=epochs, beta_ub=4.0, checkpoint_interval=0)
 
 
@@ -78,11 +84,12 @@ def interleaved_runs(epochs: int, out: Path) -> dict[str, float]:
     seconds each run spent in its epochs (what `wall_seconds` records)."""
     import torch as _torch
     from agents.train import _Training
+
     runs = {a: _Training(laptop(a, epochs), out / f"i-{a}", _torch.device("cpu")) for a in STRATEGIES}
     spent = dict.fromkeys(STRATEGIES, 0.0)
     names = list(STRATEGIES)
     for e in range(epochs):
-        for a in names[e % len(names):] + names[: e % len(names)]:
+        for a in names[e % len(names) :] + names[: e % len(names)]:
             t, cfg = runs[a], runs[a].cfg
             start = time.perf_counter()
             t._train_epoch()
@@ -103,23 +110,36 @@ def main() -> None:
         args.epochs, args.rounds = 12, 2
     torch.set_num_threads(args.threads)
     from agents.config import preset
+
     sections = []
 
     # (a) exploration per vectorized step at 512 envs, n_mc 100
     shape_rows = {}
     for net, hidden in (("laptop 256-256", (256, 256)), ("thesis 512-256", (512, 256))):
-        steps = {a: explore_step(preset("laptop", "cartpole", algorithm=a, num_envs=512, n_mc=100, hidden=hidden,
-                                        beta_ub=4.0)) for a in STRATEGIES}
+        steps = {
+            a: explore_step(
+                preset("laptop", "cartpole", algorithm=a, num_envs=512, n_mc=100, hidden=hidden, beta_ub=4.0)
+            )
+            for a in STRATEGIES
+        }
         for s in steps.values():
             s()
         t = interleaved({a: timed(s, 1) for a, s in steps.items()}, args.rounds)
         shape_rows[net] = t
-    rows = [[a, *(x for net in shape_rows for x in (shape_rows[net][a] * 1e3, shape_rows[net][a] / shape_rows[net]["sac"]))]
-            for a in STRATEGIES]
-    sections.append("\n".join([
-        f"(a) Exploration policy per vectorized step at 512 environments (cartpole shapes, n_mc 100, beta_UB 4, "
-        f"untrained networks), median of {args.rounds} interleaved rounds, {args.threads} torch thread(s):", "",
-        table(["strategy", "laptop net ms", "laptop net / SAC", "thesis net ms", "thesis net / SAC"], rows)]))
+    rows = [
+        [a, *(x for net in shape_rows for x in (shape_rows[net][a] * 1e3, shape_rows[net][a] / shape_rows[net]["sac"]))]
+        for a in STRATEGIES
+    ]
+    sections.append(
+        "\n".join(
+            [
+                f"(a) Exploration policy per vectorized step at 512 environments (cartpole shapes, n_mc 100, beta_UB 4, "
+                f"untrained networks), median of {args.rounds} interleaved rounds, {args.threads} torch thread(s):",
+                "",
+                table(["strategy", "laptop net ms", "laptop net / SAC", "thesis net ms", "thesis net / SAC"], rows),
+            ]
+        )
+    )
 
     # (c) the thesis epoch composed from its parts
     thesis = preset("thesis", "cartpole")
@@ -130,10 +150,16 @@ def main() -> None:
     ex = shape_rows["thesis 512-256"]
     epoch = {a: thesis.n_steps * ex[a] + n_upd * t_upd for a in STRATEGIES}
     rows = [[a, epoch[a], epoch[a] / epoch["sac"]] for a in STRATEGIES]
-    sections.append("\n".join([
-        f"(c) Thesis preset epoch shape, composed: {thesis.n_steps} x exploration (row (a), thesis net) + {n_upd} x one "
-        f"update at batch {thesis.batch_size} ({t_upd * 1e3:.0f} ms measured), seconds (environment stepping not included):",
-        "", table(["strategy", "epoch s", "/ SAC"], rows)]))
+    sections.append(
+        "\n".join(
+            [
+                f"(c) Thesis preset epoch shape, composed: {thesis.n_steps} x exploration (row (a), thesis net) + {n_upd} x one "
+                f"update at batch {thesis.batch_size} ({t_upd * 1e3:.0f} ms measured), seconds (environment stepping not included):",
+                "",
+                table(["strategy", "epoch s", "/ SAC"], rows),
+            ]
+        )
+    )
 
     # (b) whole runs at the laptop preset
     lap = preset("laptop", "cartpole")
@@ -147,14 +173,20 @@ def main() -> None:
         header += ["back-to-back `train` wall s", "/ SAC", "median epoch ms", "/ SAC"]
         for row, a in zip(rows, STRATEGIES):
             row += [wall[a][0], wall[a][0] / wall["sac"][0], wall[a][1] * 1e3, wall[a][1] / wall["sac"][1]]
-    sections.append("\n".join([
-        f"(b) Whole runs at the laptop preset on cartpole ({lap.num_envs} envs, {lap.n_steps} steps x "
-        f"{lap.updates_per_step} updates of batch {lap.batch_size}, n_mc {lap.n_mc}, beta_UB 4), shortened to "
-        f"{args.epochs} epochs (the preset has {lap.epochs}; the first {lap.warmup_epochs} are warm-up with random "
-        f"actions), {args.threads} torch thread(s). Interleaved: the {len(STRATEGIES)} runs advance epoch by epoch "
-        "in turn in one process (evaluations included, file writes not), so load changes on the shared machine "
-        "hit all alike" + ("; back to back: one `train` call each, in turn." if wall else "."), "",
-        table(header, rows)]))
+    sections.append(
+        "\n".join(
+            [
+                f"(b) Whole runs at the laptop preset on cartpole ({lap.num_envs} envs, {lap.n_steps} steps x "
+                f"{lap.updates_per_step} updates of batch {lap.batch_size}, n_mc {lap.n_mc}, beta_UB 4), shortened to "
+                f"{args.epochs} epochs (the preset has {lap.epochs}; the first {lap.warmup_epochs} are warm-up with random "
+                f"actions), {args.threads} torch thread(s). Interleaved: the {len(STRATEGIES)} runs advance epoch by epoch "
+                "in turn in one process (evaluations included, file writes not), so load changes on the shared machine "
+                "hit all alike" + ("; back to back: one `train` call each, in turn." if wall else "."),
+                "",
+                table(header, rows),
+            ]
+        )
+    )
     emit(args, "## 2. The cost of optimism\n\n" + "\n\n".join(sections))
 
 

@@ -9,6 +9,7 @@ the launcher, the worker's per-run set-up and the run files cost; the worker pro
 start (importing torch) is paid once per sweep and is included.
 
     .venv/bin/python tests/benchmarks/bench_sweep.py [--runs 100] [--workers 1]"""
+
 from __future__ import annotations
 
 import io
@@ -44,6 +45,7 @@ seeds = {runs}
 def one(runs: int, workers: int, root: Path) -> dict:
     from agents import schema
     from launcher import load_sweep, run, status
+
     path = root / f"trivial-{workers}.toml"
     path.write_text(TRIVIAL.format(runs=runs, workers=workers))
     results = root / "results"
@@ -54,8 +56,11 @@ def one(runs: int, workers: int, root: Path) -> dict:
     total = time.perf_counter() - start
     assert (table_["state"] == "finished").sum() == runs, table_["state"].value_counts()
     folder = next(results.glob(f"bench-overhead-{workers}*"))
-    inside = sum(float(pd.read_parquet(d / schema.METRICS).wall_seconds.iloc[-1])
-                 for d in folder.iterdir() if (d / schema.METRICS).exists())
+    inside = sum(
+        float(pd.read_parquet(d / schema.METRICS).wall_seconds.iloc[-1])
+        for d in folder.iterdir()
+        if (d / schema.METRICS).exists()
+    )
     del summary
     return dict(total=total, inside=inside, per_run=(total - inside / workers) / runs)
 
@@ -73,12 +78,17 @@ def main() -> None:
             r = one(args.runs, w, Path(tmp))
             rows.append([w, args.runs, r["total"], r["inside"], r["per_run"]])
             print(rows[-1], flush=True)
-    text = "\n".join([
-        "## 4. Sweep overhead", "",
-        f"{args.runs} trivial runs launched and collected through the local backend. Overhead per run = "
-        "(total wall time − the runs' own training time / workers) / runs; the once-per-sweep worker start "
-        "(importing torch in a spawned process) is included. Target: under 0.5 s per run.", "",
-        table(["workers", "runs", "total s", "sum of in-run s", "overhead s / run"], rows)])
+    text = "\n".join(
+        [
+            "## 4. Sweep overhead",
+            "",
+            f"{args.runs} trivial runs launched and collected through the local backend. Overhead per run = "
+            "(total wall time − the runs' own training time / workers) / runs; the once-per-sweep worker start "
+            "(importing torch in a spawned process) is included. Target: under 0.5 s per run.",
+            "",
+            table(["workers", "runs", "total s", "sum of in-run s", "overhead s / run"], rows),
+        ]
+    )
     emit(args, text)
 
 

@@ -29,6 +29,7 @@ Implementations:
     Gymnasium's numbers on the same trajectories. The ceiling of a batched implementation on
     this machine is (usable CPUs) x this rate; the footnote gives it over SyncVectorEnv.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -110,6 +111,7 @@ class PhysicsTimer:
             start = time.perf_counter()
             fn(*args, **kwargs)
             self.seconds[threading.get_ident()] += time.perf_counter() - start
+
         return call
 
     def __getattr__(self, name):
@@ -129,6 +131,7 @@ def build(task: str, impl: str, n: int, nthread: int | None):
 
         def step(a):
             return env.step(a)
+
         step.physics = timer
         return step, env.act_dim, env.close
     if impl == "project GymnasiumBatchedEnv":
@@ -199,9 +202,11 @@ def machine() -> str:
         ncpu = os.cpu_count()
     import mujoco
 
-    return (f"{cpu}, {ncpu} CPUs usable, {platform.system()} {platform.release()}, Python "
-            f"{platform.python_version()}, mujoco {mujoco.__version__}, gymnasium {gym.__version__}, "
-            f"numpy {np.__version__}, load average {os.getloadavg()[0]:.2f} at start")
+    return (
+        f"{cpu}, {ncpu} CPUs usable, {platform.system()} {platform.release()}, Python "
+        f"{platform.python_version()}, mujoco {mujoco.__version__}, gymnasium {gym.__version__}, "
+        f"numpy {np.__version__}, load average {os.getloadavg()[0]:.2f} at start"
+    )
 
 
 def main() -> None:
@@ -254,8 +259,11 @@ def main() -> None:
                         if physics is not None:
                             rates.setdefault(PHYSICS, []).append(physics)
                             cpus.setdefault(PHYSICS, []).append(1.0)
-                        print(f"{task} n={n} round {r} {impl}: {rate:,.0f} steps/s, cpu/wall {cpu:.2f}",
-                              file=sys.stderr, flush=True)
+                        print(
+                            f"{task} n={n} round {r} {impl}: {rate:,.0f} steps/s, cpu/wall {cpu:.2f}",
+                            file=sys.stderr,
+                            flush=True,
+                        )
             finally:
                 for _, close in built.values():
                     close()
@@ -264,27 +272,47 @@ def main() -> None:
             base = float(np.median(rates["gymnasium SyncVectorEnv"]))
             for impl, rs in rates.items():
                 med = float(np.median(rs))
-                cpu = ("n/a (subprocesses)" if "Async" in impl else "n/a (one core's share)" if impl == PHYSICS
-                       else f"{np.median(cpus[impl]):.2f}")
+                cpu = (
+                    "n/a (subprocesses)"
+                    if "Async" in impl
+                    else "n/a (one core's share)"
+                    if impl == PHYSICS
+                    else f"{np.median(cpus[impl]):.2f}"
+                )
                 rows.append((task, n, impl, med, max(rs), med / base, cpu))
                 if impl == PHYSICS:
                     ceilings.append(f"{task} at {n} envs: {ncpu} x {med:,.0f} / {base:,.0f} = {ncpu * med / base:.2f}x")
 
     lines = [
-        "## 3. Environment stepping", "",
-        f"Machine: {header}  ", f"Command: `{command}`", "",
+        "## 3. Environment stepping",
+        "",
+        f"Machine: {header}  ",
+        f"Command: `{command}`",
+        "",
         f"Median of {args.rounds} interleaved rounds of >= {args.seconds:g} s each; project batched "
         f"MuJoCo envs on {args.nthread or 'all usable CPUs as'} threads. The cartpole baseline is a "
-        "SyncVectorEnv of single-env CartPoleEnv instances (Gymnasium has no such task).", "",
+        "SyncVectorEnv of single-env CartPoleEnv instances (Gymnasium has no such task).",
+        "",
         "| task | envs | implementation | steps/s (median) | steps/s (best) | x SyncVectorEnv | CPU/wall |",
         "|---|---:|---|---:|---:|---:|---:|",
-        *(f"| {task} | {n} | {impl} | {med:,.0f} | {best:,.0f} | {ratio:.2f} | {cpu} |"
-          for task, n, impl, med, best, ratio, cpu in rows),
-        "", f"CPU/wall: this process's CPU seconds per wall second while stepping (median); below the "
+        *(
+            f"| {task} | {n} | {impl} | {med:,.0f} | {best:,.0f} | {ratio:.2f} | {cpu} |"
+            for task, n, impl, med, best, ratio, cpu in rows
+        ),
+        "",
+        f"CPU/wall: this process's CPU seconds per wall second while stepping (median); below the "
         f"thread count, other processes were using the CPUs. Load average at the end: {os.getloadavg()[0]:.2f}.",
-        *(["", "Ceiling over SyncVectorEnv of any implementation with Gymnasium's numbers on this machine "
-            "(usable CPUs x the physics-alone rate, perfect scaling, zero Python cost): " + "; ".join(ceilings) + "."]
-          if ceilings else []),
+        *(
+            [
+                "",
+                "Ceiling over SyncVectorEnv of any implementation with Gymnasium's numbers on this machine "
+                "(usable CPUs x the physics-alone rate, perfect scaling, zero Python cost): "
+                + "; ".join(ceilings)
+                + ".",
+            ]
+            if ceilings
+            else []
+        ),
     ]
     print("\n".join(lines))
     if args.markdown:

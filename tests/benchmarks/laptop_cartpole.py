@@ -7,6 +7,7 @@ Not part of the test suite (it takes about 3 x the preset's wall time):
 
     .venv/bin/python tests/benchmarks/laptop_cartpole.py [--seeds 0 1 2] [--threads 2] [--out DIR]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,13 +41,22 @@ def main() -> None:
         total = time.perf_counter() - start
         m = pd.read_parquet(out / f"seed{seed}" / schema.METRICS)
         hit = m[m.eval_return >= 450]
-        rows.append(dict(seed=seed, time_to_450_s=hit.wall_seconds.iloc[0] if len(hit) else None,
-                         steps_to_450=hit.env_steps.iloc[0] if len(hit) else None,
-                         score=status["score"], best_eval=m.eval_return.max(), wall_s=total))
+        rows.append(
+            dict(
+                seed=seed,
+                time_to_450_s=hit.wall_seconds.iloc[0] if len(hit) else None,
+                steps_to_450=hit.env_steps.iloc[0] if len(hit) else None,
+                score=status["score"],
+                best_eval=m.eval_return.max(),
+                wall_s=total,
+            )
+        )
         print(rows[-1], flush=True)
     table = pd.DataFrame(rows)
-    print(f"\nlaptop preset, cartpole, {args.algorithm}, {args.threads} threads, {platform.processor() or platform.machine()}, "
-          f"{time.strftime('%Y-%m-%d')}")
+    print(
+        f"\nlaptop preset, cartpole, {args.algorithm}, {args.threads} threads, {platform.processor() or platform.machine()}, "
+        f"{time.strftime('%Y-%m-%d')}"
+    )
     print(table.to_string(index=False))
     print(f"seeds with score >= 400: {(table.score >= 400).sum()} of {len(table)}")
 

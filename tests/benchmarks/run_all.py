@@ -8,6 +8,7 @@ run. Needs the `bench` extra (stable-baselines3) for benchmark 1.
     .venv/bin/python tests/benchmarks/run_all.py [--only learner optimism envs sweep analysis before_after grid_preset] [--quick]
 
 With --only, the other sections of an existing BENCHMARKS.md are kept."""
+
 from __future__ import annotations
 
 import argparse
@@ -65,17 +66,22 @@ def main() -> None:
             subprocess.run(cmd, check=True, cwd=HERE)
             durations[name] = time.perf_counter() - start
             done[name] = md.read_text().strip() + f"\n\n_Measured {datetime.date.today()} ({durations[name]:.0f} s)._"
-    header = "\n".join([
-        "# Benchmarks", "",
-        "Every figure is a ratio of times measured side by side in one process on the same machine "
-        "(interleaved round by round, or back to back); the machines are shared and noisy, so absolute "
-        "times are for reference only.", "",
-        f"- Machine: {machine()}",
-        f"- Command: `{command}`" + (" (quick: smoke-test sizes, not a measurement)" if args.quick else ""),
-        f"- Date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
-        f"- Sections run by this command: {', '.join(args.only)}",
-        f"- Load average (1, 5, 15 min) before / after: {' '.join(f'{x:.1f}' for x in load_before)} / "
-        f"{' '.join(f'{x:.1f}' for x in os.getloadavg())} (other users' work on the same cores)"])
+    header = "\n".join(
+        [
+            "# Benchmarks",
+            "",
+            "Every figure is a ratio of times measured side by side in one process on the same machine "
+            "(interleaved round by round, or back to back); the machines are shared and noisy, so absolute "
+            "times are for reference only.",
+            "",
+            f"- Machine: {machine()}",
+            f"- Command: `{command}`" + (" (quick: smoke-test sizes, not a measurement)" if args.quick else ""),
+            f"- Date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
+            f"- Sections run by this command: {', '.join(args.only)}",
+            f"- Load average (1, 5, 15 min) before / after: {' '.join(f'{x:.1f}' for x in load_before)} / "
+            f"{' '.join(f'{x:.1f}' for x in os.getloadavg())} (other users' work on the same cores)",
+        ]
+    )
     body = [done[n] for n in BENCHMARKS if n in done]
     OUT.write_text(header + "\n\n" + "\n\n".join(body) + "\n")
     print(f"wrote {OUT}")
