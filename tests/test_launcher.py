@@ -23,31 +23,15 @@ from launcher import SweepError, cancel, load_sweep, plan, plan_text, run, statu
 from launcher.cli import main as sweep
 from launcher.results import DAMAGED, local_sweep_running, read_status
 from stops import StopAfter, press_ctrl_c
+import tiny_run
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "sweeps").rglob("*.toml"))
 
-TINY = """\
-preset = "laptop"
-env = "cartpole"
-num_envs = 4
-n_steps = 4
-batch_size = 32
-hidden = [32, 32]
-epochs = {epochs}
-warmup_epochs = 2
-eval_interval = {eval_interval}
-eval_episodes = 2
-buffer_size = 2000
-n_mc = 8
-updates_per_step = 1
-checkpoint_interval = 0
-"""
-
 
 def sweep_file(path: Path, name: str, grid: str, epochs: int = 6, eval_interval: int = 2, extra: str = "") -> Path:
     path.write_text(
-        f'name = "{name}"\n{extra}\n[base]\n{TINY.format(epochs=epochs, eval_interval=eval_interval)}\n{grid}\n'
+        f'name = "{name}"\n{extra}\n[base]\n{tiny_run.base_toml(epochs=epochs, eval_interval=eval_interval)}\n{grid}\n'
     )
     return path
 

@@ -14,40 +14,20 @@ import pandas as pd
 import pytest
 
 from agents import schema
-from agents.config import preset
 from agents.train import train
 from launcher import cancel, load_sweep, run, status, status_text, wait
 from launcher import slurm
 from slurm_cluster import ON_SLURM
+import tiny_run
 
 
 pytestmark = ON_SLURM
 
-TINY = dict(
-    preset="laptop",
-    env="cartpole",
-    num_envs=4,
-    n_steps=4,
-    batch_size=32,
-    hidden=[32, 32],
-    warmup_epochs=2,
-    eval_episodes=2,
-    buffer_size=2000,
-    n_mc=8,
-    updates_per_step=1,
-    checkpoint_interval=0,
-)
-
 
 def write_sweep(path: Path, name: str, grid: str, slurm_table: str = "time_min = 5", **base) -> Path:
-    values = {**TINY, "epochs": 6, "eval_interval": 2, **base}
-    lines = [f'name = "{name}"', "[base]"] + [f"{k} = {_toml(v)}" for k, v in values.items()]
+    lines = [f'name = "{name}"', "[base]", tiny_run.base_toml(**{"epochs": 6, "eval_interval": 2, **base})]
     path.write_text("\n".join(lines + [grid, "[slurm]", slurm_table]) + "\n")
     return path
-
-
-def _toml(v) -> str:
-    return f'"{v}"' if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else str(v)
 
 
 def metrics(run_dir) -> pd.DataFrame:
@@ -60,8 +40,7 @@ def job_stdout(folder: Path, job_id: str) -> str:
 
 def epochs_for(seconds: float) -> int:
     """How many epochs of the tiny config train in about `seconds` on this machine now."""
-    fields = {k: v for k, v in TINY.items() if k not in ("preset", "env")}
-    cfg = preset("laptop", "cartpole", **{**fields, "hidden": (32, 32), "epochs": 300, "eval_interval": 50})
+    cfg = tiny_run.config(epochs=300, eval_interval=50)
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         train(cfg, Path(d), progress=False)

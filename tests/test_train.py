@@ -21,25 +21,11 @@ from agents.stops import StopRequests
 from agents.train import RunDirError, train
 from launcher.cli import main as sweep
 from stops import StopAfter
-
-TINY = dict(
-    num_envs=4,
-    n_steps=4,
-    batch_size=32,
-    hidden=(32, 32),
-    epochs=8,
-    warmup_epochs=2,
-    eval_interval=2,
-    eval_episodes=2,
-    buffer_size=2000,
-    n_mc=8,
-    updates_per_step=1,
-    checkpoint_interval=0,
-)
+import tiny_run
 
 
 def tiny(**kw):
-    return preset("laptop", "cartpole", **{**TINY, **kw})
+    return tiny_run.config(**kw)
 
 
 def metrics(run_dir):
@@ -523,35 +509,7 @@ def test_the_frozen_identity_fields_are_fields():
 
 
 # ----------------------------------------------------------------------------- --out
-TINY_FLAGS = [
-    "--preset",
-    "laptop",
-    "--num-envs",
-    "4",
-    "--n-steps",
-    "4",
-    "--batch-size",
-    "32",
-    "--hidden",
-    "32",
-    "32",
-    "--epochs",
-    "3",
-    "--warmup-epochs",
-    "2",
-    "--eval-interval",
-    "3",
-    "--eval-episodes",
-    "2",
-    "--buffer-size",
-    "2000",
-    "--n-mc",
-    "8",
-    "--updates-per-step",
-    "1",
-    "--checkpoint-interval",
-    "0",
-]
+TINY_FLAGS = tiny_run.flags(epochs=3, eval_interval=3)
 
 
 def _folders(tmp_path):
@@ -718,7 +676,7 @@ def test_an_interrupted_run_keeps_its_checkpoint_and_no_policy_until_it_finishes
 def pendulum(tmp_path_factory):
     """A tiny finished Pendulum-v1 run (actions in [-2, 2]) that kept its checkpoint."""
     run_dir = tmp_path_factory.mktemp("runs") / "pendulum"
-    cfg = preset("laptop", "Pendulum-v1", **{**TINY, "epochs": 4, "eval_interval": 4, "keep_checkpoint": True})
+    cfg = tiny_run.config("Pendulum-v1", epochs=4, eval_interval=4, keep_checkpoint=True)
     train(cfg, run_dir, progress=False)
     return cfg, run_dir
 

@@ -23,24 +23,8 @@ from launcher.tune import study as S
 from launcher.tune import tune, trials, trials_text, wait
 from slurm_cluster import ON_SLURM
 from stops import press_ctrl_c
+import tiny_run
 
-TINY = """\
-preset = "laptop"
-env = "cartpole"
-algorithm = "ngoac"
-num_envs = 4
-n_steps = 4
-batch_size = 32
-hidden = [32, 32]
-epochs = {epochs}
-warmup_epochs = 2
-eval_interval = {eval_interval}
-eval_episodes = 2
-buffer_size = 2000
-n_mc = 8
-updates_per_step = 1
-checkpoint_interval = {checkpoint_interval}
-"""
 SPACE = """[tune.space]
 delta = { low = 0.1, high = 1000, log = true }
 beta_ub = { low = 0, high = 64 }
@@ -57,7 +41,9 @@ def tune_file(
     checkpoint_interval: int = 0,
     extra: str = "",
 ) -> Path:
-    base = TINY.format(epochs=epochs, eval_interval=eval_interval, checkpoint_interval=checkpoint_interval)
+    base = tiny_run.base_toml(
+        algorithm="ngoac", epochs=epochs, eval_interval=eval_interval, checkpoint_interval=checkpoint_interval
+    )
     path.write_text(
         f'name = "{name}"\ndescription = "a tiny study"\n[base]\n{base}\n[tune]\n{tune_table}\n{space}\n{extra}\n'
     )
@@ -353,7 +339,7 @@ def test_the_grid_sampler_reproduces_a_grid(tmp_path):
     as_tune = tune_file(tmp_path / "g.toml", "g", 'sampler = "grid"', space=f"[grid]\n{grid}")
     as_grid = tmp_path / "grid.toml"
     as_grid.write_text(
-        f'name = "grid"\n[base]\n{TINY.format(epochs=4, eval_interval=2, checkpoint_interval=0)}\n[grid]\n{grid}'
+        f'name = "grid"\n[base]\n{tiny_run.base_toml(algorithm="ngoac", epochs=4, eval_interval=2)}\n[grid]\n{grid}'
     )
     s, g = load_sweep(as_tune), load_sweep(as_grid)
     assert s.tune.trials == 4 and s.tune.seeds == (0,)
