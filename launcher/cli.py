@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "cancel": "stop a sweep's local workers or SLURM jobs, keeping their checkpoints",
     "adopt": "restore a sweep folder's lost or unreadable sweep.json, keeping its runs",
     "tune": "search a sweep file's [tune] space with Optuna (TPE, grid, CMA-ES), locally or on SLURM",
+    "video": "render a finished run's agent (its evaluation or exploration policy) to an MP4",
 }
 
 DESCRIPTION = """\

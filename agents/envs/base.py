@@ -89,6 +89,12 @@ class BatchedEnv:
     def load_state_dict(self, state: dict) -> None:
         raise NotImplementedError
 
+    def physics(self, env_id: int = 0):
+        """(MjModel, its full-physics state vector, mjSTATE_FULLPHYSICS) of env `env_id` as it
+        stands, for MuJoCo's renderer (agents.video); None where the backend simulates
+        without a MuJoCo model."""
+        return None
+
     def close(self) -> None:
         """Free the backend's threads and simulators; reset() and step() refuse afterwards."""
         if not self._closed:

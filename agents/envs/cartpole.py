@@ -129,6 +129,9 @@ class CartPoleEnv(BatchedEnv):
         """(N, 2) float64 (x_dot, theta_dot) of the current physics states (a copy)."""
         return self._state[:, self._qvel].copy()
 
+    def physics(self, env_id: int = 0):
+        return self.model, self._state[env_id].copy()
+
     @property
     def episode_steps(self) -> np.ndarray:
         """(N,) int64: transitions taken in each env's current episode (a copy)."""

@@ -153,6 +153,12 @@ class GymnasiumBatchedEnv(BoxActionEnv):
             for k, v in attrs.items():
                 setattr(w, k, v)
 
+    def physics(self, env_id: int = 0):
+        env = self.envs[env_id].unwrapped  # a Gymnasium MuJoCo env holds its model and data
+        if not (hasattr(env, "model") and hasattr(env, "data")):
+            return None
+        return env.model, full_physics(env.model, env.data)
+
     def state_dict(self) -> dict:
         return {
             "name": self.name,
@@ -185,6 +191,16 @@ def _mujoco_arrays(data: Any) -> dict[str, np.ndarray]:
         if isinstance(value, np.ndarray):
             out[name] = value
     return out
+
+
+def full_physics(model: Any, data: Any) -> np.ndarray:
+    """An MjData's full-physics state vector (mjSTATE_FULLPHYSICS), for BatchedEnv.physics."""
+    import mujoco
+
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec), dtype=np.float64)
+    mujoco.mj_getState(model, data, state, spec)
+    return state
 
 
 def save_mujoco_state(model: Any, data: Any) -> dict:

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from agents.envs.base import BoxActionEnv, check_num_envs, check_state
-from agents.envs.gym_adapter import load_mujoco_state, save_mujoco_state
+from agents.envs.gym_adapter import full_physics, load_mujoco_state, save_mujoco_state
 
 __all__ = ["AntBatchedEnv", "HumanoidBatchedEnv", "ANT_KWARGS", "HUMANOID_KWARGS", "BATCHED_ENVS", "default_nthread"]
 
@@ -227,6 +227,9 @@ class _GymMujocoBatchedEnv(BoxActionEnv):
             self._pool.shutdown(wait=True)
 
     # -- state --------------------------------------------------------------------------------------
+
+    def physics(self, env_id: int = 0):
+        return self.model, full_physics(self.model, self.datas[env_id])
 
     def state_dict(self) -> dict:
         return {

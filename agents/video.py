@@ -1,0 +1,116 @@
+"""A finished run's agent on video (`sweep video`): its policy.pt played in its environment
+and drawn by MuJoCo's offscreen renderer into an MP4.
+
+    from agents.video import record
+    video = record("results/quickstart/RUN", policy="explore", episodes=1)   # -> RUN/explore.mp4
+    video.path, video.frames, video.episodes
+
+`policy="eval"` plays tanh(mu), the action the evaluations play; `"explore"` samples the
+run's exploration policy (its strategy against its critics, as training does), so OAC's
+pushes to the action bounds can be watched next to NGOAC's. Cartpole, the batched Ant and
+Humanoid, and Gymnasium's MuJoCo envs render (BatchedEnv.physics); others are refused.
+Without a display set MUJOCO_GL=egl (the `sweep video` command does) before mujoco is
+imported. Writing MP4 needs the `video` extra (imageio with imageio-ffmpeg)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from agents.envs import make_env
+from agents.exploration import explore
+from agents.policy import load_policy
+
+POLICIES = ("eval", "explore")
+
+
+@dataclass(frozen=True)
+class Video:
+    path: Path
+    frames: int  # one per environment step, and one of each episode's first state
+    episodes: int
+    width: int
+    height: int
+
+
+def record(
+    run_dir: str | Path,
+    out: str | Path | None = None,
+    policy: str = "eval",
+    episodes: int = 1,
+    width: int = 640,
+    height: int = 480,
+    fps: int = 30,
+    seed: int = 0,
+) -> Video:
+    """Play `episodes` episodes of the run's agent and write them to `out` (default
+    RUN_DIR/<policy>.mp4). Raises ValueError for a bad argument or an env that cannot be drawn."""
+    import mujoco
+
+    if policy not in POLICIES:
+        raise ValueError(f"policy {policy!r}: choose one of {', '.join(POLICIES)}")
+    if episodes < 1 or fps < 1:
+        raise ValueError(f"episodes = {episodes}, fps = {fps}: need at least 1")
+    if width < 16 or height < 16 or width % 16 or height % 16:
+        raise ValueError(f"{width}x{height}: an MP4's codec takes frame sizes in multiples of 16")
+    agent = load_policy(run_dir)
+    env = make_env(agent.env, 1, seed=seed + 2_000_003)  # neither a training nor an evaluation seed
+    if env.physics() is None:
+        env.close()
+        raise ValueError(f"{run_dir}: env {agent.env!r} has no MuJoCo model to draw")
+    out = Path(run_dir) / f"{policy}.mp4" if out is None else Path(out)
+    model = env.physics()[0]
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    model.vis.headlight.ambient[:] = 0.45  # brighter than MuJoCo's default: the envs have no lights of their own
+    model.vis.headlight.diffuse[:] = 0.6
+    data = mujoco.MjData(model)
+    camera = mujoco.MjvCamera()  # following the first body (the cart, the torso), from the side
+    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    camera.trackbodyid = 1
+    camera.distance, camera.azimuth, camera.elevation = 0.6 * model.stat.extent, 90.0, -10.0
+    frames = []
+    generator = torch.Generator().manual_seed(seed)
+    cfg = agent.config.exploration()
+    with mujoco.Renderer(model, height, width) as renderer, env:
+        obs = env.reset()
+
+        def draw() -> None:
+            _, state = env.physics()
+            mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera)
+            frames.append(renderer.render())
+
+        draw()
+        done = 0
+        while done < episodes:
+            with torch.no_grad():
+                x = torch.as_tensor(obs, dtype=torch.float32)
+                mu, sigma = agent.sac.policy(x)
+            if policy == "eval":
+                action = torch.tanh(mu)
+            else:
+                action = explore(mu, sigma, agent.sac.q_fn(x), cfg, generator).sample(generator)
+            step = env.step(action.numpy())
+            obs = step.obs
+            draw()  # an episode's end shows its first state next: the env resets at once
+            done += int(step.done[0])
+    _write_mp4(out, frames, fps)
+    return Video(out, len(frames), episodes, width, height)
+
+
+def _write_mp4(path: Path, frames: list[np.ndarray], fps: int) -> None:
+    try:
+        import imageio.v3 as iio
+        import imageio_ffmpeg  # noqa: F401  (imageio's MP4 writer needs it)
+    except ImportError as e:
+        raise ImportError(f"writing MP4 needs the video extra: pip install -e '.[video]' ({e})") from None
+    from agents import schema
+
+    schema.atomic_write(
+        path, lambda f: f.write(iio.imwrite("<bytes>", np.stack(frames), extension=".mp4", fps=fps, codec="libx264"))
+    )

@@ -1,0 +1,49 @@
+"""Render a finished run's agent to an MP4: its policy.pt played in its environment, drawn
+by MuJoCo's offscreen renderer (EGL where there is no display). `--policy eval` plays
+tanh(mu), the action of the evaluations; `--policy explore` samples the run's exploration
+policy (its strategy against its critics), so OAC's pushes to the action bounds show next
+to NGOAC's. Needs the video extra: pip install -e '.[video]'."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from . import error
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a finished run's directory (it holds policy.pt)")
+    p.add_argument(
+        "--policy",
+        choices=("eval", "explore"),
+        default="eval",
+        help="eval: tanh(mu) (default); explore: the run's exploration policy, sampled",
+    )
+    p.add_argument("--episodes", metavar="N", type=int, default=1, help="episodes to play (default: 1)")
+    p.add_argument("--out", metavar="FILE", default=None, help="the MP4 (default: RUN_DIR/<policy>.mp4)")
+    p.add_argument("--size", metavar="WxH", default="640x480", help="frame size, multiples of 16 (default: 640x480)")
+    p.add_argument("--fps", type=int, default=30, help="frames per second (default: 30)")
+    p.add_argument("--seed", type=int, default=0, help="the episodes' seed (default: 0)")
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        width, height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        return error("video", f"--size {args.size!r}: expected WIDTHxHEIGHT, e.g. 640x480")
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: offscreen, no window
+    from agents import schema
+    from agents.video import record
+
+    try:
+        video = record(args.run_dir, args.out, args.policy, args.episodes, width, height, args.fps, args.seed)
+    except (ValueError, ImportError, schema.RunFileError) as e:
+        return error("video", e)
+    print(
+        f"{video.path}: {video.episodes} episode(s), {video.frames} frames, {video.width}x{video.height}",
+        file=sys.stdout,
+    )
+    return 0

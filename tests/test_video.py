@@ -1,0 +1,99 @@
+"""`sweep video`: a finished run's agent rendered offscreen (EGL) to an MP4."""
+
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from agents.envs import make_env
+from agents.policy import load_policy
+from agents.train import train
+from launcher.cli import main as sweep
+import tiny_run
+
+iio = pytest.importorskip("imageio.v3", reason="the video extra (imageio) is not installed")
+pytest.importorskip("imageio_ffmpeg", reason="the video extra (imageio-ffmpeg) is not installed")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _can_render() -> str | None:
+    import mujoco
+
+    try:
+        with mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16):
+            return None
+    except Exception as e:  # no EGL (nor a display) on this machine
+        return f"MuJoCo cannot render offscreen here ({type(e).__name__}: {e})"
+
+
+pytestmark = pytest.mark.skipif(_can_render() is not None, reason=str(_can_render()))
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    path = tmp_path_factory.mktemp("video") / "run"
+    train(tiny_run.config(epochs=4), path, progress=False)
+    return path
+
+
+def eval_episode_steps(run_dir, seed: int = 0) -> int:
+    """The steps of the episode `sweep video` plays, counted without drawing (tanh(mu) is
+    deterministic, and the video plays on the env seed seed + 2_000_003)."""
+    agent = load_policy(run_dir)
+    env = make_env("cartpole", 1, seed=seed + 2_000_003)
+    obs, steps = env.reset(), 0
+    while True:
+        with torch.no_grad():
+            mu, _ = agent.sac.policy(torch.as_tensor(obs))
+        step = env.step(torch.tanh(mu).numpy())
+        obs, steps = step.obs, steps + 1
+        if step.done[0]:
+            return steps
+
+
+def test_a_video_of_the_evaluation_policy_has_a_frame_per_step_of_the_size_asked(run_dir, capsys):
+    out = run_dir / "eval.mp4"
+    assert sweep(["video", str(run_dir), "--size", "160x128"]) == 0
+    frames = iio.imread(out, index=None)
+    assert frames.shape == (eval_episode_steps(run_dir) + 1, 128, 160, 3)  # the first state, then one per step
+    assert f"{out}: 1 episode(s), {len(frames)} frames, 160x128" in capsys.readouterr().out
+    changed = np.abs(np.diff(frames.astype(np.int16), axis=0)).mean(axis=(1, 2, 3))
+    assert (changed > 0).mean() > 0.8  # the pole moves: frames differ over time
+    assert frames.mean() > 1.0  # not a black picture
+
+
+def test_the_exploration_policy_and_more_episodes(run_dir, tmp_path):
+    one, two = tmp_path / "one.mp4", tmp_path / "two.mp4"
+    assert sweep(["video", str(run_dir), "--policy", "explore", "--size", "160x128", "--out", str(one)]) == 0
+    assert (
+        sweep(["video", str(run_dir), "--policy", "explore", "--size", "160x128", "--episodes", "2", "--out", str(two)])
+        == 0
+    )
+    first, both = iio.imread(one, index=None), iio.imread(two, index=None)
+    assert len(both) > len(first) > 1
+    # the same seed: the same first episode (up to the lossy codec's rounding)
+    assert np.abs(both[: len(first)].astype(np.int16) - first).mean() < 1.0
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--size", "100x100"], "an MP4's codec takes frame sizes in multiples of 16"),
+        (["--size", "big"], "expected WIDTHxHEIGHT"),
+        (["--episodes", "0"], "episodes = 0"),
+    ],
+)
+def test_bad_arguments_are_one_line_and_exit_2(run_dir, capsys, args, words):
+    assert sweep(["video", str(run_dir), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]
+
+
+def test_a_run_without_a_policy_or_a_mujoco_env_is_refused(tmp_path, capsys):
+    assert sweep(["video", str(tmp_path)]) == 2
+    assert "policy.pt: missing" in capsys.readouterr().err
+    pendulum = tmp_path / "pendulum"
+    train(tiny_run.config("Pendulum-v1", epochs=2), pendulum, progress=False)
+    assert sweep(["video", str(pendulum)]) == 2
+    assert "env 'Pendulum-v1' has no MuJoCo model to draw" in capsys.readouterr().err
