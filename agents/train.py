@@ -39,6 +39,7 @@ from agents import schema
 from agents.config import RunConfig, identity
 from agents.envs import check_env, make_env
 from agents.exploration import explore
+from agents.live import TensorBoardWriter
 from agents.sac import SAC, ReplayBuffer, keep_freed_memory
 from agents.stops import StopRequests
 
@@ -75,20 +76,23 @@ def resolve_device(name: str) -> torch.device:
 
 
 # ----------------------------------------------------------------------------- the run
-def train(cfg: RunConfig, run_dir: Path, progress: bool = True, stop: StopRequests | None = None) -> dict:
+def train(
+    cfg: RunConfig, run_dir: Path, progress: bool = True, stop: StopRequests | None = None, label: str | None = None
+) -> dict:
     """Train `cfg` into `run_dir` (continuing from its checkpoint if there is one) and
     return the final status (schema.STATUS). Raises after recording a failure.
 
     The loop stops at the end of an epoch once `stop.requested` is true; without `stop`,
     train counts SIGTERM, SIGUSR2 and Ctrl-C itself (agents.stops.StopRequests; a second
-    Ctrl-C stops the epoch at once)."""
+    Ctrl-C stops the epoch at once). `label`: the run's name in its live views (agents.live;
+    default the run directory's name)."""
     run_dir = Path(run_dir)
     check_env(cfg.env)
     if _existing_status(run_dir).get("status") == "finished":  # final: read (and tidied) without the lock
-        return _train(cfg, run_dir, progress, stop)
+        return _train(cfg, run_dir, progress, stop, label)
     try:
         with run_lock(run_dir):
-            status = _train(cfg, run_dir, progress, stop)
+            status = _train(cfg, run_dir, progress, stop, label)
             if status["status"] == "finished":  # final: nobody trains it again, so the lock file can go
                 (run_dir / schema.RUN_LOCK).unlink(missing_ok=True)
             return status
@@ -108,7 +112,7 @@ def _checkpoint_epoch(run_dir: Path) -> int:
         return 0
 
 
-def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | None) -> dict:
+def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | None, label: str | None) -> dict:
     status = _existing_status(run_dir)
     if status.get("status") == "finished":
         _check_same_config(run_dir, cfg)
@@ -125,7 +129,7 @@ def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | N
     state = None
     try:
         with StopRequests(interrupt=True) if stop is None else contextlib.nullcontext(stop) as stop:
-            state = _Training(cfg, run_dir, device)
+            state = _Training(cfg, run_dir, device, label)
             state.write_status("running")
             state.loop(stop, progress)
         if state.epoch < cfg.epochs:
@@ -221,7 +225,7 @@ def run_lock(run_dir: Path):
 class _Training:
     """The state of one run, and the loop. Continues from run_dir's checkpoint if any."""
 
-    def __init__(self, cfg: RunConfig, run_dir: Path, device: torch.device):
+    def __init__(self, cfg: RunConfig, run_dir: Path, device: torch.device, label: str | None = None):
         self.cfg, self.run_dir, self.device = cfg, run_dir, device
         torch.manual_seed(cfg.seed)
         self.env = make_env(cfg.env, cfg.num_envs, seed=cfg.seed)
@@ -248,6 +252,7 @@ class _Training:
                     f"{str(e).splitlines()[0] if str(e) else ''}); it is damaged or was written by an "
                     "older version of agents/sac.py: move it away to start the run over"
                 ) from e
+        self.live = TensorBoardWriter(run_dir, label or run_dir.name, self.env_steps) if cfg.tensorboard else None
 
     # -------------------------------------------------------------- the loop
     def loop(self, stop: StopRequests, progress: bool) -> None:
@@ -262,6 +267,8 @@ class _Training:
             self.wall += time.perf_counter() - start
             row["wall_seconds"] = self.wall
             self.metrics.append(row)
+            if self.live is not None:
+                self.live.write(row)
             if cfg.checkpoint_interval and self.epoch % cfg.checkpoint_interval == 0:
                 self.save()
             elif evaluated:  # visible at once; a restart drops rows past its checkpoint
@@ -271,6 +278,8 @@ class _Training:
                 bar.set_postfix(_postfix(row, cfg, time.perf_counter() - start, self.metrics), refresh=False)
         if bar is not None:
             bar.close()
+        if self.live is not None:
+            self.live.close()
         if stop.requested and self.epoch < cfg.epochs:
             self.save()
 

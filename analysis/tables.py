@@ -38,6 +38,7 @@ _NOT_RESULT_FIELDS = {
     "checkpoint_interval",
     "histograms",
     "keep_checkpoint",
+    "tensorboard",
     "table",
     "printed_value",
 }

@@ -1,0 +1,60 @@
+"""Live views of a run while it trains, opt-in: `tensorboard = true` in its config writes
+each epoch's metrics row (agents.schema.METRICS_SCHEMA) as TensorBoard scalars, so that
+`tensorboard --logdir results/<sweep>` shows every run's curves while the sweep runs.
+metrics.parquet stays the record; this is for watching. Needs the `tensorboard` extra.
+
+The events go to RUN_DIR/tensorboard/<label>/ (TensorBoard names a run by that path: the
+sweep's launchers give the run's varying fields as its label, `sweep train` its run id),
+one step per environment step. A run continued from its checkpoint purges the events it
+wrote past the checkpoint, as metrics.parquet drops those rows."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+TENSORBOARD = "tensorboard"  # in a run directory: the events, one folder per label
+# metrics column -> TensorBoard tag (grouped as TensorBoard shows them: one panel per group)
+TAGS = {
+    "train_return": "return/train",
+    "eval_return": "return/eval",
+    "critic_loss": "loss/critic",
+    "actor_loss": "loss/actor",
+    "temperature": "sac/temperature",
+    "kl": "exploration/kl",
+    "mean_shift": "exploration/mean_shift",
+    "ls_step": "exploration/ls_step",
+    "bound_fraction": "exploration/bound_fraction",
+    "binding_fraction": "exploration/binding_fraction",
+    "wall_seconds": "time/wall_seconds",
+}
+
+
+class TensorBoardWriter:
+    """Each epoch's metrics row as scalars at its env_steps; `continued_from` the env_steps
+    of the checkpoint a continued run starts from (its later events are purged)."""
+
+    def __init__(self, run_dir: Path, label: str, continued_from: int = 0):
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError as e:
+            raise ImportError(
+                f"tensorboard = true needs the tensorboard extra: pip install -e '.[tensorboard]' ({e})"
+            ) from None
+        self.log_dir = Path(run_dir) / TENSORBOARD / safe_label(label)
+        self._writer = SummaryWriter(str(self.log_dir), purge_step=continued_from + 1 if continued_from else None)
+
+    def write(self, row: dict) -> None:
+        for column, tag in TAGS.items():
+            value = row.get(column)
+            if value is not None:
+                self._writer.add_scalar(tag, float(value), global_step=int(row["env_steps"]))
+        self._writer.flush()  # visible at once: a sweep is watched while it runs
+
+    def close(self) -> None:
+        self._writer.close()
+
+
+def safe_label(label: str) -> str:
+    """A label as one folder name (TensorBoard shows it as the run's name)."""
+    return re.sub(r"[^A-Za-z0-9._=,+-]+", "_", label).strip("._") or "run"
