@@ -7,7 +7,9 @@ run. Needs the `bench` extra (stable-baselines3) for benchmark 1.
 
     .venv/bin/python tests/benchmarks/run_all.py [--only learner optimism envs sweep analysis before_after grid_preset] [--quick]
 
-With --only, the other sections of an existing BENCHMARKS.md are kept."""
+With --only, the other sections of an existing BENCHMARKS.md are kept. With --quick
+(smoke-test sizes, not a measurement) the result goes to a temporary file instead, so a
+smoke run never overwrites the measured numbers."""
 
 from __future__ import annotations
 
@@ -83,8 +85,9 @@ def main() -> None:
         ]
     )
     body = [done[n] for n in BENCHMARKS if n in done]
-    OUT.write_text(header + "\n\n" + "\n\n".join(body) + "\n")
-    print(f"wrote {OUT}")
+    out = Path(tempfile.mkstemp(prefix="benchmarks-quick-", suffix=".md")[1]) if args.quick else OUT
+    out.write_text(header + "\n\n" + "\n\n".join(body) + "\n")
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

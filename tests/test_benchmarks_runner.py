@@ -1,0 +1,44 @@
+"""The benchmark runner (tests/benchmarks/run_all.py), on a fake benchmark: a --quick smoke
+run must never overwrite the measured BENCHMARKS.md."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "benchmarks"))
+import run_all  # noqa: E402
+
+FAKE = """\
+import argparse
+p = argparse.ArgumentParser()
+p.add_argument("--markdown")
+p.add_argument("--quick", action="store_true")
+a = p.parse_args()
+open(a.markdown, "w").write("## 1. Fake\\n\\n" + ("smoke" if a.quick else "measured") + "\\n")
+"""
+
+
+@pytest.fixture
+def fake_suite(tmp_path, monkeypatch):
+    (tmp_path / "fake.py").write_text(FAKE)
+    out = tmp_path / "BENCHMARKS.md"
+    out.write_text("# Benchmarks\n\n## 1. Fake\n\nmeasured before\n")
+    monkeypatch.setattr(run_all, "HERE", tmp_path)
+    monkeypatch.setattr(run_all, "BENCHMARKS", {"fake": ("fake.py", "## 1.")})
+    monkeypatch.setattr(run_all, "OUT", out)
+    return out
+
+
+def test_a_quick_run_leaves_the_measured_file_alone(fake_suite, monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["run_all.py", "--quick"])
+    run_all.main()
+    assert fake_suite.read_text() == "# Benchmarks\n\n## 1. Fake\n\nmeasured before\n"
+    wrote = Path(capsys.readouterr().out.strip().splitlines()[-1].removeprefix("wrote "))
+    assert wrote != fake_suite and "smoke" in wrote.read_text()
+
+
+def test_a_measured_run_writes_its_sections(fake_suite, monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["run_all.py"])
+    run_all.main()
+    assert "measured\n" in fake_suite.read_text() and "measured before" not in fake_suite.read_text()
