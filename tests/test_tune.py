@@ -636,3 +636,35 @@ def tune_summary_of(s, results):
 
 def study_of(s, results):
     return S.load_study(s, results / s.name, create=False)
+
+
+def test_optuna_dashboard_reads_the_study_journal(study_done):
+    """`optuna-dashboard results/<name>/study.journal` (README): its WSGI app, given the
+    journal's path as the command line gives it, lists the study and its trials."""
+    import io
+    import json
+
+    optuna_dashboard = pytest.importorskip("optuna_dashboard", reason="optuna-dashboard is not installed")
+    s, results, summary, _ = study_done
+    journal = results / s.name / "study.journal"
+    app = optuna_dashboard.wsgi(str(journal))
+
+    def get(path: str):
+        status = []
+        environ = {
+            "REQUEST_METHOD": "GET",
+            "PATH_INFO": path,
+            "QUERY_STRING": "",
+            "SERVER_NAME": "test",
+            "SERVER_PORT": "80",
+            "wsgi.input": io.BytesIO(),
+            "wsgi.url_scheme": "http",
+            "wsgi.errors": io.StringIO(),
+        }
+        body = b"".join(app(environ, lambda code, headers, exc_info=None: status.append(code)))
+        assert status[0].startswith("200"), status
+        return json.loads(body)
+
+    (study,) = [x for x in get("/api/studies")["study_summaries"] if x["study_name"] == s.name]
+    trials = get(f"/api/studies/{study['study_id']}")["trials"]
+    assert len(trials) == 3 and {t["state"] for t in trials} == {"Complete"}
