@@ -76,6 +76,7 @@ class RunConfig:
     histograms: bool = True  # write action histograms at every evaluation
     keep_checkpoint: bool = False  # a finished run keeps checkpoint.pt (replay buffer, optimizers) beside policy.pt
     tensorboard: bool = False  # live TensorBoard scalars of every epoch (agents.live; the tensorboard extra)
+    wandb_project: str = ""  # "": off; else every epoch logged to this W&B project too (agents.live; the wandb extra)
 
     def exploration_fields(self) -> dict[str, Any]:
         """The values of EXPLORATION_FIELDS."""
@@ -334,7 +335,7 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
 # ----------------------------------------------------------------------------- identity
 # Fields that do not change what a run computes, left out of its identity: where it runs, and
 # what its folder keeps once it is finished.
-NOT_IDENTITY = ("device", "compile", "keep_checkpoint", "tensorboard")
+NOT_IDENTITY = ("device", "compile", "keep_checkpoint", "tensorboard", "wandb_project")
 
 # A run's id hashes its identity: exactly these fields (every field of version 1, minus
 # NOT_IDENTITY; frozen: never edit this list), plus each field added since then whose value

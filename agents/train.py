@@ -39,7 +39,7 @@ from agents import schema
 from agents.config import RunConfig, identity
 from agents.envs import check_env, make_env
 from agents.exploration import explore
-from agents.live import TensorBoardWriter
+from agents.live import open_writers
 from agents.sac import SAC, ReplayBuffer, keep_freed_memory
 from agents.stops import StopRequests
 
@@ -252,7 +252,7 @@ class _Training:
                     f"{str(e).splitlines()[0] if str(e) else ''}); it is damaged or was written by an "
                     "older version of agents/sac.py: move it away to start the run over"
                 ) from e
-        self.live = TensorBoardWriter(run_dir, label or run_dir.name, self.env_steps) if cfg.tensorboard else None
+        self.live = open_writers(cfg, run_dir, label, self.env_steps)
 
     # -------------------------------------------------------------- the loop
     def loop(self, stop: StopRequests, progress: bool) -> None:
@@ -267,8 +267,8 @@ class _Training:
             self.wall += time.perf_counter() - start
             row["wall_seconds"] = self.wall
             self.metrics.append(row)
-            if self.live is not None:
-                self.live.write(row)
+            for writer in self.live:
+                writer.write(row)
             if cfg.checkpoint_interval and self.epoch % cfg.checkpoint_interval == 0:
                 self.save()
             elif evaluated:  # visible at once; a restart drops rows past its checkpoint
@@ -278,8 +278,8 @@ class _Training:
                 bar.set_postfix(_postfix(row, cfg, time.perf_counter() - start, self.metrics), refresh=False)
         if bar is not None:
             bar.close()
-        if self.live is not None:
-            self.live.close()
+        for writer in self.live:
+            writer.close()
         if stop.requested and self.epoch < cfg.epochs:
             self.save()
 

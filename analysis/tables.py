@@ -39,6 +39,7 @@ _NOT_RESULT_FIELDS = {
     "histograms",
     "keep_checkpoint",
     "tensorboard",
+    "wandb_project",
     "table",
     "printed_value",
 }

@@ -4,6 +4,7 @@ import pandas as pd
 import pytest
 
 from agents import schema
+from agents.config import run_id
 from agents.live import TAGS, TENSORBOARD
 from agents.train import train
 from stops import StopAfter
@@ -69,3 +70,34 @@ def test_a_continued_run_purges_the_events_past_its_checkpoint(tmp_path):
 def test_a_run_without_the_option_writes_no_events(tmp_path):
     train(tiny_run.config(epochs=2), tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / TENSORBOARD).exists()
+
+
+def test_wandb_logs_every_row_in_one_run_named_by_the_run_id(tmp_path, monkeypatch):
+    """Offline W&B (no account): what the real Run.log receives equals metrics.parquet,
+    and a run continued from its checkpoint resumes the same W&B run (its id)."""
+    wandb = pytest.importorskip("wandb", reason="the wandb extra is not installed")
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    logged = []
+    real_log = wandb.sdk.wandb_run.Run.log
+
+    def spy(self, data, step=None, **kw):
+        logged.append((self.id, step, dict(data)))
+        return real_log(self, data, step=step, **kw)
+
+    monkeypatch.setattr(wandb.sdk.wandb_run.Run, "log", spy)
+    run_dir = tmp_path / "run"
+    cfg = tiny_run.config(epochs=6, checkpoint_interval=2, wandb_project="ngoac-test")
+    train(cfg, run_dir, progress=False, stop=StopAfter(3))
+    train(cfg, run_dir, progress=False)
+    assert {wandb_id for wandb_id, _, _ in logged} == {run_id(cfg)}
+    offline = sorted((run_dir / "wandb").glob("offline-run-*"))
+    assert len(offline) == 2 and all(p.name.endswith(f"-{run_id(cfg)}") for p in offline)  # one W&B run, resumed
+    last = {}
+    for _, step, data in logged:  # the last logged value of each step, as a resumed W&B run keeps it
+        for tag, value in data.items():
+            last.setdefault(tag, {})[step] = value
+    want = expected(run_dir)
+    assert set(last) == set(want)
+    for tag in want:
+        assert last[tag] == pytest.approx(want[tag]), tag
