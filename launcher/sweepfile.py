@@ -47,7 +47,7 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 from agents.config import FIELD_TYPES, PRESETS, run_id, suggest
 
@@ -164,14 +164,16 @@ class Sweep:
     sha256: str  # of the file's bytes
     varying: tuple[str, ...]  # the config fields whose value differs between runs
     tune: TuneSpec | None = None  # a [tune] sweep: its search space and sampler
+    overrides: tuple[str, ...] = ()  # the --set overrides applied to the file (apply_overrides)
 
     def __len__(self) -> int:
         return len(self.runs)
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read, validate and expand a sweep file. Raises SweepError (naming the file, the
-    place, the field and the value) for anything wrong; writes nothing."""
+def load_sweep(path: str | Path, overrides: Iterable[str] = ()) -> Sweep:
+    """Read, validate and expand a sweep file, with `overrides` (`--set base.epochs=50`:
+    apply_overrides) applied to it first. Raises SweepError (naming the file, the place,
+    the field and the value) for anything wrong; writes nothing."""
     path = Path(path)
     file = str(path)
     try:
@@ -184,6 +186,8 @@ def load_sweep(path: str | Path) -> Sweep:
         doc = tomllib.loads(data.decode("utf-8-sig"))  # a byte-order mark (some editors write one) is dropped
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise SweepError(f"{file}: not valid TOML: {e}") from None
+    overrides = tuple(overrides)
+    apply_overrides(doc, overrides, file)
 
     for key in doc:
         if key not in TOP_LEVEL_KEYS:
@@ -216,6 +220,7 @@ def load_sweep(path: str | Path) -> Sweep:
             sha256=hashlib.sha256(data).hexdigest(),
             varying=varying(runs),
             tune=tune,
+            overrides=overrides,
         )
     if "grid" not in doc:
         raise SweepError(
@@ -242,7 +247,48 @@ def load_sweep(path: str | Path) -> Sweep:
         slurm=slurm,
         sha256=hashlib.sha256(data).hexdigest(),
         varying=varying(runs),
+        overrides=overrides,
     )
+
+
+# ----------------------------------------------------------------------------- overrides
+OVERRIDE = re.compile(r"^(?P<path>[A-Za-z_][A-Za-z0-9_]*(?:\[\d+\])?(?:\.[A-Za-z_][A-Za-z0-9_]*)*)=(?P<value>.*)$", re.S)
+
+
+def apply_overrides(doc: dict, overrides: Iterable[str], file: str) -> None:
+    """Set `TABLE.KEY=VALUE` (Hydra's override grammar, on the sweep file's TOML) in `doc`:
+    `base.epochs=50`, `grid.seeds=1`, `grid.delta=[0.1, 10]`, `slurm.partition=gpu`,
+    `grid[1].seeds=2` for the second of several [[grid]] tables. The value is read as a TOML
+    value (`gpu`, not valid TOML, is the string "gpu"); a table that is missing is made.
+    The result is validated as the file is, with the same messages."""
+    for text in overrides:
+        m = OVERRIDE.match(text.strip())
+        if m is None:
+            raise SweepError(f"{file}: --set {text!r}: expected TABLE.KEY=VALUE, e.g. base.epochs=50")
+        *tables, key = re.findall(r"[A-Za-z_][A-Za-z0-9_]*(?:\[\d+\])?", m["path"])
+        node = doc
+        for part in tables:
+            name, _, index = part.partition("[")
+            node = node.setdefault(name, {})
+            if index:
+                i = int(index[:-1])
+                if not isinstance(node, list) or i >= len(node):
+                    raise SweepError(f"{file}: --set {text!r}: the file has no table {name}[{i}] ([[{name}]] #{i + 1})")
+                node = node[i]
+            elif isinstance(node, list):
+                raise SweepError(f"{file}: --set {text!r}: {name} is {len(node)} [[{name}]] tables: name one, {name}[0].")
+            if not isinstance(node, dict):
+                raise SweepError(f"{file}: --set {text!r}: {part} is a value, not a table")
+        if "[" in key:
+            raise SweepError(f"{file}: --set {text!r}: an index goes on a table ([[grid]]), not on a key")
+        node[key] = _toml_value(m["value"])
+
+
+def _toml_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word: a string, as in Hydra
 
 
 # ----------------------------------------------------------------------------- expansion

@@ -7,6 +7,7 @@ import csv
 import io
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -949,3 +950,34 @@ def test_sacct_s_array_record_stands_for_its_tasks_when_nothing_else_knows_them(
     folder = tmp_path / "sweep"
     schema.write_json(folder / SLURM_JOBS, {"submissions": [{"array_id": "7", "jobs": {"a": "7_0"}}]})
     assert job_states(folder) == {"a": ("7_0", "COMPLETED")}
+
+
+# ----------------------------------------------------------------------------- --set overrides
+def test_overrides_set_values_of_the_file_as_toml_and_slurm_ones_keep_run_ids(tmp_path):
+    path = sweep_file(tmp_path / "o.toml", "o", "[grid]\nalgorithm = ['oac', 'ngoac']\nseeds = 3", epochs=40)
+    plain = load_sweep(path)
+    smoke = load_sweep(path, ["base.epochs=5", "grid.seeds=1", "slurm.partition=gpu", "grid.delta=[0.1, 10]"])
+    assert len(plain.runs) == 6 and len(smoke.runs) == 4
+    assert {r.config.epochs for r in smoke.runs} == {5} and {r.config.delta for r in smoke.runs} == {0.1, 10.0}
+    assert smoke.slurm.partition == "gpu" and smoke.overrides[0] == "base.epochs=5"
+    on_gpu = load_sweep(path, ["slurm.partition=gpu", "slurm.time_min=30"])
+    assert [r.run_id for r in on_gpu.runs] == [r.run_id for r in plain.runs]  # resources are no part of a run
+    assert on_gpu.slurm.time_min == 30
+    several = sweep_file(tmp_path / "s.toml", "s", "[[grid]]\nalgorithm = 'oac'\n[[grid]]\nalgorithm = 'sac'")
+    assert {r.config.seed for r in load_sweep(several, ["grid[1].seeds=[4, 5]"]).runs} == {0, 4, 5}
+
+
+@pytest.mark.parametrize(
+    "override, words",
+    [
+        ("base.epochs=-3", "base.epochs = -3"),  # the file's own message
+        ("base.epoch=5", "unknown field 'epoch'; did you mean 'epochs'"),
+        ("epochs", "expected TABLE.KEY=VALUE"),
+        ("grid[2].seeds=1", "the file has no table grid[2]"),
+        ("name.x=1", "name is a value, not a table"),
+    ],
+)
+def test_a_bad_override_is_one_error_naming_the_file_the_field_and_the_value(tmp_path, capsys, override, words):
+    path = sweep_file(tmp_path / "o.toml", "o", "[grid]\nalgorithm = ['oac', 'ngoac']")
+    with pytest.raises(SweepError, match=re.escape(words)):
+        load_sweep(path, [override])
