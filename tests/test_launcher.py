@@ -970,8 +970,8 @@ def test_overrides_set_values_of_the_file_as_toml_and_slurm_ones_keep_run_ids(tm
 @pytest.mark.parametrize(
     "override, words",
     [
-        ("base.epochs=-3", "base.epochs = -3"),  # the file's own message
-        ("base.epoch=5", "unknown field 'epoch'; did you mean 'epochs'"),
+        ("base.epochs=-3", "o.toml: base: field 'epochs' = -3: must be >= 1"),  # the file's message
+        ("base.epoch=5", "o.toml: base: unknown field 'epoch' (did you mean 'epochs'?)"),
         ("epochs", "expected TABLE.KEY=VALUE"),
         ("grid[2].seeds=1", "the file has no table grid[2]"),
         ("name.x=1", "name is a value, not a table"),
