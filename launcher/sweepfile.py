@@ -252,7 +252,9 @@ def load_sweep(path: str | Path, overrides: Iterable[str] = ()) -> Sweep:
 
 
 # ----------------------------------------------------------------------------- overrides
-OVERRIDE = re.compile(r"^(?P<path>[A-Za-z_][A-Za-z0-9_]*(?:\[\d+\])?(?:\.[A-Za-z_][A-Za-z0-9_]*)*)=(?P<value>.*)$", re.S)
+OVERRIDE = re.compile(
+    r"^(?P<path>[A-Za-z_][A-Za-z0-9_]*(?:\[\d+\])?(?:\.[A-Za-z_][A-Za-z0-9_]*)*)=(?P<value>.*)$", re.S
+)
 
 
 def apply_overrides(doc: dict, overrides: Iterable[str], file: str) -> None:
@@ -276,7 +278,9 @@ def apply_overrides(doc: dict, overrides: Iterable[str], file: str) -> None:
                     raise SweepError(f"{file}: --set {text!r}: the file has no table {name}[{i}] ([[{name}]] #{i + 1})")
                 node = node[i]
             elif isinstance(node, list):
-                raise SweepError(f"{file}: --set {text!r}: {name} is {len(node)} [[{name}]] tables: name one, {name}[0].")
+                raise SweepError(
+                    f"{file}: --set {text!r}: {name} is {len(node)} [[{name}]] tables: name one, {name}[0]."
+                )
             if not isinstance(node, dict):
                 raise SweepError(f"{file}: --set {text!r}: {part} is a value, not a table")
         if "[" in key:
