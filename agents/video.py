@@ -14,6 +14,8 @@ imported. Writing MP4 needs the `video` extra (imageio with imageio-ffmpeg)."""
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +27,11 @@ from agents.exploration import explore
 from agents.policy import load_policy
 
 POLICIES = ("eval", "explore")
+
+# MuJoCo picks its OpenGL backend when it is first imported: without a display only EGL
+# (offscreen) can draw, and a backend that cannot start aborts the process
+if "mujoco" not in sys.modules and not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,12 @@
 """Fixtures shared by the test modules."""
 
+import os
+
+# MuJoCo picks its OpenGL backend when it is first imported, and some test module imports it
+# early: offscreen (EGL) for the whole session, as `sweep video` asks for it without a display
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
 import subprocess
 import uuid
 

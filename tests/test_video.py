@@ -1,6 +1,8 @@
 """`sweep video`: a finished run's agent rendered offscreen (EGL) to an MP4."""
 
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -14,20 +16,20 @@ import tiny_run
 
 iio = pytest.importorskip("imageio.v3", reason="the video extra (imageio) is not installed")
 pytest.importorskip("imageio_ffmpeg", reason="the video extra (imageio-ffmpeg) is not installed")
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def _can_render() -> str | None:
-    import mujoco
+    """None where MuJoCo renders offscreen here; else why not. In a child process: a GL
+    backend that cannot start aborts the process, not only raises."""
+    probe = 'import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()'
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    if out.returncode == 0:
+        return None
+    return f"MuJoCo cannot render offscreen here (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {out.stderr[-300:]}"
 
-    try:
-        with mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16):
-            return None
-    except Exception as e:  # no EGL (nor a display) on this machine
-        return f"MuJoCo cannot render offscreen here ({type(e).__name__}: {e})"
 
-
-pytestmark = pytest.mark.skipif(_can_render() is not None, reason=str(_can_render()))
+CANNOT_RENDER = _can_render()
+pytestmark = pytest.mark.skipif(CANNOT_RENDER is not None, reason=str(CANNOT_RENDER))
 
 
 @pytest.fixture(scope="module")
