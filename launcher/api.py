@@ -9,6 +9,11 @@
     cancel(sweep)                                    # stops the local sweep or the SLURM jobs
     print(adopt(sweep))                              # restores a lost or unreadable sweep.json
 
+A grid and a search (a [tune] sweep) differ in where their runs come from: launcher.plans
+(plan_of) chooses the sweep's plan once, and this module asks it. Each command reads the
+results folder once (snapshot: the owner checked, the runs' table, the local sweep, a
+search's trials) and works from that.
+
 Every run is identified by agents.config.run_id (its resolved config), so `run` on the same
 file again skips the finished runs, continues the interrupted ones from their checkpoints,
 leaves the failed and damaged ones (unless retry_failed) and, after an axis value was
@@ -32,18 +37,18 @@ from agents import schema
 from . import slurm
 from .backends import check_launch
 from .local import LocalReport, StopRequests, run_local
+from .plans import plan_of
 from .results import (
     DAMAGED,
     DEFAULT_RESULTS,
+    Snapshot,
     check_owner,
     command,
-    local_sweep,
     local_sweep_running,
     make_trainable,
     process_start,
     read_local,
     read_manifest,
-    run_states,
     set_aside,
     sweep_dir,
     write_manifest,
@@ -53,31 +58,24 @@ from .sweepfile import Sweep, SweepError
 WIDE = 40  # tables longer than this print their head and tail (--all prints every row)
 
 
-def status(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
-    """One row per planned run (see results.run_states), with SLURM job ids and states.
-    A [tune] sweep's planned runs are those its trials planned so far (sweep.json)."""
+def snapshot(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> Snapshot:
+    """The sweep's results folder, read once (results.Snapshot), after the owner check:
+    what status, plan and their texts show. A [tune] sweep's planned runs are those its
+    trials planned so far (sweep.json)."""
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
-    if sweep.tune is not None:
-        from .tune import study as tune_study
-
-        return run_states(tune_study.planned(sweep, folder), folder, slurm.as_jobs(tune_study.run_jobs(sweep, folder)))
-    return run_states(sweep, folder, slurm.run_jobs(folder))
+    return plan_of(sweep).snapshot(folder)
 
 
-def _planned(sweep: Sweep, results: str | Path) -> Sweep:
-    """The sweep as planned: a [tune] sweep with the runs of its trials."""
-    if sweep.tune is None:
-        return sweep
-    from .tune.study import planned
-
-    return planned(sweep, sweep_dir(sweep, results))
+def status(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
+    """One row per planned run (see results.run_states), with SLURM job ids and states."""
+    return snapshot(sweep, results).table
 
 
 def plan(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
     """The planned runs: run_id, the fields that vary between runs, and their state."""
-    table = status(sweep, results)
-    return table[["run_id", *_planned(sweep, results).varying, "state"]]
+    snap = snapshot(sweep, results)
+    return snap.table[["run_id", *snap.sweep.varying, "state"]]
 
 
 # ----------------------------------------------------------------------------- run
@@ -112,19 +110,15 @@ def run(
     moved aside (results.make_trainable; one line each to `out`). Local: returns when they
     are done (or the sweep was stopped; `stop`, the caller's StopRequests, see
     launcher.local). SLURM: returns once the job arrays are submitted."""
-    if sweep.tune is not None:
-        raise SweepError(
-            f"{sweep.file}: a [tune] sweep: its trials choose the runs; run it with `sweep tune {sweep.file}`"
-        )
+    plan_of(sweep).check_run()
     check_launch(backend, workers, threads)
-    folder = sweep_dir(sweep, results)
-    check_owner(sweep, folder)
-    if local_sweep_running(folder):
+    snap = snapshot(sweep, results)
+    folder, table = snap.folder, snap.table
+    if snap.local_running:
         raise SweepError(
             f"{folder}: a local sweep of {sweep.name!r} is already running "
             f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)"
         )
-    table = status(sweep, results)
     wanted = ("failed", "damaged") if retry_failed else ("pending", "interrupted")
     active = table["job_state"].isin(slurm.ACTIVE_STATES)
     todo_ids = list(table.loc[table["state"].isin(wanted) & ~active, "run_id"])
@@ -241,12 +235,9 @@ def adopt(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> str:
     if manifest:
         check_owner(sweep, folder)  # another sweep file's folder: refused
         return f"{path}: already belongs to {sweep.file}; nothing to do"
+    sweep_plan = plan_of(sweep)
     planned = {r.run_id: r.config.to_dict() for r in sweep.runs}
-    trial_runs = set()
-    if sweep.tune is not None:
-        from .tune.study import trial_run_ids
-
-        trial_runs = trial_run_ids(sweep, folder) - set(planned)
+    trial_runs = sweep_plan.adopted_runs(folder, set(planned))
     foreign, kept, unplanned = [], [], []
     for p in sorted(folder.iterdir()):
         if p.name.startswith((".", "_")) or not p.is_dir():  # _damaged/, .submitit/, files: not runs
@@ -280,8 +271,7 @@ def adopt(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> str:
     lines = []
     if manifest is False:
         lines.append(f"{path}: unreadable, moved to {set_aside(folder, schema.SWEEP_MANIFEST)}")
-    runs = [{"run_id": i, "config": c} for i, c in planned.items()] if sweep.tune is not None else None
-    write_manifest(sweep, folder, runs)
+    write_manifest(sweep, folder, sweep_plan.manifest_runs(planned))
     todo = len(planned) - len(kept)
     lines.append(
         f"{path}: rewritten for {sweep.file}: {len(kept)} run folders are its runs and are kept"
@@ -316,10 +306,11 @@ def _counts(table) -> str:
     return f"{len(table)} runs: " + ", ".join(parts)
 
 
-def _local_line(sweep: Sweep, folder: Path) -> str | None:
+def _local_line(snap: Snapshot) -> str | None:
     """The local sweep's line of `sweep status` (results.local_sweep): running, orphaned
     workers, or dead; nothing for a sweep that ended or none."""
-    state, info = local_sweep(folder)
+    sweep, folder = snap.sweep, snap.folder
+    state, info = snap.local
     where = f"pid {info.get('pid')} on {info.get('host')}"
     if state == "running":
         return f"local: running ({where}, {len(info.get('workers', []))} workers)"
@@ -372,92 +363,41 @@ def _size(mb: float) -> str:
     return f"{mb / 1000:.1f} GB" if mb >= 1000 else f"{mb:.1f} MB"
 
 
-def _values(sweep: Sweep) -> list[str]:
-    lines = []
-    for k in sweep.varying:
-        vals = []
-        for r in sweep.runs:
-            v = getattr(r.config, k)
-            if v not in vals:
-                vals.append(v)
-        lines.append(f"  {k}: " + ", ".join(str(v) for v in vals))
-    return lines
-
-
 def plan_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: bool = False) -> str:
     """What `sweep plan` prints: the expanded runs, their varying fields, what is done."""
-    table = status(sweep, results)
-    folder = sweep_dir(sweep, results)
-    sweep = _planned(sweep, results)
-    todo = int(table["state"].isin(("pending", "interrupted")).sum())
-    lines = [
-        f"sweep {sweep.name} ({sweep.file}): {len(table)} runs, "
-        f"{int((table['state'] == 'finished').sum())} already finished, {todo} to run"
-        + (
-            f", {int((table['state'] == 'failed').sum())} failed (--retry-failed reruns them)"
-            if (table["state"] == "failed").any()
-            else ""
-        )
-        + (
-            f", {int((table['state'] == 'damaged').sum())} damaged (--retry-failed retrains them, "
-            f"keeping their files aside in {DAMAGED}/)"
-            if (table["state"] == "damaged").any()
-            else ""
-        ),
-        f"results: {folder}",
-    ]
+    snap = snapshot(sweep, results)
+    sweep_plan = plan_of(sweep)
+    lines = [sweep_plan.plan_head(snap), f"results: {snap.folder}"]
     if sweep.description:
         lines.insert(1, sweep.description)
-    if sweep.varying and sweep.tune is None:
-        lines.append("varying fields:")
-        lines += _values(sweep)
-    if sweep.tune is not None:
-        from .tune.api import trials_text
-
-        lines[0] = (
-            f"sweep {sweep.name} ({sweep.file}): a search ({sweep.tune.describe()}); "
-            f"{len(table)} runs planned so far, {int((table['state'] == 'finished').sum())} finished"
-        )
-        lines.append("search space:")
-        lines += [f"  {p.describe()}" for p in sweep.tune.params]
-        lines += ["", trials_text(sweep, results, show_all)]
+    lines += sweep_plan.plan_lines(snap, show_all)
     lines.append("")
-    lines.append(_table(table, ["run_id", *sweep.varying, "state"], show_all))
+    lines.append(_table(snap.table, ["run_id", *snap.sweep.varying, "state"], show_all))
     return "\n".join(lines)
 
 
 def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: bool = False) -> str:
     """What `sweep status` prints: counts, the sweep's disk use, a table of the runs (with
     each one's disk_mb), the failures with their reasons and tracebacks, the local sweep's
-    processes and the SLURM jobs."""
-    folder = sweep_dir(sweep, results)
-    table = status(sweep, results)
-    sweep = _planned(sweep, results)
+    processes and the SLURM jobs (a search: its trials, and the workers that ran them)."""
+    snap = snapshot(sweep, results)
+    sweep_plan = plan_of(sweep)
+    folder, table = snap.folder, snap.table
     lines = [
         f"sweep {sweep.name} ({sweep.file}): {_counts(table)}",
         f"results: {folder} ({_size(table['disk_mb'].sum())} on disk)",
     ]
-    local = _local_line(sweep, folder)
+    local = _local_line(snap)
     if local:
         lines.append(local)
-    has_jobs = table["job_id"].notna().any()
-    if has_jobs and sweep.tune is None:  # a tune sweep's jobs are workers: its trials' text shows them
-        states = table["job_state"].fillna("none").value_counts()
-        arrays = sorted({str(j).split("_")[0] for j in table["job_id"].dropna()}, key=int)
-        lines.append(f"SLURM: job arrays {', '.join(arrays)}: " + ", ".join(f"{n} {s}" for s, n in states.items()))
-    columns = ["run_id", *sweep.varying, "state", "epoch", "epochs", "score", "disk_mb"]
-    columns += ["job_id", "job_state"] if has_jobs else []
+    lines += sweep_plan.status_lines(snap)
+    columns = ["run_id", *snap.sweep.varying, "state", "epoch", "epochs", "score", "disk_mb"]
+    columns += ["job_id", "job_state"] if table["job_id"].notna().any() else []
     columns += ["note"]
     lines += ["", _table(table, columns, show_all)]
-    retry = command(sweep, folder, "run", "--retry-failed")
     failed = table[table["state"] == "failed"]
     if len(failed):
-        rerun = (
-            "a trial whose run failed is a result: these params fail"
-            if sweep.tune is not None
-            else f"`{retry}` reruns them"
-        )
-        lines += ["", f"failed runs ({len(failed)}; {rerun}):"]
+        lines += ["", f"failed runs ({len(failed)}; {sweep_plan.failed_hint(snap)}):"]
         for _, row in failed.iterrows():
             where = f"traceback: {row['traceback']}" if row["traceback"] else "no traceback"
             if isinstance(row["job_id"], str):
@@ -465,14 +405,12 @@ def status_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
             lines.append(f"  {row['run_id']}: {row['reason']} ({where}{_unreadable_note(row)})")
     damaged = table[table["state"] == "damaged"]
     if len(damaged):
+        retry = command(sweep, folder, "run", "--retry-failed")
         lines += [
             "",
             f"damaged runs ({len(damaged)}: finished or interrupted, but a file is unreadable; "
             f"`{retry}` moves each one's folder to {folder / DAMAGED}/ and trains it again from the start):",
         ]
         lines += [f"  {row['run_id']}: {row['reason']}" for _, row in damaged.iterrows()]
-    if sweep.tune is not None:
-        from .tune.api import trials_text
-
-        lines += ["", trials_text(sweep, results, show_all)]
+    lines += sweep_plan.status_tail(snap, show_all)
     return "\n".join(lines)

@@ -27,6 +27,7 @@ import datetime as dt
 import fcntl
 import os
 import socket
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, NamedTuple
 
@@ -418,6 +419,31 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, Job] | None = None):
         "repair",
     ]
     return pd.DataFrame(rows, columns=columns)
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A results folder's state, read once, for what `sweep status` and `sweep plan` print
+    and what `sweep run` decides: the sweep as planned (a search: with the runs its trials
+    planned so far), the runs' table (run_states), the local sweep (local_sweep: its state
+    and local.json) and, for a search, the table of its trials (None for a grid)."""
+
+    sweep: Sweep
+    folder: Path
+    table: Any  # a DataFrame (pandas loads lazily)
+    local: tuple[str | None, dict]
+    trials: Any = None
+
+    @property
+    def local_running(self) -> bool:
+        """A process of a local sweep holds the folder's lock (its parent alive or not)."""
+        return self.local[0] in ("running", "orphaned")
+
+
+def read_snapshot(sweep: Sweep, folder: Path, jobs: dict[str, Job], trials: Any = None) -> Snapshot:
+    """The Snapshot of `sweep`'s planned runs in `folder`, their latest `jobs` as the backend
+    reports them; the plan (launcher.plans) knows which runs and jobs."""
+    return Snapshot(sweep, folder, run_states(sweep, folder, jobs), local_sweep(folder), trials)
 
 
 def disk_mb(run_dir: Path) -> float:

@@ -19,6 +19,7 @@ import pytest
 
 from agents import schema
 from agents.config import preset, run_id
+from calls import count_calls
 from launcher import SweepError, cancel, load_sweep, plan, plan_text, run, status, status_text
 from launcher.cli import main as sweep
 from launcher.results import DAMAGED, local_sweep_running, read_status
@@ -965,3 +966,22 @@ def test_sacct_s_array_record_stands_for_its_tasks_when_nothing_else_knows_them(
     folder = tmp_path / "sweep"
     schema.write_json(folder / SLURM_JOBS, {"submissions": [{"array_id": "7", "jobs": {"a": "7_0"}}]})
     assert job_states(folder) == {"a": ("7_0", "COMPLETED")}
+
+
+def test_a_grid_sweep_has_a_grid_plan_and_its_folder_is_read_once(tmp_path, monkeypatch):
+    import launcher.api
+    from launcher.plans import GridPlan, plan_of
+    from launcher.results import write_manifest
+
+    s = load_sweep(ROOT / "sweeps/quickstart.toml")
+    assert isinstance(plan_of(s), GridPlan)
+    write_manifest(s, tmp_path / s.name)
+    owners = count_calls(monkeypatch, launcher.api, "check_owner")
+    for read in (status_text, plan_text, status, plan):
+        owners.clear()
+        read(s, tmp_path)
+        assert len(owners) == 1, read.__name__  # the owner checked once, the table read once
+    owners.clear()
+    monkeypatch.setattr(launcher.api, "run_local", lambda *args: None)  # what run launches is not the point here
+    assert len(run(s, results=tmp_path, progress=False).todo) == len(s.runs)
+    assert len(owners) == 1

@@ -17,6 +17,8 @@ import pandas as pd
 import pytest
 
 from agents import schema
+from agents.stops import StopRequests
+from calls import count_calls
 from launcher import SweepError, load_sweep, status, status_text
 from launcher.cli import main as sweep
 from launcher.tune import study as S
@@ -507,6 +509,27 @@ def dead_worker() -> dict:
         "restart": 0,
         "label": "local worker 9",
     }
+
+
+def test_a_search_has_a_search_plan_and_status_reads_its_study_once(tmp_path, monkeypatch):
+    import launcher.api
+    from launcher.plans import plan_of
+    from launcher.tune.plan import SearchPlan
+
+    s = load_sweep(tune_file(tmp_path / "once.toml", "once", "trials = 2"))
+    folder = tmp_path / "results" / "once"
+    S.start(s, folder)
+    assert isinstance(plan_of(s), SearchPlan)
+    owners = count_calls(monkeypatch, launcher.api, "check_owner")
+    opens = count_calls(monkeypatch, S, "open_storage")
+    for read in (status_text, launcher.api.plan_text):
+        owners.clear()
+        opens.clear()
+        assert "study once" in read(s, tmp_path / "results")  # the trials' text, from the same read
+        assert (len(owners), len(opens)) == (1, 1), read.__name__
+    opens.clear()  # a worker: the study read once gives its sampler's seed, then its trials
+    S.work(s, folder, S.Identity.here("test"), StopRequests(()), lambda e: None, should_stop=lambda: True)
+    assert len(opens) == 1
 
 
 def test_a_dead_workers_trial_is_retried_exactly_once(tmp_path):

@@ -180,7 +180,7 @@ def _GridSampler(space, seed):
     return _grid_sampler_class()(space, seed=seed)
 
 
-def load_study(sweep: Sweep, folder: Path, create: bool = True, seed: int | None = None):
+def load_study(sweep: Sweep, folder: Path, create: bool = True):
     """The sweep's study (created on first use); None where create is False and there is none."""
     import optuna
 
@@ -189,7 +189,7 @@ def load_study(sweep: Sweep, folder: Path, create: bool = True, seed: int | None
     storage = open_storage(sweep, folder, create)
     if storage is None:
         return None
-    sampler = make_sampler(spec, seed)
+    sampler = make_sampler(spec)
     if not create:
         try:
             study = optuna.load_study(study_name=sweep.name, storage=storage, sampler=sampler)
@@ -336,7 +336,7 @@ def _slurm_restarts(job: str) -> int | None:
     return int(m.group(1)) if m else None
 
 
-def _job_states(jobs: set[str]) -> dict[str, str]:
+def worker_job_states(jobs: set[str]) -> dict[str, str]:
     if not jobs or not (shutil.which("sacct") or shutil.which("squeue")):
         return {}
     from ..slurm import _query_states
@@ -384,7 +384,7 @@ def recover(study, sweep: Sweep, folder: Path, here: Identity) -> list[dict]:
     jobs = {
         t.user_attrs.get("worker", {}).get("job_id") for t in running if isinstance(t.user_attrs.get("worker"), dict)
     }
-    states = _job_states({j for j in jobs if j and j != here.job_id})
+    states = worker_job_states({j for j in jobs if j and j != here.job_id})
     stale = []
     for t in running:
         w = t.user_attrs.get("worker")
@@ -482,14 +482,17 @@ def planned(sweep: Sweep, folder: Path) -> Sweep:
     return dataclasses.replace(sweep, runs=tuple(out), varying=varying(out))
 
 
-def trial_run_ids(sweep: Sweep, folder: Path) -> set[str]:
-    """The run ids that the study's trials ran (their user attribute run_ids), read from the
-    study without creating one: what `sweep adopt` counts as planned besides the sweep file's
-    runs when sweep.json was lost."""
+def read_trials(sweep: Sweep, folder: Path) -> list:
+    """The study's trials (Optuna's FrozenTrials), read once, without creating a study:
+    none before the first `sweep tune`."""
     study = load_study(sweep, folder, create=False)
-    if study is None:
-        return set()
-    return {rid for t in study.get_trials(deepcopy=False) for rid in t.user_attrs.get("run_ids") or []}
+    return [] if study is None else study.get_trials(deepcopy=False)
+
+
+def trial_run_ids(trials) -> set[str]:
+    """The run ids that the trials ran (their user attribute run_ids): what `sweep adopt`
+    counts as planned besides the sweep file's runs when sweep.json was lost."""
+    return {rid for t in trials for rid in t.user_attrs.get("run_ids") or []}
 
 
 def start(sweep: Sweep, folder: Path):
@@ -514,13 +517,9 @@ def start(sweep: Sweep, folder: Path):
     return study
 
 
-def run_jobs(sweep: Sweep, folder: Path, study=None) -> dict[str, tuple[str, str | None]]:
+def run_jobs(trials) -> dict[str, tuple[str, str | None]]:
     """{run_id: (SLURM job id, state)} for the runs of the trials that SLURM workers ran;
     the state only for RUNNING trials (the job may have moved on to other trials)."""
-    study = study or load_study(sweep, folder, create=False)
-    if study is None:
-        return {}
-    trials = study.get_trials(deepcopy=False)
     owner: dict[str, Any] = {}
     for t in trials:
         w = t.user_attrs.get("worker")
@@ -529,7 +528,7 @@ def run_jobs(sweep: Sweep, folder: Path, study=None) -> dict[str, tuple[str, str
                 owner[rid] = t
     if not owner:
         return {}
-    states = _job_states({t.user_attrs["worker"]["job_id"] for t in owner.values() if t.state.name == "RUNNING"})
+    states = worker_job_states({t.user_attrs["worker"]["job_id"] for t in owner.values() if t.state.name == "RUNNING"})
     out = {}
     for rid, t in owner.items():
         job = t.user_attrs["worker"]["job_id"]
@@ -575,9 +574,9 @@ def work(
     from agents.train import train
 
     spec = spec_of(sweep)
-    probe = load_study(sweep, folder)
-    seed = worker_seed(spec, len(probe.get_trials(deepcopy=False)), index, here.restart)
-    study = load_study(sweep, folder, seed=seed)
+    study = load_study(sweep, folder)
+    # the sampler's seed depends on the trials so far: the study is read once, then given its seeded sampler
+    study.sampler = make_sampler(spec, worker_seed(spec, len(study.get_trials(deepcopy=False)), index, here.restart))
     dists = spec.distributions()
     rep = WorkerReport()
     while True:
