@@ -202,7 +202,7 @@ def job_states(folder: Path) -> dict[str, tuple[str, str]]:
     if not ids:
         return {}
     arrays = sorted({j.split("_")[0] for j in ids.values()})
-    states = _query_states(arrays)
+    states = query_states(arrays)
     # sacct lags the controller: for a while after an array's tasks end it may list only
     # the array's own record ("12|COMPLETED"); that record stands for tasks nothing else knows
     return {run: (j, states.get(j, states.get(j.split("_")[0], "UNKNOWN"))) for run, j in ids.items()}
@@ -218,7 +218,8 @@ def run_jobs(folder: Path) -> dict[str, Job]:
     return as_jobs(job_states(folder)) if (folder / SLURM_JOBS).exists() else {}
 
 
-def _query_states(arrays: list[str]) -> dict[str, str]:
+def query_states(arrays: list[str]) -> dict[str, str]:
+    """{job id: state} of the jobs of these job arrays, as sacct and then squeue report them."""
     states: dict[str, str] = {}
     if shutil.which("sacct"):
         try:

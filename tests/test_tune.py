@@ -395,6 +395,23 @@ def test_the_grid_sampler_covers_its_grid_once_though_a_trial_was_interrupted(tm
     assert S.counted(t) == 4
 
 
+def test_a_trial_marked_failed_while_its_worker_tells_it_stays_failed(tmp_path, monkeypatch):
+    from optuna.trial import TrialState
+
+    s = load_sweep(tune_file(tmp_path / "race.toml", "race", "trials = 2"))
+    folder = tmp_path / "results" / "race"
+    study = S.start(s, folder)
+    trial = study.ask(s.tune.distributions())
+
+    def judged_dead_meanwhile(*args):  # another process's recover, between tell's check and its write
+        study.storage.set_trial_state_values(study.trial_id(trial.number), TrialState.FAIL)
+
+    monkeypatch.setattr(study.sampler, "after_trial", judged_dead_meanwhile)
+    rep, events = S.WorkerReport(), []
+    S._finish(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
+    assert study.get_trials()[0].state.name == "FAIL" and rep.lost == [0] and events[0]["event"] == "lost"
+
+
 # ----------------------------------------------------------------------------- interrupted, dead workers
 def start_tune(path: Path, results: Path) -> subprocess.Popen:
     return subprocess.Popen(

@@ -50,6 +50,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
+import functools
 import os
 import shutil
 import socket
@@ -180,8 +181,34 @@ def _GridSampler(space, seed):
     return _grid_sampler_class()(space, seed=seed)
 
 
+@functools.cache
+def _study_class():
+    import optuna
+
+    class TuneStudy(optuna.Study):
+        """Optuna's Study that keeps the storage our code opened (open_storage): marking the
+        trial of a dead worker, which this process did not ask, takes the storage's public
+        methods, and a Study keeps its storage private."""
+
+        def __init__(self, name: str, storage, sampler):
+            super().__init__(study_name=name, storage=storage, sampler=sampler)
+            self.storage = storage
+            self.study_id = storage.get_study_id_from_name(name)
+
+        def trial_id(self, number: int) -> int:
+            """The storage's id of the trial `number` (what its methods take)."""
+            return self.storage.get_trial_id_from_study_id_trial_number(self.study_id, number)
+
+        def read_trial(self, number: int):
+            """The trial `number` as the storage has it now (a FrozenTrial)."""
+            return self.storage.get_trial(self.trial_id(number))
+
+    return TuneStudy
+
+
 def load_study(sweep: Sweep, folder: Path, create: bool = True):
-    """The sweep's study (created on first use); None where create is False and there is none."""
+    """The sweep's study (created on first use), a TuneStudy; None where create is False
+    and there is none."""
     import optuna
 
     quiet_optuna()
@@ -189,16 +216,12 @@ def load_study(sweep: Sweep, folder: Path, create: bool = True):
     storage = open_storage(sweep, folder, create)
     if storage is None:
         return None
-    sampler = make_sampler(spec)
-    if not create:
-        try:
-            study = optuna.load_study(study_name=sweep.name, storage=storage, sampler=sampler)
-        except KeyError:
-            return None
-    else:
-        study = optuna.create_study(
-            study_name=sweep.name, storage=storage, sampler=sampler, direction=spec.direction, load_if_exists=True
-        )
+    if create:  # made once with its direction; then opened as every worker opens it
+        optuna.create_study(study_name=sweep.name, storage=storage, direction=spec.direction, load_if_exists=True)
+    try:
+        study = _study_class()(sweep.name, storage, make_sampler(spec))
+    except KeyError:  # no study of this name in the storage (create is False)
+        return None
     if study.direction.name.lower() != spec.direction:
         raise SweepError(
             f"{sweep.file}: tune.direction = {spec.direction!r}, but the study in "
@@ -339,9 +362,9 @@ def _slurm_restarts(job: str) -> int | None:
 def worker_job_states(jobs: set[str]) -> dict[str, str]:
     if not jobs or not (shutil.which("sacct") or shutil.which("squeue")):
         return {}
-    from ..slurm import _query_states
+    from ..slurm import query_states
 
-    states = _query_states(sorted({j.split("_")[0] for j in jobs}))
+    states = query_states(sorted({j.split("_")[0] for j in jobs}))
     return {j: states.get(j, "UNKNOWN") for j in jobs}
 
 
@@ -395,20 +418,22 @@ def recover(study, sweep: Sweep, folder: Path, here: Identity) -> list[dict]:
             stale.append(t)
     if not stale:
         return []
+    from optuna.exceptions import UpdateFinishedTrialError
+
     events = []
-    storage = study._storage
     with study_lock(folder):
         trials = study.get_trials(deepcopy=False)
-        by_id = {t._trial_id: t for t in trials}
+        by_number = {t.number: t for t in trials}
         for old in stale:
-            t = by_id.get(old._trial_id)
+            t = by_number.get(old.number)
             if t is None or t.state != TrialState.RUNNING or t.user_attrs.get("worker") != old.user_attrs.get("worker"):
                 continue  # told, or handled by someone else meanwhile
             after = successors(trials, t.number)
-            storage.set_trial_user_attr(t._trial_id, "outcome", "interrupted" if after else "worker died")
-            try:
-                storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
-            except Exception:  # finished meanwhile (optuna's UpdateFinishedTrialError)
+            trial_id = study.trial_id(t.number)
+            try:  # a trial asked by another process: through the storage (study.tell would run our sampler on it)
+                study.storage.set_trial_user_attr(trial_id, "outcome", "interrupted" if after else "worker died")
+                study.storage.set_trial_state_values(trial_id, TrialState.FAIL)
+            except UpdateFinishedTrialError:  # its worker was alive after all, and told it meanwhile
                 continue
             w = t.user_attrs.get("worker") or {}
             event = {
@@ -690,7 +715,7 @@ def _finish(study, sweep: Sweep, folder: Path, trial, outcome: str, value, detai
         return
     # interrupted: a continuation with the same params (and runs) replaces it
     with study_lock(folder):
-        t = study._storage.get_trial(trial._trial_id)
+        t = study.read_trial(trial.number)
         if t.state != TrialState.RUNNING:
             rep.lost.append(trial.number)
             emit({"event": "lost", "value": None, **base})
@@ -709,14 +734,16 @@ def _finish(study, sweep: Sweep, folder: Path, trial, outcome: str, value, detai
 
 
 def _tell(study, trial, value=None, state=None):
-    """Tell; a trial that another process already marked failed (judged its worker dead)
-    stays failed. Returns its state."""
+    """Tell; a trial that another process already marked failed (recover judged its worker
+    dead) stays failed. Returns its state and values as stored."""
+    from optuna.exceptions import UpdateFinishedTrialError
+
     try:
         if state is None:
-            study.tell(trial, value, skip_if_finished=True)
+            study.tell(trial, value, skip_if_finished=True)  # finished before: skipped
         else:
             study.tell(trial, state=state, skip_if_finished=True)
-    except Exception:
+    except UpdateFinishedTrialError:  # marked failed between tell's check and its write: it stays so
         pass
-    t = study._storage.get_trial(trial._trial_id)
+    t = study.read_trial(trial.number)
     return t.state, t.values
