@@ -50,6 +50,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
+import functools
 import os
 import shutil
 import socket
@@ -180,8 +181,34 @@ def _GridSampler(space, seed):
     return _grid_sampler_class()(space, seed=seed)
 
 
-def load_study(sweep: Sweep, folder: Path, create: bool = True, seed: int | None = None):
-    """The sweep's study (created on first use); None where create is False and there is none."""
+@functools.cache
+def _study_class():
+    import optuna
+
+    class TuneStudy(optuna.Study):
+        """Optuna's Study that keeps the storage our code opened (open_storage): marking the
+        trial of a dead worker, which this process did not ask, takes the storage's public
+        methods, and a Study keeps its storage private."""
+
+        def __init__(self, name: str, storage, sampler):
+            super().__init__(study_name=name, storage=storage, sampler=sampler)
+            self.storage = storage
+            self.study_id = storage.get_study_id_from_name(name)
+
+        def trial_id(self, number: int) -> int:
+            """The storage's id of the trial `number` (what its methods take)."""
+            return self.storage.get_trial_id_from_study_id_trial_number(self.study_id, number)
+
+        def read_trial(self, number: int):
+            """The trial `number` as the storage has it now (a FrozenTrial)."""
+            return self.storage.get_trial(self.trial_id(number))
+
+    return TuneStudy
+
+
+def load_study(sweep: Sweep, folder: Path, create: bool = True):
+    """The sweep's study (created on first use), a TuneStudy; None where create is False
+    and there is none."""
     import optuna
 
     quiet_optuna()
@@ -189,16 +216,12 @@ def load_study(sweep: Sweep, folder: Path, create: bool = True, seed: int | None
     storage = open_storage(sweep, folder, create)
     if storage is None:
         return None
-    sampler = make_sampler(spec, seed)
-    if not create:
-        try:
-            study = optuna.load_study(study_name=sweep.name, storage=storage, sampler=sampler)
-        except KeyError:
-            return None
-    else:
-        study = optuna.create_study(
-            study_name=sweep.name, storage=storage, sampler=sampler, direction=spec.direction, load_if_exists=True
-        )
+    if create:  # made once with its direction; then opened as every worker opens it
+        optuna.create_study(study_name=sweep.name, storage=storage, direction=spec.direction, load_if_exists=True)
+    try:
+        study = _study_class()(sweep.name, storage, make_sampler(spec))
+    except KeyError:  # no study of this name in the storage (create is False)
+        return None
     if study.direction.name.lower() != spec.direction:
         raise SweepError(
             f"{sweep.file}: tune.direction = {spec.direction!r}, but the study in "
@@ -336,12 +359,12 @@ def _slurm_restarts(job: str) -> int | None:
     return int(m.group(1)) if m else None
 
 
-def _job_states(jobs: set[str]) -> dict[str, str]:
+def worker_job_states(jobs: set[str]) -> dict[str, str]:
     if not jobs or not (shutil.which("sacct") or shutil.which("squeue")):
         return {}
-    from ..slurm import _query_states
+    from ..slurm import query_states
 
-    states = _query_states(sorted({j.split("_")[0] for j in jobs}))
+    states = query_states(sorted({j.split("_")[0] for j in jobs}))
     return {j: states.get(j, "UNKNOWN") for j in jobs}
 
 
@@ -384,7 +407,7 @@ def recover(study, sweep: Sweep, folder: Path, here: Identity) -> list[dict]:
     jobs = {
         t.user_attrs.get("worker", {}).get("job_id") for t in running if isinstance(t.user_attrs.get("worker"), dict)
     }
-    states = _job_states({j for j in jobs if j and j != here.job_id})
+    states = worker_job_states({j for j in jobs if j and j != here.job_id})
     stale = []
     for t in running:
         w = t.user_attrs.get("worker")
@@ -395,20 +418,22 @@ def recover(study, sweep: Sweep, folder: Path, here: Identity) -> list[dict]:
             stale.append(t)
     if not stale:
         return []
+    from optuna.exceptions import UpdateFinishedTrialError
+
     events = []
-    storage = study._storage
     with study_lock(folder):
         trials = study.get_trials(deepcopy=False)
-        by_id = {t._trial_id: t for t in trials}
+        by_number = {t.number: t for t in trials}
         for old in stale:
-            t = by_id.get(old._trial_id)
+            t = by_number.get(old.number)
             if t is None or t.state != TrialState.RUNNING or t.user_attrs.get("worker") != old.user_attrs.get("worker"):
                 continue  # told, or handled by someone else meanwhile
             after = successors(trials, t.number)
-            storage.set_trial_user_attr(t._trial_id, "outcome", "interrupted" if after else "worker died")
-            try:
-                storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
-            except Exception:  # finished meanwhile (optuna's UpdateFinishedTrialError)
+            trial_id = study.trial_id(t.number)
+            try:  # a trial asked by another process: through the storage (study.tell would run our sampler on it)
+                study.storage.set_trial_user_attr(trial_id, "outcome", "interrupted" if after else "worker died")
+                study.storage.set_trial_state_values(trial_id, TrialState.FAIL)
+            except UpdateFinishedTrialError:  # its worker was alive after all, and told it meanwhile
                 continue
             w = t.user_attrs.get("worker") or {}
             event = {
@@ -482,14 +507,17 @@ def planned(sweep: Sweep, folder: Path) -> Sweep:
     return dataclasses.replace(sweep, runs=tuple(out), varying=varying(out))
 
 
-def trial_run_ids(sweep: Sweep, folder: Path) -> set[str]:
-    """The run ids that the study's trials ran (their user attribute run_ids), read from the
-    study without creating one: what `sweep adopt` counts as planned besides the sweep file's
-    runs when sweep.json was lost."""
+def read_trials(sweep: Sweep, folder: Path) -> list:
+    """The study's trials (Optuna's FrozenTrials), read once, without creating a study:
+    none before the first `sweep tune`."""
     study = load_study(sweep, folder, create=False)
-    if study is None:
-        return set()
-    return {rid for t in study.get_trials(deepcopy=False) for rid in t.user_attrs.get("run_ids") or []}
+    return [] if study is None else study.get_trials(deepcopy=False)
+
+
+def trial_run_ids(trials) -> set[str]:
+    """The run ids that the trials ran (their user attribute run_ids): what `sweep adopt`
+    counts as planned besides the sweep file's runs when sweep.json was lost."""
+    return {rid for t in trials for rid in t.user_attrs.get("run_ids") or []}
 
 
 def start(sweep: Sweep, folder: Path):
@@ -514,13 +542,9 @@ def start(sweep: Sweep, folder: Path):
     return study
 
 
-def run_jobs(sweep: Sweep, folder: Path, study=None) -> dict[str, tuple[str, str | None]]:
+def run_jobs(trials) -> dict[str, tuple[str, str | None]]:
     """{run_id: (SLURM job id, state)} for the runs of the trials that SLURM workers ran;
     the state only for RUNNING trials (the job may have moved on to other trials)."""
-    study = study or load_study(sweep, folder, create=False)
-    if study is None:
-        return {}
-    trials = study.get_trials(deepcopy=False)
     owner: dict[str, Any] = {}
     for t in trials:
         w = t.user_attrs.get("worker")
@@ -529,7 +553,7 @@ def run_jobs(sweep: Sweep, folder: Path, study=None) -> dict[str, tuple[str, str
                 owner[rid] = t
     if not owner:
         return {}
-    states = _job_states({t.user_attrs["worker"]["job_id"] for t in owner.values() if t.state.name == "RUNNING"})
+    states = worker_job_states({t.user_attrs["worker"]["job_id"] for t in owner.values() if t.state.name == "RUNNING"})
     out = {}
     for rid, t in owner.items():
         job = t.user_attrs["worker"]["job_id"]
@@ -575,9 +599,9 @@ def work(
     from agents.train import train
 
     spec = spec_of(sweep)
-    probe = load_study(sweep, folder)
-    seed = worker_seed(spec, len(probe.get_trials(deepcopy=False)), index, here.restart)
-    study = load_study(sweep, folder, seed=seed)
+    study = load_study(sweep, folder)
+    # the sampler's seed depends on the trials so far: the study is read once, then given its seeded sampler
+    study.sampler = make_sampler(spec, worker_seed(spec, len(study.get_trials(deepcopy=False)), index, here.restart))
     dists = spec.distributions()
     rep = WorkerReport()
     while True:
@@ -691,7 +715,7 @@ def _finish(study, sweep: Sweep, folder: Path, trial, outcome: str, value, detai
         return
     # interrupted: a continuation with the same params (and runs) replaces it
     with study_lock(folder):
-        t = study._storage.get_trial(trial._trial_id)
+        t = study.read_trial(trial.number)
         if t.state != TrialState.RUNNING:
             rep.lost.append(trial.number)
             emit({"event": "lost", "value": None, **base})
@@ -710,14 +734,16 @@ def _finish(study, sweep: Sweep, folder: Path, trial, outcome: str, value, detai
 
 
 def _tell(study, trial, value=None, state=None):
-    """Tell; a trial that another process already marked failed (judged its worker dead)
-    stays failed. Returns its state."""
+    """Tell; a trial that another process already marked failed (recover judged its worker
+    dead) stays failed. Returns its state and values as stored."""
+    from optuna.exceptions import UpdateFinishedTrialError
+
     try:
         if state is None:
-            study.tell(trial, value, skip_if_finished=True)
+            study.tell(trial, value, skip_if_finished=True)  # finished before: skipped
         else:
             study.tell(trial, state=state, skip_if_finished=True)
-    except Exception:
+    except UpdateFinishedTrialError:  # marked failed between tell's check and its write: it stays so
         pass
-    t = study._storage.get_trial(trial._trial_id)
+    t = study.read_trial(trial.number)
     return t.state, t.values
