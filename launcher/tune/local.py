@@ -1,45 +1,39 @@
-"""The local backend of `sweep tune`: worker processes, each looping over the study's trials.
+"""The local backend of `sweep tune`: the search task on launcher.local's pool.
 
-Each worker is a spawned Python process with `threads` torch threads running
-launcher.tune.study.work (ask, train the trial's seeds, tell). The parent shows the study's
-progress (trials done of [tune] trials, the best value so far, an ETA), prints a line per
-trial, records its processes in local.json (for `sweep status` and `sweep cancel`) and
-holds the results folder's lock shared with its workers, as `sweep run` does.
+A unit of the task is a search worker's loop, launcher.tune.study.work (ask, train the
+trial's seeds, tell, until the study has its trials), one per worker process with
+`threads` torch threads. The parent shows the study's progress (trials done of [tune]
+trials, the best value so far, an ETA) and prints a line per trial; the pool holds the
+results folder's lock and records the processes in local.json, as for `sweep run`.
 
-Stopping: the workers run in their own process group, so Ctrl-C, SIGTERM and SIGHUP reach
-the parent only. The first makes it send SIGTERM to the workers: each one's run stops at
-the end of its epoch with a checkpoint, its trial is marked failed ("interrupted") and a
-continuation with the same params is enqueued, which the next `sweep tune` runs first
-(continuing the runs from their checkpoints). A second Ctrl-C interrupts the epochs (the
-runs keep their last checkpoint), a third kills the workers (their trials are then found
-dead at the next start and retried once).
+Stopping (the pool's levels): at the first Ctrl-C each worker's run stops at the end of its
+epoch with a checkpoint, its trial is marked failed ("interrupted") and a continuation with
+the same params is enqueued, which the next `sweep tune` runs first (continuing the runs
+from their checkpoints). A second Ctrl-C interrupts the epochs (the runs keep their last
+checkpoint), a third kills the workers (their trials are then found dead and retried once).
 
 A worker that dies (killed, out of memory) gets its trial marked failed ("worker died") and
-retried once, at once, by the parent, and is replaced while the study needs more trials.
+retried once, at once, by the parent (launcher.tune.study.recover), and is replaced while the
+study needs more trials. A worker whose loop raises (a broken study or folder) stops the
+tuning.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import multiprocessing as mp
 import os
-import signal
-import sys
 import time
-import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from agents.stops import POOL_SIGNALS, RUN_SIGNALS, StopRequests
+from agents.stops import StopRequests
 
-from ..local import KILL_LEVEL, drain, join_workers
-from ..results import LocalLock, now, process_start, write_local
-from ..sweepfile import Sweep, SweepError
-from . import study as S
+from ..local import Pool, Slot, Task, TorchWorker, run_pool
+from ..sweepfile import Sweep
+from .study import Identity, counted, load_study, not_a_result, recover, work
 
-REFRESH_S = 1.0
+WORK = "work"  # the unit of a search worker: run the study's trials until it has them
 
 
 @dataclass
@@ -53,49 +47,6 @@ class LocalTuneReport:
     seconds: float = 0.0
 
 
-# ----------------------------------------------------------------------------- the worker process
-def _worker_main(index: int, sweep: Sweep, folder: str, threads: int, parent: int, events) -> None:
-    os.setpgrp()  # the terminal's Ctrl-C goes to the parent only; it decides
-    stop = StopRequests(RUN_SIGNALS)  # for its whole life (a second Ctrl-C interrupts only a training run)
-    stop.install()
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
-    folder_path = Path(folder)
-    LocalLock(folder_path).hold_shared()
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(threads)
-    import torch
-
-    torch.set_num_threads(threads)
-    here = S.Identity.here(label=f"local worker {index}")
-    events.put(("ready", index, os.getpid(), process_start(os.getpid())))
-    try:
-        rep = S.work(
-            sweep,
-            folder_path,
-            here,
-            stop,
-            lambda e: events.put(("event", index, e)),
-            index=index,
-            should_stop=lambda: os.getppid() != parent,
-        )
-    except BaseException as e:  # a broken study or folder: the parent stops the tuning
-        events.put(("error", index, f"{type(e).__name__}: {e}".splitlines()[0], traceback.format_exc()))
-        raise SystemExit(1)
-    events.put(("exit", index, dataclasses.asdict(rep)))
-
-
-# ----------------------------------------------------------------------------- the parent
-@dataclass
-class _Slot:
-    index: int
-    process: Any
-    pid: int | None = None
-    start: str | None = None
-    trial: int | None = None
-    exited: bool = False
-    closed: bool = False
-
-
 def run_local(
     sweep: Sweep,
     folder: Path,
@@ -105,184 +56,98 @@ def run_local(
     out: TextIO | None = None,
     stop: StopRequests | None = None,
 ) -> LocalTuneReport:
-    out = out or sys.stdout
-    lock = LocalLock(folder)
-    if not lock.acquire_exclusive():
-        raise SweepError(
-            f"{folder}: a local sweep of {sweep.name!r} is already running "
-            f"(see `sweep status {sweep.file}`; `sweep cancel {sweep.file}` stops it)"
+    task = SearchTask(sweep, folder, workers)
+    pool = run_pool(task, sweep, folder, workers, threads, progress, out, stop)
+    task.report.stopped, task.report.seconds = pool.stopped, pool.seconds
+    return task.report
+
+
+class SearchWorker(TorchWorker):
+    def __init__(self, sweep: Sweep, folder: Path):
+        self.sweep, self.folder = sweep, folder
+
+    def start(self, index: int, threads: int) -> None:
+        super().start(index, threads)
+        self.index, self.parent = index, os.getppid()
+        self.here = Identity.here(label=f"local worker {index}")
+
+    def do(self, unit: str, emit, stop: StopRequests) -> dict:
+        """The worker loop: its report (launcher.tune.study.WorkerReport) as a dict."""
+        rep = work(
+            self.sweep,
+            self.folder,
+            self.here,
+            stop,
+            emit,
+            index=self.index,
+            should_stop=lambda: os.getppid() != self.parent,
         )
-    lock.share()
-    try:
-        return _Pool(sweep, folder, workers, threads, progress, out).run(stop)
-    finally:
-        lock.release()
+        return dataclasses.asdict(rep)
 
 
-class _Pool:
-    def __init__(self, sweep: Sweep, folder: Path, workers: int, threads: int, progress: bool, out: TextIO):
-        self.sweep, self.spec, self.folder, self.threads, self.out = sweep, sweep.tune, folder, threads, out
-        self.nworkers = max(1, workers)
-        self.ctx = mp.get_context("spawn")
-        self.events = self.ctx.Queue()
+class SearchTask(Task):
+    name = "tune-worker"
+
+    def __init__(self, sweep: Sweep, folder: Path, workers: int):
+        super().__init__([WORK] * max(1, workers), SearchWorker(sweep, folder))
+        self.sweep, self.spec, self.folder = sweep, sweep.tune, folder
         self.report = LocalTuneReport()
-        self.slots: list[_Slot] = []
-        self.progress = progress
-        self.study = S.load_study(sweep, folder)
-        self.here = S.Identity.here(label="local parent")
+        self.study = load_study(sweep, folder)
+        self.here = Identity.here(label="local parent")
         self.bar = None
-        self.stopping = False
         self.t0 = time.monotonic()
-        self.done_at_start = self._done()
+        self.done_at_start = self.done_trials(self.study.get_trials(deepcopy=False))
 
-    # -------------------------------------------------------------- loop
-    def run(self, stop: StopRequests | None = None) -> LocalTuneReport:
-        self._open_bar()
-        handled = 0
-        with StopRequests(POOL_SIGNALS) if stop is None else contextlib.nullcontext(stop) as stop:
-            self.slots = [self._start_worker(i) for i in range(self.nworkers)]
-            self._record()
-            last = 0.0
-            while not all(s.closed for s in self.slots):
-                self._handle_events(timeout=0.2)
-                if stop.count > handled:
-                    handled = stop.count
-                    self._stop(handled)
-                self._reap()
-                if time.monotonic() - last > REFRESH_S:
-                    self._refresh()
-                    last = time.monotonic()
-            join_workers([s.process for s in self.slots], stop)
-        self._refresh()
-        if self.bar is not None:
-            self.bar.close()
-        self.report.stopped = self.report.stopped or handled > 0
-        self.report.seconds = time.monotonic() - self.t0
-        self._record(ended=True)
-        return self.report
+    def record(self) -> dict:
+        return {"tune": True, "trials": self.spec.trials}
 
-    def _start_worker(self, index: int) -> _Slot:
-        p = self.ctx.Process(
-            target=_worker_main,
-            name=f"tune-worker-{index}",
-            args=(index, self.sweep, str(self.folder), self.threads, os.getpid(), self.events),
+    def stopping(self, busy: int) -> str:
+        return (
+            f"stopping: {busy} running trial(s) save their runs' checkpoints at the end of the epoch and "
+            "continue at the next `sweep tune` (Ctrl-C again to stop at once, keeping the last checkpoints)"
         )
-        p.start()
-        return _Slot(index, p)
 
-    def _record(self, ended: bool = False) -> None:
-        info = {
-            "pid": os.getpid(),
-            "pid_start": process_start(os.getpid()),
-            "sweep": self.sweep.name,
-            "tune": True,
-            "trials": self.spec.trials,
-            "workers": [{"pid": s.pid or s.process.pid, "start": s.start} for s in self.slots if not s.closed],
-        }
-        if ended:
-            info["ended"] = now()
-        write_local(self.folder, info)
-
-    def _handle_events(self, timeout: float) -> None:
-        drain(self.events, timeout, self._handle)
-
-    def _handle(self, event: tuple) -> None:
-        kind, index = event[0], event[1]
-        slot = self.slots[index]
-        if kind == "ready":
-            slot.pid, slot.start = event[2], event[3]
-            self._record()
-        elif kind == "event":
-            self._trial_event(slot, event[2])
-        elif kind == "exit":
-            slot.exited = True
-            rep = event[2]
-            if rep.get("note") and not rep.get("done"):
-                self._write(f"local worker {index}: {rep['note']}")
-        elif kind == "error":
-            slot.exited = True
-            self.report.errors.append(event[2])
-            self.report.stopped = True
-            self._write(f"local worker {index} failed: {event[2]}\n{event[3]}")
-            self._stop(1)
-
-    def _trial_event(self, slot: _Slot, e: dict) -> None:
+    def event(self, pool: Pool, slot: Slot, e: dict) -> None:
         kind = e["event"]
         if kind == "started":
-            slot.trial = e["trial"]
+            slot.state = e["trial"]
         elif kind in ("complete", "failed", "interrupted", "lost"):
-            slot.trial = None
+            slot.state = None
             getattr(self.report, {"lost": "failed"}.get(kind, kind)).append(e["trial"])
         elif kind == "recovered":
             self.report.recovered.append(e)
-        self._write(describe(e, self._progress_text() if kind in ("complete", "failed") else ""))
+        pool.write(describe(e, self.progress_text() if kind in ("complete", "failed") else ""))
 
-    def _reap(self) -> None:
-        """A worker that died: its trial is marked failed and retried once; a replacement
-        starts while the study needs trials."""
-        for i, slot in enumerate(self.slots):
-            if slot.closed or slot.process.exitcode is None:
-                continue
-            self._handle_events(timeout=0.05)  # its last messages may be on their way
-            slot.closed = True
-            if slot.exited:
-                continue
-            code = slot.process.exitcode
-            where = f" in trial {slot.trial}" if slot.trial is not None else ""
-            self._write(f"local worker {slot.index} died (exit code {code}){where}")
-            for e in S.recover(self.study, self.sweep, self.folder, self.here):
-                self.report.recovered.append(e)
-                self._write(describe(e))
-            if slot.pid is None:  # died before it was ready: a broken setup
-                self._write("a worker process died at start; stopping")
-                self.report.stopped = True
-                self._stop(1)
-            elif not self.report.stopped and self._work_left():
-                self.slots[i] = self._start_worker(i)
-            self._record()
+    def done(self, pool: Pool, slot: Slot, rep: dict) -> None:
+        if rep.get("note") and not rep.get("done"):
+            pool.write(f"local worker {slot.index}: {rep['note']}")
 
-    def _work_left(self) -> bool:
+    def raised(self, pool: Pool, slot: Slot, error: str, trace: str) -> None:
+        """A broken study or folder: the others would fail too."""
+        self.report.errors.append(error)
+        pool.write(f"local worker {slot.index} failed: {error}\n{trace}")
+        pool.halt()
+
+    def died(self, pool: Pool, slot: Slot, killed: bool) -> None:
+        """Its trial is marked failed and retried once; a replacement starts while the
+        study needs trials."""
+        where = f" in trial {slot.state}" if slot.state is not None else ""
+        pool.write(f"local worker {slot.index} died (exit code {slot.process.exitcode}){where}")
+        for e in recover(self.study, self.sweep, self.folder, self.here):
+            self.report.recovered.append(e)
+            pool.write(describe(e))
         trials = self.study.get_trials(deepcopy=False)
-        return any(t.state.name == "WAITING" for t in trials) or S.counted(trials) < self.spec.trials
-
-    def _stop(self, level: int) -> None:
-        """The stop request number `level`; requests that came within one poll count at once,
-        so every level stops the study handing out trials."""
-        live = [s for s in self.slots if not s.closed and s.process.is_alive()]
-        if level == 1:
-            if not self.stopping:
-                self._write(
-                    f"stopping: {sum(1 for s in live if s.trial is not None)} running trial(s) save their "
-                    "runs' checkpoints at the end of the epoch and continue at the next `sweep tune` "
-                    "(Ctrl-C again to stop at once, keeping the last checkpoints)"
-                )
-            sig = signal.SIGTERM
-        elif level < KILL_LEVEL:
-            self._write("stopping at once: the runs keep their last checkpoint")
-            sig = signal.SIGINT
-        else:
-            self._write("killing the workers")
-            sig = signal.SIGKILL
-        self.stopping = self.report.stopped = True
-        for s in live:
-            try:
-                os.kill(s.process.pid, sig)
-            except ProcessLookupError:
-                pass
+        if any(t.state.name == "WAITING" for t in trials) or counted(trials) < self.spec.trials:
+            self.units.append(WORK)
 
     # -------------------------------------------------------------- progress
-    def _done(self) -> int:
-        return sum(
-            1
-            for t in self.study.get_trials(deepcopy=False)
-            if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not S.not_a_result(t))
-        )
+    @staticmethod
+    def done_trials(trials) -> int:
+        return sum(1 for t in trials if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not not_a_result(t)))
 
-    def _progress_text(self) -> str:
+    def progress_text(self) -> str:
         trials = self.study.get_trials(deepcopy=False)
-        done = sum(
-            1 for t in trials if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not S.not_a_result(t))
-        )
+        done = self.done_trials(trials)
         parts = [f"{done}/{self.spec.trials} trials done"]
         best = best_trial(trials, self.spec.direction)
         if best is not None:
@@ -294,8 +159,8 @@ class _Pool:
             parts.append(f"ETA {_duration(eta)}")
         return ", ".join(parts)
 
-    def _open_bar(self) -> None:
-        if not self.progress:
+    def open(self, pool: Pool) -> None:
+        if not pool.progress:
             return
         from tqdm import tqdm
 
@@ -309,13 +174,11 @@ class _Pool:
             bar_format="{desc}: {n_fmt}/{total_fmt} trials |{bar}| [{elapsed}<{remaining}]{postfix}",
         )
 
-    def _refresh(self) -> None:
+    def refresh(self, pool: Pool) -> None:
         if self.bar is None:
             return
         trials = self.study.get_trials(deepcopy=False)
-        self.bar.n = sum(
-            1 for t in trials if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not S.not_a_result(t))
-        )
+        self.bar.n = self.done_trials(trials)
         best = best_trial(trials, self.spec.direction)
         running = sum(1 for t in trials if t.state.name == "RUNNING")
         self.bar.set_postfix_str(
@@ -323,13 +186,10 @@ class _Pool:
         )
         self.bar.refresh()
 
-    def _write(self, msg: str) -> None:
+    def close(self, pool: Pool) -> None:
+        self.refresh(pool)
         if self.bar is not None:
-            from tqdm import tqdm
-
-            tqdm.write(msg, file=self.out)
-        else:
-            print(msg, file=self.out, flush=True)
+            self.bar.close()
 
 
 # ----------------------------------------------------------------------------- text
