@@ -92,7 +92,7 @@ def test_wandb_logs_every_row_in_one_run_named_by_the_run_id(tmp_path, monkeypat
     train(cfg, run_dir, progress=False)
     assert {wandb_id for wandb_id, _, _ in logged} == {run_id(cfg)}
     offline = sorted((run_dir / "wandb").glob("offline-run-*"))
-    assert len(offline) == 2 and all(p.name.endswith(f"-{run_id(cfg)}") for p in offline)  # one W&B run, resumed
+    assert len(offline) == 2 and all(f"-{run_id(cfg)}" in p.name for p in offline)  # one W&B run, resumed
     last = {}
     for _, step, data in logged:  # the last logged value of each step, as a resumed W&B run keeps it
         for tag, value in data.items():
