@@ -22,6 +22,8 @@ A run directory holds:
                          tensors and numbers (torch.load(..., weights_only=True) reads it).
                          Written before status.json says finished
     traceback.txt        the full traceback of a failed run
+    train.log            what the process that trained it printed (stdout and stderr; local
+                         workers: every attempt appended; on SLURM the job's logs hold it)
     .train.lock          held (flock) by the one process training the run, which it names;
                          removed when the run is finished
 
@@ -58,6 +60,7 @@ CHECKPOINT = "checkpoint.pt"
 POLICY = "policy.pt"
 TRACEBACK = "traceback.txt"
 RUN_LOCK = ".train.lock"
+RUN_LOG = "train.log"
 SWEEP_MANIFEST = "sweep.json"
 REFERENCE = "reference.json"  # a reference folder (published numbers: results/thesis/) holds it instead of runs
 STUDY = "study.json"  # a committed study (results/reproduction/) holds it beside its sweep folders

@@ -78,3 +78,15 @@ def varying(runs: list[Run]) -> tuple[str, ...]:
     first = runs[0].config.to_dict()
     dicts = [r.config.to_dict() for r in runs]
     return tuple(k for k in first if any(d[k] != first[k] for d in dicts))
+
+
+def run_label(config: RunConfig, varying: tuple[str, ...]) -> str:
+    """A run named by the fields its sweep varies, `algorithm=oac,delta=10,seed=0`: the name
+    its live views give it (agents.live); the algorithm where nothing varies."""
+    return ",".join(f"{name}={_label_value(getattr(config, name))}" for name in varying) or config.algorithm
+
+
+def _label_value(value: Any) -> str:
+    if isinstance(value, tuple):
+        return "x".join(map(str, value))  # hidden = (64, 64) -> 64x64
+    return f"{value:g}" if isinstance(value, float) else str(value)

@@ -37,6 +37,7 @@ import multiprocessing as mp
 import os
 import queue
 import signal
+import socket
 import sys
 import time
 import traceback
@@ -48,6 +49,7 @@ from typing import Any, Callable, TextIO
 from agents import schema
 from agents.stops import POOL_SIGNALS, RUN_SIGNALS, StopRequests
 
+from .fields import run_label
 from .results import LocalLock, now, process_start, read_status, write_local
 from .sweepfile import Run, Sweep, SweepError
 
@@ -77,6 +79,33 @@ class Worker:
         """One unit of work; what it returns goes to Task.done. `emit` sends an event to
         Task.event while it runs; `stop` counts the signals the parent sent this worker."""
         raise NotImplementedError
+
+
+@contextlib.contextmanager
+def output_to(path: Path):
+    """The process's stdout and stderr (file descriptors 1 and 2: C libraries' output too)
+    appended to `path` while the block runs; left as they are where the log cannot be
+    opened (a full disk must not stop the run here: train records it)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        log = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)
+    except OSError:
+        yield
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    os.dup2(log, 1)
+    os.dup2(log, 2)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (log, *saved):
+            os.close(fd)
 
 
 class TorchWorker(Worker):
@@ -428,19 +457,27 @@ def run_local(
 
 
 class GridWorker(TorchWorker):
-    def __init__(self, folder: Path):
-        self.folder = folder
+    def __init__(self, folder: Path, varying: tuple[str, ...]):
+        self.folder, self.varying = folder, varying
 
     def do(self, unit: Run, emit, stop) -> tuple[str, float | None, str | None]:
         """Train the run: (its status, its score, why it stopped)."""
         from agents.train import NoSpaceLeft, train
 
-        try:
-            status = train(unit.config, self.folder / unit.run_id, progress=False)
-        except NoSpaceLeft as e:
-            return NO_SPACE, None, str(e)
-        except KeyboardInterrupt:
-            return "interrupted", None, None
+        run_dir = self.folder / unit.run_id
+        with output_to(run_dir / schema.RUN_LOG):
+            print(f"{now()} {unit.run_id}: pid {os.getpid()} on {socket.gethostname()} trains it", flush=True)
+            try:
+                status = train(unit.config, run_dir, progress=False, label=run_label(unit.config, self.varying))
+            except NoSpaceLeft as e:
+                return NO_SPACE, None, str(e)
+            except KeyboardInterrupt:
+                print(f"{now()} {unit.run_id}: interrupted", flush=True)
+                return "interrupted", None, None
+            except BaseException:
+                traceback.print_exc()  # the worker reports it to the parent too (Task.raised)
+                raise
+            print(f"{now()} {unit.run_id}: {status['status']} at epoch {status['epoch']}", flush=True)
         return status["status"], status.get("score"), None
 
 
@@ -459,7 +496,7 @@ class GridTask(Task):
     name = "sweep-worker"
 
     def __init__(self, sweep: Sweep, folder: Path, runs: list[Run]):
-        super().__init__(runs, GridWorker(folder))
+        super().__init__(runs, GridWorker(folder, sweep.varying))
         self.sweep, self.folder = sweep, folder
         self.total = len(runs)
         self.report = LocalReport()

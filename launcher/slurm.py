@@ -36,6 +36,7 @@ from agents import schema
 from agents.stops import StopRequests
 
 from .results import Job, now
+from .fields import run_label
 from .sweepfile import Run, Sweep, SweepError
 
 # sacct/squeue states of a job that is still queued or running (it may still run the run)
@@ -67,8 +68,9 @@ class SweepJob:
     """One run of a sweep as a SLURM job (what submitit pickles). Checkpointable: on
     SLURM's signal the run saves its checkpoint and the job is requeued to continue."""
 
-    def __init__(self, folder: str | Path):
+    def __init__(self, folder: str | Path, varying: tuple[str, ...] = ()):
         self.folder = str(Path(folder).resolve())
+        self.varying = tuple(varying)  # the sweep's varying fields: the runs' names in their live views
 
     def __call__(self, run_id: str, config: dict) -> dict | None:
         # submitit's handler checkpoints, requeues and exits at once; outside train (which
@@ -87,7 +89,9 @@ class SweepJob:
             print(f"{run_id}: continues from its checkpoint at epoch {_status(run_dir).get('epoch')}", flush=True)
         else:
             print(f"{run_id}: starts at epoch 0", flush=True)
-        status = None if early.requested else train(make_config(config), run_dir, progress=False)
+        cfg = make_config(config)
+        label = run_label(cfg, getattr(self, "varying", ()))  # a job pickled before `varying` existed has none
+        status = None if early.requested else train(cfg, run_dir, progress=False, label=label)
         print(
             f"{run_id}: {status['status']} at epoch {status['epoch']}"
             if status
@@ -158,7 +162,7 @@ def submit(sweep: Sweep, folder: Path, runs: list[Run], array_size: int | None =
     params = res.executor_parameters()
     params["slurm_array_parallelism"] = max(1, res.array_parallelism // len(chunks))
     executor.update_parameters(name=sweep.name, **params)
-    job = SweepJob(folder)
+    job = SweepJob(folder, sweep.varying)
     record = read_jobs(folder)
     submitted = []
     for chunk in chunks:

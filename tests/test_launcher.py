@@ -1001,3 +1001,22 @@ def test_a_bad_override_is_one_error_naming_the_file_the_field_and_the_value(tmp
     path = sweep_file(tmp_path / "o.toml", "o", "[grid]\nalgorithm = ['oac', 'ngoac']")
     with pytest.raises(SweepError, match=re.escape(words)):
         load_sweep(path, [override])
+
+
+def test_each_run_keeps_the_log_of_the_worker_that_trained_it(tmp_path):
+    """train.log in the run folder: what the worker printed while it trained the run (a
+    failure's traceback too), appended over attempts."""
+    path = sweep_file(
+        tmp_path / "log.toml", "log", "[[grid]]\nalgorithm = 'sac'\n[[grid]]\nenv = 'Pendulum-v1'\nlr_critic = 1e30"
+    )
+    s = load_sweep(path)
+    results = tmp_path / "results"
+    summary = run(s, "local", workers=1, results=results, progress=False)
+    assert len(summary.local.finished) == 1 and len(summary.local.failed) == 1
+    ok, bad = (results / "log" / r for r in (summary.local.finished[0], summary.local.failed[0]))
+    log = (ok / schema.RUN_LOG).read_text()
+    assert f"{ok.name}: pid " in log and f"{ok.name}: finished at epoch 6" in log
+    failed = (bad / schema.RUN_LOG).read_text()
+    assert "Traceback (most recent call last)" in failed and "diverged at epoch" in failed
+    run(s, "local", workers=1, results=results, retry_failed=True, progress=False)
+    assert (bad / schema.RUN_LOG).read_text().count(" trains it") == 2  # a second attempt appends

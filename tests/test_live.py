@@ -101,3 +101,15 @@ def test_wandb_logs_every_row_in_one_run_named_by_the_run_id(tmp_path, monkeypat
     assert set(last) == set(want)
     for tag in want:
         assert last[tag] == pytest.approx(want[tag]), tag
+
+
+def test_a_sweeps_runs_are_named_by_their_varying_fields(tmp_path):
+    from launcher import load_sweep, run
+
+    path = tmp_path / "named.toml"
+    base = tiny_run.base_toml(epochs=2, eval_interval=2, tensorboard=True)
+    path.write_text(f'name = "named"\n[base]\n{base}[grid]\nalgorithm = ["oac", "ngoac"]\ndelta = [0.5]\nseeds = 1\n')
+    s = load_sweep(path)
+    assert run(s, "local", workers=1, results=tmp_path, progress=False).local.finished
+    names = sorted(p.name for p in (tmp_path / "named").glob(f"*/{TENSORBOARD}/*"))
+    assert names == ["algorithm=ngoac", "algorithm=oac"]  # what varies; delta and seed are one value each

@@ -67,7 +67,7 @@ from agents.config import ConfigError, make_config
 from agents.stops import StopRequests
 
 from ..results import now, process_start, read_manifest, read_status, write_manifest
-from ..fields import Run, SweepError, varying
+from ..fields import Run, SweepError, run_label, varying
 from ..sweepfile import Sweep
 from .spec import JOURNAL, TuneSpec
 
@@ -679,7 +679,8 @@ def _train_trial(train, sweep: Sweep, folder: Path, runs: list[Run], stop: StopR
                 if not held:
                     return "interrupted", None, run.run_id
                 with _training(stop):
-                    status = train(run.config, run_dir, progress=False, stop=stop)
+                    label = run_label(run.config, (*sweep.tune.names, "seed"))
+                    status = train(run.config, run_dir, progress=False, stop=stop, label=label)
         except KeyboardInterrupt:
             return "interrupted", None, run.run_id
         except Exception as e:  # recorded by train in the run directory (but for errors before it starts)
