@@ -66,9 +66,12 @@ class Skip(Exception):
     """An output the data does not allow; the message says why."""
 
 
-def resolve_target(target: str | Path, results: str | Path = "results") -> Path:
-    """A results folder as given, or <results>/<name>/ of a sweep TOML file (its `name` key)."""
+def resolve_target(target: str | Path, results: str | Path = "results", name: str | None = None) -> Path:
+    """A results folder as given, or <results>/<name>/ of a sweep TOML file (its `name` key,
+    or `name`: a `--set name=...` override)."""
     p = Path(target)
+    if p.suffix == ".toml" and name:
+        return Path(results) / name
     if p.suffix == ".toml":
         try:
             with open(p, "rb") as f:

@@ -123,6 +123,22 @@ def check_owner(sweep: Sweep, folder: Path) -> None:
             f"({manifest.get('file')!r}, name {manifest.get('name')!r}); a sweep's results are never mixed "
             "with another's: give this sweep another name, or use --results DIR"
         )
+    recorded, asked = _run_overrides(manifest.get("overrides", [])), _run_overrides(sweep.overrides)
+    if manifest.get("runs") and recorded != asked:
+        raise SweepError(
+            f"{sweep.file}: the results folder {folder} holds the runs of this file with "
+            f"{_listed(recorded)}, and this command has {_listed(asked)}: their runs differ, and a "
+            "folder holds one sweep's; repeat the folder's --set, or use another --results DIR"
+        )
+
+
+def _run_overrides(overrides) -> list[str]:
+    """The --set overrides that may change runs ([slurm]'s never do), as a sorted list."""
+    return sorted(o for o in overrides if not o.startswith("slurm."))
+
+
+def _listed(overrides: list[str]) -> str:
+    return " ".join(f"--set {o}" for o in overrides) if overrides else "no --set"
 
 
 def write_manifest(sweep: Sweep, folder: Path, runs: list[dict] | None = None) -> None:
@@ -142,6 +158,7 @@ def write_manifest(sweep: Sweep, folder: Path, runs: list[dict] | None = None) -
             "path": str(sweep.file.resolve()),
             "description": sweep.description,
             "sha256": sweep.sha256,
+            "overrides": list(sweep.overrides),  # the effective sweep: the file with these --set
             "history": history,
             "updated": now(),
             "runs": runs,

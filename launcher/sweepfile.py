@@ -186,7 +186,9 @@ def load_sweep(path: str | Path, overrides: Iterable[str] = ()) -> Sweep:
         doc = tomllib.loads(data.decode("utf-8-sig"))  # a byte-order mark (some editors write one) is dropped
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise SweepError(f"{file}: not valid TOML: {e}") from None
-    overrides = tuple(overrides)
+    overrides = tuple(
+        re.sub(r"\s*=\s*", "=", o.strip(), count=1) for o in overrides
+    )  # base.epochs = 5 -> base.epochs=5
     apply_overrides(doc, overrides, file)
 
     for key in doc:

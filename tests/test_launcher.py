@@ -1020,3 +1020,31 @@ def test_each_run_keeps_the_log_of_the_worker_that_trained_it(tmp_path):
     assert "Traceback (most recent call last)" in failed and "diverged at epoch" in failed
     run(s, "local", workers=1, results=results, retry_failed=True, progress=False)
     assert (bad / schema.RUN_LOG).read_text().count(" trains it") == 2  # a second attempt appends
+
+
+def test_overrides_from_the_shell_are_recorded_and_a_folder_refuses_other_ones(tmp_path, capsys):
+    path = sweep_file(tmp_path / "sm.toml", "sm", "[grid]\nalgorithm = ['oac', 'ngoac']\nseeds = 3", epochs=400)
+    results = tmp_path / "results"
+    smoke = ["--set", "base.epochs=3", "--set", "grid.seeds = 1"]
+    assert sweep(["run", str(path), "--results", str(results), "--workers", "1", "--no-progress", *smoke]) == 0
+    table = status(load_sweep(path, ["base.epochs=3", "grid.seeds=1"]), results)
+    assert list(table["state"]) == ["finished", "finished"] and set(table["epochs"]) == {3}
+    manifest = schema.read_json(results / "sm" / schema.SWEEP_MANIFEST)
+    assert manifest["overrides"] == ["base.epochs=3", "grid.seeds=1"]  # the effective sweep
+    capsys.readouterr()
+    assert sweep(["status", str(path), "--results", str(results)]) == 2  # the file alone: other runs
+    err = capsys.readouterr().err
+    assert "with --set base.epochs=3 --set grid.seeds=1, and this command has no --set" in err
+    assert sweep(["plan", str(path), "--results", str(results), *smoke, "--set", "slurm.partition=gpu"]) == 0
+    assert "2 runs, 2 already finished" in capsys.readouterr().out  # [slurm] overrides are no part of the runs
+    assert sweep(["status", str(path), "--results", str(results), *smoke, "--set", "slurm.partition=gpu"]) == 0
+
+
+def test_a_renamed_sweep_runs_into_its_own_folder_and_is_reported_from_there(tmp_path):
+    path = sweep_file(tmp_path / "rn.toml", "rn", "[grid]\nalgorithm = 'sac'", epochs=3)
+    results = tmp_path / "results"
+    renamed = ["--set", 'name="rn-smoke"']
+    assert sweep(["run", str(path), "--results", str(results), "--workers", "1", "--no-progress", *renamed]) == 0
+    assert (results / "rn-smoke" / schema.SWEEP_MANIFEST).exists() and not (results / "rn").exists()
+    assert sweep(["report", str(path), "--results", str(results), "--tables-only", *renamed]) == 0
+    assert (results / "rn-smoke" / "report" / "index.md").exists()

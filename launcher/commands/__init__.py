@@ -16,6 +16,19 @@ RESULTS = Path("results")  # the default results root (launcher.results.DEFAULT_
 def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", type=Path, help="the sweep file (TOML), e.g. sweeps/quickstart.toml")
     add_results(p)
+    add_overrides(p)
+
+
+def add_overrides(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        metavar="TABLE.KEY=VALUE",
+        action="append",
+        default=[],
+        dest="overrides",
+        help="override a value of the sweep file, read as TOML: base.epochs=5, grid.seeds=1, "
+        "slurm.partition=gpu, grid[1].delta=[0.1, 10] (repeatable; launcher.sweepfile.apply_overrides)",
+    )
 
 
 def add_results(p: argparse.ArgumentParser, default: Path | None = RESULTS, when: str = "") -> None:

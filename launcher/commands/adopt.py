@@ -21,7 +21,7 @@ def main(args: argparse.Namespace) -> int:
     from launcher.sweepfile import SweepError, load_sweep
 
     try:
-        emit(adopt(load_sweep(args.file), args.results))
+        emit(adopt(load_sweep(args.file, args.overrides), args.results))
     except SweepError as e:
         return error("adopt", e)
     return 0

@@ -29,7 +29,7 @@ def main(args: argparse.Namespace) -> int:
     if not args.timeout >= 0:  # NaN too
         return error("cancel", f"--timeout {args.timeout:g}: the seconds to wait must be >= 0")
     try:
-        sweep = load_sweep(args.file)
+        sweep = load_sweep(args.file, args.overrides)
         done = cancel(sweep, args.results, wait_s=args.timeout)
     except SweepError as e:
         return error("cancel", e)

@@ -22,7 +22,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import RESULTS, add_results, error
+from . import RESULTS, add_overrides, add_results, error
 
 
 THESIS = "the thesis reference"  # --thesis without DIR: analysis.THESIS_DIR (not imported for --help)
@@ -36,6 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "file (TOML: its `name` gives DIR/<name>/, see --results)",
     )
     add_results(p, default=None, when="with a sweep file: ")
+    add_overrides(p)  # of these only name=... changes which folder is reported
     p.add_argument(
         "--out", metavar="DIR", type=Path, help="where to write the report (default: the results folder's report/)"
     )
@@ -92,7 +93,7 @@ def main(args: argparse.Namespace) -> int:
     if thesis_dir is not None and not (thesis_dir / REFERENCE).is_file():
         return bad_input(f"{thesis_dir}: not a reference folder (no {REFERENCE})")
     try:
-        path = resolve_target(target, args.results or RESULTS)
+        path = resolve_target(target, args.results or RESULTS, _overridden_name(args.overrides))
     except RunFileError as e:  # the sweep file
         return bad_input(e)
     try:
@@ -130,3 +131,12 @@ def main(args: argparse.Namespace) -> int:
         for b in res.broken:
             print(f"  {b.file}: {b.error}; {b.remedy}", file=sys.stderr)
     return 0
+
+
+def _overridden_name(overrides: list[str]) -> str | None:
+    """The sweep's name set by `--set name=...` (a TOML string or a bare word), if any."""
+    for text in overrides:
+        key, _, value = text.partition("=")
+        if key.strip() == "name":
+            return value.strip().strip('"').strip("'")
+    return None

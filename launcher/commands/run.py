@@ -10,6 +10,7 @@ finished run is never overwritten; nothing is deleted), then trains them."""
 from __future__ import annotations
 
 import argparse
+import shlex
 import contextlib
 import sys
 
@@ -45,7 +46,7 @@ def main(args: argparse.Namespace) -> int:
     from launcher.sweepfile import SweepError, load_sweep
 
     try:
-        sweep = load_sweep(args.file)
+        sweep = load_sweep(args.file, args.overrides)
         api.check_launch(args.backend, args.workers, args.threads)  # one line before any other
         if args.backend == "local":
             print(
@@ -75,6 +76,7 @@ def main(args: argparse.Namespace) -> int:
             "nothing was started; free space and run again",
         )
     where = f" --results {args.results}" if str(args.results) != "results" else ""
+    where += "".join(f" --set {shlex.quote(o)}" for o in args.overrides)
     again = f"sweep run {args.file}{where}"
     if summary.left_to_jobs:
         print(f"{len(summary.left_to_jobs)} runs are queued or running as SLURM jobs already: left to them")

@@ -22,7 +22,7 @@ def main(args: argparse.Namespace) -> int:
     from launcher.sweepfile import SweepError, load_sweep
 
     try:
-        emit(status_text(load_sweep(args.file), args.results, show_all=args.all))
+        emit(status_text(load_sweep(args.file, args.overrides), args.results, show_all=args.all))
     except SweepError as e:
         return error("status", e)
     return 0

@@ -9,6 +9,7 @@ died. At the end it prints the best trial and each parameter's importance."""
 from __future__ import annotations
 
 import argparse
+import shlex
 import contextlib
 
 from . import add_common, error
@@ -41,7 +42,7 @@ def main(args: argparse.Namespace) -> int:
     from launcher.tune import api
 
     try:
-        sweep = load_sweep(args.file)
+        sweep = load_sweep(args.file, args.overrides)
         if sweep.tune is None:
             raise SweepError(f"{args.file}: no [tune] section: a grid sweep runs with `sweep run {args.file}`")
         # local: a stop request from here on is counted, never raised (launcher.local)
@@ -57,6 +58,7 @@ def main(args: argparse.Namespace) -> int:
     except SweepError as e:
         return error("tune", e)
     where = f" --results {args.results}" if str(args.results) != "results" else ""
+    where += "".join(f" --set {shlex.quote(o)}" for o in args.overrides)
     again = f"sweep tune {args.file}{where}"
     print("\n".join(summary_lines(sweep, summary, again, args.file, where)), flush=True)
     if summary.local is not None and summary.local.stopped:
