@@ -203,7 +203,7 @@ def cancel(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, wait_s: float = 
             )
         else:
             done.append(f"local sweep (pid {', '.join(map(str, targets))}): stopped; its runs saved checkpoints")
-    arrays = slurm.cancel(folder) if (folder / "slurm_jobs.json").exists() and slurm.available() else []
+    arrays = slurm.cancel(folder) if (folder / slurm.SLURM_JOBS).exists() and slurm.available() else []
     if arrays:
         done.append(
             f"SLURM: cancelled job array(s) {', '.join(arrays)}; running jobs save a checkpoint and are not requeued"

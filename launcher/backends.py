@@ -13,10 +13,8 @@ def check_launch(backend: str, workers: int | None, threads: int) -> None:
     """The launch arguments of `sweep run` and `sweep tune`, checked before anything starts."""
     if backend not in BACKENDS:
         raise SweepError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    if backend == "slurm" and not slurm.available():
-        raise SweepError(
-            "the slurm backend needs SLURM's sbatch and srun on PATH (none found here); use --backend local"
-        )
+    if backend == "slurm":
+        slurm.check_available()
     if workers is not None and workers < 1:
         raise SweepError(f"--workers {workers}: need at least one worker")
     if threads < 1:

@@ -31,13 +31,16 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
+
+import submitit
 
 from agents import schema
 from agents.stops import StopRequests
 
-from .results import Job, now
 from .fields import run_label
-from .sweepfile import Run, Sweep, SweepError
+from .results import Job, now
+from .sweepfile import Run, SlurmResources, Sweep, SweepError
 
 # sacct/squeue states of a job that is still queued or running (it may still run the run)
 ACTIVE_STATES = {
@@ -64,26 +67,59 @@ def available() -> bool:
 
 
 # ----------------------------------------------------------------------------- the job
-class SweepJob:
-    """One run of a sweep as a SLURM job (what submitit pickles). Checkpointable: on
-    SLURM's signal the run saves its checkpoint and the job is requeued to continue."""
+class SlurmJob(submitit.helpers.Checkpointable):
+    """The one SLURM job wrapper (what submitit pickles: a grid's run, a search's worker).
+    Checkpointable: at SLURM's signal (SIGUSR2 before the time limit, at a preemption) the
+    work ends cleanly (a run saves its checkpoint), and the job is requeued with the same
+    arguments to continue (submitit's checkpoint()), unless its sweep was cancelled.
 
-    def __init__(self, folder: str | Path, varying: tuple[str, ...] = ()):
+    Subclasses do their work in `work(stop, *args)` -> (result, unfinished) and name it in
+    `who(*args)`; `stop` counts `stop_signals` (outside train, which counts its own)."""
+
+    stop_signals: tuple[int, ...] = (signal.SIGUSR2,)
+
+    def __init__(self, folder: str | Path):
         self.folder = str(Path(folder).resolve())
-        self.varying = tuple(varying)  # the sweep's varying fields: the runs' names in their live views
 
-    def __call__(self, run_id: str, config: dict) -> dict | None:
-        # submitit's handler checkpoints, requeues and exits at once; outside train (which
-        # installs its own) a USR2 is only noted, and acted on once train is done
+    def __call__(self, *args):
+        # submitit's USR2 handler checkpoints, requeues and exits at once: the job counts the
+        # signal instead, ends its work cleanly, then hands over to that handler
         requeue = signal.getsignal(signal.SIGUSR2)
-        early = StopRequests((signal.SIGUSR2,))
-        early.install()
+        stop = StopRequests(self.stop_signals)
+        stop.install()
         import torch
 
+        torch.set_num_threads(int(os.environ.get("SLURM_CPUS_PER_TASK", "1")))
+        result, unfinished = self.work(stop, *args)
+        if unfinished:
+            if _cancelled(Path(self.folder)):
+                print(f"{self.who(*args)}: the sweep was cancelled: not requeued", flush=True)
+            elif callable(requeue):
+                requeue(signal.SIGUSR2, None)  # checkpoint() + scontrol requeue + exit; raises if out of requeues
+        signal.signal(signal.SIGUSR2, signal.SIG_IGN)  # done: a late signal must not kill the exiting job
+        return result
+
+    def work(self, stop: StopRequests, *args) -> tuple[Any, bool]:
+        raise NotImplementedError
+
+    def who(self, *args) -> str:
+        raise NotImplementedError
+
+
+class SweepJob(SlurmJob):
+    """One run of a grid sweep as a SLURM job."""
+
+    def __init__(self, folder: str | Path, varying: tuple[str, ...] = ()):
+        super().__init__(folder)
+        self.varying = tuple(varying)  # the sweep's varying fields: the runs' names in their live views
+
+    def who(self, run_id: str, config: dict) -> str:
+        return run_id
+
+    def work(self, stop: StopRequests, run_id: str, config: dict) -> tuple[dict | None, bool]:
         from agents.config import make_config
         from agents.train import train
 
-        torch.set_num_threads(int(os.environ.get("SLURM_CPUS_PER_TASK", "1")))
         run_dir = Path(self.folder) / run_id
         if (run_dir / schema.CHECKPOINT).exists():
             print(f"{run_id}: continues from its checkpoint at epoch {_status(run_dir).get('epoch')}", flush=True)
@@ -91,25 +127,14 @@ class SweepJob:
             print(f"{run_id}: starts at epoch 0", flush=True)
         cfg = make_config(config)
         label = run_label(cfg, getattr(self, "varying", ()))  # a job pickled before `varying` existed has none
-        status = None if early.requested else train(cfg, run_dir, progress=False, label=label)
+        status = None if stop.requested else train(cfg, run_dir, progress=False, label=label)
         print(
             f"{run_id}: {status['status']} at epoch {status['epoch']}"
             if status
             else f"{run_id}: signalled before training started",
             flush=True,
         )
-        if status is None or status["status"] == "interrupted":
-            if _cancelled(Path(self.folder)):
-                print(f"{run_id}: the sweep was cancelled: not requeued", flush=True)
-            elif callable(requeue):
-                requeue(signal.SIGUSR2, None)  # checkpoint() + scontrol requeue + exit; raises if out of requeues
-        signal.signal(signal.SIGUSR2, signal.SIG_IGN)  # done: a late signal must not kill the exiting job
-        return status
-
-    def checkpoint(self, run_id: str, config: dict):
-        import submitit
-
-        return submitit.helpers.DelayedSubmission(self, run_id, config)
+        return status, status is None or status["status"] == "interrupted"
 
 
 def _status(run_dir: Path) -> dict:
@@ -147,36 +172,21 @@ def max_array_size() -> int:
 
 def submit(sweep: Sweep, folder: Path, runs: list[Run], array_size: int | None = None) -> list[dict]:
     """Submit `runs` as job arrays; record and return the submissions."""
-    if not available():
-        raise SweepError(
-            "the slurm backend needs SLURM's sbatch and srun on PATH (none found here); use --backend local"
-        )
-    import submitit
-
+    check_available()
     size = array_size or max_array_size()
     chunks = [runs[i : i + size] for i in range(0, len(runs), size)]
     res = sweep.slurm
-    executor = submitit.AutoExecutor(
-        folder=folder / SUBMITIT / "%j", cluster="slurm", slurm_max_num_timeout=res.max_num_timeout
-    )
     params = res.executor_parameters()
     params["slurm_array_parallelism"] = max(1, res.array_parallelism // len(chunks))
-    executor.update_parameters(name=sweep.name, **params)
+    executor = make_executor(folder, res, name=sweep.name, **params)
     job = SweepJob(folder, sweep.varying)
     record = read_jobs(folder)
     submitted = []
     for chunk in chunks:
-        try:
-            jobs = executor.map_array(job, [r.run_id for r in chunk], [r.config.to_dict() for r in chunk])
-        except (
-            submitit.core.utils.FailedJobError,
-            submitit.core.utils.FailedSubmissionError,
-            subprocess.SubprocessError,
-            OSError,
-        ) as e:
-            lines = [line.removeprefix("sbatch: error: ") for line in str(e).splitlines() if line.strip()]
-            done = f" ({len(submitted)} earlier arrays were submitted)" if submitted else ""
-            raise SweepError(f"{sweep.file}: [slurm]: sbatch refused the job array: {'; '.join(lines)}{done}") from None
+        done = f" ({len(submitted)} earlier arrays were submitted)" if submitted else ""
+        jobs = submit_array(
+            executor, sweep.file, done, job, [r.run_id for r in chunk], [r.config.to_dict() for r in chunk]
+        )
         sub = {
             "array_id": jobs[0].job_id.split("_")[0],
             "submitted": now(),
@@ -188,6 +198,36 @@ def submit(sweep: Sweep, folder: Path, runs: list[Run], array_size: int | None =
         schema.write_json(folder / SLURM_JOBS, record)  # after every array: a failure later keeps these
         submitted.append(sub)
     return submitted
+
+
+def check_available() -> None:
+    if not available():
+        raise SweepError(
+            "the slurm backend needs SLURM's sbatch and srun on PATH (none found here); use --backend local"
+        )
+
+
+def make_executor(folder: Path, res: SlurmResources, **params):
+    """submitit's SLURM executor for a sweep folder: its files in .submitit/<job id>/."""
+    executor = submitit.AutoExecutor(
+        folder=folder / SUBMITIT / "%j", cluster="slurm", slurm_max_num_timeout=res.max_num_timeout
+    )
+    executor.update_parameters(**{**res.executor_parameters(), **params})
+    return executor
+
+
+def submit_array(executor, file: Path, note: str, job: SlurmJob, *arguments: list) -> list:
+    """executor.map_array(job, *arguments); sbatch's refusal as one SweepError naming the file."""
+    try:
+        return executor.map_array(job, *arguments)
+    except (
+        submitit.core.utils.FailedJobError,
+        submitit.core.utils.FailedSubmissionError,
+        subprocess.SubprocessError,
+        OSError,
+    ) as e:
+        lines = [line.removeprefix("sbatch: error: ") for line in str(e).splitlines() if line.strip()]
+        raise SweepError(f"{file}: [slurm]: sbatch refused the job array: {'; '.join(lines)}{note}") from None
 
 
 # ----------------------------------------------------------------------------- states, cancel

@@ -9,7 +9,7 @@ like a grid's (its "jobs" are named tune-worker-<i>), so `sweep status` shows th
 Requeue: SLURM's SIGUSR2 before the time limit (and a preemption's SIGTERM) makes the
 worker's run stop at the end of its epoch with a checkpoint; its trial is marked failed
 ("interrupted") and a continuation with the same params is enqueued; then the job is
-requeued through submitit's handler (as launcher.slurm.SweepJob does), counting against
+requeued through submitit's handler (launcher.slurm.SlurmJob, the one job wrapper), counting against
 [slurm] max_num_timeout. The requeued worker (or another one) takes the continuation first,
 and train continues the runs from their checkpoints. A worker whose job was cancelled
 (`sweep cancel`) is not requeued: the continuation waits for the next `sweep tune`.
@@ -20,62 +20,57 @@ and retry the trial once.
 
 from __future__ import annotations
 
-import os
+import dataclasses
 import signal
-import subprocess
 from pathlib import Path
 
-from agents.stops import StopRequests
+
+from agents import schema
 
 from ..results import now
-from ..slurm import ACTIVE_STATES, SLURM_JOBS, SUBMITIT, _cancelled, available, job_states, read_jobs
-from ..sweepfile import Sweep, SweepError
-from . import study as S
+from ..slurm import (
+    ACTIVE_STATES,
+    SLURM_JOBS,
+    SlurmJob,
+    check_available,
+    job_states,
+    make_executor,
+    read_jobs,
+    submit_array,
+)
+from ..sweepfile import Sweep
+from . import study as tune_study
 
 WORKER_PREFIX = "tune-worker-"
 
 
-class TuneJob:
-    """One worker of a study as a SLURM job (what submitit pickles)."""
+class TuneJob(SlurmJob):
+    """One worker of a study as a SLURM job: it asks the study for trials until the study has
+    them, and is requeued at its time limit to go on."""
+
+    stop_signals = (signal.SIGUSR2, signal.SIGTERM)
 
     def __init__(self, folder: str | Path, sweep: Sweep):
-        self.folder = str(Path(folder).resolve())
+        super().__init__(folder)
         self.sweep = sweep
 
-    def __call__(self, index: int) -> dict:
-        # submitit's USR2 handler checkpoints, requeues and exits at once; the worker notes
-        # the signal instead, stops its trial cleanly, then hands over to that handler
-        requeue = signal.getsignal(signal.SIGUSR2)
-        stop = StopRequests((signal.SIGUSR2, signal.SIGTERM))
-        stop.install()
-        import dataclasses
+    def who(self, index: int) -> str:
+        return f"tune worker {index}"
 
-        import torch
-
-        torch.set_num_threads(int(os.environ.get("SLURM_CPUS_PER_TASK", "1")))
-        folder = Path(self.folder)
-        here = S.Identity.here()
+    def work(self, stop, index: int) -> tuple[dict, bool]:
+        here = tune_study.Identity.here()
         print(f"{here.label}: tune worker {index} of {self.sweep.name} (attempt {here.restart})", flush=True)
         from .local import describe
 
-        rep = S.work(self.sweep, folder, here, stop, lambda e: print(describe(e), flush=True), index=index)
+        rep = tune_study.work(
+            self.sweep, Path(self.folder), here, stop, lambda e: print(describe(e), flush=True), index=index
+        )
         print(
             f"{here.label}: {len(rep.complete)} trials complete, {len(rep.failed)} failed, "
             f"{len(rep.interrupted)} interrupted" + (f"; {rep.note}" if rep.note else ""),
             flush=True,
         )
-        if rep.stopped and not rep.done:
-            if _cancelled(folder):
-                print(f"{here.label}: the sweep was cancelled: not requeued", flush=True)
-            elif callable(requeue):
-                requeue(signal.SIGUSR2, None)  # checkpoint() + scontrol requeue + exit; raises if out of requeues
-        signal.signal(signal.SIGUSR2, signal.SIG_IGN)  # done: a late signal must not kill the exiting job
-        return dataclasses.asdict(rep)
-
-    def checkpoint(self, index: int):
-        import submitit
-
-        return submitit.helpers.DelayedSubmission(self, index)
+        return dataclasses.asdict(rep), rep.stopped and not rep.done
 
 
 def active_workers(folder: Path) -> dict[str, tuple[str, str]]:
@@ -87,29 +82,10 @@ def active_workers(folder: Path) -> dict[str, tuple[str, str]]:
 
 def submit(sweep: Sweep, folder: Path, workers: int) -> dict:
     """Submit `workers` workers as one job array; record and return the submission."""
-    if not available():
-        raise SweepError(
-            "the slurm backend needs SLURM's sbatch and srun on PATH (none found here); use --backend local"
-        )
-    import submitit
-
-    from agents import schema
-
+    check_available()
     res = sweep.slurm
-    executor = submitit.AutoExecutor(
-        folder=folder / SUBMITIT / "%j", cluster="slurm", slurm_max_num_timeout=res.max_num_timeout
-    )
-    executor.update_parameters(name=f"tune-{sweep.name}", **res.executor_parameters())
-    try:
-        jobs = executor.map_array(TuneJob(folder, sweep), list(range(workers)))
-    except (
-        submitit.core.utils.FailedJobError,
-        submitit.core.utils.FailedSubmissionError,
-        subprocess.SubprocessError,
-        OSError,
-    ) as e:
-        lines = [line.removeprefix("sbatch: error: ") for line in str(e).splitlines() if line.strip()]
-        raise SweepError(f"{sweep.file}: [slurm]: sbatch refused the job array: {'; '.join(lines)}") from None
+    executor = make_executor(folder, res, name=f"tune-{sweep.name}")
+    jobs = submit_array(executor, sweep.file, "", TuneJob(folder, sweep), list(range(workers)))
     sub = {
         "array_id": jobs[0].job_id.split("_")[0],
         "submitted": now(),
