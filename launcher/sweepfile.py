@@ -209,21 +209,27 @@ def load_sweep(path: str | Path, overrides: Iterable[str] = ()) -> Sweep:
     base = doc.get("base", {})
     if not isinstance(base, dict):
         raise SweepError(f"{file}: base: expected a table [base], got {base!r}")
+    tune = None
     if "tune" in doc:  # a search: the trials plan the runs
         tune = parse_tune(file, doc["tune"], base, doc.get("grid"))
-        slurm = _slurm(doc.get("slurm", {}), file)
         runs = tune.known_runs()  # the enqueued points', a full grid's; the trials plan the others
-        return Sweep(
-            name=name,
-            file=path,
-            description=description,
-            runs=tuple(runs),
-            slurm=slurm,
-            sha256=hashlib.sha256(data).hexdigest(),
-            varying=varying(runs),
-            tune=tune,
-            overrides=overrides,
-        )
+    else:
+        runs = _expand(file, base, *_grids(doc, file))
+    return Sweep(
+        name=name,
+        file=path,
+        description=description,
+        runs=tuple(runs),
+        slurm=_slurm(doc.get("slurm", {}), file),
+        sha256=hashlib.sha256(data).hexdigest(),
+        varying=varying(runs),
+        tune=tune,
+        overrides=overrides,
+    )
+
+
+def _grids(doc: dict, file: str) -> tuple[list[dict], list[str]]:
+    """The grid tables ([grid], or several [[grid]]) and the names their errors give them."""
     if "grid" not in doc:
         raise SweepError(
             f"{file}: no [grid]: a sweep needs at least one axis (e.g. seeds = 5), "
@@ -231,26 +237,12 @@ def load_sweep(path: str | Path, overrides: Iterable[str] = ()) -> Sweep:
         )
     grids = doc["grid"]
     if isinstance(grids, dict):
-        grids, labels = [grids], ["grid"]
-    elif isinstance(grids, list) and all(isinstance(g, dict) for g in grids):
-        labels = [f"grid[{i}]" for i in range(len(grids))]
-    else:
+        return [grids], ["grid"]
+    if not isinstance(grids, list) or not all(isinstance(g, dict) for g in grids):
         raise SweepError(f"{file}: grid: expected a table [grid] or tables [[grid]], got {grids!r}")
     if not grids:
         raise SweepError(f"{file}: grid is empty: a sweep needs at least one axis (e.g. seeds = 5)")
-
-    runs = _expand(file, base, grids, labels)
-    slurm = _slurm(doc.get("slurm", {}), file)
-    return Sweep(
-        name=name,
-        file=path,
-        description=description,
-        runs=tuple(runs),
-        slurm=slurm,
-        sha256=hashlib.sha256(data).hexdigest(),
-        varying=varying(runs),
-        overrides=overrides,
-    )
+    return grids, [f"grid[{i}]" for i in range(len(grids))]
 
 
 # ----------------------------------------------------------------------------- overrides

@@ -836,37 +836,8 @@ def test_a_full_disk_interrupts_the_runs_and_ends_the_sweep_with_one_line(tmp_pa
 def test_a_full_disk_under_sweep_train_is_one_line_and_the_run_resumes(tmp_path, small_disk):
     disk = small_disk(150)
     out_dir = disk.path / "run"
-    args = [
-        "train",
-        "--out",
-        str(out_dir),
-        "--no-progress",
-        "--algorithm",
-        "sac",
-        "--num-envs",
-        "4",
-        "--n-steps",
-        "4",
-        "--batch-size",
-        "32",
-        "--hidden",
-        "32",
-        "32",
-        "--epochs",
-        "30",
-        "--warmup-epochs",
-        "2",
-        "--eval-interval",
-        "2",
-        "--eval-episodes",
-        "2",
-        "--buffer-size",
-        "2000",
-        "--n-mc",
-        "8",
-        "--checkpoint-interval",
-        "5",
-    ]
+    args = ["train", "--out", str(out_dir), "--no-progress"]
+    args += tiny_run.flags(algorithm="sac", epochs=30, eval_interval=2, checkpoint_interval=5)
     proc = subprocess.run([sys.executable, "-m", "launcher.cli", *args], capture_output=True, text=True, timeout=120)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 3 and "Traceback" not in out and len(proc.stderr.strip().splitlines()) == 1, out

@@ -196,40 +196,10 @@ def test_a_real_divergence_is_named_by_its_loss_not_by_the_nan_policy_it_leaves(
 
 def test_sigterm_checkpoints_and_a_restart_continues_exactly(tmp_path):
     """A run stopped by SIGTERM and started again has the uninterrupted run's metrics."""
-    args = [
-        "--preset",
-        "laptop",
-        "--num-envs",
-        "4",
-        "--n-steps",
-        "4",
-        "--batch-size",
-        "32",
-        "--hidden",
-        "32",
-        "32",
-        "--epochs",
-        "60",
-        "--warmup-epochs",
-        "2",
-        "--eval-interval",
-        "5",
-        "--eval-episodes",
-        "2",
-        "--buffer-size",
-        "5000",
-        "--checkpoint-interval",
-        "5",
-        "--algorithm",
-        "oac",
-        "--delta",
-        "2",
-        "--beta-ub",
-        "1",
-        "--threads",
-        "1",
-        "--no-progress",
-    ]
+    args = tiny_run.flags(
+        epochs=60, eval_interval=5, buffer_size=5000, checkpoint_interval=5, algorithm="oac", delta=2, beta_ub=1
+    )
+    args += ["--threads", "1", "--no-progress"]
     cmd = [sys.executable, "-m", "launcher.cli", "train", *args]
     proc = subprocess.Popen(cmd + ["--out", str(tmp_path / "stopped")], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     status_file = tmp_path / "stopped" / schema.STATUS
@@ -268,42 +238,8 @@ def test_a_killed_run_continues_from_its_last_checkpoint(tmp_path):
 def test_a_second_trainer_of_a_run_folder_is_refused_and_the_first_goes_on(tmp_path):
     """Two `sweep train --out` on one folder (or a requeued job overlapping the one still
     running) would write the same files: the second is refused with one line, exit 2."""
-    args = [
-        "--preset",
-        "laptop",
-        "--num-envs",
-        "4",
-        "--n-steps",
-        "4",
-        "--batch-size",
-        "32",
-        "--hidden",
-        "32",
-        "32",
-        "--epochs",
-        "400",
-        "--warmup-epochs",
-        "2",
-        "--eval-interval",
-        "5",
-        "--eval-episodes",
-        "2",
-        "--buffer-size",
-        "2000",
-        "--n-mc",
-        "8",
-        "--updates-per-step",
-        "1",
-        "--checkpoint-interval",
-        "0",
-        "--algorithm",
-        "sac",
-        "--threads",
-        "1",
-        "--no-progress",
-        "--out",
-        str(tmp_path / "run"),
-    ]
+    args = tiny_run.flags(epochs=400, eval_interval=5, algorithm="sac")
+    args += ["--threads", "1", "--no-progress", "--out", str(tmp_path / "run")]
     cmd = [sys.executable, "-m", "launcher.cli", "train", *args]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
