@@ -52,15 +52,17 @@ def record(
     height: int = 480,
     fps: int = 30,
     seed: int = 0,
+    max_steps: int | None = None,
 ) -> Video:
-    """Play `episodes` episodes of the run's agent and write them to `out` (default
-    RUN_DIR/<policy>.mp4). Raises ValueError for a bad argument or an env that cannot be drawn."""
+    """Play `episodes` episodes of the run's agent (at most `max_steps` steps in all: a
+    preview) and write them to `out` (default RUN_DIR/<policy>.mp4). Raises ValueError for a
+    bad argument or an env that cannot be drawn."""
     import mujoco
 
     if policy not in POLICIES:
         raise ValueError(f"policy {policy!r}: choose one of {', '.join(POLICIES)}")
-    if episodes < 1 or fps < 1:
-        raise ValueError(f"episodes = {episodes}, fps = {fps}: need at least 1")
+    if episodes < 1 or fps < 1 or (max_steps is not None and max_steps < 1):
+        raise ValueError(f"episodes = {episodes}, fps = {fps}, steps = {max_steps}: need at least 1")
     if width < 16 or height < 16 or width % 16 or height % 16:
         raise ValueError(f"{width}x{height}: an MP4's codec takes frame sizes in multiples of 16")
     agent = load_policy(run_dir)
@@ -93,8 +95,8 @@ def record(
             frames.append(renderer.render())
 
         draw()
-        done = 0
-        while done < episodes:
+        done, steps = 0, 0
+        while done < episodes and (max_steps is None or steps < max_steps):
             with torch.no_grad():
                 x = torch.as_tensor(obs, dtype=torch.float32)
                 mu, sigma = agent.sac.policy(x)
@@ -105,7 +107,7 @@ def record(
             step = env.step(action.numpy())
             obs = step.obs
             draw()  # an episode's end shows its first state next: the env resets at once
-            done += int(step.done[0])
+            done, steps = done + int(step.done[0]), steps + 1
     _write_mp4(out, frames, fps)
     return Video(out, len(frames), episodes, width, height)
 

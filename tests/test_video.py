@@ -99,3 +99,14 @@ def test_a_run_without_a_policy_or_a_mujoco_env_is_refused(tmp_path, capsys):
     train(tiny_run.config("Pendulum-v1", epochs=2), pendulum, progress=False)
     assert sweep(["video", str(pendulum)]) == 2
     assert "env 'Pendulum-v1' has no MuJoCo model to draw" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("env", ["ant", "HalfCheetah-v5"])
+def test_the_batched_mujoco_and_gymnasium_envs_are_drawn_too(tmp_path, env):
+    run_dir = tmp_path / env
+    train(tiny_run.config(env, epochs=2, eval_episodes=1), run_dir, progress=False)
+    out = tmp_path / f"{env}.mp4"
+    assert sweep(["video", str(run_dir), "--size", "160x128", "--steps", "20", "--out", str(out)]) == 0
+    frames = iio.imread(out, index=None)
+    assert frames.shape == (21, 128, 160, 3) and frames.mean() > 1.0  # the first state, then 20 steps
+    assert np.abs(np.diff(frames.astype(np.int16), axis=0)).mean() > 0  # it moves

@@ -26,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--size", metavar="WxH", default="640x480", help="frame size, multiples of 16 (default: 640x480)")
     p.add_argument("--fps", type=int, default=30, help="frames per second (default: 30)")
     p.add_argument("--seed", type=int, default=0, help="the episodes' seed (default: 0)")
+    p.add_argument("--steps", metavar="N", type=int, default=None, help="at most N steps in all (a preview)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -39,7 +40,9 @@ def main(args: argparse.Namespace) -> int:
     from agents.video import record
 
     try:
-        video = record(args.run_dir, args.out, args.policy, args.episodes, width, height, args.fps, args.seed)
+        video = record(
+            args.run_dir, args.out, args.policy, args.episodes, width, height, args.fps, args.seed, args.steps
+        )
     except (ValueError, ImportError, schema.RunFileError) as e:
         return error("video", e)
     print(
