@@ -129,17 +129,21 @@ def test_a_job_killed_by_its_time_limit_is_requeued_and_continues_from_its_check
     log = job_stdout(results / "rq", row.job_id)
     resumed = [int(line.rsplit(" ", 1)[1]) for line in log.splitlines() if "continues from its checkpoint" in line]
     assert resumed and all(0 < e < epochs for e in resumed) and resumed == sorted(resumed), log
+    # SLURM checks time limits every 30 s, so an attempt may be signalled before it trains (the
+    # check falls just after its start): it is requeued without a checkpoint of its own to add
+    early = log.count("signalled before training started")
+    requeues = len(resumed) + early
     err = slurm.job_log(results / "rq", row.job_id).read_text()
-    assert err.count("this job is timed-out") == len(resumed)
+    assert err.count("this job is timed-out") == requeues
     # submitit logs "Requeued job" after `scontrol requeue`: on a loaded machine SLURM's KillWait can
     # end an attempt between the two, so the log may miss a line; sacct below counts the requeues
-    assert 1 <= log.count("Requeued job") <= len(resumed)
+    assert 1 <= log.count("Requeued job") <= requeues
     attempts = subprocess.run(
         ["sacct", "--duplicates", "-X", "-n", "-P", "-o", "State", "-j", sub["array_id"]],
         capture_output=True,
         text=True,
     ).stdout.split()
-    assert attempts.count("REQUEUED") == len(resumed) and attempts[-1] == "COMPLETED"
+    assert attempts.count("REQUEUED") == requeues and attempts[-1] == "COMPLETED"
 
 
 # ----------------------------------------------------------------------------- resume
