@@ -130,9 +130,9 @@ def test_a_job_killed_by_its_time_limit_is_requeued_and_continues_from_its_check
     resumed = [int(line.rsplit(" ", 1)[1]) for line in log.splitlines() if "continues from its checkpoint" in line]
     assert resumed and all(0 < e < epochs for e in resumed) and resumed == sorted(resumed), log
     # SLURM checks time limits every 30 s, so an attempt may be signalled before it trains (the
-    # check falls just after its start): it is requeued without a checkpoint of its own to add
-    early = log.count("signalled before training started")
-    requeues = len(resumed) + early
+    # check falls just after its start): it is requeued without a checkpoint of its own to add.
+    # Every attempt says how it starts; all but the last were requeued
+    requeues = log.count(": starts at epoch 0") + len(resumed) - 1
     err = slurm.job_log(results / "rq", row.job_id).read_text()
     assert err.count("this job is timed-out") == requeues
     # submitit logs "Requeued job" after `scontrol requeue`: on a loaded machine SLURM's KillWait can
