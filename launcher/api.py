@@ -42,6 +42,7 @@ from .results import (
     DAMAGED,
     DEFAULT_RESULTS,
     Snapshot,
+    already_running,
     check_owner,
     command,
     local_sweep_running,
@@ -115,10 +116,7 @@ def run(
     snap = snapshot(sweep, results)
     folder, table = snap.folder, snap.table
     if snap.local_running:
-        raise SweepError(
-            f"{folder}: a local sweep of {sweep.name!r} is already running "
-            f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)"
-        )
+        raise already_running(sweep, folder)
     wanted = ("failed", "damaged") if retry_failed else ("pending", "interrupted")
     active = table["job_state"].isin(slurm.ACTIVE_STATES)
     todo_ids = list(table.loc[table["state"].isin(wanted) & ~active, "run_id"])

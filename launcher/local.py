@@ -50,8 +50,8 @@ from agents import schema
 from agents.stops import POOL_SIGNALS, RUN_SIGNALS, StopRequests
 
 from .fields import run_label
-from .results import LocalLock, now, process_start, read_status, write_local
-from .sweepfile import Run, Sweep, SweepError
+from .results import LocalLock, already_running, now, process_start, read_status, write_local
+from .sweepfile import Run, Sweep
 
 NO_SPACE = "no space"  # a grid worker's word for a run interrupted by a full disk
 KILL_LEVEL = 3  # the stop request that kills the workers
@@ -222,10 +222,7 @@ def run_pool(
     before the pool starts stop it at once); without it the pool counts its own."""
     lock = LocalLock(folder)
     if not lock.acquire_exclusive():
-        raise SweepError(
-            f"{folder}: a local sweep of {sweep.name!r} is already running "
-            f"(see `sweep status {sweep.file}`; `sweep cancel {sweep.file}` stops it)"
-        )
+        raise already_running(sweep, folder)
     lock.share()
     try:
         pool = Pool(task, sweep, folder, workers, threads, progress, out or sys.stdout)

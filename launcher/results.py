@@ -200,6 +200,14 @@ class LocalLock:
             self.fd = None
 
 
+def already_running(sweep: Sweep, folder: Path) -> SweepError:
+    """The error for a second local sweep (or search) on a folder whose lock is held."""
+    return SweepError(
+        f"{folder}: a local sweep of {sweep.name!r} is already running "
+        f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)"
+    )
+
+
 def local_sweep_running(folder: Path) -> bool:
     """Whether a process of a local sweep holds the folder's lock (LocalLock)."""
     if not (folder / LOCK).exists():

@@ -10,8 +10,8 @@ from typing import Any, TextIO
 
 from ..backends import check_launch
 from ..local import StopRequests
-from ..results import DEFAULT_RESULTS, check_owner, local_sweep_running, sweep_dir
-from ..sweepfile import Sweep, SweepError
+from ..results import DEFAULT_RESULTS, already_running, check_owner, local_sweep_running, sweep_dir
+from ..sweepfile import Sweep
 from . import study as tune_study
 from .local import LocalTuneReport, best_trial, describe, params_text
 
@@ -65,10 +65,7 @@ def tune(
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
     if local_sweep_running(folder):
-        raise SweepError(
-            f"{folder}: a local sweep of {sweep.name!r} is already running "
-            f"(`sweep status {sweep.file}` shows it, `sweep cancel {sweep.file}` stops it)"
-        )
+        raise already_running(sweep, folder)
     out = out or sys.stdout
     study = tune_study.start(sweep, folder)
     summary = TuneSummary(backend, spec.trials, storage=tune_study.storage_label(sweep, folder))
