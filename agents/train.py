@@ -479,7 +479,7 @@ class _Training:
         when it continues."""
         error = NoSpaceLeft(self.run_dir, self.checkpointed)
         try:
-            self.write_status("interrupted", reason=str(error).split(": ", 1)[0], epoch=self.checkpointed)
+            self.write_status("interrupted", reason=f"no space left on {error.device}", epoch=self.checkpointed)
         except OSError:
             pass
         return error

@@ -2,9 +2,22 @@
 
 import signal
 import subprocess
+import sys
+from pathlib import Path
 import time
 
 from agents.stops import StopRequests
+
+
+def start(command: str, path: Path, results: Path) -> subprocess.Popen:
+    """`sweep COMMAND FILE` (run or tune) with one local worker, its output to a pipe."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "launcher.cli", command, str(path), "--results", str(results), "--workers", "1"]
+        + ["--no-progress"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
 
 
 def press_ctrl_c(proc: subprocess.Popen, times: int, gap_s: float = 0.01, held: bool = False) -> str:

@@ -24,7 +24,7 @@ from calls import count_calls
 from launcher import SweepError, cancel, load_sweep, plan, plan_text, run, status, status_text
 from launcher.cli import main as sweep
 from launcher.results import DAMAGED, local_sweep_running, read_status
-from stops import StopAfter, press_ctrl_c
+from stops import StopAfter, press_ctrl_c, start
 import tiny_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -223,24 +223,7 @@ def test_run_ids_are_stable_and_derived_from_the_resolved_config(tmp_path):
     assert [r.run_id for r in a.runs] == [r.run_id for r in load_sweep(tmp_path / "a.toml").runs]
     for r in a.runs:
         assert r.run_id == run_id(r.config)
-    direct = preset(
-        "laptop",
-        "cartpole",
-        algorithm="oac",
-        delta=10.0,
-        num_envs=4,
-        n_steps=4,
-        batch_size=32,
-        hidden=(32, 32),
-        epochs=6,
-        warmup_epochs=2,
-        eval_interval=2,
-        eval_episodes=2,
-        buffer_size=2000,
-        n_mc=8,
-        updates_per_step=1,
-        checkpoint_interval=0,
-    )
+    direct = tiny_run.config(algorithm="oac", delta=10.0, epochs=6)  # what the sweep file writes
     assert run_id(direct) in {r.run_id for r in a.runs}
 
 
@@ -716,23 +699,7 @@ def test_status_shows_a_dead_local_sweep_process_as_dead(tmp_path):
 
 
 def start_sweep(path: Path, results: Path) -> subprocess.Popen:
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "launcher.cli",
-            "run",
-            str(path),
-            "--results",
-            str(results),
-            "--workers",
-            "1",
-            "--no-progress",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    return start("run", path, results)
 
 
 def wait_for_epoch(s, results, epoch: int, proc, timeout: float = 60) -> None:

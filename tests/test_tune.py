@@ -9,7 +9,6 @@ import os
 import signal
 import statistics
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from launcher.cli import main as sweep
 from launcher.tune import study as S
 from launcher.tune import tune, trials, trials_text, wait
 from slurm_cluster import ON_SLURM
-from stops import press_ctrl_c
+from stops import press_ctrl_c, start
 import tiny_run
 
 SPACE = """[tune.space]
@@ -400,23 +399,7 @@ def test_a_trial_marked_failed_while_its_worker_tells_it_stays_failed(tmp_path, 
 
 # ----------------------------------------------------------------------------- interrupted, dead workers
 def start_tune(path: Path, results: Path) -> subprocess.Popen:
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "launcher.cli",
-            "tune",
-            str(path),
-            "--results",
-            str(results),
-            "--workers",
-            "1",
-            "--no-progress",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    return start("tune", path, results)
 
 
 def wait_for_running_epoch(s, results: Path, epoch: int, proc=None, timeout: float = 60) -> pd.Series:

@@ -7,7 +7,6 @@ to NGOAC's. Needs the video extra: pip install -e '.[video]'."""
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 from . import error
@@ -34,10 +33,8 @@ def main(args: argparse.Namespace) -> int:
         width, height = (int(v) for v in args.size.lower().split("x"))
     except ValueError:
         return error("video", f"--size {args.size!r}: expected WIDTHxHEIGHT, e.g. 640x480")
-    if not os.environ.get("DISPLAY"):
-        os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: offscreen, no window
     from agents import schema
-    from agents.video import record
+    from agents.video import record  # without a display it asks MuJoCo for EGL before importing it
 
     try:
         video = record(
