@@ -13,7 +13,7 @@ A run directory holds:
     checkpoint.pt        what a run needs to continue (training code only): networks, optimizers,
                          replay buffer, environment and RNG states; removed once the run is
                          finished (RunConfig.keep_checkpoint keeps it)
-    policy.pt            a finished run's agent, to use or inspect it (agents.policy.load_policy):
+    policy.pt            a finished (or pruned) run's agent, to use or inspect it (agents.policy.load_policy):
                          torch.save of {"config": {...RunConfig fields...}, "obs_dim", "act_dim",
                          "action_low", "action_high" (the env's action bounds, lists),
                          "epoch", "env_steps", "model": the state dict of the observation
@@ -79,8 +79,12 @@ STRATEGY_NAMES = {
 STRATEGIES = tuple(STRATEGY_NAMES)
 
 # status.json "status": running while training; interrupted after a clean stop with a
-# checkpoint (SIGTERM, SIGUSR2, Ctrl-C); finished or failed at the end.
-STATUSES = ("running", "interrupted", "finished", "failed")
+# checkpoint (SIGTERM, SIGUSR2, Ctrl-C); finished or failed at the end; pruned: stopped
+# early for good by a search's pruner (its evaluations so far said the trial is not worth
+# finishing): neither a failure nor a score (its score is null).
+STATUSES = ("running", "interrupted", "finished", "failed", "pruned")
+# the statuses nothing trains again: a run in one keeps its files as they are
+FINAL = ("finished", "pruned")
 
 # A run's score: the mean evaluation return of its last SCORE_LAST_EVALS evaluations
 # (the thesis's "mean reward of the last five evaluation episodes").

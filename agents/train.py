@@ -11,6 +11,11 @@ timeout and preemption signals) or Ctrl-C saves a checkpoint at the end of the c
 epoch and continues from it when started again on the same directory; a finished run is
 never overwritten; a diverged run is recorded as failed with the reason.
 
+A search that prunes (launcher.tune) hands train a `prune` judge: it sees every evaluated
+epoch's metrics row, and where it answers with a reason the run stops at the end of that
+epoch for good, recorded "pruned" with the reason: like a finished run it keeps policy.pt
+(the agent it had), drops its checkpoint and is never trained again, but it has no score.
+
 A finished run keeps its agent in policy.pt (networks, normalizer, temperature:
 agents.policy.load_policy) and drops its checkpoint, whose replay buffer is most of a
 run's disk use (RunConfig.keep_checkpoint keeps it). In this order: policy.pt, then status
@@ -25,12 +30,14 @@ import contextlib
 import datetime as dt
 import math
 import os
+import pickle
 import platform
 import socket
 import subprocess
 import time
 import traceback
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -76,8 +83,16 @@ def resolve_device(name: str) -> torch.device:
 
 
 # ----------------------------------------------------------------------------- the run
+Judge = Callable[[dict], "str | None"]  # an evaluated metrics row -> why to prune the run, or None
+
+
 def train(
-    cfg: RunConfig, run_dir: Path, progress: bool = True, stop: StopRequests | None = None, label: str | None = None
+    cfg: RunConfig,
+    run_dir: Path,
+    progress: bool = True,
+    stop: StopRequests | None = None,
+    label: str | None = None,
+    prune: Judge | None = None,
 ) -> dict:
     """Train `cfg` into `run_dir` (continuing from its checkpoint if there is one) and
     return the final status (schema.STATUS). Raises after recording a failure.
@@ -85,15 +100,17 @@ def train(
     The loop stops at the end of an epoch once `stop.requested` is true; without `stop`,
     train counts SIGTERM, SIGUSR2 and Ctrl-C itself (agents.stops.StopRequests; a second
     Ctrl-C stops the epoch at once). `label`: the run's name in its live views (agents.live;
-    default the run directory's name)."""
+    default the run directory's name). `prune`: called with each evaluated epoch's metrics
+    row, in epoch order (a continued run's rows up to its checkpoint first, then each new
+    one); a reason it returns ends the run at that epoch, recorded "pruned" with the reason."""
     run_dir = Path(run_dir)
     check_env(cfg.env)
-    if _existing_status(run_dir).get("status") == "finished":  # final: read (and tidied) without the lock
-        return _train(cfg, run_dir, progress, stop, label)
+    if _existing_status(run_dir).get("status") in schema.FINAL:  # read (and tidied) without the lock
+        return _train(cfg, run_dir, progress, stop, label, prune)
     try:
         with run_lock(run_dir):
-            status = _train(cfg, run_dir, progress, stop, label)
-            if status["status"] == "finished":  # final: nobody trains it again, so the lock file can go
+            status = _train(cfg, run_dir, progress, stop, label, prune)
+            if status["status"] in schema.FINAL:  # nobody trains it again, so the lock file can go
                 (run_dir / schema.RUN_LOCK).unlink(missing_ok=True)
             return status
     except NoSpaceLeft:
@@ -112,9 +129,11 @@ def _checkpoint_epoch(run_dir: Path) -> int:
         return 0
 
 
-def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | None, label: str | None) -> dict:
+def _train(
+    cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | None, label: str | None, prune: Judge | None
+) -> dict:
     status = _existing_status(run_dir)
-    if status.get("status") == "finished":
+    if status.get("status") in schema.FINAL:
         _check_same_config(run_dir, cfg)
         _drop_checkpoint(run_dir, cfg)  # left by a finish cut short after its status was written
         return status
@@ -131,10 +150,13 @@ def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | N
         with StopRequests(interrupt=True) if stop is None else contextlib.nullcontext(stop) as stop:
             state = _Training(cfg, run_dir, device, label)
             state.write_status("running")
-            state.loop(stop, progress)
-        if state.epoch < cfg.epochs:
+            pruned = state.loop(stop, progress, prune)
+        if pruned is not None:
+            status = state.finish("pruned", pruned)
+        elif state.epoch < cfg.epochs:
             return state.write_status("interrupted")
-        status = state.finish()
+        else:
+            status = state.finish()
     except BaseException as e:
         if isinstance(e, KeyboardInterrupt) and state is not None:  # a second Ctrl-C: the last checkpoint stays
             state.write_status("interrupted", reason="KeyboardInterrupt (resumes from the last checkpoint)")
@@ -155,25 +177,28 @@ def _train(cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | N
             state.flush()
         schema.write_json(run_dir / schema.STATUS, failed)
         raise
-    _drop_checkpoint(run_dir, cfg)  # after the try: the run is finished whatever happens here
+    _drop_checkpoint(run_dir, cfg)  # after the try: the run is final whatever happens here
     return status
 
 
 def _finished_status(run_dir: Path, cfg: RunConfig) -> dict | None:
-    """status.json again for a run that holds policy.pt (written only once its last epoch
-    was) and all its epochs' metrics; None where the files do not show it finished."""
+    """status.json again for a run that holds policy.pt (written only once the run is final)
+    and its metrics up to policy.pt's epoch: finished, or pruned where that epoch is before
+    the last; None where the files do not show it final."""
     try:
         rows = schema.read_table(run_dir / schema.METRICS, schema.METRICS_SCHEMA).to_pylist()
-    except (schema.RunFileError, OSError):
+        epoch = int(torch.load(run_dir / schema.POLICY, map_location="cpu", weights_only=True)["epoch"])
+    except (schema.RunFileError, OSError, RuntimeError, pickle.UnpicklingError, KeyError, TypeError, ValueError):
+        return None  # unreadable (torch's own errors of a damaged file are RuntimeError and UnpicklingError)
+    if not 0 < epoch <= cfg.epochs or [r["epoch"] for r in rows] != list(range(1, epoch + 1)):
         return None
-    if [r["epoch"] for r in rows] != list(range(1, cfg.epochs + 1)):
-        return None
+    pruned = epoch < cfg.epochs
     status = {
-        "status": "finished",
-        "reason": f"{schema.STATUS} rebuilt from the run's files",
+        "status": "pruned" if pruned else "finished",
+        "reason": f"{schema.STATUS} rebuilt from the run's files" + (f" (pruned at epoch {epoch})" if pruned else ""),
         "traceback": None,
-        "epoch": cfg.epochs,
-        "score": schema.score(r["eval_return"] for r in rows),
+        "epoch": epoch,
+        "score": None if pruned else schema.score(r["eval_return"] for r in rows),
         "updated": _now(),
     }
     schema.write_json(run_dir / schema.STATUS, status)
@@ -181,7 +206,7 @@ def _finished_status(run_dir: Path, cfg: RunConfig) -> dict | None:
 
 
 def _drop_checkpoint(run_dir: Path, cfg: RunConfig) -> None:
-    """A finished run's checkpoint goes, unless cfg.keep_checkpoint; only where policy.pt
+    """A finished (or pruned) run's checkpoint goes, unless cfg.keep_checkpoint; only where policy.pt
     holds the agent (a run finished before policy.pt existed has it only in its checkpoint)."""
     if not cfg.keep_checkpoint and (run_dir / schema.POLICY).exists():
         (run_dir / schema.CHECKPOINT).unlink(missing_ok=True)
@@ -255,10 +280,16 @@ class _Training:
         self.live = open_writers(cfg, run_dir, label, self.env_steps)
 
     # -------------------------------------------------------------- the loop
-    def loop(self, stop: StopRequests, progress: bool) -> None:
+    def loop(self, stop: StopRequests, progress: bool, prune: Judge | None = None) -> str | None:
+        """Train until the last epoch, a stop request (a checkpoint is saved) or a prune
+        verdict before the last epoch; returns the verdict's reason, or None."""
         cfg = self.cfg
+        pruned = None
+        for row in self.metrics if prune is not None else []:  # restored: judged as they were evaluated
+            if row["eval_return"] is not None and pruned is None:
+                pruned = prune(row)
         bar = _progress_bar(cfg, self.epoch, self.run_dir.name, progress)
-        while self.epoch < cfg.epochs and not stop.requested:
+        while self.epoch < cfg.epochs and not stop.requested and pruned is None:
             start = time.perf_counter()
             row = self._train_epoch()
             evaluated = self.epoch % cfg.eval_interval == 0 or self.epoch == cfg.epochs
@@ -269,10 +300,13 @@ class _Training:
             self.metrics.append(row)
             for writer in self.live:
                 writer.write(row)
-            if cfg.checkpoint_interval and self.epoch % cfg.checkpoint_interval == 0:
+            if evaluated and prune is not None:
+                verdict = prune(row)  # also at the last epoch (the judge keeps count); too late to save anything there
+                pruned = verdict if self.epoch < cfg.epochs else None
+            if pruned is None and cfg.checkpoint_interval and self.epoch % cfg.checkpoint_interval == 0:
                 self.save()
-            elif evaluated:  # visible at once; a restart drops rows past its checkpoint
-                self.flush()
+            elif pruned is None and evaluated:  # visible at once; a restart drops rows past its checkpoint
+                self.flush()  # (a pruned run's files: finish())
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(_postfix(row, cfg, time.perf_counter() - start, self.metrics), refresh=False)
@@ -280,8 +314,9 @@ class _Training:
             bar.close()
         for writer in self.live:
             writer.close()
-        if stop.requested and self.epoch < cfg.epochs:
+        if stop.requested and self.epoch < cfg.epochs and pruned is None:
             self.save()
+        return pruned
 
     def _train_epoch(self) -> dict:
         cfg, sac = self.cfg, self.sac
@@ -426,16 +461,17 @@ class _Training:
         self.checkpointed = self.epoch
         self.write_status("running")  # after the checkpoint: its epoch is the one a restart continues from
 
-    def finish(self) -> dict:
+    def finish(self, status: str = "finished", reason: str | None = None) -> dict:
         """The last epoch's files: metrics, policy.pt (and with keep_checkpoint the checkpoint),
-        then status finished. Without keep_checkpoint no last checkpoint is written: the one
-        of an earlier epoch, if any, stays until the run is finished (train removes it)."""
+        then the final status (finished, or pruned with its reason). Without keep_checkpoint
+        no last checkpoint is written: the one of an earlier epoch, if any, stays until the
+        run is final (train removes it)."""
         if self.cfg.keep_checkpoint:
             self.save()
         else:
             self.flush()
         self.write_policy()
-        return self.write_status("finished")
+        return self.write_status(status, reason)
 
     def write_policy(self) -> None:
         """policy.pt (schema.POLICY): what using or inspecting the agent needs."""
@@ -491,7 +527,7 @@ class _Training:
             "reason": reason,
             "traceback": None,
             "epoch": self.epoch if epoch is None else epoch,
-            "score": schema.score(evals),
+            "score": None if status == "pruned" else schema.score(evals),
             "updated": _now(),
             "pid": os.getpid(),
             "host": socket.gethostname(),

@@ -32,8 +32,9 @@ from agents.schema import RunFileError
 # A run that is planned (sweep.json) but has written no status yet is "pending"; a run
 # directory with metrics but no readable status.json is "unknown"; a finished run whose
 # config.json or metrics.parquet is missing or unreadable is "damaged". The others are
-# schema.STATUSES.
-STATUSES = ("pending", "running", "interrupted", "finished", "damaged", "failed", "unknown")
+# schema.STATUSES. A pruned run (stopped early by its search's pruner) has its curve up to
+# where it stopped, but no score: its last evaluations are not those of a whole run.
+STATUSES = ("pending", "running", "interrupted", "finished", "pruned", "damaged", "failed", "unknown")
 
 # The columns every `Results.runs` has, before the config fields (env, algorithm, seed, ...).
 RUN_COLUMNS = ["run", "sweep", "run_id", "status", "score", "evals", "epoch", "env_steps", "seeds", "reason", "path"]
@@ -147,7 +148,7 @@ class Results:
     histograms  one row per (run, epoch, source, dim, bin): `run`, then
                 schema.HISTOGRAM_SCHEMA; read on first access.
     problems    one line per run that is not finished (pending, running, interrupted,
-                failed: with its reason) or whose files are incomplete or unreadable.
+                pruned, failed: with its reason) or whose files are incomplete or unreadable.
     broken      the unreadable files (BrokenFile: run, file, error, remedy), with strict=False;
                 histograms.parquet files are found as `histograms` reads them.
     """
@@ -450,6 +451,7 @@ def _add_scores(runs: pd.DataFrame, metrics: pd.DataFrame) -> pd.DataFrame:
     no_s = runs["score"].isna() & runs["evals"].eq(0)
     runs.loc[no_s, "score"] = pd.to_numeric(runs.loc[no_s, "_status_score"], errors="coerce")
     runs["score"] = runs["score"].astype(float)
+    runs.loc[runs["status"] == "pruned", "score"] = np.nan  # not a score (see STATUSES)
     return runs.drop(columns=["_status_epoch", "_status_score"])
 
 
@@ -458,11 +460,11 @@ def _mark_damaged(runs: pd.DataFrame, metric_groups, found: _Found) -> pd.DataFr
     whose metrics.parquet is missing (listed, never raised), is damaged."""
     has_metrics = {k for _, pairs in metric_groups for k, _ in pairs}
     for r in runs.itertuples(index=False):
-        if r.status == "finished" and r.run not in has_metrics:
+        if r.status in schema.FINAL and r.run not in has_metrics:
             found.bad(Path(r.path) / schema.METRICS, "missing", r.run, fatal=False)
     lost = {b.run for b in found.broken if b.file.name in (schema.METRICS, schema.CONFIG)}
     runs = runs.copy()
-    runs.loc[(runs["status"] == "finished") & (runs["run"].isin(lost) | runs["_config_unreadable"]), "status"] = (
+    runs.loc[runs["status"].isin(schema.FINAL) & (runs["run"].isin(lost) | runs["_config_unreadable"]), "status"] = (
         "damaged"
     )
     return runs.drop(columns="_config_unreadable")
@@ -485,6 +487,8 @@ def _status_problems(runs: pd.DataFrame) -> list[str]:
             out.append(f"{r.path}: {st}{at} (unfinished)")
         elif st == "pending":
             out.append(f"{r.path}: pending (not started)")
+        elif st == "pruned":
+            out.append(f"{r.path}: pruned{at} by its search (no score)")
         elif st == "unknown":
             out.append(f"{r.path}: no readable {schema.STATUS}{at} (status unknown)")
         elif st == "finished" and pd.isna(r.score):

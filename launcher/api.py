@@ -294,6 +294,7 @@ def _counts(table) -> str:
     pending = int(n.get("pending", 0)) + interrupted
     parts = [
         f"{int(n.get('finished', 0))} finished",
+        *([f"{int(n['pruned'])} pruned"] if n.get("pruned", 0) else []),
         f"{int(n.get('running', 0))} running",
         f"{pending} pending"
         + (f" ({interrupted} interrupted: continue from their checkpoints)" if interrupted else ""),

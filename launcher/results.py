@@ -46,8 +46,9 @@ DAMAGED = "_damaged"
 # interrupted, but a run file is unreadable (schema.check_run_files), so the run can be
 # neither used nor continued; `sweep run --retry-failed` sets its folder aside (_damaged/)
 # and trains it again from the start. A status.json that cannot be read makes a run failed,
-# with the reason.
-STATES = ("finished", "running", "interrupted", "pending", "failed", "damaged")
+# with the reason. Pruned: stopped early for good by its search's pruner (final, like
+# finished, but without a score).
+STATES = ("finished", "pruned", "running", "interrupted", "pending", "failed", "damaged")
 
 
 def sweep_dir(sweep: Sweep, results: str | Path = DEFAULT_RESULTS) -> Path:
@@ -306,8 +307,11 @@ def set_aside(folder: Path, name: str, files: Iterable[str] | None = None) -> Pa
 
 def damage_of(run_dir: Path, state: str, epochs: int) -> list[str]:
     """The unreadable files of a run (schema.check_run_files) in a state whose files count:
-    a finished run must hold config.json and all its epochs' metrics; a failed or
-    interrupted one, what it holds, must be readable (a continuation reads it)."""
+    a finished run must hold config.json and all its epochs' metrics (a pruned one those of
+    the epochs it trained, as its status says); a failed or interrupted one, what it holds,
+    must be readable (a continuation reads it)."""
+    if state == "pruned":
+        return schema.check_run_files(run_dir, int(read_status(run_dir).get("epoch") or 0))
     if state == "finished":
         return schema.check_run_files(run_dir, epochs)
     if state in ("failed", "interrupted") and run_dir.is_dir():
@@ -397,9 +401,9 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, Job] | None = None):
             st = {**st, "reason": f"{run_dir / schema.STATUS}: status {state!r} is not one of {schema.STATUSES}"}
             state, note = "failed", f"unknown status {state!r}"
         broken = damage_of(run_dir, state, run.config.epochs) if not job_active else []
-        reason = st.get("reason") if state == "failed" else None
+        reason = st.get("reason") if state in ("failed", "pruned") else None
         repair = retry_plan(run_dir, bool(st.get("unreadable")), broken)
-        if broken and state in ("finished", "interrupted"):
+        if broken and state in ("finished", "pruned", "interrupted"):
             state, reason, note = "damaged", "; ".join(broken), "files unreadable: --retry-failed trains it again"
         elif broken:
             reason = "; ".join([reason or "failed", *broken])

@@ -191,3 +191,25 @@ def test_corrupt_json_names_the_file(tmp_path):
     (sweep / schema.SWEEP_MANIFEST).write_text("[]")
     with pytest.raises(RunFileError, match="not a sweep manifest"):
         analysis.load(sweep)
+
+
+def test_a_pruned_run_has_its_curve_but_no_score_and_is_named(tmp_path):
+    """Pruned (stopped early by a search): neither a failure nor a score."""
+    sweep = tmp_path / "search"
+    cfg = ad.make_config("oac", "cartpole", 1, 8, 10)
+    kept = ad.write_run(sweep, cfg, score=300.0)
+    pruned = ad.write_run(
+        sweep,
+        {**cfg, "seed": cfg["seed"] + 1},
+        score=100.0,
+        status="pruned",
+        epochs_done=12,
+        reason="pruned by the median pruner",
+    )
+    res = analysis.load(sweep)
+    runs = res.runs.set_index("path")
+    assert runs.loc[str(pruned), "status"] == "pruned" and pd.isna(runs.loc[str(pruned), "score"])
+    assert runs.loc[str(pruned), "epoch"] == 12 and runs.loc[str(kept), "score"] == pytest.approx(300.0, abs=50)
+    assert set(res.metrics.loc[res.metrics["run"].str.endswith(pruned.name), "epoch"]) == set(range(1, 13))
+    assert f"{pruned}: pruned at epoch 12 of 30 by its search (no score)" in res.problems
+    assert "1 finished, 1 pruned" in res.summary()

@@ -677,3 +677,62 @@ def test_the_readme_snippets_load_a_policy_and_play_one_episode(pendulum, finish
     scope = {}
     exec(_on(cartpole, finished[1]), scope)
     assert scope["policy"].env == "cartpole" and "return" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- pruned by a search
+class Judge:
+    """A prune judge as a search hands it to train: records the evaluated rows it sees and
+    prunes at `at` (an epoch), or never."""
+
+    def __init__(self, at: int | None = None):
+        self.at, self.seen = at, []
+
+    def __call__(self, row: dict) -> str | None:
+        assert row["eval_return"] is not None
+        self.seen.append(row["epoch"])
+        return f"pruned at epoch {row['epoch']} (test)" if row["epoch"] == self.at else None
+
+
+def test_a_pruned_run_stops_at_its_epoch_for_good_with_its_agent_and_no_score(tmp_path):
+    cfg, run_dir = tiny(epochs=8, eval_interval=2, checkpoint_interval=2), tmp_path / "run"
+    judge = Judge(at=4)
+    status = train(cfg, run_dir, progress=False, prune=judge)
+    assert judge.seen == [2, 4]  # evaluated epochs only, and none after the verdict
+    assert status["status"] == "pruned" and status["epoch"] == 4 and status["score"] is None
+    assert status["reason"] == "pruned at epoch 4 (test)" and schema.read_json(run_dir / schema.STATUS) == status
+    assert metrics(run_dir).epoch.tolist() == [1, 2, 3, 4] and not schema.check_run_files(run_dir, 4)
+    assert torch.load(run_dir / schema.POLICY, weights_only=True)["epoch"] == 4
+    assert not (run_dir / schema.CHECKPOINT).exists() and not (run_dir / schema.RUN_LOCK).exists()
+    before = {p.name: p.stat().st_mtime_ns for p in run_dir.iterdir()}
+    assert train(cfg, run_dir, progress=False) == status  # final: never trained again
+    assert {p.name: p.stat().st_mtime_ns for p in run_dir.iterdir()} == before
+
+
+def test_a_continued_run_is_judged_on_its_restored_evaluations_first(tmp_path):
+    cfg, run_dir = tiny(epochs=8, eval_interval=2, checkpoint_interval=2), tmp_path / "run"
+    assert train(cfg, run_dir, progress=False, stop=StopAfter(4))["status"] == "interrupted"
+    judge = Judge()
+    assert train(cfg, run_dir, progress=False, prune=judge)["status"] == "finished"
+    assert judge.seen == [2, 4, 6, 8]
+    judge, again = Judge(at=4), tmp_path / "again"  # a verdict on a restored row: pruned at the checkpoint
+    assert train(cfg, again, progress=False, stop=StopAfter(6))["status"] == "interrupted"
+    assert train(cfg, again, progress=False, prune=judge)["status"] == "pruned"
+    assert judge.seen == [2, 4] and metrics(again).epoch.tolist() == list(range(1, 7))
+
+
+def test_a_verdict_at_the_last_epoch_leaves_the_run_finished_with_its_score(tmp_path):
+    cfg = tiny(epochs=4, eval_interval=2)
+    judge = Judge(at=4)
+    status = train(cfg, tmp_path / "run", progress=False, prune=judge)
+    assert judge.seen == [2, 4] and status["status"] == "finished" and status["score"] is not None
+
+
+def test_a_pruned_run_whose_status_was_lost_gets_it_rebuilt_as_pruned(tmp_path):
+    cfg, run_dir = tiny(epochs=8, eval_interval=2), tmp_path / "run"
+    train(cfg, run_dir, progress=False, prune=Judge(at=4))
+    before = metrics(run_dir)
+    (run_dir / schema.STATUS).unlink()
+    status = train(cfg, run_dir, progress=False)
+    assert status["status"] == "pruned" and status["epoch"] == 4 and status["score"] is None
+    assert "rebuilt" in status["reason"]
+    pd.testing.assert_frame_equal(metrics(run_dir), before)  # nothing trained again

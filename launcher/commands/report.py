@@ -98,7 +98,7 @@ def main(args: argparse.Namespace) -> int:
         return bad_input(e)
     try:
         res = load(path, strict=args.strict)
-        readable = res.runs["status"].isin(["running", "interrupted", "finished", "failed"])
+        readable = res.runs["status"].isin(["running", "interrupted", "finished", "pruned", "failed"])
         if res.broken and not readable.any():
             raise RunFileError(
                 f"{path}: no run of it could be read: {len(res.broken)} run files are unreadable, the "

@@ -9,6 +9,8 @@
     sampler_seed = 0
     startup_trials = 10        # tpe, cmaes: random trials before the model (Optuna's defaults)
     enqueue = [{ delta = 10, beta_ub = 64 }]   # tpe, cmaes: the first trials' params (a known good point)
+    pruner = "median"          # none (default) | median | successive_halving | hyperband | wilcoxon
+    # or with Optuna's own arguments: pruner = { name = "median", n_startup_trials = 5, n_warmup_steps = 20 }
 
     [tune.space]
     delta = { low = 0.1, high = 1000, log = true }     # a float field: FloatDistribution
@@ -23,6 +25,16 @@ every point of it (in a seeded random order), each point one trial.
 The runs known before any trial (Sweep.runs): those of the enqueued points, and for a
 grid searched in full (trials = its size) every run of the grid, the same runs (run ids) as
 the grid sweep with the same [base] and [grid]. The others are planned by the trials.
+
+A pruner stops a trial whose evaluations so far say it is not worth finishing (Optuna's
+pruners: launcher.tune.worker). It is fed every evaluation return as it is written, at the
+step that counts the trial's epochs over its seeds (trained one after the other): seed i's
+epoch e is step i * epochs + e, so trials compare at the same seed and epoch. `median`
+prunes a trial below the median of the others at the same step; `successive_halving` and
+`hyperband` keep the best part of the trials at each rung of steps; `wilcoxon` pairs the
+trial's evaluations with the best trial's at the same steps and prunes once they are lower
+with significance (a paired test, fit for a value that is a mean over seeds). The arguments
+are Optuna's (PRUNER_OPTIONS); hyperband's max_resource defaults to a whole trial's steps.
 
 Everything is checked here, before anything runs: unknown keys (with the closest match),
 types, low < high, log with low > 0, every bound and choice through the RunConfig rules
@@ -43,10 +55,35 @@ from ..fields import Run, SweepError, check_value, resolve, table_fields
 
 SAMPLERS = ("tpe", "grid", "cmaes")
 DIRECTIONS = ("maximize", "minimize")
-TUNE_KEYS = ("sampler", "trials", "seeds", "direction", "storage", "sampler_seed", "startup_trials", "enqueue", "space")
+TUNE_KEYS = (
+    "sampler",
+    "trials",
+    "seeds",
+    "direction",
+    "storage",
+    "sampler_seed",
+    "startup_trials",
+    "enqueue",
+    "pruner",
+    "space",
+)
 PARAM_KEYS = ("low", "high", "log", "step", "choices")
 JOURNAL = "journal"
 MAX_CORNERS = 4096  # combinations of the space's bounds checked as whole run configs
+NO_PRUNER = "none"
+# Optuna's pruners by their [tune] name, with the arguments a sweep file may give each:
+# (kind, least value); kind "int", "float", or "int|auto" (an integer or the string "auto")
+PRUNER_OPTIONS: dict[str, dict[str, tuple[str, float]]] = {
+    NO_PRUNER: {},
+    "median": {"n_startup_trials": ("int", 0), "n_warmup_steps": ("int", 0), "interval_steps": ("int", 1),
+               "n_min_trials": ("int", 1)},
+    "successive_halving": {"min_resource": ("int|auto", 1), "reduction_factor": ("int", 2),
+                           "min_early_stopping_rate": ("int", 0), "bootstrap_count": ("int", 0)},
+    "hyperband": {"min_resource": ("int", 1), "max_resource": ("int|auto", 1), "reduction_factor": ("int", 2),
+                  "bootstrap_count": ("int", 0)},
+    "wilcoxon": {"p_threshold": ("float", 0.0), "n_startup_steps": ("int", 0)},
+}  # fmt: skip
+PRUNERS = tuple(PRUNER_OPTIONS)
 
 
 @dataclass(frozen=True)
@@ -94,6 +131,8 @@ class TuneSpec:
     params: tuple[Param, ...]
     base: tuple[tuple[str, Any], ...]  # [base] as (field, value) pairs
     enqueue: tuple[tuple[tuple[str, Any], ...], ...] = ()  # the first trials' params
+    pruner: str = NO_PRUNER  # one of PRUNERS
+    pruner_options: tuple[tuple[str, Any], ...] = ()  # its arguments as the file gives them
 
     @property
     def points(self) -> list[dict[str, Any]]:
@@ -135,9 +174,17 @@ class TuneSpec:
             out.append(Run(run_id(cfg), cfg))
         return out
 
+    @property
+    def trial_steps(self) -> int:
+        """A whole trial's pruner steps: its runs' epochs over its seeds (module docstring;
+        with a pruner, epochs is never in the space, so one corner's runs tell)."""
+        corner = {p.name: p.choices[0] if p.kind == "categorical" else p.low for p in self.params}
+        return len(self.seeds) * self.config(corner, self.seeds[0]).epochs
+
     def describe(self) -> str:
         seeds = f"seeds {list(self.seeds)}" if len(self.seeds) > 1 else f"seed {self.seeds[0]}"
-        return f"{self.sampler} sampler, {self.trials} trials, {self.direction} the mean score over {seeds}"
+        pruner = "" if self.pruner == NO_PRUNER else f", {self.pruner} pruner"
+        return f"{self.sampler} sampler{pruner}, {self.trials} trials, {self.direction} the mean score over {seeds}"
 
 
 def _point(params: dict[str, Any]) -> str:
@@ -251,6 +298,7 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
             f"{file}: tune.trials = {trials}: the grid has only {grid_size} points (each point is one trial)"
         )
     enqueue = _enqueue(file, table.get("enqueue"), sampler, params, base_values, trials)
+    pruner, pruner_options = _pruner(file, table.get("pruner", NO_PRUNER), params)
     spec = TuneSpec(
         file=file,
         sampler=sampler,
@@ -263,11 +311,49 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
         params=params,
         base=tuple(base_values.items()),
         enqueue=enqueue,
+        pruner=pruner,
+        pruner_options=pruner_options,
     )
     _check_corners(spec, space_place)
     for i, point in enumerate(spec.points):
         spec.config(point, spec.seeds[0], where=f"{file}: tune.enqueue[{i}]: the trial {_point(point)}")
     return spec
+
+
+def _pruner(file: str, value: Any, params: tuple[Param, ...]) -> tuple[str, tuple[tuple[str, Any], ...]]:
+    """tune.pruner: a name, or a table { name = ..., <Optuna's arguments> }."""
+    where = f"{file}: tune.pruner"
+    if isinstance(value, dict):
+        options = dict(value)
+        if "name" not in options:
+            raise SweepError(f'{where}: no name: which pruner ({", ".join(PRUNERS)}), e.g. {{ name = "median" }}')
+        name = options.pop("name")
+        where_name = f"{where}.name"
+    else:
+        name, options, where_name = value, {}, where
+    if name not in PRUNERS:
+        raise SweepError(
+            f"{where_name} = {name!r}: unknown pruner{suggest(str(name), PRUNERS)}; choose one of {', '.join(PRUNERS)}"
+        )
+    allowed = PRUNER_OPTIONS[name]
+    for key, v in options.items():
+        if key not in allowed:
+            known = f"the {name} pruner takes {', '.join(allowed)}" if allowed else f"{name!r} takes no arguments"
+            raise SweepError(f"{where}.{key}: unknown argument{suggest(key, tuple(allowed))}; {known}")
+        kind, least = allowed[key]
+        if kind == "int|auto" and v == "auto":
+            continue
+        ok = _int(v) if kind.startswith("int") else _number(v) and math.isfinite(v)
+        if not ok or v < least or (key == "p_threshold" and v > 1):
+            expected = {"int": "an integer", "int|auto": 'an integer or "auto"', "float": "a number"}[kind]
+            bound = "between 0 and 1" if key == "p_threshold" else f">= {least:g}"
+            raise SweepError(f"{where}.{key} = {v!r}: expected {expected} {bound}")
+    if name != NO_PRUNER and any(p.name == "epochs" for p in params):
+        raise SweepError(
+            f"{where} = {name!r} with epochs in the space: a pruner compares trials at the same epochs; "
+            "set epochs in [base]"
+        )
+    return name, tuple(options.items())
 
 
 def _enqueue(
