@@ -20,7 +20,7 @@ from agents.stops import StopRequests
 from calls import count_calls
 from launcher import SweepError, load_sweep, status, status_text
 from launcher.cli import main as sweep
-from launcher.tune import study as S
+from launcher.tune import book, storage, worker
 from launcher.tune import tune, trials, trials_text, wait
 from slurm_cluster import ON_SLURM
 from stops import press_ctrl_c, start
@@ -281,7 +281,7 @@ def test_a_tiny_study_runs_to_completion_locally(study_done):
         assert list(metrics(folder / row.runs[0])["epoch"]) == [1, 2, 3, 4]
     best = table.loc[table["value"].idxmax()]
     assert summary.best["number"] == best["number"] and summary.best["run_ids"] == best["runs"]
-    assert (folder / S.STUDY_JOURNAL).is_file()
+    assert (folder / storage.STUDY_JOURNAL).is_file()
 
 
 def test_the_trials_runs_are_ordinary_runs_of_the_sweep(study_done, capsys):
@@ -364,20 +364,20 @@ def test_the_grid_sampler_covers_its_grid_once_though_a_trial_was_interrupted(tm
         )
     )
     folder = tmp_path / "results" / "gi"
-    study = S.start(s, folder)
-    dists, here, rep, events = s.tune.distributions(), S.Identity.here("test"), S.WorkerReport(), []
-    while (got := S._ask(study, s, folder, here, dists)) != "done":  # the worker loop, without training
+    study = book.start(s, folder)
+    dists, here, rep, events = s.tune.distributions(), book.Identity.here("test"), worker.WorkerReport(), []
+    while (got := worker._ask(study, s, folder, here, dists)) != "done":  # the worker loop, without training
         trial, runs = got
         if trial.number == 0:
-            S._finish(study, s, folder, trial, "interrupted", None, runs[0].run_id, rep, events.append)
+            worker._finish(study, s, folder, trial, "interrupted", None, runs[0].run_id, rep, events.append)
         else:
-            S._finish(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
+            worker._finish(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
     t = study.get_trials()
     assert len(t) == 5 and t[0].state.name == "FAIL" and t[1].user_attrs["continues"] == 0
     assert t[1].params == t[0].params and events[0]["event"] == "interrupted" and events[0]["by"] == 1
     done = sorted((x.params["delta"], x.params["beta_ub"]) for x in t if x.state.name == "COMPLETE")
     assert done == [(0.1, 0.0), (0.1, 8.0), (10.0, 0.0), (10.0, 8.0)]  # every point once
-    assert S.counted(t) == 4
+    assert book.counted(t) == 4
 
 
 def test_a_trial_marked_failed_while_its_worker_tells_it_stays_failed(tmp_path, monkeypatch):
@@ -385,15 +385,15 @@ def test_a_trial_marked_failed_while_its_worker_tells_it_stays_failed(tmp_path, 
 
     s = load_sweep(tune_file(tmp_path / "race.toml", "race", "trials = 2"))
     folder = tmp_path / "results" / "race"
-    study = S.start(s, folder)
+    study = book.start(s, folder)
     trial = study.ask(s.tune.distributions())
 
     def judged_dead_meanwhile(*args):  # another process's recover, between tell's check and its write
         study.storage.set_trial_state_values(study.trial_id(trial.number), TrialState.FAIL)
 
     monkeypatch.setattr(study.sampler, "after_trial", judged_dead_meanwhile)
-    rep, events = S.WorkerReport(), []
-    S._finish(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
+    rep, events = worker.WorkerReport(), []
+    worker._finish(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
     assert study.get_trials()[0].state.name == "FAIL" and rep.lost == [0] and events[0]["event"] == "lost"
 
 
@@ -470,8 +470,8 @@ def test_a_killed_worker_gets_its_trial_failed_and_retried_once(tmp_path):
     results = tmp_path / "results"
     proc = start_tune(path, results)
     row = wait_for_running_epoch(s, results, 15, proc)
-    (worker,) = schema.read_json(results / "k" / "local.json")["workers"]
-    os.kill(worker["pid"], signal.SIGKILL)  # e.g. the kernel's out-of-memory killer
+    (pool_worker,) = schema.read_json(results / "k" / "local.json")["workers"]
+    os.kill(pool_worker["pid"], signal.SIGKILL)  # e.g. the kernel's out-of-memory killer
     assert proc.wait(timeout=90) == 0
     out = proc.stdout.read()
     assert "local worker 0 died (exit code -9) in trial 0" in out and "retried as trial 1" in out
@@ -488,7 +488,7 @@ def dead_worker() -> dict:
     p = subprocess.Popen(["true"])
     p.wait()
     return {
-        "host": S.Identity.here().host,
+        "host": book.Identity.here().host,
         "pid": p.pid,
         "start": "gone",
         "job_id": None,
@@ -504,66 +504,66 @@ def test_a_search_has_a_search_plan_and_status_reads_its_study_once(tmp_path, mo
 
     s = load_sweep(tune_file(tmp_path / "once.toml", "once", "trials = 2"))
     folder = tmp_path / "results" / "once"
-    S.start(s, folder)
+    book.start(s, folder)
     assert isinstance(plan_of(s), SearchPlan)
     owners = count_calls(monkeypatch, launcher.api, "check_owner")
-    opens = count_calls(monkeypatch, S, "open_storage")
+    opens = count_calls(monkeypatch, storage, "open_storage")
     for read in (status_text, launcher.api.plan_text):
         owners.clear()
         opens.clear()
         assert "study once" in read(s, tmp_path / "results")  # the trials' text, from the same read
         assert (len(owners), len(opens)) == (1, 1), read.__name__
     opens.clear()  # a worker: the study read once gives its sampler's seed, then its trials
-    S.work(s, folder, S.Identity.here("test"), StopRequests(()), lambda e: None, should_stop=lambda: True)
+    worker.work(s, folder, book.Identity.here("test"), StopRequests(()), lambda e: None, should_stop=lambda: True)
     assert len(opens) == 1
 
 
 def test_a_dead_workers_trial_is_retried_exactly_once(tmp_path):
     s = load_sweep(tune_file(tmp_path / "r.toml", "r", "trials = 2"))
     folder = tmp_path / "results" / "r"
-    study = S.start(s, folder)
+    study = book.start(s, folder)
     dists = s.tune.distributions()
-    here = S.Identity.here("test")
+    here = book.Identity.here("test")
     first = study.ask(dists)
     first.set_user_attr("worker", dead_worker())
     alive = study.ask(dists)
     alive.set_user_attr("worker", here.attr())  # this process: alive
-    (e,) = S.recover(study, s, folder, here)
+    (e,) = book.recover(study, s, folder, here)
     assert (e["trial"], e["action"], e["by"]) == (0, "retried", 2)
-    assert S.recover(study, s, folder, here) == []  # found once, retried once
+    assert book.recover(study, s, folder, here) == []  # found once, retried once
     t = study.get_trials()
     assert [x.state.name for x in t] == ["FAIL", "RUNNING", "WAITING"]
     assert t[2].user_attrs == {"retry_of": 0} and t[2].system_attrs["fixed_params"] == first.params
-    assert S.counted(t) == 2  # the dead trial is no result; its retry counts instead
+    assert book.counted(t) == 2  # the dead trial is no result; its retry counts instead
 
     retry = study.ask(dists)  # the retry: same params; its worker dies too
     assert retry.number == 2 and retry.params == first.params
     retry.set_user_attr("worker", dead_worker())
-    run = S.spec_of(s).runs(retry.params)[0]
+    run = storage.spec_of(s).runs(retry.params)[0]
     retry.set_user_attr("run_ids", [run.run_id])
     (folder / run.run_id).mkdir()
     schema.write_json(folder / run.run_id / schema.STATUS, {"status": "running", "epoch": 3})
-    (e,) = S.recover(study, s, folder, here)
+    (e,) = book.recover(study, s, folder, here)
     assert (e["trial"], e["action"], e["retry_of"]) == (2, "not retried", 0)
     t = study.get_trials()
-    assert [x.state.name for x in t] == ["FAIL", "RUNNING", "FAIL"] and S.counted(t) == 1  # a new trial fills it
+    assert [x.state.name for x in t] == ["FAIL", "RUNNING", "FAIL"] and book.counted(t) == 1  # a new trial fills it
     st = schema.read_json(folder / run.run_id / schema.STATUS)
     assert st["status"] == "failed" and "not retried again" in st["reason"]
     assert "worker died: not retried" in trials_text(s, tmp_path / "results")
 
 
 def test_which_workers_are_gone():
-    here = S.Identity("node1", os.getpid(), S.process_start(os.getpid()), "50_1", 2, "job 50_1")
+    here = book.Identity("node1", os.getpid(), book.process_start(os.getpid()), "50_1", 2, "job 50_1")
     me = here.attr()
-    assert S.worker_gone(me, here, {}) is False
-    assert S.worker_gone({**me, "restart": 1}, here, {}) is True  # an earlier attempt of this job
+    assert book.worker_gone(me, here, {}) is False
+    assert book.worker_gone({**me, "restart": 1}, here, {}) is True  # an earlier attempt of this job
     other = {**me, "job_id": "50_2", "host": "node2"}
-    assert S.worker_gone(other, here, {"50_2": "PENDING"}) is True  # requeued: no process runs it
-    assert S.worker_gone(other, here, {"50_2": "FAILED"}) is True
-    assert S.worker_gone(other, here, {}) is None  # SLURM does not say
-    assert S.worker_gone(other, here, {"50_2": "UNKNOWN"}) is None
-    assert S.worker_gone({**other, "job_id": None}, here, {}) is None  # another host: cannot tell
-    assert S.worker_gone({**me, "job_id": None, "pid": dead_worker()["pid"], "start": "x"}, here, {}) is True
+    assert book.worker_gone(other, here, {"50_2": "PENDING"}) is True  # requeued: no process runs it
+    assert book.worker_gone(other, here, {"50_2": "FAILED"}) is True
+    assert book.worker_gone(other, here, {}) is None  # SLURM does not say
+    assert book.worker_gone(other, here, {"50_2": "UNKNOWN"}) is None
+    assert book.worker_gone({**other, "job_id": None}, here, {}) is None  # another host: cannot tell
+    assert book.worker_gone({**me, "job_id": None, "pid": dead_worker()["pid"], "start": "x"}, here, {}) is True
 
 
 # ----------------------------------------------------------------------------- the real SLURM cluster
@@ -658,7 +658,7 @@ def tune_summary_of(s, results):
 
 
 def study_of(s, results):
-    return S.load_study(s, results / s.name, create=False)
+    return storage.load_study(s, results / s.name, create=False)
 
 
 def test_optuna_dashboard_reads_the_study_journal(study_done):

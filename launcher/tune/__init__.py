@@ -16,8 +16,10 @@ listed in sweep.json), so `sweep status`, `sweep report` and the analysis see th
 see a grid's. The study (Optuna) lives in results/<name>/study.journal, or in the RDB
 that [tune] storage names; running `sweep tune` again continues it.
 
-The format: launcher.tune.spec. Workers, interruption, dead workers and retries:
-launcher.tune.study. The backends: launcher.tune.local, launcher.tune.slurm.
+The format: launcher.tune.spec. The study's storage, sampler and lock: launcher.tune.storage.
+The trials' attributes, what counts, dead workers and retries: launcher.tune.book. The
+worker loop and interruption: launcher.tune.worker. The backends: launcher.tune.local,
+launcher.tune.slurm.
 """
 
 from __future__ import annotations
@@ -35,10 +37,10 @@ _EXPORTS = {
     "TuneSpec": "spec",
     "Param": "spec",
     "parse_tune": "spec",
-    "load_study": "study",
-    "recover": "study",
-    "work": "study",
-    "Identity": "study",
+    "load_study": "storage",
+    "recover": "book",
+    "work": "worker",
+    "Identity": "book",
 }
 __all__ = sorted(_EXPORTS)
 

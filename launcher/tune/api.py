@@ -12,7 +12,7 @@ from ..backends import check_launch
 from ..local import StopRequests
 from ..results import DEFAULT_RESULTS, already_running, check_owner, local_sweep_running, sweep_dir
 from ..sweepfile import Sweep
-from . import study as tune_study
+from . import book, storage
 from .local import LocalTuneReport, best_trial, describe, params_text
 
 WIDE = 40
@@ -59,22 +59,22 @@ def tune(
     or SLURM workers (returns once they are submitted).
     Run again, it continues the study: first the continuations of interrupted trials and
     the retries of trials whose worker died (marked failed here, retried once)."""
-    spec = tune_study.spec_of(sweep)
+    spec = storage.spec_of(sweep)
     check_launch(backend, workers, threads)
-    tune_study.check_sampler(spec)
+    storage.check_sampler(spec)
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
     if local_sweep_running(folder):
         raise already_running(sweep, folder)
     out = out or sys.stdout
-    study = tune_study.start(sweep, folder)
-    summary = TuneSummary(backend, spec.trials, storage=tune_study.storage_label(sweep, folder))
-    summary.recovered = tune_study.recover(study, sweep, folder, tune_study.Identity.here(label="sweep tune"))
+    study = book.start(sweep, folder)
+    summary = TuneSummary(backend, spec.trials, storage=storage.storage_label(sweep, folder))
+    summary.recovered = book.recover(study, sweep, folder, book.Identity.here(label="sweep tune"))
     for e in summary.recovered:
         print(describe(e), file=out, flush=True)
     trials = study.get_trials(deepcopy=False)
     waiting = sum(1 for t in trials if t.state.name == "WAITING")
-    need = max(spec.trials - tune_study.counted(trials), 0) + waiting
+    need = max(spec.trials - book.counted(trials), 0) + waiting
     if need == 0:
         running = sum(1 for t in trials if t.state.name == "RUNNING")
         summary.note = f"the study has its {spec.trials} trials" + (
@@ -110,11 +110,11 @@ def tune(
 
 def tune_summary(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, backend: str = "") -> TuneSummary:
     """Where the study stands (its counts, best trial, importances), running nothing."""
-    spec = tune_study.spec_of(sweep)
+    spec = storage.spec_of(sweep)
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
-    summary = TuneSummary(backend, spec.trials, storage=tune_study.storage_label(sweep, folder))
-    study = tune_study.load_study(sweep, folder, create=False)
+    summary = TuneSummary(backend, spec.trials, storage=storage.storage_label(sweep, folder))
+    study = storage.load_study(sweep, folder, create=False)
     if study is not None:
         _fill(summary, study, spec)
     return summary
@@ -123,8 +123,8 @@ def tune_summary(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, backend: s
 def _fill(summary: TuneSummary, study, spec) -> None:
     trials = study.get_trials(deepcopy=False)
     summary.complete = sum(1 for t in trials if t.state.name == "COMPLETE")
-    summary.failed = sum(1 for t in trials if t.state.name == "FAIL" and not tune_study.not_a_result(t))
-    summary.not_results = sum(1 for t in trials if tune_study.not_a_result(t))
+    summary.failed = sum(1 for t in trials if t.state.name == "FAIL" and not book.not_a_result(t))
+    summary.not_results = sum(1 for t in trials if book.not_a_result(t))
     summary.running = sum(1 for t in trials if t.state.name == "RUNNING")
     summary.waiting = sum(1 for t in trials if t.state.name == "WAITING")
     best = best_trial(trials, spec.direction)
@@ -178,11 +178,11 @@ def trials(sweep: Sweep, results: str | Path = DEFAULT_RESULTS):
     `sweep tune`."""
     folder = sweep_dir(sweep, results)
     check_owner(sweep, folder)
-    return trials_table(tune_study.spec_of(sweep), tune_study.read_trials(sweep, folder))
+    return trials_table(storage.spec_of(sweep), book.read_trials(sweep, folder))
 
 
 def trials_table(spec, all_trials):
-    """trials() of the study's trials as read (tune_study.read_trials)."""
+    """trials() of the study's trials as read (book.read_trials)."""
     import pandas as pd
 
     columns = ["number", "state", *spec.names, "value", "note", "outcome", "runs", "worker", "started", "completed"]
@@ -213,7 +213,7 @@ def _note(t, all_trials) -> str:
         parts.append(f"retry of {t.user_attrs['retry_of']}")
     outcome = t.user_attrs.get("outcome")
     if t.state.name == "FAIL":
-        after = tune_study.successors(all_trials, t.number)
+        after = book.successors(all_trials, t.number)
         if outcome == "interrupted":
             parts.append(f"interrupted: continued by {after[0].number}" if after else "interrupted")
         elif outcome == "worker died":
@@ -230,13 +230,13 @@ def trials_text(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, show_all: b
 
 def describe_trials(sweep: Sweep, folder: Path, table, show_all: bool = False) -> str:
     """trials_text() of the table of trials as read (trials_table)."""
-    spec = tune_study.spec_of(sweep)
+    spec = storage.spec_of(sweep)
     n = table["state"].value_counts()
     outcome = table["outcome"].fillna("").astype(str)
     replaced = (table["state"] == "FAIL") & outcome.str.startswith(("interrupted", "worker died"))
     fail = int(n.get("FAIL", 0))
     head = (
-        f"study {sweep.name} ({spec.describe()}; {tune_study.storage_label(sweep, folder)}): "
+        f"study {sweep.name} ({spec.describe()}; {storage.storage_label(sweep, folder)}): "
         f"{int(n.get('COMPLETE', 0))} complete, {int(n.get('RUNNING', 0))} running, "
         f"{int(n.get('WAITING', 0))} waiting, {fail} failed"
         + (
@@ -286,7 +286,7 @@ def _worker_jobs(folder: Path) -> list[str]:
     if not subs:
         return []
     jobs = [j for sub in subs for j in sub["jobs"].values()]
-    states = tune_study.worker_job_states(set(jobs))
+    states = book.worker_job_states(set(jobs))
     counts: dict[str, int] = {}
     for job in jobs:
         counts[states.get(job, "UNKNOWN")] = counts.get(states.get(job, "UNKNOWN"), 0) + 1

@@ -1,6 +1,6 @@
 """The local backend of `sweep tune`: the search task on launcher.local's pool.
 
-A unit of the task is a search worker's loop, launcher.tune.study.work (ask, train the
+A unit of the task is a search worker's loop, launcher.tune.worker.work (ask, train the
 trial's seeds, tell, until the study has its trials), one per worker process with
 `threads` torch threads. The parent shows the study's progress (trials done of [tune]
 trials, the best value so far, an ETA) and prints a line per trial; the pool holds the
@@ -13,7 +13,7 @@ from their checkpoints). A second Ctrl-C interrupts the epochs (the runs keep th
 checkpoint), a third kills the workers (their trials are then found dead and retried once).
 
 A worker that dies (killed, out of memory) gets its trial marked failed ("worker died") and
-retried once, at once, by the parent (launcher.tune.study.recover), and is replaced while the
+retried once, at once, by the parent (launcher.tune.book.recover), and is replaced while the
 study needs more trials. A worker whose loop raises (a broken study or folder) stops the
 tuning.
 """
@@ -31,7 +31,9 @@ from agents.stops import StopRequests
 
 from ..local import Pool, Slot, Task, TorchWorker, run_pool
 from ..sweepfile import Sweep
-from .study import Identity, counted, load_study, not_a_result, recover, work
+from .book import Identity, counted, not_a_result, recover
+from .storage import load_study
+from .worker import work
 
 WORK = "work"  # the unit of a search worker: run the study's trials until it has them
 
@@ -72,7 +74,7 @@ class SearchWorker(TorchWorker):
         self.here = Identity.here(label=f"local worker {index}")
 
     def do(self, unit: str, emit, stop: StopRequests) -> dict:
-        """The worker loop: its report (launcher.tune.study.WorkerReport) as a dict."""
+        """The worker loop: its report (launcher.tune.worker.WorkerReport) as a dict."""
         rep = work(
             self.sweep,
             self.folder,

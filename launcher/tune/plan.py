@@ -9,7 +9,7 @@ from pathlib import Path
 from ..results import Snapshot, read_snapshot
 from ..slurm import as_jobs
 from ..sweepfile import Sweep, SweepError
-from . import study as tune_study
+from . import book, storage
 from .api import describe_trials, trials_table
 
 
@@ -18,7 +18,7 @@ class SearchPlan:
 
     def __init__(self, sweep: Sweep):
         self.sweep = sweep
-        self.spec = tune_study.spec_of(sweep)
+        self.spec = storage.spec_of(sweep)
 
     def check_run(self) -> None:
         """`sweep run` refuses a search: its trials choose the runs."""
@@ -28,15 +28,13 @@ class SearchPlan:
 
     def snapshot(self, folder: Path) -> Snapshot:
         """The runs planned so far and the study's trials, the study read once."""
-        trials = tune_study.read_trials(self.sweep, folder)
-        planned = tune_study.planned(self.sweep, folder)
-        return read_snapshot(
-            planned, folder, as_jobs(tune_study.run_jobs(trials)), trials=trials_table(self.spec, trials)
-        )
+        trials = book.read_trials(self.sweep, folder)
+        planned = book.planned(self.sweep, folder)
+        return read_snapshot(planned, folder, as_jobs(book.run_jobs(trials)), trials=trials_table(self.spec, trials))
 
     def adopted_runs(self, folder: Path, planned: set[str]) -> set[str]:
         """The run folders that `sweep adopt` keeps besides the planned runs: those of the trials."""
-        return tune_study.trial_run_ids(tune_study.read_trials(self.sweep, folder)) - planned
+        return book.trial_run_ids(book.read_trials(self.sweep, folder)) - planned
 
     def manifest_runs(self, planned: dict[str, dict]) -> list[dict] | None:
         """The runs that `sweep adopt` writes to sweep.json: the trials' too ({run_id: config})."""

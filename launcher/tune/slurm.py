@@ -1,6 +1,6 @@
 """The SLURM backend of `sweep tune`: a job array of workers, each asking the study for trials.
 
-Each array task is one worker (TuneJob): launcher.tune.study.work in the job, with the
+Each array task is one worker (TuneJob): launcher.tune.worker.work in the job, with the
 resources of the sweep file's [slurm] table, logging one line per trial to its stdout
 (`.submitit/<job id>/<job id>_0_log.out`). The submission is recorded in slurm_jobs.json
 like a grid's (its "jobs" are named tune-worker-<i>), so `sweep status` shows the jobs and
@@ -39,7 +39,7 @@ from ..slurm import (
     submit_array,
 )
 from ..sweepfile import Sweep
-from . import study as tune_study
+from . import book, worker
 
 WORKER_PREFIX = "tune-worker-"
 
@@ -58,11 +58,11 @@ class TuneJob(SlurmJob):
         return f"tune worker {index}"
 
     def work(self, stop, index: int) -> tuple[dict, bool]:
-        here = tune_study.Identity.here()
+        here = book.Identity.here()
         print(f"{here.label}: tune worker {index} of {self.sweep.name} (attempt {here.restart})", flush=True)
         from .local import describe
 
-        rep = tune_study.work(
+        rep = worker.work(
             self.sweep, Path(self.folder), here, stop, lambda e: print(describe(e), flush=True), index=index
         )
         print(

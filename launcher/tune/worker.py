@@ -1,0 +1,260 @@
+"""The worker loop of a [tune] study.
+
+A worker (a local process or a SLURM job) loops: mark the trials of dead workers failed
+(`recover`, launcher.tune.book), ask the study for a trial (an enqueued one first), train
+its runs one seed after the other (`agents.train.train`, into the sweep folder like a
+grid's runs, named by run_id, and added to `sweep.json`), tell the mean score. It stops
+when the study has its trials (complete, running or waiting ones, and trials whose run
+failed), when it is signalled, or when its parent is gone.
+
+Interruption (SIGTERM, SIGUSR2 before a SLURM time limit, Ctrl-C): train saves a checkpoint
+at the end of the epoch and returns "interrupted". The trial is not told as a result:
+an enqueued continuation (same params: the same run ids, so train continues from the
+checkpoints, and the seeds already finished are not trained again) is added, and the
+trial is marked FAIL with outcome "interrupted". Interrupted trials do not count toward
+[tune] trials; the continuations do. A continuation of a continuation is fine (a long trial
+over several SLURM time limits).
+
+Asking (with the check of the budget) and the continuation of an interrupted trial hold
+the study lock (launcher.tune.storage.study_lock). Two trials with the same params (the
+grid sampler under races, a categorical space) share their runs: a per-run flock
+(`.tune-runs/<run_id>.lock`) makes the second wait for the first, and then it finds them
+finished.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator
+
+from agents.stops import StopRequests
+
+from ..results import read_status
+from ..fields import Run, SweepError, run_label
+from ..sweepfile import Sweep
+from .book import MAX_DEATHS, Identity, add_runs, counted, recover, successors, trial_states
+from .storage import load_study, make_sampler, spec_of, study_lock, worker_seed
+
+RUN_LOCKS = ".tune-runs"
+
+
+# ----------------------------------------------------------------------------- the per-run lock
+@contextlib.contextmanager
+def run_lock(folder: Path, run_id: str, stop: StopRequests) -> Iterator[bool]:
+    """Hold the run's flock while training it; True once held, False if stopped while
+    another trial (same params) trains the run. Without flock support: no lock."""
+    path = folder / RUN_LOCKS / f"{run_id}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    got = False
+    try:
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                got = True
+                break
+            except BlockingIOError:
+                if stop.requested:
+                    break
+                time.sleep(0.5)
+            except OSError:  # no locks on this file system
+                got = True
+                break
+        yield got
+    finally:
+        os.close(fd)
+
+
+# ----------------------------------------------------------------------------- the worker loop
+@contextlib.contextmanager
+def _training(stop: StopRequests):
+    """While a run trains, a second Ctrl-C stops at once; the worker's requests are handed
+    to agents.train (train(..., stop=)), so a signal between two epochs, runs or trials is
+    never lost."""
+    stop.interrupt = True
+    try:
+        yield stop
+    finally:
+        stop.interrupt = False
+
+
+@dataclass
+class WorkerReport:
+    complete: list[int] = field(default_factory=list)
+    failed: list[int] = field(default_factory=list)
+    interrupted: list[int] = field(default_factory=list)
+    lost: list[int] = field(default_factory=list)  # told after another process had marked it failed
+    stopped: bool = False  # by a signal or its parent's death
+    done: bool = False  # the study has its trials
+    note: str = ""
+
+
+def work(
+    sweep: Sweep,
+    folder: Path,
+    here: Identity,
+    stop: StopRequests,
+    emit: Callable[[dict], None],
+    index: int = 0,
+    should_stop: Callable[[], bool] = lambda: False,
+) -> WorkerReport:
+    """The worker loop (module docstring). Trains in this process; returns when the study
+    has its trials or the worker is stopped."""
+    from agents.train import train
+
+    spec = spec_of(sweep)
+    study = load_study(sweep, folder)
+    # the sampler's seed depends on the trials so far: the study is read once, then given its seeded sampler
+    study.sampler = make_sampler(spec, worker_seed(spec, len(study.get_trials(deepcopy=False)), index, here.restart))
+    dists = spec.distributions()
+    rep = WorkerReport()
+    while True:
+        if stop.requested or should_stop():
+            rep.stopped = True
+            break
+        for e in recover(study, sweep, folder, here):
+            emit(e)
+        got = _ask(study, sweep, folder, here, dists)
+        if got == "again":
+            continue
+        if isinstance(got, str):
+            rep.done, rep.note = got == "done", got
+            break
+        trial, runs = got
+        emit(
+            {
+                "event": "started",
+                "trial": trial.number,
+                "params": dict(trial.params),
+                "run_ids": [r.run_id for r in runs],
+                "worker": here.label,
+                "continues": trial.user_attrs.get("continues"),
+                "retry_of": trial.user_attrs.get("retry_of"),
+            }
+        )
+        outcome, value, detail = _train_trial(train, sweep, folder, runs, stop)
+        _finish(study, sweep, folder, trial, outcome, value, detail, rep, emit)
+        if outcome == "interrupted":
+            rep.stopped = True
+            break
+    return rep
+
+
+def _ask(study, sweep: Sweep, folder: Path, here: Identity, dists: dict):
+    """Under the study lock: a waiting (enqueued) trial, else a new one if the study has
+    fewer than [tune] trials; "done" when it has them; "again" after a sampled config that
+    is no valid run (recorded as a failed trial)."""
+    spec = spec_of(sweep)
+    with study_lock(folder):
+        trials = study.get_trials(deepcopy=False)
+        waiting = any(t.state.name == "WAITING" for t in trials)
+        deaths = sum(1 for t in trials if t.state.name == "FAIL" and t.user_attrs.get("outcome") == "worker died")
+        if not waiting:
+            if counted(trials) >= spec.trials:
+                return "done"
+            if deaths >= max(MAX_DEATHS, spec.trials):
+                return (
+                    f"stopped: the workers of {deaths} trials died (killed, out of memory?); no more trials are started"
+                )
+        trial = study.ask(dists)
+        trial.set_user_attr("worker", here.attr())
+        try:
+            runs = spec.runs(dict(trial.params))
+        except SweepError as e:
+            trial.set_user_attr("outcome", f"run failed: {e}")
+            study.tell(trial, state=trial_states().FAIL)
+            return "again"
+        trial.set_user_attr("run_ids", [r.run_id for r in runs])
+        trial.set_user_attr("seeds", list(spec.seeds))
+    add_runs(sweep, folder, runs)
+    return trial, runs
+
+
+def _train_trial(train, sweep: Sweep, folder: Path, runs: list[Run], stop: StopRequests):
+    """Train the trial's runs, one seed after the other: ("complete", mean, scores),
+    ("interrupted", None, run_id) or ("failed", None, reason)."""
+    scores = []
+    for run in runs:
+        if stop.requested:
+            return "interrupted", None, run.run_id
+        run_dir = folder / run.run_id
+        try:
+            with run_lock(folder, run.run_id, stop) as held:
+                if not held:
+                    return "interrupted", None, run.run_id
+                with _training(stop):
+                    label = run_label(run.config, (*sweep.tune.names, "seed"))
+                    status = train(run.config, run_dir, progress=False, stop=stop, label=label)
+        except KeyboardInterrupt:
+            return "interrupted", None, run.run_id
+        except Exception as e:  # recorded by train in the run directory (but for errors before it starts)
+            st = read_status(run_dir)
+            reason = st.get("reason") if st.get("status") == "failed" else f"{type(e).__name__}: {e}".splitlines()[0]
+            return "failed", None, f"{run.run_id}: {reason}"
+        if status["status"] == "interrupted":
+            return "interrupted", None, run.run_id
+        if status["status"] != "finished" or status.get("score") is None:
+            return "failed", None, f"{run.run_id}: {status['status']} without a score"
+        scores.append(float(status["score"]))
+    return "complete", statistics.fmean(scores), scores
+
+
+def _finish(study, sweep: Sweep, folder: Path, trial, outcome: str, value, detail, rep: WorkerReport, emit) -> None:
+    TrialState = trial_states()
+    base = {"trial": trial.number, "params": dict(trial.params)}
+    if outcome == "complete":
+        trial.set_user_attr("scores", detail)
+        state, _ = _tell(study, trial, value=value)
+        if state == TrialState.COMPLETE:
+            rep.complete.append(trial.number)
+            emit({"event": "complete", "value": value, "scores": detail, **base})
+        else:
+            rep.lost.append(trial.number)
+            emit({"event": "lost", "value": value, **base})
+        return
+    if outcome == "failed":
+        trial.set_user_attr("outcome", f"run failed: {detail}")
+        _tell(study, trial, state=TrialState.FAIL)
+        rep.failed.append(trial.number)
+        emit({"event": "failed", "reason": detail, **base})
+        return
+    # interrupted: a continuation with the same params (and runs) replaces it
+    with study_lock(folder):
+        t = study.read_trial(trial.number)
+        if t.state != TrialState.RUNNING:
+            rep.lost.append(trial.number)
+            emit({"event": "lost", "value": None, **base})
+            return
+        after = successors(study.get_trials(deepcopy=False), trial.number)
+        if not after:
+            attrs = {"continues": trial.number}
+            if t.user_attrs.get("retry_of") is not None:
+                attrs["retry_of"] = t.user_attrs["retry_of"]
+            study.enqueue_trial(dict(trial.params), user_attrs=attrs)
+            after = successors(study.get_trials(deepcopy=False), trial.number)
+        trial.set_user_attr("outcome", "interrupted")
+        _tell(study, trial, state=TrialState.FAIL)
+    rep.interrupted.append(trial.number)
+    emit({"event": "interrupted", "run_id": detail, "by": after[0].number if after else None, **base})
+
+
+def _tell(study, trial, value=None, state=None):
+    """Tell; a trial that another process already marked failed (recover judged its worker
+    dead) stays failed. Returns its state and values as stored."""
+    from optuna.exceptions import UpdateFinishedTrialError
+
+    try:
+        if state is None:
+            study.tell(trial, value, skip_if_finished=True)  # finished before: skipped
+        else:
+            study.tell(trial, state=state, skip_if_finished=True)
+    except UpdateFinishedTrialError:  # marked failed between tell's check and its write: it stays so
+        pass
+    t = study.read_trial(trial.number)
+    return t.state, t.values
