@@ -39,10 +39,7 @@ import pandas as pd
 
 from agents.schema import RunFileError
 
-from . import figures as F
-from . import sensitivity as SE
-from . import stats as ST
-from . import tables as T
+from . import figures, sensitivity, stats, tables
 from .load import Results
 from .names import GRID_PARAM, algorithm_name, env_name, fmt_value, param_label, sort_key_algorithm, sort_key_env
 
@@ -99,7 +96,7 @@ class Report:
     res: Results
     out: Path
     thesis: Results | None = None
-    statuses: tuple = T.FINISHED
+    statuses: tuple = tables.FINISHED
     std: bool = False
     seeds: bool = False
     figures: bool = True
@@ -114,11 +111,11 @@ class Report:
     def _write_table(self, table, stem: str, heading: str | None = None, level: int = 4) -> str:
         d = self.out / "tables"
         d.mkdir(parents=True, exist_ok=True)
-        kw = dict(std=self.std, seeds=self.seeds) if isinstance(table, T.GridTable) else {}
-        md = T.to_markdown(table, **kw)
+        kw = dict(std=self.std, seeds=self.seeds) if isinstance(table, tables.GridTable) else {}
+        md = tables.to_markdown(table, **kw)
         (d / f"{stem}.md").write_text(f"{table.title}\n\n{md}")
-        (d / f"{stem}.tex").write_text(T.to_latex(table, label=f"tab:{stem}", **kw))
-        T.to_csv(table, d / f"{stem}.csv")
+        (d / f"{stem}.tex").write_text(tables.to_latex(table, label=f"tab:{stem}", **kw))
+        tables.to_csv(table, d / f"{stem}.csv")
         self.files += [d / f"{stem}.{x}" for x in ("md", "tex", "csv")]
         self.n_tables += 1
         links = " · ".join(f"[{x}](tables/{stem}.{x})" for x in ("md", "tex", "csv"))
@@ -142,7 +139,7 @@ class Report:
         return f"{'#' * level} {heading}\n\n{md}\n{links}\n\n"
 
     def _write_figure(self, fig, stem: str, heading: str) -> str:
-        files = F.save_figure(fig, self.out / "figures" / stem)
+        files = figures.save_figure(fig, self.out / "figures" / stem)
         self.files += files
         self.n_figures += 1
         return f"#### {heading}\n\n![{heading}](figures/{stem}.png)\n\n[PDF](figures/{stem}.pdf)\n"
@@ -207,7 +204,7 @@ class Report:
                         no_grid.append((what, f"{algorithm_name(alg)} has no δ or λ to grid"))
                         continue
                     param = GRID_PARAM[alg]
-                    extra = set(T.varying_fields(unit)) - {"beta_ub", param, "online_fraction"}
+                    extra = set(tables.varying_fields(unit)) - {"beta_ub", param, "online_fraction"}
                     if extra:
                         self.skip(
                             what,
@@ -247,7 +244,7 @@ class Report:
     # -- tables
     def _grid_item(self, unit, alg, env, stem, suffix):
         def make():
-            t = T.grid_table(unit, alg, env, statuses=self.statuses)
+            t = tables.grid_table(unit, alg, env, statuses=self.statuses)
             if t.cells["n"].sum() == 0:
                 raise Skip("no finished run with a score yet")
             md = self._write_table(t, stem, heading=t.title + suffix)
@@ -257,14 +254,14 @@ class Report:
 
         return make
 
-    def _compare_grid(self, t: T.GridTable, stem: str) -> str:
+    def _compare_grid(self, t: tables.GridTable, stem: str) -> str:
         try:
-            ref = T.grid_table(self.thesis.runs, t.algorithm, t.env, t.param)
+            ref = tables.grid_table(self.thesis.runs, t.algorithm, t.env, t.param)
         except ValueError:
             self.skip(f"thesis comparison of {t.title}", "the thesis has no such table")
             return ""
-        ref = T.GridTable(ref.algorithm, ref.env, ref.param, ref.cells, "Thesis: " + ref.title, ref.decimals)
-        diff = T.difference(t, ref, title=f"Difference (reproduced − thesis): {t.title}")
+        ref = tables.GridTable(ref.algorithm, ref.env, ref.param, ref.cells, "Thesis: " + ref.title, ref.decimals)
+        diff = tables.difference(t, ref, title=f"Difference (reproduced − thesis): {t.title}")
         md = self._write_table(ref, f"{stem}-thesis", level=5)
         md += self._write_table(diff, f"{stem}-diff", level=5)
         return md
@@ -276,14 +273,14 @@ class Report:
 
             def make(alg=alg, envs=envs, runs=runs):
                 dec = 1 if self.res.reference else 2  # the thesis grids print one decimal
-                bp = T.best_pairs(runs, alg, envs=envs, statuses=self.statuses, decimals=dec)
+                bp = tables.best_pairs(runs, alg, envs=envs, statuses=self.statuses, decimals=dec)
                 if bp.pairs.empty:
                     raise Skip("no finished run with a score yet")
                 stem = f"{fslug}-best-{alg}"
                 md = self._write_table(bp, stem, heading=bp.title + suffix)
                 if self.thesis is not None:
                     try:
-                        ref = T.thesis_best_pairs(alg, self.thesis.path)
+                        ref = tables.thesis_best_pairs(alg, self.thesis.path)
                         md += self._write_table(ref, f"{stem}-thesis", level=5)
                     except (ValueError, RunFileError) as e:
                         self.skip(f"thesis comparison of {bp.title}", str(e))
@@ -300,28 +297,28 @@ class Report:
         what = f"{sweep}: sensitivity (fANOVA importance and robustness){suffix}"
 
         def make():
-            table = SE.sensitivity_table(runs, statuses=self.statuses)
+            table = sensitivity.sensitivity_table(runs, statuses=self.statuses)
             for r in table[table["note"] != ""].itertuples():
                 self.skip(f"{sweep}: sensitivity of {algorithm_name(r.algorithm)} / {env_name(r.env)}{suffix}", r.note)
             if (table["note"] != "").all():
                 raise Skip("no grid allows an importance estimate")
             ok = table[table["note"] == ""]
             source = "the thesis's tables" if sres.reference else "these grids"
-            pct = f"{SE.THRESHOLD:.0%}"
+            pct = f"{sensitivity.THRESHOLD:.0%}"
             md = [
-                SE.describe_sensitivity(ok, source=source),
+                sensitivity.describe_sensitivity(ok, source=source),
                 "",
                 "*Importance* is the share of the variance of a grid's cell means (over seeds) that one "
                 "hyperparameter explains on its own: functional ANOVA (fANOVA, Hutter et al. 2014) with every "
                 "cell of the grid weighted equally, computed exactly from the complete grid; the *interaction* "
                 f"is the rest (with the seed noise of the cell means). A cell is *within {pct} of the best* "
-                f"when its mean ≥ best − {SE.THRESHOLD:g} × |best|; the *spread* is the standard deviation of "
+                f"when its mean ≥ best − {sensitivity.THRESHOLD:g} × |best|; the *spread* is the standard deviation of "
                 "the cell means, in reward units.",
                 "",
             ]
             md.append(
                 self._write_frame(
-                    SE.importance_frame(ok),
+                    sensitivity.importance_frame(ok),
                     f"{fslug}-importance",
                     f"Hyperparameter importance (fANOVA){suffix}",
                     csv=table,
@@ -329,7 +326,7 @@ class Report:
             )
             md.append(
                 self._write_frame(
-                    SE.robustness_frame(ok),
+                    sensitivity.robustness_frame(ok),
                     f"{fslug}-robustness",
                     f"Cells within {pct} of the best cell{suffix}",
                     csv=table,
@@ -338,12 +335,14 @@ class Report:
             if self.figures:
                 md.append(
                     self._write_figure(
-                        SE.plot_importance(ok), f"{fslug}-importance", f"Hyperparameter importance{suffix}"
+                        sensitivity.plot_importance(ok), f"{fslug}-importance", f"Hyperparameter importance{suffix}"
                     )
                 )
                 md.append(
                     self._write_figure(
-                        SE.plot_robustness(runs, statuses=self.statuses), f"{fslug}-robustness", f"Robustness{suffix}"
+                        sensitivity.plot_robustness(runs, statuses=self.statuses),
+                        f"{fslug}-robustness",
+                        f"Robustness{suffix}",
                     )
                 )
             return "\n".join(md) + "\n"
@@ -357,7 +356,9 @@ class Report:
         if len(algs) < 2:
             return
         what = f"{sweep}: statistics over seeds and environments"
-        multi = [a for a in algs if any(T.varying_fields(g) for _, g in runs[runs["algorithm"] == a].groupby("env"))]
+        multi = [
+            a for a in algs if any(tables.varying_fields(g) for _, g in runs[runs["algorithm"] == a].groupby("env"))
+        ]
         if multi:
             self.skip(
                 what,
@@ -367,9 +368,9 @@ class Report:
             return
         section = f"Statistics: {sec}"
 
-        def matrix() -> ST.ScoreMatrix:
+        def matrix() -> stats.ScoreMatrix:
             try:
-                m = ST.score_matrix(runs, statuses=self.statuses)
+                m = stats.score_matrix(runs, statuses=self.statuses)
             except ValueError as e:
                 raise Skip(str(e)) from None
             few = [
@@ -387,7 +388,7 @@ class Report:
 
         def iqm_item():
             m = matrix()
-            est = ST.interval_estimates(m.scores, ST.iqm, reps=BOOTSTRAP_REPS)
+            est = stats.interval_estimates(m.scores, stats.iqm, reps=BOOTSTRAP_REPS)
             envs = ", ".join(env_name(e) for e in m.tasks)
             bounds = "; ".join(f"{env_name(e)} {lo:.1f} to {hi:.1f}" for e, (lo, hi) in m.bounds.items())
             frame = pd.DataFrame(
@@ -419,7 +420,7 @@ class Report:
             if self.figures:
                 md.append(
                     self._write_figure(
-                        ST.plot_interval_estimates(est), f"{slug}-stats-iqm", "IQM of the normalized score"
+                        stats.plot_interval_estimates(est), f"{slug}-stats-iqm", "IQM of the normalized score"
                     )
                 )
             return "\n".join(md) + "\n"
@@ -429,7 +430,7 @@ class Report:
             if "ngoac" not in m.scores:
                 raise Skip("no NGOAC runs to compare the other strategies with")
             pairs = {a: (m.scores["ngoac"], m.scores[a]) for a in m.scores if a != "ngoac"}
-            est = ST.interval_estimates(pairs, ST.probability_of_improvement, reps=BOOTSTRAP_REPS)
+            est = stats.interval_estimates(pairs, stats.probability_of_improvement, reps=BOOTSTRAP_REPS)
             frame = pd.DataFrame(
                 {
                     "P(NGOAC > X)": [f"{r.estimate:.3f}" for r in est.itertuples()],
@@ -456,7 +457,7 @@ class Report:
             if self.figures:
                 md.append(
                     self._write_figure(
-                        ST.plot_interval_estimates(
+                        stats.plot_interval_estimates(
                             est,
                             xlabel="P(NGOAC > X)",
                             reference=0.5,
@@ -471,13 +472,13 @@ class Report:
 
         def profile_item():
             m = matrix()
-            prof = ST.performance_profile(m.scores, np.linspace(0, 1, 101), reps=BOOTSTRAP_REPS)
+            prof = stats.performance_profile(m.scores, np.linspace(0, 1, 101), reps=BOOTSTRAP_REPS)
             return (
                 "For each normalized score τ, the fraction of runs (all environments, each weighted equally) "
                 "that score above τ, with 95% pointwise stratified bootstrap bands: a curve above another "
                 "is better everywhere.\n\n"
                 + self._write_figure(
-                    ST.plot_performance_profiles(prof), f"{slug}-stats-profiles", "Performance profiles"
+                    stats.plot_performance_profiles(prof), f"{slug}-stats-profiles", "Performance profiles"
                 )
             )
 
@@ -538,7 +539,7 @@ class Report:
         nothing to plot: checked before matplotlib is called, so no skip reason is its error.
         metrics: the runs also need a `y` value; scored: a score."""
         counted = runs[runs["status"].isin(list(self.statuses))]
-        what = "finished" if self.statuses == T.FINISHED else "finished, running or interrupted"
+        what = "finished" if self.statuses == tables.FINISHED else "finished, running or interrupted"
         if counted.empty:
             raise Skip(f"nothing to plot: no {what} run yet{_not_counted(runs, self.statuses)}")
         if scored and not counted["score"].notna().any():
@@ -568,7 +569,7 @@ class Report:
             m = self._metrics_of(sres, runs)
             self._to_plot(runs, m)
             try:
-                fig = F.plot_curves(runs, m, by, panels="algorithm", statuses=self.statuses)
+                fig = figures.plot_curves(runs, m, by, panels="algorithm", statuses=self.statuses)
             except ValueError as e:
                 raise Skip(str(e)) from None
             return self._write_figure(fig, stem, heading[0].upper() + heading[1:])
@@ -579,7 +580,7 @@ class Report:
         def make():
             self._to_plot(runs[runs[by].notna()], scored=True)
             try:
-                fig = F.plot_sensitivity(runs, by, algorithms=algs, env=env, statuses=self.statuses)
+                fig = figures.plot_sensitivity(runs, by, algorithms=algs, env=env, statuses=self.statuses)
             except ValueError as e:
                 raise Skip(str(e)) from None
             return self._write_figure(fig, stem, heading[0].upper() + heading[1:])
@@ -593,7 +594,7 @@ class Report:
             h = sres.select(run=list(unit["run"])).histograms
             if h.empty:
                 raise Skip("no action histograms (histograms.parquet) yet")
-            cells = T.grid_table(unit, alg, env, param, statuses=self.statuses).cells.dropna(subset=["mean"])
+            cells = tables.grid_table(unit, alg, env, param, statuses=self.statuses).cells.dropna(subset=["mean"])
             if cells.empty:
                 raise Skip("no finished run with a score yet")
             beta = cells.sort_values("mean", ascending=False)["beta_ub"].iloc[0]
@@ -604,7 +605,7 @@ class Report:
                     "have no action histograms"
                 )
             try:
-                fig = F.plot_histograms(unit, h, param, beta_ub=beta, statuses=self.statuses)
+                fig = figures.plot_histograms(unit, h, param, beta_ub=beta, statuses=self.statuses)
             except ValueError as e:
                 raise Skip(str(e)) from None
             return self._write_figure(
@@ -624,7 +625,7 @@ class Report:
             what = f"{sweep}: performance benchmark / {env_name(env)}"
             if len(algs) < 2:
                 continue
-            multi = [a for a in algs if T.varying_fields(er[er["algorithm"] == a])]
+            multi = [a for a in algs if tables.varying_fields(er[er["algorithm"] == a])]
             if multi:
                 self.skip(
                     what,
@@ -638,7 +639,7 @@ class Report:
                 m = self._metrics_of(sres, er)
                 self._to_plot(er, m)
                 try:
-                    fig = F.plot_curves(er, m, "algorithm", statuses=self.statuses)
+                    fig = figures.plot_curves(er, m, "algorithm", statuses=self.statuses)
                 except ValueError as e:
                     raise Skip(str(e)) from None
                 return self._write_figure(
@@ -661,7 +662,7 @@ class Report:
                 self._to_plot(ar)
                 m = self._metrics_of(sres, ar)
                 self._to_plot(ar, m)
-                fig = F.plot_curves(
+                fig = figures.plot_curves(
                     ar,
                     m,
                     "online_fraction",
@@ -682,7 +683,7 @@ class Report:
     def _index(self) -> str:
         res = self.res
         now = datetime.datetime.now().isoformat(timespec="seconds")
-        counted = "finished runs" if self.statuses == T.FINISHED else "finished, running and interrupted runs"
+        counted = "finished runs" if self.statuses == tables.FINISHED else "finished, running and interrupted runs"
         lines = [
             f"# Report: {res.path}",
             "",
@@ -762,7 +763,7 @@ def _status_table(res: Results) -> str:
     rows = [
         [f"`{s}`", str(int(counts.loc[s].sum()))] + [str(int(counts.loc[s, c])) for c in cols] for s in counts.index
     ]
-    return "\n".join(T._md_row(r) for r in [head, ["---"] + ["---:"] * (len(head) - 1)] + rows)
+    return "\n".join(tables._md_row(r) for r in [head, ["---"] + ["---:"] * (len(head) - 1)] + rows)
 
 
 def _md_line(cells) -> str:
@@ -772,7 +773,9 @@ def _md_line(cells) -> str:
 def _frame_markdown(frame: pd.DataFrame) -> str:
     head = [frame.index.name or ""] + [str(c) for c in frame.columns]
     rows = [[str(i)] + [str(v) for v in r] for i, r in zip(frame.index, frame.values)]
-    lines = [T._md_row(head), T._md_row(["---"] + ["---:"] * len(frame.columns))] + [T._md_row(r) for r in rows]
+    lines = [tables._md_row(head), tables._md_row(["---"] + ["---:"] * len(frame.columns))] + [
+        tables._md_row(r) for r in rows
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -782,11 +785,17 @@ def _frame_latex(frame: pd.DataFrame, caption: str, label: str) -> str:
         r"\centering",
         r"\begin{tabular}{l" + "r" * len(frame.columns) + "}",
         r"\toprule",
-        " & ".join(T._tex(c) for c in [frame.index.name or ""] + list(frame.columns)) + r" \\",
+        " & ".join(tables._tex(c) for c in [frame.index.name or ""] + list(frame.columns)) + r" \\",
         r"\midrule",
     ]
-    out += [" & ".join(T._tex(v) for v in [i] + list(r)) + r" \\" for i, r in zip(frame.index, frame.values)]
-    out += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{T._tex(caption)}}}", rf"\label{{{label}}}", r"\end{table}"]
+    out += [" & ".join(tables._tex(v) for v in [i] + list(r)) + r" \\" for i, r in zip(frame.index, frame.values)]
+    out += [
+        r"\bottomrule",
+        r"\end{tabular}",
+        rf"\caption{{{tables._tex(caption)}}}",
+        rf"\label{{{label}}}",
+        r"\end{table}",
+    ]
     return "\n".join(out) + "\n"
 
 

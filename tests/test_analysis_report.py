@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 import analysis
-from analysis import figures as F
+from analysis import figures
 from analysis import report
 from launcher.commands import report as report_command
 
@@ -40,16 +40,16 @@ def run_report(argv, capsys):
 
 
 def test_t_quantiles():
-    assert F.t975(1) == pytest.approx(12.706) and F.t975(4) == pytest.approx(2.776)
-    assert F.t975(120) == pytest.approx(1.980, abs=2e-3) and np.isnan(F.t975(0))
+    assert figures.t975(1) == pytest.approx(12.706) and figures.t975(4) == pytest.approx(2.776)
+    assert figures.t975(120) == pytest.approx(1.980, abs=2e-3) and np.isnan(figures.t975(0))
 
 
 def test_curve_stats_mean_and_band(res):
     sel = res.select(sweep="benchmark", algorithm="sac_bangbang")
-    st = F.curve_stats(sel.runs, sel.metrics, "algorithm")
+    st = figures.curve_stats(sel.runs, sel.metrics, "algorithm")
     last = st[st["epoch"] == 30].iloc[0]
     assert last["n"] == 3 and last["mean"] == pytest.approx(103.0)  # scores 100, 101, 102 -> last eval +2
-    assert last["ci95"] == pytest.approx(F.t975(2) * 1.0 / np.sqrt(3))
+    assert last["ci95"] == pytest.approx(figures.t975(2) * 1.0 / np.sqrt(3))
     assert last["env_steps"] == 30 * 32 * 8
 
 
@@ -59,21 +59,21 @@ def _drawn(fig):
 
 def test_figures_draw_what_they_are_asked(res, tmp_path):
     g = res.select(sweep="grid", env="cartpole", algorithm=["oac", "ngoac"])
-    fig = F.plot_curves(g.runs, g.metrics, "delta", panels="algorithm")
+    fig = figures.plot_curves(g.runs, g.metrics, "delta", panels="algorithm")
     assert [ax.get_title() for ax in fig.axes] == ["OAC", "NGOAC"]
     assert [len(ax.lines) for ax in fig.axes] == [2, 2]
     assert fig.axes[0].get_legend().get_title().get_text() == "δ"
-    fig = F.plot_sensitivity(g.runs, "delta", algorithms=["oac", "ngoac"], env="cartpole")
+    fig = figures.plot_sensitivity(g.runs, "delta", algorithms=["oac", "ngoac"], env="cartpole")
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["0.1", "10"]
-    fig = F.plot_histograms(g.runs, g.histograms, "delta", algorithm="oac", beta_ub=8)
+    fig = figures.plot_histograms(g.runs, g.histograms, "delta", algorithm="oac", beta_ub=8)
     assert len(fig.axes) == 4 and _drawn(fig) > 0
     # OAC with delta = 10 explores at the bounds: the outer bins of its exploration panel are high
     bars = [p.get_height() for p in fig.axes[1].patches if hasattr(p, "get_height")][:40]
     assert bars[0] > 0.3 and bars[-1] > 0.3
-    files = F.save_figure(fig, tmp_path / "h")
+    files = figures.save_figure(fig, tmp_path / "h")
     assert [f.name for f in files] == ["h.png", "h.pdf"] and all(f.stat().st_size > 1000 for f in files)
     with pytest.raises(ValueError, match="no histograms"):
-        F.plot_histograms(g.runs.iloc[0:0], g.histograms, "delta")
+        figures.plot_histograms(g.runs.iloc[0:0], g.histograms, "delta")
 
 
 def test_report_writes_every_table_and_figure(root, capsys):

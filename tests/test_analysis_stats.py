@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 import analysis
-from analysis import stats as S
+from analysis import stats
 
 
 def phi(x: float) -> float:
@@ -29,40 +29,40 @@ def trim_mean_25(values) -> float:
 
 # ----------------------------------------------------------------------------- IQM
 def test_iqm_is_the_mean_of_the_middle_half():
-    assert S.iqm(np.arange(1, 9)) == 4.5  # drops 1, 2 and 7, 8
-    assert S.iqm(np.arange(10)) == 4.5  # floor(2.5) = 2 dropped at each end
-    assert S.iqm(np.arange(8.0).reshape(4, 2)) == 3.5  # pooled over runs and tasks
+    assert stats.iqm(np.arange(1, 9)) == 4.5  # drops 1, 2 and 7, 8
+    assert stats.iqm(np.arange(10)) == 4.5  # floor(2.5) = 2 dropped at each end
+    assert stats.iqm(np.arange(8.0).reshape(4, 2)) == 3.5  # pooled over runs and tasks
     outliers = np.array([[1, 2], [3, 4], [-1e9, 1e9], [2.5, 3.5]])
-    assert S.iqm(outliers) == pytest.approx(trim_mean_25(outliers)) == pytest.approx(2.75)
-    assert S.iqm(np.array([7.0, 7.0, 7.0])) == 7.0  # three runs: nothing to cut
+    assert stats.iqm(outliers) == pytest.approx(trim_mean_25(outliers)) == pytest.approx(2.75)
+    assert stats.iqm(np.array([7.0, 7.0, 7.0])) == 7.0  # three runs: nothing to cut
     rng = np.random.default_rng(0)
     for shape in [(5, 3), (7, 2), (13, 4), (3, 1)]:
         a = rng.normal(size=shape)
-        assert S.iqm(a) == pytest.approx(trim_mean_25(a))
+        assert stats.iqm(a) == pytest.approx(trim_mean_25(a))
 
 
 def test_iqm_leaves_out_missing_runs_and_takes_stacks():
     a = np.array([[1.0, 10.0], [2.0, 20.0], [np.nan, 30.0], [4.0, np.nan]])
-    assert S.iqm(a) == pytest.approx(trim_mean_25([1, 2, 4, 10, 20, 30]))
+    assert stats.iqm(a) == pytest.approx(trim_mean_25([1, 2, 4, 10, 20, 30]))
     stack = np.stack([a, a + 1, a * 2])
-    assert np.allclose(S.iqm(stack), [S.iqm(a), S.iqm(a + 1), S.iqm(a * 2)])
+    assert np.allclose(stats.iqm(stack), [stats.iqm(a), stats.iqm(a + 1), stats.iqm(a * 2)])
 
 
 # ----------------------------------------------------------------------------- probability of improvement
 def test_probability_of_improvement_known_values():
     x = np.random.default_rng(1).normal(size=(6, 3))
-    assert S.probability_of_improvement(x, x) == 0.5  # identical: every tie counts 1/2
-    assert S.probability_of_improvement(x + 100, x) == 1.0  # separated
-    assert S.probability_of_improvement(x, x + 100) == 0.0
+    assert stats.probability_of_improvement(x, x) == 0.5  # identical: every tie counts 1/2
+    assert stats.probability_of_improvement(x + 100, x) == 1.0  # separated
+    assert stats.probability_of_improvement(x, x + 100) == 0.0
     # one task by hand: pairs (1,2) < (1,3) < (2,2) = (2,3) <  ->  0.5 / 4
-    assert S.probability_of_improvement(np.array([1.0, 2.0]), np.array([2.0, 3.0])) == 0.125
+    assert stats.probability_of_improvement(np.array([1.0, 2.0]), np.array([2.0, 3.0])) == 0.125
     # averaged over tasks, each task weighted equally: 1 and 0.5
     xs = np.c_[np.ones(4) * 5, np.arange(4.0)]
     ys = np.c_[np.zeros(3), np.arange(4.0)[:3]]
     ys = np.vstack([ys, [np.nan, 3.0]])  # a missing run of y on task 0
-    assert S.probability_of_improvement(xs, ys) == pytest.approx((1.0 + 0.5) / 2)
+    assert stats.probability_of_improvement(xs, ys) == pytest.approx((1.0 + 0.5) / 2)
     with pytest.raises(ValueError, match="tasks"):
-        S.probability_of_improvement(np.ones((3, 2)), np.ones((3, 3)))
+        stats.probability_of_improvement(np.ones((3, 2)), np.ones((3, 3)))
 
 
 def test_probability_of_improvement_of_shifted_normals_is_phi_d_over_sqrt2():
@@ -70,20 +70,20 @@ def test_probability_of_improvement_of_shifted_normals_is_phi_d_over_sqrt2():
     for d in (0.0, 0.5, 1.0, 2.0):  # 40 tasks of 300 runs each: standard error about 0.004
         x = rng.normal(d, 1, size=(300, 40))
         y = rng.normal(0, 1, size=(300, 40))
-        assert S.probability_of_improvement(x, y) == pytest.approx(phi(d / math.sqrt(2)), abs=0.015)
+        assert stats.probability_of_improvement(x, y) == pytest.approx(phi(d / math.sqrt(2)), abs=0.015)
 
 
 def test_probability_of_improvement_is_the_mann_whitney_u_over_nm():
     rng = np.random.default_rng(3)
     x, y = rng.integers(0, 4, 7).astype(float), rng.integers(0, 4, 5).astype(float)
     u = sum((xi > yj) + 0.5 * (xi == yj) for xi in x for yj in y)  # U statistic of x
-    assert S.probability_of_improvement(x, y) == pytest.approx(u / (len(x) * len(y)))
+    assert stats.probability_of_improvement(x, y) == pytest.approx(u / (len(x) * len(y)))
 
 
 # ----------------------------------------------------------------------------- bootstrap and intervals
 def test_stratified_bootstrap_resamples_within_tasks():
     a = np.c_[np.zeros(5), np.ones(5), np.r_[np.arange(3.0) + 10, np.nan, np.nan]]
-    b = S.stratified_bootstrap(a, 400, np.random.default_rng(0))
+    b = stats.stratified_bootstrap(a, 400, np.random.default_rng(0))
     assert b.shape == (400, 5, 3)
     assert (b[:, :, 0] == 0).all() and (b[:, :, 1] == 1).all()  # tasks never mix
     assert np.isnan(b[:, 3:, 2]).all() and np.isin(b[:, :3, 2], [10, 11, 12]).all()
@@ -98,14 +98,14 @@ def test_interval_estimates_cover_the_known_mean():
     widths = {}
     for i in range(experiments):
         scores = {"a": rng.normal(mu, 1.0, size=(20, 2))}
-        est = S.interval_estimates(scores, S.iqm, reps=500, seed=i)
+        est = stats.interval_estimates(scores, stats.iqm, reps=500, seed=i)
         lo, hi = est.loc["a", ["low", "high"]]
         hits += lo <= mu <= hi
         widths.setdefault(20, []).append(hi - lo)
     assert 0.88 <= hits / experiments <= 0.99
     # four times the runs: about half the width
     for i in range(30):
-        est = S.interval_estimates({"a": rng.normal(mu, 1.0, size=(80, 2))}, S.iqm, reps=500, seed=i)
+        est = stats.interval_estimates({"a": rng.normal(mu, 1.0, size=(80, 2))}, stats.iqm, reps=500, seed=i)
         widths.setdefault(80, []).append(est.loc["a", "high"] - est.loc["a", "low"])
     assert np.mean(widths[80]) / np.mean(widths[20]) == pytest.approx(0.5, abs=0.1)
 
@@ -113,39 +113,39 @@ def test_interval_estimates_cover_the_known_mean():
 def test_interval_estimates_frame_pairs_and_reproducibility():
     rng = np.random.default_rng(5)
     scores = {"ngoac": rng.normal(1, 1, (10, 3)), "oac": rng.normal(0, 1, (10, 3)), "same": np.full((4, 2), 2.0)}
-    est = S.interval_estimates(scores, S.iqm, reps=300)
+    est = stats.interval_estimates(scores, stats.iqm, reps=300)
     assert list(est.columns) == ["estimate", "low", "high", "runs", "tasks"]
     assert (est["low"] <= est["estimate"]).all() and (est["estimate"] <= est["high"]).all()
     assert est.loc["same"].tolist() == [2.0, 2.0, 2.0, 8, 2]  # no spread, no interval
-    assert est.loc["ngoac", "estimate"] == S.iqm(scores["ngoac"])
-    again = S.interval_estimates({"ngoac": scores["ngoac"]}, S.iqm, reps=300)
+    assert est.loc["ngoac", "estimate"] == stats.iqm(scores["ngoac"])
+    again = stats.interval_estimates({"ngoac": scores["ngoac"]}, stats.iqm, reps=300)
     assert again.loc["ngoac"].equals(est.loc["ngoac"])  # one stream per key and seed
     # any function of a (runs, tasks) array, called per replicate
-    med = S.interval_estimates({"oac": scores["oac"]}, lambda s: float(np.median(s[:, 0])), reps=200)
+    med = stats.interval_estimates({"oac": scores["oac"]}, lambda s: float(np.median(s[:, 0])), reps=200)
     assert med.loc["oac", "estimate"] == np.median(scores["oac"][:, 0])
     # pairs: probability of improvement
-    poi = S.interval_estimates(
+    poi = stats.interval_estimates(
         {"oac": (scores["ngoac"], scores["oac"]), "sep": (scores["ngoac"] + 50, scores["oac"])},
-        S.probability_of_improvement,
+        stats.probability_of_improvement,
         reps=500,
     )
     assert poi.loc["sep"][["estimate", "low", "high"]].tolist() == [1.0, 1.0, 1.0]
     assert 0.5 < poi.loc["oac", "low"] < poi.loc["oac", "estimate"] < poi.loc["oac", "high"] <= 1.0
     with pytest.raises(ValueError, match="confidence"):
-        S.interval_estimates(scores, S.iqm, confidence=95)
+        stats.interval_estimates(scores, stats.iqm, confidence=95)
 
 
 # ----------------------------------------------------------------------------- performance profiles
 def test_performance_profile_is_the_fraction_of_runs_above_tau():
     one = np.linspace(0.1, 1.0, 10)[:, None]
-    prof = S.performance_profile({"a": one}, [0.0, 0.55, 1.0], reps=200)
+    prof = stats.performance_profile({"a": one}, [0.0, 0.55, 1.0], reps=200)
     assert prof["fraction"].tolist() == [1.0, 0.5, 0.0]
     # tasks weighted equally: task 0 has 2 runs above tau, task 1 one run of 4
     a = np.array([[5.0, 0.0], [6.0, 0.0], [np.nan, 0.0], [np.nan, 9.0]])
-    assert S.score_distribution(a, [1.0])[0] == pytest.approx((1.0 + 0.25) / 2)
+    assert stats.score_distribution(a, [1.0])[0] == pytest.approx((1.0 + 0.25) / 2)
     rng = np.random.default_rng(6)
     x, y = rng.normal(size=(8, 3)), rng.normal(1, 1, (8, 3))
-    prof = S.performance_profile({"x": x, "y": y}, reps=300)
+    prof = stats.performance_profile({"x": x, "y": y}, reps=300)
     for _, p in prof.groupby("key"):
         assert (np.diff(p["fraction"].to_numpy()) <= 1e-12).all()  # non-increasing in tau
         assert ((p["low"] <= p["fraction"] + 1e-12) & (p["fraction"] <= p["high"] + 1e-12)).all()
@@ -177,46 +177,46 @@ def bench_runs(envs=("cartpole", "ant"), algs=("sac", "oac", "ngoac"), seeds=(0,
 
 def test_score_matrix_normalizes_each_environment_by_min_max():
     runs = bench_runs()
-    m = S.score_matrix(runs)
+    m = stats.score_matrix(runs)
     assert m.tasks == ["cartpole", "ant"] and list(m.scores) == ["sac", "oac", "ngoac"]
     assert m.bounds == {"cartpole": (400.0, 422.0), "ant": (3000.0, 3202.0)}
     assert m.scores["sac"][0, 0] == 0.0 and m.scores["ngoac"][2, 0] == 1.0 and m.scores["ngoac"][2, 1] == 1.0
     assert m.raw["oac"][:, 1].tolist() == [3100.0, 3101.0, 3102.0] and m.runs["oac"] == [3, 3]
     # the probability of improvement does not depend on the normalization
-    raw = S.score_matrix(runs, normalize="none")
+    raw = stats.score_matrix(runs, normalize="none")
     assert (
-        S.probability_of_improvement(m.scores["ngoac"], m.scores["oac"])
-        == S.probability_of_improvement(raw.scores["ngoac"], raw.scores["oac"])
+        stats.probability_of_improvement(m.scores["ngoac"], m.scores["oac"])
+        == stats.probability_of_improvement(raw.scores["ngoac"], raw.scores["oac"])
         == 1.0
     )
-    ref = S.score_matrix(runs, normalize={"cartpole": (0, 500), "ant": (0, 5000)})
+    ref = stats.score_matrix(runs, normalize={"cartpole": (0, 500), "ant": (0, 5000)})
     assert ref.scores["sac"][0].tolist() == [0.8, 0.6]
 
 
 def test_score_matrix_missing_runs_and_bad_input():
     runs = bench_runs()
     runs.loc[(runs["algorithm"] == "oac") & (runs["env"] == "ant") & (runs["seed"] == 1), "status"] = "failed"
-    m = S.score_matrix(runs)
+    m = stats.score_matrix(runs)
     assert m.runs["oac"] == [3, 2] and np.isnan(m.scores["oac"][2, 1])
-    assert S.score_matrix(runs[runs["env"] == "cartpole"]).tasks == ["cartpole"]
+    assert stats.score_matrix(runs[runs["env"] == "cartpole"]).tasks == ["cartpole"]
     with pytest.raises(ValueError, match="no scored runs of SAC on Ant"):
-        S.score_matrix(runs[~((runs["algorithm"] == "sac") & (runs["env"] == "ant"))], envs=["cartpole", "ant"])
+        stats.score_matrix(runs[~((runs["algorithm"] == "sac") & (runs["env"] == "ant"))], envs=["cartpole", "ant"])
     two = pd.concat([runs, runs.assign(beta_ub=4.0, run=runs["run"] + "x")])
     with pytest.raises(ValueError, match="differ in beta_ub"):
-        S.score_matrix(two)
+        stats.score_matrix(two)
     with pytest.raises(ValueError, match="normalize"):
-        S.score_matrix(runs, normalize="zscore")
+        stats.score_matrix(runs, normalize="zscore")
 
 
 def test_figures_of_the_estimates():
-    m = S.score_matrix(bench_runs())
-    est = S.interval_estimates(m.scores, S.iqm, reps=200)
-    fig = S.plot_interval_estimates(est)
+    m = stats.score_matrix(bench_runs())
+    est = stats.interval_estimates(m.scores, stats.iqm, reps=200)
+    fig = stats.plot_interval_estimates(est)
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["SAC", "OAC", "NGOAC"]
     assert len(fig.axes[0].patches) == 3
-    fig = S.plot_performance_profiles(S.performance_profile(m.scores, reps=200))
+    fig = stats.plot_performance_profiles(stats.performance_profile(m.scores, reps=200))
     assert len(fig.axes[0].lines) == 3
-    assert analysis.iqm is S.iqm and analysis.interval_estimates is S.interval_estimates
+    assert analysis.iqm is stats.iqm and analysis.interval_estimates is stats.interval_estimates
 
 
 def test_cross_check_against_rliable_if_installed():
@@ -228,5 +228,5 @@ def test_cross_check_against_rliable_if_installed():
         pytest.skip("rliable not importable")
     rng = np.random.default_rng(7)
     x, y = rng.integers(0, 5, (6, 3)).astype(float), rng.integers(0, 5, (4, 3)).astype(float)
-    assert S.iqm(x) == pytest.approx(metrics.aggregate_iqm(x))
-    assert S.probability_of_improvement(x, y) == pytest.approx(metrics.probability_of_improvement(x, y))
+    assert stats.iqm(x) == pytest.approx(metrics.aggregate_iqm(x))
+    assert stats.probability_of_improvement(x, y) == pytest.approx(metrics.probability_of_improvement(x, y))

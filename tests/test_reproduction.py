@@ -12,17 +12,19 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import reproduction as R
+from analysis import reproduction
 from launcher.commands import reproduction as reproduction_command
 
 
 def test_the_committed_document_is_what_the_committed_data_gives():
-    study = R.Study.load(R.RESULTS_DIR)
-    text = R.render(study, R.RESULTS_DIR / R.FIGURES, R.DOCUMENT, write_figures=False)
-    committed = R.DOCUMENT.read_text()
+    study = reproduction.Study.load(reproduction.RESULTS_DIR)
+    text = reproduction.render(
+        study, reproduction.RESULTS_DIR / reproduction.FIGURES, reproduction.DOCUMENT, write_figures=False
+    )
+    committed = reproduction.DOCUMENT.read_text()
     assert text == committed, "REPRODUCTION.md differs from the committed data: rebuild it with `sweep reproduction`"
     for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", committed):  # every figure it shows is committed
-        assert (R.DOCUMENT.parent / link).is_file(), link
+        assert (reproduction.DOCUMENT.parent / link).is_file(), link
     for claim in ("C1", "C2", "C3", "C4", "C5"):
         assert re.search(
             rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|not measured)( \(preliminary\))? \|",
@@ -34,17 +36,17 @@ def test_the_committed_document_is_what_the_committed_data_gives():
 def test_check_fails_on_a_document_that_drifted(tmp_path, capsys):
     """A copy of the checkout's layout (the study linked in), so that the figure links match."""
     (tmp_path / "results").mkdir()
-    (tmp_path / "results" / "reproduction").symlink_to(R.RESULTS_DIR)
+    (tmp_path / "results" / "reproduction").symlink_to(reproduction.RESULTS_DIR)
     drifted = tmp_path / "REPRODUCTION.md"
-    drifted.write_text(R.DOCUMENT.read_text().replace("| C1 |", "| C1 (edited) |"))
+    drifted.write_text(reproduction.DOCUMENT.read_text().replace("| C1 |", "| C1 (edited) |"))
     p = argparse.ArgumentParser()
     reproduction_command.add_arguments(p)
     argv = ["--results", str(tmp_path / "results" / "reproduction"), "--out", str(drifted), "--check"]
     assert reproduction_command.main(p.parse_args(argv)) == 1
     assert "differs" in capsys.readouterr().err
-    drifted.write_text(R.DOCUMENT.read_text())
+    drifted.write_text(reproduction.DOCUMENT.read_text())
     assert reproduction_command.main(p.parse_args(argv)) == 0
-    assert drifted.read_text() == R.DOCUMENT.read_text()  # --check writes nothing
+    assert drifted.read_text() == reproduction.DOCUMENT.read_text()  # --check writes nothing
 
 
 def test_a_missing_study_or_thesis_folder_is_bad_input(tmp_path, capsys):
@@ -67,7 +69,7 @@ def _grid(effect: float, sd: float, seeds: int = 4) -> pd.DataFrame:
             beta_ub=b,
             delta=d,
             seed=s,
-            score=300.0 + (effect if d in R.LARGE_DELTA else 0.0) + 10 * b + sd * rng.normal(),
+            score=300.0 + (effect if d in reproduction.LARGE_DELTA else 0.0) + 10 * b + sd * rng.normal(),
         )
         for b in (0.0, 4.0)
         for d in (0.1, 1.0, 10.0, 100.0, 1000.0)
@@ -77,24 +79,28 @@ def _grid(effect: float, sd: float, seeds: int = 4) -> pd.DataFrame:
 
 
 def test_delta_effect_finds_a_fall_and_brackets_it():
-    eff = R.delta_effect(_grid(-150.0, 20.0), ["beta_ub", "delta"])
-    assert eff["low"] < eff["effect"] < eff["high"] < 0 and R._sign(eff) == "falls"
+    eff = reproduction.delta_effect(_grid(-150.0, 20.0), ["beta_ub", "delta"])
+    assert eff["low"] < eff["effect"] < eff["high"] < 0 and reproduction._sign(eff) == "falls"
     assert eff["effect"] == pytest.approx(-150.0, abs=25.0)
-    flat = R.delta_effect(_grid(0.0, 20.0), ["beta_ub", "delta"])
-    assert flat["low"] < 0 < flat["high"] and R._sign(flat) == "no clear change"
-    exact = R.delta_effect(_grid(40.0, 0.0), ["beta_ub", "delta"])  # no seed noise: no width, a clear rise
-    assert exact["low"] == pytest.approx(40.0) and exact["high"] == pytest.approx(40.0) and R._sign(exact) == "rises"
+    flat = reproduction.delta_effect(_grid(0.0, 20.0), ["beta_ub", "delta"])
+    assert flat["low"] < 0 < flat["high"] and reproduction._sign(flat) == "no clear change"
+    exact = reproduction.delta_effect(_grid(40.0, 0.0), ["beta_ub", "delta"])  # no seed noise: no width, a clear rise
+    assert (
+        exact["low"] == pytest.approx(40.0)
+        and exact["high"] == pytest.approx(40.0)
+        and reproduction._sign(exact) == "rises"
+    )
 
 
 def test_cell_bootstrap_resamples_within_cells():
     runs = pd.DataFrame(dict(a=["x", "x", "y", "y", "y"], score=[1.0, 3.0, 10.0, 10.0, 10.0]))
-    cells, boot = R.cell_bootstrap(runs, ["a"], reps=500)
+    cells, boot = reproduction.cell_bootstrap(runs, ["a"], reps=500)
     assert cells["mean"].tolist() == [2.0, 10.0] and cells["n"].tolist() == [2, 3]
     assert set(np.unique(boot[0])) <= {1.0, 2.0, 3.0} and (boot[1] == 10.0).all()
 
 
 def test_mean_interval_stays_in_the_range_of_the_values():
-    m, lo, hi = R.mean_interval([1.0, 2.0, 3.0, 499.0, 499.0])
+    m, lo, hi = reproduction.mean_interval([1.0, 2.0, 3.0, 499.0, 499.0])
     assert m == pytest.approx(200.8) and 1.0 <= lo < m < hi <= 499.0
-    assert R.mean_interval([4.0, 4.0]) == (4.0, 4.0, 4.0)
-    assert np.isnan(R.mean_interval([5.0])[1]) and np.isnan(R.mean_interval([])[0])
+    assert reproduction.mean_interval([4.0, 4.0]) == (4.0, 4.0, 4.0)
+    assert np.isnan(reproduction.mean_interval([5.0])[1]) and np.isnan(reproduction.mean_interval([])[0])
