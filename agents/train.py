@@ -63,6 +63,10 @@ class RunDirError(ValueError):
     or another process trains it."""
 
 
+class RunBusy(RunDirError):
+    """Stopped while waiting for the process that trains the run (train(..., wait=True))."""
+
+
 class NoSpaceLeft(OSError):
     """The run folder's file system is full (or over quota). Not the run's failure: it is
     recorded interrupted at its last checkpoint and continues once space is freed."""
@@ -93,6 +97,7 @@ def train(
     stop: StopRequests | None = None,
     label: str | None = None,
     prune: Judge | None = None,
+    wait: bool = False,
 ) -> dict:
     """Train `cfg` into `run_dir` (continuing from its checkpoint if there is one) and
     return the final status (schema.STATUS). Raises after recording a failure.
@@ -102,13 +107,16 @@ def train(
     Ctrl-C stops the epoch at once). `label`: the run's name in its live views (agents.live;
     default the run directory's name). `prune`: called with each evaluated epoch's metrics
     row, in epoch order (a continued run's rows up to its checkpoint first, then each new
-    one); a reason it returns ends the run at that epoch, recorded "pruned" with the reason."""
+    one); a reason it returns ends the run at that epoch, recorded "pruned" with the reason.
+    `wait`: where another process trains the run (a search's other trial with the same
+    params), wait for it to end instead of being refused (RunDirError), then go on from
+    what it left; a stop request while waiting raises RunBusy (nothing written)."""
     run_dir = Path(run_dir)
     check_env(cfg.env)
     if _existing_status(run_dir).get("status") in schema.FINAL:  # read (and tidied) without the lock
         return _train(cfg, run_dir, progress, stop, label, prune)
     try:
-        with run_lock(run_dir):
+        with run_lock(run_dir, (stop or StopRequests()) if wait else None):
             status = _train(cfg, run_dir, progress, stop, label, prune)
             if status["status"] in schema.FINAL:  # nobody trains it again, so the lock file can go
                 (run_dir / schema.RUN_LOCK).unlink(missing_ok=True)
@@ -119,6 +127,22 @@ def train(
         if schema.no_space(e):  # before the run started (its config, its lock): nothing to record
             raise NoSpaceLeft(run_dir, _checkpoint_epoch(run_dir)) from e
         raise
+
+
+def record_pruned(cfg: RunConfig, run_dir: Path, reason: str) -> dict:
+    """Record a run that its search pruned before it started (a later seed of a pruned
+    trial): config.json and status pruned at epoch 0, so that it is final like a run pruned
+    while it trained. A run that another process already started keeps its own status."""
+    run_dir = Path(run_dir)
+    with run_lock(run_dir):
+        status = _existing_status(run_dir)
+        if status.get("status"):
+            return status
+        _write_config(run_dir, cfg, resolve_device(cfg.device))
+        status = {"status": "pruned", "reason": reason, "traceback": None, "epoch": 0, "score": None, "updated": _now()}
+        schema.write_json(run_dir / schema.STATUS, status)
+    (run_dir / schema.RUN_LOCK).unlink(missing_ok=True)
+    return status
 
 
 def _checkpoint_epoch(run_dir: Path) -> int:
@@ -213,12 +237,14 @@ def _drop_checkpoint(run_dir: Path, cfg: RunConfig) -> None:
 
 
 @contextlib.contextmanager
-def run_lock(run_dir: Path):
+def run_lock(run_dir: Path, wait: StopRequests | None = None):
     """Hold the run folder's exclusive lock (flock on schema.RUN_LOCK) while it trains, so
     a second trainer (another `sweep train --out` on it, a requeued SLURM job overlapping
     the one still running) is refused instead of writing the same files. The kernel drops
     the lock when the process dies, however it dies. flock holds on one machine, and across
-    machines on the shared file systems that support it (NFSv4, Lustre mounted with flock)."""
+    machines on the shared file systems that support it (NFSv4, Lustre mounted with flock).
+    With `wait`, a second trainer waits for the first instead, until `wait` has a stop
+    request (RunBusy)."""
     import fcntl
 
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -230,10 +256,11 @@ def run_lock(run_dir: Path):
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 break
             except BlockingIOError:
-                if time.monotonic() > deadline:
-                    holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+                if wait is not None and wait.requested:
+                    raise RunBusy(f"{run_dir}: stopped while waiting for {_holder(fd)}, which trains it") from None
+                if wait is None and time.monotonic() > deadline:
                     raise RunDirError(
-                        f"{run_dir}: is being trained by {holder}; two trainers would write the "
+                        f"{run_dir}: is being trained by {_holder(fd)}; two trainers would write the "
                         "same files: wait for it to end, or stop it (`sweep cancel`)"
                     ) from None
                 time.sleep(0.1)
@@ -245,6 +272,11 @@ def run_lock(run_dir: Path):
         yield
     finally:
         os.close(fd)  # releases the lock
+
+
+def _holder(fd: int) -> str:
+    """Who holds the run's lock, as its holder wrote it in the lock file."""
+    return os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
 
 
 class _Training:

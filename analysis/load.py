@@ -460,7 +460,7 @@ def _mark_damaged(runs: pd.DataFrame, metric_groups, found: _Found) -> pd.DataFr
     whose metrics.parquet is missing (listed, never raised), is damaged."""
     has_metrics = {k for _, pairs in metric_groups for k, _ in pairs}
     for r in runs.itertuples(index=False):
-        if r.status in schema.FINAL and r.run not in has_metrics:
+        if (r.status == "finished" or (r.status == "pruned" and r.epoch > 0)) and r.run not in has_metrics:
             found.bad(Path(r.path) / schema.METRICS, "missing", r.run, fatal=False)
     lost = {b.run for b in found.broken if b.file.name in (schema.METRICS, schema.CONFIG)}
     runs = runs.copy()

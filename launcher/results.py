@@ -310,8 +310,8 @@ def damage_of(run_dir: Path, state: str, epochs: int) -> list[str]:
     a finished run must hold config.json and all its epochs' metrics (a pruned one those of
     the epochs it trained, as its status says); a failed or interrupted one, what it holds,
     must be readable (a continuation reads it)."""
-    if state == "pruned":
-        return schema.check_run_files(run_dir, int(read_status(run_dir).get("epoch") or 0))
+    if state == "pruned":  # (pruned before it started, at epoch 0: no metrics)
+        return schema.check_run_files(run_dir, int(read_status(run_dir).get("epoch") or 0) or None)
     if state == "finished":
         return schema.check_run_files(run_dir, epochs)
     if state in ("failed", "interrupted") and run_dir.is_dir():

@@ -736,3 +736,27 @@ def test_a_pruned_run_whose_status_was_lost_gets_it_rebuilt_as_pruned(tmp_path):
     assert status["status"] == "pruned" and status["epoch"] == 4 and status["score"] is None
     assert "rebuilt" in status["reason"]
     pd.testing.assert_frame_equal(metrics(run_dir), before)  # nothing trained again
+
+
+def test_a_trainer_that_waits_trains_once_the_holder_lets_go_and_a_stop_ends_the_wait(tmp_path):
+    """train(..., wait=True), as a search's trial that shares its runs with another: no
+    refusal while the lock is held, training once it is free, RunBusy at a stop request."""
+    import fcntl
+    import threading
+
+    from agents.train import RunBusy
+
+    cfg, run_dir = tiny(epochs=2, eval_interval=2), tmp_path / "run"
+    run_dir.mkdir()
+    fd = os.open(run_dir / schema.RUN_LOCK, os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # another trainer, as far as the lock can tell
+    os.write(fd, b"the other trial")
+    stop = StopRequests()
+    threading.Timer(0.5, stop.request).start()
+    with pytest.raises(RunBusy, match="stopped while waiting for the other trial, which trains it"):
+        train(cfg, run_dir, progress=False, stop=stop, wait=True)
+    assert not (run_dir / schema.STATUS).exists()
+    threading.Timer(3.0, os.close, [fd]).start()  # lets go after longer than a refusal's wait (LOCK_WAIT_S)
+    t0 = time.monotonic()
+    assert train(cfg, run_dir, progress=False, wait=True)["status"] == "finished"
+    assert time.monotonic() - t0 > 3.0

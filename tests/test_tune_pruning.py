@@ -86,3 +86,128 @@ def test_the_pruner_and_its_arguments_are_read_and_none_is_the_default(tmp_path)
     assert spec.pruner == "successive_halving"
     assert dict(spec.pruner_options) == {"min_resource": "auto", "reduction_factor": 3}
     assert "successive_halving pruner" in spec.describe() and spec.trial_steps == 2 * 8
+
+
+# ----------------------------------------------------------------------------- a search that prunes
+def landscape(self) -> float:
+    """An evaluation with a clearly bad region: delta > 1 learns 100 times slower. In place
+    of agents.train's evaluation (the training itself is real), so that which trials the
+    pruner must stop is known."""
+    return float(self.epoch * (100.0 if self.cfg.delta <= 1 else 1.0) + self.cfg.seed)
+
+
+def search(tmp_path, monkeypatch, pruner: str, trials: int = 8):
+    """A TPE search over delta x beta_ub whose first two trials are good points, in this
+    process (the worker loop of one local worker): the sweep, its folder, the worker's events."""
+    from agents.stops import StopRequests
+    from agents.train import _Training
+    from launcher.tune import book, worker
+
+    monkeypatch.setattr(_Training, "_evaluate", landscape)
+    table = (
+        f"trials = {trials}\nseeds = 2\nstartup_trials = 2\npruner = {pruner}\n"
+        "enqueue = [{ delta = 0.1, beta_ub = 4 }, { delta = 0.5, beta_ub = 16 }]"
+    )
+    s = load_sweep(tune_file(tmp_path / "search.toml", table))
+    folder = tmp_path / "results" / s.name
+    book.start(s, folder)
+    events = []
+    rep = worker.work(s, folder, book.Identity.here("test"), StopRequests(()), events.append)
+    assert rep.done and not rep.failed and not rep.interrupted
+    return s, folder, events
+
+
+def test_the_median_pruner_stops_the_bad_region_at_its_first_evaluation_and_keeps_the_good(tmp_path, monkeypatch):
+    from agents import schema
+    from launcher.tune import trials
+
+    s, folder, events = search(tmp_path, monkeypatch, '{ name = "median", n_startup_trials = 2 }')
+    table = trials(s, tmp_path / "results")
+    bad, good = table[table["delta"] > 1], table[table["delta"] <= 1]
+    assert len(bad) >= 2 and len(good) >= 2  # the search visits both regions
+    assert set(bad["state"]) == {"PRUNED"} and set(good["state"]) == {"COMPLETE"}
+    assert set(good["value"]) == {500.5}  # mean over seeds 0, 1 of the mean of 200, 400, 600, 800 (+ seed)
+    assert [e["trial"] for e in events if e["event"] == "pruned"] == sorted(bad["number"])
+    for t in bad.itertuples():
+        first, second = (folder / rid for rid in t.runs)
+        st = schema.read_json(first / schema.STATUS)
+        assert (st["status"], st["epoch"], st["score"]) == ("pruned", 2, None)  # at its first evaluation
+        assert "median pruner at epoch 2" in st["reason"] and len(pd_metrics(first)) == 2
+        st = schema.read_json(second / schema.STATUS)  # the next seed: not trained
+        assert (st["status"], st["epoch"]) == ("pruned", 0) and f"trial {t.number} was pruned" in st["reason"]
+        assert not (second / schema.METRICS).exists()
+    for t in good.itertuples():
+        assert all(schema.read_json(folder / rid / schema.STATUS)["status"] == "finished" for rid in t.runs)
+    best = table.loc[table["value"].idxmax()]
+    assert best["state"] == "COMPLETE" and best["delta"] <= 1  # the good region is found
+
+
+def test_the_wilcoxon_pruner_stops_a_bad_trial_after_its_first_seed(tmp_path, monkeypatch):
+    """Wilcoxon pairs the trial's evaluations with the best trial's: with all four of seed 0
+    lower (one-sided p = 1/16 < 0.1) the verdict comes at that run's last epoch, so the run
+    is finished, with its score, and the seeds after it are pruned."""
+    from agents import schema
+    from launcher.tune import trials
+
+    s, folder, events = search(tmp_path, monkeypatch, '"wilcoxon"', trials=5)
+    table = trials(s, tmp_path / "results")
+    bad, good = table[table["delta"] > 1], table[table["delta"] <= 1]
+    assert len(bad) >= 1 and set(bad["state"]) == {"PRUNED"} and set(good["state"]) == {"COMPLETE"}
+    for t in bad.itertuples():
+        first, second = (schema.read_json(folder / rid / schema.STATUS) for rid in t.runs)
+        assert first["status"] == "finished" and first["score"] == 500.0 / 100  # its own score stays
+        assert second["status"] == "pruned" and second["epoch"] == 0
+
+
+def pd_metrics(run_dir):
+    import pandas as pd
+
+    from agents import schema
+
+    return pd.read_parquet(run_dir / schema.METRICS)
+
+
+def test_status_tune_and_the_analysis_know_pruned_trials_and_runs(tmp_path, monkeypatch, capsys):
+    import analysis
+    from agents import schema
+    from launcher import status, status_text
+
+    s, folder, _ = search(tmp_path, monkeypatch, '{ name = "median", n_startup_trials = 2 }')
+    results = tmp_path / "results"
+    table = status(s, results)
+    n_pruned = int((table["state"] == "pruned").sum())
+    assert n_pruned >= 4 and set(table["state"]) == {"finished", "pruned"}
+    assert table.loc[table["state"] == "pruned", "reason"].str.contains("pruned").all()
+    text = status_text(s, results)
+    assert f"{len(table)} runs: {len(table) - n_pruned} finished, {n_pruned} pruned, 0 running" in text
+    assert "median pruner" in text and f"{n_pruned // 2} pruned, 0 running" in text  # the study: 2 runs a trial
+    stamps = {p: p.stat().st_mtime_ns for p in folder.rglob(schema.STATUS)}
+    assert sweep(["tune", str(s.file), "--results", str(results), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert f"the study has its {s.tune.trials} trials" in out and f"{n_pruned // 2} pruned" in out
+    assert stamps == {p: p.stat().st_mtime_ns for p in folder.rglob(schema.STATUS)}  # nothing trained again
+    res = analysis.load(folder)
+    pruned = res.runs[res.runs["status"] == "pruned"]
+    assert len(pruned) == n_pruned and pruned["score"].isna().all() and not res.broken
+    assert res.runs.loc[res.runs["status"] == "finished", "score"].notna().all()
+
+
+@pytest.mark.parametrize(
+    "table, kind, attributes",
+    [
+        ('"none"', "NopPruner", {}),
+        ('{ name = "median", n_warmup_steps = 200 }', "MedianPruner", {"_n_warmup_steps": 200}),
+        ('{ name = "successive_halving", reduction_factor = 3 }', "SuccessiveHalvingPruner", {"_reduction_factor": 3}),
+        ('"hyperband"', "HyperbandPruner", {"_max_resource": 2 * 8}),  # a whole trial's steps
+        ('{ name = "hyperband", max_resource = 6 }', "HyperbandPruner", {"_max_resource": 6}),
+        ('{ name = "wilcoxon", p_threshold = 0.05 }', "WilcoxonPruner", {"_p_threshold": 0.05}),
+    ],
+)
+def test_each_pruner_is_optunas_with_the_files_arguments(tmp_path, table, kind, attributes):
+    from launcher.tune import storage
+
+    s = load_sweep(tune_file(tmp_path / "p.toml", f"trials = 3\nseeds = 2\npruner = {table}"))
+    pruner = storage.make_pruner(s.tune)
+    assert type(pruner).__name__ == kind
+    for name, value in attributes.items():  # (Optuna keeps its arguments private: read, not relied on elsewhere)
+        assert getattr(pruner, name) == value

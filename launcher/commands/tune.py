@@ -80,11 +80,14 @@ def summary_lines(sweep, s, again: str, file, where: str) -> list[str]:
     rep = s.local
     if rep is not None:
         lines.append(
-            f"tune {sweep.name}: {len(rep.complete)} trials complete, {len(rep.failed)} failed, "
-            f"{len(rep.interrupted)} interrupted in {rep.seconds:.0f} s"
+            f"tune {sweep.name}: {len(rep.complete)} trials complete, "
+            + (f"{len(rep.pruned)} pruned, " if rep.pruned else "")
+            + f"{len(rep.failed)} failed, {len(rep.interrupted)} interrupted in {rep.seconds:.0f} s"
         )
     lines.append(
-        f"study: {s.complete + s.failed}/{s.trials} trials done ({s.complete} complete, {s.failed} failed"
+        f"study: {s.complete + s.pruned + s.failed}/{s.trials} trials done ({s.complete} complete, "
+        + (f"{s.pruned} pruned, " if s.pruned else "")
+        + f"{s.failed} failed"
         + (f", {s.running} running" if s.running else "")
         + (f", {s.waiting} waiting" if s.waiting else "")
         + (f"; {s.not_results} interrupted or lost: continued or retried, not results" if s.not_results else "")

@@ -26,6 +26,7 @@ class TuneSummary:
     trials: int  # [tune] trials
     storage: str = ""
     complete: int = 0
+    pruned: int = 0  # trials stopped early by the pruner (they count, but have no value of their own)
     failed: int = 0  # trials whose run failed (they count)
     not_results: int = 0  # interrupted or dead-worker trials (replaced)
     running: int = 0
@@ -41,7 +42,7 @@ class TuneSummary:
 
     @property
     def finished(self) -> bool:
-        return self.complete + self.failed >= self.trials and not self.running and not self.waiting
+        return self.complete + self.pruned + self.failed >= self.trials and not self.running and not self.waiting
 
 
 def tune(
@@ -123,6 +124,7 @@ def tune_summary(sweep: Sweep, results: str | Path = DEFAULT_RESULTS, backend: s
 def _fill(summary: TuneSummary, study, spec) -> None:
     trials = study.get_trials(deepcopy=False)
     summary.complete = sum(1 for t in trials if t.state.name == "COMPLETE")
+    summary.pruned = sum(1 for t in trials if t.state.name == "PRUNED")
     summary.failed = sum(1 for t in trials if t.state.name == "FAIL" and not book.not_a_result(t))
     summary.not_results = sum(1 for t in trials if book.not_a_result(t))
     summary.running = sum(1 for t in trials if t.state.name == "RUNNING")
@@ -212,6 +214,9 @@ def _note(t, all_trials) -> str:
     elif t.user_attrs.get("retry_of") is not None:
         parts.append(f"retry of {t.user_attrs['retry_of']}")
     outcome = t.user_attrs.get("outcome")
+    if t.state.name == "PRUNED":
+        steps = sorted(t.intermediate_values)
+        parts.append(f"pruned at step {steps[-1]} (value: its last evaluation)" if steps else "pruned")
     if t.state.name == "FAIL":
         after = book.successors(all_trials, t.number)
         if outcome == "interrupted":
@@ -237,7 +242,9 @@ def describe_trials(sweep: Sweep, folder: Path, table, show_all: bool = False) -
     fail = int(n.get("FAIL", 0))
     head = (
         f"study {sweep.name} ({spec.describe()}; {storage.storage_label(sweep, folder)}): "
-        f"{int(n.get('COMPLETE', 0))} complete, {int(n.get('RUNNING', 0))} running, "
+        f"{int(n.get('COMPLETE', 0))} complete, "
+        + (f"{int(n['PRUNED'])} pruned, " if n.get("PRUNED", 0) else "")
+        + f"{int(n.get('RUNNING', 0))} running, "
         f"{int(n.get('WAITING', 0))} waiting, {fail} failed"
         + (
             f" ({int(replaced.sum())} interrupted or lost with their worker: continued or retried, not results)"

@@ -43,6 +43,7 @@ class LocalTuneReport:
     complete: list[int] = field(default_factory=list)
     failed: list[int] = field(default_factory=list)
     interrupted: list[int] = field(default_factory=list)
+    pruned: list[int] = field(default_factory=list)
     recovered: list[dict] = field(default_factory=list)  # trials of dead workers
     errors: list[str] = field(default_factory=list)
     stopped: bool = False
@@ -113,12 +114,12 @@ class SearchTask(Task):
         kind = e["event"]
         if kind == "started":
             slot.state = e["trial"]
-        elif kind in ("complete", "failed", "interrupted", "lost"):
+        elif kind in ("complete", "pruned", "failed", "interrupted", "lost"):
             slot.state = None
             getattr(self.report, {"lost": "failed"}.get(kind, kind)).append(e["trial"])
         elif kind == "recovered":
             self.report.recovered.append(e)
-        pool.write(describe(e, self.progress_text() if kind in ("complete", "failed") else ""))
+        pool.write(describe(e, self.progress_text() if kind in ("complete", "pruned", "failed") else ""))
 
     def done(self, pool: Pool, slot: Slot, rep: dict) -> None:
         if rep.get("note") and not rep.get("done"):
@@ -145,7 +146,11 @@ class SearchTask(Task):
     # -------------------------------------------------------------- progress
     @staticmethod
     def done_trials(trials) -> int:
-        return sum(1 for t in trials if t.state.name == "COMPLETE" or (t.state.name == "FAIL" and not not_a_result(t)))
+        return sum(
+            1
+            for t in trials
+            if t.state.name in ("COMPLETE", "PRUNED") or (t.state.name == "FAIL" and not not_a_result(t))
+        )
 
     def progress_text(self) -> str:
         trials = self.study.get_trials(deepcopy=False)
@@ -235,6 +240,8 @@ def describe(e: dict, progress: str = "") -> str:
         return f"trial {n}: value {e['value']:.2f} ({params}){tail}"
     if kind == "failed":
         return f"trial {n} FAILED ({params}): {e.get('reason')}{tail}"
+    if kind == "pruned":
+        return f"trial {n} pruned ({params}): {e.get('reason')}{tail}"
     if kind == "interrupted":
         by = f"; trial {e['by']} continues it (same runs, from their checkpoints)" if e.get("by") is not None else ""
         return f"trial {n} stopped: its runs saved checkpoints{by}"

@@ -66,7 +66,7 @@ class TuneJob(SlurmJob):
             self.sweep, Path(self.folder), here, stop, lambda e: print(describe(e), flush=True), index=index
         )
         print(
-            f"{here.label}: {len(rep.complete)} trials complete, {len(rep.failed)} failed, "
+            f"{here.label}: {len(rep.complete)} trials complete, {len(rep.pruned)} pruned, {len(rep.failed)} failed, "
             f"{len(rep.interrupted)} interrupted" + (f"; {rep.note}" if rep.note else ""),
             flush=True,
         )

@@ -104,15 +104,38 @@ def make_sampler(spec: TuneSpec, seed: int | None = None):
 
 
 def check_sampler(spec: TuneSpec) -> None:
-    """What the sampler needs beyond optuna: CMA-ES needs the package cmaes."""
-    if spec.sampler == "cmaes":
-        import importlib.util
+    """What the sampler and the pruner need beyond optuna: CMA-ES needs the package cmaes,
+    the Wilcoxon pruner scipy (both in the tune extra)."""
+    import importlib.util
 
-        if importlib.util.find_spec("cmaes") is None:
-            raise SweepError(
-                f"{spec.file}: tune.sampler = 'cmaes' needs the Python package cmaes, which is not "
-                'installed here (pip install cmaes); or use sampler = "tpe"'
-            )
+    if spec.sampler == "cmaes" and importlib.util.find_spec("cmaes") is None:
+        raise SweepError(
+            f"{spec.file}: tune.sampler = 'cmaes' needs the Python package cmaes, which is not "
+            'installed here (pip install cmaes); or use sampler = "tpe"'
+        )
+    if spec.pruner == "wilcoxon" and importlib.util.find_spec("scipy") is None:
+        raise SweepError(
+            f"{spec.file}: tune.pruner = 'wilcoxon' needs the Python package scipy, which is not "
+            'installed here (pip install scipy); or use pruner = "median"'
+        )
+
+
+def make_pruner(spec: TuneSpec):
+    """Optuna's pruner of [tune] pruner (launcher.tune.spec), with the file's arguments;
+    hyperband's max_resource defaults to a whole trial's steps (its epochs over its seeds)."""
+    import optuna
+
+    quiet_optuna()  # the Wilcoxon pruner is "experimental" in Optuna's words
+    options = dict(spec.pruner_options)
+    if spec.pruner == "median":
+        return optuna.pruners.MedianPruner(**options)
+    if spec.pruner == "successive_halving":
+        return optuna.pruners.SuccessiveHalvingPruner(**options)
+    if spec.pruner == "hyperband":
+        return optuna.pruners.HyperbandPruner(**{"max_resource": spec.trial_steps, **options})
+    if spec.pruner == "wilcoxon":
+        return optuna.pruners.WilcoxonPruner(**options)
+    return optuna.pruners.NopPruner()
 
 
 def _grid_sampler_class():
@@ -141,8 +164,8 @@ def _study_class():
         trial of a dead worker, which this process did not ask, takes the storage's public
         methods, and a Study keeps its storage private."""
 
-        def __init__(self, name: str, storage, sampler):
-            super().__init__(study_name=name, storage=storage, sampler=sampler)
+        def __init__(self, name: str, storage, sampler, pruner):
+            super().__init__(study_name=name, storage=storage, sampler=sampler, pruner=pruner)
             self.storage = storage
             self.study_id = storage.get_study_id_from_name(name)
 
@@ -170,7 +193,7 @@ def load_study(sweep: Sweep, folder: Path, create: bool = True):
     if create:  # made once with its direction; then opened as every worker opens it
         optuna.create_study(study_name=sweep.name, storage=storage, direction=spec.direction, load_if_exists=True)
     try:
-        study = _study_class()(sweep.name, storage, make_sampler(spec))
+        study = _study_class()(sweep.name, storage, make_sampler(spec), make_pruner(spec))
     except KeyError:  # no study of this name in the storage (create is False)
         return None
     if study.direction.name.lower() != spec.direction:

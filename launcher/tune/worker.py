@@ -15,60 +15,77 @@ trial is marked FAIL with outcome "interrupted". Interrupted trials do not count
 [tune] trials; the continuations do. A continuation of a continuation is fine (a long trial
 over several SLURM time limits).
 
+Pruning ([tune] pruner, launcher.tune.spec): every evaluation of a trial's runs is reported
+to the trial as it is written (Judge, handed to agents.train as its prune judge), at the step
+that counts the trial's epochs over its seeds, and the study's pruner is asked. Where it says
+prune, the run stops at the end of that epoch, recorded pruned; the trial's later seeds are
+recorded pruned without training (agents.train.record_pruned), and the trial is told PRUNED
+(Optuna keeps its last reported value). A verdict at a run's last epoch leaves that run
+finished, but still prunes the seeds after it. A pruned run is final: a later trial with the
+same params meets it pruned and is pruned too.
+
 Asking (with the check of the budget) and the continuation of an interrupted trial hold
 the study lock (launcher.tune.storage.study_lock). Two trials with the same params (the
-grid sampler under races, a categorical space) share their runs: a per-run flock
-(`.tune-runs/<run_id>.lock`) makes the second wait for the first, and then it finds them
-finished.
+grid sampler under races, a categorical space) share their runs: the second waits on the
+run's own lock (agents.train's, train(..., wait=True)) for the first, and then it finds
+them finished (or pruned).
 """
 
 from __future__ import annotations
 
 import contextlib
-import fcntl
-import os
 import statistics
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
+from agents import schema
 from agents.stops import StopRequests
 
 from ..results import read_status
 from ..fields import Run, SweepError, run_label
 from ..sweepfile import Sweep
 from .book import MAX_DEATHS, Identity, add_runs, counted, recover, successors, trial_states
+from .spec import NO_PRUNER, TuneSpec
 from .storage import load_study, make_sampler, spec_of, study_lock, worker_seed
 
-RUN_LOCKS = ".tune-runs"
 
+# ----------------------------------------------------------------------------- pruning
+class Judge:
+    """The study's pruner as agents.train sees it (a prune judge): each evaluated metrics
+    row of the trial's runs is reported to the trial at its step (seed i's epoch e: step
+    i * epochs + e), once, and the pruner asked; `verdict` holds its last answer."""
 
-# ----------------------------------------------------------------------------- the per-run lock
-@contextlib.contextmanager
-def run_lock(folder: Path, run_id: str, stop: StopRequests) -> Iterator[bool]:
-    """Hold the run's flock while training it; True once held, False if stopped while
-    another trial (same params) trains the run. Without flock support: no lock."""
-    path = folder / RUN_LOCKS / f"{run_id}.lock"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-    got = False
-    try:
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                got = True
-                break
-            except BlockingIOError:
-                if stop.requested:
-                    break
-                time.sleep(0.5)
-            except OSError:  # no locks on this file system
-                got = True
-                break
-        yield got
-    finally:
-        os.close(fd)
+    def __init__(self, trial, spec: TuneSpec):
+        self.trial, self.pruner = trial, spec.pruner
+        self.offset, self.seed_index = 0, 0
+        self.reported: set[int] = set()
+        self.verdict: str | None = None
+
+    def start_seed(self, index: int, epochs: int) -> None:
+        self.seed_index, self.offset = index, index * epochs
+
+    def __call__(self, row: dict) -> str | None:
+        step = self.offset + int(row["epoch"])
+        if step not in self.reported:
+            self.trial.report(float(row["eval_return"]), step)
+            self.reported.add(step)
+        self.verdict = None
+        if self.trial.should_prune():
+            self.verdict = (
+                f"pruned by the study's {self.pruner} pruner at epoch {row['epoch']} (trial {self.trial.number}, "
+                f"seed {self.seed_index + 1} of its seeds, evaluation return {row['eval_return']:.1f})"
+            )
+        return self.verdict
+
+    def catch_up(self, run_dir: Path) -> str | None:
+        """Report what train did not (a run finished before this trial: a continuation's,
+        or another trial's with the same params) and ask again; the verdict."""
+        rows = schema.read_table(run_dir / schema.METRICS, schema.METRICS_SCHEMA).to_pylist()
+        for row in rows:
+            if row["eval_return"] is not None:
+                self(row)
+        return self.verdict
 
 
 # ----------------------------------------------------------------------------- the worker loop
@@ -89,6 +106,7 @@ class WorkerReport:
     complete: list[int] = field(default_factory=list)
     failed: list[int] = field(default_factory=list)
     interrupted: list[int] = field(default_factory=list)
+    pruned: list[int] = field(default_factory=list)
     lost: list[int] = field(default_factory=list)  # told after another process had marked it failed
     stopped: bool = False  # by a signal or its parent's death
     done: bool = False  # the study has its trials
@@ -138,7 +156,7 @@ def work(
                 "retry_of": trial.user_attrs.get("retry_of"),
             }
         )
-        outcome, value, detail = _train_trial(train, sweep, folder, runs, stop)
+        outcome, value, detail = _train_trial(train, sweep, folder, trial, runs, stop)
         _finish(study, sweep, folder, trial, outcome, value, detail, rep, emit)
         if outcome == "interrupted":
             rep.stopped = True
@@ -176,22 +194,25 @@ def _ask(study, sweep: Sweep, folder: Path, here: Identity, dists: dict):
     return trial, runs
 
 
-def _train_trial(train, sweep: Sweep, folder: Path, runs: list[Run], stop: StopRequests):
+def _train_trial(train, sweep: Sweep, folder: Path, trial, runs: list[Run], stop: StopRequests):
     """Train the trial's runs, one seed after the other: ("complete", mean, scores),
-    ("interrupted", None, run_id) or ("failed", None, reason)."""
+    ("pruned", None, reason), ("interrupted", None, run_id) or ("failed", None, reason)."""
+    from agents.train import RunBusy
+
+    spec = spec_of(sweep)
+    judge = None if spec.pruner == NO_PRUNER else Judge(trial, spec)
     scores = []
-    for run in runs:
+    for index, run in enumerate(runs):
         if stop.requested:
             return "interrupted", None, run.run_id
         run_dir = folder / run.run_id
+        if judge is not None:
+            judge.start_seed(index, run.config.epochs)
         try:
-            with run_lock(folder, run.run_id, stop) as held:
-                if not held:
-                    return "interrupted", None, run.run_id
-                with _training(stop):
-                    label = run_label(run.config, (*sweep.tune.names, "seed"))
-                    status = train(run.config, run_dir, progress=False, stop=stop, label=label)
-        except KeyboardInterrupt:
+            with _training(stop):
+                label = run_label(run.config, (*spec.names, "seed"))
+                status = train(run.config, run_dir, progress=False, stop=stop, label=label, prune=judge, wait=True)
+        except (KeyboardInterrupt, RunBusy):  # (RunBusy: stopped while another trial trains the run)
             return "interrupted", None, run.run_id
         except Exception as e:  # recorded by train in the run directory (but for errors before it starts)
             st = read_status(run_dir)
@@ -199,10 +220,25 @@ def _train_trial(train, sweep: Sweep, folder: Path, runs: list[Run], stop: StopR
             return "failed", None, f"{run.run_id}: {reason}"
         if status["status"] == "interrupted":
             return "interrupted", None, run.run_id
+        if status["status"] == "pruned":
+            reason = status.get("reason") or "pruned"
+            _record_pruned(folder, runs[index + 1 :], trial.number, run.run_id)
+            return "pruned", None, f"{run.run_id}: {reason}"
         if status["status"] != "finished" or status.get("score") is None:
             return "failed", None, f"{run.run_id}: {status['status']} without a score"
         scores.append(float(status["score"]))
+        if judge is not None and index + 1 < len(runs) and judge.catch_up(run_dir) is not None:
+            _record_pruned(folder, runs[index + 1 :], trial.number, run.run_id)
+            return "pruned", None, f"{run.run_id}: finished, then {judge.verdict}"
     return "complete", statistics.fmean(scores), scores
+
+
+def _record_pruned(folder: Path, runs: list[Run], number: int, after: str) -> None:
+    """The seeds of a pruned trial after the one it was pruned in: recorded pruned, untrained."""
+    from agents.train import record_pruned
+
+    for run in runs:
+        record_pruned(run.config, folder / run.run_id, f"trial {number} was pruned in its run {after}; not trained")
 
 
 def _finish(study, sweep: Sweep, folder: Path, trial, outcome: str, value, detail, rep: WorkerReport, emit) -> None:
@@ -217,6 +253,15 @@ def _finish(study, sweep: Sweep, folder: Path, trial, outcome: str, value, detai
         else:
             rep.lost.append(trial.number)
             emit({"event": "lost", "value": value, **base})
+        return
+    if outcome == "pruned":
+        state, _ = _tell(study, trial, state=TrialState.PRUNED)
+        if state == TrialState.PRUNED:
+            rep.pruned.append(trial.number)
+            emit({"event": "pruned", "reason": detail, **base})
+        else:
+            rep.lost.append(trial.number)
+            emit({"event": "lost", "value": None, **base})
         return
     if outcome == "failed":
         trial.set_user_attr("outcome", f"run failed: {detail}")
