@@ -211,3 +211,110 @@ def test_each_pruner_is_optunas_with_the_files_arguments(tmp_path, table, kind, 
     assert type(pruner).__name__ == kind
     for name, value in attributes.items():  # (Optuna keeps its arguments private: read, not relied on elsewhere)
         assert getattr(pruner, name) == value
+
+
+# ----------------------------------------------------------------------------- the replay (analysis.pruning)
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory):
+    """The pruning study's three searches in small (a grid of 8 points, 2 seeds, 8 epochs),
+    on the landscape, each by one worker in this process: its results folder and pruners."""
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        return _tiny_study(tmp_path_factory.mktemp("study"), monkeypatch)
+
+
+def _tiny_study(tmp_path, monkeypatch):
+    from agents.stops import StopRequests
+    from agents.train import _Training
+    from launcher.tune import book, storage, worker
+
+    monkeypatch.setattr(_Training, "_evaluate", lambda self: landscape(self) + self.cfg.beta_ub / 10)
+    results, pruners = tmp_path / "pruning", {}
+    for name, pruner in (
+        ("none", '"none"'),
+        ("median", '{ name = "median", n_startup_trials = 2 }'),
+        ("wilcoxon", '"wilcoxon"'),
+    ):
+        grid = "[grid]\ndelta = [0.1, 1, 100, 1000]\nbeta_ub = [4, 16]\nseeds = 2\n"
+        s = load_sweep(
+            tune_file(tmp_path / f"{name}.toml", f'sampler = "grid"\npruner = {pruner}', grid, f"pruning-{name}")
+        )
+        book.start(s, results / s.name)
+        worker.work(s, results / s.name, book.Identity.here("test"), StopRequests(()), lambda e: None)
+        pruners[s.name] = lambda spec=s.tune: storage.make_pruner(spec)
+    return results, pruners
+
+
+def test_the_replay_from_the_unpruned_curves_gives_each_live_search_exactly(tiny_study):
+    from analysis import pruning
+
+    results, pruners = tiny_study
+    study = pruning.Study.load(results, pruners)
+    assert len(study.curves) == 8 and study.epochs == 8 and study.seeds == (0, 1) and len(study.order) == 8
+    for name in pruning.SEARCHES:
+        live = study.live[name]
+        assert any(o.state == "pruned" for o in live.values()), name  # the bad region is pruned
+        assert all(o.state == "complete" for p, o in live.items() if p[0] <= 1), name
+        assert pruning.replay(study.curves, study.order, pruners[name], study.epochs) == live, name
+    reversed_order = pruning.replay(study.curves, study.order[::-1], pruners["pruning-median"], study.epochs)
+    assert reversed_order != study.live["pruning-median"]  # the order matters: the replay follows it
+
+
+def test_the_replays_are_written_and_the_document_is_rebuilt_and_checked(tiny_study, tmp_path, monkeypatch, capsys):
+    import argparse
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from analysis import pruning
+    from launcher.commands import pruning as pruning_command
+
+    import shutil
+
+    results = tmp_path / "pruning"
+    shutil.copytree(tiny_study[0], results)
+    pruners = tiny_study[1]
+    study = pruning.Study.load(results, pruners)
+    pruning.write_replays(study, n=3)
+    again = pruning.Study.load(results, pruners)
+    assert len(again.replays) == 3 * len(pruning.SEARCHES) and list(again.replays.columns) == pruning.REPLAY_COLUMNS
+    first = pruning.replay_rows(again, "pruning-median", which=range(1))
+    assert first.to_dict("records")[0] == again.replays.iloc[0].to_dict()  # the file is what the replay gives
+    doc = tmp_path / "PRUNING.md"
+    text = pruning.render(again, results / pruning.FIGURES, doc)
+    assert "gives exactly the live search's verdicts" in text and "## Over 3 random orders" in text
+    assert (results / pruning.FIGURES / "pruned-curves.png").is_file()
+    doc.write_text(text)
+    monkeypatch.setattr(pruning_command, "pruners", lambda: pruners)
+    p = argparse.ArgumentParser()
+    pruning_command.add_arguments(p)
+    argv = ["--results", str(results), "--out", str(doc), "--check"]
+    assert pruning_command.main(p.parse_args(argv)) == 0
+    doc.write_text(text.replace("## The three searches", "## Edited"))
+    assert pruning_command.main(p.parse_args(argv)) == 1 and "differs" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- the committed study
+def test_the_committed_pruning_document_is_what_the_committed_study_gives():
+    """PRUNING.md against results/pruning/ (rebuilt by `sweep pruning`), and the committed
+    replays against the replay itself, on their first orders (all of them take minutes)."""
+    import re
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import pandas as pd
+
+    from analysis import pruning
+    from launcher.commands.pruning import pruners
+
+    study = pruning.Study.load(pruning.RESULTS_DIR, pruners())
+    text = pruning.render(study, pruning.RESULTS_DIR / pruning.FIGURES, pruning.DOCUMENT, write_figures=False)
+    committed = pruning.DOCUMENT.read_text()
+    assert text == committed, "PRUNING.md differs from the committed data: rebuild it with `sweep pruning`"
+    for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", committed):
+        assert (pruning.DOCUMENT.parent / link).is_file(), link
+    assert study.replays is not None and study.replays["order"].nunique() == pruning.REPLAYS
+    for name in pruning.SEARCHES:
+        again = pruning.replay_rows(study, name, which=range(2))
+        kept = study.replays[study.replays["pruner"] == again["pruner"].iloc[0]].head(2).reset_index(drop=True)
+        pd.testing.assert_frame_equal(again, kept, check_dtype=False)

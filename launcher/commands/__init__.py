@@ -54,3 +54,23 @@ def emit(text: str) -> None:
         print(text, flush=True)
     except BrokenPipeError:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
+def write_document(command: str, text: str, out: Path, source: Path, check: bool) -> int:
+    """A document rebuilt from a committed study (`sweep reproduction`, `sweep pruning`):
+    written to `out`, or with `check` compared with it: exit 1 and the start of the
+    difference where it differs from what `source` gives, writing nothing."""
+    import difflib
+
+    if not check:
+        out.write_text(text)
+        print(f"wrote {out}")
+        return 0
+    old = out.read_text() if out.exists() else ""
+    if old == text:
+        print(f"{out}: up to date with {source}")
+        return 0
+    diff = difflib.unified_diff(old.splitlines(), text.splitlines(), str(out), "rebuilt", lineterm="", n=1)
+    print("\n".join(list(diff)[:60]))
+    print(f"{out}: differs from what {source} gives; rebuild it with `sweep {command}`", file=sys.stderr)
+    return 1

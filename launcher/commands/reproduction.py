@@ -8,11 +8,10 @@ read, exits 1."""
 from __future__ import annotations
 
 import argparse
-import difflib
 import sys
 from pathlib import Path
 
-from . import error
+from . import error, write_document
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -45,17 +44,7 @@ def main(args: argparse.Namespace) -> int:
     except (RunFileError, ValueError) as e:
         print(f"sweep reproduction: error: {e}", file=sys.stderr)
         return 1
-    if args.check:
-        old = args.out.read_text() if args.out.exists() else ""
-        if old == text:
-            print(f"{args.out}: up to date with {args.results}")
-            return 0
-        diff = difflib.unified_diff(old.splitlines(), text.splitlines(), str(args.out), "rebuilt", lineterm="", n=1)
-        print("\n".join(list(diff)[:60]))
-        print(
-            f"{args.out}: differs from what {args.results} gives; rebuild it with `sweep reproduction`", file=sys.stderr
-        )
-        return 1
-    args.out.write_text(text)
-    print(f"wrote {args.out} and its figures in {args.results / FIGURES}")
-    return 0
+    code = write_document("reproduction", text, args.out, args.results, args.check)
+    if code == 0 and not args.check:
+        print(f"and its figures in {args.results / FIGURES}")
+    return code

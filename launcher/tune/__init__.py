@@ -14,11 +14,13 @@ five evaluations, agents.schema.score) of one run per seed of [tune] seeds. The 
 ordinary runs of the sweep (run directories named by run_id under results/<name>/,
 listed in sweep.json), so `sweep status`, `sweep report` and the analysis see them as they
 see a grid's. The study (Optuna) lives in results/<name>/study.journal, or in the RDB
-that [tune] storage names; running `sweep tune` again continues it.
+that [tune] storage names; running `sweep tune` again continues it. With a [tune] pruner a
+trial whose evaluations fall behind is stopped early: its runs are recorded pruned and the
+trial PRUNED (launcher.tune.worker; PRUNING.md measures what it saves).
 
 The format: launcher.tune.spec. The study's storage, sampler and lock: launcher.tune.storage.
 The trials' attributes, what counts, dead workers and retries: launcher.tune.book. The
-worker loop and interruption: launcher.tune.worker. The backends: launcher.tune.local,
+worker loop, interruption and pruning: launcher.tune.worker. The backends: launcher.tune.local,
 launcher.tune.slurm.
 """
 

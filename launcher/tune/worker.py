@@ -66,10 +66,17 @@ class Judge:
         self.seed_index, self.offset = index, index * epochs
 
     def __call__(self, row: dict) -> str | None:
+        self.report(row)
+        return self.ask(row)
+
+    def report(self, row: dict) -> None:
         step = self.offset + int(row["epoch"])
         if step not in self.reported:
             self.trial.report(float(row["eval_return"]), step)
             self.reported.add(step)
+
+    def ask(self, row: dict) -> str | None:
+        """The pruner's verdict after `row` (the last evaluation reported): a reason, or None."""
         self.verdict = None
         if self.trial.should_prune():
             self.verdict = (
@@ -80,12 +87,12 @@ class Judge:
 
     def catch_up(self, run_dir: Path) -> str | None:
         """Report what train did not (a run finished before this trial: a continuation's,
-        or another trial's with the same params) and ask again; the verdict."""
+        or another trial's with the same params), then ask once more: the verdict."""
         rows = schema.read_table(run_dir / schema.METRICS, schema.METRICS_SCHEMA).to_pylist()
-        for row in rows:
-            if row["eval_return"] is not None:
-                self(row)
-        return self.verdict
+        evaluated = [row for row in rows if row["eval_return"] is not None]
+        for row in evaluated:
+            self.report(row)
+        return self.ask(evaluated[-1]) if evaluated else self.verdict
 
 
 # ----------------------------------------------------------------------------- the worker loop
