@@ -411,6 +411,8 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, Job] | None = None):
             note = f"{'requeued' if state == 'interrupted' else 'queued'} ({job_state})"
         elif state == "interrupted":
             note = note or "continues from its checkpoint"
+        elif state == "pruned":
+            note = "its trial was pruned before it started" if not st.get("epoch") else "stopped by its search's pruner"
         epoch = st.get("epoch") or 0
         if state == "running":  # status.json is written at checkpoints; the metrics at every evaluation
             epoch = max(epoch, _metrics_rows(run_dir))

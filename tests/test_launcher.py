@@ -54,9 +54,12 @@ EXPECTED_RUNS = {
     "c4-benchmark": 25,
     "c5-replay": 12,
     "ngoac-beta-max": 54,
+    "pruning-none": 48,  # a full grid searched: its runs are known before any trial
+    "pruning-median": 48,
+    "pruning-wilcoxon": 48,
 }
 # The preset of each folder of shipped sweep files (the quick start runs at the grid preset).
-SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "sweeps": "grid"}
+SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "grid"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p.relative_to(ROOT / "sweeps")) for p in SHIPPED])

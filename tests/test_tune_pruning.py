@@ -178,6 +178,8 @@ def test_status_tune_and_the_analysis_know_pruned_trials_and_runs(tmp_path, monk
     n_pruned = int((table["state"] == "pruned").sum())
     assert n_pruned >= 4 and set(table["state"]) == {"finished", "pruned"}
     assert table.loc[table["state"] == "pruned", "reason"].str.contains("pruned").all()
+    notes = {"stopped by its search's pruner", "its trial was pruned before it started"}
+    assert set(table.loc[table["state"] == "pruned", "note"]) == notes  # the median pruner: at seed 0, then seed 1
     text = status_text(s, results)
     assert f"{len(table)} runs: {len(table) - n_pruned} finished, {n_pruned} pruned, 0 running" in text
     assert "median pruner" in text and f"{n_pruned // 2} pruned, 0 running" in text  # the study: 2 runs a trial
