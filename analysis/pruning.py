@@ -129,7 +129,7 @@ class Study:
             g = g.sort_values("seed")
             self.curves[point] = [by_run[r] for r in g["run"]]
         self.values = runs.groupby(list(POINT))["score"].mean()
-        self.order = _order(base)
+        self.order = _order(base, self.path / BASELINE)
         for name in SEARCHES:
             self.live[name] = _outcomes(self.searches[name], self.epochs)
         path = self.path / REPLAYS_FILE
@@ -148,14 +148,28 @@ class Study:
         return self.values.idxmax()
 
 
-def _order(res: Results) -> list[tuple]:
-    """The points in the order their trials started: by their runs' earliest config.json."""
-    created = {}
-    for r in res.runs.itertuples(index=False):
-        meta = schema.read_json(Path(r.path) / schema.CONFIG)
-        point = tuple(getattr(r, k) for k in POINT)
-        created[point] = min(created.get(point, meta["created"]), meta["created"])
-    return sorted(created, key=created.get)
+def _order(res: Results, folder: Path) -> list[tuple]:
+    """The points in the order their trials were asked: by trial number, from the study's
+    journal (Optuna's JournalStorage, read only), the trials naming their runs."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    path = folder / "study.journal"
+    if not path.is_file():
+        raise RunFileError(f"{path}: missing: the order of the search's trials is in its study's journal")
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    (name,) = optuna.get_all_study_names(storage)
+    point_of = {r.run_id: tuple(getattr(r, k) for k in POINT) for r in res.runs.itertuples(index=False)}
+    study = optuna.load_study(study_name=name, storage=storage)
+    trials = sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
+    order = []
+    for t in trials:
+        for rid in t.user_attrs.get("run_ids") or []:
+            if point_of.get(rid) is not None and point_of[rid] not in order:
+                order.append(point_of[rid])
+    return order
 
 
 def _outcomes(res: Results, epochs: int) -> dict[tuple, Outcome]:
@@ -354,19 +368,19 @@ def _live(study: Study, doc: Doc) -> None:
         f"{len(study.curves)} points there. A complete trial's runs are the unpruned search's own (the same "
         "configs and seeds), so its value is the same in every search.\n"
     )
+    lines = []
     for name in SEARCHES:
         out = study.live[name]
         replayed = replay(study.curves, study.order, study.pruners[name], study.epochs)
-        same = replayed == out
-        doc.add(
+        lines.append(
             f"- {_pruner_name(name)}: the replay of the live order from the unpruned curves "
             + (
                 "gives exactly the live search's verdicts (state, epochs and where each trial was pruned)."
-                if same
+                if replayed == out
                 else f"differs from the live search in {sum(replayed[p] != out[p] for p in out)} trials."
             )
         )
-    doc.add("")
+    doc.add("\n".join(lines) + "\n")
 
 
 def _wall(res: Results) -> pd.Series:
@@ -425,7 +439,9 @@ def _points(study: Study, doc: Doc) -> None:
         cells = [f"{point[0]:g}", f"{point[1]:g}", _f(study.values[point]), str(ranks[point])]
         for name in SEARCHES:
             o = study.live[name][point]
-            cells.append("complete" if o.state == "complete" else f"pruned at seed {o.at[0] + 1}, epoch {o.at[1]}")
+            cells.append(
+                "complete" if o.state == "complete" else f"pruned: seed {study.seeds[o.at[0]]}, epoch {o.at[1]}"
+            )
         rows.append(cells)
     doc.add("In the order the searches ran them:\n")
     doc.add(_table(["delta", "beta_UB", "value without pruning", "rank", *map(_pruner_name, SEARCHES)], rows))
@@ -433,7 +449,7 @@ def _points(study: Study, doc: Doc) -> None:
         lambda: _curves_figure(study),
         "pruned-curves",
         "Evaluation return against the trial's step "
-        "(seed 1's epochs, then seed 2's) in the two pruned searches; a line ends where its trial was pruned.",
+        "(seed 0's epochs, then seed 1's) in the two pruned searches; a line ends where its trial was pruned.",
     )
 
 
@@ -468,23 +484,44 @@ def _identity(study: Study, doc: Doc) -> None:
     doc.add("## The same runs\n")
     base = _eval_curves(study.searches[BASELINE])
     lines = []
-    if REFERENCE_GRID.is_dir():
-        ref = _eval_curves(load(REFERENCE_GRID))
-        shared = sorted(set(base) & set(ref))
-        same = sum(np.array_equal(base[r], ref[r]) for r in shared)
-        lines.append(
-            f"- The unpruned search's {len(base)} runs have the run ids of {len(shared)} runs of the reproduction "
-            f"study's `c2-grid` (OAC, seeds {', '.join(str(s) for s in study.seeds)}); {same} of them have the same "
-            "evaluation returns to the last bit."
-        )
     for name in SEARCHES:
         curves = _eval_curves(study.searches[name])
         prefix = sum(np.array_equal(c, base[r][: len(c)]) for r, c in curves.items() if r in base)
         lines.append(
             f"- {_pruner_name(name)}: {prefix} of its {len(curves)} trained runs have the unpruned runs' evaluation "
-            "returns up to where they stopped."
+            "returns up to where they stopped (the replay above rests on this)."
+        )
+    if REFERENCE_GRID.is_dir():
+        ref_res = load(REFERENCE_GRID)
+        ref = _eval_curves(ref_res)
+        shared = sorted(set(base) & set(ref))
+        same = sum(np.array_equal(base[r], ref[r]) for r in shared)
+        here = study.searches[BASELINE].runs.set_index("run_id")["score"]
+        there = ref_res.runs.set_index("run_id")["score"]
+        diff = (here[shared] - there[shared]).to_numpy()
+        m, lo, hi = mean_interval(diff)
+        versions = {_versions(study.searches[BASELINE]), _versions(ref_res.select(run_id=shared))}
+        lines.append(
+            f"- The unpruned search's {len(base)} runs have the run ids of {len(shared)} runs of the reproduction "
+            f"study's `c2-grid` (OAC, seeds {', '.join(str(s) for s in study.seeds)}: the same configs), trained "
+            f"there on another machine; {same} of them have the same evaluation returns to the last bit. Their "
+            f"scores: mean {_f(here[shared].mean())} here, {_f(there[shared].mean())} there; the paired "
+            f"difference (here minus there) {_f(m)} [{_f(lo)}, {_f(hi)}] (95% bootstrap interval over the "
+            f"{len(shared)} runs). Library versions recorded in their config.json: "
+            + "; ".join(sorted(versions))
+            + ". A run repeats bit for bit on the same kind of machine; on another CPU the last bits of the "
+            "floating-point kernels differ and a run's learning amplifies them."
         )
     doc.add("\n".join(lines) + "\n")
+
+
+def _versions(res: Results) -> str:
+    """The package versions the runs' config.json files record, as one line (each set once)."""
+    seen = set()
+    for path in res.runs["path"]:
+        v = schema.read_json(Path(path) / schema.CONFIG).get("versions") or {}
+        seen.add(", ".join(f"{k} {v[k]}" for k in sorted(v)))
+    return " / ".join(sorted(seen))
 
 
 def _eval_curves(res: Results) -> dict[str, np.ndarray]:

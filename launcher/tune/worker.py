@@ -58,12 +58,12 @@ class Judge:
 
     def __init__(self, trial, spec: TuneSpec):
         self.trial, self.pruner = trial, spec.pruner
-        self.offset, self.seed_index = 0, 0
+        self.offset, self.seed = 0, 0
         self.reported: set[int] = set()
         self.verdict: str | None = None
 
-    def start_seed(self, index: int, epochs: int) -> None:
-        self.seed_index, self.offset = index, index * epochs
+    def start_seed(self, index: int, epochs: int, seed: int) -> None:
+        self.seed, self.offset = seed, index * epochs
 
     def __call__(self, row: dict) -> str | None:
         self.report(row)
@@ -81,7 +81,7 @@ class Judge:
         if self.trial.should_prune():
             self.verdict = (
                 f"pruned by the study's {self.pruner} pruner at epoch {row['epoch']} (trial {self.trial.number}, "
-                f"seed {self.seed_index + 1} of its seeds, evaluation return {row['eval_return']:.1f})"
+                f"seed {self.seed}, evaluation return {row['eval_return']:.1f})"
             )
         return self.verdict
 
@@ -214,7 +214,7 @@ def _train_trial(train, sweep: Sweep, folder: Path, trial, runs: list[Run], stop
             return "interrupted", None, run.run_id
         run_dir = folder / run.run_id
         if judge is not None:
-            judge.start_seed(index, run.config.epochs)
+            judge.start_seed(index, run.config.epochs, run.config.seed)
         try:
             with _training(stop):
                 label = run_label(run.config, (*spec.names, "seed"))
