@@ -320,3 +320,16 @@ def test_the_committed_pruning_document_is_what_the_committed_study_gives():
         again = pruning.replay_rows(study, name, which=range(2))
         kept = study.replays[study.replays["pruner"] == again["pruner"].iloc[0]].head(2).reset_index(drop=True)
         pd.testing.assert_frame_equal(again, kept, check_dtype=False)
+
+
+def test_the_wilcoxon_pruner_needs_scipy_and_says_so_before_anything_runs(tmp_path, monkeypatch):
+    import importlib.util
+
+    from launcher.tune import tune
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "scipy" else real(name, *a))
+    s = load_sweep(tune_file(tmp_path / "w.toml", 'trials = 2\npruner = "wilcoxon"'))
+    with pytest.raises(SweepError, match=r"w.toml: tune.pruner = 'wilcoxon' needs the Python package scipy"):
+        tune(s, results=tmp_path / "results", progress=False)
+    assert not (tmp_path / "results").exists()
