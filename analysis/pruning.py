@@ -49,7 +49,7 @@ from agents import schema
 from agents.schema import RunFileError
 
 from .load import NotAResultsFolder, Results, load
-from .reproduction import ROOT, Doc, mean_interval
+from .reproduction import ROOT, Doc, fmt, fmt_ci, markdown_table, mean_interval
 
 RESULTS_DIR = ROOT / "results" / "pruning"
 DOCUMENT = ROOT / "PRUNING.md"
@@ -278,15 +278,6 @@ def write_replays(study: Study, n: int = REPLAYS) -> Path:
 
 
 # ----------------------------------------------------------------------------- the document
-def _f(v: float, d: int = 1) -> str:
-    return f"{v:.{d}f}"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"
-
-
 def _point(point: tuple) -> str:
     return f"delta {point[0]:g}, beta_UB {point[1]:g}"
 
@@ -342,14 +333,14 @@ def _live(study: Study, doc: Doc) -> None:
                 f"{len(complete)} / {len(pruned)}",
                 f"{int((res.runs['status'] == 'finished').sum())} / {int((res.runs['status'] == 'pruned').sum())}"
                 + (f" ({untrained} untrained)" if untrained else ""),
-                f"{epochs} ({_f(100 * epochs / full_epochs)}%)",
-                f"{_f(wall / 3600, 2)} ({_f(100 * wall / full_wall)}%)",
-                f"{_point(found)}: {_f(study.values[found])} (rank {ranks[found]})",
+                f"{epochs} ({fmt(100 * epochs / full_epochs)}%)",
+                f"{fmt(wall / 3600, 2)} ({fmt(100 * wall / full_wall)}%)",
+                f"{_point(found)}: {fmt(study.values[found])} (rank {ranks[found]})",
                 "yes" if outcomes[best].state == "complete" else "no",
             ]
         )
     doc.add(
-        _table(
+        markdown_table(
             [
                 "pruner",
                 "trials complete / pruned",
@@ -403,15 +394,15 @@ def _replayed(study: Study, doc: Doc) -> None:
         rows.append(
             [
                 _pruner_name(name),
-                f"{_f(100 * m)}% [{_f(100 * lo)}, {_f(100 * hi)}]",
-                f"{_f(100 * (1 - m))}%",
-                f"{_f(100 * r['best_kept'].mean())}%",
+                f"{fmt(100 * m)}% [{fmt(100 * lo)}, {fmt(100 * hi)}]",
+                f"{fmt(100 * (1 - m))}%",
+                f"{fmt(100 * r['best_kept'].mean())}%",
                 f"{int(r['found_rank'].median())} (worst {int(r['found_rank'].max())})",
-                f"{_f(lost_m)} [{_f(lost_lo)}, {_f(lost_hi)}]",
+                fmt_ci(lost_m, lost_lo, lost_hi),
             ]
         )
     doc.add(
-        _table(
+        markdown_table(
             [
                 "pruner",
                 "epochs trained: share of the unpruned search's, mean [95% interval]",
@@ -436,7 +427,7 @@ def _points(study: Study, doc: Doc) -> None:
     ranks = study.ranks()
     rows = []
     for point in study.order:
-        cells = [f"{point[0]:g}", f"{point[1]:g}", _f(study.values[point]), str(ranks[point])]
+        cells = [f"{point[0]:g}", f"{point[1]:g}", fmt(study.values[point]), str(ranks[point])]
         for name in SEARCHES:
             o = study.live[name][point]
             cells.append(
@@ -444,7 +435,7 @@ def _points(study: Study, doc: Doc) -> None:
             )
         rows.append(cells)
     doc.add("In the order the searches ran them:\n")
-    doc.add(_table(["delta", "beta_UB", "value without pruning", "rank", *map(_pruner_name, SEARCHES)], rows))
+    doc.add(markdown_table(["delta", "beta_UB", "value without pruning", "rank", *map(_pruner_name, SEARCHES)], rows))
     doc.figure(
         lambda: _curves_figure(study),
         "pruned-curves",
@@ -505,8 +496,8 @@ def _identity(study: Study, doc: Doc) -> None:
             f"- The unpruned search's {len(base)} runs have the run ids of {len(shared)} runs of the reproduction "
             f"study's `c2-grid` (OAC, seeds {', '.join(str(s) for s in study.seeds)}: the same configs), trained "
             f"there on another machine; {same} of them have the same evaluation returns to the last bit. Their "
-            f"scores: mean {_f(here[shared].mean())} here, {_f(there[shared].mean())} there; the paired "
-            f"difference (here minus there) {_f(m)} [{_f(lo)}, {_f(hi)}] (95% bootstrap interval over the "
+            f"scores: mean {fmt(here[shared].mean())} here, {fmt(there[shared].mean())} there; the paired "
+            f"difference (here minus there) {fmt_ci(m, lo, hi)} (95% bootstrap interval over the "
             f"{len(shared)} runs). Library versions recorded in their config.json: "
             + "; ".join(sorted(versions))
             + ". A run repeats bit for bit on the same kind of machine; on another CPU the last bits of the "

@@ -202,17 +202,20 @@ def thesis_delta_effect(thesis: Results, algorithm: str, beta_ubs) -> dict:
 
 
 # ----------------------------------------------------------------------------- text
-def _f(v, d: int = 1) -> str:
+def fmt(v, d: int = 1) -> str:
+    """A number with d decimals for the documents (a dash for a missing one)."""
     return "–" if v is None or pd.isna(v) else f"{v:.{d}f}"
 
 
-def _ci(m, lo, hi, d: int = 1) -> str:
+def fmt_ci(m, lo, hi, d: int = 1) -> str:
+    """A mean and its interval, "m [lo, hi]"."""
     if pd.isna(m):
         return "–"
     return f"{m:.{d}f}" if pd.isna(lo) else f"{m:.{d}f} [{lo:.{d}f}, {hi:.{d}f}]"
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table of the rows under the header (the documents' tables)."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
@@ -277,7 +280,7 @@ def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_fig
     _cost(study, body)
     doc.add(_header(study))
     doc.add(
-        _table(
+        markdown_table(
             ["claim", "verdict", "in one line"],
             [[c, v, w.split(". ")[0].rstrip(".") + "."] for c, v, w in body.verdicts],
         )
@@ -336,12 +339,12 @@ def _c1(study: Study, doc: Doc) -> None:
     rows = [
         [
             fmt_value(d),
-            _f(piv.loc[d, ("mu_E", "oac")], 3),
-            _f(piv.loc[d, ("bound_fraction", "oac")], 3),
-            _f(piv.loc[d, ("expected_q_ucb", "oac")]),
-            _f(piv.loc[d, ("mu_E", "ngoac")], 3),
-            _f(piv.loc[d, ("bound_fraction", "ngoac")], 3),
-            _f(piv.loc[d, ("expected_q_ucb", "ngoac")]),
+            fmt(piv.loc[d, ("mu_E", "oac")], 3),
+            fmt(piv.loc[d, ("bound_fraction", "oac")], 3),
+            fmt(piv.loc[d, ("expected_q_ucb", "oac")]),
+            fmt(piv.loc[d, ("mu_E", "ngoac")], 3),
+            fmt(piv.loc[d, ("bound_fraction", "ngoac")], 3),
+            fmt(piv.loc[d, ("expected_q_ucb", "ngoac")]),
         ]
         for d in piv.index
     ]
@@ -350,7 +353,7 @@ def _c1(study: Study, doc: Doc) -> None:
         f"share of actions with |a| > {AT_BOUND} in closed form, E[Q_UCB] by quadrature):\n"
     )
     doc.add(
-        _table(
+        markdown_table(
             [
                 "δ",
                 "OAC μ_E",
@@ -365,8 +368,8 @@ def _c1(study: Study, doc: Doc) -> None:
     )
     rep = toy[toy["strategy"] == "oac_reptrick"]
     doc.add(
-        f"OAC-RepTrick (no KL bound; λ = 1, 300 SGD steps): E[Q_UCB] = {_f(rep['expected_q_ucb'].iloc[0])}, "
-        f"share at the bounds {_f(rep['bound_fraction'].iloc[0], 3)}.\n"
+        f"OAC-RepTrick (no KL bound; λ = 1, 300 SGD steps): E[Q_UCB] = {fmt(rep['expected_q_ucb'].iloc[0])}, "
+        f"share at the bounds {fmt(rep['bound_fraction'].iloc[0], 3)}.\n"
     )
     doc.add(f"![The toy example in tanh space]({_relative(study.path / TOY / 'toy_tanh.png', doc.document.parent)})\n")
     oac, ng = piv[("bound_fraction", "oac")], piv[("bound_fraction", "ngoac")]
@@ -378,9 +381,9 @@ def _c1(study: Study, doc: Doc) -> None:
     doc.verdict(
         "C1",
         "reproduced" if ok else "not reproduced",
-        f"OAC's share of actions at the bounds goes from {_f(oac.iloc[0], 3)} at δ = {fmt_value(oac.index[0])} "
-        f"to {_f(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}, while NGOAC's stays at most "
-        f"{_f(ng.max(), 3)} and its E[Q_UCB] is the same ({_f(q.iloc[-1])}) for every δ ≥ 10: its step "
+        f"OAC's share of actions at the bounds goes from {fmt(oac.iloc[0], 3)} at δ = {fmt_value(oac.index[0])} "
+        f"to {fmt(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}, while NGOAC's stays at most "
+        f"{fmt(ng.max(), 3)} and its E[Q_UCB] is the same ({fmt(q.iloc[-1])}) for every δ ≥ 10: its step "
         "reaches the maximum of Q_UCB and stops.",
     )
 
@@ -435,14 +438,14 @@ def _c2(study: Study, doc: Doc) -> None:
         lines.append(
             [
                 algorithm_name(alg),
-                _f(th["small"]),
-                _f(th["large"]),
-                _f(th["effect"]),
-                _f(eff["small"]),
-                _f(eff["large"]),
-                _ci(eff["effect"], eff["low"], eff["high"]),
-                _f(th_imp["delta"], 2),
-                "–" if imp is None else _ci(*imp.loc["delta", ["estimate", "low", "high"]], d=2),
+                fmt(th["small"]),
+                fmt(th["large"]),
+                fmt(th["effect"]),
+                fmt(eff["small"]),
+                fmt(eff["large"]),
+                fmt_ci(eff["effect"], eff["low"], eff["high"]),
+                fmt(th_imp["delta"], 2),
+                "–" if imp is None else fmt_ci(*imp.loc["delta", ["estimate", "low", "high"]], d=2),
             ]
         )
     if not effects:
@@ -456,7 +459,7 @@ def _c2(study: Study, doc: Doc) -> None:
         "analysis.sensitivity), the thesis's from its cells of the same β_UB rows:\n"
     )
     doc.add(
-        _table(
+        markdown_table(
             [
                 "strategy",
                 "thesis: small δ",
@@ -484,12 +487,12 @@ def _c2(study: Study, doc: Doc) -> None:
     }
     doc.add("The same effect in each β_UB column (large − small δ, [95% CI]):\n")
     doc.add(
-        _table(
+        markdown_table(
             ["strategy"] + [f"β_UB = {fmt_value(b)}" for b in betas],
             [
                 [algorithm_name(a)]
                 + [
-                    f"{_ci(columns[(a, b)]['effect'], columns[(a, b)]['low'], columns[(a, b)]['high'])}"
+                    f"{fmt_ci(columns[(a, b)]['effect'], columns[(a, b)]['low'], columns[(a, b)]['high'])}"
                     f" ({_sign(columns[(a, b)])})"
                     for b in betas
                 ]
@@ -508,8 +511,8 @@ def _c2(study: Study, doc: Doc) -> None:
         else "not reproduced"
     )
     parts = [
-        f"OAC's score {_sign(oac)} from small to large δ ({_ci(oac['effect'], oac['low'], oac['high'])})",
-        f"NGOAC's: {_sign(ng)} ({_ci(ng['effect'], ng['low'], ng['high'])})"
+        f"OAC's score {_sign(oac)} from small to large δ ({fmt_ci(oac['effect'], oac['low'], oac['high'])})",
+        f"NGOAC's: {_sign(ng)} ({fmt_ci(ng['effect'], ng['low'], ng['high'])})"
         + (
             f", but it falls in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} column"
             if ng_columns_fall
@@ -518,7 +521,7 @@ def _c2(study: Study, doc: Doc) -> None:
     ]
     binding = study.runs("grid", algorithm="ngoac")["binding_fraction"].mean()
     note = (
-        f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {_f(100 * binding)}% of "
+        f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {fmt(100 * binding)}% of "
         "the exploration states (next section), the only ones where δ acts; the section after it lifts the cap."
         if not pd.isna(binding)
         else ""
@@ -538,9 +541,9 @@ def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | 
     g = runs.groupby([rows, "delta"], sort=rows != "setting")[value].mean().unstack("delta")  # settings come ordered
     g = g[sorted(g.columns)]
     header = [(label or rows.replace("beta_ub", "β_UB")) + " \\ δ"] + [fmt_value(c) for c in g.columns]
-    return _table(
+    return markdown_table(
         header,
-        [[i if isinstance(i, str) else fmt_value(i)] + [_f(v, d) for v in r] for i, r in zip(g.index, g.to_numpy())],
+        [[i if isinstance(i, str) else fmt_value(i)] + [fmt(v, d) for v in r] for i, r in zip(g.index, g.to_numpy())],
     )
 
 
@@ -589,13 +592,13 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
     rows = [
         [name]
         + [
-            f"{_f(g.loc[(name, d), 'mean'])} ± {_f(g.loc[(name, d), 'std'])}" if (name, d) in g.index else "–"
+            f"{fmt(g.loc[(name, d), 'mean'])} ± {fmt(g.loc[(name, d), 'std'])}" if (name, d) in g.index else "–"
             for d in cols
         ]
         for name in bm["setting"].unique()
     ]
     doc.add("Score:\n")
-    doc.add(_table(["setting \\ δ"] + [fmt_value(c) for c in cols], rows))
+    doc.add(markdown_table(["setting \\ δ"] + [fmt_value(c) for c in cols], rows))
     for value, what, d in (
         ("binding_fraction", "Share of states where the bound binds", 3),
         ("kl", "KL used", 3),
@@ -608,10 +611,10 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
         eff = delta_effect(part, ["delta"])
         effects[name] = (part["beta_max"].iloc[0], eff)
         lines.append(
-            [name, _f(eff["small"]), _f(eff["large"]), _ci(eff["effect"], eff["low"], eff["high"]), _sign(eff)]
+            [name, fmt(eff["small"]), fmt(eff["large"]), fmt_ci(eff["effect"], eff["low"], eff["high"]), _sign(eff)]
         )
     doc.add("The effect of δ on the score (large − small):\n")
-    doc.add(_table(["setting", "small δ", "large δ", "effect [95% CI]", "score with δ"], lines))
+    doc.add(markdown_table(["setting", "small δ", "large δ", "effect [95% CI]", "score with δ"], lines))
     lifted = [n for n, (m, _) in effects.items() if m > 1 and not pd.isna(effects[n][1]["effect"])]
     if not lifted:
         doc.add("No lifted setting has runs at small and large δ yet.\n")
@@ -623,15 +626,15 @@ def _ngoac_bound(study: Study, doc: Doc) -> None:
     free = bm[np.isinf(bm["beta_max"]) & bm["delta"].isin(LARGE_DELTA)]
     if len(free):
         doc.add(
-            f"With β_max = ∞ and a large δ the bound binds in only {_f(100 * free['binding_fraction'].mean())}% "
+            f"With β_max = ∞ and a large δ the bound binds in only {fmt(100 * free['binding_fraction'].mean())}% "
             "of the states. In the others the step reaches the Newton limit before its KL reaches δ (β at the "
             "line search's ceiling of 1e30: the mean at the maximum of Q_UCB, Σ ≈ 0; KL grows only like ½ log β "
             "in Cartpole's one action dimension), and a larger δ changes nothing more there.\n"
         )
     doc.add(
         f"**Which form of the claim the data supports.** At β_max = 1 the bound binds in "
-        f"{_f(100 * ng['binding_fraction'].mean())}% of the exploration states (over the whole grid); with the "
-        f"cap lifted in {_f(100 * binds)}%. The score falls with δ in {len(falls)} of the {len(lifted)} lifted "
+        f"{fmt(100 * ng['binding_fraction'].mean())}% of the exploration states (over the whole grid); with the "
+        f"cap lifted in {fmt(100 * binds)}%. The score falls with δ in {len(falls)} of the {len(lifted)} lifted "
         "settings"
         + (f" ({'; '.join(falls)})" if falls else "")
         + ". "
@@ -700,14 +703,14 @@ def _c3(study: Study, doc: Doc) -> None:
     for name, r in variants:
         cells = r.groupby("delta")["bound_fraction"]
         rows.append(
-            [name] + [_ci(*mean_interval(cells.get_group(d)), d=3) if d in cells.groups else "–" for d in deltas]
+            [name] + [fmt_ci(*mean_interval(cells.get_group(d)), d=3) if d in cells.groups else "–" for d in deltas]
         )
     doc.add(
         f"**Measured:** the share of exploration actions with |a| > {AT_BOUND} (mean over training after the "
         "warm-up; mean over runs [95% bootstrap CI]):\n"
     )
     doc.add(
-        _table(
+        markdown_table(
             ["strategy \\ δ"] + [fmt_value(d) for d in deltas],
             rows,
         )
@@ -752,17 +755,15 @@ def _c3(study: Study, doc: Doc) -> None:
         "reproduced" if oac_bang and ng_inside else "partly reproduced" if oac_bang or ng_inside else "not reproduced"
     )
     why = (
-        f"OAC's share of exploration actions at the bounds grows from {_f(oac.iloc[0], 3)} at δ = "
-        f"{fmt_value(oac.index[0])} to {_f(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}; NGOAC's "
-        f"(β_max = 1) stays between {_f(ng.min(), 3)} and {_f(ng.max(), 3)} over the β_UB of the grid, though "
+        f"OAC's share of exploration actions at the bounds grows from {fmt(oac.iloc[0], 3)} at δ = "
+        f"{fmt_value(oac.index[0])} to {fmt(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}; NGOAC's "
+        f"(β_max = 1) stays between {fmt(ng.min(), 3)} and {fmt(ng.max(), 3)} over the β_UB of the grid, though "
         f"in its worst cell (β_UB = {fmt_value(worst[0])}, δ = {fmt_value(worst[1])}) it reaches "
-        f"{_f(cells.max(), 3)}."
+        f"{fmt(cells.max(), 3)}."
     )
     if len(lifted):
         share = lifted.groupby("delta")["bound_fraction"].mean()
-        why += (
-            f" With the cap lifted, NGOAC's share is at most {_f(share.max(), 3)} (at δ = {fmt_value(share.idxmax())})."
-        )
+        why += f" With the cap lifted, NGOAC's share is at most {fmt(share.max(), 3)} (at δ = {fmt_value(share.idxmax())})."
     doc.verdict("C3", verdict, why, study.partial("grid", "beta_max"))
 
 
@@ -832,30 +833,30 @@ def _c4(study: Study, doc: Doc) -> None:
             [
                 algorithm_name(a),
                 len(r),
-                _ci(*mean_interval(r["score"])),
-                _ci(*iqm.loc[a, ["estimate", "low", "high"]]),
-                _ci(*mean_interval(r["auc"])),
+                fmt_ci(*mean_interval(r["score"])),
+                fmt_ci(*iqm.loc[a, ["estimate", "low", "high"]]),
+                fmt_ci(*mean_interval(r["auc"])),
                 f"{len(solved)}/{len(r)}",
-                _f(solved.median() / 1e3, 0) + "k" if len(solved) else "–",
-                _f(at_bounds.get(a), 3),
-                _f(r["bound_fraction"].mean(), 3),
+                fmt(solved.median() / 1e3, 0) + "k" if len(solved) else "–",
+                fmt(at_bounds.get(a), 3),
+                fmt(r["bound_fraction"].mean(), 3),
             ]
         )
     doc.add(
         f"**Measured:** score, its IQM (stratified bootstrap), the mean of all evaluations of a run (the area "
-        f"under its learning curve: higher is faster), the runs whose evaluation reached {_f(SOLVED, 0)} with "
+        f"under its learning curve: higher is faster), the runs whose evaluation reached {fmt(SOLVED, 0)} with "
         f"the median environment steps they took, and the share of actions with |a| > {AT_BOUND} of the "
         "deterministic evaluation policy tanh(μ) (all evaluations, seeds pooled) and of the exploration:\n"
     )
     doc.add(
-        _table(
+        markdown_table(
             [
                 "strategy",
                 "runs",
                 "score [95% CI]",
                 "IQM [95% CI]",
                 "mean of all evaluations [95% CI]",
-                f"reached {_f(SOLVED, 0)}",
+                f"reached {fmt(SOLVED, 0)}",
                 "median steps to it",
                 "evaluation actions at the bounds",
                 "exploration actions at the bounds",
@@ -866,8 +867,8 @@ def _c4(study: Study, doc: Doc) -> None:
     if "sac" in algs:
         sac = runs[runs["algorithm"] == "sac"]["score"]
         doc.add(
-            f"Plain SAC scores at least {_f(SOLVED, 0)} in {int((sac >= SOLVED).sum())} of {len(sac)} seeds at the "
-            f"`grid` preset (its bar: 4 of 5); its scores: {', '.join(_f(v) for v in sac)}.\n"
+            f"Plain SAC scores at least {fmt(SOLVED, 0)} in {int((sac >= SOLVED).sum())} of {len(sac)} seeds at the "
+            f"`grid` preset (its bar: 4 of 5); its scores: {', '.join(fmt(v) for v in sac)}.\n"
         )
     doc.figure(
         lambda: figures.plot_curves(res.runs, res.metrics, "algorithm"),
@@ -888,7 +889,7 @@ def _c4(study: Study, doc: Doc) -> None:
                 )
         doc.add(
             "NGOAC's mean of all evaluations minus each other strategy's [95% bootstrap CI]: "
-            + ", ".join(f"{algorithm_name(a)} {_ci(*v)}" for a, v in diffs.items())
+            + ", ".join(f"{algorithm_name(a)} {fmt_ci(*v)}" for a, v in diffs.items())
             + ".\n"
         )
     bang_fails = "sac_bangbang" in algs and "sac" in algs and iqm.loc["sac_bangbang", "high"] < iqm.loc["sac", "low"]
@@ -905,8 +906,8 @@ def _c4(study: Study, doc: Doc) -> None:
     if "sac_bangbang" in algs:
         why.append(
             f"SAC-Bang-Bang {'fails' if bang_fails else 'does not fail'}: its IQM is "
-            f"{_ci(*iqm.loc['sac_bangbang', ['estimate', 'low', 'high']])} against SAC's "
-            f"{_ci(*iqm.loc['sac', ['estimate', 'low', 'high']])}"
+            f"{fmt_ci(*iqm.loc['sac_bangbang', ['estimate', 'low', 'high']])} against SAC's "
+            f"{fmt_ci(*iqm.loc['sac', ['estimate', 'low', 'high']])}"
             if "sac" in algs
             else ""
         )
@@ -925,11 +926,11 @@ def _c4(study: Study, doc: Doc) -> None:
         first = solved.idxmin() if len(solved) else None
         doc.add(
             f"**Why SAC-Bang-Bang does not fail here.** Its exploration is bang-bang as eq. 5.3 says (a share of "
-            f"{_f(bang['bound_fraction'].mean(), 3)} of its exploration actions at the bounds), so its critics "
+            f"{fmt(bang['bound_fraction'].mean(), 3)} of its exploration actions at the bounds), so its critics "
             "learn from a = ±1 only; yet the deterministic policy tanh(μ) that SAC's actor learns from them keeps "
-            f"{_f(100 * (1 - at_bounds.get('sac_bangbang', np.nan)))}% of its evaluation actions inside. "
+            f"{fmt(100 * (1 - at_bounds.get('sac_bangbang', np.nan)))}% of its evaluation actions inside. "
             + (
-                f"It is even the first to reach {_f(SOLVED, 0)} (median {_f(solved['sac_bangbang'] / 1e3, 0)}k "
+                f"It is even the first to reach {fmt(SOLVED, 0)} (median {fmt(solved['sac_bangbang'] / 1e3, 0)}k "
                 "environment steps): full-force pushes seem to cover Cartpole's states faster than Gaussian noise. "
                 if first == "sac_bangbang"
                 else ""
@@ -971,9 +972,9 @@ def _c5(study: Study, doc: Doc) -> None:
                     algorithm_name(a),
                     fmt_value(f),
                     len(by[f]),
-                    _ci(*iqm.loc[f, ["estimate", "low", "high"]]),
-                    _ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
-                    _ci(poi["estimate"], poi["low"], poi["high"], 2) if f == other else "",
+                    fmt_ci(*iqm.loc[f, ["estimate", "low", "high"]]),
+                    fmt_ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
+                    fmt_ci(poi["estimate"], poi["low"], poi["high"], 2) if f == other else "",
                 ]
             )
     if not gains:
@@ -984,7 +985,7 @@ def _c5(study: Study, doc: Doc) -> None:
         "probability that a run with α = 0.5 scores higher than one with α = 0 [95% CI]:\n"
     )
     doc.add(
-        _table(
+        markdown_table(
             [
                 "strategy",
                 "online fraction α",
@@ -1014,7 +1015,9 @@ def _c5(study: Study, doc: Doc) -> None:
             else "The online fraction helps " + " and ".join(algorithm_name(a) for a in helped)
         )
         + " ("
-        + ", ".join(f"{algorithm_name(a)}: P = {_ci(p['estimate'], p['low'], p['high'], 2)}" for a, p in gains.items())
+        + ", ".join(
+            f"{algorithm_name(a)}: P = {fmt_ci(p['estimate'], p['low'], p['high'], 2)}" for a, p in gains.items()
+        )
         + "); with 3 seeds, only a large gain would show.",
         study.partial("replay"),
     )
@@ -1046,7 +1049,7 @@ def _scale(study: Study, doc: Doc) -> None:
         for k in ("num_envs", "n_steps", "updates_per_step", "batch_size", "epochs", "hidden")
     )
     doc.add(
-        _table(
+        markdown_table(
             [
                 "per run",
                 "this study" + ("" if uniform else " (first run)"),
@@ -1054,9 +1057,9 @@ def _scale(study: Study, doc: Doc) -> None:
                 "thesis / ours",
             ],
             [
-                ["environment steps", f"{o[0]:,.0f}", f"{t[0]:,.0f}", _f(t[0] / o[0])],
-                ["gradient updates (warm-up included)", f"{o[1]:,.0f}", f"{t[1]:,.0f}", _f(t[1] / o[1])],
-                ["transitions drawn by the updates", f"{o[2]:,.0f}", f"{t[2]:,.0f}", _f(t[2] / o[2])],
+                ["environment steps", f"{o[0]:,.0f}", f"{t[0]:,.0f}", fmt(t[0] / o[0])],
+                ["gradient updates (warm-up included)", f"{o[1]:,.0f}", f"{t[1]:,.0f}", fmt(t[1] / o[1])],
+                ["transitions drawn by the updates", f"{o[2]:,.0f}", f"{t[2]:,.0f}", fmt(t[2] / o[2])],
                 ["hidden layers", "-".join(str(h) for h in hidden), "-".join(map(str, THESIS_SCALE["hidden"])), ""],
             ],
         )
@@ -1075,7 +1078,7 @@ def _cost(study: Study, doc: Doc) -> None:
     r = study.per_run
     g = r.groupby("algorithm")["wall"]
     rows = [
-        [algorithm_name(a), int(g.get_group(a).count()), _f(g.get_group(a).median()), _f(g.get_group(a).max())]
+        [algorithm_name(a), int(g.get_group(a).count()), fmt(g.get_group(a).median()), fmt(g.get_group(a).max())]
         for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
         if a in g.groups
     ]
@@ -1083,5 +1086,5 @@ def _cost(study: Study, doc: Doc) -> None:
         "Training seconds per run (one torch thread, two runs at a time on this 2-core machine), from the "
         "runs' own `wall_seconds`:\n"
     )
-    doc.add(_table(["strategy", "runs", "median s", "max s"], rows))
-    doc.add(f"In all {len(r)} finished runs took {_f(r['wall'].sum() / 3600, 2)} core-hours.\n")
+    doc.add(markdown_table(["strategy", "runs", "median s", "max s"], rows))
+    doc.add(f"In all {len(r)} finished runs took {fmt(r['wall'].sum() / 3600, 2)} core-hours.\n")

@@ -305,13 +305,13 @@ def set_aside(folder: Path, name: str, files: Iterable[str] | None = None) -> Pa
     return dest
 
 
-def damage_of(run_dir: Path, state: str, epochs: int) -> list[str]:
+def damage_of(run_dir: Path, state: str, epochs: int, status: dict) -> list[str]:
     """The unreadable files of a run (schema.check_run_files) in a state whose files count:
     a finished run must hold config.json and all its epochs' metrics (a pruned one those of
-    the epochs it trained, as its status says); a failed or interrupted one, what it holds,
+    the epochs it trained, as its `status` (status.json, as read) says); a failed or interrupted one, what it holds,
     must be readable (a continuation reads it)."""
     if state == "pruned":  # (pruned before it started, at epoch 0: no metrics)
-        return schema.check_run_files(run_dir, int(read_status(run_dir).get("epoch") or 0) or None)
+        return schema.check_run_files(run_dir, int(status.get("epoch") or 0) or None)
     if state == "finished":
         return schema.check_run_files(run_dir, epochs)
     if state in ("failed", "interrupted") and run_dir.is_dir():
@@ -347,7 +347,7 @@ def make_trainable(folder: Path, run_id: str, epochs: int) -> str | None:
     st = read_status(run_dir)
     unreadable = bool(st.get("unreadable"))
     state = "failed" if unreadable else st.get("status")
-    broken = damage_of(run_dir, state, epochs)
+    broken = damage_of(run_dir, state, epochs, st)
     plan = retry_plan(run_dir, unreadable, broken)
     if plan is None:
         return None
@@ -400,7 +400,7 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, Job] | None = None):
         elif state not in (*schema.STATUSES, "pending"):
             st = {**st, "reason": f"{run_dir / schema.STATUS}: status {state!r} is not one of {schema.STATUSES}"}
             state, note = "failed", f"unknown status {state!r}"
-        broken = damage_of(run_dir, state, run.config.epochs) if not job_active else []
+        broken = damage_of(run_dir, state, run.config.epochs, st) if not job_active else []
         reason = st.get("reason") if state in ("failed", "pruned") else None
         repair = retry_plan(run_dir, bool(st.get("unreadable")), broken)
         if broken and state in ("finished", "pruned", "interrupted"):

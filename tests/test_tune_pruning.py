@@ -5,6 +5,7 @@ still finds the good one."""
 
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from launcher import SweepError, load_sweep
@@ -132,7 +133,7 @@ def test_the_median_pruner_stops_the_bad_region_at_its_first_evaluation_and_keep
         first, second = (folder / rid for rid in t.runs)
         st = schema.read_json(first / schema.STATUS)
         assert (st["status"], st["epoch"], st["score"]) == ("pruned", 2, None)  # at its first evaluation
-        assert "median pruner at epoch 2" in st["reason"] and len(pd_metrics(first)) == 2
+        assert "median pruner at epoch 2" in st["reason"] and len(pd.read_parquet(first / schema.METRICS)) == 2
         st = schema.read_json(second / schema.STATUS)  # the next seed: not trained
         assert (st["status"], st["epoch"]) == ("pruned", 0) and f"trial {t.number} was pruned" in st["reason"]
         assert not (second / schema.METRICS).exists()
@@ -157,14 +158,6 @@ def test_the_wilcoxon_pruner_stops_a_bad_trial_after_its_first_seed(tmp_path, mo
         first, second = (schema.read_json(folder / rid / schema.STATUS) for rid in t.runs)
         assert first["status"] == "finished" and first["score"] == 500.0 / 100  # its own score stays
         assert second["status"] == "pruned" and second["epoch"] == 0
-
-
-def pd_metrics(run_dir):
-    import pandas as pd
-
-    from agents import schema
-
-    return pd.read_parquet(run_dir / schema.METRICS)
 
 
 def test_status_tune_and_the_analysis_know_pruned_trials_and_runs(tmp_path, monkeypatch, capsys):
@@ -304,7 +297,6 @@ def test_the_committed_pruning_document_is_what_the_committed_study_gives():
     import matplotlib
 
     matplotlib.use("Agg")
-    import pandas as pd
 
     from analysis import pruning
     from launcher.commands.pruning import pruners

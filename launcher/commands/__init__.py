@@ -56,15 +56,30 @@ def emit(text: str) -> None:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
-def write_document(command: str, text: str, out: Path, source: Path, check: bool) -> int:
-    """A document rebuilt from a committed study (`sweep reproduction`, `sweep pruning`):
-    written to `out`, or with `check` compared with it: exit 1 and the start of the
-    difference where it differs from what `source` gives, writing nothing."""
+def add_document_arguments(p: argparse.ArgumentParser, results: Path, document: Path, root: Path) -> None:
+    """--results, --out and --check of a document rebuilt from a committed study
+    (`sweep reproduction`, `sweep pruning`); their defaults: the study's folder and document."""
+    p.add_argument(
+        "--results",
+        type=Path,
+        default=results,
+        help=f"the study's results folder (default: {results.relative_to(root)})",
+    )
+    p.add_argument("--out", type=Path, default=document, help=f"the document to write (default: {document.name})")
+    p.add_argument(
+        "--check", action="store_true", help="write nothing; exit 1 if the document differs from what the data gives"
+    )
+
+
+def write_document(command: str, text: str, out: Path, source: Path, check: bool, figures: Path) -> int:
+    """A document rebuilt from a committed study (add_document_arguments): written to `out`
+    (its figures were written to `figures`), or with `check` compared with it: exit 1 and the
+    start of the difference where it differs from what `source` gives, writing nothing."""
     import difflib
 
     if not check:
         out.write_text(text)
-        print(f"wrote {out}")
+        print(f"wrote {out} and its figures in {figures}")
         return 0
     old = out.read_text() if out.exists() else ""
     if old == text:

@@ -10,25 +10,15 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from . import error, write_document
+from . import add_document_arguments, error, write_document
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from analysis.pruning import DOCUMENT, RESULTS_DIR, ROOT
 
-    p.add_argument(
-        "--results",
-        type=Path,
-        default=RESULTS_DIR,
-        help=f"the study's results folder (default: {RESULTS_DIR.relative_to(ROOT)})",
-    )
-    p.add_argument("--out", type=Path, default=DOCUMENT, help="the document to write (default: PRUNING.md)")
+    add_document_arguments(p, RESULTS_DIR, DOCUMENT, ROOT)
     p.add_argument("--replay", action="store_true", help="replay the pruners over random orders first (minutes)")
-    p.add_argument(
-        "--check", action="store_true", help="write nothing; exit 1 if the document differs from what the data gives"
-    )
 
 
 def pruners() -> dict:
@@ -56,4 +46,4 @@ def main(args: argparse.Namespace) -> int:
     except (RunFileError, ValueError) as e:
         print(f"sweep pruning: error: {e}", file=sys.stderr)
         return 1
-    return write_document("pruning", text, args.out, args.results, args.check)
+    return write_document("pruning", text, args.out, args.results, args.check, args.results / FIGURES)

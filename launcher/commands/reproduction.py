@@ -11,24 +11,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import error, write_document
+from . import add_document_arguments, error, write_document
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from analysis.load import THESIS_DIR
     from analysis.reproduction import DOCUMENT, RESULTS_DIR, ROOT
 
-    p.add_argument(
-        "--results",
-        type=Path,
-        default=RESULTS_DIR,
-        help=f"the study's results folder (default: {RESULTS_DIR.relative_to(ROOT)})",
-    )
-    p.add_argument("--out", type=Path, default=DOCUMENT, help="the document to write (default: REPRODUCTION.md)")
+    add_document_arguments(p, RESULTS_DIR, DOCUMENT, ROOT)
     p.add_argument("--thesis", type=Path, default=THESIS_DIR, help="the thesis's reference folder")
-    p.add_argument(
-        "--check", action="store_true", help="write nothing; exit 1 if the document differs from what the data gives"
-    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -44,7 +35,4 @@ def main(args: argparse.Namespace) -> int:
     except (RunFileError, ValueError) as e:
         print(f"sweep reproduction: error: {e}", file=sys.stderr)
         return 1
-    code = write_document("reproduction", text, args.out, args.results, args.check)
-    if code == 0 and not args.check:
-        print(f"and its figures in {args.results / FIGURES}")
-    return code
+    return write_document("reproduction", text, args.out, args.results, args.check, args.results / FIGURES)
