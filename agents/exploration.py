@@ -10,7 +10,7 @@ diagnostics, in an `Exploration`, whose `sample()` draws the actions in [-1, 1].
     sac            pi_E = pi_T
     oac            eq. 3.8: mean shift along Sigma_T grad Q_UCB at mu_T, KL exactly delta
     ngoac          eq. 4.2/4.3: natural-gradient step with Stein's-lemma Hessian, and a
-                   bracketing line search on beta per state (Sigma PD, KL <= delta)
+                   safeguarded line search on beta per state (Sigma PD, KL <= delta)
     oac_reptrick   eq. 5.2 / Alg. 4: SGD on E[Q_UCB] - lambda KL with the reparameterization trick
     sac_bangbang   eq. 5.3: the action bound nearest to a sample of pi_T (argmin, erratum 4)
 
@@ -21,7 +21,7 @@ Readings chosen where the thesis is ambiguous (see ../shared/thesis/README.md):
   pi_T: one natural-gradient step from the target policy, as in eq. 4.2.
 - NGOAC's step beta starts at Algorithm 3's initial length beta_max (default 1): the
   line search returns the largest beta in (0, beta_max] that keeps Sigma positive
-  definite and KL <= delta (found by bracketing, then geometric bisection).
+  definite and KL <= delta (found by safeguarded Newton steps on log KL in log beta).
 - OAC-RepTrick optimizes (mu, sigma) (the standard deviation, not the variance), with
   sigma kept above 1e-3 sigma_T. With one step (the thesis's Alg. 4) lambda has no effect,
   since grad KL = 0 at pi_T (erratum 5); `reptrick_steps` > 1 makes lambda matter.
@@ -207,11 +207,28 @@ def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, nois
         prec = prec_t - 2.0 * beta * grad_sigma
         return mu_t + beta * grad_mu / prec, prec.rsqrt()
 
-    def kl(beta: Tensor) -> Tensor:
-        mu, sigma = policy(beta.unsqueeze(-1))
-        return gaussian_kl(mu, sigma, mu_t, sigma_t)
+    # The search runs in float64 whatever the networks' dtype: in float32 KL's r - 1 - log r
+    # cancels for small steps (~1e-4 of a small delta), which no search can see through; the
+    # tensors are (N, d), a few dozen element-wise ops an iteration.
+    mu64, sigma64, prec64, g_mu64, g_sigma64 = (t.double() for t in (mu_t, sigma_t, prec_t, grad_mu, grad_sigma))
 
-    beta, iterations, binds = _line_search(kl, prec_t, grad_sigma, cfg)
+    def kl_and_slope(beta: Tensor) -> tuple[Tensor, Tensor]:
+        """KL(pi_E(beta) || pi_T) and dKL/dbeta, both (N,). With P = Sigma_T^-1 - 2 beta grad_Sigma J
+        (per dimension), dKL/dbeta = sum 2 beta grad_Sigma^2 / P^2 + beta grad_mu^2 Sigma_T^-2 / P^3,
+        which is >= 0 where Sigma is PD: KL grows with beta, so the feasible betas are an interval."""
+        b = beta.unsqueeze(-1)
+        prec = prec64 - 2.0 * b * g_sigma64
+        shift = b * g_mu64 / prec  # mu_E - mu_T
+        # r - 1 - log r with r = Sigma_T^-1 / P (eq. in gaussian_kl), without its cancellations: r - 1
+        # from the step itself, log r by log1p near r = 1 and from the precisions far from it
+        excess = 2.0 * b * g_sigma64 / prec  # r - 1
+        log_r = torch.where(excess.abs() < 0.5, torch.log1p(excess), torch.log(prec64) - torch.log(prec))
+        kl = 0.5 * (excess - log_r + prec64 * shift**2).sum(-1)
+        slope = (2.0 * b * g_sigma64**2 / prec**2 + b * g_mu64**2 * prec64**2 / prec**3).sum(-1)
+        return kl, slope
+
+    beta, iterations, binds = _line_search(kl_and_slope, prec64, g_sigma64, cfg)
+    beta = beta.to(mu_t.dtype)
     mu_e, sigma_e = policy(beta.unsqueeze(-1))
     return _diagnostics(mu_e, sigma_e, mu_t, sigma_t, beta, iterations, binds=binds)
 
@@ -227,57 +244,109 @@ BETA_CEILING = 1e30
 # at this share of the PD limit: Sigma_E^-1 >= Sigma_T^-1 / 2 there, sigma_E <= sqrt(2) sigma_T.
 PD_SHARE_WITHOUT_BOUND = 0.5
 
+# The factor a safeguarded step falls back on: the bracket [0, hi] shrinks hi by it, an
+# unbounded search grows by it, where the Newton step is not finite.
+FALLBACK_FACTOR = 16.0
+
 
 def _line_search(
-    kl: Callable[[Tensor], Tensor], prec_t: Tensor, grad_sigma: Tensor, cfg: ExplorationConfig, rtol: float = 1e-6
+    kl_and_slope: Callable[[Tensor], tuple[Tensor, Tensor]],
+    prec_t: Tensor,
+    grad_sigma: Tensor,
+    cfg: ExplorationConfig,
+    rtol: float = 1e-6,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """Per state, the largest beta in (0, beta_max] with Sigma PD (with delta = inf: at most
-    PD_SHARE_WITHOUT_BOUND of the PD limit) and KL <= delta, the
-    line-search iterations, and whether the KL bound limited beta (`binds`: beta stopped
-    below min(beta_max, the PD limit)).
+    PD_SHARE_WITHOUT_BOUND of the PD limit) and KL <= delta, to a relative tolerance `rtol`
+    (a feasible lo and an infeasible hi with hi <= lo (1 + rtol)); the line-search iterations
+    (evaluations of KL); and whether the KL bound limited beta (`binds`: beta stopped below
+    min(beta_max, the PD limit)).
 
-    All states at once: each keeps a bracket [lo, hi] with lo feasible (lo = 0 at first)
-    and hi infeasible. While lo = 0 the bracket shrinks hi by 16x (bracketing); then it
-    bisects geometrically until hi / lo - 1 < rtol. A state with no finite ceiling
-    (beta_max = inf and Q_UCB concave in every direction, so Sigma stays PD for any beta)
-    first grows hi by 16x from 1 until the KL bound is crossed. KL grows without limit in
-    beta there (Sigma -> 0), but only like log(beta) / 2 per dimension, so a large delta may
-    need a beta beyond float range: growth stops at BETA_CEILING, where pi_E already is the
+    All states at once. KL grows with beta (kl_and_slope's dKL/dbeta >= 0), and log KL is
+    close to linear in log beta (KL ~ beta^2 for small steps, ~ log beta / 2 per concave
+    dimension for large ones), so each iteration takes a Newton step on log KL(log beta) =
+    log delta from the last point evaluated, safeguarded: a step that leaves the bracket
+    [lo, hi] (lo feasible, 0 at first; hi infeasible) or is not finite is replaced by the
+    geometric midpoint (hi / FALLBACK_FACTOR while lo = 0), and a step shorter than rtol / 2
+    is lengthened to rtol / 2, so that the last one crosses the root and closes the bracket
+    (where it does not cross, KL's rounding misled it, and the next step bisects). This needs
+    ~3 to 6 iterations where the geometric bisection it replaced needed ~25.
+
+    A state with no finite ceiling (beta_max = inf and Q_UCB concave in every direction, so
+    Sigma stays PD for any beta) has no hi at first: its Newton steps go up (at least by
+    rtol / 2, FALLBACK_FACTOR where not finite) until KL > delta. KL grows without limit
+    there (Sigma -> 0), but only like log(beta) / 2 per dimension, so a large delta may need
+    a beta beyond float range: the steps stop at BETA_CEILING, where pi_E already is the
     Newton step to the maximum of Q_UCB with Sigma ~ 0, and a state still feasible there
-    keeps beta = BETA_CEILING (the bound does not bind). At most n_bs iterations; states that
-    converge stop early, and the loop ends when all have."""
+    keeps beta = BETA_CEILING (the bound does not bind). At most n_bs iterations; states
+    that converge stop early, and the loop ends when all have."""
     # Sigma^-1 = Sigma_T^-1 - 2 beta grad_sigma stays PD for beta below this bound (eq. 4.2)
     ratio = torch.where(grad_sigma > 0, prec_t / (2.0 * grad_sigma.clamp_min(1e-30)), torch.full_like(prec_t, math.inf))
     beta_pd = ratio.min(-1).values
     hi = torch.clamp(beta_pd * (PD_SHARE_WITHOUT_BOUND if math.isinf(cfg.delta) else 1.0 - 1e-6), max=cfg.beta_max)
-    unbounded = torch.isinf(hi)
-    hi = torch.where(unbounded, torch.ones_like(hi), hi)
-    feasible = kl(hi) <= cfg.delta
-    lo = torch.zeros_like(hi)
-    iterations = torch.ones_like(hi, dtype=torch.long)
-    growing = unbounded & feasible
-    while bool(growing.any()) and int(iterations.max()) < cfg.n_bs:
-        lo = torch.where(growing, hi, lo)
-        hi = torch.where(growing, torch.clamp(hi * 16.0, max=BETA_CEILING), hi)
-        iterations = iterations + growing.long()
-        ok = kl(hi) <= cfg.delta
-        at_ceiling = growing & ok & (hi >= BETA_CEILING)  # feasible at the float ceiling: stop there
-        feasible = feasible & ~(growing & ~ok)
-        unbounded = unbounded & ~at_ceiling
-        growing = growing & ok & ~at_ceiling
+    has_pd = torch.isfinite(beta_pd)
+
+    def to_y(beta: Tensor) -> Tensor:  # log(beta / (1 - beta / beta_PD)), or log beta without a PD limit
+        return torch.log(beta) - torch.where(has_pd, torch.log1p(-beta / beta_pd), torch.zeros_like(beta))
+
+    def from_y(y: Tensor) -> Tensor:
+        return torch.where(has_pd, beta_pd * torch.sigmoid(y - torch.log(beta_pd)), torch.exp(y))
+
+    unbounded = torch.isinf(hi)  # no infeasible point known yet: the search grows
+    x = torch.where(unbounded, torch.ones_like(hi), hi)  # the first point evaluated
+    kl, slope = kl_and_slope(x)
+    feasible = kl <= cfg.delta
+    lo = torch.where(feasible, x, torch.zeros_like(x))
+    hi = torch.where(unbounded & feasible, torch.full_like(hi, math.inf), x)
+    iterations = torch.ones_like(x, dtype=torch.long)
+    ceiling = torch.full_like(x, BETA_CEILING)
     done = feasible & ~unbounded  # the ceiling itself keeps KL <= delta
-    lo = torch.where(done, hi, lo)
     binds = ~done
-    active = binds & ~growing
-    for _ in range(cfg.n_bs - int(iterations.max())):
+    active = ~done
+    bisect = torch.zeros_like(done)  # the next step bisects (the last Newton step stalled)
+    # the lengths in y (below) of the last two steps: a Newton step longer than half of the one
+    # before the last does not converge fast enough (Numerical Recipes' rtsafe rule), and bisects
+    step_1 = step_2 = torch.full_like(x, math.inf)
+    log_delta = math.log(cfg.delta) if cfg.delta > 0 else -math.inf
+    for _ in range(cfg.n_bs - 1):
         if not bool(active.any()):
             break
-        mid = torch.where(lo > 0, torch.sqrt(lo * hi), hi / 16.0)
-        ok = kl(mid) <= cfg.delta
-        lo = torch.where(active & ok, mid, lo)
-        hi = torch.where(active & ~ok, mid, hi)
+        # Newton on log KL = log delta in y = log(beta / (1 - beta / beta_PD)) (log beta without a
+        # PD limit): log KL is close to linear in y at both ends, KL ~ beta^2 for small steps and
+        # KL ~ (beta_PD - beta)^-2 at the PD limit, where a step in log beta crawls
+        dy_dbeta = 1.0 / x + torch.where(has_pd, 1.0 / (beta_pd - x), torch.zeros_like(x))
+        newton_step = -(torch.log(kl) - log_delta) / (slope / kl / dy_dbeta)
+        up = kl <= cfg.delta
+        # at least rtol / 2, so that a step that converged crosses the root and closes the bracket
+        nudged = newton_step.abs() < 0.5 * rtol
+        newton_step = torch.where(nudged, torch.where(up, 0.5 * rtol, -0.5 * rtol), newton_step)
+        newton = from_y(to_y(x) + newton_step)
+        growing = torch.isinf(hi)
+        newton = torch.where(growing, torch.minimum(newton, ceiling), newton)
+        fallback = torch.where(
+            growing, x * FALLBACK_FACTOR, torch.where(lo > 0, torch.sqrt(lo * hi), hi / FALLBACK_FACTOR)
+        )
+        use_newton = (
+            torch.isfinite(newton) & (newton > lo) & (newton < hi) & ~bisect & ~(newton_step.abs() > 0.5 * step_2)
+        )
+        c = torch.where(use_newton, newton, fallback)
+        c = torch.where(growing, torch.minimum(c, ceiling), c)
+        kl_c, slope_c = kl_and_slope(c)
+        ok = kl_c <= cfg.delta
+        # a Newton step that thought the root within rtol / 2 and did not cross it: KL's rounding
+        # misleads the steps there, so the next one bisects
+        bisect = use_newton & nudged & (ok == up)
+        lo = torch.where(active & ok, c, lo)
+        hi = torch.where(active & ~ok, c, hi)
+        step_2 = torch.where(active, step_1, step_2)
+        step_1 = torch.where(active, (to_y(c) - to_y(x)).abs(), step_1)
+        x = torch.where(active, c, x)
+        kl = torch.where(active, kl_c, kl)
+        slope = torch.where(active, slope_c, slope)
         iterations = iterations + active.long()
-        active = active & ~((lo > 0) & (hi <= lo * (1.0 + rtol)))
+        at_ceiling = active & growing & ok & (c >= BETA_CEILING)  # feasible at the float ceiling: stop there
+        binds = binds & ~at_ceiling
+        active = active & ~at_ceiling & ~((lo > 0) & (hi <= lo * (1.0 + rtol)))
     return lo, iterations, binds
 
 

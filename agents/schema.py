@@ -5,7 +5,9 @@ without importing any training code.
 A run directory holds:
 
     config.json          {"config": {...RunConfig fields...}, "run_id", "git_commit",
-                          "versions": {package: version}, "device", "created"}
+                          "versions": {package: version}, "device", "created",
+                          "machine": {"cpu_model", "logical_cores", "torch_threads", "host"}}
+                         (rewritten by every (re)start; "machine" is absent from older runs)
     metrics.parquet      one row per epoch, columns METRICS_SCHEMA
     histograms.parquet   action counts per evaluation, columns HISTOGRAM_SCHEMA
     status.json          {"status": one of STATUSES, "reason", "traceback", "epoch",

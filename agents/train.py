@@ -672,6 +672,7 @@ def _write_config(run_dir: Path, cfg: RunConfig, device: torch.device) -> None:
             "run_id": run_dir.name,
             "git_commit": _git_commit(),
             "device": str(device),
+            "machine": machine(),
             "versions": {
                 "python": platform.python_version(),
                 "torch": torch.__version__,
@@ -682,6 +683,29 @@ def _write_config(run_dir: Path, cfg: RunConfig, device: torch.device) -> None:
             "created": _now(),
         },
     )
+
+
+def machine() -> dict:
+    """What made the run, beside the versions: runs repeat bit for bit only on the same kind of
+    CPU, so a document can say which machine made which run. Recorded by the process that last
+    (re)started the run."""
+    return {
+        "cpu_model": _cpu_model(),
+        "logical_cores": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "host": socket.gethostname(),
+    }
+
+
+def _cpu_model() -> str:
+    try:  # Linux: the kernel's name of the CPU ("AMD EPYC 7B13"); platform.processor() says only "x86_64"
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
 
 
 def _git_commit() -> str:

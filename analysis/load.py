@@ -37,7 +37,22 @@ from agents.schema import RunFileError
 STATUSES = ("pending", "running", "interrupted", "finished", "pruned", "damaged", "failed", "unknown")
 
 # The columns every `Results.runs` has, before the config fields (env, algorithm, seed, ...).
-RUN_COLUMNS = ["run", "sweep", "run_id", "status", "score", "evals", "epoch", "env_steps", "seeds", "reason", "path"]
+# Which code and machine made a run (config.json's git_commit and machine; None in run files
+# written before the machine was recorded): runs repeat bit for bit only on the same kind of CPU.
+PROVENANCE_COLUMNS = ["git_commit", "cpu_model", "logical_cores", "torch_threads", "host"]
+RUN_COLUMNS = [
+    "run",
+    "sweep",
+    "run_id",
+    "status",
+    "score",
+    "evals",
+    "epoch",
+    "env_steps",
+    "seeds",
+    "reason",
+    "path",
+] + PROVENANCE_COLUMNS
 
 # A reference folder (published numbers, e.g. the thesis's) holds this file instead of runs.
 REFERENCE = schema.REFERENCE
@@ -139,7 +154,8 @@ class _Found:
 class Results:
     """What `load` returns.
 
-    runs        one row per run: RUN_COLUMNS, then one column per config field. `run` is the
+    runs        one row per run: RUN_COLUMNS (PROVENANCE_COLUMNS last: the commit and the machine
+                that made it), then one column per config field. `run` is the
                 run's unique key ("sweep/run_id"), `score` the mean of its last five
                 evaluations (schema.SCORE_LAST_EVALS), `status` one of STATUSES, `seeds` how
                 many seeds the row stands for (1 for a run; 5 for a cell of the thesis).
@@ -365,6 +381,10 @@ def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, found: _Found
             if not isinstance(cfg, dict):
                 raise TypeError
             row["run_id"] = meta.get("run_id") or run_dir.name
+            row["git_commit"] = meta.get("git_commit")
+            machine = meta.get("machine")
+            if isinstance(machine, dict):
+                row.update({k: machine.get(k) for k in PROVENANCE_COLUMNS[1:]})
         except RunFileError as e:
             bad(schema.CONFIG, str(e))
         except (KeyError, TypeError):

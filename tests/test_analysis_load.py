@@ -124,6 +124,22 @@ def test_a_metrics_file_from_before_a_column_was_added_still_reads(tmp_path):
         schema.read_table(run / schema.METRICS, schema.METRICS_SCHEMA)
 
 
+def test_the_commit_and_machine_that_made_a_run_are_columns_and_older_runs_read_without_them(tmp_path):
+    ad.make_sweep(tmp_path, "s", ad.grid("oac", ["cartpole"], [0, 1], [1.0], [0]))
+    new, old = sorted(p for p in (tmp_path / "s").iterdir() if p.is_dir())
+    meta = schema.read_json(new / schema.CONFIG)
+    machine = {"cpu_model": "AMD EPYC 7B13", "logical_cores": 2, "torch_threads": 1, "host": "box-1"}
+    schema.write_json(new / schema.CONFIG, {**meta, "machine": machine})
+    from analysis.load import PROVENANCE_COLUMNS, RUN_COLUMNS
+
+    runs = analysis.load(tmp_path).runs
+    assert list(runs.columns[: len(RUN_COLUMNS)]) == RUN_COLUMNS and set(PROVENANCE_COLUMNS) <= set(RUN_COLUMNS)
+    runs = runs.set_index("run_id")
+    assert runs.loc[new.name, list(machine)].to_dict() == machine
+    assert runs.loc[new.name, "git_commit"] == "0" * 40
+    assert runs.loc[old.name, list(machine)].isna().all()  # written before the machine was recorded
+
+
 # ----------------------------------------------------------------------------- bad input
 def test_missing_empty_and_foreign_folders(tmp_path):
     with pytest.raises(RunFileError, match="no such results folder"):

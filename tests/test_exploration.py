@@ -283,6 +283,82 @@ def test_ngoac_binds_reports_where_the_kl_bound_limited_the_step():
         assert not explore(mu_t, sigma_t, quadratic(A, c), ExplorationConfig(strategy, n_mc=8), gen(1)).binds.any()
 
 
+def exact_beta(mu_t, sigma_t, grad_mu, grad_sigma, delta, beta_max, rtol=1e-13):
+    """The reference answer of NGOAC's line search, per state and in float64: the largest beta in
+    (0, min(beta_max, (1 - 1e-6) beta_PD)] with KL(pi_E(beta) || pi_T) <= delta, by a plain
+    bisection run to 1e-13 (KL grows with beta, so the feasible betas are an interval)."""
+    mu_t, sigma_t, grad_mu, grad_sigma = (t.double() for t in (mu_t, sigma_t, grad_mu, grad_sigma))
+    prec_t = sigma_t**-2
+
+    def kl(beta):
+        prec = prec_t - 2.0 * beta.unsqueeze(-1) * grad_sigma
+        return gaussian_kl(mu_t + beta.unsqueeze(-1) * grad_mu / prec, prec.rsqrt(), mu_t, sigma_t)
+
+    pd = torch.where(grad_sigma > 0, prec_t / (2 * grad_sigma.clamp_min(1e-300)), math.inf).min(-1).values
+    top = torch.clamp(pd * (1 - 1e-6), max=beta_max)
+    lo, hi = torch.zeros_like(top), top.clone()
+    inside = kl(top) <= delta
+    lo[inside] = top[inside]
+    for _ in range(400):
+        mid = 0.5 * (lo + hi)
+        ok = kl(mid) <= delta
+        lo, hi = torch.where(ok & ~inside, mid, lo), torch.where(~ok & ~inside, mid, hi)
+    return lo
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_ngoac_line_search_finds_the_exact_beta_in_a_few_iterations(dtype):
+    """The safeguarded Newton search returns the same beta as an exact bisection, to its relative
+    tolerance (1e-6), with KL <= delta, in a handful of iterations where the geometric bisection
+    it replaced took ~25: concave and convex directions (the PD limit), the cap beta_max = 1 and
+    no cap, small and large delta, float32 networks (the search runs in float64) and float64."""
+    g = gen(7)
+    n, d = 64, 3
+    mu_t, sigma_t = torch.randn(n, d, generator=g) * 0.5, torch.rand(n, d, generator=g) * 0.5 + 0.1
+    curvature = torch.tensor([40.0, 5.0, -3.0])  # -3: Q_UCB convex in the last dimension (a PD limit)
+    peak = torch.tensor([0.8, -0.4, 0.2])
+    q_fn = lambda a: (-0.5 * (curvature * (a - peak) ** 2).sum(-1),) * 2  # noqa: E731
+    noise = matched_noise(64, n, d)
+    mu_t, sigma_t, noise = mu_t.to(dtype), sigma_t.to(dtype), noise.to(dtype)
+    grad_mu, grad_sigma = natural_gradient(mu_t, sigma_t, q_fn, 0.0, noise)  # what the search sees
+    checked = 0
+    for delta in (1e-3, 0.1, 1.0, 10.0, 1000.0):
+        for beta_max in (1.0, math.inf):
+            cfg = ExplorationConfig("ngoac", delta=delta, beta_max=beta_max, n_mc=64)
+            e = explore(mu_t, sigma_t, q_fn, cfg, noise=noise)
+            ref = exact_beta(mu_t, sigma_t, grad_mu, grad_sigma, delta, beta_max)
+            assert ((e.step.double() / ref - 1).abs() <= 1.2e-6).all(), (delta, beta_max)  # rtol + float32's cast
+            # the KL reported in float32 cancels in r - 1 - log r for small steps (~1e-4 of a small
+            # delta); the search itself runs in float64
+            assert (e.kl <= delta * (1 + (1e-9 if dtype == torch.float64 else 1e-3))).all()
+            # the bisection it replaced: ~25 (bracketing by 16x, then halving log(hi / lo) to 1e-6)
+            assert e.iterations.double().median() <= 8 and (e.iterations <= 16).all(), (delta, beta_max)
+            checked += int(e.binds.sum())
+    assert checked > 0  # the bound did bind in many states, so the search itself was checked
+
+
+def test_ngoac_kl_slope_is_the_derivative_of_kl_in_beta():
+    """The Newton step's dKL/dbeta (closed form) agrees with autograd's."""
+    from agents import exploration
+
+    seen = {}
+    real = exploration._line_search
+
+    def spy(kl_and_slope, *args, **kwargs):
+        seen["f"] = kl_and_slope
+        return real(kl_and_slope, *args, **kwargs)
+
+    mu_t, sigma_t = policy(8, 3)
+    q_fn = lambda a: (-0.5 * (torch.tensor([4.0, 1.0, -0.5]) * (a - 0.3) ** 2).sum(-1),) * 2  # noqa: E731
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(exploration, "_line_search", spy)
+        explore(mu_t, sigma_t, q_fn, ExplorationConfig("ngoac", delta=0.5, n_mc=64), gen(2))
+    beta = torch.full((8,), 0.05, requires_grad=True)
+    kl, slope = seen["f"](beta)
+    (auto,) = torch.autograd.grad(kl.sum(), beta)
+    assert torch.allclose(slope, auto, rtol=1e-10) and (slope > 0).all()
+
+
 def test_ngoac_line_search_iteration_cap():
     A, c = torch.tensor([40.0, 60.0]), torch.tensor([1.5, -1.0])
     mu_t, sigma_t = policy(6, 2)

@@ -6,6 +6,7 @@ import math
 import os
 import signal
 import subprocess
+import socket
 import sys
 import time
 
@@ -109,6 +110,10 @@ def test_run_writes_the_schema(finished):
     config = schema.read_json(run_dir / schema.CONFIG)
     assert config["config"]["algorithm"] == "ngoac" and config["device"] == "cpu"
     assert set(config["versions"]) >= {"torch", "gymnasium", "mujoco"} and config["git_commit"]
+    machine = config["machine"]  # which machine made it: runs repeat bit for bit only on the same kind of CPU
+    assert set(machine) == {"cpu_model", "logical_cores", "torch_threads", "host"}
+    assert machine["cpu_model"] and machine["host"] == socket.gethostname()
+    assert machine["logical_cores"] == os.cpu_count() and machine["torch_threads"] >= 1
     m = schema.read_table(run_dir / schema.METRICS, schema.METRICS_SCHEMA).to_pandas()
     assert m.epoch.tolist() == list(range(1, cfg.epochs + 1))
     assert (m.env_steps == m.epoch * cfg.num_envs * cfg.n_steps).all()
