@@ -5,6 +5,7 @@ the training code (and never imports torch).
     res.runs, res.metrics, res.histograms      # pandas DataFrames; res.problems: what is unfinished
     analysis.load("results/grid", strict=False).broken   # unreadable files listed (with what to do), not raised
     analysis.grid_table(res.runs, "oac", "cartpole")     # Tables C.2 to C.10
+    analysis.success_table(res.runs, "oac", "cartpole")  # the share of seeds that solved (>= 450), Wilson CIs
     analysis.best_pairs(res.runs, "oac")                 # Tables 5.2, 5.3, C.1
     analysis.to_markdown(t), to_latex(t), to_csv(t)
     analysis.plot_curves(res.runs, res.metrics, "delta", panels="algorithm")
@@ -23,6 +24,8 @@ Sensitivity (analysis.sensitivity) and statistics over seeds and tasks (analysis
     analysis.interval_estimates({"oac": (m.scores["ngoac"], m.scores["oac"])},
                                 analysis.probability_of_improvement)
     analysis.performance_profile(m.scores)               # plot_interval_estimates, plot_performance_profiles
+    analysis.solved_share(scores, 450), analysis.wilson_interval(k, n)  # success rates (analysis.intervals)
+    analysis.mean_band(values)                           # a curve's bootstrap band of the mean over runs
 
 `sweep report` (analysis.report, launcher.commands.report) writes all of them into a folder with
 an index page.
@@ -43,6 +46,7 @@ from .sensitivity import (
     robustness_frame,
     sensitivity_table,
 )
+from .intervals import mean_band, solved_share, wilson_interval
 from .stats import (
     ScoreMatrix,
     interval_estimates,
@@ -59,6 +63,7 @@ from .tables import (
     best_pairs,
     difference,
     grid_table,
+    success_table,
     thesis_best_pairs,
     to_csv,
     to_latex,
@@ -74,6 +79,10 @@ __all__ = [
     "RunFileError",
     "NotAResultsFolder",
     "grid_table",
+    "success_table",
+    "solved_share",
+    "wilson_interval",
+    "mean_band",
     "best_pairs",
     "thesis_best_pairs",
     "difference",

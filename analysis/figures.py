@@ -4,8 +4,8 @@ Every function returns a matplotlib Figure made without pyplot (so scripts leave
 figures behind and Jupyter shows the returned Figure); `save_figure` writes PNG and PDF.
 
 - plot_curves: reward over environment steps, one line per value of `by` (delta, lambda_,
-  beta_ub, algorithm, online_fraction), mean over runs and a 95% confidence band (Student t)
-  of that mean. Runs of equal `by` are pooled: seeds, and the other hyperparameter of a
+  beta_ub, algorithm, online_fraction), mean over runs and a 95% percentile bootstrap band
+  of that mean (none for one run; it stays inside the runs' range). Runs of equal `by` are pooled: seeds, and the other hyperparameter of a
   grid. Figures 5.5, 5.7, 5.11, 5.13, C.1 to C.10 (by a hyperparameter), 5.2 to 5.4
   (by="algorithm"), 5.17 to 5.19 and D.1 to D.3 (by="online_fraction").
 - plot_sensitivity: the run scores for each value of one hyperparameter, pooled over the
@@ -17,7 +17,6 @@ figures behind and Jupyter shows the returned Figure); `save_figure` writes PNG 
 from __future__ import annotations
 
 import os
-import textwrap
 from pathlib import Path
 from typing import Iterable
 
@@ -28,8 +27,10 @@ from matplotlib.figure import Figure
 
 from agents import schema
 
+from .intervals import mean_band
 from .names import (
     ALGORITHM_COLORS,
+    suptitle,
     algorithm_name,
     default_param,
     env_name,
@@ -41,51 +42,6 @@ from .names import (
 )
 
 FINISHED = ("finished",)
-
-# Two-sided 95% quantiles of Student's t for 1..30 degrees of freedom (no scipy needed).
-_T975 = [
-    12.706,
-    4.303,
-    3.182,
-    2.776,
-    2.571,
-    2.447,
-    2.365,
-    2.306,
-    2.262,
-    2.228,
-    2.201,
-    2.179,
-    2.160,
-    2.145,
-    2.131,
-    2.120,
-    2.110,
-    2.101,
-    2.093,
-    2.086,
-    2.080,
-    2.074,
-    2.069,
-    2.064,
-    2.060,
-    2.056,
-    2.052,
-    2.048,
-    2.045,
-    2.042,
-]
-
-
-def t975(df: np.ndarray | int) -> np.ndarray:
-    """The 97.5% quantile of Student's t with df degrees of freedom (NaN for df < 1)."""
-    df = np.asarray(df, dtype=float)
-    z = 1.959964
-    with np.errstate(divide="ignore", invalid="ignore"):  # df > 30: a Cornish-Fisher expansion
-        out = z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
-    small = (df >= 1) & (df <= 30)
-    out = np.where(small, np.take(_T975, np.clip(df, 1, 30).astype(int) - 1), out)
-    return np.where(df >= 1, out, np.nan)
 
 
 def _label(by: str, v) -> str:
@@ -132,23 +88,40 @@ def _values_of(frame: pd.DataFrame, runs: pd.DataFrame, col: str) -> np.ndarray:
 def curve_stats(
     runs: pd.DataFrame, metrics: pd.DataFrame, by: str, *, y: str = "eval_return", statuses: Iterable[str] = FINISHED
 ) -> pd.DataFrame:
-    """Per (value of `by`, epoch): env_steps (mean), mean, std, n and the 95% CI half-width of y."""
+    """Per (value of `by`, epoch): env_steps (mean), mean, std, n, and `low`, `high`: the 95%
+    percentile bootstrap interval of the mean over runs (stats.mean_band; NaN for one run),
+    which stays inside the runs' range of y."""
     sel = runs[runs["status"].isin(list(statuses))]
     m = metrics[metrics["run"].isin(list(sel["run"])) & metrics[y].notna()]
-    cols = [by, "epoch", "env_steps", "mean", "std", "n", "ci95"]
+    cols = [by, "epoch", "env_steps", "mean", "std", "n", "low", "high"]
     if m.empty:
         return pd.DataFrame(columns=cols)
     m = m.assign(_by=_values_of(m, sel, by))
-    g = m.groupby(["_by", "epoch"])
-    out = (
-        pd.DataFrame(
-            {"env_steps": g["env_steps"].mean(), "mean": g[y].mean(), "std": g[y].std(ddof=1), "n": g[y].count()}
+    parts = []
+    for value, part in m.groupby("_by", sort=True):
+        wide = part.pivot_table(index="run", columns="epoch", values=y, aggfunc="first", observed=True)
+        mean, low, high = mean_band(wide.to_numpy(), seed=BAND_SEED)
+        g = part.groupby("epoch")
+        parts.append(
+            pd.DataFrame(
+                {
+                    by: value,
+                    "epoch": wide.columns.to_numpy(),
+                    "env_steps": g["env_steps"].mean().reindex(wide.columns).to_numpy(),
+                    "mean": mean,
+                    "std": wide.std(axis=0, ddof=1).to_numpy(),
+                    "n": wide.notna().sum(axis=0).to_numpy(),
+                    "low": low,
+                    "high": high,
+                }
+            )
         )
-        .reset_index()
-        .rename(columns={"_by": by})
-    )
-    out["ci95"] = t975(out["n"].to_numpy() - 1) * out["std"] / np.sqrt(out["n"])
-    return out[cols]
+    return pd.concat(parts, ignore_index=True)[cols]
+
+
+# What a curve's band is, said in every curve figure.
+BAND = "band: 95% bootstrap interval of the mean over runs"
+BAND_SEED = 0
 
 
 def plot_curves(
@@ -162,8 +135,9 @@ def plot_curves(
     title: str | None = None,
     ax=None,
 ) -> Figure:
-    """Reward over environment steps, one line (mean) and band (95% CI) per value of `by`;
-    one panel per value of `panels` (e.g. "algorithm" for OAC beside NGOAC)."""
+    """Reward over environment steps, one line (mean) and band (95% bootstrap interval of the
+    mean, none for a single run) per value of `by`; one panel per value of `panels` (e.g.
+    "algorithm" for OAC beside NGOAC). The figure's title says what the band is."""
     sel = runs[runs["status"].isin(list(statuses))]
     if sel.empty:
         raise ValueError(f"plot_curves: no runs to plot (none has status {', '.join(statuses)})")
@@ -188,11 +162,11 @@ def plot_curves(
             n_runs = int(s["n"].max())
             name = _label(by, v) if by in ("algorithm", "env") else fmt_value(v)
             axis.plot(s["env_steps"], s["mean"], color=colors[v], lw=1.6, label=f"{name} (n={n_runs})")
-            band = s["ci95"].notna()
+            band = s["low"].notna()
             axis.fill_between(
                 s.loc[band, "env_steps"],
-                (s["mean"] - s["ci95"])[band],
-                (s["mean"] + s["ci95"])[band],
+                s.loc[band, "low"],
+                s.loc[band, "high"],
                 color=colors[v],
                 alpha=0.2,
                 lw=0,
@@ -212,22 +186,9 @@ def plot_curves(
     axes[0].set_ylabel("evaluation return" if y == "eval_return" else y)
     if drawn == 0:
         raise ValueError(f"plot_curves: no {y} values for the selected runs (statuses {tuple(statuses)})")
-    _suptitle(
-        fig,
-        title
-        or _default_title(
-            sel,
-            f"for different values of the {param_description(by)}" if by not in ("algorithm",) else "of all strategies",
-        ),
-    )
+    what = f"for different values of the {param_description(by)}" if by not in ("algorithm",) else "of all strategies"
+    suptitle(fig, (title or _default_title(sel, what)) + f"\n(lines: mean over runs; {BAND})")
     return fig
-
-
-def _suptitle(fig: Figure, text: str, **kw) -> None:
-    """A figure title wrapped to the figure's width."""
-    width = max(40, int(fig.get_figwidth() * 12))
-    lines = [textwrap.fill(line, width) for line in text.split("\n")]
-    fig.suptitle("\n".join(lines), fontsize=kw.pop("fontsize", "medium"), **kw)
 
 
 def _default_title(sel: pd.DataFrame, what: str) -> str:
@@ -298,7 +259,7 @@ def plot_sensitivity(
     )
     pooled = "β_UB" if param != "beta_ub" else " / ".join(sorted({param_label(default_param(a)) for a in algs}))
     e = env_name(env) if env else ", ".join(env_name(x) for x in _sorted_values(sel["env"], "env"))
-    _suptitle(
+    suptitle(
         fig,
         title or f"{e}: score for each {param_label(param)}, pooled over {pooled} and seeds (box: quartiles, ◆: mean)",
     )
@@ -379,7 +340,7 @@ def plot_histograms(
         if isinstance(epoch, str)
         else f"epoch {epoch}"
     )
-    _suptitle(
+    suptitle(
         fig,
         title or f"Action histogram of {a} in the {e} environment{b}\n({when}; grey: |a| > {schema.BOUND_THRESHOLD})",
     )

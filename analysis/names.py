@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 from agents.schema import STRATEGIES, STRATEGY_NAMES  # the strategies, in order, and how the thesis names them
 
@@ -83,3 +84,10 @@ def sort_key_env(e: str):
 
 def sort_key_algorithm(a: str):
     return (STRATEGIES.index(a) if a in STRATEGIES else len(STRATEGIES), str(a))
+
+
+def suptitle(fig, text: str, **kw) -> None:
+    """A figure title wrapped to the figure's width."""
+    width = max(40, int(fig.get_figwidth() * 12))
+    lines = [textwrap.fill(line, width) for line in text.split("\n")]
+    fig.suptitle("\n".join(lines), fontsize=kw.pop("fontsize", "medium"), **kw)

@@ -248,6 +248,9 @@ class Report:
             if t.cells["n"].sum() == 0:
                 raise Skip("no finished run with a score yet")
             md = self._write_table(t, stem, heading=t.title + suffix)
+            if env == "cartpole" and not self.res.reference:  # bimodal returns: the share that solved too
+                shares = tables.success_table(unit, alg, env, statuses=self.statuses)
+                md += self._write_table(shares, f"{stem}-solved", level=5)
             if self.thesis is not None:
                 md += self._compare_grid(t, stem)
             return md

@@ -39,6 +39,7 @@ import pandas as pd
 from agents.schema import HIST_EDGES, RunFileError
 
 from . import figures
+from . import intervals
 from . import sensitivity
 from . import stats
 from . import tables
@@ -718,7 +719,7 @@ def _c3(study: Study, doc: Doc) -> None:
     doc.figure(
         lambda: _bound_fraction_figure(variants),
         "c3-bound-fraction",
-        "Share of exploration actions at the bounds against δ (band: 95% t-interval over runs)",
+        "Share of exploration actions at the bounds against δ (band: 95% bootstrap interval of the mean over runs)",
     )
     res = study.sweeps["grid"]
     for alg in ("oac", "ngoac"):
@@ -776,11 +777,13 @@ def _bound_fraction_figure(variants: list[tuple[str, pd.DataFrame]]):
     for (name, r), ls in zip(variants, styles):
         if r.empty:
             continue
-        m = r.groupby("delta")["bound_fraction"].agg(["mean", "std", "count"])
-        h = figures.t975(m["count"].to_numpy() - 1) * m["std"] / np.sqrt(m["count"])
+        by_delta = r.assign(_i=r.groupby("delta").cumcount()).pivot(
+            index="_i", columns="delta", values="bound_fraction"
+        )
+        mean, low, high = intervals.mean_band(by_delta.to_numpy(), seed=SEED)
         color = ALGORITHM_COLORS["oac" if name.startswith("OAC") else "ngoac"]
-        ax.plot(m.index, m["mean"], ls, marker="o", color=color, label=name)
-        ax.fill_between(m.index, m["mean"] - h, m["mean"] + h, color=color, alpha=0.12, lw=0)
+        ax.plot(by_delta.columns, mean, ls, marker="o", color=color, label=name)
+        ax.fill_between(by_delta.columns, low, high, color=color, alpha=0.12, lw=0)
     ax.set_xscale("log")
     ax.set_xlabel("KL bound δ")
     ax.set_ylabel(f"share of exploration actions, |a| > {AT_BOUND}")
@@ -874,7 +877,7 @@ def _c4(study: Study, doc: Doc) -> None:
         lambda: figures.plot_curves(res.runs, res.metrics, "algorithm"),
         "c4-curves",
         "Evaluation return of the five strategies at their best pairs on Cartpole "
-        "(mean and 95% t-band over seeds; cf. Figure 5.2)",
+        f"(mean over seeds; {figures.BAND}; cf. Figure 5.2)",
     )
     diffs = {}
     if "ngoac" in algs:
@@ -1002,7 +1005,7 @@ def _c5(study: Study, doc: Doc) -> None:
         lambda: figures.plot_curves(res.runs, res.metrics, "online_fraction", panels="algorithm"),
         "c5-curves",
         "Evaluation return with uniform replay (α = 0) and half of each batch from the "
-        "newest transitions (α = 0.5), mean and 95% t-band over seeds",
+        f"newest transitions (α = 0.5), mean over seeds; {figures.BAND}",
     )
     helped = [a for a, p in gains.items() if p["low"] > 0.5]
     verdict = "reproduced" if not helped else "partly reproduced" if len(helped) < len(gains) else "not reproduced"

@@ -52,7 +52,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from .figures import _suptitle
+from .names import suptitle
 from .names import (
     ALGORITHM_COLORS,
     GRID_PARAM,
@@ -543,7 +543,7 @@ def plot_importance(table: pd.DataFrame, *, title: str | None = None) -> Figure:
     axes[0].set_ylabel("share of the variance of the cell means")
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize="small")
-    _suptitle(fig, title or "Hyperparameter importance (fANOVA of the grid's cell means)")
+    suptitle(fig, title or "Hyperparameter importance (fANOVA of the grid's cell means)")
     return fig
 
 
@@ -604,7 +604,7 @@ def plot_robustness(
     right.set_ylim(0, 1.02)
     right.grid(alpha=0.3)
     right.legend(fontsize="x-small", loc="center left", bbox_to_anchor=(1.01, 0.5))
-    _suptitle(
+    suptitle(
         fig,
         title
         or f"Robustness: the share of each grid's (β_UB, δ or λ) cells that score within "

@@ -49,8 +49,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from .figures import _suptitle
-from .names import ALGORITHM_COLORS, algorithm_name, env_name, sort_key_algorithm, sort_key_env
+from .names import ALGORITHM_COLORS, algorithm_name, env_name, sort_key_algorithm, sort_key_env, suptitle
 
 FINISHED = ("finished",)
 NORMALIZATION = {
@@ -367,7 +366,7 @@ def plot_interval_estimates(
     ax.invert_yaxis()
     ax.set_xlabel(xlabel)
     ax.grid(alpha=0.3, axis="x")
-    _suptitle(fig, title or f"{xlabel} with 95% stratified bootstrap confidence intervals")
+    suptitle(fig, title or f"{xlabel} with 95% stratified bootstrap confidence intervals")
     return fig
 
 
@@ -386,5 +385,5 @@ def plot_performance_profiles(
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
-    _suptitle(fig, title or "Performance profiles (score distributions) with 95% stratified bootstrap bands")
+    suptitle(fig, title or "Performance profiles (score distributions) with 95% stratified bootstrap bands")
     return fig

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from .load import RUN_COLUMNS, THESIS_DIR, RunFileError
+from .intervals import wilson_interval
 from .names import (
     THESIS_BEST_PAIR_TABLES,
     THESIS_GRID_TABLES,
@@ -92,8 +93,13 @@ class GridTable:
     def frame(self, std: bool = False, seeds: bool = False, decimals: int | None = None) -> pd.DataFrame:
         """The table as the thesis prints it (strings): rows β_UB, columns δ or λ."""
         d = self.decimals if decimals is None else decimals
+        intervals = "low" in self.cells.columns  # a success table: each share with its Wilson interval
         text = self.cells.assign(
-            text=[_cell_text(r.mean, r.std, r.n, r.planned, d, std, seeds) for r in self.cells.itertuples(index=False)]
+            text=[
+                _cell_text(r.mean, r.std, r.n, r.planned, d, std, seeds)
+                + (f" [{r.low:.{d}f}, {r.high:.{d}f}]" if intervals and not pd.isna(r.mean) else "")
+                for r in self.cells.itertuples(index=False)
+            ]
         )
         w = text.pivot(index="beta_ub", columns="value", values="text")
         w.index = [fmt_value(v) for v in w.index]
@@ -154,6 +160,39 @@ def grid_table(
     ref = THESIS_GRID_TABLES.get((algorithm, env))
     title = f"Mean rewards of {algorithm_name(algorithm)} in the {env_name(env)} environment"
     return GridTable(algorithm, env, param, cells, title + (f" (cf. Table {ref})" if ref else ""))
+
+
+# Cartpole's bar for a solved run (REPRODUCTION.md, issue 18): returns are bimodal, a seed either
+# balances the pole for the whole episode (~497) or is still on the ~200 plateau.
+CARTPOLE_SOLVED = 450.0
+
+
+def success_table(
+    runs: pd.DataFrame,
+    algorithm: str,
+    env: str,
+    param: str | None = None,
+    *,
+    threshold: float = CARTPOLE_SOLVED,
+    statuses: Iterable[str] = FINISHED,
+    confidence: float = 0.95,
+) -> GridTable:
+    """The grid of `algorithm` on `env` (as grid_table) whose cells are the share of seeds that
+    solved (score >= threshold), with its Wilson interval (cells' `low`, `high`; stats.wilson_interval).
+    Only runs count, not published cell means (rows with seeds > 1, e.g. the thesis's)."""
+    sel = runs[(runs["algorithm"] == algorithm) & (runs["env"] == env)]
+    if (sel["seeds"] > 1).any():
+        raise ValueError(
+            f"success_table: the rows of {algorithm} on {env} are cell means of several seeds (e.g. the "
+            "thesis's tables), not runs: a share of seeds that solved needs each seed's score"
+        )
+    solved = sel.assign(score=(sel["score"] >= threshold).astype(float).where(sel["score"].notna()))
+    table = grid_table(solved, algorithm, env, param, statuses=statuses)
+    cells = table.cells.copy()
+    _, cells["low"], cells["high"] = wilson_interval(np.rint(cells["mean"] * cells["n"]), cells["n"], confidence)
+    cells["std"] = np.nan
+    title = table.title.replace("Mean rewards of", f"Share of seeds with a score of at least {fmt_value(threshold)} of")
+    return GridTable(table.algorithm, table.env, table.param, cells, title + " [95% Wilson interval]", decimals=2)
 
 
 def _check_uniform(sel: pd.DataFrame, axes: set, what: str) -> None:

@@ -39,18 +39,63 @@ def run_report(argv, capsys):
     return rc, out.out, out.err
 
 
-def test_t_quantiles():
-    assert figures.t975(1) == pytest.approx(12.706) and figures.t975(4) == pytest.approx(2.776)
-    assert figures.t975(120) == pytest.approx(1.980, abs=2e-3) and np.isnan(figures.t975(0))
-
-
 def test_curve_stats_mean_and_band(res):
     sel = res.select(sweep="benchmark", algorithm="sac_bangbang")
     st = figures.curve_stats(sel.runs, sel.metrics, "algorithm")
     last = st[st["epoch"] == 30].iloc[0]
     assert last["n"] == 3 and last["mean"] == pytest.approx(103.0)  # scores 100, 101, 102 -> last eval +2
-    assert last["ci95"] == pytest.approx(figures.t975(2) * 1.0 / np.sqrt(3))
+    assert 102.0 <= last["low"] < 103.0 < last["high"] <= 104.0  # inside the runs' range
     assert last["env_steps"] == 30 * 32 * 8
+    one = figures.curve_stats(sel.runs.iloc[:1], sel.metrics, "algorithm")
+    assert one["n"].eq(1).all() and one["low"].isna().all() and one["high"].isna().all()  # no band for one run
+
+
+def plain_bootstrap(x, reps, rng):
+    """The textbook percentile bootstrap of the mean, one resample at a time."""
+    means = [np.mean(rng.choice(x, size=len(x), replace=True)) for _ in range(reps)]
+    return np.percentile(means, [2.5, 97.5])
+
+
+def test_mean_band_agrees_with_a_plain_bootstrap_and_stays_in_the_range():
+    from analysis import intervals
+
+    rng = np.random.default_rng(3)
+    # bimodal returns, as Cartpole's are (a seed solves or stays on the plateau), of unequal counts
+    a = np.where(rng.random((7, 4)) < 0.6, 497.0, 200.0) + rng.normal(0, 5, (7, 4))
+    a[5:, 1] = np.nan  # 5 runs in column 1
+    a[1:, 3] = np.nan  # 1 run in column 3: no band
+    mean, low, high = intervals.mean_band(a, reps=20000, seed=1)
+    for j in range(3):
+        x = a[~np.isnan(a[:, j]), j]
+        assert mean[j] == pytest.approx(x.mean())
+        ref = plain_bootstrap(x, 20000, np.random.default_rng(2))
+        spread = x.max() - x.min()
+        assert low[j] == pytest.approx(ref[0], abs=0.02 * spread) and high[j] == pytest.approx(
+            ref[1], abs=0.02 * spread
+        )
+        assert x.min() <= low[j] <= mean[j] <= high[j] <= x.max()
+    assert mean[3] == pytest.approx(a[0, 3]) and np.isnan(low[3]) and np.isnan(high[3])
+    again = intervals.mean_band(a, reps=20000, seed=1)
+    assert np.array_equal(again[1], low, equal_nan=True)  # seeded: a document rebuilds the same
+
+
+def test_the_quick_start_curves_have_bands_inside_their_returns():
+    """The quick start's runs are cells of the committed study (2 seeds a curve): a t-band with
+    2 seeds spans +-12.7 standard errors (-2000 to 3000 for returns in [0, 499]); the bootstrap
+    band stays inside the returns of its epoch."""
+    study = analysis.load(Path(__file__).resolve().parents[1] / "results" / "reproduction" / "c2-grid")
+    quick = study.select(beta_ub=4.0, seed=[0, 1], delta=[0.1, 10.0, 1000.0])
+    st = pd.concat(  # the figure's panels: one per algorithm
+        figures.curve_stats(part, quick.metrics, "delta").assign(algorithm=a)
+        for a, part in quick.runs.groupby("algorithm")
+    )
+    m = quick.metrics.dropna(subset=["eval_return"]).merge(quick.runs[["run", "algorithm", "delta"]], on="run")
+    span = m.groupby(["algorithm", "delta", "epoch"])["eval_return"].agg(["min", "max"]).reset_index()
+    st = st.merge(span, on=["algorithm", "delta", "epoch"])
+    assert len(st) == 2 * 3 * 50 and (st["n"] == 2).all() and st["low"].notna().all()
+    assert (st["low"] >= st["min"]).all() and (st["high"] <= st["max"]).all()
+    fig = figures.plot_curves(quick.runs, quick.metrics, "delta", panels="algorithm")
+    assert figures.BAND in fig.get_suptitle()
 
 
 def _drawn(fig):
@@ -102,6 +147,7 @@ def test_report_writes_every_table_and_figure(root, capsys):
     tables = sorted(p.name for p in (out / "tables").iterdir())
     stems = (
         [f"grid-grid-{a}-{e}" for a in ("oac", "ngoac", "oac_reptrick") for e in ("cartpole", "ant")]
+        + [f"grid-grid-{a}-cartpole-solved" for a in ("oac", "ngoac", "oac_reptrick")]  # Cartpole: success shares
         + [f"grid-best-{a}" for a in ("oac", "ngoac", "oac_reptrick")]
         + ["grid-importance", "grid-robustness", "benchmark-stats-iqm", "benchmark-stats-improvement"]
     )
@@ -115,7 +161,7 @@ def test_report_writes_every_table_and_figure(root, capsys):
     # what was skipped, and why, is printed
     assert "## Sensitivity: Sweep `grid`" in index and "## Statistics: Sweep `benchmark`" in index
     assert "| SAC-Bang-Bang | 1.000 | [1.000, 1.000] |" in index  # P(NGOAC > SAC-Bang-Bang): 450+ vs 100+
-    assert "wrote 13 tables and 29 figures" in stdout
+    assert "wrote 16 tables and 29 figures" in stdout  # 3 of them the Cartpole grids' success shares
     assert "grid: statistics over seeds and environments: OAC, NGOAC, OAC-RepTrick ran several" in stdout
     assert "grid: performance benchmark / Cartpole: OAC, NGOAC, OAC-RepTrick ran several" in stdout
     assert "replay: grid tables, best pairs and their figures, α = 0: no strategy ran a grid" in stdout

@@ -152,3 +152,44 @@ def test_difference(res):
     d = difference(a, b)
     assert d.mean.loc[0, 0.1] == pytest.approx(a.mean.loc[0, 0.1] - b.mean.loc[0, 0.1])
     assert d.std.isna().all().all()
+
+
+# ----------------------------------------------------------------------------- success shares
+def test_wilson_interval_matches_its_closed_form_and_stays_in_the_unit_interval():
+    from analysis import intervals
+
+    share, low, high = intervals.wilson_interval(np.array([0, 3, 9, 10]), np.array([10, 10, 10, 10]))
+    assert share.tolist() == [0.0, 0.3, 0.9, 1.0]
+    # Wilson's interval for 9 of 10 at 95%: [0.596, 0.982]; 10 of 10: [0.722, 1]; 0 of 10: [0, 0.278]
+    assert low[2] == pytest.approx(0.5958, abs=1e-4) and high[2] == pytest.approx(0.9821, abs=1e-4)
+    assert low[3] == pytest.approx(0.7225, abs=1e-4) and high[3] == 1.0
+    assert low[0] == 0.0 and high[0] == pytest.approx(0.2775, abs=1e-4)
+    assert np.isnan(intervals.wilson_interval(0, 0)[0])
+    assert analysis.solved_share([497.0, 210.0, np.nan, 451.0], 450.0)[0] == pytest.approx(2 / 3)
+
+
+def test_success_table_counts_the_seeds_that_solved_per_cell():
+    runs = pd.DataFrame(
+        {
+            "run": [f"r{i}" for i in range(6)],
+            "algorithm": "oac",
+            "env": "cartpole",
+            "beta_ub": 4.0,
+            "delta": [0.1, 0.1, 0.1, 10.0, 10.0, 10.0],
+            "lambda_": 1.0,
+            "seed": [0, 1, 2, 0, 1, 2],
+            "seeds": 1,
+            "status": ["finished"] * 5 + ["failed"],
+            "score": [497.0, 460.0, 205.0, 210.0, 450.0, np.nan],
+        }
+    )
+    t = analysis.success_table(runs, "oac", "cartpole")
+    cells = t.cells.set_index("value")
+    assert cells.loc[0.1, "mean"] == pytest.approx(2 / 3) and cells.loc[0.1, "n"] == 3
+    assert cells.loc[10.0, "mean"] == pytest.approx(1 / 2) and cells.loc[10.0, "n"] == 2  # 450 counts as solved
+    assert cells.loc[10.0, "planned"] == 3 and t.any_short  # the failed seed is marked
+    assert cells.loc[0.1, "low"] < 2 / 3 < cells.loc[0.1, "high"]
+    assert t.frame().loc["4", "0.1"] == f"0.67 [{cells.loc[0.1, 'low']:.2f}, {cells.loc[0.1, 'high']:.2f}]"
+    thesis = analysis.load(analysis.THESIS_DIR)
+    with pytest.raises(ValueError, match="cell means of several seeds"):
+        analysis.success_table(thesis.runs, "oac", "cartpole")

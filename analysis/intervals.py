@@ -1,0 +1,68 @@
+"""Intervals for any sweep's results, on plain numpy: the bootstrap band of a mean curve over
+runs, and success shares with their Wilson intervals. The documents of evidence
+(REPRODUCTION.md) and the figures and tables call them; nothing here reads run files.
+
+Returns that are bimodal (a Cartpole seed either solves, ~497, or stays on the ~200 plateau)
+make a mean over seeds count how many seeds escaped; a share of seeds that solved, with its
+interval, says that directly (solved_share, tables.success_table).
+"""
+
+from __future__ import annotations
+
+import statistics
+
+import numpy as np
+
+
+# ----------------------------------------------------------------------------- curves
+def mean_band(
+    values: np.ndarray, *, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per column of a (runs, points) array (NaN where a run has no value): the mean over runs
+    and the percentile bootstrap interval of that mean (each column's runs resampled with
+    replacement, `reps` times; rliable's choice for curves). A column with fewer than two runs
+    has no interval (NaN). Unlike a t-interval the band never leaves the observed range: a
+    resample's mean lies between the column's smallest and largest value. All columns at once."""
+    a = np.asarray(values, dtype=float)
+    if a.ndim == 1:
+        a = a[:, None]
+    runs, points = a.shape
+    n = (~np.isnan(a)).sum(0)
+    compact = np.take_along_axis(a, np.argsort(np.isnan(a), axis=0, kind="stable"), axis=0)  # values first
+    rng = np.random.default_rng(seed)
+    pick = np.floor(rng.random((reps, runs, points)) * np.maximum(n, 1)).astype(int)  # < n in each column
+    drawn = compact[pick, np.arange(points)]
+    counted = np.arange(runs)[None, :, None] < n[None, None, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        means = np.where(counted, drawn, 0.0).sum(1) / n
+        mean = np.where(n > 0, np.nansum(a, 0) / n, np.nan)
+    tail = 50.0 * (1.0 - confidence)
+    low, high = np.percentile(means, [tail, 100.0 - tail], axis=0) if reps else (np.full(points, np.nan),) * 2
+    few = n < 2
+    return mean, np.where(few, np.nan, low), np.where(few, np.nan, high)
+
+
+# ----------------------------------------------------------------------------- success shares
+def wilson_interval(successes, n, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The share successes / n and its Wilson score interval (Wilson 1927), element-wise. Unlike
+    the normal approximation it stays inside [0, 1] and is not empty at 0 or n of n (10 of 10
+    solved: [0.72, 1.00]); NaN where n = 0."""
+    k, n = np.asarray(successes, dtype=float), np.asarray(n, dtype=float)
+    z = statistics.NormalDist().inv_cdf(0.5 + confidence / 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = k / n
+        center = (share + z * z / (2 * n)) / (1 + z * z / n)
+        half = z / (1 + z * z / n) * np.sqrt(share * (1 - share) / n + z * z / (4 * n * n))
+    low = np.where(k == 0, 0.0, np.clip(center - half, 0.0, 1.0))  # exactly, not up to rounding
+    high = np.where(k == n, 1.0, np.clip(center + half, 0.0, 1.0))
+    return share, np.where(n > 0, low, np.nan), np.where(n > 0, high, np.nan)
+
+
+def solved_share(scores, threshold: float, confidence: float = 0.95) -> tuple[float, float, float]:
+    """The share of runs whose score is at least `threshold` (NaNs left out), with its Wilson
+    interval: returns that are bimodal (a seed solves or stays on a plateau) are read better as
+    a success rate than as a mean."""
+    x = np.asarray(scores, dtype=float)
+    x = x[~np.isnan(x)]
+    share, low, high = wilson_interval(int((x >= threshold).sum()), len(x), confidence)
+    return float(share), float(low), float(high)
