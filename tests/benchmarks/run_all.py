@@ -36,6 +36,7 @@ BENCHMARKS = {  # name: (script, section heading prefix)
     "analysis": ("bench_analysis.py", "## 5."),
     "before_after": ("bench_before_after.py", "## 6."),
     "grid_preset": ("bench_grid_preset.py", "## 7."),
+    "ngoac_step": ("bench_ngoac_step.py", "## 8."),
 }
 OUT = ROOT / "BENCHMARKS.md"
 
