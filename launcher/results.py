@@ -285,17 +285,24 @@ def read_status(run_dir: Path) -> dict:
     return {"status": "failed", "reason": reason, "unreadable": True}
 
 
-def set_aside(folder: Path, name: str, files: Iterable[str] | None = None) -> Path:
-    """Move damaged files out of the way, never deleting them: the run directory
-    folder/<name> whole (files None), or only `files` of it, into
-    folder/_damaged/<name>-<UTC time>/; a file of the sweep folder itself (sweep.json) to
-    folder/_damaged/<name>-<UTC time>. Returns where they went."""
+def damaged_path(folder: Path, name: str) -> Path:
+    """Where `name` of `folder` goes when it is set aside: folder/_damaged/<name>-<UTC time>
+    (with -2, -3, ... where that exists already)."""
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     dest = folder / DAMAGED / f"{name}-{stamp}"
     n = 1
     while dest.exists():
         n += 1
         dest = folder / DAMAGED / f"{name}-{stamp}-{n}"
+    return dest
+
+
+def set_aside(folder: Path, name: str, files: Iterable[str] | None = None) -> Path:
+    """Move damaged files out of the way, never deleting them: the run directory
+    folder/<name> whole (files None), or only `files` of it, into
+    folder/_damaged/<name>-<UTC time>/; a file of the sweep folder itself (sweep.json) to
+    folder/_damaged/<name>-<UTC time>. Returns where they went."""
+    dest = damaged_path(folder, name)
     if files is None:
         schema.move(folder / name, dest)
     else:

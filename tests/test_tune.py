@@ -335,6 +335,55 @@ def test_a_lost_sweep_json_of_a_study_is_restored_by_sweep_adopt_from_its_trials
     assert stamps == {p: p.stat().st_mtime_ns for p in (copy / "tiny").rglob("status.json")}
 
 
+def test_a_torn_study_journal_is_set_aside_and_the_search_continues_with_every_finished_trial(
+    study_done, tmp_path, capsys
+):
+    """A worker killed (or a disk filled) mid-append leaves the journal's last record cut short.
+    Optuna skips a torn last line on read, but its next append glues a record onto it, and the
+    journal is unreadable from then on (a JSONDecodeError out of `sweep tune`; optuna/optuna#5138).
+    `sweep tune` finds it before appending, keeps a copy of it in _damaged/, continues from its
+    intact records, and the trial whose last record was torn gets its value again from its runs,
+    which are not trained again."""
+    import shutil
+
+    s, results, _, _ = study_done
+    copy = tmp_path / "results"
+    shutil.copytree(results, copy)
+    journal = copy / "tiny" / storage.STUDY_JOURNAL
+    torn = journal.read_bytes()[:-7]
+    journal.write_bytes(torn)
+    stamps = {p: p.stat().st_mtime_ns for p in (copy / "tiny").rglob("metrics.parquet")}
+    assert "its end is torn" in status_text(s, copy) and journal.read_bytes() == torn  # status only reads
+    assert sweep(["tune", str(s.file), "--results", str(copy), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "study.journal: its last record is torn" in out and "_damaged/study.journal-" in out
+    (aside,) = (copy / "tiny" / "_damaged").glob("study.journal-*")
+    assert aside.read_bytes() == torn  # set aside as it was, nothing lost
+    before, after = trials(s, results), trials(s, copy)
+    complete = after[after["state"] == "COMPLETE"]
+    assert sorted(map(tuple, complete["runs"])) == sorted(map(tuple, before["runs"]))
+    assert sorted(complete["value"]) == pytest.approx(sorted(before["value"]))
+    assert stamps == {p: p.stat().st_mtime_ns for p in (copy / "tiny").rglob("metrics.parquet")}  # no run retrained
+    assert sweep(["tune", str(s.file), "--results", str(copy), "--no-progress"]) == 0  # readable from then on
+    assert "the study has its 3 trials" in capsys.readouterr().out and "its end is torn" not in status_text(s, copy)
+
+
+def test_repair_journal_keeps_the_intact_records_before_the_first_bad_one(tmp_path):
+    journal = tmp_path / "tiny" / storage.STUDY_JOURNAL
+    journal.parent.mkdir()
+    good = b'{"op_code": 0, "worker_id": "a"}\n{"op_code": 4, "worker_id": "a"}\n'
+    journal.write_bytes(good)
+    assert storage.intact_records(good) == len(good) and storage.repair_journal(journal) is None
+    garbled = good + b'{"op_code": 5, "wor{"op_code": 6}\n{"op_code": 7}\n'  # a torn record glued to the next
+    journal.write_bytes(garbled)
+    said = storage.repair_journal(journal)
+    assert "a record does not parse" in said and "after 2 intact records" in said
+    assert journal.read_bytes() == good
+    (aside,) = (tmp_path / "tiny" / "_damaged").glob("study.journal-*")
+    assert aside.read_bytes() == garbled
+    assert not (tmp_path / "tiny" / (storage.STUDY_JOURNAL + ".lock")).exists()  # Optuna's lock released
+
+
 def test_the_grid_sampler_reproduces_a_grid(tmp_path):
     grid = "delta = [0.1, 10]\nbeta_ub = [0, 8]\nseeds = 1\n"
     as_tune = tune_file(tmp_path / "g.toml", "g", 'sampler = "grid"', space=f"[grid]\n{grid}")

@@ -13,6 +13,7 @@ from ..local import StopRequests
 from ..results import DEFAULT_RESULTS, already_running, check_owner, local_sweep_running, sweep_dir
 from ..sweepfile import Sweep
 from . import book, storage
+from .spec import JOURNAL
 from .local import LocalTuneReport, best_trial, describe, params_text
 
 WIDE = 40
@@ -253,6 +254,14 @@ def describe_trials(sweep: Sweep, folder: Path, table, show_all: bool = False) -
         )
     )
     lines = [head] + _worker_jobs(folder)
+    journal = folder / storage.STUDY_JOURNAL
+    if spec.storage == JOURNAL and journal.is_file():
+        data = journal.read_bytes()
+        if storage.intact_records(data) < len(data):  # a writer died mid-append: what reads here misses it
+            lines.append(
+                f"{journal}: its end is torn (a worker killed mid-write), so a trial may show as running; "
+                f"the next `sweep tune {sweep.file}` sets it aside and continues from its intact records"
+            )
     if not len(table):
         return "\n".join(lines + [f"(no trials yet: `sweep tune {sweep.file}` runs them)"])
     done = table[table["state"] == "COMPLETE"]

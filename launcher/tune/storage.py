@@ -17,12 +17,16 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import json
 import warnings
 import zlib
 from pathlib import Path
 from typing import Iterator
 
+from agents import schema
+
 from ..fields import SweepError
+from ..results import damaged_path
 from ..sweepfile import Sweep
 from .spec import JOURNAL, TuneSpec
 
@@ -69,6 +73,10 @@ def open_storage(sweep: Sweep, folder: Path, create: bool = True):
         from optuna.storages.journal import JournalFileBackend
 
         folder.mkdir(parents=True, exist_ok=True)
+        if create:  # a writer: no append may follow a torn record
+            repaired = repair_journal(path)
+            if repaired:
+                print(repaired, flush=True)
         try:
             return JournalStorage(JournalFileBackend(str(path)))
         except (ValueError, OSError) as e:
@@ -87,6 +95,59 @@ def open_storage(sweep: Sweep, folder: Path, create: bool = True):
             f"{sweep.file}: tune.storage = {_hide_password(spec.storage)!r}: cannot open it "
             f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
         ) from None
+
+
+def intact_records(data: bytes) -> int:
+    """The length of the longest prefix of a journal's bytes made of whole records: lines that
+    end with a newline and parse as JSON, as Optuna's JournalFileBackend writes them."""
+    end = 0
+    for line in data.splitlines(keepends=True):
+        if not line.endswith(b"\n"):
+            break
+        try:
+            json.loads(line)
+        except ValueError:
+            break
+        end += len(line)
+    return end
+
+
+def repair_journal(path: Path) -> str | None:
+    """Before a process appends to a study journal: where its end is torn (a worker killed or a
+    disk filled mid-append) or a record does not parse, a copy of it as it is goes to
+    _damaged/study.journal-<UTC time>, and the journal keeps its intact records before the first
+    bad one. Optuna skips a torn last line on read but its next append glues a record onto it,
+    after which the journal no longer reads (optuna/optuna#5138). A trial whose last record was
+    lost is RUNNING without its worker then: the recovery (launcher.tune.book) retries it, and its
+    finished runs give it its value again without training. Held under the journal's own lock,
+    the one Optuna's appends take. Returns the line that says what was done, or None."""
+    from optuna.storages.journal import JournalFileSymlinkLock
+
+    if not path.is_file():
+        return None
+    lock = JournalFileSymlinkLock(str(path), grace_period=LOCK_GRACE_S)
+    lock.acquire()
+    try:
+        data = path.read_bytes()
+        keep = intact_records(data)
+        if keep == len(data):
+            return None
+        aside = damaged_path(path.parent, path.name)
+        aside.parent.mkdir(parents=True, exist_ok=True)
+        schema.atomic_write_bytes(aside, data)  # a copy first: the journal is never missing
+        schema.atomic_write_bytes(path, data[:keep])
+    finally:
+        try:
+            lock.release()
+        except RuntimeError:  # broken by another process after the grace period
+            pass
+    torn, records = data[keep:], data[:keep].count(b"\n")
+    what = "its last record is torn" if b"\n" not in torn.rstrip(b"\n") else "a record does not parse"
+    return (
+        f"{path}: {what} ({len(torn)} bytes after {records} intact records, e.g. a worker "
+        f"killed mid-write); set aside as {aside.relative_to(path.parent.parent)}; the study continues from "
+        "its intact records (a trial whose last record was lost gets its value again from its runs)"
+    )
 
 
 def make_sampler(spec: TuneSpec, seed: int | None = None):
