@@ -7,7 +7,7 @@ policy tanh(mu), the action the evaluations play.
     action = policy.act(obs)                      # (N, obs_dim) or (obs_dim,) -> the env's bounds
     policy.sac.critics, policy.temperature        # the twin critics and alpha, to inspect
 
-README.md ("Using a trained agent") plays one episode with it.
+docs/commands.md ("Using a trained agent") plays one episode with it.
 """
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ natural-gradient step or OAC-RepTrick's SGD step.
 Run `sweep COMMAND --help` for the options of a command. Every command exits 0 when done,
 1 when runs failed or nothing could be read, 2 on bad input (nothing is started), 3 when
 stopped (Ctrl-C, SIGTERM, a full disk: the same command continues), 130 when a Ctrl-C
-interrupts a command where it is no clean stop (README, "Exit status")."""
+interrupts a command where it is no clean stop (docs/commands.md, "Exit status")."""
 
 
 def _top_parser() -> argparse.ArgumentParser:

@@ -657,11 +657,12 @@ def test_a_run_without_a_policy_gives_one_error_naming_it(tmp_path):
 
 
 def _readme_snippets():
-    """The python blocks of README.md's section 'Using a trained agent'."""
+    """The python blocks of the section 'Using a trained agent' of docs/commands.md (the
+    README's reference, moved out of README.md)."""
     import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[1] / "docs" / "commands.md").read_text()
     section = text.split("\n## Using a trained agent", 1)[1].split("\n## ", 1)[0]
     return re.findall(r"```python\n(.*?)```", section, re.S)
 

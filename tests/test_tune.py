@@ -711,7 +711,7 @@ def study_of(s, results):
 
 
 def test_optuna_dashboard_reads_the_study_journal(study_done):
-    """`optuna-dashboard results/<name>/study.journal` (README): its WSGI app, given the
+    """`optuna-dashboard results/<name>/study.journal` (docs/search.md): its WSGI app, given the
     journal's path as the command line gives it, lists the study and its trials."""
     import io
     import json

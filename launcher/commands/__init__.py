@@ -1,7 +1,7 @@
 """The sweep subcommands, one module each (launcher.cli imports only the one asked for): thin
 commands that parse their arguments and call the library (agents, launcher, analysis). What
 they share: the FILE and --results arguments, and turning bad input into one line on stderr
-and exit status 2 (every command's exit statuses: `sweep --help`, README "Exit status")."""
+and exit status 2 (every command's exit statuses: `sweep --help`, docs/commands.md "Exit status")."""
 
 from __future__ import annotations
 
