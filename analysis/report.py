@@ -12,7 +12,8 @@ table, two figures and a paragraph of plain words; a "Statistics" section per be
 sweep gives IQMs with stratified bootstrap CIs, the probability of improvement of NGOAC
 over each strategy and performance profiles (analysis.stats, after Agarwal et al. 2021).
 DIR/index.md shows them all and lists what was skipped and why (a figure with nothing to
-plot says so, checked before matplotlib is called). Tables and figures count the runs of
+plot says so, checked before matplotlib is called); DIR/index.html is the same page for a
+browser (relative links only, no JavaScript: the folder reads after a copy off a cluster). Tables and figures count the runs of
 `statuses` (finished only, by default); cells short of seeds are marked †. Given the
 thesis's reference, each grid and best-pair table gets the thesis's table beside it and the
 difference (reproduced − thesis).
@@ -168,8 +169,11 @@ class Report:
                 continue
             self.sections.setdefault(item.section, []).append(md)
         index = self.out / "index.md"
-        index.write_text(self._index())
-        self.files.append(index)
+        text = self._index()
+        index.write_text(text)
+        page = self.out / "index.html"
+        page.write_text(html_page(text, title=f"Report: {Path(self.res.path).name}"))
+        self.files += [index, page]
         return index
 
     def _plan(self) -> None:
@@ -740,12 +744,39 @@ class Report:
         if self.thesis is not None:
             lines.append("Note: " + re.sub(r"\*\*", "", ERRATUM_7))
         lines.append(
-            f"wrote {self.n_tables} tables and {self.n_figures} figures to {self.out} (index: {self.out / 'index.md'})"
+            f"wrote {self.n_tables} tables and {self.n_figures} figures to {self.out} (index: {self.out / 'index.md'}, "
+            f"in a browser: {self.out / 'index.html'})"
         )
         if self.skipped:
             lines.append(f"skipped {len(self.skipped)}:")
             lines += [f"  {n}: {r}" for n, r in self.skipped]
         return "\n".join(lines)
+
+
+# The page's look, inline: the folder stays self-contained (no network, no JavaScript).
+HTML_STYLE = """
+body { font-family: system-ui, sans-serif; max-width: 72rem; margin: 2rem auto; padding: 0 1rem; line-height: 1.45; }
+table { border-collapse: collapse; margin: 0.5rem 0 1rem; font-size: 0.9rem; }
+th, td { border: 1px solid #ccc; padding: 0.2rem 0.5rem; text-align: right; }
+th:first-child, td:first-child { text-align: left; }
+img { max-width: 100%; height: auto; }
+code { background: #f4f4f4; padding: 0 0.2rem; }
+blockquote { border-left: 3px solid #ccc; margin-left: 0; padding-left: 1rem; color: #444; }
+"""
+
+
+def html_page(markdown_text: str, title: str) -> str:
+    """index.md as a page for a browser (Python-Markdown with its tables extension): the same
+    tables, figures and links, all relative, so the folder reads as it is after a copy."""
+    import html
+
+    import markdown
+
+    body = markdown.markdown(markdown_text, extensions=["tables"], output_format="html")
+    return (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        f"<title>{html.escape(title)}</title>\n<style>{HTML_STYLE}</style>\n</head>\n<body>\n{body}\n</body>\n</html>\n"
+    )
 
 
 def _not_counted(runs: pd.DataFrame, statuses) -> str:
