@@ -17,6 +17,7 @@ COMMANDS: dict[str, str] = {
     "report": "tables and figures of a sweep's results folder (or of results/thesis)",
     "reproduction": "rebuild REPRODUCTION.md (claims C1 to C5) from the committed study",
     "pruning": "rebuild PRUNING.md (what pruning saves on a real search) from the committed pruning study",
+    "notebook": "rebuild the analysis notebook with its outputs, on the committed reproduction study",
     "plan": "show the runs a sweep file expands to; launches nothing",
     "run": "run a sweep file's runs that are not finished, locally or on SLURM",
     "status": "finished / running / pending / failed / damaged runs of a sweep, and its jobs",
