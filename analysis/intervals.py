@@ -1,6 +1,8 @@
 """Intervals for any sweep's results, on plain numpy: the bootstrap band of a mean curve over
-runs, and success shares with their Wilson intervals. The documents of evidence
-(REPRODUCTION.md) and the figures and tables call them; nothing here reads run files.
+runs, the bootstrap interval of a mean over runs, of the cell means of a grid (each cell's
+seeds resampled) and of the delta effect (large-delta cells minus small-delta cells), and
+success shares with their Wilson intervals. The documents of evidence (REPRODUCTION.md,
+PRUNING.md) and the figures and tables call them; nothing here reads run files.
 
 Returns that are bimodal (a Cartpole seed either solves, ~497, or stays on the ~200 plateau)
 make a mean over seeds count how many seeds escaped; a share of seeds that solved, with its
@@ -12,6 +14,12 @@ from __future__ import annotations
 import statistics
 
 import numpy as np
+import pandas as pd
+
+BOOTSTRAP_REPS = 2000  # the bootstrap replicates of mean_interval, cell_bootstrap and delta_effect
+SEED = 0
+SMALL_DELTA = (0.1, 1.0)  # delta_effect's small and large deltas, of the thesis's grid
+LARGE_DELTA = (100.0, 200.0, 1000.0)
 
 
 # ----------------------------------------------------------------------------- curves
@@ -40,6 +48,64 @@ def mean_band(
     low, high = np.percentile(means, [tail, 100.0 - tail], axis=0) if reps else (np.full(points, np.nan),) * 2
     few = n < 2
     return mean, np.where(few, np.nan, low), np.where(few, np.nan, high)
+
+
+# ----------------------------------------------------------------------------- means over runs
+def mean_interval(x, reps: int = BOOTSTRAP_REPS, seed: int = SEED) -> tuple[float, float, float]:
+    """Mean and 95% percentile bootstrap interval over the values (NaN interval for fewer than
+    two). Unlike a t-interval it stays inside the values' range (returns lie in [-2, 499])."""
+    x = np.asarray(x, float)
+    x = x[~np.isnan(x)]
+    if len(x) == 0:
+        return np.nan, np.nan, np.nan
+    if len(x) < 2:
+        return float(x.mean()), np.nan, np.nan
+    boot = x[np.random.default_rng(seed).integers(0, len(x), size=(reps, len(x)))].mean(1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return float(x.mean()), float(low), float(high)
+
+
+def cell_bootstrap(
+    runs: pd.DataFrame, keys: list[str], value: str = "score", reps: int = BOOTSTRAP_REPS, seed: int = SEED
+) -> tuple[pd.DataFrame, np.ndarray]:
+    """The cells of `keys` (their means of `value` over seeds, n) and (cells, reps) bootstrap
+    replicates of those means, each cell's seeds resampled with replacement."""
+    g = runs.dropna(subset=[value]).groupby(keys)[value]
+    cells = g.agg(["mean", "count"]).reset_index().rename(columns={"count": "n"})
+    rng = np.random.default_rng(seed)
+    boot = (
+        np.stack([s.to_numpy(float)[rng.integers(0, len(s), size=(reps, len(s)))].mean(1) for _, s in g])
+        if len(cells)
+        else np.empty((0, reps))
+    )
+    return cells, boot
+
+
+def delta_effect(
+    runs: pd.DataFrame,
+    keys: list[str],
+    value: str = "score",
+    small: tuple[float, ...] = SMALL_DELTA,
+    large: tuple[float, ...] = LARGE_DELTA,
+) -> dict:
+    """Mean over the large-delta cells minus mean over the small-delta cells of `value`, with
+    its bootstrap interval (cell_bootstrap); also both means. `keys` must include delta; every
+    other key's cells weigh the same."""
+    cells, boot = cell_bootstrap(runs, keys, value)
+    lo_d = cells["delta"].isin(small).to_numpy()
+    hi_d = cells["delta"].isin(large).to_numpy()
+    if not lo_d.any() or not hi_d.any():
+        return dict(small=np.nan, large=np.nan, effect=np.nan, low=np.nan, high=np.nan)
+    point = cells["mean"].to_numpy()
+    reps = boot[hi_d].mean(0) - boot[lo_d].mean(0)
+    low, high = np.percentile(reps, [2.5, 97.5])
+    return dict(
+        small=float(point[lo_d].mean()),
+        large=float(point[hi_d].mean()),
+        effect=float(point[hi_d].mean() - point[lo_d].mean()),
+        low=float(low),
+        high=float(high),
+    )
 
 
 # ----------------------------------------------------------------------------- success shares

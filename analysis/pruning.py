@@ -48,8 +48,9 @@ import pandas as pd
 from agents import schema
 from agents.schema import RunFileError
 
+from .document import ROOT, Doc, fmt, fmt_ci, markdown_table
+from .intervals import mean_interval
 from .load import NotAResultsFolder, Results, load
-from .reproduction import ROOT, Doc, fmt, fmt_ci, markdown_table, mean_interval
 
 RESULTS_DIR = ROOT / "results" / "pruning"
 DOCUMENT = ROOT / "PRUNING.md"

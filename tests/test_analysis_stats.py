@@ -2,7 +2,9 @@
 IQM, stratified bootstrap CIs (coverage on normal data), probability of improvement
 (0.5, 1, Phi(d / sqrt 2)), performance profiles, and runs -> normalized score matrices."""
 
+import json
 import math
+from pathlib import Path
 
 import matplotlib
 
@@ -217,6 +219,28 @@ def test_figures_of_the_estimates():
     fig = stats.plot_performance_profiles(stats.performance_profile(m.scores, reps=200))
     assert len(fig.axes[0].lines) == 3
     assert analysis.iqm is stats.iqm and analysis.interval_estimates is stats.interval_estimates
+
+
+REFERENCE = Path(__file__).with_name("fixtures") / "rliable_reference.json"
+
+
+def test_the_estimates_agree_with_rliables_frozen_outputs():
+    """rliable's own outputs for fixed inputs, computed once where it imports (rliable does not
+    import beside pandas 3; how: the header of tests/fixtures/make_rliable_reference.py), so this
+    runs everywhere. Point estimates are exact; the bootstrap intervals are random in both
+    libraries (other draws), so with 50,000 replicates each they agree to the Monte-Carlo error
+    of a percentile, well under 0.01 on scores in [0, 1]."""
+    ref = json.loads(REFERENCE.read_text())
+    x, y = np.array(ref["x"]), np.array(ref["y"])
+    assert stats.iqm(x) == pytest.approx(ref["iqm"], abs=1e-12)
+    assert ref["iqm_point_of_get_interval_estimates"] == pytest.approx(ref["iqm"], abs=1e-12)
+    assert stats.probability_of_improvement(x, y) == pytest.approx(ref["probability_of_improvement"], abs=1e-12)
+    est = stats.interval_estimates({"x": x}, stats.iqm, reps=ref["reps"], seed=0).loc["x"]
+    assert est["estimate"] == pytest.approx(ref["iqm"], abs=1e-12)
+    assert [est["low"], est["high"]] == pytest.approx(ref["iqm_interval"], abs=0.01)
+    poi = stats.interval_estimates({"p": (x, y)}, stats.probability_of_improvement, reps=ref["reps"], seed=0).loc["p"]
+    assert poi["estimate"] == pytest.approx(ref["probability_of_improvement"], abs=1e-12)
+    assert [poi["low"], poi["high"]] == pytest.approx(ref["probability_of_improvement_interval"], abs=0.01)
 
 
 def test_cross_check_against_rliable_if_installed():

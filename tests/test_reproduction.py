@@ -12,7 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import reproduction
+from analysis import intervals, reproduction
+from analysis.document import sign
 from launcher.commands import reproduction as reproduction_command
 
 
@@ -79,28 +80,24 @@ def _grid(effect: float, sd: float, seeds: int = 4) -> pd.DataFrame:
 
 
 def test_delta_effect_finds_a_fall_and_brackets_it():
-    eff = reproduction.delta_effect(_grid(-150.0, 20.0), ["beta_ub", "delta"])
-    assert eff["low"] < eff["effect"] < eff["high"] < 0 and reproduction._sign(eff) == "falls"
+    eff = intervals.delta_effect(_grid(-150.0, 20.0), ["beta_ub", "delta"])
+    assert eff["low"] < eff["effect"] < eff["high"] < 0 and sign(eff) == "falls"
     assert eff["effect"] == pytest.approx(-150.0, abs=25.0)
-    flat = reproduction.delta_effect(_grid(0.0, 20.0), ["beta_ub", "delta"])
-    assert flat["low"] < 0 < flat["high"] and reproduction._sign(flat) == "no clear change"
-    exact = reproduction.delta_effect(_grid(40.0, 0.0), ["beta_ub", "delta"])  # no seed noise: no width, a clear rise
-    assert (
-        exact["low"] == pytest.approx(40.0)
-        and exact["high"] == pytest.approx(40.0)
-        and reproduction._sign(exact) == "rises"
-    )
+    flat = intervals.delta_effect(_grid(0.0, 20.0), ["beta_ub", "delta"])
+    assert flat["low"] < 0 < flat["high"] and sign(flat) == "no clear change"
+    exact = intervals.delta_effect(_grid(40.0, 0.0), ["beta_ub", "delta"])  # no seed noise: no width, a clear rise
+    assert exact["low"] == pytest.approx(40.0) and exact["high"] == pytest.approx(40.0) and sign(exact) == "rises"
 
 
 def test_cell_bootstrap_resamples_within_cells():
     runs = pd.DataFrame(dict(a=["x", "x", "y", "y", "y"], score=[1.0, 3.0, 10.0, 10.0, 10.0]))
-    cells, boot = reproduction.cell_bootstrap(runs, ["a"], reps=500)
+    cells, boot = intervals.cell_bootstrap(runs, ["a"], reps=500)
     assert cells["mean"].tolist() == [2.0, 10.0] and cells["n"].tolist() == [2, 3]
     assert set(np.unique(boot[0])) <= {1.0, 2.0, 3.0} and (boot[1] == 10.0).all()
 
 
 def test_mean_interval_stays_in_the_range_of_the_values():
-    m, lo, hi = reproduction.mean_interval([1.0, 2.0, 3.0, 499.0, 499.0])
+    m, lo, hi = intervals.mean_interval([1.0, 2.0, 3.0, 499.0, 499.0])
     assert m == pytest.approx(200.8) and 1.0 <= lo < m < hi <= 499.0
-    assert reproduction.mean_interval([4.0, 4.0]) == (4.0, 4.0, 4.0)
-    assert np.isnan(reproduction.mean_interval([5.0])[1]) and np.isnan(reproduction.mean_interval([])[0])
+    assert intervals.mean_interval([4.0, 4.0]) == (4.0, 4.0, 4.0)
+    assert np.isnan(intervals.mean_interval([5.0])[1]) and np.isnan(intervals.mean_interval([])[0])

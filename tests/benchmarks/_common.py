@@ -107,3 +107,30 @@ def emit(args: argparse.Namespace, text: str) -> None:
     print(text, flush=True)
     if args.markdown is not None:
         args.markdown.write_text(text + "\n")
+
+
+def interleaved_epochs(configs: dict, epochs: int, out: Path, *, skip_warmup: bool = True) -> dict:
+    """Seconds per epoch of each run of `configs` (key -> RunConfig), built as `train` builds
+    them (in `out`), all advancing epoch by epoch in turn (the order rotated each epoch;
+    evaluations included, file writes not) for `epochs` epochs; with skip_warmup the warm-up
+    epochs (uniform actions, no updates) run first and are not counted."""
+    import torch
+
+    from agents.train import _Training
+
+    keys = list(configs)
+    runs = {k: _Training(configs[k], out / str(i), torch.device("cpu")) for i, k in enumerate(keys)}
+    if skip_warmup:
+        for t in runs.values():
+            while t.epoch < t.cfg.warmup_epochs:
+                t._train_epoch()
+    spent = dict.fromkeys(keys, 0.0)
+    for e in range(epochs):
+        for k in keys[e % len(keys) :] + keys[: e % len(keys)]:
+            t = runs[k]
+            start = time.perf_counter()
+            t._train_epoch()
+            if t.epoch % t.cfg.eval_interval == 0:
+                t._evaluate()
+            spent[k] += time.perf_counter() - start
+    return {k: spent[k] / epochs for k in keys}

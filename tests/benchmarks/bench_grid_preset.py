@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from _common import emit, parser, table
+from _common import emit, interleaved_epochs, parser, table
 
 from agents.schema import STRATEGIES
 
@@ -33,25 +33,11 @@ def config(preset_name: str, algorithm: str, epochs: int | None = None):
     return preset(preset_name, "cartpole", algorithm=algorithm, beta_ub=4.0, delta=1.0, checkpoint_interval=0, **extra)
 
 
-def interleaved_epochs(epochs: int, out: Path) -> dict[tuple[str, str], float]:
+def preset_epochs(epochs: int, out: Path) -> dict[tuple[str, str], float]:
     """Seconds per epoch (after the warm-up) of every (preset, strategy) run, all advancing in turn."""
-    from agents.train import _Training
-
     keys = [(p, a) for p in PRESETS for a in STRATEGIES]
-    runs = {k: _Training(config(*k, epochs=epochs), out / f"{k[0]}-{k[1]}", torch.device("cpu")) for k in keys}
-    spent = dict.fromkeys(keys, 0.0)
-    counted = dict.fromkeys(keys, 0)
-    for e in range(epochs):
-        for k in keys[e % len(keys) :] + keys[: e % len(keys)]:
-            t = runs[k]
-            start = time.perf_counter()
-            t._train_epoch()
-            if t.epoch % t.cfg.eval_interval == 0:
-                t._evaluate()
-            if t.epoch > t.cfg.warmup_epochs:
-                spent[k] += time.perf_counter() - start
-                counted[k] += 1
-    return {k: spent[k] / counted[k] for k in keys}
+    configs = {k: config(*k, epochs=epochs) for k in keys}
+    return interleaved_epochs(configs, epochs - max(c.warmup_epochs for c in configs.values()), out)
 
 
 def full_run(algorithm: str, out: Path) -> float:
@@ -79,7 +65,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     lap, grid = config("laptop", "sac"), config("grid", "sac")
     with tempfile.TemporaryDirectory() as tmp:
-        per_epoch = interleaved_epochs(args.epochs, Path(tmp))
+        per_epoch = preset_epochs(args.epochs, Path(tmp))
         full = {a: full_run(a, Path(tmp)) for a in STRATEGIES} if args.full else {}
     rows = []
     for a in STRATEGIES:

@@ -1,0 +1,93 @@
+"""REPRODUCTION.md: the thesis's claims C1 to C5 against the reproduction study's data.
+
+    sweep reproduction [--results results/reproduction] [--out REPRODUCTION.md] [--check]
+
+(the command: launcher.commands.reproduction; here: Study.load and render).
+
+The study is the five sweep files of sweeps/reproduction/ (run with `--results
+results/reproduction`) and the toy example (`sweep toy --out results/reproduction/toy`);
+their run files are committed. This package reads them (and the thesis's numbers in
+results/thesis/) and writes the document, every number in it computed here from those
+files, and its figures as PNG files under results/reproduction/figures/. `--check`
+rebuilds the text and exits 1 if the committed document differs (the test suite does
+this, so the document cannot drift from the data).
+
+One module per part of the document, in its order (SECTIONS; each has `section(study,
+doc)`): calibration, c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5, cost
+(scale and cost), and header (the opening, written above the verdicts' table). They share
+study (the constants, Study and the helpers of more than one section), which imports none
+of them; the statistics any sweep can use are in analysis.intervals, the text formatters
+and Doc in analysis.document.
+
+Conventions (the same in every section):
+- A run's score is the mean of its last five evaluations (agents.schema.score); a cell's
+  score is the mean over its seeds. Only finished runs count.
+- Intervals are 95% percentile bootstrap intervals over seeds (BOOTSTRAP_REPS replicates,
+  seeded; analysis.intervals): for means over runs, and for effects and importances by resampling the seeds
+  within each cell; rliable's stratified bootstrap (analysis.stats) for IQMs. The figures'
+  bands are Student-t intervals (analysis.figures).
+- "Small delta" is delta in SMALL_DELTA, "large delta" is delta in LARGE_DELTA; the delta
+  effect is the mean over the large-delta cells minus the mean over the small-delta cells,
+  every beta_UB of the grid weighted the same.
+- Exploration diagnostics of a run (share of actions at the bounds, share of states whose
+  step the KL bound limited, the KL used, NGOAC's beta) are means over its epochs after
+  the warm-up (the epochs that explore with the strategy).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..document import Doc, markdown_table
+from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA
+from . import c1, c2, c3, c4, c5, calibration, cost, header, ngoac_bound
+from .calibration import (
+    CALIBRATION_COST,
+    CALIBRATION_KNOBS,
+    CALIBRATION_SOLVED,
+    calibration_choice,
+    calibration_frontier,
+)
+from .study import AT_BOUND, DOCUMENT, FIGURES, RESULTS_DIR, ROOT, SOLVED, SWEEPS, TOY, Study
+
+__all__ = [
+    "AT_BOUND",
+    "BOOTSTRAP_REPS",
+    "CALIBRATION_COST",
+    "CALIBRATION_KNOBS",
+    "CALIBRATION_SOLVED",
+    "DOCUMENT",
+    "FIGURES",
+    "LARGE_DELTA",
+    "RESULTS_DIR",
+    "ROOT",
+    "SECTIONS",
+    "SEED",
+    "SMALL_DELTA",
+    "SOLVED",
+    "SWEEPS",
+    "TOY",
+    "Study",
+    "calibration_choice",
+    "calibration_frontier",
+    "render",
+]
+
+SECTIONS = (calibration, c1, c2, ngoac_bound, c3, c4, c5, cost)  # the document's parts, in order
+
+
+def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_figures: bool = True) -> str:
+    """The document's text, with links to its figures in `figures_dir`, which it writes
+    there unless write_figures is false (the text is the same either way)."""
+    doc = Doc(figures_dir, document, write_figures)
+    body = Doc(figures_dir, document, write_figures)
+    for part in SECTIONS:
+        part.section(study, body)
+    header.section(study, doc)
+    doc.add(
+        markdown_table(
+            ["claim", "verdict", "in one line"],
+            [[c, v, w.split(". ")[0].rstrip(".") + "."] for c, v, w in body.verdicts],
+        )
+    )
+    return "\n".join(doc.parts + body.parts)

@@ -1,0 +1,174 @@
+"""REPRODUCTION.md's C2: the (delta x beta_UB) grids of OAC and NGOAC against the thesis's,
+and the effect of delta on their scores (pooled, per beta_UB column, and its importance)."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from .. import sensitivity
+from .. import tables
+from ..document import Doc, fmt, fmt_ci, markdown_table, sign
+from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA, delta_effect
+from ..load import Results
+from ..names import algorithm_name, fmt_value
+from .study import PER_RUN, Study
+
+
+def thesis_delta_effect(thesis: Results, algorithm: str, beta_ubs) -> dict:
+    """The thesis's delta effect on Cartpole over the beta_UB rows `beta_ubs` (both means and
+    their difference; no interval: it has one mean per cell)."""
+    cells = thesis.runs[
+        (thesis.runs["algorithm"] == algorithm)
+        & (thesis.runs["env"] == "cartpole")
+        & thesis.runs["beta_ub"].isin(list(beta_ubs))
+    ]
+    small = cells[cells["delta"].isin(SMALL_DELTA)]["score"].mean()
+    large = cells[cells["delta"].isin(LARGE_DELTA)]["score"].mean()
+    return dict(small=small, large=large, effect=large - small)
+
+
+def _grid_pair(study: Study, algorithm: str) -> tuple[tables.GridTable, tables.GridTable] | None:
+    ours = study.sweeps.get("grid")
+    if ours is None:
+        return None
+    sel = ours.runs[ours.runs["algorithm"] == algorithm]
+    if sel.empty:
+        return None
+    mine = tables.grid_table(sel, algorithm, "cartpole")
+    ref = tables.grid_table(study.thesis.runs, algorithm, "cartpole")
+    betas = set(mine.cells["beta_ub"])
+    ref = tables.GridTable(
+        ref.algorithm,
+        ref.env,
+        ref.param,
+        ref.cells[ref.cells["beta_ub"].isin(betas)].reset_index(drop=True),
+        ref.title.replace("Mean rewards", "The thesis's mean rewards"),
+    )
+    return mine, ref
+
+
+def section(study: Study, doc: Doc) -> None:
+    doc.add("## C2: OAC's reward falls for large δ, NGOAC's does not (Tables C.2, C.3)\n")
+    runs = study.runs("grid")
+    betas = sorted(runs["beta_ub"].unique()) if len(runs) else []
+    effects, lines = {}, []
+    for alg in ("oac", "ngoac"):
+        pair = _grid_pair(study, alg)
+        if pair is None:
+            continue
+        mine, ref = pair
+        doc.add(f"### {algorithm_name(alg)}\n")
+        doc.add(f"**The thesis** ({ref.title.split('(cf. ')[-1].rstrip(')')}, the β_UB rows we ran; 5 seeds):\n")
+        doc.add(tables.to_markdown(ref))
+        doc.add("**Measured** (mean ± standard deviation over seeds):\n")
+        doc.add(tables.to_markdown(mine, std=True))
+        eff = delta_effect(runs[runs["algorithm"] == alg], ["beta_ub", "delta"])
+        th = thesis_delta_effect(study.thesis, alg, betas)
+        effects[alg] = eff
+        imp = (
+            sensitivity.importance_interval(
+                runs.drop(columns=list(PER_RUN)), alg, "cartpole", reps=BOOTSTRAP_REPS, seed=SEED
+            )
+            if _complete(runs[runs["algorithm"] == alg])
+            else None
+        )
+        th_imp = sensitivity.importance(study.thesis.runs[study.thesis.runs["beta_ub"].isin(betas)], alg, "cartpole")
+        lines.append(
+            [
+                algorithm_name(alg),
+                fmt(th["small"]),
+                fmt(th["large"]),
+                fmt(th["effect"]),
+                fmt(eff["small"]),
+                fmt(eff["large"]),
+                fmt_ci(eff["effect"], eff["low"], eff["high"]),
+                fmt(th_imp["delta"], 2),
+                "–" if imp is None else fmt_ci(*imp.loc["delta", ["estimate", "low", "high"]], d=2),
+            ]
+        )
+    if not effects:
+        doc.verdict("C2", "not measured", "The c2-grid sweep has no finished runs yet.")
+        return
+    doc.add("### The effect of δ\n")
+    doc.add(
+        f"Mean score over the small-δ and the large-δ cells (every β_UB in "
+        f"{{{', '.join(fmt_value(b) for b in betas)}}} weighted the same), their difference (large − small), "
+        "and the fANOVA importance of δ (the share of the grid's variance of cell means explained by δ alone; "
+        "analysis.sensitivity), the thesis's from its cells of the same β_UB rows:\n"
+    )
+    doc.add(
+        markdown_table(
+            [
+                "strategy",
+                "thesis: small δ",
+                "thesis: large δ",
+                "thesis: effect",
+                "measured: small δ",
+                "measured: large δ",
+                "measured: effect [95% CI]",
+                "thesis: importance of δ",
+                "measured: importance of δ [95% CI]",
+            ],
+            lines,
+        )
+    )
+    oac, ng = effects.get("oac"), effects.get("ngoac")
+    if oac is None or ng is None or pd.isna(oac["effect"]) or pd.isna(ng["effect"]):
+        doc.verdict(
+            "C2", "not measured", "OAC and NGOAC need finished runs at small and at large δ.", study.partial("grid")
+        )
+        return
+    columns = {
+        (a, b): delta_effect(runs[(runs["algorithm"] == a) & (runs["beta_ub"] == b)], ["delta"])
+        for a in ("oac", "ngoac")
+        for b in betas
+    }
+    doc.add("The same effect in each β_UB column (large − small δ, [95% CI]):\n")
+    doc.add(
+        markdown_table(
+            ["strategy"] + [f"β_UB = {fmt_value(b)}" for b in betas],
+            [
+                [algorithm_name(a)]
+                + [
+                    f"{fmt_ci(columns[(a, b)]['effect'], columns[(a, b)]['low'], columns[(a, b)]['high'])}"
+                    f" ({sign(columns[(a, b)])})"
+                    for b in betas
+                ]
+                for a in ("oac", "ngoac")
+            ],
+        )
+    )
+    ng_columns_fall = [b for b in betas if sign(columns[("ngoac", b)]) == "falls"]
+    oac_falls = sign(oac) == "falls"
+    ng_holds = sign(ng) != "falls" and not ng_columns_fall  # pooled and in every column
+    verdict = (
+        "reproduced"
+        if oac_falls and ng_holds
+        else "partly reproduced"
+        if oac_falls or sign(ng) != "falls"
+        else "not reproduced"
+    )
+    parts = [
+        f"OAC's score {sign(oac)} from small to large δ ({fmt_ci(oac['effect'], oac['low'], oac['high'])})",
+        f"NGOAC's: {sign(ng)} ({fmt_ci(ng['effect'], ng['low'], ng['high'])})"
+        + (
+            f", but it falls in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} column"
+            if ng_columns_fall
+            else ""
+        ),
+    ]
+    binding = study.runs("grid", algorithm="ngoac")["binding_fraction"].mean()
+    note = (
+        f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {fmt(100 * binding)}% of "
+        "the exploration states (next section), the only ones where δ acts; the section after it lifts the cap."
+        if not pd.isna(binding)
+        else ""
+    )
+    doc.verdict("C2", verdict, "; ".join(parts) + ". " + note, study.partial("grid"))
+
+
+def _complete(runs: pd.DataFrame) -> bool:
+    return (
+        len(runs) > 0
+        and runs.groupby(["beta_ub", "delta"]).ngroups == runs["beta_ub"].nunique() * runs["delta"].nunique()
+    )

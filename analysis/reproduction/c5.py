@@ -1,0 +1,92 @@
+"""REPRODUCTION.md's C5: the online/offline prioritized replay buffer against uniform replay
+(c5-replay)."""
+
+from __future__ import annotations
+
+from .. import figures
+from .. import stats
+from ..document import Doc, fmt_ci, markdown_table
+from ..intervals import BOOTSTRAP_REPS, SEED, mean_interval
+from ..names import algorithm_name, fmt_value
+from .study import Study, open_claim
+
+
+TITLE = "## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n"
+THESIS = (
+    "**The thesis:** learning curves with online fractions α ∈ {0.25, 0.5, 0.75} against uniform "
+    "replay (α = 0) for OAC, NGOAC and OAC-RepTrick (Figures 5.17 to 5.19, figures only): no fraction "
+    "helps.\n"
+)
+
+
+def section(study: Study, doc: Doc) -> None:
+    runs = open_claim(study, doc, "C5", "replay", TITLE, THESIS)
+    if runs is None:
+        return
+    rows, gains = [], {}
+    for a in ("oac", "ngoac"):
+        r = runs[runs["algorithm"] == a]
+        if r["online_fraction"].nunique() < 2:
+            continue
+        by = {f: r.loc[r["online_fraction"] == f, "score"].to_numpy() for f in sorted(r["online_fraction"].unique())}
+        iqm = stats.interval_estimates(by, stats.iqm, reps=BOOTSTRAP_REPS, seed=SEED)
+        base, other = min(by), max(by)
+        poi = stats.interval_estimates(
+            {"p": (by[other], by[base])}, stats.probability_of_improvement, reps=BOOTSTRAP_REPS, seed=SEED
+        ).loc["p"]
+        gains[a] = poi
+        for f in by:
+            rows.append(
+                [
+                    algorithm_name(a),
+                    fmt_value(f),
+                    len(by[f]),
+                    fmt_ci(*iqm.loc[f, ["estimate", "low", "high"]]),
+                    fmt_ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
+                    fmt_ci(poi["estimate"], poi["low"], poi["high"], 2) if f == other else "",
+                ]
+            )
+    if not gains:
+        doc.verdict("C5", "not measured", "The c5-replay sweep has no strategy with both fractions finished yet.")
+        return
+    doc.add(
+        "**Measured:** IQM of the score (stratified bootstrap), the mean of all evaluations, and the "
+        "probability that a run with α = 0.5 scores higher than one with α = 0 [95% CI]:\n"
+    )
+    doc.add(
+        markdown_table(
+            [
+                "strategy",
+                "online fraction α",
+                "runs",
+                "IQM of the score [95% CI]",
+                "mean of all evaluations [95% CI]",
+                "P(α = 0.5 beats α = 0)",
+            ],
+            rows,
+        )
+    )
+    res = study.sweeps["replay"]
+    doc.figure(
+        lambda: figures.plot_curves(res.runs, res.metrics, "online_fraction", panels="algorithm"),
+        "c5-curves",
+        "Evaluation return with uniform replay (α = 0) and half of each batch from the "
+        f"newest transitions (α = 0.5), mean over seeds; {figures.BAND}",
+    )
+    helped = [a for a, p in gains.items() if p["low"] > 0.5]
+    verdict = "reproduced" if not helped else "partly reproduced" if len(helped) < len(gains) else "not reproduced"
+    doc.verdict(
+        "C5",
+        verdict,
+        (
+            "No strategy gains from the online fraction with confidence"
+            if not helped
+            else "The online fraction helps " + " and ".join(algorithm_name(a) for a in helped)
+        )
+        + " ("
+        + ", ".join(
+            f"{algorithm_name(a)}: P = {fmt_ci(p['estimate'], p['low'], p['high'], 2)}" for a, p in gains.items()
+        )
+        + "); with 3 seeds, only a large gain would show.",
+        study.partial("replay"),
+    )

@@ -1,0 +1,134 @@
+"""The reproduction study's data and what its sections share: its folders and constants,
+Study (the finished runs of its sweeps, with the numbers the sections read per run), and the
+helpers more than one section uses. It imports none of the sections.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from agents.schema import RunFileError
+
+from .. import tables
+from ..document import ROOT, Doc
+from ..load import THESIS_DIR, NotAResultsFolder, Results, load
+from ..names import fmt_value
+
+RESULTS_DIR = ROOT / "results" / "reproduction"
+DOCUMENT = ROOT / "REPRODUCTION.md"
+FIGURES = "figures"  # under the results folder
+SWEEPS = dict(
+    calibration="calibration", grid="c2-grid", benchmark="c4-benchmark", replay="c5-replay", beta_max="ngoac-beta-max"
+)
+TOY = "toy"
+
+SOLVED = tables.CARTPOLE_SOLVED  # the evaluation return that counts as solved (the issue's bar)
+AT_BOUND = 0.95  # agents.schema.BOUND_THRESHOLD, restated for the text
+DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift")
+PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS  # what Study adds to a run's row
+
+
+# ----------------------------------------------------------------------------- data
+@dataclass
+class Study:
+    """The study's results, one Results per sweep (None where a sweep has no run yet)."""
+
+    path: Path
+    sweeps: dict[str, Results | None]
+    thesis: Results
+    toy: pd.DataFrame | None
+    per_run: pd.DataFrame = field(default=None, repr=False)
+
+    @classmethod
+    def load(cls, path: Path, thesis: Path = THESIS_DIR) -> "Study":
+        path = Path(path)
+        if not path.is_dir():
+            raise NotAResultsFolder(f"{path}: no such results folder (run the sweeps of sweeps/reproduction/ first)")
+        sweeps = {}
+        for key, name in SWEEPS.items():
+            folder = path / name
+            sweeps[key] = load(folder) if folder.is_dir() else None
+        toy_csv = path / TOY / "toy.csv"
+        study = cls(path, sweeps, load(thesis), pd.read_csv(toy_csv) if toy_csv.is_file() else None)
+        study.per_run = study._per_run()
+        return study
+
+    def partial(self, *keys: str) -> str:
+        """A sentence saying how much of these sweeps has finished, if not all of it."""
+        missing = []
+        for key in keys:
+            res = self.sweeps.get(key)
+            planned = 0 if res is None else len(res.runs)
+            done = len(self.runs(key))
+            if res is None or done < planned:
+                missing.append(f"{done} of {planned or 'its'} runs of {SWEEPS[key]}")
+        return f" Preliminary: only {', '.join(missing)} have finished." if missing else ""
+
+    def runs(self, key: str, **where) -> pd.DataFrame:
+        """The finished, scored runs of one sweep (with their exploration diagnostics)."""
+        res = self.sweeps.get(key)
+        if res is None:
+            return self.per_run.iloc[0:0]
+        sel = self.per_run[self.per_run["sweep"] == SWEEPS[key]]
+        for col, value in where.items():
+            sel = sel[sel[col].isin(value)] if isinstance(value, (list, tuple)) else sel[sel[col] == value]
+        return sel
+
+    def _per_run(self) -> pd.DataFrame:
+        """One row per finished run of every sweep: the run's columns, `auc` (the mean of all its
+        evaluations), `solved_at` (env steps of its first evaluation >= SOLVED; NaN if never),
+        `wall` (its training seconds) and its exploration diagnostics after the warm-up."""
+        frames = []
+        for res in self.sweeps.values():
+            if res is None:
+                continue
+            runs = res.runs[(res.runs["status"] == "finished") & res.runs["score"].notna()]
+            if runs.empty:
+                continue
+            m = res.metrics[res.metrics["run"].isin(list(runs["run"]))]
+            m = m.assign(run=m["run"].astype(str))
+            evals = m.dropna(subset=["eval_return"])
+            solved = evals[evals["eval_return"] >= SOLVED].groupby("run")["env_steps"].min()
+            explore = m.dropna(subset=["kl"]).groupby("run")[list(DIAGNOSTICS)].mean()
+            extra = pd.DataFrame(
+                {
+                    "auc": evals.groupby("run")["eval_return"].mean(),
+                    "solved_at": solved,
+                    "wall": m.groupby("run")["wall_seconds"].max(),
+                }
+            ).join(explore)
+            frames.append(runs.join(extra, on="run"))
+        if not frames:
+            raise RunFileError(
+                f"{self.path}: no finished runs in any of the study's sweeps ({', '.join(SWEEPS.values())})"
+            )
+        return pd.concat(frames, ignore_index=True)
+
+
+# ----------------------------------------------------------------------------- shared by sections
+def open_claim(study: Study, doc: Doc, claim: str, key: str, title: str, thesis: str) -> pd.DataFrame | None:
+    """Open a claim's section: its title and what the thesis shows; the finished runs of the
+    sweep `key` it is measured on, or None (and the verdict "not measured") if there are none."""
+    doc.add(title)
+    doc.add(thesis)
+    runs = study.runs(key)
+    if runs.empty:
+        doc.verdict(claim, "not measured", f"The {SWEEPS[key]} sweep has no finished runs yet.")
+        return None
+    return runs
+
+
+def beta_max_runs(study: Study) -> pd.DataFrame:
+    """NGOAC at every beta_UB of the beta-max sweep, with beta_max = 1 from the grid and the
+    lifted caps from the sweep; `setting` names the (beta_UB, beta_max) pair, in order."""
+    lifted = study.runs("beta_max")
+    if lifted.empty:
+        return lifted.assign(setting=pd.Series(dtype=str))
+    capped = study.runs("grid", algorithm="ngoac", beta_ub=sorted(lifted["beta_ub"].unique()))
+    both = pd.concat([capped, lifted], ignore_index=True).sort_values(["beta_ub", "beta_max", "delta"], kind="stable")
+    return both.assign(
+        setting=[f"β_UB {fmt_value(b)}, β_max {fmt_value(m)}" for b, m in zip(both["beta_ub"], both["beta_max"])]
+    )

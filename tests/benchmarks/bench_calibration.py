@@ -1,0 +1,71 @@
+"""Benchmark 9: what the calibration's candidate presets cost, side by side in one process
+(issue 18, item 1).
+
+The candidates are the runs of sweeps/reproduction/calibration.toml (plain SAC on Cartpole,
+each the `grid` preset with one change), seed 0 of each. They advance epoch by epoch in turn
+(the order rotated each epoch; evaluations included, file writes not) for --epochs epochs
+after the warm-up; a whole run is projected as seconds per epoch x its epochs, and its cost is
+given as a multiple of the `grid` preset's, the ratio the calibration's cost bar is about. The
+calibration's own runs ran two at a time beside other work, so their wall seconds
+(REPRODUCTION.md) are noisier than these ratios.
+
+    .venv/bin/python tests/benchmarks/bench_calibration.py [--epochs 60] [--markdown FILE]
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import _common  # noqa: F401
+import torch
+
+from _common import ROOT, emit, interleaved_epochs, machine, parser, table
+
+SWEEP = ROOT / "sweeps" / "reproduction" / "calibration.toml"
+KNOBS = ("epochs", "updates_per_step", "hidden", "batch_size", "lr_actor", "lr_critic", "n_mc")
+
+
+def candidates():
+    """(label, config) of seed 0 of each candidate, the `grid` preset's first."""
+    from agents.config import preset
+    from launcher import load_sweep
+
+    grid = preset("grid", "cartpole", algorithm="sac")
+    out = []
+    for run in load_sweep(SWEEP).runs:
+        if run.config.seed != 0:
+            continue
+        changed = [k for k in KNOBS if getattr(run.config, k) != getattr(grid, k)]
+        label = ", ".join(f"{k} {getattr(run.config, k)}" for k in changed) or "the grid preset"
+        out.append((label, run.config))
+    return sorted(out, key=lambda c: c[0] != "the grid preset")
+
+
+def main() -> None:
+    p = parser(__doc__)
+    p.add_argument("--epochs", type=int, default=60, help="epochs measured after the warm-up")
+    p.add_argument("--threads", type=int, default=1)
+    args = p.parse_args()
+    if args.quick:
+        args.epochs = 3
+    torch.set_num_threads(args.threads)
+    cands = candidates()
+    with tempfile.TemporaryDirectory() as tmp:
+        seconds = interleaved_epochs({label: cfg for label, cfg in cands}, args.epochs, Path(tmp))
+    per_epoch = [seconds[label] for label, _ in cands]
+    whole = [pe * cfg.epochs for pe, (_, cfg) in zip(per_epoch, cands)]
+    rows = [[label, pe * 1e3, w, w / whole[0]] for (label, _), pe, w in zip(cands, per_epoch, whole)]
+    emit(
+        args,
+        "## 9. The calibration's candidate presets: their cost against the grid preset\n\n"
+        f"`tests/benchmarks/bench_calibration.py`, {machine()}, {args.threads} torch thread(s). Seed 0 of each "
+        f"candidate of `sweeps/reproduction/calibration.toml` (plain SAC, Cartpole), {args.epochs} epochs after "
+        "the warm-up, interleaved epoch by epoch in one process; a whole run projected as seconds per epoch x "
+        "its epochs. The calibration's cost bar is the last column: at most 2.6 (90 s where grid took 35 s).\n\n"
+        + table(["candidate", "ms per epoch", "whole run s (projected)", "cost × grid"], rows),
+    )
+
+
+if __name__ == "__main__":
+    main()
