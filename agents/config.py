@@ -168,6 +168,12 @@ PRESETS["grid"] = dict(
     lr_critic=1e-3,
     checkpoint_interval=200,
 )
+# `study`: the reproduction study's preset, `grid` with an MLP of 128-128. The calibration
+# (REPRODUCTION.md, "The baseline's calibration"; sweeps/reproduction/calibration.toml) ran plain
+# SAC on Cartpole at candidates that each change one knob of `grid`, ten seeds each, and this is
+# the cheapest at which SAC solves (score >= 450) in at least 9 of 10 seeds; at `grid` it solved
+# in 7. `grid` stays as it is: the first study's committed runs were made with it.
+PRESETS["study"] = dict(PRESETS["grid"], hidden=(128, 128))
 ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("thesis", "ant"): dict(num_envs=4096),
     ("thesis", "humanoid"): dict(num_envs=4096),

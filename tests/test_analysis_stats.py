@@ -241,16 +241,3 @@ def test_the_estimates_agree_with_rliables_frozen_outputs():
     poi = stats.interval_estimates({"p": (x, y)}, stats.probability_of_improvement, reps=ref["reps"], seed=0).loc["p"]
     assert poi["estimate"] == pytest.approx(ref["probability_of_improvement"], abs=1e-12)
     assert [poi["low"], poi["high"]] == pytest.approx(ref["probability_of_improvement_interval"], abs=0.01)
-
-
-def test_cross_check_against_rliable_if_installed():
-    """Only where rliable (and its pandas-compatible arch) is installed: the point estimates
-    equal rliable's. Not a dependency; the tests above check the definitions."""
-    try:
-        from rliable import metrics
-    except Exception:  # not installed, or arch fails to import with this pandas
-        pytest.skip("rliable not importable")
-    rng = np.random.default_rng(7)
-    x, y = rng.integers(0, 5, (6, 3)).astype(float), rng.integers(0, 5, (4, 3)).astype(float)
-    assert stats.iqm(x) == pytest.approx(metrics.aggregate_iqm(x))
-    assert stats.probability_of_improvement(x, y) == pytest.approx(metrics.probability_of_improvement(x, y))

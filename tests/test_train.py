@@ -305,6 +305,15 @@ def test_bad_values_give_one_clear_error_before_training(tmp_path, capsys, flags
     assert not out.exists()
 
 
+def test_the_study_preset_is_grid_with_the_calibrations_one_change():
+    """Issue 18's preset: the calibration's cheapest candidate that solves Cartpole in 9 of 10
+    seeds, `grid` with a 128-128 MLP and nothing else changed, the same for every strategy."""
+    for algorithm in ("sac", "ngoac"):
+        grid, study = preset("grid", "cartpole", algorithm=algorithm), preset("study", "cartpole", algorithm=algorithm)
+        assert {f for f in grid.to_dict() if getattr(grid, f) != getattr(study, f)} == {"preset", "hidden"}
+        assert study.hidden == (128, 128)
+
+
 def test_the_grid_preset_is_laptop_with_a_cheaper_update():
     """Issue 11's preset: what it changes is the update's cost (and the epochs), the same for
     every strategy; what the strategies differ in stays as in laptop."""

@@ -9,51 +9,69 @@ import pandas as pd
 from ..document import Doc, fmt, markdown_table
 from ..intervals import solved_share
 from ..names import fmt_value
-from .study import SOLVED, Study
+from .study import SOLVED, SWEEPS, Study
 
 # The calibration's bars (issue 18): plain SAC solves in at least 9 of 10 seeds, at a cost of at
 # most ~90 s of one core where the `grid` preset took 35 s: that ratio, on whatever machine ran it.
 CALIBRATION_SOLVED = 9 / 10
 CALIBRATION_COST = 90.0 / 35.0
 CALIBRATION_KNOBS = ("epochs", "updates_per_step", "hidden", "batch_size", "lr_actor", "lr_critic", "n_mc")
+COST_CSV = "cost.csv"  # in the calibration's folder: tests/benchmarks/bench_calibration.py --csv
 
 
-def calibration_frontier(runs: pd.DataFrame, reference: dict | None = None) -> pd.DataFrame:
+def calibration_frontier(
+    runs: pd.DataFrame, planned: pd.DataFrame | None = None, costs: pd.DataFrame | None = None
+) -> pd.DataFrame:
     """One row per candidate preset of the calibration (plain SAC runs that differ in
-    CALIBRATION_KNOBS): what it changes against `reference` (by default the value of each knob
-    that most candidates share: each changes one knob of the `grid` preset), its seeds' scores in seed order, the share that solved with its Wilson
-    interval, its median training seconds a run and that cost as a multiple of the
-    reference's; sorted by cost."""
-    knobs = [k for k in CALIBRATION_KNOBS if k in runs.columns]
-    keyed = runs.assign(**{k: runs[k].map(lambda v: tuple(v) if isinstance(v, list) else v) for k in knobs})
-    groups = list(keyed.groupby(knobs, sort=False))
+    CALIBRATION_KNOBS; `planned`: every run of the sweep, finished or not, default `runs`):
+    what it changes against the `grid` preset (the value of each knob that most candidates
+    share: each changes one knob), its finished seeds' scores in seed order and how many were
+    planned, the share that solved with its Wilson interval, its median training seconds a run
+    (`wall`), and its cost as a multiple of the grid preset's: from `costs` where given (the
+    interleaved benchmark's ratios, bench_calibration.py: one row per candidate, the knobs'
+    values as text and `cost`), else from the median seconds; sorted by cost."""
+    planned = runs if planned is None else planned
+    knobs = [k for k in CALIBRATION_KNOBS if k in planned.columns]
+
+    def keyed(frame: pd.DataFrame) -> pd.DataFrame:
+        return frame.assign(**{k: frame[k].map(lambda v: tuple(v) if isinstance(v, list) else v) for k in knobs})
+
+    groups = list(keyed(planned).groupby(knobs, sort=False))
     if not groups:
         return pd.DataFrame()
-    # each candidate changes one knob of the reference, so the reference's value of a knob is
-    # the one most candidates share
     candidates = pd.DataFrame([values for values, _ in groups], columns=knobs)
-    reference = reference or {k: candidates[k].mode().iloc[0] for k in knobs}
+    reference = {k: candidates[k].mode().iloc[0] for k in knobs}
+    done = keyed(runs)
+    measured = (
+        {}
+        if costs is None
+        else {tuple(r[k] for k in knobs): r["cost"] for _, r in costs.astype({k: str for k in knobs}).iterrows()}
+    )
     rows = []
     for values, part in groups:
-        part = part.sort_values("seed")
+        finished = done[(done[knobs] == pd.Series(values, index=knobs)).all(axis=1)].sort_values("seed")
         changed = {k: v for k, v in zip(knobs, values) if v != reference[k]}
-        share, low, high = solved_share(part["score"], SOLVED)
+        share, low, high = solved_share(finished["score"], SOLVED)
         rows.append(
             dict(
                 candidate=", ".join(f"{k} {_knob(v)}" for k, v in changed.items()) or "the `grid` preset",
                 changes=changed,
-                scores=part["score"].tolist(),
-                seeds=len(part),
-                solved=int((part["score"] >= SOLVED).sum()),
+                scores=finished["score"].tolist(),
+                seeds=len(finished),
+                planned=len(part),
+                solved=int((finished["score"] >= SOLVED).sum()),
                 share=share,
                 low=low,
                 high=high,
-                seconds=float(part["wall"].median()),
+                seconds=float(finished["wall"].median()) if len(finished) else np.nan,
+                benchmark=measured.get(tuple(str(v) for v in values), np.nan),
             )
         )
     frame = pd.DataFrame(rows)
     base = frame.loc[frame["changes"].map(len) == 0, "seconds"]
-    frame["cost"] = frame["seconds"] / (base.iloc[0] if len(base) else np.nan)
+    frame["cost"] = (
+        frame["benchmark"] if costs is not None else frame["seconds"] / (base.iloc[0] if len(base) else np.nan)
+    )
     return frame.sort_values("cost", kind="stable").reset_index(drop=True)
 
 
@@ -61,13 +79,17 @@ def _knob(v) -> str:
     return "-".join(map(str, v)) if isinstance(v, tuple) else fmt_value(v)
 
 
-def calibration_choice(frontier: pd.DataFrame, seeds: int = 10) -> pd.Series | None:
-    """The cheapest candidate with all `seeds` finished that meets both bars, or None."""
-    ok = (
-        (frontier["seeds"] >= seeds)
-        & (frontier["solved"] >= CALIBRATION_SOLVED * frontier["seeds"])
-        & (frontier["cost"] <= CALIBRATION_COST)
+def meets_bars(r) -> bool:
+    """All its planned seeds finished, at least CALIBRATION_SOLVED of them solved, at most
+    CALIBRATION_COST times the grid preset's cost."""
+    return bool(
+        r["seeds"] >= r["planned"] and r["solved"] >= CALIBRATION_SOLVED * r["seeds"] and r["cost"] <= CALIBRATION_COST
     )
+
+
+def calibration_choice(frontier: pd.DataFrame) -> pd.Series | None:
+    """The cheapest candidate that meets both bars (meets_bars), or None."""
+    ok = frontier.apply(meets_bars, axis=1) if len(frontier) else pd.Series(dtype=bool)
     return frontier[ok].iloc[0] if ok.any() else None
 
 
@@ -78,27 +100,37 @@ def section(study: Study, doc: Doc) -> None:
     if runs.empty or res is None:
         doc.add("No calibration run has finished yet.\n")
         return
-    planned = res.runs.groupby("seed").size().size
-    frontier = calibration_frontier(runs)
+    cost_file = study.path / SWEEPS["calibration"] / COST_CSV
+    costs = pd.read_csv(cost_file) if cost_file.is_file() else None
+    frontier = calibration_frontier(runs, res.runs, costs)
+    seeds = int(frontier["planned"].max())
     doc.add(
         "Cartpole's returns are bimodal: a run either balances the pole for the whole episode (~497) or is "
         "still on the ~200 plateau at its last epoch, so a cell mean over a few seeds mostly counts the seeds "
         "that escaped. Before the study, plain SAC was run at candidate presets, each the `grid` preset with one "
-        f"change, {planned} seeds each (`sweeps/reproduction/calibration.toml`). The bars: at least "
+        f"change, {seeds} seeds each (`sweeps/reproduction/calibration.toml`). The bars: at least "
         f"{fmt(CALIBRATION_SOLVED * 10, 0)} of 10 seeds score ≥ {fmt(SOLVED, 0)}, at a cost of at most "
-        f"{fmt(CALIBRATION_COST, 1)} times the `grid` preset's (the issue's ~90 s against its 35 s). Seconds are "
-        "the runs' own `wall_seconds` (one torch thread, two runs at a time); the share's interval is Wilson's.\n"
+        f"{fmt(CALIBRATION_COST, 1)} times the `grid` preset's (the issue's ~90 s against its 35 s). The share's "
+        "interval is Wilson's. Median seconds are the runs' own `wall_seconds` (one torch thread, two runs at a "
+        "time beside other work, so they are noisy); "
+        + (
+            f"the cost is measured apart, the candidates interleaved epoch by epoch in one process "
+            f"(`tests/benchmarks/bench_calibration.py`, BENCHMARKS.md section 9; `{COST_CSV}` in the sweep's folder)."
+            if costs is not None
+            else "the cost is the ratio of those medians."
+        )
+        + "\n"
     )
     rows = [
         [
             r.candidate,
-            ", ".join(fmt(v, 0) for v in r.scores),
-            f"{r.solved} of {r.seeds} ({fmt(r.low, 2)}–{fmt(r.high, 2)})",
+            ", ".join(fmt(v, 0) for v in r.scores) or "–",
+            f"{r.solved} of {r.seeds}"
+            + (f" ({fmt(r.low, 2)}–{fmt(r.high, 2)})" if r.seeds else "")
+            + (f" [{r.planned - r.seeds} to run]" if r.seeds < r.planned else ""),
             fmt(r.seconds, 0),
             fmt(r.cost, 2),
-            "yes"
-            if r.seeds >= planned and r.solved >= CALIBRATION_SOLVED * r.seeds and r.cost <= CALIBRATION_COST
-            else "no",
+            "yes" if meets_bars(r._asdict()) else "no" if r.seeds >= r.planned else "not yet",
         ]
         for r in frontier.itertuples()
     ]
@@ -115,10 +147,16 @@ def section(study: Study, doc: Doc) -> None:
             rows,
         )
     )
-    choice = calibration_choice(frontier, planned)
-    unfinished = frontier["seeds"] < planned
+    choice = calibration_choice(frontier)
+    unfinished = frontier["seeds"] < frontier["planned"]
+    # an unfinished candidate changes the choice only if it costs less than the choice
+    open_ = unfinished & (frontier["cost"] < (np.inf if choice is None else choice.cost))
     note = (
-        f" Preliminary: {int(unfinished.sum())} candidate(s) have fewer than {planned} seeds."
+        f" Preliminary: {', '.join(frontier.loc[open_, 'candidate'])} has not finished its {seeds} seeds; "
+        "the choice may change when it has."
+        if open_.any()
+        else f" {', '.join(frontier.loc[unfinished, 'candidate'])} has not finished its {seeds} seeds, but it costs "
+        "more than the choice, which it cannot change."
         if unfinished.any()
         else ""
     )
