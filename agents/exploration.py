@@ -326,9 +326,9 @@ def _line_search(
         fallback = torch.where(
             growing, x * FALLBACK_FACTOR, torch.where(lo > 0, torch.sqrt(lo * hi), hi / FALLBACK_FACTOR)
         )
-        use_newton = (
-            torch.isfinite(newton) & (newton > lo) & (newton < hi) & ~bisect & ~(newton_step.abs() > 0.5 * step_2)
-        )
+        # (the rtsafe rule holds inside a bracket: while growing, a long step only finds hi sooner)
+        slow = (newton_step.abs() > 0.5 * step_2) & ~growing
+        use_newton = torch.isfinite(newton) & (newton > lo) & (newton < hi) & ~bisect & ~slow
         c = torch.where(use_newton, newton, fallback)
         c = torch.where(growing, torch.minimum(c, ceiling), c)
         kl_c, slope_c = kl_and_slope(c)

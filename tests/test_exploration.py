@@ -337,6 +337,29 @@ def test_ngoac_line_search_finds_the_exact_beta_in_a_few_iterations(dtype):
     assert checked > 0  # the bound did bind in many states, so the search itself was checked
 
 
+def test_ngoac_line_search_grows_in_a_few_newton_steps_where_nothing_caps_beta():
+    """beta_max = inf and Q_UCB concave in every direction: no PD limit, so the search grows beta
+    until KL passes delta, or to BETA_CEILING where KL grows only like log(beta) / 2 and never gets
+    there. Newton's long steps get there in a few iterations (the x16 growth took ~25), for the
+    states where the bound binds and those that end at the ceiling alike."""
+    from agents.exploration import BETA_CEILING
+
+    g = gen(11)
+    mu_t, sigma_t = torch.randn(64, 2, generator=g) * 0.3, torch.rand(64, 2, generator=g) * 0.5 + 0.1
+    q_fn = quadratic(torch.tensor([3.0, 0.5]), torch.tensor([0.4, -0.2]))
+    e = explore(
+        mu_t,
+        sigma_t,
+        q_fn,
+        ExplorationConfig("ngoac", delta=68.0, beta_max=math.inf, n_mc=64),
+        noise=matched_noise(64, 64, 2),
+    )
+    at_ceiling = e.step >= BETA_CEILING
+    assert at_ceiling.any() and e.binds.any() and torch.equal(at_ceiling, ~e.binds)
+    assert (e.iterations <= 10).all(), int(e.iterations.max())
+    assert (e.kl[e.binds] - 68.0).abs().max() < 1e-4 and (e.kl[at_ceiling] < 68.0).all()
+
+
 def test_ngoac_kl_slope_is_the_derivative_of_kl_in_beta():
     """The Newton step's dKL/dbeta (closed form) agrees with autograd's."""
     from agents import exploration

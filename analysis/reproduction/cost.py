@@ -3,6 +3,8 @@ study cost in training seconds."""
 
 from __future__ import annotations
 
+import pandas as pd
+
 from ..document import Doc, fmt, markdown_table
 from ..names import algorithm_name
 from .study import Study
@@ -64,15 +66,38 @@ def scale(study: Study, doc: Doc) -> None:
 def cost(study: Study, doc: Doc) -> None:
     doc.add("## What the study cost\n")
     r = study.per_run
-    g = r.groupby("algorithm")["wall"]
+    order = {a: i for i, a in enumerate(("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang"))}
     rows = [
-        [algorithm_name(a), int(g.get_group(a).count()), fmt(g.get_group(a).median()), fmt(g.get_group(a).max())]
-        for a in ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
-        if a in g.groups
+        [f"`{sweep}`", algorithm_name(a), int(w.count()), fmt(w.median()), fmt(w.max())]
+        for (sweep, a), w in sorted(
+            r.groupby(["sweep", "algorithm"])["wall"], key=lambda g: (g[0][0], order.get(g[0][1], 9))
+        )
     ]
     doc.add(
-        "Training seconds per run (one torch thread, two runs at a time on this 2-core machine), from the "
-        "runs' own `wall_seconds`:\n"
+        "Training seconds per run (one torch thread, two runs at a time on a 2-core machine), from the "
+        "runs' own `wall_seconds`, per sweep (the sweeps ran on different machines: below):\n"
     )
-    doc.add(markdown_table(["strategy", "runs", "median s", "max s"], rows))
+    doc.add(markdown_table(["sweep", "strategy", "runs", "median s", "max s"], rows))
     doc.add(f"In all {len(r)} finished runs took {fmt(r['wall'].sum() / 3600, 2)} core-hours.\n")
+    doc.add(machines(r))
+
+
+def machines(runs: pd.DataFrame) -> str:
+    """Which machines made the runs, per sweep, from the runs' own records (config.json's
+    machine and git_commit): runs repeat bit for bit only on the same kind of CPU."""
+    r = runs.assign(
+        machine=[
+            f"{cpu}, {int(cores)} logical cores, host `{host}`" if isinstance(cpu, str) else "not recorded"
+            for cpu, cores, host in zip(runs["cpu_model"], runs["logical_cores"], runs["host"])
+        ],
+        commit=[c[:7] if isinstance(c, str) else "–" for c in runs["git_commit"]],
+    )
+    rows = [
+        [f"`{sweep}`", machine, ", ".join(sorted(part["commit"].unique())), int(len(part))]
+        for (sweep, machine), part in r.groupby(["sweep", "machine"], sort=True)
+    ]
+    return (
+        "Which machine made the data, from the runs' own records (`config.json`; runs made before it recorded "
+        'the machine say "not recorded"), and the commits of the code that made them:\n\n'
+        + markdown_table(["sweep", "machine", "commits", "runs"], rows)
+    )

@@ -6,10 +6,12 @@ each the `grid` preset with one change), seed 0 of each. They advance epoch by e
 (the order rotated each epoch; evaluations included, file writes not) for --epochs epochs
 after the warm-up; a whole run is projected as seconds per epoch x its epochs, and its cost is
 given as a multiple of the `grid` preset's, the ratio the calibration's cost bar is about. The
-calibration's own runs ran two at a time beside other work, so their wall seconds
-(REPRODUCTION.md) are noisier than these ratios.
+calibration's own runs ran two at a time beside other work, so their wall seconds are noisier
+than these ratios, which REPRODUCTION.md's calibration takes as the cost: the script writes them
+to results/reproduction/calibration/cost.csv (but with --quick).
 
     .venv/bin/python tests/benchmarks/bench_calibration.py [--epochs 60] [--markdown FILE]
+    (or as section 9 of tests/benchmarks/run_all.py)
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import torch
 from _common import ROOT, emit, interleaved_epochs, machine, parser, table
 
 SWEEP = ROOT / "sweeps" / "reproduction" / "calibration.toml"
+COST_CSV = ROOT / "results" / "reproduction" / "calibration" / "cost.csv"  # read by analysis.reproduction.calibration
 KNOBS = ("epochs", "updates_per_step", "hidden", "batch_size", "lr_actor", "lr_critic", "n_mc")
 
 
@@ -56,6 +59,14 @@ def main() -> None:
     per_epoch = [seconds[label] for label, _ in cands]
     whole = [pe * cfg.epochs for pe, (_, cfg) in zip(per_epoch, cands)]
     rows = [[label, pe * 1e3, w, w / whole[0]] for (label, _), pe, w in zip(cands, per_epoch, whole)]
+    if not args.quick:  # one row per candidate, its knobs as the sweep file's values: REPRODUCTION.md reads it
+        import pandas as pd
+        from agents.schema import atomic_write_bytes
+
+        frame = pd.DataFrame([{k: str(getattr(cfg, k)) for k in KNOBS} for _, cfg in cands]).assign(
+            seconds_per_epoch=per_epoch, whole_run_seconds=whole, cost=[w / whole[0] for w in whole]
+        )
+        atomic_write_bytes(COST_CSV, frame.to_csv(index=False).encode())
     emit(
         args,
         "## 9. The calibration's candidate presets: their cost against the grid preset\n\n"

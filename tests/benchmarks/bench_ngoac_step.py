@@ -26,6 +26,7 @@ from _common import emit, interleaved, machine, parser, table, timed
 from bench_before_after import baseline_module
 
 BETA_UBS = (4.0, 64.0)
+BETA_MAXES = {4.0: (1.0,), 64.0: (1.0, float("inf"))}  # the cap lifted: the bound binds far more often
 DELTAS = (0.1, 1.0, 10.0, 100.0, 1000.0)
 NUM_ENVS, N_MC = 32, 32  # the grid preset's
 
@@ -69,8 +70,8 @@ def main() -> None:
                 mu, sigma = sac.policy(obs)
             q = sac.q_fn(obs)
             noise = torch.randn(N_MC, *mu.shape, generator=torch.Generator().manual_seed(0))
-            for delta in DELTAS:
-                fields = dict(beta_ub=beta_ub, delta=delta, n_mc=N_MC)
+            for beta_max, delta in ((m, d) for m in BETA_MAXES[beta_ub] for d in DELTAS):
+                fields = dict(beta_ub=beta_ub, delta=delta, n_mc=N_MC, beta_max=beta_max)
                 result = {
                     v: ex.explore(mu, sigma, q, ex.ExplorationConfig("ngoac", **fields), noise=noise)
                     for v, ex in versions.items()
@@ -94,6 +95,7 @@ def main() -> None:
                 rows.append(
                     [
                         f"{beta_ub:g}",
+                        f"{beta_max:g}",
                         f"{delta:g}",
                         f"{binds.double().mean().item():.2f}",
                         *(
@@ -108,6 +110,7 @@ def main() -> None:
                 print(rows[-1], flush=True)
     header = [
         "β_UB",
+        "β_max",
         "δ",
         "share of states the bound limits",
         "iterations before: mean (max)",
@@ -123,7 +126,7 @@ def main() -> None:
         f"`tests/benchmarks/bench_ngoac_step.py`, {machine()}, 1 thread. The exploration policy of "
         f"{NUM_ENVS} Cartpole states (n_mc {N_MC}, the grid preset's) from the critics of a {args.epochs}-epoch "
         f"NGOAC run at each β_UB, by agents/exploration.py at {args.baseline} (before) and this tree's (after), "
-        "the same draws; iterations counted over the states whose step the KL bound limited (β below 1).\n\n"
+        "the same draws; iterations counted over the states whose step the KL bound limited (β below its cap).\n\n"
         + table(header, rows),
     )
 
