@@ -16,7 +16,7 @@ from .study import SOLVED, SWEEPS, Study
 CALIBRATION_SOLVED = 9 / 10
 CALIBRATION_COST = 90.0 / 35.0
 CALIBRATION_KNOBS = ("epochs", "updates_per_step", "hidden", "batch_size", "lr_actor", "lr_critic", "n_mc")
-COST_CSV = "cost.csv"  # in the calibration's folder: tests/benchmarks/bench_calibration.py --csv
+COST_CSV = "cost.csv"  # in the calibration's folder, written by tests/benchmarks/bench_calibration.py
 
 
 def calibration_frontier(

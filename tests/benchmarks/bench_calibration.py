@@ -24,9 +24,13 @@ import torch
 
 from _common import ROOT, emit, interleaved_epochs, machine, parser, table
 
+from analysis.reproduction import RESULTS_DIR, SWEEPS
+from analysis.reproduction.calibration import CALIBRATION_KNOBS, COST_CSV as CALIBRATION_COST_CSV
+
 SWEEP = ROOT / "sweeps" / "reproduction" / "calibration.toml"
-COST_CSV = ROOT / "results" / "reproduction" / "calibration" / "cost.csv"  # read by analysis.reproduction.calibration
-KNOBS = ("epochs", "updates_per_step", "hidden", "batch_size", "lr_actor", "lr_critic", "n_mc")
+# the knobs a candidate changes, and where its costs go: the calibration's own (REPRODUCTION.md reads them)
+KNOBS = CALIBRATION_KNOBS
+COST_CSV = RESULTS_DIR / SWEEPS["calibration"] / CALIBRATION_COST_CSV
 
 
 def candidates():
