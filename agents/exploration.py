@@ -210,7 +210,7 @@ def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, nois
     # The search runs in float64 whatever the networks' dtype: in float32 KL's r - 1 - log r
     # cancels for small steps (~1e-4 of a small delta), which no search can see through; the
     # tensors are (N, d), a few dozen element-wise ops an iteration.
-    mu64, sigma64, prec64, g_mu64, g_sigma64 = (t.double() for t in (mu_t, sigma_t, prec_t, grad_mu, grad_sigma))
+    prec64, g_mu64, g_sigma64 = (t.double() for t in (prec_t, grad_mu, grad_sigma))
 
     def kl_and_slope(beta: Tensor) -> tuple[Tensor, Tensor]:
         """KL(pi_E(beta) || pi_T) and dKL/dbeta, both (N,). With P = Sigma_T^-1 - 2 beta grad_Sigma J
