@@ -26,6 +26,8 @@ Sensitivity (analysis.sensitivity) and statistics over seeds and tasks (analysis
     analysis.performance_profile(m.scores)               # plot_interval_estimates, plot_performance_profiles
     analysis.solved_share(scores, 450), analysis.wilson_interval(k, n)  # success rates (analysis.intervals)
     analysis.mean_band(values)                           # a curve's bootstrap band of the mean over runs
+    analysis.delta_effect(runs, ["beta_ub", "delta"])     # large- minus small-delta cells, bootstrap CI
+    analysis.rules_out(low, high, below=-50)             # does a CI rule out the effects that would matter
 
 `sweep report` (analysis.report, launcher.commands.report) writes all of them into a folder with
 an index page.
@@ -46,7 +48,7 @@ from .sensitivity import (
     robustness_frame,
     sensitivity_table,
 )
-from .intervals import mean_band, solved_share, wilson_interval
+from .intervals import delta_effect, mean_band, rules_out, solved_share, wilson_interval
 from .stats import (
     ScoreMatrix,
     interval_estimates,
@@ -81,6 +83,8 @@ __all__ = [
     "grid_table",
     "success_table",
     "solved_share",
+    "rules_out",
+    "delta_effect",
     "wilson_interval",
     "mean_band",
     "best_pairs",

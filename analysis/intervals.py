@@ -1,7 +1,8 @@
 """Intervals for any sweep's results, on plain numpy: the bootstrap band of a mean curve over
 runs, the bootstrap interval of a mean over runs, of the cell means of a grid (each cell's
 seeds resampled) and of the delta effect (large-delta cells minus small-delta cells), and
-success shares with their Wilson intervals. The documents of evidence (REPRODUCTION.md,
+success shares with their Wilson intervals, and whether an interval rules out the effects
+that would matter (a claim of "no effect" rests on that). The documents of evidence (REPRODUCTION.md,
 PRUNING.md) and the figures and tables call them; nothing here reads run files.
 
 Returns that are bimodal (a Cartpole seed either solves, ~497, or stays on the ~200 plateau)
@@ -132,3 +133,14 @@ def solved_share(scores, threshold: float, confidence: float = 0.95) -> tuple[fl
     x = x[~np.isnan(x)]
     share, low, high = wilson_interval(int((x >= threshold).sum()), len(x), confidence)
     return float(share), float(low), float(high)
+
+
+# ----------------------------------------------------------------------------- claims of no effect
+def rules_out(low: float, high: float, *, below: float | None = None, above: float | None = None) -> bool:
+    """Whether the interval [low, high] of an effect rules out every effect below `below` and
+    every effect above `above` (the smallest effects that would matter, fixed before the data:
+    a margin). A claim of "no effect" rests on this, not on an interval that merely holds zero:
+    with few seeds an interval holds zero and large effects alike. NaN rules out nothing."""
+    if pd.isna(low) or pd.isna(high):
+        return False
+    return (below is None or low > below) and (above is None or high < above)

@@ -3,6 +3,7 @@ its statistics on data with known answers; `sweep reproduction --check`."""
 
 import argparse
 import re
+import subprocess
 
 import matplotlib
 
@@ -13,6 +14,7 @@ import pandas as pd
 import pytest
 
 from analysis import intervals, reproduction
+from analysis.reproduction import changes
 from analysis.document import sign
 from launcher.commands import reproduction as reproduction_command
 
@@ -28,7 +30,7 @@ def test_the_committed_document_is_what_the_committed_data_gives():
         assert (reproduction.DOCUMENT.parent / link).is_file(), link
     for claim in ("C1", "C2", "C3", "C4", "C5"):
         assert re.search(
-            rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|not measured)( \(preliminary\))? \|",
+            rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|inconclusive|not measured)( \(preliminary\))? \|",
             committed,
             re.M,
         ), claim
@@ -101,3 +103,32 @@ def test_mean_interval_stays_in_the_range_of_the_values():
     assert m == pytest.approx(200.8) and 1.0 <= lo < m < hi <= 499.0
     assert intervals.mean_interval([4.0, 4.0]) == (4.0, 4.0, 4.0)
     assert np.isnan(intervals.mean_interval([5.0])[1]) and np.isnan(intervals.mean_interval([])[0])
+
+
+def test_a_claim_of_no_fall_holds_only_where_its_interval_rules_out_the_margin():
+    margin = reproduction.study.NO_FALL_SCORE
+    small = intervals.delta_effect(_grid(-10.0, 5.0, seeds=5), ["beta_ub", "delta"])  # a small fall, tight
+    assert sign(small) == "falls" and intervals.rules_out(small["low"], small["high"], below=-margin)
+    noisy = intervals.delta_effect(_grid(0.0, 150.0, seeds=3), ["beta_ub", "delta"])  # no fall, few noisy seeds
+    assert noisy["low"] < -margin and not intervals.rules_out(noisy["low"], noisy["high"], below=-margin)
+    big = intervals.delta_effect(_grid(-150.0, 20.0), ["beta_ub", "delta"])
+    assert not intervals.rules_out(big["low"], big["high"], below=-margin)
+    assert intervals.rules_out(0.40, 0.60, below=0.35, above=0.65)
+    assert not intervals.rules_out(0.40, 0.70, above=0.65) and not intervals.rules_out(0.30, 0.60, below=0.35)
+    assert not intervals.rules_out(np.nan, 0.5, above=0.65)  # no interval rules out nothing
+
+
+def test_the_verdicts_before_the_rerun_are_those_of_the_document_at_their_commit():
+    kept = pd.read_csv(reproduction.RESULTS_DIR / changes.PREVIOUS)
+    shown = subprocess.run(
+        ["git", "show", f"{changes.PREVIOUS_COMMIT}:REPRODUCTION.md"],
+        cwd=reproduction.ROOT,
+        capture_output=True,
+        text=True,
+    )
+    if shown.returncode != 0:
+        pytest.skip(f"git cannot show commit {changes.PREVIOUS_COMMIT} here (a shallow clone?): {shown.stderr.strip()}")
+    pd.testing.assert_frame_equal(kept, changes.verdict_table(shown.stdout))
+    assert list(kept["claim"]) == ["C1", "C2", "C3", "C4", "C5"]
+    with pytest.raises(ValueError, match="no verdicts' table"):
+        changes.verdict_table("# a document without verdicts\n")

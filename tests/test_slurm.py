@@ -1,12 +1,12 @@
 """The SLURM backend against a real single-node SLURM cluster (`.ci/run` starts one with
 ../shared/slurm/start-slurm.sh): a job array to finished Parquet results, a failing run
-reported by status, a job killed by its time limit that is requeued and continues from
-its checkpoint, and a partly finished (cancelled) sweep resumed. Skipped where sbatch is
+reported by status, a job signalled as at its time limit (SIGUSR2, sent by the test at
+checkpoints it has seen) requeued twice and continuing from its checkpoints, and a partly
+finished (cancelled) sweep resumed. No test waits on SLURM's own timers. Skipped where sbatch is
 absent or no cluster answers."""
 
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -14,7 +14,6 @@ import pandas as pd
 import pytest
 
 from agents import schema
-from agents.train import train
 from launcher import cancel, load_sweep, run, status, status_text, wait
 from launcher import slurm
 from slurm_cluster import ON_SLURM
@@ -38,14 +37,24 @@ def job_stdout(folder: Path, job_id: str) -> str:
     return slurm.job_log(folder, job_id, "out").read_text()
 
 
-def epochs_for(seconds: float) -> int:
-    """How many epochs of the tiny config train in about `seconds` on this machine now."""
-    cfg = tiny_run.config(epochs=300, eval_interval=50)
-    with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        train(cfg, Path(d), progress=False)
-        per_epoch = (time.perf_counter() - t0) / 300
-    return max(300, int(seconds / per_epoch))
+def signal_time_limit(job_id: str) -> None:
+    """Send the job what SLURM sends `signal_delay_s` before its time limit: SIGUSR2 to its
+    steps (submitit's own test hook, `SlurmJob._interrupt(timeout=True)`, does the same)."""
+    subprocess.run(["scancel", "--signal=USR2", job_id], check=True)
+
+
+def wait_for_status(run_dir: Path, wanted, what: str, timeout_s: float = 240) -> dict:
+    """The run's status.json once `wanted(status)` holds (it is rewritten at every checkpoint)."""
+    st, t0 = {}, time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        try:
+            st = schema.read_json(run_dir / schema.STATUS)
+        except schema.RunFileError:  # not written yet
+            st = {}
+        if st and wanted(st):
+            return st
+        time.sleep(0.1)
+    raise AssertionError(f"{run_dir}: {what} not seen in {timeout_s} s; status.json: {st}")
 
 
 def assert_contiguous(m: pd.DataFrame, epochs: int) -> None:
@@ -107,48 +116,74 @@ def test_a_failing_run_is_reported_by_status_with_its_reason_job_and_traceback(a
 
 
 # ----------------------------------------------------------------------------- time limit and requeue
-def test_a_job_killed_by_its_time_limit_is_requeued_and_continues_from_its_checkpoint(tmp_path):
-    # With a 1-minute limit SLURM sends the warning USR2 at its first time-limit check (every
-    # 30 s), so no attempt trains for more than ~30 s: a ~40 s run needs at least two.
-    epochs = epochs_for(40)
+# A run signalled as at its time limit. The test sends SIGUSR2 itself, at checkpoints it
+# has seen, instead of waiting for SLURM's: slurmctld checks time limits every 30 s, so with
+# a 1-minute limit the warning fell anywhere in an attempt, even before submitit had
+# installed its handler while Python started (which kills the job), and an attempt slowed
+# by load could reach its hard limit before it had requeued itself. Signalled at a
+# checkpoint, every attempt is signalled while it trains, and the counts are exact.
+RQ_EPOCHS = 800  # hundreds of epochs left after each signal: the run cannot finish before it lands
+RQ_CHECKPOINTS = 25  # epochs between checkpoints (the status.json the test watches)
+
+
+def test_a_job_signalled_at_its_time_limit_is_requeued_twice_and_continues_from_its_checkpoints(tmp_path):
     path = write_sweep(
         tmp_path / "rq.toml",
         "rq",
         "[grid]\nalgorithm = 'oac'",
-        "time_min = 1\nmax_num_timeout = 8",
-        epochs=epochs,
+        "time_min = 5\nmax_num_timeout = 3",  # under 10 minutes, submitit counts every USR2 a timeout
+        epochs=RQ_EPOCHS,
         eval_interval=50,
+        checkpoint_interval=RQ_CHECKPOINTS,
     )
     s = load_sweep(path)
     results = tmp_path / "results"
     (sub,) = run(s, "slurm", results=results).submissions
-    table = wait(s, results, poll_s=2, timeout_s=300)
+    (job_id,) = sub["jobs"].values()
+    (run_dir,) = [results / "rq" / r.run_id for r in s.runs]
+    script = next((results / "rq" / ".submitit").rglob("*_submission.sh")).read_text()
+    assert "#SBATCH --signal=USR2@90" in script  # SLURM is asked for the warning 90 s before the limit
+
+    signalled, stopped = [], {"pid": None, "epoch": 0}
+    for _ in range(2):  # twice: signal an attempt once it has written a checkpoint of its own
+        seen = wait_for_status(
+            run_dir,
+            lambda st: st["status"] == "running" and st["pid"] != stopped["pid"] and st["epoch"] > stopped["epoch"],
+            f"a checkpoint past epoch {stopped['epoch']}",
+        )
+        signal_time_limit(job_id)
+        signalled.append(seen["epoch"])
+        stopped = wait_for_status(
+            run_dir, lambda st: st["status"] == "interrupted" and st["pid"] == seen["pid"], "the attempt's stop"
+        )
+    table = wait(s, results, poll_s=1, timeout_s=300)
     (row,) = table.itertuples()
     assert row.state == "finished" and row.job_state == "COMPLETED", status_text(s, results)
-    assert_contiguous(metrics(row.run_dir), epochs)
+    assert_contiguous(metrics(row.run_dir), RQ_EPOCHS)
     log = job_stdout(results / "rq", row.job_id)
     resumed = [int(line.rsplit(" ", 1)[1]) for line in log.splitlines() if "continues from its checkpoint" in line]
-    assert resumed and all(0 < e < epochs for e in resumed) and resumed == sorted(resumed), log
-    # SLURM checks time limits every 30 s, so an attempt may be signalled before it trains (the
-    # check falls just after its start): it is requeued without a checkpoint of its own to add.
-    # Every attempt says how it starts; all but the last were requeued
-    requeues = log.count(": starts at epoch 0") + len(resumed) - 1
+    # each signalled attempt stopped a little past the checkpoint seen, and the next continued there
+    assert len(resumed) == 2 and all(seen <= e < RQ_EPOCHS for seen, e in zip(signalled, resumed)), (signalled, log)
+    assert resumed[0] < signalled[1] <= resumed[1] == stopped["epoch"]
+    assert log.count(": starts at epoch 0") == 1
     err = slurm.job_log(results / "rq", row.job_id).read_text()
-    assert err.count("this job is timed-out") == requeues
-    # submitit logs "Requeued job" after `scontrol requeue`: on a loaded machine SLURM's KillWait can
-    # end an attempt between the two, so the log may miss a line; sacct below counts the requeues
-    assert 1 <= log.count("Requeued job") <= requeues
+    assert err.count("this job is timed-out") == 2
+    # submitit logs "Requeued job" after `scontrol requeue`, whose SIGTERM may end the attempt first
+    assert 1 <= log.count("Requeued job") <= 2
     attempts = subprocess.run(
         ["sacct", "--duplicates", "-X", "-n", "-P", "-o", "State", "-j", sub["array_id"]],
         capture_output=True,
         text=True,
     ).stdout.split()
-    assert attempts.count("REQUEUED") == requeues and attempts[-1] == "COMPLETED"
+    assert attempts == ["REQUEUED", "REQUEUED", "COMPLETED"]
 
 
 # ----------------------------------------------------------------------------- resume
+RESUME_EPOCHS = 1000  # the long run: hundreds of epochs left when the test cancels it at epoch 50
+
+
 def test_a_partly_finished_cancelled_sweep_resumes_where_it_stopped(tmp_path):
-    long = epochs_for(25)
+    long = RESUME_EPOCHS
     path = write_sweep(
         tmp_path / "resume.toml", "resume", f"[grid]\nalgorithm = 'sac'\nepochs = [6, {long}]", eval_interval=10
     )

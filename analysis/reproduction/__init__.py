@@ -14,7 +14,8 @@ this, so the document cannot drift from the data).
 
 One module per part of the document, in its order (SECTIONS; each has `section(study,
 doc)`): calibration, c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5, cost
-(scale and cost), and header (the opening, written above the verdicts' table). They share
+(scale and cost), and header (the opening, written above the verdicts' table) with changes
+(the verdicts before the rerun beside today's, written under that table). They share
 study (the constants, Study and the helpers of more than one section), which imports none
 of them; the statistics any sweep can use are in analysis.intervals, the text formatters
 and Doc in analysis.document.
@@ -25,7 +26,11 @@ Conventions (the same in every section):
 - Intervals are 95% percentile bootstrap intervals over seeds (BOOTSTRAP_REPS replicates,
   seeded; analysis.intervals): for means over runs, and for effects and importances by resampling the seeds
   within each cell; rliable's stratified bootstrap (analysis.stats) for IQMs. The figures'
-  bands are Student-t intervals (analysis.figures).
+  bands are bootstrap intervals of the mean curve over runs (intervals.mean_band). Shares of
+  seeds that solved (score >= SOLVED) have Wilson intervals (intervals.solved_share).
+- A claim of no effect (C2 for NGOAC, C5) holds only where its interval rules out the
+  effects that would matter, by margins fixed before the rerun (study.NO_FALL_SCORE,
+  study.NO_GAIN_P; intervals.rules_out); otherwise it is "inconclusive".
 - "Small delta" is delta in SMALL_DELTA, "large delta" is delta in LARGE_DELTA; the delta
   effect is the mean over the large-delta cells minus the mean over the small-delta cells,
   every beta_UB of the grid weighted the same.
@@ -40,7 +45,7 @@ from pathlib import Path
 
 from ..document import Doc, markdown_table
 from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA
-from . import c1, c2, c3, c4, c5, calibration, cost, header, ngoac_bound
+from . import c1, c2, c3, c4, c5, calibration, changes, cost, header, ngoac_bound
 from .calibration import (
     CALIBRATION_COST,
     CALIBRATION_KNOBS,
@@ -90,4 +95,5 @@ def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_fig
             [[c, v, w.split(". ")[0].rstrip(".") + "."] for c, v, w in body.verdicts],
         )
     )
+    changes.section(study, doc, body.verdicts)
     return "\n".join(doc.parts + body.parts)

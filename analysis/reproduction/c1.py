@@ -67,5 +67,6 @@ def section(study: Study, doc: Doc) -> None:
         f"OAC's share of actions at the bounds goes from {fmt(oac.iloc[0], 3)} at δ = {fmt_value(oac.index[0])} "
         f"to {fmt(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}, while NGOAC's stays at most "
         f"{fmt(ng.max(), 3)} and its E[Q_UCB] is the same ({fmt(q.iloc[-1])}) for every δ ≥ 10: its step "
-        "reaches the maximum of Q_UCB and stops.",
+        "reaches the maximum of Q_UCB and stops. The verdict rests on the closed-form share of actions at the "
+        "bounds and E[Q_UCB] (no seeds: the toy example is exact).",
     )

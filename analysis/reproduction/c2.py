@@ -8,10 +8,10 @@ import pandas as pd
 from .. import sensitivity
 from .. import tables
 from ..document import Doc, fmt, fmt_ci, markdown_table, sign
-from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA, delta_effect
+from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA, delta_effect, rules_out
 from ..load import Results
 from ..names import algorithm_name, fmt_value
-from .study import PER_RUN, Study
+from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, as_solved
 
 
 def thesis_delta_effect(thesis: Results, algorithm: str, beta_ubs) -> dict:
@@ -51,7 +51,7 @@ def section(study: Study, doc: Doc) -> None:
     doc.add("## C2: OAC's reward falls for large δ, NGOAC's does not (Tables C.2, C.3)\n")
     runs = study.runs("grid")
     betas = sorted(runs["beta_ub"].unique()) if len(runs) else []
-    effects, lines = {}, []
+    effects, shares, lines = {}, {}, []
     for alg in ("oac", "ngoac"):
         pair = _grid_pair(study, alg)
         if pair is None:
@@ -62,7 +62,11 @@ def section(study: Study, doc: Doc) -> None:
         doc.add(tables.to_markdown(ref))
         doc.add("**Measured** (mean ± standard deviation over seeds):\n")
         doc.add(tables.to_markdown(mine, std=True))
+        doc.add(f"**Measured: the share of seeds that solved** (score ≥ {fmt(SOLVED, 0)}) [95% Wilson interval]:\n")
+        doc.add(tables.to_markdown(tables.success_table(study.sweeps["grid"].runs, alg, "cartpole")))
         eff = delta_effect(runs[runs["algorithm"] == alg], ["beta_ub", "delta"])
+        solved_eff = delta_effect(as_solved(runs[runs["algorithm"] == alg]), ["beta_ub", "delta"])
+        shares[alg] = solved_eff
         th = thesis_delta_effect(study.thesis, alg, betas)
         effects[alg] = eff
         imp = (
@@ -82,6 +86,7 @@ def section(study: Study, doc: Doc) -> None:
                 fmt(eff["small"]),
                 fmt(eff["large"]),
                 fmt_ci(eff["effect"], eff["low"], eff["high"]),
+                fmt_ci(solved_eff["effect"], solved_eff["low"], solved_eff["high"], 2),
                 fmt(th_imp["delta"], 2),
                 "–" if imp is None else fmt_ci(*imp.loc["delta", ["estimate", "low", "high"]], d=2),
             ]
@@ -93,6 +98,7 @@ def section(study: Study, doc: Doc) -> None:
     doc.add(
         f"Mean score over the small-δ and the large-δ cells (every β_UB in "
         f"{{{', '.join(fmt_value(b) for b in betas)}}} weighted the same), their difference (large − small), "
+        "the same difference in the share of seeds that solved, "
         "and the fANOVA importance of δ (the share of the grid's variance of cell means explained by δ alone; "
         "analysis.sensitivity), the thesis's from its cells of the same β_UB rows:\n"
     )
@@ -106,6 +112,7 @@ def section(study: Study, doc: Doc) -> None:
                 "measured: small δ",
                 "measured: large δ",
                 "measured: effect [95% CI]",
+                "measured: effect on the solved share [95% CI]",
                 "thesis: importance of δ",
                 "measured: importance of δ [95% CI]",
             ],
@@ -140,23 +147,40 @@ def section(study: Study, doc: Doc) -> None:
     )
     ng_columns_fall = [b for b in betas if sign(columns[("ngoac", b)]) == "falls"]
     oac_falls = sign(oac) == "falls"
-    ng_holds = sign(ng) != "falls" and not ng_columns_fall  # pooled and in every column
+    # NGOAC's half is a claim of no effect: it holds only if the interval rules out a fall of
+    # NO_FALL_SCORE or more; a clear fall refutes it; anything else is inconclusive
+    ng_holds = rules_out(ng["low"], ng["high"], below=-NO_FALL_SCORE)
+    ng_falls = not ng_holds and sign(ng) == "falls"
     verdict = (
         "reproduced"
         if oac_falls and ng_holds
         else "partly reproduced"
-        if oac_falls or sign(ng) != "falls"
+        if oac_falls or ng_holds
+        else "inconclusive"
+        if not ng_falls and sign(oac) == "no clear change"
         else "not reproduced"
+    )
+    ng_reading = (
+        f"no fall of {fmt(NO_FALL_SCORE, 0)} points or more (the margin)"
+        if ng_holds
+        else "falls"
+        if ng_falls
+        else f"inconclusive, the interval holds falls of {fmt(NO_FALL_SCORE, 0)} points or more"
     )
     parts = [
         f"OAC's score {sign(oac)} from small to large δ ({fmt_ci(oac['effect'], oac['low'], oac['high'])})",
-        f"NGOAC's: {sign(ng)} ({fmt_ci(ng['effect'], ng['low'], ng['high'])})"
+        f"NGOAC's: {ng_reading} ({fmt_ci(ng['effect'], ng['low'], ng['high'])})"
         + (
-            f", but it falls in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} column"
+            f", and it falls in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} column"
             if ng_columns_fall
             else ""
         ),
     ]
+    on_share = (
+        f"The verdict rests on the mean score; on the share of seeds that solved, OAC's effect is "
+        f"{fmt_ci(shares['oac']['effect'], shares['oac']['low'], shares['oac']['high'], 2)} and NGOAC's "
+        f"{fmt_ci(shares['ngoac']['effect'], shares['ngoac']['low'], shares['ngoac']['high'], 2)}."
+    )
     binding = study.runs("grid", algorithm="ngoac")["binding_fraction"].mean()
     note = (
         f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {fmt(100 * binding)}% of "
@@ -164,7 +188,7 @@ def section(study: Study, doc: Doc) -> None:
         if not pd.isna(binding)
         else ""
     )
-    doc.verdict("C2", verdict, "; ".join(parts) + ". " + note, study.partial("grid"))
+    doc.verdict("C2", verdict, "; ".join(parts) + ". " + on_share + " " + note, study.partial("grid"))
 
 
 def _complete(runs: pd.DataFrame) -> bool:

@@ -120,4 +120,8 @@ def section(study: Study, doc: Doc) -> None:
     if len(lifted):
         share = lifted.groupby("delta")["bound_fraction"].mean()
         why += f" With the cap lifted, NGOAC's share is at most {fmt(share.max(), 3)} (at δ = {fmt_value(share.idxmax())})."
+    why += (
+        " The verdict rests on the share of exploration actions with |a| > "
+        f"{AT_BOUND} (the runs' histograms after the warm-up), not on the score."
+    )
     doc.verdict("C3", verdict, why, study.partial("grid", "beta_max"))

@@ -11,7 +11,7 @@ from agents.schema import HIST_EDGES
 from .. import figures
 from .. import stats
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..intervals import BOOTSTRAP_REPS, SEED, cell_bootstrap, mean_interval
+from ..intervals import BOOTSTRAP_REPS, SEED, cell_bootstrap, mean_interval, solved_share
 from ..load import Results
 from ..names import algorithm_name
 from .study import AT_BOUND, SOLVED, Study, open_claim
@@ -61,6 +61,7 @@ def section(study: Study, doc: Doc) -> None:
                 len(r),
                 fmt_ci(*mean_interval(r["score"])),
                 fmt_ci(*iqm.loc[a, ["estimate", "low", "high"]]),
+                fmt_ci(*solved_share(r["score"], SOLVED), 2),
                 fmt_ci(*mean_interval(r["auc"])),
                 f"{len(solved)}/{len(r)}",
                 fmt(solved.median() / 1e3, 0) + "k" if len(solved) else "–",
@@ -69,7 +70,8 @@ def section(study: Study, doc: Doc) -> None:
             ]
         )
     doc.add(
-        f"**Measured:** score, its IQM (stratified bootstrap), the mean of all evaluations of a run (the area "
+        f"**Measured:** score, its IQM (stratified bootstrap), the share of seeds that solved (score ≥ "
+        f"{fmt(SOLVED, 0)}, Wilson interval), the mean of all evaluations of a run (the area "
         f"under its learning curve: higher is faster), the runs whose evaluation reached {fmt(SOLVED, 0)} with "
         f"the median environment steps they took, and the share of actions with |a| > {AT_BOUND} of the "
         "deterministic evaluation policy tanh(μ) (all evaluations, seeds pooled) and of the exploration:\n"
@@ -81,6 +83,7 @@ def section(study: Study, doc: Doc) -> None:
                 "runs",
                 "score [95% CI]",
                 "IQM [95% CI]",
+                f"solved (≥ {fmt(SOLVED, 0)}) [95% CI]",
                 "mean of all evaluations [95% CI]",
                 f"reached {fmt(SOLVED, 0)}",
                 "median steps to it",
@@ -92,9 +95,11 @@ def section(study: Study, doc: Doc) -> None:
     )
     if "sac" in algs:
         sac = runs[runs["algorithm"] == "sac"]["score"]
+        presets = " and ".join(f"`{p}`" for p in sorted(runs["preset"].unique()))
         doc.add(
             f"Plain SAC scores at least {fmt(SOLVED, 0)} in {int((sac >= SOLVED).sum())} of {len(sac)} seeds at the "
-            f"`grid` preset (its bar: 4 of 5); its scores: {', '.join(fmt(v) for v in sac)}.\n"
+            f"{presets} preset (the calibration's bar: 9 of 10); its scores, seed by seed: "
+            f"{', '.join(fmt(v) for v in sac)}.\n"
         )
     doc.figure(
         lambda: figures.plot_curves(res.runs, res.metrics, "algorithm"),
@@ -145,7 +150,11 @@ def section(study: Study, doc: Doc) -> None:
             if ng_first
             else "NGOAC is not the fastest learner"
         )
-    doc.verdict("C4", verdict, "; ".join(w for w in why if w) + ".", study.partial("benchmark"))
+    rests = (
+        " The verdict rests on the IQM of the score (does SAC-Bang-Bang fail) and on the mean of all evaluations "
+        "(who learns fastest); the share of seeds that solved is in the table."
+    )
+    doc.verdict("C4", verdict, "; ".join(w for w in why if w) + "." + rests, study.partial("benchmark"))
     if "sac_bangbang" in algs and not bang_fails:
         bang = runs[runs["algorithm"] == "sac_bangbang"]
         solved = runs.dropna(subset=["solved_at"]).groupby("algorithm")["solved_at"].median()
@@ -162,5 +171,7 @@ def section(study: Study, doc: Doc) -> None:
                 else ""
             )
             + 'The thesis does not say why its SAC-Bang-Bang failed; its scale (see "Where the claims may depend on scale") is one '
-            "difference we could not test on CPUs.\n"
+            "difference we could not test on CPUs. The literature does not back a failure either: Seyde et al. "
+            '(NeurIPS 2021, "Is Bang-Bang Control All You Need?") found bang-bang policies competitive with '
+            "continuous ones on several continuous-control benchmarks.\n"
         )

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from .. import figures
 from .. import stats
-from ..document import Doc, fmt_ci, markdown_table
-from ..intervals import BOOTSTRAP_REPS, SEED, mean_interval
+from ..document import Doc, fmt, fmt_ci, markdown_table
+from ..intervals import BOOTSTRAP_REPS, SEED, mean_interval, rules_out, solved_share
 from ..names import algorithm_name, fmt_value
-from .study import Study, open_claim
+from .study import NO_GAIN_P, SOLVED, Study, open_claim
 
 
 TITLE = "## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n"
@@ -41,6 +41,7 @@ def section(study: Study, doc: Doc) -> None:
                     algorithm_name(a),
                     fmt_value(f),
                     len(by[f]),
+                    fmt_ci(*solved_share(by[f], SOLVED), 2),
                     fmt_ci(*iqm.loc[f, ["estimate", "low", "high"]]),
                     fmt_ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
                     fmt_ci(poi["estimate"], poi["low"], poi["high"], 2) if f == other else "",
@@ -50,7 +51,8 @@ def section(study: Study, doc: Doc) -> None:
         doc.verdict("C5", "not measured", "The c5-replay sweep has no strategy with both fractions finished yet.")
         return
     doc.add(
-        "**Measured:** IQM of the score (stratified bootstrap), the mean of all evaluations, and the "
+        f"**Measured:** the share of seeds that solved (score ≥ {fmt(SOLVED, 0)}, Wilson interval), the IQM of "
+        "the score (stratified bootstrap), the mean of all evaluations, and the "
         "probability that a run with α = 0.5 scores higher than one with α = 0 [95% CI]:\n"
     )
     doc.add(
@@ -59,6 +61,7 @@ def section(study: Study, doc: Doc) -> None:
                 "strategy",
                 "online fraction α",
                 "runs",
+                f"solved (≥ {fmt(SOLVED, 0)}) [95% CI]",
                 "IQM of the score [95% CI]",
                 "mean of all evaluations [95% CI]",
                 "P(α = 0.5 beats α = 0)",
@@ -73,20 +76,37 @@ def section(study: Study, doc: Doc) -> None:
         "Evaluation return with uniform replay (α = 0) and half of each batch from the "
         f"newest transitions (α = 0.5), mean over seeds; {figures.BAND}",
     )
+    # a claim of no gain: it holds for a strategy only if the interval of P rules out a gain
+    # that matters (P above NO_GAIN_P); a P clearly above 0.5 refutes it; else inconclusive
     helped = [a for a, p in gains.items() if p["low"] > 0.5]
-    verdict = "reproduced" if not helped else "partly reproduced" if len(helped) < len(gains) else "not reproduced"
+    held = [a for a, p in gains.items() if rules_out(p["low"], p["high"], above=NO_GAIN_P)]
+    verdict = (
+        "reproduced"
+        if len(held) == len(gains)
+        else "not reproduced"
+        if len(helped) == len(gains)
+        else "partly reproduced"
+        if held or helped
+        else "inconclusive"
+    )
+    reading = (
+        "No strategy gains from the online fraction, within the margin"
+        if len(held) == len(gains)
+        else "The online fraction helps " + " and ".join(algorithm_name(a) for a in helped)
+        if helped
+        else f"No strategy gains with confidence, but not every interval rules out a gain that matters, P above {fmt(NO_GAIN_P, 2)}"
+    )
+    seeds = int(runs.groupby(["algorithm", "online_fraction"]).size().min())
     doc.verdict(
         "C5",
         verdict,
-        (
-            "No strategy gains from the online fraction with confidence"
-            if not helped
-            else "The online fraction helps " + " and ".join(algorithm_name(a) for a in helped)
-        )
+        reading
         + " ("
         + ", ".join(
             f"{algorithm_name(a)}: P = {fmt_ci(p['estimate'], p['low'], p['high'], 2)}" for a, p in gains.items()
         )
-        + "); with 3 seeds, only a large gain would show.",
+        + f"). The verdict rests on P, the probability of improvement of the score; a claim of no gain holds "
+        f"only where its interval stays below {fmt(NO_GAIN_P, 2)}, a margin fixed before the rerun; "
+        f"with {seeds} seeds a cell, only a large gain or loss would show.",
         study.partial("replay"),
     )

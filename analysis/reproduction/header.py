@@ -3,19 +3,48 @@ conventions, and the heading of the verdicts' table (render writes the table und
 
 from __future__ import annotations
 
-from ..document import Doc
+from ..document import Doc, fmt, markdown_table
 from ..intervals import LARGE_DELTA, SMALL_DELTA
 from ..names import fmt_value
 from .study import SWEEPS, Study
 
 
-def section(study: Study, doc: Doc) -> None:
-    counts = []
+def sweeps_table(study: Study) -> str:
+    """One row per sweep, from its runs' own records: the preset and what it sets that matters
+    for cost, the seeds, how many runs finished, and the commits of the code that made them."""
+    rows = []
     for key, name in SWEEPS.items():
         res = study.sweeps.get(key)
-        planned = 0 if res is None else len(res.runs)
-        done = len(study.runs(key))
-        counts.append(f"`{name}` {done}/{planned}")
+        if res is None:
+            rows.append([f"`{name}`", "–", "–", "–", "0/0", "–"])
+            continue
+        planned, done = res.runs, study.runs(key)
+        described = done if len(done) else planned
+        settings = sorted(
+            {
+                f"{'-'.join(str(h) for h in hidden)}, batch {batch}, lr {fmt_value(lr)}, {epochs} epochs"
+                for hidden, batch, lr, epochs in zip(
+                    described["hidden"], described["batch_size"], described["lr_critic"], described["epochs"]
+                )
+            }
+        )
+        commits = sorted({c[:7] for c in done["git_commit"] if isinstance(c, str)})
+        rows.append(
+            [
+                f"`{name}`",
+                ", ".join(f"`{p}`" for p in sorted(planned["preset"].unique())),
+                "; ".join(settings) if len(settings) <= 2 else "one knob per candidate",
+                fmt(planned["seed"].nunique(), 0),
+                f"{len(done)}/{len(planned)}",
+                ", ".join(commits) or "–",
+            ]
+        )
+    return markdown_table(
+        ["sweep", "preset", "networks, batch, learning rate, epochs", "seeds", "finished/planned", "commits"], rows
+    )
+
+
+def section(study: Study, doc: Doc) -> None:
     doc.add(
         f"""# Reproduction: the thesis's Cartpole evidence, measured with seeds
 
@@ -33,10 +62,15 @@ sweep run sweeps/reproduction/c5-replay.toml --results results/reproduction     
 sweep reproduction                                                                # this file
 ```
 
-All runs are Cartpole at the `grid` preset (`agents/config.py`: the `laptop` preset with an
-MLP of 64-64, batch 256, learning rate 1e-3 for actor and critics, 1000 epochs; the same for
-every strategy), far smaller than the thesis's 512 environments, batch 4096 and 12 updates
-per step. Finished runs per sweep: {", ".join(counts)}. A run's score is the mean of its last
+All runs are Cartpole, at one preset for every strategy of a sweep (`agents/config.py`: `grid`
+is the `laptop` preset with an MLP of 64-64, batch 256, learning rate 1e-3 for actor and
+critics, 1000 epochs; `study` is `grid` with 128-128, the calibrated baseline below), far
+smaller than the thesis's 512 environments, batch 4096 and 12 updates per step. The sweeps,
+from their runs' own records (the preset is part of a run's identity, so a sweep rerun at
+another preset trains new runs; git keeps the earlier study):
+
+{sweeps_table(study)}
+A run's score is the mean of its last
 five evaluations; a cell is the mean over its seeds; intervals are 95% (bootstrap over seeds
 unless said otherwise). "Small δ" means δ ∈ {{{", ".join(fmt_value(d) for d in SMALL_DELTA)}}},
 "large δ" δ ∈ {{{", ".join(fmt_value(d) for d in LARGE_DELTA)}}}. Conventions in full:

@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 
 from ..document import Doc, fmt, fmt_ci, markdown_table, sign
-from ..intervals import LARGE_DELTA, delta_effect
+from ..intervals import LARGE_DELTA, delta_effect, solved_share
 from ..names import fmt_value
-from .study import AT_BOUND, Study, beta_max_runs
+from .study import AT_BOUND, SOLVED, Study, as_solved, beta_max_runs
 
 
 def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | None = None) -> str:
@@ -61,6 +61,17 @@ def section(study: Study, doc: Doc) -> None:
     ]
     doc.add("Score:\n")
     doc.add(markdown_table(["setting \\ δ"] + [fmt_value(c) for c in cols], rows))
+    shares = {key: solved_share(part["score"], SOLVED) for key, part in bm.groupby(["setting", "delta"], sort=False)}
+    doc.add(f"Share of seeds that solved (score ≥ {fmt(SOLVED, 0)}) [95% Wilson interval]:\n")
+    doc.add(
+        markdown_table(
+            ["setting \\ δ"] + [fmt_value(c) for c in cols],
+            [
+                [name] + [fmt_ci(*shares[(name, d)], 2) if (name, d) in shares else "–" for d in cols]
+                for name in bm["setting"].unique()
+            ],
+        )
+    )
     for value, what, d in (
         ("binding_fraction", "Share of states where the bound binds", 3),
         ("kl", "KL used", 3),
@@ -71,12 +82,25 @@ def section(study: Study, doc: Doc) -> None:
     lines, effects = [], {}
     for name, part in bm.groupby("setting", sort=False):
         eff = delta_effect(part, ["delta"])
+        on_share = delta_effect(as_solved(part), ["delta"])
         effects[name] = (part["beta_max"].iloc[0], eff)
         lines.append(
-            [name, fmt(eff["small"]), fmt(eff["large"]), fmt_ci(eff["effect"], eff["low"], eff["high"]), sign(eff)]
+            [
+                name,
+                fmt(eff["small"]),
+                fmt(eff["large"]),
+                fmt_ci(eff["effect"], eff["low"], eff["high"]),
+                sign(eff),
+                fmt_ci(on_share["effect"], on_share["low"], on_share["high"], 2),
+            ]
         )
-    doc.add("The effect of δ on the score (large − small):\n")
-    doc.add(markdown_table(["setting", "small δ", "large δ", "effect [95% CI]", "score with δ"], lines))
+    doc.add("The effect of δ on the score (large − small), and on the share of seeds that solved:\n")
+    doc.add(
+        markdown_table(
+            ["setting", "small δ", "large δ", "effect [95% CI]", "score with δ", "effect on the solved share [95% CI]"],
+            lines,
+        )
+    )
     lifted = [n for n, (m, _) in effects.items() if m > 1 and not pd.isna(effects[n][1]["effect"])]
     if not lifted:
         doc.add("No lifted setting has runs at small and large δ yet.\n")

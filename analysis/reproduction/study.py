@@ -30,6 +30,12 @@ AT_BOUND = 0.95  # agents.schema.BOUND_THRESHOLD, restated for the text
 DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift")
 PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS  # what Study adds to a run's row
 
+# The margins of the claims of no effect (intervals.rules_out), fixed before the rerun at the
+# `study` preset (issue 18, in its note of 2026-12-18) and one-sided as the claims are: C2 says
+# NGOAC's score does not fall for large delta, C5 that the online fraction brings no gain.
+NO_FALL_SCORE = 50.0  # C2: a fall of NGOAC's mean score by 50 points (of 499) or more would matter
+NO_GAIN_P = 0.65  # C5: a probability of improvement above 0.65 would be a gain that matters
+
 
 # ----------------------------------------------------------------------------- data
 @dataclass
@@ -119,6 +125,12 @@ def open_claim(study: Study, doc: Doc, claim: str, key: str, title: str, thesis:
         doc.verdict(claim, "not measured", f"The {SWEEPS[key]} sweep has no finished runs yet.")
         return None
     return runs
+
+
+def as_solved(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs with their score replaced by 1 where it solved (>= SOLVED), else 0: an effect
+    computed on these (intervals.delta_effect) is an effect on the share of seeds that solved."""
+    return runs.assign(score=(runs["score"] >= SOLVED).astype(float))
 
 
 def beta_max_runs(study: Study) -> pd.DataFrame:

@@ -92,6 +92,30 @@ def parser(doc: str) -> argparse.ArgumentParser:
     return p
 
 
+def interleaved_parser(doc: str) -> argparse.ArgumentParser:
+    """parser() with the options of the benchmarks that interleave whole runs epoch by epoch
+    (projected_runs): --epochs (3 with --quick) and --threads."""
+    p = parser(doc)
+    p.add_argument("--epochs", type=int, default=60, help="epochs measured after the warm-up")
+    p.add_argument("--threads", type=int, default=1)
+    return p
+
+
+def projected_runs(configs: dict, args: argparse.Namespace) -> tuple[dict, dict]:
+    """Seconds per epoch of each run of `configs` (interleaved_epochs, args.epochs after the
+    warm-up, args.threads torch threads), and its whole run projected: seconds per epoch x epochs."""
+    import tempfile
+
+    import torch
+
+    if args.quick:
+        args.epochs = 3
+    torch.set_num_threads(args.threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        per_epoch = interleaved_epochs(configs, args.epochs, Path(tmp))
+    return per_epoch, {k: per_epoch[k] * cfg.epochs for k, cfg in configs.items()}
+
+
 def table(header: list[str], rows: list[list[object]]) -> str:
     def fmt(v: object) -> str:
         if isinstance(v, float):

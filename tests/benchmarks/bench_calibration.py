@@ -16,13 +16,9 @@ to results/reproduction/calibration/cost.csv (but with --quick).
 
 from __future__ import annotations
 
-import tempfile
-from pathlib import Path
-
 import _common  # noqa: F401
-import torch
 
-from _common import ROOT, emit, interleaved_epochs, machine, parser, table
+from _common import ROOT, emit, interleaved_parser, machine, projected_runs, table
 
 from analysis.reproduction import RESULTS_DIR, SWEEPS
 from analysis.reproduction.calibration import CALIBRATION_KNOBS, COST_CSV as CALIBRATION_COST_CSV
@@ -50,18 +46,11 @@ def candidates():
 
 
 def main() -> None:
-    p = parser(__doc__)
-    p.add_argument("--epochs", type=int, default=60, help="epochs measured after the warm-up")
-    p.add_argument("--threads", type=int, default=1)
-    args = p.parse_args()
-    if args.quick:
-        args.epochs = 3
-    torch.set_num_threads(args.threads)
+    args = interleaved_parser(__doc__).parse_args()
     cands = candidates()
-    with tempfile.TemporaryDirectory() as tmp:
-        seconds = interleaved_epochs({label: cfg for label, cfg in cands}, args.epochs, Path(tmp))
+    seconds, projected = projected_runs({label: cfg for label, cfg in cands}, args)
     per_epoch = [seconds[label] for label, _ in cands]
-    whole = [pe * cfg.epochs for pe, (_, cfg) in zip(per_epoch, cands)]
+    whole = [projected[label] for label, _ in cands]
     rows = [[label, pe * 1e3, w, w / whole[0]] for (label, _), pe, w in zip(cands, per_epoch, whole)]
     if not args.quick:  # one row per candidate, its knobs as the sweep file's values: REPRODUCTION.md reads it
         import pandas as pd

@@ -1,0 +1,167 @@
+"""Benchmark 11: our SAC against Stable-Baselines3's on Ant-v5, learning per environment step
+(issue 19, item 1: is our SAC a fair baseline on Ant before any calibration?).
+
+Both sides at SB3's SAC defaults, the schedule of sweeps/reproduction/ant-sb3-reference.toml:
+one update per environment step, batch 256, MLP 256-256, learning rate 3e-4 everywhere, initial
+temperature 1, 10k random steps first, 150k steps, the deterministic policy evaluated on 5
+episodes every 5k steps, seeds 0 and 1. Ours are that sweep's runs; SB3's are trained here:
+
+    .venv/bin/python tests/benchmarks/ant_reference.py --train [--seeds 0 1] [--steps 150000] [--threads 1]
+        # writes results/reproduction/ant-sb3-reference/sb3/seed<S>.csv (env_steps, eval_return,
+        # wall_seconds), one row per evaluation, atomically after each (a killed run restarts)
+    .venv/bin/python tests/benchmarks/ant_reference.py [--markdown FILE]
+        # the section, from the committed files of both sides (or as section 11 of run_all.py)
+
+Needs the `bench` extra (stable-baselines3) for --train only.
+"""
+
+from __future__ import annotations
+
+import time
+
+import _common  # noqa: F401
+import pandas as pd
+
+from _common import ROOT, emit, machine, parser, table
+
+from analysis import load
+
+SWEEP = ROOT / "sweeps" / "reproduction" / "ant-sb3-reference.toml"
+FOLDER = ROOT / "results" / "reproduction" / "ant-sb3-reference"
+SB3_DIR = FOLDER / "sb3"
+MARKS = (10_000, 25_000, 50_000, 100_000, 150_000)  # environment steps the table reads
+
+
+def schedule() -> dict:
+    """The sweep's settings, as SB3's arguments and our evaluation schedule."""
+    from launcher import load_sweep
+
+    cfg = load_sweep(SWEEP).runs[0].config
+    return dict(
+        steps=cfg.epochs * cfg.n_steps * cfg.num_envs,
+        learning_starts=cfg.warmup_epochs * cfg.n_steps * cfg.num_envs,
+        eval_every=cfg.eval_interval * cfg.n_steps * cfg.num_envs,
+        eval_episodes=cfg.eval_episodes,
+        hidden=list(cfg.hidden),
+        batch_size=cfg.batch_size,
+        learning_rate=cfg.lr_critic,
+        buffer_size=cfg.buffer_size,
+        gamma=cfg.gamma,
+        tau=cfg.tau,
+    )
+
+
+def train_sb3(seed: int, steps: int) -> None:
+    """SB3's SAC on Ant-v5 with the sweep's schedule, evaluated as ours is (deterministic, the
+    same episodes count and interval), its curve written after every evaluation."""
+    import gymnasium as gym
+    import numpy as np
+    from stable_baselines3 import SAC as SB3SAC
+
+    from agents.schema import atomic_write_bytes
+
+    s = schedule()
+    out = SB3_DIR / f"seed{seed}.csv"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model = SB3SAC(
+        "MlpPolicy",
+        gym.make("Ant-v5"),
+        policy_kwargs=dict(net_arch=s["hidden"]),
+        learning_rate=s["learning_rate"],
+        buffer_size=s["buffer_size"],
+        learning_starts=s["learning_starts"],
+        batch_size=s["batch_size"],
+        tau=s["tau"],
+        gamma=s["gamma"],
+        train_freq=1,
+        gradient_steps=1,
+        ent_coef="auto",  # starts at 1, target entropy -dim(A): SB3's defaults
+        device="cpu",
+        seed=seed,
+        verbose=0,
+    )
+    eval_env = gym.make("Ant-v5")
+    rows, start = [], time.perf_counter()
+    for k in range(1, steps // s["eval_every"] + 1):
+        model.learn(total_timesteps=s["eval_every"], reset_num_timesteps=k == 1)
+        returns = []
+        for episode in range(s["eval_episodes"]):
+            obs, _ = eval_env.reset(seed=10_000 * (seed + 1) + 100 * k + episode)
+            done, total = False, 0.0
+            while not done:
+                action, _ = model.predict(obs, deterministic=True)
+                obs, reward, terminated, truncated, _ = eval_env.step(action)
+                total += float(reward)
+                done = terminated or truncated
+            returns.append(total)
+        rows.append(
+            dict(
+                env_steps=k * s["eval_every"],
+                eval_return=float(np.mean(returns)),
+                wall_seconds=time.perf_counter() - start,
+            )
+        )
+        atomic_write_bytes(out, pd.DataFrame(rows).to_csv(index=False).encode())
+        print(f"sb3 seed {seed}: {rows[-1]['env_steps']} steps, eval return {rows[-1]['eval_return']:.1f}", flush=True)
+
+
+def curves() -> pd.DataFrame:
+    """One row per evaluation of either side: side, seed, env_steps, eval_return, wall_seconds."""
+    frames = []
+    if (FOLDER / "sweep.json").is_file():
+        res = load(FOLDER)
+        done = res.runs[res.runs["status"].isin(["finished", "interrupted", "running"])]
+        m = res.metrics.dropna(subset=["eval_return"]).merge(done[["run", "seed"]], on="run")
+        frames.append(m.assign(side="ours")[["side", "seed", "env_steps", "eval_return", "wall_seconds"]])
+    for path in sorted(SB3_DIR.glob("seed*.csv")):
+        frames.append(pd.read_csv(path).assign(side="SB3", seed=int(path.stem.removeprefix("seed"))))
+    if not frames:
+        return pd.DataFrame(columns=["side", "seed", "env_steps", "eval_return", "wall_seconds"])
+    return pd.concat(frames, ignore_index=True)
+
+
+def main() -> None:
+    p = parser(__doc__)
+    p.add_argument("--train", action="store_true", help="train SB3's side (long) instead of writing the section")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    p.add_argument("--steps", type=int, default=None, help="environment steps (default: the sweep's)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (ours run with 1)")
+    args = p.parse_args()
+    if args.train:
+        import torch
+
+        torch.set_num_threads(args.threads)
+        for seed in args.seeds:
+            train_sb3(seed, args.steps or schedule()["steps"])
+        return
+    c = curves()
+    rows = []
+    for (side, seed), part in c.groupby(["side", "seed"]):
+        part = part.sort_values("env_steps")
+        at = [
+            part.loc[part["env_steps"] <= m, "eval_return"].iloc[-1] if (part["env_steps"] <= m).any() else "–"
+            for m in MARKS
+        ]
+        rows.append([side, seed, *at, part["env_steps"].max(), part["wall_seconds"].max() / 60])
+    emit(
+        args,
+        "## 11. SAC on Ant against Stable-Baselines3: learning per environment step\n\n"
+        f"`tests/benchmarks/ant_reference.py` (this table from the committed curves; the runs: "
+        "`sweeps/reproduction/ant-sb3-reference.toml` for ours, `--train` for SB3's), "
+        f"{machine()}. Both at SB3's SAC defaults: one update per environment step, batch 256, MLP 256-256, "
+        "learning rate 3e-4, initial temperature 1, no observation normalization, 10k random steps first; the "
+        "deterministic policy's mean return over 5 episodes, every 5k steps (Ant-v5: 1 a step for staying "
+        "healthy, the forward velocity, minus 0.5 |a|² of control cost; ~1000 is standing, ≥ 2000 walking).\n\n"
+        + (
+            table(
+                ["side", "seed"] + [f"return at {m // 1000}k" for m in MARKS] + ["steps run", "minutes"],
+                rows,
+            )
+            if rows
+            else "No curves yet: run the sweep and `--train`."
+        ),
+    )
+
+
+if __name__ == "__main__":
+    main()
