@@ -1,5 +1,6 @@
 """The benchmark runner (tests/benchmarks/run_all.py), on a fake benchmark: a --quick smoke
-run must never overwrite the measured BENCHMARKS.md."""
+run must never overwrite the measured BENCHMARKS.md; and the time-share benchmark's clock,
+which counts each moment once, in its innermost phase."""
 
 import sys
 from pathlib import Path
@@ -7,6 +8,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "benchmarks"))
+import bench_time_shares  # noqa: E402
 import run_all  # noqa: E402
 
 FAKE = """\
@@ -42,3 +44,26 @@ def test_a_measured_run_writes_its_sections(fake_suite, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["run_all.py"])
     run_all.main()
     assert "measured\n" in fake_suite.read_text() and "measured before" not in fake_suite.read_text()
+
+
+def test_the_phase_clock_counts_each_moment_once_in_its_innermost_phase(monkeypatch):
+    now = [0.0]
+    monkeypatch.setattr(bench_time_shares.time, "perf_counter", lambda: now[0])
+
+    def spend(seconds, then=None):
+        now[0] += seconds
+        if then is not None:
+            then()
+        now[0] += seconds
+
+    clock = bench_time_shares.PhaseClock()
+    step = clock.wrap("physics", lambda: spend(1.0))
+    update = clock.wrap("updates", lambda: spend(2.0, then=step))  # 4 s of its own around 2 s of physics
+    evaluate = clock.wrap("evaluation", lambda: spend(3.0, then=step))  # physics inside counts as evaluation
+    now[0] += 0.5
+    update()
+    evaluate()
+    clock.stop()
+    assert clock.seconds == dict(
+        setup=0.0, physics=2.0, exploration=0.0, updates=4.0, evaluation=8.0, writes=0.0, other=0.5
+    )

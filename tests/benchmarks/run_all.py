@@ -5,7 +5,7 @@ measure ratios on a shared machine), and writes its section; this script puts th
 together under a header with the machine, the command and the date. Not part of the test
 run. Needs the `bench` extra (stable-baselines3) for benchmark 1.
 
-    .venv/bin/python tests/benchmarks/run_all.py [--only learner optimism envs sweep analysis before_after grid_preset ngoac_step calibration study_runs ant_reference] [--quick]
+    .venv/bin/python tests/benchmarks/run_all.py [--only learner optimism envs sweep analysis before_after grid_preset ngoac_step calibration study_runs ant_reference time_shares] [--quick]
 
 With --only, the other sections of an existing BENCHMARKS.md are kept. With --quick
 (smoke-test sizes, not a measurement) the result goes to a temporary file instead, so a
@@ -40,6 +40,7 @@ BENCHMARKS = {  # name: (script, section heading prefix)
     "calibration": ("bench_calibration.py", "## 9."),
     "study_runs": ("bench_study_runs.py", "## 10."),
     "ant_reference": ("ant_reference.py", "## 11."),  # the section from committed curves (--train makes them)
+    "time_shares": ("bench_time_shares.py", "## 12."),
 }
 OUT = ROOT / "BENCHMARKS.md"
 
