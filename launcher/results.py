@@ -97,7 +97,8 @@ def read_manifest(folder: Path) -> dict | None:
 
 def check_owner(sweep: Sweep, folder: Path) -> None:
     """Refuse a results folder that belongs to another sweep file (the same name in two
-    files), and one whose sweep.json is unreadable or lost (`sweep adopt` restores it)."""
+    files), one whose sweep.json is unreadable or lost (`sweep adopt` restores it), and one
+    whose runs other --set overrides made, unless this sweep holds all of them (it grows)."""
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"{sweep.file}: the results folder {folder} is not a directory")
     adopt = (
@@ -125,12 +126,20 @@ def check_owner(sweep: Sweep, folder: Path) -> None:
             "with another's: give this sweep another name, or use --results DIR"
         )
     recorded, asked = _run_overrides(manifest.get("overrides", [])), _run_overrides(sweep.overrides)
-    if manifest.get("runs") and recorded != asked:
+    if manifest.get("runs") and recorded != asked and not _grows(manifest, sweep):
         raise SweepError(
             f"{sweep.file}: the results folder {folder} holds the runs of this file with "
             f"{_listed(recorded)}, and this command has {_listed(asked)}: their runs differ, and a "
             "folder holds one sweep's; repeat the folder's --set, or use another --results DIR"
         )
+
+
+def _grows(manifest: dict, sweep: Sweep) -> bool:
+    """Whether every run the folder's plan holds is a run of `sweep` (seeds 0-1 first with
+    --set grid.seeds=2, then the file's 5): the sweep grows the folder's, as when a value is
+    added to an axis of the file, and the folder's finished runs stay its own."""
+    planned = {r.get("run_id") for r in manifest.get("runs", []) if isinstance(r, dict)}
+    return planned <= {r.run_id for r in sweep.runs}
 
 
 def _run_overrides(overrides) -> list[str]:

@@ -981,6 +981,28 @@ def test_overrides_from_the_shell_are_recorded_and_a_folder_refuses_other_ones(t
     assert sweep(["status", str(path), "--results", str(results), *smoke, "--set", "slurm.partition=gpu"]) == 0
 
 
+def test_a_sweep_run_first_on_fewer_seeds_by_set_grows_in_its_folder_without_it(tmp_path, capsys):
+    # seeds 0-1 first (--set), then the file's 3: the folder's runs are runs of the grown sweep
+    path = sweep_file(tmp_path / "gr.toml", "gr", "[grid]\nalgorithm = 'sac'\nseeds = 3", epochs=3)
+    results = tmp_path / "results"
+    first = ["run", str(path), "--results", str(results), "--workers", "1", "--no-progress"]
+    assert sweep([*first, "--set", "grid.seeds=2"]) == 0
+    stamps = {p.parent.name: p.stat().st_mtime_ns for p in (results / "gr").glob("*/status.json")}
+    assert len(stamps) == 2
+    capsys.readouterr()
+    assert sweep(first) == 0
+    assert "1 finished, 0 failed" in capsys.readouterr().out  # only seed 2 trained
+    table = status(load_sweep(path), results)
+    assert list(table["state"]) == ["finished"] * 3
+    assert {
+        p.parent.name: p.stat().st_mtime_ns for p in (results / "gr").glob("*/status.json") if p.parent.name in stamps
+    } == stamps
+    assert schema.read_json(results / "gr" / schema.SWEEP_MANIFEST)["overrides"] == []
+    # a --set that plans other runs than the folder's is still refused
+    assert sweep([*first, "--set", "base.epochs=4"]) == 2
+    assert "their runs differ" in capsys.readouterr().err
+
+
 def test_a_renamed_sweep_runs_into_its_own_folder_and_is_reported_from_there(tmp_path):
     path = sweep_file(tmp_path / "rn.toml", "rn", "[grid]\nalgorithm = 'sac'", epochs=3)
     results = tmp_path / "results"
