@@ -17,6 +17,10 @@ from ..names import algorithm_name
 from .study import AT_BOUND, SOLVED, Study, open_claim
 
 
+SEYDE = (
+    'Seyde et al. (NeurIPS 2021, "Is Bang-Bang Control All You Need?") found bang-bang policies competitive '
+    "with continuous ones on several continuous-control benchmarks."
+)
 TITLE = "## C4: SAC-Bang-Bang fails on Cartpole; NGOAC converges fastest (Figure 5.2)\n"
 THESIS = (
     "**The thesis:** learning curves of the five strategies at their best pairs (Tables 5.2, 5.3, "
@@ -123,20 +127,30 @@ def section(study: Study, doc: Doc) -> None:
             + ", ".join(f"{algorithm_name(a)} {fmt_ci(*v)}" for a, v in diffs.items())
             + ".\n"
         )
-    bang_fails = "sac_bangbang" in algs and "sac" in algs and iqm.loc["sac_bangbang", "high"] < iqm.loc["sac", "low"]
+    both = "sac_bangbang" in algs and "sac" in algs
+    bang_fails = both and iqm.loc["sac_bangbang", "high"] < iqm.loc["sac", "low"]
+    # it holds its own where its interval reaches SAC's IQM; in between it scores lower, not surely
+    bang_holds = both and iqm.loc["sac_bangbang", "high"] >= iqm.loc["sac", "estimate"]
     ng_fastest = bool(diffs) and all(v[1] > 0 for v in diffs.values())
     ng_first = bool(diffs) and all(v[0] > 0 for v in diffs.values())
+    # each half of the claim: shown ("yes"), refuted ("no") or open (the intervals cannot tell)
+    halves = [
+        "yes" if bang_fails else "no" if bang_holds else "open",
+        "yes" if ng_fastest else "open" if ng_first else "no",
+    ][: 1 + bool(diffs)]
     verdict = (
         "reproduced"
-        if bang_fails and ng_fastest
+        if all(h == "yes" for h in halves)
         else "partly reproduced"
-        if bang_fails or ng_fastest
+        if "yes" in halves
         else "not reproduced"
+        if "no" in halves
+        else "inconclusive"
     )
     why = []
     if "sac_bangbang" in algs:
         why.append(
-            f"SAC-Bang-Bang {'fails' if bang_fails else 'does not fail'}: its IQM is "
+            f"SAC-Bang-Bang {'fails' if bang_fails else 'does not fail' if bang_holds else 'scores lower, but not with confidence'}: its IQM is "
             f"{fmt_ci(*iqm.loc['sac_bangbang', ['estimate', 'low', 'high']])} against SAC's "
             f"{fmt_ci(*iqm.loc['sac', ['estimate', 'low', 'high']])}"
             if "sac" in algs
@@ -155,7 +169,7 @@ def section(study: Study, doc: Doc) -> None:
         "(who learns fastest); the share of seeds that solved is in the table."
     )
     doc.verdict("C4", verdict, "; ".join(w for w in why if w) + "." + rests, study.partial("benchmark"))
-    if "sac_bangbang" in algs and not bang_fails:
+    if bang_holds:
         bang = runs[runs["algorithm"] == "sac_bangbang"]
         solved = runs.dropna(subset=["solved_at"]).groupby("algorithm")["solved_at"].median()
         first = solved.idxmin() if len(solved) else None
@@ -171,7 +185,13 @@ def section(study: Study, doc: Doc) -> None:
                 else ""
             )
             + 'The thesis does not say why its SAC-Bang-Bang failed; its scale (see "Where the claims may depend on scale") is one '
-            "difference we could not test on CPUs. The literature does not back a failure either: Seyde et al. "
-            '(NeurIPS 2021, "Is Bang-Bang Control All You Need?") found bang-bang policies competitive with '
-            "continuous ones on several continuous-control benchmarks.\n"
+            "difference we could not test on CPUs. The literature does not back a failure either: " + SEYDE + "\n"
+        )
+    elif both and not bang_fails:
+        bang = runs[runs["algorithm"] == "sac_bangbang"]
+        doc.add(
+            "**SAC-Bang-Bang against SAC.** It scores lower (IQM above), and solves in "
+            f"{int((bang['score'] >= SOLVED).sum())} of {len(bang)} seeds, but the intervals overlap, so the "
+            "failure the thesis reports is neither shown nor ruled out by these seeds. The literature would "
+            "not expect a failure: " + SEYDE + "\n"
         )
