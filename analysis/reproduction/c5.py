@@ -83,10 +83,10 @@ def section(study: Study, doc: Doc) -> None:
     verdict = (
         "reproduced"
         if len(held) == len(gains)
-        else "not reproduced"
-        if len(helped) == len(gains)
         else "partly reproduced"
-        if held or helped
+        if held
+        else "not reproduced"
+        if helped
         else "inconclusive"
     )
     reading = (
