@@ -132,3 +132,11 @@ def test_the_verdicts_before_the_rerun_are_those_of_the_document_at_their_commit
     assert list(kept["claim"]) == ["C1", "C2", "C3", "C4", "C5"]
     with pytest.raises(ValueError, match="no verdicts' table"):
         changes.verdict_table("# a document without verdicts\n")
+
+
+def test_a_verdict_comes_from_its_parts_shown_refuted_or_open():
+    verdict_of = reproduction.study.verdict_of
+    assert verdict_of(["yes", "yes"]) == "reproduced"
+    assert verdict_of(["yes", "open"]) == verdict_of(["yes", "no"]) == "partly reproduced"
+    assert verdict_of(["no", "open"]) == verdict_of(["no"]) == "not reproduced"
+    assert verdict_of(["open", "open"]) == verdict_of([]) == "inconclusive"

@@ -11,7 +11,7 @@ from ..document import Doc, fmt, fmt_ci, markdown_table, sign
 from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA, delta_effect, rules_out
 from ..load import Results
 from ..names import algorithm_name, fmt_value
-from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, as_solved
+from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, as_solved, verdict_of
 
 
 def thesis_delta_effect(thesis: Results, algorithm: str, beta_ubs) -> dict:
@@ -151,14 +151,11 @@ def section(study: Study, doc: Doc) -> None:
     # NO_FALL_SCORE or more; a clear fall refutes it; anything else is inconclusive
     ng_holds = rules_out(ng["low"], ng["high"], below=-NO_FALL_SCORE)
     ng_falls = not ng_holds and sign(ng) == "falls"
-    verdict = (
-        "reproduced"
-        if oac_falls and ng_holds
-        else "partly reproduced"
-        if oac_falls or ng_holds
-        else "inconclusive"
-        if not ng_falls and sign(oac) == "no clear change"
-        else "not reproduced"
+    verdict = verdict_of(
+        [
+            "yes" if oac_falls else "open" if sign(oac) == "no clear change" else "no",
+            "yes" if ng_holds else "no" if ng_falls else "open",
+        ]
     )
     ng_reading = (
         f"no fall of {fmt(NO_FALL_SCORE, 0)} points or more (the margin)"

@@ -9,7 +9,7 @@ from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table
 from ..intervals import SEED, mean_band, mean_interval
 from ..names import ALGORITHM_COLORS, algorithm_name, fmt_value
-from .study import AT_BOUND, Study, beta_max_runs, open_claim
+from .study import AT_BOUND, Study, beta_max_runs, open_claim, verdict_of
 
 
 TITLE = "## C3: OAC with large δ explores at the action bounds; NGOAC does not (Figures 5.8, 5.9)\n"
@@ -107,9 +107,7 @@ def section(study: Study, doc: Doc) -> None:
     cells = grid[grid["algorithm"] == "ngoac"].groupby(["beta_ub", "delta"])["bound_fraction"].mean()
     worst = cells.idxmax()
     ng_inside = cells.max() < 0.25  # in every cell of the grid, not only pooled over beta_UB
-    verdict = (
-        "reproduced" if oac_bang and ng_inside else "partly reproduced" if oac_bang or ng_inside else "not reproduced"
-    )
+    verdict = verdict_of(["yes" if oac_bang else "no", "yes" if ng_inside else "no"])
     why = (
         f"OAC's share of exploration actions at the bounds grows from {fmt(oac.iloc[0], 3)} at δ = "
         f"{fmt_value(oac.index[0])} to {fmt(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}; NGOAC's "

@@ -14,7 +14,7 @@ from ..document import Doc, fmt, fmt_ci, markdown_table
 from ..intervals import BOOTSTRAP_REPS, SEED, cell_bootstrap, mean_interval, solved_share
 from ..load import Results
 from ..names import algorithm_name
-from .study import AT_BOUND, SOLVED, Study, open_claim
+from .study import AT_BOUND, SOLVED, Study, open_claim, verdict_of
 
 
 SEYDE = (
@@ -138,15 +138,7 @@ def section(study: Study, doc: Doc) -> None:
         "yes" if bang_fails else "no" if bang_holds else "open",
         "yes" if ng_fastest else "open" if ng_first else "no",
     ][: 1 + bool(diffs)]
-    verdict = (
-        "reproduced"
-        if all(h == "yes" for h in halves)
-        else "partly reproduced"
-        if "yes" in halves
-        else "not reproduced"
-        if "no" in halves
-        else "inconclusive"
-    )
+    verdict = verdict_of(halves)
     why = []
     if "sac_bangbang" in algs:
         why.append(

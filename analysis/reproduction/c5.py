@@ -8,7 +8,7 @@ from .. import stats
 from ..document import Doc, fmt, fmt_ci, markdown_table
 from ..intervals import BOOTSTRAP_REPS, SEED, mean_interval, rules_out, solved_share
 from ..names import algorithm_name, fmt_value
-from .study import NO_GAIN_P, SOLVED, Study, open_claim
+from .study import NO_GAIN_P, SOLVED, Study, open_claim, verdict_of
 
 
 TITLE = "## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n"
@@ -80,15 +80,7 @@ def section(study: Study, doc: Doc) -> None:
     # that matters (P above NO_GAIN_P); a P clearly above 0.5 refutes it; else inconclusive
     helped = [a for a, p in gains.items() if p["low"] > 0.5]
     held = [a for a, p in gains.items() if rules_out(p["low"], p["high"], above=NO_GAIN_P)]
-    verdict = (
-        "reproduced"
-        if len(held) == len(gains)
-        else "partly reproduced"
-        if held
-        else "not reproduced"
-        if helped
-        else "inconclusive"
-    )
+    verdict = verdict_of(["yes" if a in held else "no" if a in helped else "open" for a in gains])
     reading = (
         "No strategy gains from the online fraction, within the margin"
         if len(held) == len(gains)

@@ -127,6 +127,17 @@ def open_claim(study: Study, doc: Doc, claim: str, key: str, title: str, thesis:
     return runs
 
 
+def verdict_of(parts: list[str]) -> str:
+    """A claim's verdict from its parts, each "yes" (the data show it), "no" (they refute it) or
+    "open" (the intervals cannot tell): reproduced if all show it, partly reproduced if some do,
+    not reproduced if none does and one is refuted, else inconclusive."""
+    if parts and all(p == "yes" for p in parts):
+        return "reproduced"
+    if "yes" in parts:
+        return "partly reproduced"
+    return "not reproduced" if "no" in parts else "inconclusive"
+
+
 def as_solved(runs: pd.DataFrame) -> pd.DataFrame:
     """The runs with their score replaced by 1 where it solved (>= SOLVED), else 0: an effect
     computed on these (intervals.delta_effect) is an effect on the share of seeds that solved."""
