@@ -51,15 +51,19 @@ EXPECTED_RUNS = {
     "thesis-replay": 180,
     "quickstart": 12,
     "c2-grid": 144,
-    "c4-benchmark": 25,
-    "c5-replay": 12,
+    "c4-benchmark": 50,
+    "c5-replay": 20,
+    "ant-sb3-reference": 2,
     "ngoac-beta-max": 54,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
     "pruning-median": 48,
     "pruning-wilcoxon": 48,
 }
-# The preset of each folder of shipped sweep files (the quick start runs at the grid preset).
+# The preset of each folder of shipped sweep files (the quick start runs at the grid preset), and
+# of the sweeps that differ from their folder's: the reproduction study is being rerun at the
+# calibrated `study` preset sweep by sweep (issue 18); Ant's reference check runs at SB3's settings.
 SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "grid"}
+PRESET_OF = {"c4-benchmark": "study", "c5-replay": "study", "ant-sb3-reference": "laptop"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p.relative_to(ROOT / "sweeps")) for p in SHIPPED])
@@ -69,7 +73,7 @@ def test_every_shipped_sweep_file_loads_and_plans(path, tmp_path):
     assert f"{len(s.runs)} runs" in text and len(s.runs) == EXPECTED_RUNS.get(s.name, len(s.runs))
     assert s.description
     assert not (tmp_path / s.name).exists()  # plan writes nothing
-    assert {r.config.preset for r in s.runs} == {SCALE[path.parent.name]}
+    assert {r.config.preset for r in s.runs} == {PRESET_OF.get(s.name, SCALE[path.parent.name])}
 
 
 def test_the_thesis_sweeps_cover_every_experiment():
@@ -108,7 +112,7 @@ def test_the_benchmark_uses_the_best_pairs_of_tables_5_2_5_3_c_1():
         assert cfg == (float(row["beta_ub"]), float(row["value"]))
 
 
-def test_the_reproduction_study_runs_what_issue_11_asks():
+def test_the_reproduction_study_runs_what_issues_11_and_18_ask():
     def cells(name):
         return load_sweep(ROOT / f"sweeps/reproduction/{name}.toml").runs
 
@@ -131,7 +135,7 @@ def test_the_reproduction_study_runs_what_issue_11_asks():
     assert {r.config.beta_ub for r in lifted} <= {r.config.beta_ub for r in grid}  # a column of the grid
     bench = cells("c4-benchmark")
     assert {r.config.algorithm for r in bench} == {"sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang"}
-    assert {r.config.seed for r in bench} == set(range(5))
+    assert {r.config.seed for r in bench} == set(range(10))  # issue 18: C4 at 10 seeds
     with open(ROOT / "results/thesis/best_pairs.csv") as f:
         best = {row["algorithm"]: row for row in csv.DictReader(f) if row["rank"] == "1" and row["env"] == "cartpole"}
     for r in bench + cells("c5-replay"):
@@ -142,7 +146,7 @@ def test_the_reproduction_study_runs_what_issue_11_asks():
     replay = cells("c5-replay")
     assert {(r.config.algorithm, r.config.online_fraction) for r in replay} == {
         (a, f) for a in ("oac", "ngoac") for f in (0.0, 0.5)
-    } and {r.config.seed for r in replay} == {0, 1, 2}
+    } and {r.config.seed for r in replay} == set(range(5))
 
 
 def test_quickstart_shows_oac_against_ngoac_across_delta():
