@@ -8,7 +8,7 @@ from .. import stats
 from ..document import Doc, fmt, fmt_ci, markdown_table
 from ..intervals import BOOTSTRAP_REPS, SEED, mean_interval, rules_out, solved_share
 from ..names import algorithm_name, fmt_value
-from .study import NO_GAIN_P, SOLVED, Study, open_claim, verdict_of
+from .study import NO_GAIN_P, SOLVED, SWEEPS, Study, open_claim, verdict_of
 
 
 TITLE = "## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n"
@@ -69,6 +69,17 @@ def section(study: Study, doc: Doc) -> None:
             rows,
         )
     )
+    shared = sorted(set(runs["run_id"]) & set(study.runs("benchmark")["run_id"]))
+    if shared:
+        same = sum(_curve(study, "replay", r).equals(_curve(study, "benchmark", r)) for r in shared)
+        walls = study.per_run.set_index(["sweep", "run_id"])["wall"]
+        trained = [r for r in shared if walls[(SWEEPS["replay"], r)] != walls[(SWEEPS["benchmark"], r)]]
+        doc.add(
+            f"{len(shared)} of these runs (α = 0) are C4's runs at the same best pairs: the same configs, so the "
+            f"same run ids. {len(trained)} of them were trained in both sweeps, the others copied from C4's "
+            f"folder (their wall seconds are C4's); the evaluation curves of {same} of the {len(shared)} are "
+            "identical in both folders.\n"
+        )
     res = study.sweeps["replay"]
     doc.figure(
         lambda: figures.plot_curves(res.runs, res.metrics, "online_fraction", panels="algorithm"),
@@ -102,3 +113,11 @@ def section(study: Study, doc: Doc) -> None:
         f"with {seeds} seeds a cell, only a large gain or loss would show.",
         study.partial("replay"),
     )
+
+
+def _curve(study: Study, key: str, run_id: str):
+    """The evaluation returns of one run of a sweep, epoch by epoch (to compare two folders' copies)."""
+    res = study.sweeps[key]
+    run = res.runs.loc[res.runs["run_id"] == run_id, "run"].iloc[0]
+    m = res.metrics[res.metrics["run"] == run].dropna(subset=["eval_return"])
+    return m.set_index("epoch")["eval_return"]

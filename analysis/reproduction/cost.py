@@ -78,7 +78,12 @@ def cost(study: Study, doc: Doc) -> None:
         "runs' own `wall_seconds`, per sweep (the sweeps ran on different machines: below):\n"
     )
     doc.add(markdown_table(["sweep", "strategy", "runs", "median s", "max s"], rows))
-    doc.add(f"In all {len(r)} finished runs took {fmt(r['wall'].sum() / 3600, 2)} core-hours.\n")
+    unique = r.drop_duplicates("run_id")  # a run of two sweeps (the same config, so the same id) trained once
+    doc.add(
+        f"In all {len(unique)} finished runs took {fmt(unique['wall'].sum() / 3600, 2)} core-hours"
+        + (f" ({len(r) - len(unique)} runs belong to two sweeps and count once)" if len(unique) < len(r) else "")
+        + ".\n"
+    )
     doc.add(machines(r))
 
 
