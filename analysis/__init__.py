@@ -6,6 +6,7 @@ the training code (and never imports torch).
     analysis.load("results/grid", strict=False).broken   # unreadable files listed (with what to do), not raised
     analysis.grid_table(res.runs, "oac", "cartpole")     # Tables C.2 to C.10
     analysis.success_table(res.runs, "oac", "cartpole")  # the share of seeds that solved (>= 450), Wilson CIs
+    analysis.solved_runs(res.runs)                       # score -> 1 if solved else 0 (shares, effects on them)
     analysis.best_pairs(res.runs, "oac")                 # Tables 5.2, 5.3, C.1
     analysis.to_markdown(t), to_latex(t), to_csv(t)
     analysis.plot_curves(res.runs, res.metrics, "delta", panels="algorithm")
@@ -65,6 +66,7 @@ from .tables import (
     best_pairs,
     difference,
     grid_table,
+    solved_runs,
     success_table,
     thesis_best_pairs,
     to_csv,
@@ -82,6 +84,7 @@ __all__ = [
     "NotAResultsFolder",
     "grid_table",
     "success_table",
+    "solved_runs",
     "solved_share",
     "rules_out",
     "delta_effect",

@@ -167,6 +167,13 @@ def grid_table(
 CARTPOLE_SOLVED = 450.0
 
 
+def solved_runs(runs: pd.DataFrame, threshold: float = CARTPOLE_SOLVED) -> pd.DataFrame:
+    """The runs with their score replaced by 1 where it solved (score >= threshold), else 0 (NaN
+    where there is no score): a mean over these is a share of seeds that solved, and an effect on
+    them (intervals.delta_effect) an effect on that share."""
+    return runs.assign(score=(runs["score"] >= threshold).astype(float).where(runs["score"].notna()))
+
+
 def success_table(
     runs: pd.DataFrame,
     algorithm: str,
@@ -186,8 +193,7 @@ def success_table(
             f"success_table: the rows of {algorithm} on {env} are cell means of several seeds (e.g. the "
             "thesis's tables), not runs: a share of seeds that solved needs each seed's score"
         )
-    solved = sel.assign(score=(sel["score"] >= threshold).astype(float).where(sel["score"].notna()))
-    table = grid_table(solved, algorithm, env, param, statuses=statuses)
+    table = grid_table(solved_runs(sel, threshold), algorithm, env, param, statuses=statuses)
     cells = table.cells.copy()
     _, cells["low"], cells["high"] = wilson_interval(np.rint(cells["mean"] * cells["n"]), cells["n"], confidence)
     cells["std"] = np.nan

@@ -11,7 +11,7 @@ from ..document import Doc, fmt, fmt_ci, markdown_table, sign
 from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA, delta_effect, rules_out
 from ..load import Results
 from ..names import algorithm_name, fmt_value
-from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, as_solved, verdict_of
+from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, verdict_of
 
 
 def thesis_delta_effect(thesis: Results, algorithm: str, beta_ubs) -> dict:
@@ -65,7 +65,7 @@ def section(study: Study, doc: Doc) -> None:
         doc.add(f"**Measured: the share of seeds that solved** (score ≥ {fmt(SOLVED, 0)}) [95% Wilson interval]:\n")
         doc.add(tables.to_markdown(tables.success_table(study.sweeps["grid"].runs, alg, "cartpole")))
         eff = delta_effect(runs[runs["algorithm"] == alg], ["beta_ub", "delta"])
-        solved_eff = delta_effect(as_solved(runs[runs["algorithm"] == alg]), ["beta_ub", "delta"])
+        solved_eff = delta_effect(tables.solved_runs(runs[runs["algorithm"] == alg], SOLVED), ["beta_ub", "delta"])
         shares[alg] = solved_eff
         th = thesis_delta_effect(study.thesis, alg, betas)
         effects[alg] = eff

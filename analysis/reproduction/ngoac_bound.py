@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .. import tables
 from ..document import Doc, fmt, fmt_ci, markdown_table, sign
 from ..intervals import LARGE_DELTA, delta_effect, solved_share
 from ..names import fmt_value
-from .study import AT_BOUND, SOLVED, Study, as_solved, beta_max_runs
+from .study import AT_BOUND, SOLVED, Study, beta_max_runs
 
 
 def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | None = None) -> str:
@@ -82,7 +83,7 @@ def section(study: Study, doc: Doc) -> None:
     lines, effects = [], {}
     for name, part in bm.groupby("setting", sort=False):
         eff = delta_effect(part, ["delta"])
-        on_share = delta_effect(as_solved(part), ["delta"])
+        on_share = delta_effect(tables.solved_runs(part, SOLVED), ["delta"])
         effects[name] = (part["beta_max"].iloc[0], eff)
         lines.append(
             [

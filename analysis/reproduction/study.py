@@ -138,12 +138,6 @@ def verdict_of(parts: list[str]) -> str:
     return "not reproduced" if "no" in parts else "inconclusive"
 
 
-def as_solved(runs: pd.DataFrame) -> pd.DataFrame:
-    """The runs with their score replaced by 1 where it solved (>= SOLVED), else 0: an effect
-    computed on these (intervals.delta_effect) is an effect on the share of seeds that solved."""
-    return runs.assign(score=(runs["score"] >= SOLVED).astype(float))
-
-
 def beta_max_runs(study: Study) -> pd.DataFrame:
     """NGOAC at every beta_UB of the beta-max sweep, with beta_max = 1 from the grid and the
     lifted caps from the sweep; `setting` names the (beta_UB, beta_max) pair, in order."""

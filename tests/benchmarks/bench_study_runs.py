@@ -18,8 +18,7 @@ import _common  # noqa: F401
 
 from _common import ROOT, emit, interleaved_parser, machine, projected_runs, table
 
-from analysis import load
-from analysis.reproduction import RESULTS_DIR, SWEEPS
+from analysis.reproduction import RESULTS_DIR, SWEEPS, Study
 
 SWEEP = ROOT / "sweeps" / "reproduction" / "c4-benchmark.toml"
 ORDER = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")
@@ -34,18 +33,15 @@ def strategies() -> dict:
 
 
 def committed_walls() -> dict:
-    """Per strategy: (finished runs, median wall seconds, their machines) of the committed study."""
-    folder = RESULTS_DIR / SWEEPS["benchmark"]
-    if not folder.is_dir():
+    """Per strategy: (finished runs, median wall seconds, their machines) of the committed study,
+    from its per-run table (the `wall` REPRODUCTION.md's cost section reads)."""
+    if not (RESULTS_DIR / SWEEPS["benchmark"]).is_dir():
         return {}
-    res = load(folder)
-    done = res.runs[res.runs["status"] == "finished"]
-    wall = res.metrics.groupby("run")["wall_seconds"].max()
-    out = {}
-    for a, part in done.groupby("algorithm"):
-        w = wall.reindex(part["run"].astype(str).tolist())
-        out[a] = (len(part), float(w.median()), ", ".join(sorted(part["cpu_model"].dropna().astype(str).unique())))
-    return out
+    runs = Study.load(RESULTS_DIR).runs("benchmark")
+    return {
+        a: (len(part), float(part["wall"].median()), ", ".join(sorted(part["cpu_model"].dropna().astype(str).unique())))
+        for a, part in runs.groupby("algorithm")
+    }
 
 
 def main() -> None:
