@@ -49,8 +49,8 @@ EXPECTED_RUNS = {
     "thesis-reptrick-grid": 480,
     "thesis-benchmark": 375,
     "thesis-replay": 180,
-    "quickstart": 12,
-    "c2-grid": 144,
+    "quickstart": 8,
+    "c2-grid": 240,
     "c4-benchmark": 50,
     "c5-replay": 20,
     "ant-sb3-reference": 2,
@@ -59,11 +59,12 @@ EXPECTED_RUNS = {
     "pruning-median": 48,
     "pruning-wilcoxon": 48,
 }
-# The preset of each folder of shipped sweep files (the quick start runs at the grid preset), and
-# of the sweeps that differ from their folder's: the reproduction study is being rerun at the
-# calibrated `study` preset sweep by sweep (issue 18); Ant's reference check runs at SB3's settings.
-SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "grid"}
-PRESET_OF = {"c4-benchmark": "study", "c5-replay": "study", "ant-sb3-reference": "laptop"}
+# The preset of each folder of shipped sweep files (the quick start runs at the study preset: its
+# runs are cells of c2-grid), and of the sweeps that differ from their folder's: the reproduction
+# study is being rerun at the calibrated `study` preset sweep by sweep (issue 18); Ant's reference
+# check runs at SB3's settings.
+SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "study"}
+PRESET_OF = {"c2-grid": "study", "c4-benchmark": "study", "c5-replay": "study", "ant-sb3-reference": "laptop"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p.relative_to(ROOT / "sweeps")) for p in SHIPPED])
@@ -122,7 +123,7 @@ def test_the_reproduction_study_runs_what_issues_11_and_18_ask():
         for a in ("oac", "ngoac")
         for d in (0.1, 1, 10, 100, 200, 1000)
         for b in (0, 4, 16, 64)
-        for s in range(3)
+        for s in range(5)  # issue 18: the thesis's 5 seeds
     }
     assert {r.config.beta_max for r in grid} == {1.0}  # Algorithm 3's NGOAC
     lifted = cells("ngoac-beta-max")
@@ -152,7 +153,10 @@ def test_the_reproduction_study_runs_what_issues_11_and_18_ask():
 def test_quickstart_shows_oac_against_ngoac_across_delta():
     s = load_sweep(ROOT / "sweeps/quickstart.toml")
     assert {r.config.algorithm for r in s.runs} == {"oac", "ngoac"}
-    assert len({r.config.delta for r in s.runs}) >= 3 and {r.config.env for r in s.runs} == {"cartpole"}
+    assert {r.config.delta for r in s.runs} == {0.1, 1000} and {r.config.env for r in s.runs} == {"cartpole"}
+    assert {r.config.seed for r in s.runs} == {0, 1}  # two seeds: a band of the mean in its curve figure
+    grid = {r.run_id for r in load_sweep(ROOT / "sweeps/reproduction/c2-grid.toml").runs}
+    assert {r.run_id for r in s.runs} <= grid  # cells of the study: its numbers can be read there
     assert "epochs" in (ROOT / "sweeps/quickstart.toml").read_text().split("[grid]")[0]  # not left to the preset
 
 
