@@ -119,7 +119,10 @@ def run(
         raise already_running(sweep, folder)
     wanted = ("failed", "damaged") if retry_failed else ("pending", "interrupted")
     active = table["job_state"].isin(slurm.ACTIVE_STATES)
-    todo_ids = list(table.loc[table["state"].isin(wanted) & ~active, "run_id"])
+    by_id = {r.run_id: r for r in sweep.runs}
+    # Seed by seed, each in the file's order: a sweep stopped part way (a study over several
+    # sittings) holds every cell at the same number of seeds, give or take one.
+    todo_ids = sorted(table.loc[table["state"].isin(wanted) & ~active, "run_id"], key=lambda i: by_id[i].config.seed)
     summary = RunSummary(
         backend,
         len(sweep.runs),
@@ -129,7 +132,6 @@ def run(
         damaged_left=0 if retry_failed else int((table["state"] == "damaged").sum()),
     )
     write_manifest(sweep, folder)
-    by_id = {r.run_id: r for r in sweep.runs}
     runs = [by_id[i] for i in todo_ids]
     summary.todo = todo_ids
     for r in runs if retry_failed else []:

@@ -40,3 +40,20 @@ def small_disk(tmp_path):
     yield Disk
     for path in mounted:
         subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+@pytest.fixture(scope="session")
+def quickstart_cells():
+    """The quick start's runs as the committed reproduction study holds them: its run ids (the
+    same configs as cells of sweeps/reproduction/c2-grid.toml) selected from that sweep's
+    folder, so a test of the quick start's figures or report trains nothing."""
+    from pathlib import Path
+
+    import analysis
+    from launcher.sweepfile import load_sweep
+
+    root = Path(__file__).resolve().parents[1]
+    ids = [r.run_id for r in load_sweep(root / "sweeps" / "quickstart.toml").runs]
+    cells = analysis.load(root / "results" / "reproduction" / "c2-grid").select(run_id=ids)
+    assert sorted(cells.runs["run_id"]) == sorted(ids), "the quick start's cells are not all in the committed study"
+    return cells

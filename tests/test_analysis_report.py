@@ -79,12 +79,11 @@ def test_mean_band_agrees_with_a_plain_bootstrap_and_stays_in_the_range():
     assert np.array_equal(again[1], low, equal_nan=True)  # seeded: a document rebuilds the same
 
 
-def test_the_quick_start_curves_have_bands_inside_their_returns():
+def test_the_quick_start_curves_have_bands_inside_their_returns(quickstart_cells):
     """The quick start's runs are cells of the committed study (2 seeds a curve): a t-band with
     2 seeds spans +-12.7 standard errors (-2000 to 3000 for returns in [0, 499]); the bootstrap
     band stays inside the returns of its epoch."""
-    study = analysis.load(Path(__file__).resolve().parents[1] / "results" / "reproduction" / "c2-grid")
-    quick = study.select(beta_ub=4.0, seed=[0, 1], delta=[0.1, 10.0, 1000.0])
+    quick = quickstart_cells
     st = pd.concat(  # the figure's panels: one per algorithm
         figures.curve_stats(part, quick.metrics, "delta").assign(algorithm=a)
         for a, part in quick.runs.groupby("algorithm")
@@ -92,7 +91,7 @@ def test_the_quick_start_curves_have_bands_inside_their_returns():
     m = quick.metrics.dropna(subset=["eval_return"]).merge(quick.runs[["run", "algorithm", "delta"]], on="run")
     span = m.groupby(["algorithm", "delta", "epoch"])["eval_return"].agg(["min", "max"]).reset_index()
     st = st.merge(span, on=["algorithm", "delta", "epoch"])
-    assert len(st) == 2 * 3 * 50 and (st["n"] == 2).all() and st["low"].notna().all()
+    assert len(st) == 2 * 2 * 50 and (st["n"] == 2).all() and st["low"].notna().all()  # 2 algorithms x 2 delta
     assert (st["low"] >= st["min"]).all() and (st["high"] <= st["max"]).all()
     fig = figures.plot_curves(quick.runs, quick.metrics, "delta", panels="algorithm")
     assert figures.BAND in fig.get_suptitle()

@@ -902,6 +902,29 @@ def test_sacct_s_array_record_stands_for_its_tasks_when_nothing_else_knows_them(
     assert job_states(folder) == {"a": ("7_0", "COMPLETED")}
 
 
+def test_runs_are_launched_seed_by_seed_so_a_stopped_sweep_stays_balanced(tmp_path, monkeypatch):
+    """A study over several sittings: each seed's runs go before the next seed's (each seed in
+    the file's order), so a sweep stopped part way has every cell at the same number of seeds,
+    give or take one; a finished run is not launched again."""
+    import launcher.api
+
+    path = sweep_file(tmp_path / "b.toml", "b", "[grid]\nalgorithm = ['oac', 'ngoac']\ndelta = [0.1, 10]\nseeds = 3")
+    s = load_sweep(path)
+    assert [r.config.seed for r in s.runs][:3] == [0, 1, 2]  # the file's order is cell by cell
+    launched = []
+    monkeypatch.setattr(launcher.api, "run_local", lambda sweep, folder, runs, *args: launched.extend(runs))
+    first = s.runs[0]
+    summary = run(s, results=tmp_path, progress=False)
+    assert [r.config.seed for r in launched] == [0] * 4 + [1] * 4 + [2] * 4
+    assert [r.run_id for r in launched if r.config.seed == 0] == [r.run_id for r in s.runs if r.config.seed == 0]
+    assert summary.todo == [r.run_id for r in launched]
+    (tmp_path / "b" / first.run_id).mkdir()
+    schema.write_json(tmp_path / "b" / first.run_id / schema.STATUS, {"status": "finished", "epoch": 6, "score": 1.0})
+    launched.clear()
+    run(s, results=tmp_path, progress=False)
+    assert first.run_id not in [r.run_id for r in launched] and len(launched) == 11
+
+
 def test_a_grid_sweep_has_a_grid_plan_and_its_folder_is_read_once(tmp_path, monkeypatch):
     import launcher.api
     from launcher.plans import GridPlan, plan_of

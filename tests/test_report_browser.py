@@ -2,7 +2,7 @@
 chromium-driver through selenium (the test extra; .ci/run installs both packages). Where no
 browser is present the test skips and says why.
 
-The report is the quick start's: its 12 runs are cells of the committed reproduction study
+The report is the quick start's: its 8 runs are cells of the committed reproduction study
 (the same configs, so the same run ids), copied out of results/reproduction/c2-grid."""
 
 import re
@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 
-import analysis
 from launcher.cli import main as sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,10 +34,8 @@ def chromium():
 
 
 @pytest.fixture(scope="module")
-def quickstart_report(tmp_path_factory):
-    study = analysis.load(ROOT / "results" / "reproduction" / "c2-grid")
-    cells = study.select(beta_ub=4.0, seed=[0, 1], delta=[0.1, 10.0, 1000.0]).runs
-    assert len(cells) == 12
+def quickstart_report(tmp_path_factory, quickstart_cells):
+    cells = quickstart_cells.runs
     folder = tmp_path_factory.mktemp("results") / "quickstart"
     for path in cells["path"]:
         shutil.copytree(path, folder / Path(path).name)

@@ -140,3 +140,25 @@ def test_a_verdict_comes_from_its_parts_shown_refuted_or_open():
     assert verdict_of(["yes", "open"]) == verdict_of(["yes", "no"]) == "partly reproduced"
     assert verdict_of(["no", "open"]) == verdict_of(["no"]) == "not reproduced"
     assert verdict_of(["open", "open"]) == verdict_of([]) == "inconclusive"
+
+
+def test_the_grid_rows_beside_the_lifted_cap_come_only_at_the_lifted_sweeps_preset():
+    """A rerun moves one sweep at a time to the new preset: NGOAC with beta_max = 1 (the grid)
+    is set beside the lifted caps only where both sweeps ran at the same preset."""
+
+    def rows(sweep, preset, beta_max):
+        return pd.DataFrame(
+            dict(sweep=sweep, preset=preset, algorithm="ngoac", beta_ub=16.0, beta_max=beta_max, delta=[0.1, 1000.0])
+        )
+
+    def study(grid_preset):
+        per_run = pd.concat([rows("c2-grid", grid_preset, 1.0), rows("ngoac-beta-max", "grid", np.inf)])
+        sweeps = {"grid": "loaded", "beta_max": "loaded"}  # Study.runs asks only whether a sweep has a folder
+        return reproduction.Study(None, sweeps, None, None, per_run.reset_index(drop=True))
+
+    same, moved = study("grid"), study("study")
+    assert sorted(reproduction.study.beta_max_runs(same)["beta_max"]) == [1.0, 1.0, np.inf, np.inf]
+    assert reproduction.study.preset_gap(same, "beta_max", "grid") == ""
+    assert sorted(reproduction.study.beta_max_runs(moved)["beta_max"]) == [np.inf, np.inf]
+    gap = reproduction.study.preset_gap(moved, "beta_max", "grid")
+    assert gap == "ngoac-beta-max's runs were made at the `grid` preset, c2-grid's at `study`"

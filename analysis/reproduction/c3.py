@@ -53,7 +53,9 @@ def section(study: Study, doc: Doc) -> None:
     for m in sorted(lifted["beta_max"].unique()):
         part = lifted[lifted["beta_max"] == m]
         betas = ", ".join(fmt_value(b) for b in sorted(part["beta_ub"].unique()))
-        variants.append((f"NGOAC (β_max = {fmt_value(m)}, β_UB {betas})", part))
+        other = sorted(set(part["preset"]) - set(grid["preset"]))  # named while a rerun moves sweep by sweep
+        at = f", {', '.join(other)} preset" if other else ""
+        variants.append((f"NGOAC (β_max = {fmt_value(m)}, β_UB {betas}{at})", part))
     deltas = sorted(grid["delta"].unique())
     rows = []
     for name, r in variants:

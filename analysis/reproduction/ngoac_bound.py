@@ -10,7 +10,7 @@ from .. import tables
 from ..document import Doc, fmt, fmt_ci, markdown_table, sign
 from ..intervals import LARGE_DELTA, delta_effect, solved_share
 from ..names import fmt_value
-from .study import AT_BOUND, SOLVED, Study, beta_max_runs
+from .study import AT_BOUND, SOLVED, Study, beta_max_runs, preset_gap
 
 
 def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | None = None) -> str:
@@ -48,7 +48,11 @@ def section(study: Study, doc: Doc) -> None:
         "With β_max = 1e3 or ∞ (∞: the KL bound alone limits the step; `sweeps/reproduction/ngoac-beta-max.toml`) "
         "the bound binds, and δ sets how far NGOAC moves. Per setting, the score (mean ± sd over seeds), the "
         "share of states where the bound binds, the KL used, and the share of exploration actions at the bounds; "
-        "the rows with β_max = 1 are the grid's:\n"
+        + (
+            f"the grid's rows with β_max = 1 are left out until both sweeps share a preset ({gap}):\n"
+            if (gap := preset_gap(study, "beta_max", "grid"))
+            else "the rows with β_max = 1 are the grid's:\n"
+        )
     )
     g = bm.groupby(["setting", "delta"], sort=False)["score"].agg(["mean", "std"])
     cols = sorted(bm["delta"].unique())

@@ -140,12 +140,25 @@ def verdict_of(parts: list[str]) -> str:
 
 def beta_max_runs(study: Study) -> pd.DataFrame:
     """NGOAC at every beta_UB of the beta-max sweep, with beta_max = 1 from the grid and the
-    lifted caps from the sweep; `setting` names the (beta_UB, beta_max) pair, in order."""
+    lifted caps from the sweep; `setting` names the (beta_UB, beta_max) pair, in order. The
+    grid's rows come only at the sweep's preset (a rerun moves one sweep at a time): see
+    preset_gap."""
     lifted = study.runs("beta_max")
     if lifted.empty:
         return lifted.assign(setting=pd.Series(dtype=str))
     capped = study.runs("grid", algorithm="ngoac", beta_ub=sorted(lifted["beta_ub"].unique()))
+    capped = capped[capped["preset"].isin(lifted["preset"].unique())]
     both = pd.concat([capped, lifted], ignore_index=True).sort_values(["beta_ub", "beta_max", "delta"], kind="stable")
     return both.assign(
         setting=[f"β_UB {fmt_value(b)}, β_max {fmt_value(m)}" for b, m in zip(both["beta_ub"], both["beta_max"])]
     )
+
+
+def preset_gap(study: Study, key: str, other: str) -> str:
+    """A sentence saying that sweep `key`'s runs were made at another preset than sweep
+    `other`'s (so a section does not set them side by side), or "" where the presets agree."""
+    a, b = (sorted(study.runs(k)["preset"].unique()) for k in (key, other))
+    if not a or not b or a == b:
+        return ""
+    names = (", ".join(f"`{p}`" for p in ps) for ps in (a, b))
+    return f"{SWEEPS[key]}'s runs were made at the {next(names)} preset, {SWEEPS[other]}'s at {next(names)}"
