@@ -57,7 +57,9 @@ DOCUMENT = ROOT / "PRUNING.md"
 FIGURES = "figures"  # under the results folder
 BASELINE = "pruning-none"
 SEARCHES = ("pruning-median", "pruning-wilcoxon")  # the pruned searches, beside the baseline
-REFERENCE_GRID = ROOT / "results" / "reproduction" / "c2-grid"  # the same runs, in the reproduction study
+# The same runs in the reproduction study's first c2-grid (grid preset, made on another machine),
+# kept here when that sweep was rerun at the study preset: OAC, seeds 0 and 1, 48 runs.
+REFERENCE_GRID = RESULTS_DIR / "reference-c2-grid"
 POINT = ("delta", "beta_ub")  # a trial's params
 REPLAYS = 200
 SEED = 0
@@ -495,8 +497,8 @@ def _identity(study: Study, doc: Doc) -> None:
         versions = {_versions(study.searches[BASELINE]), _versions(ref_res.select(run_id=shared))}
         lines.append(
             f"- The unpruned search's {len(base)} runs have the run ids of {len(shared)} runs of the reproduction "
-            f"study's `c2-grid` (OAC, seeds {', '.join(str(s) for s in study.seeds)}: the same configs), trained "
-            f"there on another machine; {same} of them have the same evaluation returns to the last bit. Their "
+            f"study's first `c2-grid`, at the `grid` preset (OAC, seeds {', '.join(str(s) for s in study.seeds)}: "
+            f"the same configs; kept in `{REFERENCE_GRID.relative_to(ROOT)}`), trained there on another machine; {same} of them have the same evaluation returns to the last bit. Their "
             f"scores: mean {fmt(here[shared].mean())} here, {fmt(there[shared].mean())} there; the paired "
             f"difference (here minus there) {fmt_ci(m, lo, hi)} (95% bootstrap interval over the "
             f"{len(shared)} runs). Library versions recorded in their config.json: "
