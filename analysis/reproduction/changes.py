@@ -38,17 +38,23 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
     before = pd.read_csv(path).set_index("claim")
     rows = []
     for claim, verdict, _ in verdicts:
-        presets = sorted(
-            {p for key in CLAIM_SWEEPS.get(claim, ()) for p in study.runs(key)["preset"].dropna().unique()}
-        )
+        keys = CLAIM_SWEEPS.get(claim, ())
+        presets = {key: sorted(set(study.runs(key)["preset"].dropna()) - {PREVIOUS_PRESET}) for key in keys}
         then = before["verdict"].get(claim, "–")
-        rerun = [p for p in presets if p != PREVIOUS_PRESET]
+        rerun = [key for key in keys if presets[key]]
         why = (
-            "rerun at " + ", ".join(f"`{p}`" for p in rerun)
-            if rerun
-            else "no runs (the toy example)"
-            if not CLAIM_SWEEPS.get(claim)
+            "no runs (the toy example)"
+            if not keys
             else f"the same runs at `{PREVIOUS_PRESET}`"
+            if not rerun
+            else "rerun at " + ", ".join(f"`{p}`" for key in rerun for p in presets[key])
+            if len(rerun) == len(keys)
+            else "; ".join(
+                f"`{SWEEPS[key]}` rerun at " + ", ".join(f"`{p}`" for p in presets[key])
+                if presets[key]
+                else f"`{SWEEPS[key]}` still at `{PREVIOUS_PRESET}`"
+                for key in keys
+            )
         )
         same = then == verdict.removesuffix(" (preliminary)")
         if not same and not rerun:
