@@ -498,7 +498,8 @@ def _identity(study: Study, doc: Doc) -> None:
         lines.append(
             f"- The unpruned search's {len(base)} runs have the run ids of {len(shared)} runs of the reproduction "
             f"study's first `c2-grid`, at the `grid` preset (OAC, seeds {', '.join(str(s) for s in study.seeds)}: "
-            f"the same configs; kept in `{REFERENCE_GRID.relative_to(ROOT)}`), trained there on another machine; {same} of them have the same evaluation returns to the last bit. Their "
+            f"the same configs; kept in `{REFERENCE_GRID.relative_to(ROOT)}`), trained there on another machine; "
+            f"{same} of them have the same evaluation returns to the last bit. Their "
             f"scores: mean {fmt(here[shared].mean())} here, {fmt(there[shared].mean())} there; the paired "
             f"difference (here minus there) {fmt_ci(m, lo, hi)} (95% bootstrap interval over the "
             f"{len(shared)} runs). Library versions recorded in their config.json: "

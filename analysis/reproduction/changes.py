@@ -42,20 +42,7 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
         presets = {key: sorted(set(study.runs(key)["preset"].dropna()) - {PREVIOUS_PRESET}) for key in keys}
         then = before["verdict"].get(claim, "–")
         rerun = [key for key in keys if presets[key]]
-        why = (
-            "no runs (the toy example)"
-            if not keys
-            else f"the same runs at `{PREVIOUS_PRESET}`"
-            if not rerun
-            else "rerun at " + ", ".join(f"`{p}`" for key in rerun for p in presets[key])
-            if len(rerun) == len(keys)
-            else "; ".join(
-                f"`{SWEEPS[key]}` rerun at " + ", ".join(f"`{p}`" for p in presets[key])
-                if presets[key]
-                else f"`{SWEEPS[key]}` still at `{PREVIOUS_PRESET}`"
-                for key in keys
-            )
-        )
+        why = _why(keys, presets)
         same = then == verdict.removesuffix(" (preliminary)")
         if not same and not rerun:
             why += ", read by this version's rules (a margin for a claim of no effect)"
@@ -68,3 +55,20 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
         "calibrated `study` preset when its sweep's runs are; until then it rests on the earlier runs.\n"
     )
     doc.add(markdown_table(["claim", "its data", "then", "now", "", "why"], rows))
+
+
+def _why(keys: tuple[str, ...], presets: dict[str, list[str]]) -> str:
+    """Why a claim's verdict may have changed: which of its sweeps were rerun at which preset."""
+    if not keys:
+        return "no runs (the toy example)"
+    rerun = [key for key in keys if presets[key]]
+    if not rerun:
+        return f"the same runs at `{PREVIOUS_PRESET}`"
+    if len(rerun) == len(keys):
+        return "rerun at " + ", ".join(f"`{p}`" for key in keys for p in presets[key])
+    return "; ".join(
+        f"`{SWEEPS[key]}` rerun at " + ", ".join(f"`{p}`" for p in presets[key])
+        if presets[key]
+        else f"`{SWEEPS[key]}` still at `{PREVIOUS_PRESET}`"
+        for key in keys
+    )
