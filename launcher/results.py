@@ -105,12 +105,15 @@ def check_owner(sweep: Sweep, folder: Path) -> None:
         f"`{command(sweep, folder, 'adopt')}` checks that its runs are this sweep's and rewrites it, "
         "keeping the finished runs"
     )
+    # The files first, then sweep.json: a starting `sweep run` writes sweep.json before any
+    # other file, so files seen here without a sweep.json seen after them are foreign.
+    files = folder.is_dir() and any(not p.name.startswith(".") for p in folder.iterdir())
     try:
         manifest = read_manifest(folder)
     except SweepError as e:
         raise SweepError(f"{e}; if {folder} holds this sweep's runs, {adopt}") from None
     if manifest is None:
-        if folder.is_dir() and any(not p.name.startswith(".") for p in folder.iterdir()):
+        if files:
             raise SweepError(
                 f"{sweep.file}: {folder} already holds files but no {schema.SWEEP_MANIFEST}: "
                 "it is not this sweep's results folder (use another --results or another name), "

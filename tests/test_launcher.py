@@ -677,6 +677,29 @@ def test_a_lost_or_corrupt_sweep_json_is_restored_by_sweep_adopt_keeping_the_fin
     assert "belongs to another sweep file" in capsys.readouterr().err
 
 
+def test_status_while_a_sweep_writes_its_first_sweep_json_is_not_taken_for_a_foreign_folder(tmp_path, monkeypatch):
+    """`sweep status` next to a starting `sweep run`: sweep.json may appear between status's
+    look for it and its look at the folder's files (CI saw it once). The folder is then the
+    sweep's own, not one that "already holds files but no sweep.json"."""
+    import launcher.results
+
+    s = load_sweep(sweep_file(tmp_path / "q.toml", "q", "[grid]\nalgorithm = 'sac'\nseeds = 2"))
+    results = tmp_path / "results"
+    folder = results / "q"
+    folder.mkdir(parents=True)
+    read = launcher.results.read_manifest
+
+    def written_just_after_the_look(f):
+        found = read(f)
+        if found is None:
+            monkeypatch.setattr(launcher.results, "read_manifest", read)
+            launcher.results.write_manifest(s, folder)  # the other process, a moment later
+        return found
+
+    monkeypatch.setattr(launcher.results, "read_manifest", written_just_after_the_look)
+    assert list(status(s, results)["state"]) == ["pending", "pending"]
+
+
 def unused_pid() -> int:
     pid = int(Path("/proc/sys/kernel/pid_max").read_text()) - 1
     while Path(f"/proc/{pid}").exists():
