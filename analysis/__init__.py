@@ -27,7 +27,8 @@ Sensitivity (analysis.sensitivity) and statistics over seeds and tasks (analysis
     analysis.performance_profile(m.scores)               # plot_interval_estimates, plot_performance_profiles
     analysis.solved_share(scores, 450), analysis.wilson_interval(k, n)  # success rates (analysis.intervals)
     analysis.mean_band(values)                           # a curve's bootstrap band of the mean over runs
-    analysis.delta_effect(runs, ["beta_ub", "delta"])     # large- minus small-delta cells, bootstrap CI
+    analysis.delta_effect(runs, ["beta_ub", "delta"])     # large- minus small-delta cells (and ratio), bootstrap CI
+    analysis.mean_ratio(oac_scores, sac_scores)          # a ratio of means (a share of SAC's), bootstrap CI
     analysis.rules_out(low, high, below=-50)             # does a CI rule out the effects that would matter
 
 `sweep report` (analysis.report, launcher.commands.report) writes all of them into a folder with
@@ -49,7 +50,7 @@ from .sensitivity import (
     robustness_frame,
     sensitivity_table,
 )
-from .intervals import delta_effect, mean_band, rules_out, solved_share, wilson_interval
+from .intervals import delta_effect, mean_band, mean_ratio, rules_out, solved_share, wilson_interval
 from .stats import (
     ScoreMatrix,
     interval_estimates,
@@ -88,6 +89,7 @@ __all__ = [
     "solved_share",
     "rules_out",
     "delta_effect",
+    "mean_ratio",
     "wilson_interval",
     "mean_band",
     "best_pairs",

@@ -1,6 +1,7 @@
 """Intervals for any sweep's results, on plain numpy: the bootstrap band of a mean curve over
 runs, the bootstrap interval of a mean over runs, of the cell means of a grid (each cell's
-seeds resampled) and of the delta effect (large-delta cells minus small-delta cells), and
+seeds resampled), of the delta effect (large-delta cells minus small-delta cells, and their
+ratio) and of a ratio of means (a strategy's scores as a share of SAC's), and
 success shares with their Wilson intervals, and whether an interval rules out the effects
 that would matter (a claim of "no effect" rests on that). The documents of evidence (REPRODUCTION.md,
 PRUNING.md) and the figures and tables call them; nothing here reads run files.
@@ -90,23 +91,54 @@ def delta_effect(
     large: tuple[float, ...] = LARGE_DELTA,
 ) -> dict:
     """Mean over the large-delta cells minus mean over the small-delta cells of `value`, with
-    its bootstrap interval (cell_bootstrap); also both means. `keys` must include delta; every
-    other key's cells weigh the same."""
+    its bootstrap interval (cell_bootstrap); also both means, and their ratio large / small
+    with its interval from the same replicates (ratio, ratio_low, ratio_high: the relative
+    measure, for scores of rewards that differ between implementations of an environment).
+    `keys` must include delta; every other key's cells weigh the same."""
     cells, boot = cell_bootstrap(runs, keys, value)
     lo_d = cells["delta"].isin(small).to_numpy()
     hi_d = cells["delta"].isin(large).to_numpy()
     if not lo_d.any() or not hi_d.any():
-        return dict(small=np.nan, large=np.nan, effect=np.nan, low=np.nan, high=np.nan)
+        return dict.fromkeys(("small", "large", "effect", "low", "high", "ratio", "ratio_low", "ratio_high"), np.nan)
     point = cells["mean"].to_numpy()
-    reps = boot[hi_d].mean(0) - boot[lo_d].mean(0)
-    low, high = np.percentile(reps, [2.5, 97.5])
+    low, high = np.percentile(boot[hi_d].mean(0) - boot[lo_d].mean(0), [2.5, 97.5])
+    ratio, ratio_low, ratio_high = _ratio(
+        point[hi_d].mean(), point[lo_d].mean(), boot[hi_d].mean(0), boot[lo_d].mean(0)
+    )
     return dict(
         small=float(point[lo_d].mean()),
         large=float(point[hi_d].mean()),
         effect=float(point[hi_d].mean() - point[lo_d].mean()),
         low=float(low),
         high=float(high),
+        ratio=ratio,
+        ratio_low=ratio_low,
+        ratio_high=ratio_high,
     )
+
+
+def mean_ratio(x, y, reps: int = BOOTSTRAP_REPS, seed: int = SEED) -> tuple[float, float, float]:
+    """mean(x) / mean(y) and its 95% percentile bootstrap interval, x and y resampled each on
+    its own (independent runs: a strategy's scores as a share of SAC's). NaN interval where
+    either has fewer than two values; NaN throughout where the ratio is not defined (_ratio)."""
+    x, y = (np.asarray(v, float) for v in (x, y))
+    x, y = x[~np.isnan(x)], y[~np.isnan(y)]
+    if len(x) == 0 or len(y) == 0:
+        return np.nan, np.nan, np.nan
+    rng = np.random.default_rng(seed)
+    bx, by = (v[rng.integers(0, len(v), size=(reps, len(v)))].mean(1) for v in (x, y))
+    ratio, low, high = _ratio(x.mean(), y.mean(), bx, by)
+    return (ratio, np.nan, np.nan) if min(len(x), len(y)) < 2 else (ratio, low, high)
+
+
+def _ratio(top: float, bottom: float, top_reps: np.ndarray, bottom_reps: np.ndarray) -> tuple[float, float, float]:
+    """A ratio of means with the percentile interval of its replicates; NaN unless the
+    denominator and every replicate of it are positive: a mean near or below zero (a reward
+    that can be negative) makes a ratio's size, even its sign, meaningless."""
+    if not bottom > 0 or not (bottom_reps > 0).all():
+        return np.nan, np.nan, np.nan
+    low, high = np.percentile(top_reps / bottom_reps, [2.5, 97.5])
+    return float(top / bottom), float(low), float(high)
 
 
 # ----------------------------------------------------------------------------- success shares

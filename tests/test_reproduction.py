@@ -91,6 +91,40 @@ def test_delta_effect_finds_a_fall_and_brackets_it():
     assert exact["low"] == pytest.approx(40.0) and exact["high"] == pytest.approx(40.0) and sign(exact) == "rises"
 
 
+def test_the_delta_effect_gives_the_ratio_of_large_over_small_delta_from_the_same_replicates():
+    runs = _grid(-150.0, 20.0)
+    eff = intervals.delta_effect(runs, ["beta_ub", "delta"])
+    assert eff["ratio"] == pytest.approx(eff["large"] / eff["small"])
+    cells, boot = intervals.cell_bootstrap(runs, ["beta_ub", "delta"])  # a plain bootstrap of the same cells
+    small, large = cells["delta"].isin(intervals.SMALL_DELTA), cells["delta"].isin(intervals.LARGE_DELTA)
+    expected = np.percentile(boot[large].mean(0) / boot[small].mean(0), [2.5, 97.5])
+    assert [eff["ratio_low"], eff["ratio_high"]] == pytest.approx(expected)
+    assert eff["ratio_low"] < eff["ratio"] < eff["ratio_high"] < 1  # a fall: well below 1
+    exact = intervals.delta_effect(_grid(-100.0, 0.0), ["beta_ub", "delta"])
+    assert exact["ratio_low"] == pytest.approx(exact["ratio"]) == pytest.approx(exact["ratio_high"])
+    below_zero = intervals.delta_effect(
+        _grid(-100.0, 0.0).assign(score=lambda r: r["score"] - 1000), ["beta_ub", "delta"]
+    )
+    assert np.isnan([below_zero["ratio"], below_zero["ratio_low"]]).all() and below_zero["effect"] == pytest.approx(
+        -100
+    )
+
+
+def test_a_ratio_of_means_resamples_each_side_and_is_undefined_over_a_mean_near_zero():
+    x, y = np.array([900.0, 1000.0, 1100.0]), np.array([1800.0, 2000.0, 2200.0, np.nan])
+    ratio, low, high = intervals.mean_ratio(x, y, reps=4000)
+    assert ratio == pytest.approx(0.5) and 0.4 < low < 0.5 < high < 0.6
+    rng = np.random.default_rng(intervals.SEED)  # the plain bootstrap, drawn in the same order
+    bx = x[rng.integers(0, 3, size=(4000, 3))].mean(1)
+    by = y[:3][rng.integers(0, 3, size=(4000, 3))].mean(1)
+    assert [low, high] == pytest.approx(np.percentile(bx / by, [2.5, 97.5]))
+    assert intervals.mean_ratio([3.0, 3.0], [2.0, 2.0]) == (1.5, 1.5, 1.5)
+    one = intervals.mean_ratio([3.0], [2.0, 4.0])
+    assert one[0] == 1.0 and np.isnan(one[1:]).all()
+    assert np.isnan(intervals.mean_ratio([3.0, 4.0], [-5.0, 6.0])).all()  # a replicate's mean of y is <= 0
+    assert np.isnan(intervals.mean_ratio([], [1.0])).all()
+
+
 def test_cell_bootstrap_resamples_within_cells():
     runs = pd.DataFrame(dict(a=["x", "x", "y", "y", "y"], score=[1.0, 3.0, 10.0, 10.0, 10.0]))
     cells, boot = intervals.cell_bootstrap(runs, ["a"], reps=500)
