@@ -69,11 +69,12 @@ class Doc:
             make().savefig(path, dpi=110, format="png")
         self.add(f"![{caption}]({relative(path, self.document.parent)})\n\n*{caption}*\n")
 
-    def verdict(self, claim: str, verdict: str, why: str, partial: str = "") -> None:
+    def verdict(self, claim: str, verdict: str, why: str, partial: str = "", named: bool = False) -> None:
         """The claim's verdict, with `partial` (a sentence saying which of its sweeps are
-        unfinished, e.g. reproduction's Study.partial) where it is preliminary."""
+        unfinished, e.g. reproduction's Study.partial) where it is preliminary; `named`: the
+        text names the claim (a section with more than one verdict)."""
         self.verdicts.append((claim, verdict + (" (preliminary)" if partial else ""), why))
-        self.add(f"**Verdict: {verdict}.** {why}{partial}\n")
+        self.add(f"**Verdict{' on ' + claim if named else ''}: {verdict}.** {why}{partial}\n")
 
 
 def relative(path: Path, start: Path) -> str:

@@ -196,3 +196,76 @@ def test_the_grid_rows_beside_the_lifted_cap_come_only_at_the_lifted_sweeps_pres
     assert sorted(reproduction.study.beta_max_runs(moved)["beta_max"]) == [np.inf, np.inf]
     gap = reproduction.study.preset_gap(moved, "beta_max", "grid")
     assert gap == "ngoac-beta-max's runs were made at the `grid` preset, c2-grid's at `study`"
+
+
+def _ant_study(sac: float, ngoac_large: float, ngoac_sd: float, seeds: int = 3) -> "reproduction.Study":
+    """An Ant corners sweep with known answers: OAC at beta_UB 16 falls from ~3000 at delta 1
+    to ~300 at delta 1000 and turns bang-bang; NGOAC's delta-1000 cell is `ngoac_large` (seed
+    noise `ngoac_sd`); SAC scores ~`sac`. Only beta_UB 16 is planned."""
+    from types import SimpleNamespace
+
+    from analysis.load import THESIS_DIR, load
+
+    rng = np.random.default_rng(3)
+    rows = [
+        dict(algorithm="sac", beta_ub=0.0, delta=1.0, seed=s, score=sac + 20 * rng.normal(), bound_fraction=0.01)
+        for s in range(seeds)
+    ]
+    for s in range(seeds):
+        rows += [
+            dict(algorithm="oac", beta_ub=16.0, delta=1.0, seed=s, score=3000 + 50 * rng.normal(), bound_fraction=0.03),
+            dict(
+                algorithm="oac", beta_ub=16.0, delta=1000.0, seed=s, score=300 + 50 * rng.normal(), bound_fraction=0.92
+            ),
+            dict(
+                algorithm="ngoac",
+                beta_ub=16.0,
+                delta=1.0,
+                seed=s,
+                score=3000.0 + 20 * rng.normal(),
+                bound_fraction=0.02,
+            ),
+            dict(
+                algorithm="ngoac",
+                beta_ub=16.0,
+                delta=1000.0,
+                seed=s,
+                score=ngoac_large + ngoac_sd * rng.normal(),
+                bound_fraction=0.04,
+            ),
+        ]
+    per_run = pd.DataFrame(rows).assign(sweep="ant-corners", preset="ant", env="ant")
+    planned = per_run.drop(columns=["score"])
+    return reproduction.Study(None, {"ant": SimpleNamespace(runs=planned)}, load(THESIS_DIR), None, per_run)
+
+
+def _ant_section(study) -> tuple[str, dict]:
+    from analysis.document import Doc
+    from analysis.reproduction import ant
+
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    ant.section(study, doc)
+    return "\n".join(doc.parts), {c: v for c, v, _ in doc.verdicts}
+
+
+def test_the_ant_corners_are_read_in_relative_terms_with_the_margin_fixed_before_the_runs():
+    text, verdicts = _ant_section(_ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0))
+    assert verdicts == {"C2 (Ant)": "reproduced", "C3 (Ant)": "reproduced"}
+    assert "| OAC, β_UB 16 | 3482.4 | 194.7 | 0.06 |" in text  # the thesis's cells beside ours
+    oac_row = next(line for line in text.splitlines() if line.startswith("| OAC, β_UB 16 |"))
+    ratio = re.search(r"\| (0\.\d\d) \[(0\.\d\d), (0\.\d\d)\] \|", oac_row)
+    assert ratio and float(ratio[2]) <= float(ratio[1]) <= float(ratio[3]) < 0.2  # ~300 / ~3000
+    assert "Left out: OAC, β_UB 4, NGOAC, β_UB 4: not in the sweep" in text
+    assert "**Verdict on C2 (Ant): reproduced.**" in text and "early learning" not in text.lower()
+    # NGOAC down by a fifth: refuted, not "no effect"; noisy seeds: inconclusive
+    _, fell = _ant_section(_ant_study(sac=3200.0, ngoac_large=2400.0, ngoac_sd=20.0))
+    assert fell["C2 (Ant)"] == "partly reproduced"
+    text, noisy = _ant_section(_ant_study(sac=3200.0, ngoac_large=2900.0, ngoac_sd=900.0))
+    assert noisy["C2 (Ant)"] == "partly reproduced" and "is inconclusive (ratio" in text
+
+
+def test_ant_verdicts_say_early_learning_where_sac_has_not_learned_to_stand():
+    text, verdicts = _ant_section(_ant_study(sac=600.0, ngoac_large=3000.0, ngoac_sd=20.0))
+    assert verdicts == {"C2 (Ant)": "reproduced (early learning)", "C3 (Ant)": "reproduced (early learning)"}
+    assert "**Early learning:** SAC has not learned to stand" in text
+    assert re.search(r"At early learning only \(SAC's mean score \d+ is below standing", text)

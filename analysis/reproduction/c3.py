@@ -9,7 +9,7 @@ from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table
 from ..intervals import SEED, mean_band, mean_interval
 from ..names import ALGORITHM_COLORS, algorithm_name, fmt_value
-from .study import AT_BOUND, Study, beta_max_runs, open_claim, verdict_of
+from .study import AT_BOUND, INSIDE_SHARE, Study, beta_max_runs, open_claim, turns_bang_bang, verdict_of
 
 
 TITLE = "## C3: OAC with large δ explores at the action bounds; NGOAC does not (Figures 5.8, 5.9)\n"
@@ -105,10 +105,10 @@ def section(study: Study, doc: Doc) -> None:
             study.partial("grid", "beta_max"),
         )
         return
-    oac_bang = len(oac) and oac.iloc[-1] > 0.5 and oac.iloc[-1] > 5 * max(oac.iloc[0], 1e-3)
+    oac_bang = turns_bang_bang(oac.iloc[0], oac.iloc[-1])
     cells = grid[grid["algorithm"] == "ngoac"].groupby(["beta_ub", "delta"])["bound_fraction"].mean()
     worst = cells.idxmax()
-    ng_inside = cells.max() < 0.25  # in every cell of the grid, not only pooled over beta_UB
+    ng_inside = cells.max() < INSIDE_SHARE  # in every cell of the grid, not only pooled over beta_UB
     verdict = verdict_of(["yes" if oac_bang else "no", "yes" if ng_inside else "no"])
     why = (
         f"OAC's share of exploration actions at the bounds grows from {fmt(oac.iloc[0], 3)} at δ = "

@@ -20,7 +20,15 @@ from .study import SWEEPS, Study
 PREVIOUS = "verdicts-grid-preset.csv"  # in the study's folder
 PREVIOUS_COMMIT = "c41339f"  # the last version of REPRODUCTION.md before the rerun
 PREVIOUS_PRESET = "grid"
-CLAIM_SWEEPS = dict(C1=(), C2=("grid",), C3=("grid", "beta_max"), C4=("benchmark",), C5=("replay",))
+CLAIM_SWEEPS = {
+    "C1": (),
+    "C2": ("grid",),
+    "C3": ("grid", "beta_max"),
+    "C4": ("benchmark",),
+    "C5": ("replay",),
+    "C2 (Ant)": ("ant",),
+    "C3 (Ant)": ("ant",),
+}
 
 
 def verdict_table(document: str) -> pd.DataFrame:
@@ -42,12 +50,13 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
         presets = {key: sorted(set(study.runs(key)["preset"].dropna()) - {PREVIOUS_PRESET}) for key in keys}
         then = before["verdict"].get(claim, "–")
         rerun = [key for key in keys if presets[key]]
-        why = _why(keys, presets)
+        why = _why(keys, presets) if claim in before.index else "a claim the document did not measure then"
         same = then == verdict.removesuffix(" (preliminary)")
-        if not same and not rerun:
+        if not same and not rerun and claim in before.index:
             why += ", read by this version's rules (a margin for a claim of no effect)"
         data = ", ".join(f"`{SWEEPS[k]}`" for k in CLAIM_SWEEPS.get(claim, ())) or "`sweep toy`"
-        rows.append([claim, data, then, verdict, "unchanged" if same else "changed", why])
+        change = "unchanged" if same else "changed" if claim in before.index else "new"
+        rows.append([claim, data, then, verdict, change, why])
     doc.add("## What changed since the study at the `grid` preset\n")
     doc.add(
         f"The verdicts of this document at commit {PREVIOUS_COMMIT} (the study at the `{PREVIOUS_PRESET}` preset, "

@@ -21,7 +21,12 @@ RESULTS_DIR = ROOT / "results" / "reproduction"
 DOCUMENT = ROOT / "REPRODUCTION.md"
 FIGURES = "figures"  # under the results folder
 SWEEPS = dict(
-    calibration="calibration", grid="c2-grid", benchmark="c4-benchmark", replay="c5-replay", beta_max="ngoac-beta-max"
+    calibration="calibration",
+    grid="c2-grid",
+    benchmark="c4-benchmark",
+    replay="c5-replay",
+    beta_max="ngoac-beta-max",
+    ant="ant-corners",
 )
 TOY = "toy"
 
@@ -35,6 +40,18 @@ PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS  # what Study adds to a run
 # NGOAC's score does not fall for large delta, C5 that the online fraction brings no gain.
 NO_FALL_SCORE = 50.0  # C2: a fall of NGOAC's mean score by 50 points (of 499) or more would matter
 NO_GAIN_P = 0.65  # C5: a probability of improvement above 0.65 would be a gain that matters
+# C2 on Ant, in relative terms (its rewards differ from the thesis's): NGOAC's score at large delta
+# as a share of its score at small delta; a fall by a tenth or more would matter (Cartpole's
+# margin is 50 of 499 points, the same size). Fixed before the first Ant run (2026-12-20).
+NO_FALL_RATIO = 0.9
+
+# C3's reading of the share of exploration actions at the bounds (AT_BOUND), the same on every
+# environment: a strategy turns bang-bang where its share at the largest delta is above
+# BANG_BANG_SHARE and BANG_BANG_RISE times its share at the smallest; it stays inside where its
+# share is below INSIDE_SHARE in every cell.
+BANG_BANG_SHARE = 0.5
+BANG_BANG_RISE = 5.0
+INSIDE_SHARE = 0.25
 
 
 # ----------------------------------------------------------------------------- data
@@ -125,6 +142,13 @@ def open_claim(study: Study, doc: Doc, claim: str, key: str, title: str, thesis:
         doc.verdict(claim, "not measured", f"The {SWEEPS[key]} sweep has no finished runs yet.")
         return None
     return runs
+
+
+def turns_bang_bang(smallest_delta_share: float, largest_delta_share: float) -> bool:
+    """C3's reading for a strategy that should explore at the bounds for large delta."""
+    return bool(
+        largest_delta_share > BANG_BANG_SHARE and largest_delta_share > BANG_BANG_RISE * max(smallest_delta_share, 1e-3)
+    )
 
 
 def verdict_of(parts: list[str]) -> str:

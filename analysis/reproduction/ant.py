@@ -1,0 +1,257 @@
+"""REPRODUCTION.md's C2 and C3 on Ant (issue 19, item 4): the thesis's corner cells of Tables
+C.5 and C.6 (beta_UB 4 and 16, delta 1 and 1000) beside ours, in relative terms.
+
+The thesis ran Isaac Gym's Ant, whose reward differs from Gymnasium's Ant-v5 (ours), so
+scores are compared as ratios: each strategy's score at delta 1000 over its score at delta 1
+(with their difference), and each cell as a share of plain SAC's score at the same preset.
+Where SAC itself has not learned to stand (ANT_STANDING), the verdicts say "early learning".
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from .. import figures
+from ..document import Doc, fmt, fmt_ci, markdown_table, sign
+from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
+from ..names import algorithm_name, fmt_value
+from .study import AT_BOUND, INSIDE_SHARE, NO_FALL_RATIO, SWEEPS, Study, turns_bang_bang, verdict_of
+
+KEY = "ant"
+CORNERS = (1.0, 1000.0)  # the small and the large delta of the corners
+BETA_UBS = (4.0, 16.0)  # the thesis's rows of the corners (its strongest cell: beta_UB 16)
+STRATEGIES = ("oac", "ngoac")
+THESIS_TABLES = dict(oac="C.5", ngoac="C.6")
+# Gymnasium's Ant-v5: 1 a step for staying healthy (1000 steps an episode) minus the control
+# cost, plus the forward velocity: ~1000 is standing still without flailing, >= 2000 walking.
+ANT_STANDING = 1000.0
+ANT_WALKING = 2000.0
+
+TITLE = "## C2 and C3 on Ant: the thesis's corners (Tables C.5, C.6)\n"
+
+
+def corner_effects(runs: pd.DataFrame) -> dict[tuple[str, float | None], dict]:
+    """Per (strategy, beta_UB), and pooled over beta_UB (key None), the delta effect from delta 1
+    to delta 1000 (intervals.delta_effect: difference and ratio with their intervals)."""
+    out = {}
+    for alg in STRATEGIES:
+        mine = runs[(runs["algorithm"] == alg) & runs["delta"].isin(CORNERS)]
+        out[(alg, None)] = delta_effect(mine, ["beta_ub", "delta"], small=CORNERS[:1], large=CORNERS[1:])
+        for b in sorted(mine["beta_ub"].unique()):
+            part = mine[mine["beta_ub"] == b]
+            out[(alg, b)] = delta_effect(part, ["delta"], small=CORNERS[:1], large=CORNERS[1:])
+    return out
+
+
+def _thesis_cells(study: Study) -> pd.Series:
+    t = study.thesis.runs
+    t = t[
+        (t["env"] == "ant") & t["algorithm"].isin(STRATEGIES) & t["beta_ub"].isin(BETA_UBS) & t["delta"].isin(CORNERS)
+    ]
+    return t.groupby(["algorithm", "beta_ub", "delta"])["score"].mean()
+
+
+def _cell(runs: pd.DataFrame, alg: str, beta: float, delta: float) -> pd.Series:
+    sel = runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == beta) & (runs["delta"] == delta)]
+    return sel.sort_values("seed")["score"]
+
+
+def _planned(study: Study, alg: str, beta: float) -> int:
+    r = study.sweeps[KEY].runs  # every run of the sweep's plan, finished or not
+    return int(((r["algorithm"] == alg) & (r["beta_ub"] == beta) & r["delta"].isin(CORNERS)).sum())
+
+
+def section(study: Study, doc: Doc) -> None:
+    doc.add(TITLE)
+    doc.add(
+        "**The thesis** (Isaac Gym's Ant, 5 seeds): OAC's score collapses from δ = 1 to δ = 1000, NGOAC's does "
+        "not. Its reward is not Gymnasium's Ant-v5 reward, which ours uses (1 a step for staying healthy, minus "
+        "the control cost, plus the forward velocity), so the comparison is in relative terms: each strategy's "
+        "score at δ = 1000 over its score at δ = 1, and each cell as a share of plain SAC's score at the same "
+        "preset. Intervals are 95% bootstrap intervals over seeds.\n"
+    )
+    runs = study.runs(KEY)
+    thesis = _thesis_cells(study)
+    sac = runs[runs["algorithm"] == "sac"].sort_values("seed")["score"]
+    sac_mean, sac_low, sac_high = mean_interval(sac)
+    early = not sac_mean >= ANT_STANDING
+    if runs.empty:
+        doc.add(
+            f"No run of the {SWEEPS[KEY]} sweep has finished yet (`sweeps/reproduction/{SWEEPS[KEY]}.toml`; "
+            "Ant's preset is calibrated first, issue 19): the thesis's cells alone.\n"
+        )
+    else:
+        doc.add(
+            f"**Plain SAC** at the same preset: {fmt_ci(sac_mean, sac_low, sac_high)} over {len(sac)} seeds "
+            f"({', '.join(fmt(v, 0) for v in sac) or '–'}); standing still is ~{fmt(ANT_STANDING, 0)}, walking "
+            f"≥ {fmt(ANT_WALKING, 0)}."
+            + (
+                " **Early learning:** SAC has not learned to stand at this preset, so what follows is about "
+                "early learning only."
+                if early
+                else ""
+            )
+            + "\n"
+        )
+    effects = corner_effects(runs)
+    rows, left_out = [], []
+    for alg in STRATEGIES:
+        for b in BETA_UBS:
+            small, large = (_cell(runs, alg, b, d) for d in CORNERS)
+            th_small, th_large = (thesis.get((alg, b, d)) for d in CORNERS)
+            name = f"{algorithm_name(alg)}, β_UB {fmt_value(b)}"
+            if not runs.empty and not _planned(study, alg, b):
+                left_out.append(name)
+            eff = effects.get((alg, b))
+            rows.append(
+                [
+                    name,
+                    fmt(th_small),
+                    fmt(th_large),
+                    fmt(th_large / th_small, 2) if th_small else "–",
+                    _mean_sd(small),
+                    _mean_sd(large),
+                    "–" if eff is None else fmt_ci(eff["ratio"], eff["ratio_low"], eff["ratio_high"], 2),
+                    "–" if eff is None else fmt_ci(eff["effect"], eff["low"], eff["high"], 0),
+                    fmt_ci(*mean_ratio(small, sac), 2),
+                    fmt_ci(*mean_ratio(large, sac), 2),
+                ]
+            )
+    doc.add(
+        "**The corners** (measured: mean ± standard deviation over seeds (n); ratio δ 1000 / δ 1 and difference "
+        "δ 1000 − δ 1 [95% CI]; share of SAC's mean score [95% CI]):\n"
+    )
+    doc.add(
+        markdown_table(
+            [
+                "cell",
+                "thesis: δ 1",
+                "thesis: δ 1000",
+                "thesis: ratio",
+                "measured: δ 1",
+                "measured: δ 1000",
+                "ratio [95% CI]",
+                "difference [95% CI]",
+                "δ 1 / SAC",
+                "δ 1000 / SAC",
+            ],
+            rows,
+        )
+    )
+    if runs.empty:
+        for claim in ("C2 (Ant)", "C3 (Ant)"):
+            doc.verdict(claim, "not measured", f"The {SWEEPS[KEY]} sweep has no finished runs yet.", named=True)
+        return
+    if left_out:
+        doc.add(
+            f"Left out: {', '.join(left_out)}: not in the sweep, whose budget (~10 core-hours) ran the thesis's "
+            "strongest cell, β_UB 16, first.\n"
+        )
+    _bounds(runs, doc)
+    res = study.sweeps[KEY]
+    for alg in STRATEGIES:
+        sel = runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == max(BETA_UBS))]
+        if sel.empty:
+            continue
+        doc.figure(
+            lambda sel=sel, alg=alg: figures.plot_histograms(
+                sel, res.histograms, "delta", algorithm=alg, env="ant", beta_ub=max(BETA_UBS), epoch="all"
+            ),
+            f"ant-histograms-{alg}",
+            f"Action histograms of {algorithm_name(alg)} on Ant, β_UB = {fmt_value(max(BETA_UBS))}, all 8 action "
+            "dimensions, seeds and evaluations pooled",
+        )
+    _verdicts(study, runs, effects, early, sac_mean, doc)
+
+
+def _mean_sd(scores: pd.Series) -> str:
+    if scores.empty:
+        return "–"
+    sd = f" ± {fmt(scores.std(), 0)}" if len(scores) > 1 else ""
+    return f"{fmt(scores.mean(), 0)}{sd} ({len(scores)})"
+
+
+def _bounds(runs: pd.DataFrame, doc: Doc) -> None:
+    rows = []
+    for alg in STRATEGIES:
+        for b in BETA_UBS:
+            cells = [
+                runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == b) & (runs["delta"] == d)]["bound_fraction"]
+                for d in CORNERS
+            ]
+            if all(c.empty for c in cells):
+                continue
+            rows.append(
+                [f"{algorithm_name(alg)}, β_UB {fmt_value(b)}"] + [fmt_ci(*mean_interval(c), d=3) for c in cells]
+            )
+    sac = runs[runs["algorithm"] == "sac"]["bound_fraction"]
+    if len(sac):
+        rows.append(["SAC (its own policy)", fmt_ci(*mean_interval(sac), d=3), ""])
+    doc.add(
+        f"**The share of exploration actions with |a| > {AT_BOUND}**, all 8 action dimensions (mean over "
+        "training after the warm-up; mean over runs [95% CI]):\n"
+    )
+    doc.add(markdown_table(["cell", "δ 1", "δ 1000"], rows))
+
+
+def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_mean: float, doc: Doc) -> None:
+    partial = study.partial(KEY)
+    caveat = (
+        f"At early learning only (SAC's mean score {fmt(sac_mean, 0)} is below standing, ~{fmt(ANT_STANDING, 0)}): "
+        if early
+        else ""
+    )
+    label = " (early learning)" if early else ""
+    oac, ng = effects[("oac", None)], effects[("ngoac", None)]
+    if pd.isna(oac["effect"]) or pd.isna(ng["effect"]):
+        doc.verdict(
+            "C2 (Ant)", "not measured", "OAC and NGOAC need finished runs at δ 1 and at δ 1000.", partial, named=True
+        )
+    else:
+        ng_holds = rules_out(ng["ratio_low"], ng["ratio_high"], below=NO_FALL_RATIO)
+        ng_falls = not ng_holds and sign(ng) == "falls"
+        verdict = verdict_of(
+            [
+                "yes" if sign(oac) == "falls" else "open" if sign(oac) == "no clear change" else "no",
+                "yes" if ng_holds else "no" if ng_falls else "open",
+            ]
+        )
+        ng_ratio = fmt_ci(ng["ratio"], ng["ratio_low"], ng["ratio_high"], 2)
+        margin = fmt(NO_FALL_RATIO, 1)
+        ng_reading = (
+            f"does not fall by a tenth or more (ratio {ng_ratio}, all of it above the margin {margin})"
+            if ng_holds
+            else f"falls (ratio {ng_ratio})"
+            if ng_falls
+            else f"is inconclusive (ratio {ng_ratio}: the interval holds falls by a tenth or more, below {margin})"
+        )
+        doc.verdict(
+            "C2 (Ant)",
+            verdict + label,
+            f"{caveat}OAC's score {sign(oac)} from δ 1 to δ 1000 (ratio "
+            f"{fmt_ci(oac['ratio'], oac['ratio_low'], oac['ratio_high'], 2)}); NGOAC's {ng_reading}. Both pooled over the β_UB rows run; "
+            "the verdict rests on the ratio of mean scores.",
+            partial,
+            named=True,
+        )
+    shares = (
+        runs[runs["algorithm"].isin(STRATEGIES)].groupby(["algorithm", "beta_ub", "delta"])["bound_fraction"].mean()
+    )
+    oac_shares = shares.get("oac", pd.Series(dtype=float)).groupby(level="delta").mean()
+    ng_cells = shares.get("ngoac", pd.Series(dtype=float))
+    if len(oac_shares) < 2 or ng_cells.empty:
+        doc.verdict(
+            "C3 (Ant)", "not measured", "OAC needs finished runs at δ 1 and δ 1000, and NGOAC one.", partial, named=True
+        )
+        return
+    oac_bang = turns_bang_bang(oac_shares.iloc[0], oac_shares.iloc[-1])
+    ng_inside = ng_cells.max() < INSIDE_SHARE
+    doc.verdict(
+        "C3 (Ant)",
+        verdict_of(["yes" if oac_bang else "no", "yes" if ng_inside else "no"]) + label,
+        f"{caveat}OAC's share of exploration actions at the bounds goes from {fmt(oac_shares.iloc[0], 3)} at δ 1 to "
+        f"{fmt(oac_shares.iloc[-1], 3)} at δ 1000; NGOAC's is at most {fmt(ng_cells.max(), 3)} in any cell. The "
+        f"verdict rests on that share (|a| > {AT_BOUND}, all 8 action dimensions), by the same rule as on Cartpole.",
+        partial,
+        named=True,
+    )
