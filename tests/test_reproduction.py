@@ -269,3 +269,34 @@ def test_ant_verdicts_say_early_learning_where_sac_has_not_learned_to_stand():
     assert verdicts == {"C2 (Ant)": "reproduced (early learning)", "C3 (Ant)": "reproduced (early learning)"}
     assert "**Early learning:** SAC has not learned to stand" in text
     assert re.search(r"At early learning only \(SAC's mean score \d+ is below standing", text)
+
+
+def test_humanoids_geometry_is_read_by_the_cartpole_rule_and_says_it_is_not_about_learning():
+    from types import SimpleNamespace
+
+    from analysis.document import Doc
+    from analysis.reproduction import humanoid
+
+    def study(oac_large_share):
+        per_run = pd.DataFrame(
+            dict(
+                algorithm=["oac", "oac", "ngoac", "ngoac"],
+                beta_ub=16.0,
+                delta=[1.0, 1000.0, 1.0, 1000.0],
+                seed=0,
+                epoch=100,
+                score=[50.0, 40.0, 55.0, 52.0],
+                bound_fraction=[0.02, oac_large_share, 0.01, 0.03],
+                kl=[0.9, 950.0, 0.4, 2.0],
+                binding_fraction=[1.0, 1.0, 0.3, 0.0],
+                sweep="humanoid-geometry",
+            )
+        )
+        return reproduction.Study(None, {"humanoid": SimpleNamespace(runs=per_run)}, None, None, per_run)
+
+    for share, verdict in ((0.8, "reproduced"), (0.06, "partly reproduced")):
+        doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+        humanoid.section(study(share), doc)
+        text = "\n".join(doc.parts)
+        assert doc.verdicts[0][:2] == ("C3 (Humanoid)", verdict)
+        assert "| OAC | 16 | 1000 | 0 | 100 | " in text and "They say nothing about learning" in text

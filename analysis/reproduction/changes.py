@@ -28,6 +28,7 @@ CLAIM_SWEEPS = {
     "C5": ("replay",),
     "C2 (Ant)": ("ant",),
     "C3 (Ant)": ("ant",),
+    "C3 (Humanoid)": ("humanoid",),
 }
 
 

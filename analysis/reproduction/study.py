@@ -27,6 +27,7 @@ SWEEPS = dict(
     replay="c5-replay",
     beta_max="ngoac-beta-max",
     ant="ant-corners",
+    humanoid="humanoid-geometry",
 )
 TOY = "toy"
 
