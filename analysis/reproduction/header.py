@@ -16,7 +16,7 @@ def sweeps_table(study: Study) -> str:
     for key, name in SWEEPS.items():
         res = study.sweeps.get(key)
         if res is None:
-            rows.append([f"`{name}`", "–", "–", "–", "0/0", "–"])
+            rows.append([f"`{name}`", "not run yet", "–", "–", "–", "–"])
             continue
         planned, done = res.runs, study.runs(key)
         described = done if len(done) else planned
