@@ -15,7 +15,7 @@ from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table, sign
 from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
 from ..names import algorithm_name, fmt_value
-from .study import AT_BOUND, INSIDE_SHARE, NO_FALL_RATIO, SWEEPS, Study, turns_bang_bang, verdict_of
+from .study import AT_BOUND, NO_FALL_RATIO, SWEEPS, Study, bound_verdict, verdict_of
 
 KEY = "ant"
 CORNERS = (1.0, 1000.0)  # the small and the large delta of the corners
@@ -244,11 +244,9 @@ def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_
             "C3 (Ant)", "not measured", "OAC needs finished runs at δ 1 and δ 1000, and NGOAC one.", partial, named=True
         )
         return
-    oac_bang = turns_bang_bang(oac_shares.iloc[0], oac_shares.iloc[-1])
-    ng_inside = ng_cells.max() < INSIDE_SHARE
     doc.verdict(
         "C3 (Ant)",
-        verdict_of(["yes" if oac_bang else "no", "yes" if ng_inside else "no"]) + label,
+        bound_verdict(oac_shares.iloc[0], oac_shares.iloc[-1], ng_cells.max()) + label,
         f"{caveat}OAC's share of exploration actions at the bounds goes from {fmt(oac_shares.iloc[0], 3)} at δ 1 to "
         f"{fmt(oac_shares.iloc[-1], 3)} at δ 1000; NGOAC's is at most {fmt(ng_cells.max(), 3)} in any cell. The "
         f"verdict rests on that share (|a| > {AT_BOUND}, all 8 action dimensions), by the same rule as on Cartpole.",

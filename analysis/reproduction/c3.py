@@ -9,7 +9,7 @@ from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table
 from ..intervals import SEED, mean_band, mean_interval
 from ..names import ALGORITHM_COLORS, algorithm_name, fmt_value
-from .study import AT_BOUND, INSIDE_SHARE, Study, beta_max_runs, open_claim, turns_bang_bang, verdict_of
+from .study import AT_BOUND, Study, beta_max_runs, bound_verdict, open_claim
 
 
 TITLE = "## C3: OAC with large δ explores at the action bounds; NGOAC does not (Figures 5.8, 5.9)\n"
@@ -105,11 +105,9 @@ def section(study: Study, doc: Doc) -> None:
             study.partial("grid", "beta_max"),
         )
         return
-    oac_bang = turns_bang_bang(oac.iloc[0], oac.iloc[-1])
     cells = grid[grid["algorithm"] == "ngoac"].groupby(["beta_ub", "delta"])["bound_fraction"].mean()
-    worst = cells.idxmax()
-    ng_inside = cells.max() < INSIDE_SHARE  # in every cell of the grid, not only pooled over beta_UB
-    verdict = verdict_of(["yes" if oac_bang else "no", "yes" if ng_inside else "no"])
+    worst = cells.idxmax()  # every cell of the grid, not only pooled over beta_UB
+    verdict = bound_verdict(oac.iloc[0], oac.iloc[-1], cells.max())
     why = (
         f"OAC's share of exploration actions at the bounds grows from {fmt(oac.iloc[0], 3)} at δ = "
         f"{fmt_value(oac.index[0])} to {fmt(oac.iloc[-1], 3)} at δ = {fmt_value(oac.index[-1])}; NGOAC's "

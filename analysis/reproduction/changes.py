@@ -49,14 +49,15 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
     for claim, verdict, _ in verdicts:
         keys = CLAIM_SWEEPS.get(claim, ())
         presets = {key: sorted(set(study.runs(key)["preset"].dropna()) - {PREVIOUS_PRESET}) for key in keys}
+        known = claim in before.index
         then = before["verdict"].get(claim, "–")
         rerun = [key for key in keys if presets[key]]
-        why = _why(keys, presets) if claim in before.index else "a claim the document did not measure then"
+        why = _why(keys, presets) if known else "a claim the document did not measure then"
         same = then == verdict.removesuffix(" (preliminary)")
-        if not same and not rerun and claim in before.index:
+        if not same and not rerun and known:
             why += ", read by this version's rules (a margin for a claim of no effect)"
         data = ", ".join(f"`{SWEEPS[k]}`" for k in CLAIM_SWEEPS.get(claim, ())) or "`sweep toy`"
-        change = "unchanged" if same else "changed" if claim in before.index else "new"
+        change = "unchanged" if same else "changed" if known else "new"
         rows.append([claim, data, then, verdict, change, why])
     doc.add("## What changed since the study at the `grid` preset\n")
     doc.add(

@@ -10,7 +10,7 @@ import pandas as pd
 
 from ..document import Doc, fmt, markdown_table
 from ..names import algorithm_name, fmt_value
-from .study import AT_BOUND, INSIDE_SHARE, SWEEPS, Study, turns_bang_bang, verdict_of
+from .study import AT_BOUND, SWEEPS, Study, bound_verdict
 
 KEY = "humanoid"
 STRATEGIES = ("oac", "ngoac")
@@ -68,9 +68,7 @@ def section(study: Study, doc: Doc) -> None:
             "C3 (Humanoid)", "not measured", "OAC needs runs at δ 1 and δ 1000, and NGOAC one.", study.partial(KEY)
         )
         return
-    verdict = verdict_of(
-        ["yes" if turns_bang_bang(oac.iloc[0], oac.iloc[-1]) else "no", "yes" if ng.max() < INSIDE_SHARE else "no"]
-    )
+    verdict = bound_verdict(oac.iloc[0], oac.iloc[-1], ng.max())
     doc.verdict(
         "C3 (Humanoid)",
         verdict,

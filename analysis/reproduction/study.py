@@ -145,11 +145,14 @@ def open_claim(study: Study, doc: Doc, claim: str, key: str, title: str, thesis:
     return runs
 
 
-def turns_bang_bang(smallest_delta_share: float, largest_delta_share: float) -> bool:
-    """C3's reading for a strategy that should explore at the bounds for large delta."""
-    return bool(
-        largest_delta_share > BANG_BANG_SHARE and largest_delta_share > BANG_BANG_RISE * max(smallest_delta_share, 1e-3)
+def bound_verdict(oac_smallest_delta: float, oac_largest_delta: float, ngoac_worst_cell: float) -> str:
+    """C3's verdict, by one rule on every environment, from shares of exploration actions at
+    the bounds: OAC's at its smallest and largest delta (it should turn bang-bang) and
+    NGOAC's in its worst cell (it should stay inside everywhere)."""
+    oac_bang = oac_largest_delta > BANG_BANG_SHARE and oac_largest_delta > BANG_BANG_RISE * max(
+        oac_smallest_delta, 1e-3
     )
+    return verdict_of(["yes" if oac_bang else "no", "yes" if ngoac_worst_cell < INSIDE_SHARE else "no"])
 
 
 def verdict_of(parts: list[str]) -> str:
