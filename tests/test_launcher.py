@@ -54,7 +54,7 @@ EXPECTED_RUNS = {
     "c4-benchmark": 50,
     "c5-replay": 20,
     "ant-sb3-reference": 2,
-    "ngoac-beta-max": 54,
+    "ngoac-beta-max": 90,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
     "pruning-median": 48,
     "pruning-wilcoxon": 48,
@@ -64,7 +64,13 @@ EXPECTED_RUNS = {
 # study is being rerun at the calibrated `study` preset sweep by sweep (issue 18); Ant's reference
 # check runs at SB3's settings.
 SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "study"}
-PRESET_OF = {"c2-grid": "study", "c4-benchmark": "study", "c5-replay": "study", "ant-sb3-reference": "laptop"}
+PRESET_OF = {
+    "c2-grid": "study",
+    "ngoac-beta-max": "study",
+    "c4-benchmark": "study",
+    "c5-replay": "study",
+    "ant-sb3-reference": "laptop",
+}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p.relative_to(ROOT / "sweeps")) for p in SHIPPED])
@@ -128,11 +134,8 @@ def test_the_reproduction_study_runs_what_issues_11_and_18_ask():
     assert {r.config.beta_max for r in grid} == {1.0}  # Algorithm 3's NGOAC
     lifted = cells("ngoac-beta-max")
     assert {r.config.beta_max for r in lifted} == {1e3, math.inf} and {r.config.algorithm for r in lifted} == {"ngoac"}
-    assert {r.config.delta for r in lifted} == {0.1, 1, 10, 100, 200, 1000} and {r.config.seed for r in lifted} == {
-        0,
-        1,
-        2,
-    }
+    assert {r.config.delta for r in lifted} == {0.1, 1, 10, 100, 200, 1000}
+    assert {r.config.seed for r in lifted} == set(range(5))  # issue 18: 5 seeds
     assert {r.config.beta_ub for r in lifted} <= {r.config.beta_ub for r in grid}  # a column of the grid
     bench = cells("c4-benchmark")
     assert {r.config.algorithm for r in bench} == {"sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang"}
