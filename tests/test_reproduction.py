@@ -300,3 +300,58 @@ def test_humanoids_geometry_is_read_by_the_cartpole_rule_and_says_it_is_not_abou
         text = "\n".join(doc.parts)
         assert doc.verdicts[0][:2] == ("C3 (Humanoid)", verdict)
         assert "| OAC | 16 | 1000 | 0 | 100 | " in text and "They say nothing about learning" in text
+
+
+def _ant_calibration_section(candidates: dict[str, tuple[dict, list[float], float]]):
+    """Ant's calibration section on a synthetic sweep: per candidate its knobs' changes from
+    the base settings, its seeds' scores and its training minutes a run."""
+    from types import SimpleNamespace
+
+    from analysis.document import Doc
+    from analysis.reproduction import ant_calibration
+
+    base = dict(num_envs=8, n_steps=8, epochs=2000, updates_per_step=1.0, batch_size=256, hidden=[256, 256])
+    rows = [
+        dict(base, **changes, algorithm="sac", seed=s, score=score, wall=minutes * 60, sweep="ant-calibration")
+        for changes, scores, minutes in candidates.values()
+        for s, score in enumerate(scores)
+    ]
+    per_run = pd.DataFrame(rows)
+    study = reproduction.Study(None, {"ant_calibration": SimpleNamespace(runs=per_run)}, None, None, per_run)
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    ant_calibration.section(study, doc)
+    return "\n".join(doc.parts), ant_calibration.ant_frontier(per_run)
+
+
+def test_ants_preset_is_the_cheapest_that_walks_else_stands_within_the_budget():
+    text, frontier = _ant_calibration_section(
+        {
+            "base": ({}, [2500.0, 2200.0, 1900.0], 60.0),  # walks, but over the 45 minutes
+            "fewer updates": (dict(updates_per_step=0.5), [1200.0, 300.0, 1100.0], 30.0),  # stands in 2 of 3
+            "smaller nets": (dict(hidden=[64, 64]), [900.0, 1500.0, 400.0], 20.0),  # stands in 1 of 3
+            "more envs": (dict(num_envs=16, epochs=1000), [1000.0, 1000.0, 999.0], 40.0),  # stands in 2 of 3, dearer
+        }
+    )
+    assert list(frontier["candidate"]) == [
+        "hidden 64-64",
+        "updates_per_step 0.5",
+        "num_envs 16, epochs 1000",
+        "the base settings",
+    ]
+    assert list(frontier["reaches"]) == ["early learning", "standing", "standing", "walking"]
+    assert list(frontier["steps"]) == [128_000, 128_000, 128_000, 128_000]
+    assert "| updates_per_step 0.5 | 1200, 300, 1100 | 2 of 3 | 0 of 3 | 30.0 | 128,000 | standing |" in text
+    assert "The preset of the Ant study: **updates_per_step 0.5** (30.0 minutes a run" in text
+    assert "it stands but does not walk" in text
+    # within the budget, walking beats standing however cheap; with neither, the furthest is taken
+    _, frontier = _ant_calibration_section(
+        {"base": ({}, [2500.0, 2200.0, 900.0], 44.0), "cheap": (dict(updates_per_step=0.5), [1200.0] * 3, 10.0)}
+    )
+    from analysis.reproduction.ant_calibration import ant_choice
+
+    assert ant_choice(frontier)[0]["candidate"] == "the base settings" and ant_choice(frontier)[1] == "walking"
+    text, frontier = _ant_calibration_section(
+        {"base": ({}, [500.0, 600.0, 700.0], 30.0), "cheap": (dict(updates_per_step=0.5), [300.0] * 3, 10.0)}
+    )
+    assert ant_choice(frontier)[0]["candidate"] == "the base settings" and ant_choice(frontier)[1] == "early learning"
+    assert "so the Ant verdicts are about early learning only" in text

@@ -13,8 +13,8 @@ rebuilds the text and exits 1 if the committed document differs (the test suite 
 this, so the document cannot drift from the data).
 
 One module per part of the document, in its order (SECTIONS; each has `section(study,
-doc)`): calibration, c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5, ant
-(C2 and C3 on Ant, in relative terms), humanoid (C3's geometry on Humanoid), cost (scale and
+doc)`): calibration, c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5,
+ant_calibration (Ant's preset), ant (C2 and C3 on Ant, in relative terms), humanoid (C3's geometry on Humanoid), cost (scale and
 cost), and header (the opening, written above the verdicts' table) with changes
 (the verdicts before the rerun beside today's, written under that table). They share
 study (the constants, Study and the helpers of more than one section), which imports none
@@ -46,7 +46,7 @@ from pathlib import Path
 
 from ..document import Doc, markdown_table
 from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA
-from . import ant, c1, c2, c3, c4, c5, calibration, changes, cost, header, humanoid, ngoac_bound
+from . import ant, ant_calibration, c1, c2, c3, c4, c5, calibration, changes, cost, header, humanoid, ngoac_bound
 from .calibration import (
     CALIBRATION_COST,
     CALIBRATION_KNOBS,
@@ -79,7 +79,19 @@ __all__ = [
     "render",
 ]
 
-SECTIONS = (calibration, c1, c2, ngoac_bound, c3, c4, c5, ant, humanoid, cost)  # the document's parts, in order
+SECTIONS = (
+    calibration,
+    c1,
+    c2,
+    ngoac_bound,
+    c3,
+    c4,
+    c5,
+    ant_calibration,
+    ant,
+    humanoid,
+    cost,
+)  # the document's parts, in order
 
 
 def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_figures: bool = True) -> str:

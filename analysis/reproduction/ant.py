@@ -15,17 +15,13 @@ from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table, sign
 from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
 from ..names import algorithm_name, fmt_value
-from .study import AT_BOUND, NO_FALL_RATIO, SWEEPS, Study, bound_verdict, verdict_of
+from .study import ANT_STANDING, ANT_WALKING, AT_BOUND, NO_FALL_RATIO, SWEEPS, Study, bound_verdict, verdict_of
 
 KEY = "ant"
 CORNERS = (1.0, 1000.0)  # the small and the large delta of the corners
 BETA_UBS = (4.0, 16.0)  # the thesis's rows of the corners (its strongest cell: beta_UB 16)
 STRATEGIES = ("oac", "ngoac")
 THESIS_TABLES = dict(oac="C.5", ngoac="C.6")
-# Gymnasium's Ant-v5: 1 a step for staying healthy (1000 steps an episode) minus the control
-# cost, plus the forward velocity: ~1000 is standing still without flailing, >= 2000 walking.
-ANT_STANDING = 1000.0
-ANT_WALKING = 2000.0
 
 TITLE = "## C2 and C3 on Ant: the thesis's corners (Tables C.5, C.6)\n"
 

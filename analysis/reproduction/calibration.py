@@ -20,18 +20,25 @@ COST_CSV = "cost.csv"  # in the calibration's folder, written by tests/benchmark
 
 
 def calibration_frontier(
-    runs: pd.DataFrame, planned: pd.DataFrame | None = None, costs: pd.DataFrame | None = None
+    runs: pd.DataFrame,
+    planned: pd.DataFrame | None = None,
+    costs: pd.DataFrame | None = None,
+    *,
+    knobs: tuple[str, ...] = CALIBRATION_KNOBS,
+    solved: float = SOLVED,
+    reference: str = "the `grid` preset",
 ) -> pd.DataFrame:
-    """One row per candidate preset of the calibration (plain SAC runs that differ in
-    CALIBRATION_KNOBS; `planned`: every run of the sweep, finished or not, default `runs`):
-    what it changes against the `grid` preset (the value of each knob that most candidates
-    share: each changes one knob), its finished seeds' scores in seed order and how many were
-    planned, the share that solved with its Wilson interval, its median training seconds a run
-    (`wall`), and its cost as a multiple of the grid preset's: from `costs` where given (the
-    interleaved benchmark's ratios, bench_calibration.py: one row per candidate, the knobs'
-    values as text and `cost`), else from the median seconds; sorted by cost."""
+    """One row per candidate preset of a calibration (plain SAC runs that differ in `knobs`;
+    `planned`: every run of the sweep, finished or not, default `runs`): what it changes
+    against the base (the candidate of the sweep's first planned run, named `reference`) and
+    all its knobs' `values`, its finished seeds' scores in seed order and how many were
+    planned, the share that scored >= `solved` with its Wilson interval, its median training
+    seconds a run (`wall`), and its cost as a multiple of the base's: from `costs` where given
+    (the interleaved benchmark's ratios, bench_calibration.py: one row per candidate, the
+    knobs' values as text and `cost`), else from the median seconds; sorted by cost.
+    Cartpole's calibration and Ant's (ant_calibration) both read their sweeps with it."""
     planned = runs if planned is None else planned
-    knobs = [k for k in CALIBRATION_KNOBS if k in planned.columns]
+    knobs = [k for k in knobs if k in planned.columns]
 
     def keyed(frame: pd.DataFrame) -> pd.DataFrame:
         return frame.assign(**{k: frame[k].map(lambda v: tuple(v) if isinstance(v, list) else v) for k in knobs})
@@ -39,8 +46,7 @@ def calibration_frontier(
     groups = list(keyed(planned).groupby(knobs, sort=False))
     if not groups:
         return pd.DataFrame()
-    candidates = pd.DataFrame([values for values, _ in groups], columns=knobs)
-    reference = {k: candidates[k].mode().iloc[0] for k in knobs}
+    shared = dict(zip(knobs, groups[0][0]))  # the base: the sweep's first candidate
     done = keyed(runs)
     measured = (
         {}
@@ -50,16 +56,17 @@ def calibration_frontier(
     rows = []
     for values, part in groups:
         finished = done[(done[knobs] == pd.Series(values, index=knobs)).all(axis=1)].sort_values("seed")
-        changed = {k: v for k, v in zip(knobs, values) if v != reference[k]}
-        share, low, high = solved_share(finished["score"], SOLVED)
+        changed = {k: v for k, v in zip(knobs, values) if v != shared[k]}
+        share, low, high = solved_share(finished["score"], solved)
         rows.append(
             dict(
-                candidate=", ".join(f"{k} {_knob(v)}" for k, v in changed.items()) or "the `grid` preset",
+                candidate=", ".join(f"{k} {_knob(v)}" for k, v in changed.items()) or reference,
                 changes=changed,
+                values=dict(zip(knobs, values)),
                 scores=finished["score"].tolist(),
                 seeds=len(finished),
                 planned=len(part),
-                solved=int((finished["score"] >= SOLVED).sum()),
+                solved=int((finished["score"] >= solved).sum()),
                 share=share,
                 low=low,
                 high=high,

@@ -22,6 +22,7 @@ DOCUMENT = ROOT / "REPRODUCTION.md"
 FIGURES = "figures"  # under the results folder
 SWEEPS = dict(
     calibration="calibration",
+    ant_calibration="ant-calibration",
     grid="c2-grid",
     benchmark="c4-benchmark",
     replay="c5-replay",
@@ -32,6 +33,10 @@ SWEEPS = dict(
 TOY = "toy"
 
 SOLVED = tables.CARTPOLE_SOLVED  # the evaluation return that counts as solved (the bar)
+# Gymnasium's Ant-v5: 1 a step for staying healthy (1000 steps an episode) minus the control
+# cost, plus the forward velocity: ~1000 is standing still without flailing, >= 2000 walking.
+ANT_STANDING = 1000.0
+ANT_WALKING = 2000.0
 AT_BOUND = 0.95  # agents.schema.BOUND_THRESHOLD, restated for the text
 DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift")
 PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS  # what Study adds to a run's row
