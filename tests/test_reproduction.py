@@ -344,14 +344,23 @@ def test_ants_preset_is_the_cheapest_that_walks_else_stands_within_the_budget():
     assert "The preset of the Ant study: **updates_per_step 0.5** (30.0 minutes a run" in text
     assert "it stands but does not walk" in text
     # within the budget, walking beats standing however cheap; with neither, the furthest is taken
+    # (the base: each knob's most common value, so every candidate changes one knob of it)
     _, frontier = _ant_calibration_section(
-        {"base": ({}, [2500.0, 2200.0, 900.0], 44.0), "cheap": (dict(updates_per_step=0.5), [1200.0] * 3, 10.0)}
+        {
+            "base": ({}, [2500.0, 2200.0, 900.0], 44.0),
+            "cheap": (dict(updates_per_step=0.5), [1200.0] * 3, 10.0),
+            "dear": (dict(batch_size=512), [3000.0] * 3, 50.0),
+        }
     )
     from analysis.reproduction.ant_calibration import ant_choice
 
     assert ant_choice(frontier)[0]["candidate"] == "the base settings" and ant_choice(frontier)[1] == "walking"
     text, frontier = _ant_calibration_section(
-        {"base": ({}, [500.0, 600.0, 700.0], 30.0), "cheap": (dict(updates_per_step=0.5), [300.0] * 3, 10.0)}
+        {
+            "base": ({}, [500.0, 600.0, 700.0], 30.0),
+            "cheap": (dict(updates_per_step=0.5), [300.0] * 3, 10.0),
+            "dear": (dict(batch_size=512), [3000.0] * 3, 50.0),  # walks, over the budget
+        }
     )
     assert ant_choice(frontier)[0]["candidate"] == "the base settings" and ant_choice(frontier)[1] == "early learning"
     assert "so the Ant verdicts are about early learning only" in text

@@ -30,8 +30,8 @@ def calibration_frontier(
 ) -> pd.DataFrame:
     """One row per candidate preset of a calibration (plain SAC runs that differ in `knobs`;
     `planned`: every run of the sweep, finished or not, default `runs`): what it changes
-    against the base (the candidate of the sweep's first planned run, named `reference`) and
-    all its knobs' `values`, its finished seeds' scores in seed order and how many were
+    against the base (the value of each knob that most candidates share: each changes one
+    knob, and the candidate that changes none is named `reference`) and all its knobs' `values`, its finished seeds' scores in seed order and how many were
     planned, the share that scored >= `solved` with its Wilson interval, its median training
     seconds a run (`wall`), and its cost as a multiple of the base's: from `costs` where given
     (the interleaved benchmark's ratios, bench_calibration.py: one row per candidate, the
@@ -46,7 +46,8 @@ def calibration_frontier(
     groups = list(keyed(planned).groupby(knobs, sort=False))
     if not groups:
         return pd.DataFrame()
-    shared = dict(zip(knobs, groups[0][0]))  # the base: the sweep's first candidate
+    candidates = pd.DataFrame([values for values, _ in groups], columns=knobs)
+    shared = {k: candidates[k].mode().iloc[0] for k in knobs}  # the base: each knob's most common value
     done = keyed(runs)
     measured = (
         {}
