@@ -364,3 +364,23 @@ def test_ants_preset_is_the_cheapest_that_walks_else_stands_within_the_budget():
     )
     assert ant_choice(frontier)[0]["candidate"] == "the base settings" and ant_choice(frontier)[1] == "early learning"
     assert "so the Ant verdicts are about early learning only" in text
+
+
+def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_earlier_preset():
+    from types import SimpleNamespace
+
+    from analysis.reproduction import changes
+
+    per_run = pd.DataFrame(dict(sweep="c2-grid", preset="study", seed=[0, 1], score=[400.0, 450.0]))
+    planned = SimpleNamespace(runs=pd.DataFrame(dict(seed=[0, 1, 2])))
+    study = reproduction.Study(None, {"grid": planned, "beta_max": None}, None, None, per_run)
+    assert study.partial("grid", "beta_max") == (
+        " Preliminary: only 2 of 3 runs of c2-grid have finished; ngoac-beta-max has no finished runs yet."
+    )
+    assert study.partial("beta_max") == " Preliminary: ngoac-beta-max has no finished runs yet."
+    assert changes.why_changed(("grid", "beta_max"), {"grid": ["study"], "beta_max": []}, {"beta_max"}) == (
+        "`c2-grid` rerun at `study`; `ngoac-beta-max` has no finished runs yet"
+    )
+    assert changes.why_changed(("grid", "beta_max"), {"grid": ["study"], "beta_max": []}, set()) == (
+        "`c2-grid` rerun at `study`; `ngoac-beta-max` still at `grid`"
+    )

@@ -87,14 +87,18 @@ class Study:
 
     def partial(self, *keys: str) -> str:
         """A sentence saying how much of these sweeps has finished, if not all of it."""
-        missing = []
+        missing, unrun = [], []
         for key in keys:
             res = self.sweeps.get(key)
             planned = 0 if res is None else len(res.runs)
             done = len(self.runs(key))
-            if res is None or done < planned:
-                missing.append(f"{done} of {planned or 'its'} runs of {SWEEPS[key]}")
-        return f" Preliminary: only {', '.join(missing)} have finished." if missing else ""
+            if not done:
+                unrun.append(SWEEPS[key])
+            elif done < planned:
+                missing.append(f"{done} of {planned} runs of {SWEEPS[key]}")
+        said = [f"only {', '.join(missing)} have finished"] if missing else []
+        said += [f"{' and '.join(unrun)} {'has' if len(unrun) == 1 else 'have'} no finished runs yet"] if unrun else []
+        return f" Preliminary: {'; '.join(said)}." if said else ""
 
     def runs(self, key: str, **where) -> pd.DataFrame:
         """The finished, scored runs of one sweep (with their exploration diagnostics)."""
