@@ -384,3 +384,6 @@ def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_ear
     assert changes.why_changed(("grid", "beta_max"), {"grid": ["study"], "beta_max": []}, set()) == (
         "`c2-grid` rerun at `study`; `ngoac-beta-max` still at `grid`"
     )
+    assert changes.why_changed(("grid", "beta_max"), {"grid": ["study"], "beta_max": ["study"]}, set()) == (
+        "rerun at `study`"  # once, not once per sweep
+    )

@@ -88,5 +88,5 @@ def why_changed(keys: tuple[str, ...], presets: dict[str, list[str]], unrun: set
     if not rerun and not unrun:
         return f"the same runs at `{PREVIOUS_PRESET}`"
     if len(rerun) == len(keys):
-        return "rerun at " + ", ".join(f"`{p}`" for key in keys for p in presets[key])
+        return "rerun at " + ", ".join(f"`{p}`" for p in sorted({p for key in keys for p in presets[key]}))
     return "; ".join(state(key) for key in keys)
