@@ -378,12 +378,12 @@ def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_ear
         " Preliminary: only 2 of 3 runs of c2-grid have finished; ngoac-beta-max has no finished runs yet."
     )
     assert study.partial("beta_max") == " Preliminary: ngoac-beta-max has no finished runs yet."
-    assert changes.why_changed(("grid", "beta_max"), {"grid": ["study"], "beta_max": []}, {"beta_max"}) == (
+    assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": set()}) == (
         "`c2-grid` rerun at `study`; `ngoac-beta-max` has no finished runs yet"
     )
-    assert changes.why_changed(("grid", "beta_max"), {"grid": ["study"], "beta_max": []}, set()) == (
+    assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": {"grid"}}) == (
         "`c2-grid` rerun at `study`; `ngoac-beta-max` still at `grid`"
     )
-    assert changes.why_changed(("grid", "beta_max"), {"grid": ["study"], "beta_max": ["study"]}, set()) == (
+    assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": {"study"}}) == (
         "rerun at `study`"  # once, not once per sweep
     )

@@ -41,7 +41,6 @@ def ant_frontier(runs: pd.DataFrame, planned: pd.DataFrame | None = None) -> pd.
     in its `solved`), with `walking` (its seeds >= ANT_WALKING), `mean_score`,
     `minutes` (median minutes a run), `steps` (environment steps a run) and `reaches` (the
     best of LEVELS its finished seeds reach in ANT_BAR_SHARE of them), sorted by minutes."""
-    planned = runs if planned is None else planned
     frame = calibration_frontier(
         runs, planned, knobs=ANT_CALIBRATION_KNOBS, solved=ANT_STANDING, reference="the base settings"
     )

@@ -31,12 +31,13 @@ def calibration_frontier(
     """One row per candidate preset of a calibration (plain SAC runs that differ in `knobs`;
     `planned`: every run of the sweep, finished or not, default `runs`): what it changes
     against the base (the value of each knob that most candidates share: each changes one
-    knob, and the candidate that changes none is named `reference`) and all its knobs' `values`, its finished seeds' scores in seed order and how many were
-    planned, the share that scored >= `solved` with its Wilson interval, its median training
-    seconds a run (`wall`), and its cost as a multiple of the base's: from `costs` where given
-    (the interleaved benchmark's ratios, bench_calibration.py: one row per candidate, the
-    knobs' values as text and `cost`), else from the median seconds; sorted by cost.
-    Cartpole's calibration and Ant's (ant_calibration) both read their sweeps with it."""
+    knob, and the candidate that changes none is named `reference`), all its knobs' `values`,
+    its finished seeds' scores in seed order and how many were planned, the share that scored
+    >= `solved` with its Wilson interval, its median training seconds a run (`wall`), and its
+    cost as a multiple of the base's: from `costs` where given (the interleaved benchmark's
+    ratios, bench_calibration.py: one row per candidate, the knobs' values as text and
+    `cost`), else from the median seconds; sorted by cost. Cartpole's calibration and Ant's
+    (ant_calibration) both read their sweeps with it."""
     planned = runs if planned is None else planned
     knobs = [k for k in knobs if k in planned.columns]
 

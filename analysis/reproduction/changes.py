@@ -49,12 +49,10 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
     for claim, verdict, _ in verdicts:
         keys = CLAIM_SWEEPS.get(claim, ())
         found = {key: set(study.runs(key)["preset"].dropna()) for key in keys}
-        presets = {key: sorted(found[key] - {PREVIOUS_PRESET}) for key in keys}
-        unrun = {key for key in keys if not found[key]}
         known = claim in before.index
         then = before["verdict"].get(claim, "–")
-        rerun = [key for key in keys if presets[key]]
-        why = why_changed(keys, presets, unrun) if known else "a claim the document did not measure then"
+        rerun = [key for key in keys if found[key] - {PREVIOUS_PRESET}]
+        why = why_changed(keys, found) if known else "a claim the document did not measure then"
         same = then == verdict.removesuffix(" (preliminary)")
         if not same and not rerun and known:
             why += ", read by this version's rules (a margin for a claim of no effect)"
@@ -70,23 +68,23 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
     doc.add(markdown_table(["claim", "its data", "then", "now", "", "why"], rows))
 
 
-def why_changed(keys: tuple[str, ...], presets: dict[str, list[str]], unrun: set[str]) -> str:
-    """Why a claim's verdict may have changed: which of its sweeps were rerun at which preset
-    (`presets`: the presets of each sweep's finished runs other than the earlier one), and which
-    have no finished runs yet (`unrun`)."""
+def why_changed(keys: tuple[str, ...], found: dict[str, set[str]]) -> str:
+    """Why a claim's verdict may have changed: which of its sweeps were rerun at which preset,
+    which are still at the earlier one, and which have no finished runs yet (`found`: the
+    presets of each sweep's finished runs)."""
     if not keys:
         return "no runs (the toy example)"
+    presets = {key: sorted(found[key] - {PREVIOUS_PRESET}) for key in keys}
 
     def state(key: str) -> str:
-        if key in unrun:
+        if not found[key]:
             return f"`{SWEEPS[key]}` has no finished runs yet"
         if presets[key]:
             return f"`{SWEEPS[key]}` rerun at " + ", ".join(f"`{p}`" for p in presets[key])
         return f"`{SWEEPS[key]}` still at `{PREVIOUS_PRESET}`"
 
-    rerun = [key for key in keys if presets[key]]
-    if not rerun and not unrun:
+    if all(found[key] == {PREVIOUS_PRESET} for key in keys):
         return f"the same runs at `{PREVIOUS_PRESET}`"
-    if len(rerun) == len(keys):
+    if all(presets[key] for key in keys):
         return "rerun at " + ", ".join(f"`{p}`" for p in sorted({p for key in keys for p in presets[key]}))
     return "; ".join(state(key) for key in keys)
