@@ -68,9 +68,11 @@ def default_param(algorithm: str) -> str:
 
 
 def fmt_value(v) -> str:
-    """A hyperparameter value as the thesis prints it in headers: 0.1, 1, 10, 1000."""
+    """A hyperparameter value as the thesis prints it in headers: 0.1, 1, 10, 1000, ∞."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "–"
+    if isinstance(v, float) and math.isinf(v):
+        return "∞" if v > 0 else "−∞"
     if isinstance(v, float) and v.is_integer():
         return str(int(v))
     if isinstance(v, float):

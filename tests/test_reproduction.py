@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import intervals, reproduction
+from analysis import intervals, reproduction, tables
 from analysis.reproduction import changes
 from analysis.document import sign
 from launcher.commands import reproduction as reproduction_command
@@ -196,6 +196,37 @@ def test_the_grid_rows_beside_the_lifted_cap_come_only_at_the_lifted_sweeps_pres
     assert sorted(reproduction.study.beta_max_runs(moved)["beta_max"]) == [np.inf, np.inf]
     gap = reproduction.study.preset_gap(moved, "beta_max", "grid")
     assert gap == "ngoac-beta-max's runs were made at the `grid` preset, c2-grid's at `study`"
+
+
+def test_lifted_cap_cells_short_of_their_planned_seeds_are_marked_as_in_the_grid_tables():
+    """A cell of the lifted-cap tables with fewer finished seeds than its sweep planned says
+    so, † (seeds / planned), as the grid tables do; whole cells carry no mark."""
+    from types import SimpleNamespace
+
+    from analysis.document import Doc
+    from analysis.reproduction import ngoac_bound
+
+    def rows(sweep, beta_max, seeds):
+        return pd.DataFrame(
+            [
+                dict(sweep=sweep, preset="study", algorithm="ngoac", beta_ub=16.0, beta_max=beta_max, delta=d, seed=s)
+                for d in (1.0, 1000.0)
+                for s in range(seeds)
+            ]
+        )
+
+    plan = {"grid": rows("c2-grid", 1.0, 3), "beta_max": rows("ngoac-beta-max", np.inf, 3)}
+    finished = pd.concat([plan["grid"], plan["beta_max"].iloc[:-1]], ignore_index=True)  # one lifted run unfinished
+    finished = finished.assign(score=400.0 + finished["seed"], binding_fraction=0.5, kl=0.1, bound_fraction=0.2)
+    study = reproduction.Study(None, {k: SimpleNamespace(runs=v) for k, v in plan.items()}, None, None, finished)
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    ngoac_bound.section(study, doc)
+    text = "\n".join(doc.parts)
+    score = text[text.index("Score:") :].split("\n\n")[1].splitlines()
+    assert score[2] == "| β_UB 16, β_max 1 | 401.0 ± 1.0 | 401.0 ± 1.0 |"
+    assert score[3] == "| β_UB 16, β_max ∞ | 401.0 ± 1.0 | 400.5 ± 0.7† (2/3) |"
+    assert text.count("† (2/3)") == 2 and tables.SHORT_NOTE in text  # score and solved share
+    assert "only 5 of 6 runs of ngoac-beta-max have finished" in text
 
 
 def _ant_study(sac: float, ngoac_large: float, ngoac_sd: float, seeds: int = 3) -> "reproduction.Study":

@@ -54,29 +54,31 @@ def section(study: Study, doc: Doc) -> None:
             else "the rows with β_max = 1 are the grid's:\n"
         )
     )
-    g = bm.groupby(["setting", "delta"], sort=False)["score"].agg(["mean", "std"])
+    g = bm.groupby(["setting", "delta"], sort=False)["score"].agg(["mean", "std", "count"])
+    # Cells short of their planned seeds are marked as in the grid tables: † (seeds / planned).
+    g["planned"] = beta_max_runs(study, planned=True).groupby(["setting", "delta"], sort=False).size()
     cols = sorted(bm["delta"].unique())
-    rows = [
-        [name]
-        + [
-            f"{fmt(g.loc[(name, d), 'mean'])} ± {fmt(g.loc[(name, d), 'std'])}" if (name, d) in g.index else "–"
-            for d in cols
-        ]
-        for name in bm["setting"].unique()
-    ]
-    doc.add("Score:\n")
-    doc.add(markdown_table(["setting \\ δ"] + [fmt_value(c) for c in cols], rows))
     shares = {key: solved_share(part["score"], SOLVED) for key, part in bm.groupby(["setting", "delta"], sort=False)}
-    doc.add(f"Share of seeds that solved (score ≥ {fmt(SOLVED, 0)}) [95% Wilson interval]:\n")
-    doc.add(
-        markdown_table(
+
+    def cell(text: str, key: tuple) -> str:
+        n, planned = g.loc[key, "count"], g.loc[key, "planned"]
+        return text + (f"{tables.SHORT_MARK} ({n}/{planned})" if n < planned else "")
+
+    def table(text) -> str:
+        return markdown_table(
             ["setting \\ δ"] + [fmt_value(c) for c in cols],
             [
-                [name] + [fmt_ci(*shares[(name, d)], 2) if (name, d) in shares else "–" for d in cols]
+                [name] + [cell(text(name, d), (name, d)) if (name, d) in g.index else "–" for d in cols]
                 for name in bm["setting"].unique()
             ],
         )
-    )
+
+    doc.add("Score:\n")
+    doc.add(table(lambda name, d: f"{fmt(g.loc[(name, d), 'mean'])} ± {fmt(g.loc[(name, d), 'std'])}"))
+    doc.add(f"Share of seeds that solved (score ≥ {fmt(SOLVED, 0)}) [95% Wilson interval]:\n")
+    doc.add(table(lambda name, d: fmt_ci(*shares[(name, d)], 2)))
+    if (g["count"] < g["planned"]).any():
+        doc.add(tables.SHORT_NOTE + "\n")
     for value, what, d in (
         ("binding_fraction", "Share of states where the bound binds", 3),
         ("kl", "KL used", 3),

@@ -61,6 +61,12 @@ INSIDE_SHARE = 0.25
 
 
 # ----------------------------------------------------------------------------- data
+def _where(runs: pd.DataFrame, where: dict) -> pd.DataFrame:
+    for col, value in where.items():
+        runs = runs[runs[col].isin(value)] if isinstance(value, (list, tuple)) else runs[runs[col] == value]
+    return runs
+
+
 @dataclass
 class Study:
     """The study's results, one Results per sweep (None where a sweep has no run yet)."""
@@ -105,10 +111,13 @@ class Study:
         res = self.sweeps.get(key)
         if res is None:
             return self.per_run.iloc[0:0]
-        sel = self.per_run[self.per_run["sweep"] == SWEEPS[key]]
-        for col, value in where.items():
-            sel = sel[sel[col].isin(value)] if isinstance(value, (list, tuple)) else sel[sel[col] == value]
-        return sel
+        return _where(self.per_run[self.per_run["sweep"] == SWEEPS[key]], where)
+
+    def plan(self, key: str, **where) -> pd.DataFrame:
+        """Every run of one sweep's plan, finished or not (its configs, no diagnostics): what a
+        table counts its cells' planned seeds from."""
+        res = self.sweeps.get(key)
+        return self.per_run.iloc[0:0] if res is None else _where(res.runs, where)
 
     def _per_run(self) -> pd.DataFrame:
         """One row per finished run of every sweep: the run's columns, `auc` (the mean of all its
@@ -175,15 +184,16 @@ def verdict_of(parts: list[str]) -> str:
     return "not reproduced" if "no" in parts else "inconclusive"
 
 
-def beta_max_runs(study: Study) -> pd.DataFrame:
+def beta_max_runs(study: Study, planned: bool = False) -> pd.DataFrame:
     """NGOAC at every beta_UB of the beta-max sweep, with beta_max = 1 from the grid and the
     lifted caps from the sweep; `setting` names the (beta_UB, beta_max) pair, in order. The
     grid's rows come only at the sweep's preset (a rerun moves one sweep at a time): see
-    preset_gap."""
-    lifted = study.runs("beta_max")
+    preset_gap. Finished runs, or with `planned` every run of both plans."""
+    runs = study.plan if planned else study.runs
+    lifted = runs("beta_max")
     if lifted.empty:
         return lifted.assign(setting=pd.Series(dtype=str))
-    capped = study.runs("grid", algorithm="ngoac", beta_ub=sorted(lifted["beta_ub"].unique()))
+    capped = runs("grid", algorithm="ngoac", beta_ub=sorted(lifted["beta_ub"].unique()))
     capped = capped[capped["preset"].isin(lifted["preset"].unique())]
     both = pd.concat([capped, lifted], ignore_index=True).sort_values(["beta_ub", "beta_max", "delta"], kind="stable")
     return both.assign(

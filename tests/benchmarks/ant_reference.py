@@ -105,6 +105,25 @@ def train_sb3(seed: int, steps: int) -> None:
         print(f"sb3 seed {seed}: {rows[-1]['env_steps']} steps, eval return {rows[-1]['eval_return']:.1f}", flush=True)
 
 
+def zero_action_return(episodes: int) -> float:
+    """The mean return of doing nothing (every action 0) on Ant-v5: the ant stays healthy and
+    pays no control cost, so it scores ~1000 without moving: the floor a learned policy has to
+    beat, and why the calibration's "standing" bar is 1000."""
+    import gymnasium as gym
+    import numpy as np
+
+    env, returns = gym.make("Ant-v5"), []
+    for episode in range(episodes):
+        env.reset(seed=episode)
+        done, total = False, 0.0
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    return float(np.mean(returns))
+
+
 def curves() -> pd.DataFrame:
     """One row per evaluation of either side: side, seed, env_steps, eval_return, wall_seconds."""
     frames = []
@@ -143,6 +162,8 @@ def main() -> None:
             for m in MARKS
         ]
         rows.append([side, seed, *at, part["env_steps"].max(), part["wall_seconds"].max() / 60])
+    episodes = schedule()["eval_episodes"]
+    zero = zero_action_return(episodes)
     emit(
         args,
         "## 11. SAC on Ant against Stable-Baselines3: learning per environment step\n\n"
@@ -151,7 +172,9 @@ def main() -> None:
         f"{machine()}. Both at SB3's SAC defaults: one update per environment step, batch 256, MLP 256-256, "
         "learning rate 3e-4, initial temperature 1, no observation normalization, 10k random steps first; the "
         "deterministic policy's mean return over 5 episodes, every 5k steps (Ant-v5: 1 a step for staying "
-        "healthy, the forward velocity, minus 0.5 |a|² of control cost; ~1000 is standing, ≥ 2000 walking).\n\n"
+        "healthy, the forward velocity, minus 0.5 |a|² of control cost; ~1000 is standing, ≥ 2000 walking). "
+        f"Doing nothing (every action 0) scores {zero:.1f} (mean of {episodes} episodes, measured here): a "
+        "policy has to beat that to have learned anything.\n\n"
         + (
             table(
                 ["side", "seed"] + [f"return at {m // 1000}k" for m in MARKS] + ["steps run", "minutes"],
