@@ -7,7 +7,7 @@ temperature 1, 10k random steps first, 150k steps, the deterministic policy eval
 episodes every 5k steps, seeds 0 and 1. Ours are that sweep's runs; SB3's are trained here:
 
     .venv/bin/python tests/benchmarks/ant_reference.py --train [--seeds 0 1] [--steps 150000] [--threads 1]
-        # writes results/reproduction/ant-sb3-reference/sb3/seed<S>.csv (env_steps, eval_return,
+        # writes results/reproduction/ant-sb3-reference-sb3/seed<S>.csv (env_steps, eval_return,
         # wall_seconds), one row per evaluation, atomically after each (a killed run restarts)
     .venv/bin/python tests/benchmarks/ant_reference.py [--markdown FILE]
         # the section, from the committed files of both sides (or as section 11 of run_all.py)
@@ -28,7 +28,9 @@ from analysis import load
 
 SWEEP = ROOT / "sweeps" / "reproduction" / "ant-sb3-reference.toml"
 FOLDER = ROOT / "results" / "reproduction" / "ant-sb3-reference"
-SB3_DIR = FOLDER / "sb3"
+# Beside the sweep's folder, not in it: a sweep's results folder holds its runs only (a file
+# there before its sweep.json makes `sweep run` refuse the folder as another's).
+SB3_DIR = FOLDER.with_name(FOLDER.name + "-sb3")
 MARKS = (10_000, 25_000, 50_000, 100_000, 150_000)  # environment steps the table reads
 
 
