@@ -163,7 +163,9 @@ def main() -> None:
             part.loc[part["env_steps"] <= m, "eval_return"].iloc[-1] if (part["env_steps"] <= m).any() else "–"
             for m in MARKS
         ]
-        rows.append([side, seed, *at, part["env_steps"].max(), part["wall_seconds"].max() / 60])
+        last = part["eval_return"].tail(5).mean()  # a run's score, as the study reads it
+        learning = part.loc[part["env_steps"] > schedule()["learning_starts"], "eval_return"].mean()
+        rows.append([side, seed, *at, last, learning, part["env_steps"].max(), part["wall_seconds"].max() / 60])
     episodes = schedule()["eval_episodes"]
     zero = zero_action_return(episodes)
     emit(
@@ -176,10 +178,14 @@ def main() -> None:
         "deterministic policy's mean return over 5 episodes, every 5k steps (Ant-v5: 1 a step for staying "
         "healthy, the forward velocity, minus 0.5 |a|² of control cost; ~1000 is standing, ≥ 2000 walking). "
         f"Doing nothing (every action 0) scores {zero:.1f} (mean of {episodes} episodes, measured here): a "
-        "policy has to beat that to have learned anything.\n\n"
+        "policy has to beat that to have learned anything. One evaluation is noisy (single seeds swing by "
+        "hundreds between evaluations 5k steps apart); the mean of the last 5 is a run's score as the study "
+        "reads it. The minutes are wall time with one other 1-thread run on the second core.\n\n"
         + (
             table(
-                ["side", "seed"] + [f"return at {m // 1000}k" for m in MARKS] + ["steps run", "minutes"],
+                ["side", "seed"]
+                + [f"return at {m // 1000}k" for m in MARKS]
+                + ["mean of the last 5", "mean after the random steps", "steps run", "minutes"],
                 rows,
             )
             if rows
