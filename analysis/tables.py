@@ -120,12 +120,17 @@ class GridTable:
         return f"<p><b>{self.title}</b></p>{self.frame().to_html()}{note}"
 
 
+def short_mark(n, planned) -> str:
+    """What a cell with `n` seeds of `planned` carries: "† (n/planned)" if it is short, else ""."""
+    return f"{SHORT_MARK} ({int(n)}/{int(planned)})" if n < planned else ""
+
+
 def _cell_text(mean, sd, n, planned, d: int, std: bool, seeds: bool) -> str:
     s = "–" if pd.isna(mean) else f"{mean:.{d}f}"
     if std and not pd.isna(mean) and not pd.isna(sd):
         s += f" ± {sd:.{d}f}"
     if n < planned:
-        s += f"{SHORT_MARK} ({int(n)}/{int(planned)})"
+        s += short_mark(n, planned)
     elif seeds:
         s += f" ({int(n)})"
     return s

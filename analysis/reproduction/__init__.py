@@ -15,8 +15,9 @@ this, so the document cannot drift from the data).
 One module per part of the document, in its order (SECTIONS; each has `section(study,
 doc)`): calibration, c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5,
 ant_calibration (Ant's preset), ant (C2 and C3 on Ant, in relative terms), humanoid (C3's
-geometry on Humanoid), cost (scale and cost), and header (the opening, written above the verdicts' table) with changes
-(the verdicts before the rerun beside today's, written under that table). They share
+geometry on Humanoid), cost (scale and cost), and header (the opening, written above the
+verdicts' table) with changes (the verdicts before the rerun beside today's, written under
+that table). They share
 study (the constants, Study and the helpers of more than one section), which imports none
 of them; the statistics any sweep can use are in analysis.intervals, the text formatters
 and Doc in analysis.document.

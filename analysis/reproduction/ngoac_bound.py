@@ -60,15 +60,17 @@ def section(study: Study, doc: Doc) -> None:
     cols = sorted(bm["delta"].unique())
     shares = {key: solved_share(part["score"], SOLVED) for key, part in bm.groupby(["setting", "delta"], sort=False)}
 
-    def cell(text: str, key: tuple) -> str:
-        n, planned = g.loc[key, "count"], g.loc[key, "planned"]
-        return text + (f"{tables.SHORT_MARK} ({n}/{planned})" if n < planned else "")
-
     def table(text) -> str:
         return markdown_table(
             ["setting \\ δ"] + [fmt_value(c) for c in cols],
             [
-                [name] + [cell(text(name, d), (name, d)) if (name, d) in g.index else "–" for d in cols]
+                [name]
+                + [
+                    text(name, d) + tables.short_mark(*g.loc[(name, d), ["count", "planned"]])
+                    if (name, d) in g.index
+                    else "–"
+                    for d in cols
+                ]
                 for name in bm["setting"].unique()
             ],
         )

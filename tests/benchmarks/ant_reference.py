@@ -155,7 +155,7 @@ def main() -> None:
         for seed in args.seeds:
             train_sb3(seed, args.steps or schedule()["steps"])
         return
-    c = curves()
+    c, s = curves(), schedule()
     rows = []
     for (side, seed), part in c.groupby(["side", "seed"]):
         part = part.sort_values("env_steps")
@@ -164,9 +164,9 @@ def main() -> None:
             for m in MARKS
         ]
         last = part["eval_return"].tail(5).mean()  # a run's score, as the study reads it
-        learning = part.loc[part["env_steps"] > schedule()["learning_starts"], "eval_return"].mean()
+        learning = part.loc[part["env_steps"] > s["learning_starts"], "eval_return"].mean()
         rows.append([side, seed, *at, last, learning, part["env_steps"].max(), part["wall_seconds"].max() / 60])
-    episodes = schedule()["eval_episodes"]
+    episodes = s["eval_episodes"]
     zero = zero_action_return(episodes)
     emit(
         args,
