@@ -1,9 +1,10 @@
 """The benchmark runner (tests/benchmarks/run_all.py), on a fake benchmark: a --quick smoke
 run must never overwrite the measured BENCHMARKS.md; and the time-share benchmark's clock,
-which counts each moment once, in its innermost phase."""
+which counts each moment once, in its innermost phase (a compiled run's first update apart)."""
 
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -65,5 +66,24 @@ def test_the_phase_clock_counts_each_moment_once_in_its_innermost_phase(monkeypa
     evaluate()
     clock.stop()
     assert clock.seconds == dict(
-        setup=0.0, physics=2.0, exploration=0.0, updates=4.0, evaluation=8.0, writes=0.0, other=0.5
+        setup=0.0, physics=2.0, exploration=0.0, updates=4.0, compile=0.0, evaluation=8.0, writes=0.0, other=0.5
     )
+
+
+def test_a_compiled_runs_first_update_is_counted_as_compiling_and_the_others_as_updates(monkeypatch):
+    now = [0.0]
+    monkeypatch.setattr(bench_time_shares.time, "perf_counter", lambda: now[0])
+    clock = bench_time_shares.PhaseClock()
+
+    def update(learner):
+        now[0] += 10.0 if learner._compiled is None else 1.0
+        learner._compiled = learner._compiled or "graph"
+
+    timed = clock.wrap(bench_time_shares.update_phase, update)
+    compiled = SimpleNamespace(cfg=SimpleNamespace(compile=True), _compiled=None)
+    for _ in range(3):
+        timed(compiled)
+    eager = SimpleNamespace(cfg=SimpleNamespace(compile=False), _compiled=None)
+    timed(eager)  # eager updates never compile, the first included
+    clock.stop()
+    assert (clock.seconds["compile"], clock.seconds["updates"]) == (10.0, 12.0)

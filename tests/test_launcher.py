@@ -54,6 +54,7 @@ EXPECTED_RUNS = {
     "c4-benchmark": 50,
     "c5-replay": 20,
     "ant-sb3-reference": 2,
+    "ant-calibration": 12,
     "ngoac-beta-max": 90,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
     "pruning-median": 48,
@@ -62,7 +63,7 @@ EXPECTED_RUNS = {
 # The preset of each folder of shipped sweep files (the quick start runs at the study preset: its
 # runs are cells of c2-grid), and of the sweeps that differ from their folder's: the reproduction
 # study is being rerun at the calibrated `study` preset sweep by sweep (issue 18); Ant's reference
-# check runs at SB3's settings.
+# check and its calibration run at SB3's settings (`laptop` with overrides) until Ant has a preset.
 SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "study"}
 PRESET_OF = {
     "c2-grid": "study",
@@ -70,6 +71,7 @@ PRESET_OF = {
     "c4-benchmark": "study",
     "c5-replay": "study",
     "ant-sb3-reference": "laptop",
+    "ant-calibration": "laptop",
 }
 
 
