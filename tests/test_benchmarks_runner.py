@@ -1,6 +1,7 @@
 """The benchmark runner (tests/benchmarks/run_all.py), on a fake benchmark: a --quick smoke
-run must never overwrite the measured BENCHMARKS.md; and the time-share benchmark's clock,
-which counts each moment once, in its innermost phase (a compiled run's first update apart)."""
+run must never overwrite the measured BENCHMARKS.md; the SB3 comparison's reading of few seeds;
+and the time-share benchmark's clock, which counts each moment once, in its innermost phase (a
+compiled run's first update apart)."""
 
 import sys
 from pathlib import Path
@@ -9,6 +10,7 @@ from types import SimpleNamespace
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "benchmarks"))
+import ant_reference  # noqa: E402
 import bench_time_shares  # noqa: E402
 import run_all  # noqa: E402
 
@@ -87,3 +89,12 @@ def test_a_compiled_runs_first_update_is_counted_as_compiling_and_the_others_as_
     timed(eager)  # eager updates never compile, the first included
     clock.stop()
     assert (clock.seconds["compile"], clock.seconds["updates"]) == (10.0, 12.0)
+
+
+def test_the_sb3_comparison_gives_each_sides_mean_their_ratio_and_whether_the_seeds_overlap():
+    rows = [["ours", 0, 100.0, 10.0], ["ours", 1, 300.0, 20.0], ["SB3", 0, 200.0, 30.0], ["SB3", 1, 600.0, 50.0]]
+    text = ant_reference.side_by_side(rows, {"last": 2, "after": 3})
+    assert "(2 a side)" in text
+    assert "last: ours 200, SB3 400, 0.50x (the seeds overlap)" in text
+    assert "after: ours 15, SB3 40, 0.38x (every seed of ours below every seed of SB3's)" in text
+    assert ant_reference.side_by_side(rows[:2], {"last": 2}) == ""  # nothing to compare with

@@ -141,6 +141,29 @@ def curves() -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def side_by_side(rows: list[list], measures: dict[str, int]) -> str:
+    """For each measure (its column in `rows`), each side's mean over its seeds, ours as a
+    multiple of SB3's, and whether the seeds' ranges overlap: the plain reading of few seeds."""
+    parts = []
+    for name, col in measures.items():
+        by = {side: [r[col] for r in rows if r[0] == side] for side in ("ours", "SB3")}
+        if not by["ours"] or not by["SB3"]:
+            continue
+        mean = {side: sum(v) / len(v) for side, v in by.items()}
+        if max(by["ours"]) < min(by["SB3"]):
+            spread = "every seed of ours below every seed of SB3's"
+        elif min(by["ours"]) > max(by["SB3"]):
+            spread = "every seed of ours above every seed of SB3's"
+        else:
+            spread = "the seeds overlap"
+        parts.append(
+            f"{name}: ours {mean['ours']:.0f}, SB3 {mean['SB3']:.0f}, {mean['ours'] / mean['SB3']:.2f}x ({spread})"
+        )
+    seeds = {side: sum(r[0] == side for r in rows) for side in ("ours", "SB3")}
+    count = f"{seeds['ours']} a side" if seeds["ours"] == seeds["SB3"] else f"ours {seeds['ours']}, SB3 {seeds['SB3']}"
+    return f"\n\nMeans over the seeds ({count}): " + "; ".join(parts) + "." if parts else ""
+
+
 def main() -> None:
     p = parser(__doc__)
     p.add_argument("--train", action="store_true", help="train SB3's side (long) instead of writing the section")
@@ -188,6 +211,7 @@ def main() -> None:
                 + ["mean of the last 5", "mean after the random steps", "steps run", "minutes"],
                 rows,
             )
+            + side_by_side(rows, {"mean of the last 5": 2 + len(MARKS), "mean after the random steps": 3 + len(MARKS)})
             if rows
             else "No curves yet: run the sweep and `--train`."
         ),
