@@ -397,6 +397,39 @@ def test_ants_preset_is_the_cheapest_that_walks_else_stands_within_the_budget():
     assert "so the Ant verdicts are about early learning only" in text
 
 
+def test_ants_calibration_curves_draw_one_line_per_candidate_over_its_seeds_with_the_bars():
+    from analysis.reproduction import ant_calibration
+
+    base = dict(num_envs=4, n_steps=250, epochs=3, updates_per_step=4, batch_size=256, hidden=[128, 128])
+    changes = [{}, dict(batch_size=128), dict(updates_per_step=2), {}]
+    runs = pd.DataFrame(
+        [dict(base, **c, algorithm="sac", seed=i % 3, run=f"r{i}", status="finished") for i, c in enumerate(changes)]
+    )
+    frontier = ant_calibration.ant_frontier(runs.assign(score=500.0, wall=60.0))
+    named = ant_calibration.candidate_runs(runs, frontier)
+    assert list(named["candidate"]) == [
+        "the base settings",
+        "batch_size 128",
+        "updates_per_step 2",
+        "the base settings",
+    ]
+    metrics = pd.DataFrame(
+        [
+            dict(run=f"r{i}", epoch=e, env_steps=1000 * e, eval_return=100.0 * e + i)
+            for i in range(len(changes))
+            for e in (1, 2, 3)
+        ]
+    ).astype({"run": "category"})  # as analysis.load gives it
+    fig = ant_calibration.calibration_curves(runs, metrics, frontier)
+    axis = fig.axes[0]
+    labels = [t.get_text() for t in axis.get_legend().get_texts()]
+    assert sorted(labels) == ["batch_size 128 (n=1)", "the base settings (n=2)", "updates_per_step 2 (n=1)"]
+    base_line = next(line for line in axis.lines if line.get_label() == "the base settings (n=2)")
+    assert list(base_line.get_ydata()) == [101.5, 201.5, 301.5]  # the mean of its two seeds (runs 0 and 3)
+    bars = {line.get_ydata()[0] for line in axis.lines if line.get_linestyle() == "--"}
+    assert bars == {ant_calibration.ANT_STANDING, ant_calibration.ANT_WALKING}
+
+
 def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_earlier_preset():
     from types import SimpleNamespace
 

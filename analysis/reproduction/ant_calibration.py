@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .. import figures
 from ..document import Doc, fmt, markdown_table
 from .calibration import calibration_frontier
 from .study import ANT_STANDING, ANT_WALKING, SWEEPS, Study
@@ -73,6 +74,31 @@ def ant_choice(frontier: pd.DataFrame) -> tuple[pd.Series, str] | None:
     return ok.loc[ok["mean_score"].idxmax()], LEVELS[2]
 
 
+def candidate_runs(runs: pd.DataFrame, frontier: pd.DataFrame) -> pd.DataFrame:
+    """`runs` with a `candidate` column: the name of the frontier's candidate whose knobs' values
+    each run has (list-valued knobs, like hidden, compared as tuples)."""
+
+    def key(values) -> tuple:
+        return tuple(tuple(values[k]) if isinstance(values[k], (list, tuple)) else values[k] for k in knobs)
+
+    knobs = list(frontier["values"].iloc[0])
+    names = {key(v): c for v, c in zip(frontier["values"], frontier["candidate"])}
+    return runs.assign(candidate=[names.get(key(r)) for r in runs[knobs].to_dict("records")])
+
+
+def calibration_curves(runs: pd.DataFrame, metrics: pd.DataFrame, frontier: pd.DataFrame):
+    """Each candidate's evaluation return over environment steps (mean and band over its finished
+    seeds), with the standing and walking bars drawn across."""
+    fig = figures.plot_curves(
+        candidate_runs(runs, frontier), metrics, "candidate", title="Plain SAC on Ant at each candidate preset"
+    )
+    axis = fig.axes[0]
+    for bar, name in ((ANT_STANDING, "standing"), (ANT_WALKING, "walking")):
+        axis.axhline(bar, color="grey", lw=0.8, ls="--")
+        axis.annotate(name, (0, bar), xycoords=("axes fraction", "data"), fontsize="small", color="grey", va="bottom")
+    return fig
+
+
 def section(study: Study, doc: Doc) -> None:
     doc.add("## Ant's preset: a calibration a laptop can learn with\n")
     runs = study.runs(KEY)
@@ -119,6 +145,13 @@ def section(study: Study, doc: Doc) -> None:
             ],
             rows,
         )
+    )
+    doc.figure(
+        lambda: calibration_curves(runs, res.metrics, frontier),
+        "ant-calibration-curves",
+        "Ant's calibration: plain SAC's evaluation return at each candidate preset over environment steps "
+        "(mean over its finished seeds, with a 95 % bootstrap band of the mean), the standing and walking "
+        "bars dashed",
     )
     choice = ant_choice(frontier)
     unfinished = frontier.loc[frontier["seeds"] < frontier["planned"], "candidate"]
