@@ -54,7 +54,7 @@ EXPECTED_RUNS = {
     "c4-benchmark": 50,
     "c5-replay": 20,
     "ant-sb3-reference": 2,
-    "ant-calibration": 12,
+    "ant-calibration": 15,
     "ngoac-beta-max": 90,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
     "pruning-median": 48,
