@@ -114,8 +114,9 @@ def section(study: Study, doc: Doc) -> None:
     doc.add(
         "Gymnasium's Ant-v5 pays 1 a step for staying healthy, minus the control cost, plus the forward "
         f"velocity: ~{fmt(ANT_STANDING, 0)} is standing still without flailing, ≥ {fmt(ANT_WALKING, 0)} "
-        f"walking. Plain SAC was run at candidate presets, each the base settings with one change, {seeds} seeds "
-        f"each (`sweeps/reproduction/{SWEEPS[KEY]}.toml`). The bars: walking (the goal) or at least standing "
+        "walking; a policy that does nothing (every action 0) scores just under 1000 (BENCHMARKS.md, section 11), "
+        "so a score below that has not yet learned to stay up. Plain SAC was run at candidate presets, each the "
+        f"base settings with one change, {seeds} seeds each (`sweeps/reproduction/{SWEEPS[KEY]}.toml`). The bars: walking (the goal) or at least standing "
         f"(the least that can test C2) in {fmt(ANT_BAR_SHARE * 3, 0)} of 3 seeds, within ~{fmt(ANT_MINUTES, 0)} "
         "minutes of one core a run. Minutes are the runs' own training seconds (one torch thread, two runs at "
         "a time).\n"
@@ -155,7 +156,8 @@ def section(study: Study, doc: Doc) -> None:
     )
     choice = ant_choice(frontier)
     unfinished = frontier.loc[frontier["seeds"] < frontier["planned"], "candidate"]
-    note = f" Preliminary: {', '.join(unfinished)} has not finished its seeds." if len(unfinished) else ""
+    verb = "has not finished its" if len(unfinished) == 1 else "have not finished their"
+    note = f" Preliminary: {'; '.join(unfinished)} {verb} seeds." if len(unfinished) else ""
     if choice is None:
         doc.add(f"No candidate has finished its seeds within {fmt(ANT_MINUTES, 0)} minutes a run yet.{note}\n")
         return
