@@ -229,10 +229,14 @@ def test_lifted_cap_cells_short_of_their_planned_seeds_are_marked_as_in_the_grid
     assert "only 5 of 6 runs of ngoac-beta-max have finished" in text
 
 
-def _ant_study(sac: float, ngoac_large: float, ngoac_sd: float, seeds: int = 3) -> "reproduction.Study":
+def _ant_study(
+    sac: float, ngoac_large: float, ngoac_sd: float, seeds: int = 3, sac_in_calibration: bool = False
+) -> "reproduction.Study":
     """An Ant corners sweep with known answers: OAC at beta_UB 16 falls from ~3000 at delta 1
     to ~300 at delta 1000 and turns bang-bang; NGOAC's delta-1000 cell is `ngoac_large` (seed
-    noise `ngoac_sd`); SAC scores ~`sac`. Only beta_UB 16 is planned."""
+    noise `ngoac_sd`); SAC scores ~`sac`. Only beta_UB 16 is planned. With `sac_in_calibration`
+    SAC's runs are the calibration's base candidate instead (two other candidates beside it,
+    scoring ~100 at 20 minutes a run), and the corners run no SAC."""
     from types import SimpleNamespace
 
     from analysis.load import THESIS_DIR, load
@@ -266,8 +270,20 @@ def _ant_study(sac: float, ngoac_large: float, ngoac_sd: float, seeds: int = 3) 
             ),
         ]
     per_run = pd.DataFrame(rows).assign(sweep="ant-corners", preset="ant", env="ant")
-    planned = per_run.drop(columns=["score"])
-    return reproduction.Study(None, {"ant": SimpleNamespace(runs=planned)}, load(THESIS_DIR), None, per_run)
+    sweeps = {}
+    if sac_in_calibration:
+        knobs = dict(num_envs=4, n_steps=250, epochs=250, updates_per_step=4, batch_size=256)
+        base = per_run[per_run["algorithm"] == "sac"].assign(sweep="ant-calibration", wall=1800.0, **knobs)
+        base["hidden"] = [[128, 128]] * len(base)
+        others = [
+            base.assign(score=100.0 + base["seed"], wall=1200.0, **{k: v})
+            for k, v in (("batch_size", 128), ("updates_per_step", 2))
+        ]
+        calibration = pd.concat([base, *others], ignore_index=True)
+        sweeps["ant_calibration"] = SimpleNamespace(runs=calibration.drop(columns=["score"]))
+        per_run = pd.concat([per_run[per_run["algorithm"] != "sac"], calibration], ignore_index=True)
+    sweeps["ant"] = SimpleNamespace(runs=per_run[per_run["sweep"] == "ant-corners"].drop(columns=["score"]))
+    return reproduction.Study(None, sweeps, load(THESIS_DIR), None, per_run)
 
 
 def _ant_section(study) -> tuple[str, dict]:
@@ -293,6 +309,18 @@ def test_the_ant_corners_are_read_in_relative_terms_with_the_margin_fixed_before
     assert fell["C2 (Ant)"] == "partly reproduced"
     text, noisy = _ant_section(_ant_study(sac=3200.0, ngoac_large=2900.0, ngoac_sd=900.0))
     assert noisy["C2 (Ant)"] == "partly reproduced" and "is inconclusive (ratio" in text
+
+
+def test_ant_sac_is_the_calibrations_chosen_candidate_where_the_corners_run_none():
+    text, verdicts = _ant_section(_ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0, sac_in_calibration=True))
+    assert (
+        "**Plain SAC** at the same preset (the calibration's runs of its chosen candidate (the base settings))" in text
+    )
+    sac_line = next(line for line in text.splitlines() if line.startswith("**Plain SAC**"))
+    scores = [float(v) for v in re.search(r"seeds \(([^)]*)\)", sac_line)[1].split(", ")]
+    assert len(scores) == 3 and all(abs(v - 3200) < 100 for v in scores)  # the base's seeds, not the others' ~100
+    assert verdicts == {"C2 (Ant)": "reproduced", "C3 (Ant)": "reproduced"}
+    assert "| SAC (its own policy) | 0.010 [0.010, 0.010] |" in text
 
 
 def test_ant_verdicts_say_early_learning_where_sac_has_not_learned_to_stand():

@@ -5,6 +5,9 @@ The thesis ran Isaac Gym's Ant, whose reward differs from Gymnasium's Ant-v5 (ou
 scores are compared as ratios: each strategy's score at delta 1000 over its score at delta 1
 (with their difference), and each cell as a share of plain SAC's score at the same preset.
 Where SAC itself has not learned to stand (ANT_STANDING), the verdicts say "early learning".
+Plain SAC at the study's preset is the calibration's runs of its chosen candidate, the settings
+that preset is made of, at the same seeds: the corners sweep runs only OAC and NGOAC, and SAC is
+not run twice. SAC runs of the corners sweep itself, if any, are taken first.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table, sign
 from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
 from ..names import algorithm_name, fmt_value
+from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier, candidate_runs
 from .study import ANT_STANDING, ANT_WALKING, AT_BOUND, NO_FALL_RATIO, SWEEPS, Study, bound_verdict, verdict_of
 
 KEY = "ant"
@@ -37,6 +41,23 @@ def corner_effects(runs: pd.DataFrame) -> dict[tuple[str, float | None], dict]:
             part = mine[mine["beta_ub"] == b]
             out[(alg, b)] = delta_effect(part, ["delta"], small=CORNERS[:1], large=CORNERS[1:])
     return out
+
+
+def sac_runs(study: Study) -> tuple[pd.DataFrame, str]:
+    """Plain SAC at the corners' preset, and where its runs come from: the corners sweep's own
+    SAC runs, else the calibration's runs of its chosen candidate (ant_calibration.ant_choice),
+    which is the preset the corners run at."""
+    own = study.runs(KEY, algorithm="sac")
+    calibration = study.runs(CALIBRATION)
+    if len(own) or calibration.empty:
+        return own, f"the {SWEEPS[KEY]} sweep"
+    frontier = ant_frontier(calibration, study.plan(CALIBRATION))
+    choice = ant_choice(frontier)
+    if choice is None:
+        return own, f"the {SWEEPS[KEY]} sweep"
+    named = candidate_runs(calibration, frontier)
+    chosen = choice[0]["candidate"]
+    return named[named["candidate"] == chosen], f"the calibration's runs of its chosen candidate ({chosen})"
 
 
 def _thesis_cells(study: Study) -> pd.Series:
@@ -68,7 +89,8 @@ def section(study: Study, doc: Doc) -> None:
     )
     runs = study.runs(KEY)
     thesis = _thesis_cells(study)
-    sac = runs[runs["algorithm"] == "sac"].sort_values("seed")["score"]
+    sac_frame, sac_source = sac_runs(study)
+    sac = sac_frame.sort_values("seed")["score"]
     sac_mean, sac_low, sac_high = mean_interval(sac)
     early = not sac_mean >= ANT_STANDING
     if runs.empty:
@@ -78,8 +100,8 @@ def section(study: Study, doc: Doc) -> None:
         )
     else:
         doc.add(
-            f"**Plain SAC** at the same preset: {fmt_ci(sac_mean, sac_low, sac_high)} over {len(sac)} seeds "
-            f"({', '.join(fmt(v, 0) for v in sac) or '–'}); standing still is ~{fmt(ANT_STANDING, 0)}, walking "
+            f"**Plain SAC** at the same preset ({sac_source}): {fmt_ci(sac_mean, sac_low, sac_high)} over "
+            f"{len(sac)} seeds ({', '.join(fmt(v, 0) for v in sac) or '–'}); standing still is ~{fmt(ANT_STANDING, 0)}, walking "
             f"≥ {fmt(ANT_WALKING, 0)}."
             + (
                 " **Early learning:** SAC has not learned to stand at this preset, so what follows is about "
@@ -143,7 +165,7 @@ def section(study: Study, doc: Doc) -> None:
             f"Left out: {', '.join(left_out)}: not in the sweep, whose budget (~10 core-hours) ran the thesis's "
             "strongest cell, β_UB 16, first.\n"
         )
-    _bounds(runs, doc)
+    _bounds(runs, sac_frame, doc)
     res = study.sweeps[KEY]
     for alg in STRATEGIES:
         sel = runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == max(BETA_UBS))]
@@ -167,7 +189,7 @@ def _mean_sd(scores: pd.Series) -> str:
     return f"{fmt(scores.mean(), 0)}{sd} ({len(scores)})"
 
 
-def _bounds(runs: pd.DataFrame, doc: Doc) -> None:
+def _bounds(runs: pd.DataFrame, sac_runs: pd.DataFrame, doc: Doc) -> None:
     rows = []
     for alg in STRATEGIES:
         for b in BETA_UBS:
@@ -180,7 +202,7 @@ def _bounds(runs: pd.DataFrame, doc: Doc) -> None:
             rows.append(
                 [f"{algorithm_name(alg)}, β_UB {fmt_value(b)}"] + [fmt_ci(*mean_interval(c), d=3) for c in cells]
             )
-    sac = runs[runs["algorithm"] == "sac"]["bound_fraction"]
+    sac = sac_runs["bound_fraction"]
     if len(sac):
         rows.append(["SAC (its own policy)", fmt_ci(*mean_interval(sac), d=3), ""])
     doc.add(
