@@ -77,15 +77,15 @@ def test_a_compiled_runs_first_update_is_counted_as_compiling_and_the_others_as_
     monkeypatch.setattr(bench_time_shares.time, "perf_counter", lambda: now[0])
     clock = bench_time_shares.PhaseClock()
 
-    def update(learner):
-        now[0] += 10.0 if learner._compiled is None else 1.0
-        learner._compiled = learner._compiled or "graph"
+    def update(learner):  # a learner's first update takes 10 s, any other 1 s
+        now[0] += 1.0 if learner.updated else 10.0
+        learner.updated = True
 
-    timed = clock.wrap(bench_time_shares.update_phase, update)
-    compiled = SimpleNamespace(cfg=SimpleNamespace(compile=True), _compiled=None)
+    timed = clock.wrap(bench_time_shares.update_phases(), update)
+    compiled = SimpleNamespace(cfg=SimpleNamespace(compile=True), updated=False)
     for _ in range(3):
         timed(compiled)
-    eager = SimpleNamespace(cfg=SimpleNamespace(compile=False), _compiled=None)
+    eager = SimpleNamespace(cfg=SimpleNamespace(compile=False), updated=False)
     timed(eager)  # eager updates never compile, the first included
     clock.stop()
     assert (clock.seconds["compile"], clock.seconds["updates"]) == (10.0, 12.0)

@@ -18,7 +18,7 @@ from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table, sign
 from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
 from ..names import algorithm_name, fmt_value
-from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier, candidate_runs
+from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier
 from .study import ANT_STANDING, ANT_WALKING, AT_BOUND, NO_FALL_RATIO, SWEEPS, Study, bound_verdict, verdict_of
 
 KEY = "ant"
@@ -47,17 +47,15 @@ def sac_runs(study: Study) -> tuple[pd.DataFrame, str]:
     """Plain SAC at the corners' preset, and where its runs come from: the corners sweep's own
     SAC runs, else the calibration's runs of its chosen candidate (ant_calibration.ant_choice),
     which is the preset the corners run at."""
-    own = study.runs(KEY, algorithm="sac")
+    own = (study.runs(KEY, algorithm="sac"), f"the {SWEEPS[KEY]} sweep")
     calibration = study.runs(CALIBRATION)
-    if len(own) or calibration.empty:
-        return own, f"the {SWEEPS[KEY]} sweep"
-    frontier = ant_frontier(calibration, study.plan(CALIBRATION))
-    choice = ant_choice(frontier)
+    if len(own[0]) or calibration.empty:
+        return own
+    choice = ant_choice(ant_frontier(calibration, study.plan(CALIBRATION)))
     if choice is None:
-        return own, f"the {SWEEPS[KEY]} sweep"
-    named = candidate_runs(calibration, frontier)
-    chosen = choice[0]["candidate"]
-    return named[named["candidate"] == chosen], f"the calibration's runs of its chosen candidate ({chosen})"
+        return own
+    chosen = choice[0]
+    return calibration.loc[chosen["members"]], f"the calibration's runs of its chosen candidate ({chosen['candidate']})"
 
 
 def _thesis_cells(study: Study) -> pd.Series:
@@ -101,8 +99,8 @@ def section(study: Study, doc: Doc) -> None:
     else:
         doc.add(
             f"**Plain SAC** at the same preset ({sac_source}): {fmt_ci(sac_mean, sac_low, sac_high)} over "
-            f"{len(sac)} seeds ({', '.join(fmt(v, 0) for v in sac) or '–'}); standing still is ~{fmt(ANT_STANDING, 0)}, walking "
-            f"≥ {fmt(ANT_WALKING, 0)}."
+            f"{len(sac)} seeds ({', '.join(fmt(v, 0) for v in sac) or '–'}); standing still is "
+            f"~{fmt(ANT_STANDING, 0)}, walking ≥ {fmt(ANT_WALKING, 0)}."
             + (
                 " **Early learning:** SAC has not learned to stand at this preset, so what follows is about "
                 "early learning only."

@@ -75,15 +75,10 @@ def ant_choice(frontier: pd.DataFrame) -> tuple[pd.Series, str] | None:
 
 
 def candidate_runs(runs: pd.DataFrame, frontier: pd.DataFrame) -> pd.DataFrame:
-    """`runs` with a `candidate` column: the name of the frontier's candidate whose knobs' values
-    each run has (list-valued knobs, like hidden, compared as tuples)."""
-
-    def key(values) -> tuple:
-        return tuple(tuple(values[k]) if isinstance(values[k], (list, tuple)) else values[k] for k in knobs)
-
-    knobs = list(frontier["values"].iloc[0])
-    names = {key(v): c for v, c in zip(frontier["values"], frontier["candidate"])}
-    return runs.assign(candidate=[names.get(key(r)) for r in runs[knobs].to_dict("records")])
+    """`runs` (the frame `frontier` was made from) with a `candidate` column: the name of the
+    frontier's candidate each finished run belongs to."""
+    names = {i: c for c, members in zip(frontier["candidate"], frontier["members"]) for i in members}
+    return runs.assign(candidate=runs.index.map(names.get))
 
 
 def calibration_curves(runs: pd.DataFrame, metrics: pd.DataFrame, frontier: pd.DataFrame):
@@ -116,8 +111,8 @@ def section(study: Study, doc: Doc) -> None:
         f"velocity: ~{fmt(ANT_STANDING, 0)} is standing still without flailing, ≥ {fmt(ANT_WALKING, 0)} "
         "walking; a policy that does nothing (every action 0) scores just under 1000 (BENCHMARKS.md, section 11), "
         "so a score below that has not yet learned to stay up. Plain SAC was run at candidate presets, each the "
-        f"base settings with one change, {seeds} seeds each (`sweeps/reproduction/{SWEEPS[KEY]}.toml`). The bars: walking (the goal) or at least standing "
-        f"(the least that can test C2) in {fmt(ANT_BAR_SHARE * 3, 0)} of 3 seeds, within ~{fmt(ANT_MINUTES, 0)} "
+        f"base settings with one change, {seeds} seeds each (`sweeps/reproduction/{SWEEPS[KEY]}.toml`). The bars: "
+        f"walking (the goal) or at least standing (the least that can test C2) in {fmt(ANT_BAR_SHARE * 3, 0)} of 3 seeds, within ~{fmt(ANT_MINUTES, 0)} "
         "minutes of one core a run. Minutes are the runs' own training seconds (one torch thread, two runs at "
         "a time).\n"
     )

@@ -32,7 +32,8 @@ def calibration_frontier(
     `planned`: every run of the sweep, finished or not, default `runs`): what it changes
     against the base (the value of each knob that most candidates share: each changes one
     knob, and the candidate that changes none is named `reference`), all its knobs' `values`,
-    its finished seeds' scores in seed order and how many were planned, the share that scored
+    its finished seeds' scores in seed order (and `members`, their index labels in `runs`) and
+    how many were planned, the share that scored
     >= `solved` with its Wilson interval, its median training seconds a run (`wall`), and its
     cost as a multiple of the base's: from `costs` where given (the interleaved benchmark's
     ratios, bench_calibration.py: one row per candidate, the knobs' values as text and
@@ -66,6 +67,7 @@ def calibration_frontier(
                 changes=changed,
                 values=dict(zip(knobs, values)),
                 scores=finished["score"].tolist(),
+                members=finished.index.tolist(),
                 seeds=len(finished),
                 planned=len(part),
                 solved=int((finished["score"] >= solved).sum()),

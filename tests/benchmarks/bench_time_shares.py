@@ -15,9 +15,8 @@ innermost phase it is in (an evaluation's physics and policy count as evaluation
   other        the rest (replay insertion, input normalization, counting, the loop)
 The settings are a sweep file's first run (default: Ant's calibration base) or a preset's, at
 beta_UB 16 and delta 1000 (Ant's corner cell), with --set on top, one warm-up epoch and --epochs
-epochs in all; with --compile both (the default)
-every strategy runs eager and then with its update compiled, the cut item 2 asks for. The
-strategies run one after the other, each once; shares within a run are what to read, the
+epochs in all; with --compile both (the default) every strategy runs eager and then with its
+update compiled, the cut item 2 asks for. The strategies run one after the other, each once; shares within a run are what to read, the
 absolute seconds move with the machine's load.
 
     .venv/bin/python tests/benchmarks/bench_time_shares.py [--sweep FILE | --preset P --env E]
@@ -78,9 +77,18 @@ class PhaseClock:
         return timed
 
 
-def update_phase(learner, *args, **kwargs) -> str:
-    """A compiled learner's first update compiles it: "compile"; every other update "updates"."""
-    return "compile" if learner.cfg.compile and learner._compiled is None else "updates"
+def update_phases():
+    """The phase of SAC.update's calls: a compiled learner's first update, in which torch.compile
+    compiles it, is "compile"; every other update "updates"."""
+    compiled = set()  # id() of the compiled learners that have updated
+
+    def phase(learner, *args, **kwargs) -> str:
+        if not learner.cfg.compile or id(learner) in compiled:
+            return "updates"
+        compiled.add(id(learner))
+        return "compile"
+
+    return phase
 
 
 @contextlib.contextmanager
@@ -93,7 +101,7 @@ def timed_phases(clock: PhaseClock):
         (exploration.Exploration, "sample", "exploration"),
         (sac.SAC, "policy", "exploration"),
         (sac.ReplayBuffer, "sample", "updates"),
-        (sac.SAC, "update", update_phase),
+        (sac.SAC, "update", update_phases()),
         (train._Training, "_evaluate", "evaluation"),
         (train._Training, "flush", "writes"),
         (train._Training, "save", "writes"),
@@ -140,12 +148,12 @@ def settings(args) -> tuple[dict, str]:
     from launcher.sweepfile import load_sweep
 
     fields = {k: tomllib.loads(f"v = {v}")["v"] for k, v in (s.split("=", 1) for s in args.set)}
-    if args.sweep:
-        base = load_sweep(ROOT / args.sweep).runs[0].config.to_dict()
-        source = f"the first run of `{args.sweep}`"
-    else:
+    if args.preset:
         base = preset(args.preset, args.env).to_dict()
         source = f"the `{args.preset}` preset on `{args.env}`"
+    else:
+        base = load_sweep(ROOT / args.sweep).runs[0].config.to_dict()
+        source = f"the first run of `{args.sweep}`"
     epochs = 3 if args.quick else args.epochs
     short = dict(epochs=epochs, warmup_epochs=1, checkpoint_interval=max(1, epochs // 2))
     cell = dict(beta_ub=16.0, delta=1000.0)  # the thesis's strongest Ant cell at the corners' large delta
@@ -163,8 +171,6 @@ def main() -> None:
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="a config field (TOML value)")
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
-    if args.preset:
-        args.sweep = None
     import torch
 
     from agents.config import make_config
@@ -186,11 +192,10 @@ def main() -> None:
     text = ", ".join(f"{k} {base[k]}" for k in shown)
     cut = ""
     if len(modes) == 2:
-        ratios = [updates[a, False] / updates[a, True] for a in args.algorithms if updates[a, True] > 0]
         cut = (
             "\n\nThe update compiled (`compile = true`) against eager, the updates phase's seconds (its first, "
             "compiling update counted apart, as `compile`): "
-            + ", ".join(f"{a} {r:.2f}x" for a, r in zip(args.algorithms, ratios))
+            + ", ".join(f"{a} {updates[a, False] / updates[a, True]:.2f}x" for a in args.algorithms)
             + " faster."
         )
     emit(
