@@ -79,6 +79,9 @@ STRATEGY_NAMES = {
     "sac_bangbang": "SAC-Bang-Bang",
 }
 STRATEGIES = tuple(STRATEGY_NAMES)
+# The hyperparameter an optimistic strategy's grid sweeps beside beta_ub (Table 5.1, Tables
+# C.2-C.10): what names one of its runs, with beta_ub, in a table or a video's caption.
+GRID_PARAM = {"oac": "delta", "ngoac": "delta", "oac_reptrick": "lambda_"}
 
 # status.json "status": running while training; interrupted after a clean stop with a
 # checkpoint (SIGTERM, SIGUSR2, Ctrl-C); finished or failed at the end; pruned: stopped

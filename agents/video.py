@@ -7,7 +7,11 @@ and drawn by MuJoCo's offscreen renderer into an MP4.
 
 `policy="eval"` plays tanh(mu), the action the evaluations play; `"explore"` samples the
 run's exploration policy (its strategy against its critics, as training does), so OAC's
-pushes to the action bounds can be watched next to NGOAC's. Cartpole, the batched Ant and
+pushes to the action bounds can be watched next to NGOAC's: given several runs, `record`
+plays each on the same episode seed and sets them side by side, left to right, each panel
+labelled with its strategy and settings.
+
+    record(["results/ant/OAC_RUN", "results/ant/NGOAC_RUN"], "oac-ngoac.mp4", policy="explore") Cartpole, the batched Ant and
 Humanoid, and Gymnasium's MuJoCo envs render (BatchedEnv.physics); others are refused.
 Without a display set MUJOCO_GL=egl (the `sweep video` command does) before mujoco is
 imported. Writing MP4 needs the `video` extra (imageio with imageio-ffmpeg)."""
@@ -16,12 +20,14 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from agents import schema
 from agents.envs import make_env
 from agents.exploration import explore
 from agents.policy import load_policy
@@ -44,7 +50,7 @@ class Video:
 
 
 def record(
-    run_dir: str | Path,
+    run_dirs: str | Path | Sequence[str | Path],
     out: str | Path | None = None,
     policy: str = "eval",
     episodes: int = 1,
@@ -54,23 +60,49 @@ def record(
     seed: int = 0,
     max_steps: int | None = None,
 ) -> Video:
-    """Play `episodes` episodes of the run's agent (at most `max_steps` steps in all: a
-    preview) and write them to `out` (default RUN_DIR/<policy>.mp4). Raises ValueError for a
-    bad argument or an env that cannot be drawn."""
-    import mujoco
-
+    """Play `episodes` episodes of each run's agent (at most `max_steps` steps in all: a
+    preview) and write them to `out` (default RUN_DIR/<policy>.mp4 for one run; several runs
+    need `out`): one run fills the frame; several are panels of width x height side by side,
+    the same episode seed for each, a panel that ends first holding its last frame. Raises
+    ValueError for a bad argument or an env that cannot be drawn."""
+    runs = [run_dirs] if isinstance(run_dirs, (str, Path)) else list(run_dirs)
+    if not runs:
+        raise ValueError("no run to record: give at least one run directory")
     if policy not in POLICIES:
         raise ValueError(f"policy {policy!r}: choose one of {', '.join(POLICIES)}")
     if episodes < 1 or fps < 1 or (max_steps is not None and max_steps < 1):
         raise ValueError(f"episodes = {episodes}, fps = {fps}, steps = {max_steps}: need at least 1")
     if width < 16 or height < 16 or width % 16 or height % 16:
         raise ValueError(f"{width}x{height}: an MP4's codec takes frame sizes in multiples of 16")
+    if out is None and len(runs) > 1:
+        raise ValueError(f"{len(runs)} runs side by side: name the MP4 with out (--out)")
+    out = Path(runs[0]) / f"{policy}.mp4" if out is None else Path(out)
+    panels = [_play(run, policy, episodes, width, height, seed, max_steps, label=len(runs) > 1) for run in runs]
+    longest = max(len(p) for p in panels)
+    frames = [np.concatenate([p[min(i, len(p) - 1)] for p in panels], axis=1) for i in range(longest)]
+    _write_mp4(out, frames, fps)
+    return Video(out, len(frames), episodes, width * len(runs), height)
+
+
+def _play(
+    run_dir: str | Path,
+    policy: str,
+    episodes: int,
+    width: int,
+    height: int,
+    seed: int,
+    max_steps: int | None,
+    label: bool,
+) -> list[np.ndarray]:
+    """The frames of one run's episodes: its first state, then one per step; with `label`,
+    the run's strategy and settings written in the top left corner of each."""
+    import mujoco
+
     agent = load_policy(run_dir)
     env = make_env(agent.env, 1, seed=seed + 2_000_003)  # neither a training nor an evaluation seed
     if env.physics() is None:
         env.close()
         raise ValueError(f"{run_dir}: env {agent.env!r} has no MuJoCo model to draw")
-    out = Path(run_dir) / f"{policy}.mp4" if out is None else Path(out)
     model = env.physics()[0]
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
@@ -81,9 +113,10 @@ def record(
     camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     camera.trackbodyid = 1
     camera.distance, camera.azimuth, camera.elevation = 0.6 * model.stat.extent, 90.0, -10.0
+    cfg, strategy = agent.config, agent.config.exploration()
+    caption = _caption_text(cfg) if label else None
     frames = []
     generator = torch.Generator().manual_seed(seed)
-    cfg = agent.config.exploration()
     with mujoco.Renderer(model, height, width) as renderer, env:
         obs = env.reset()
 
@@ -92,7 +125,7 @@ def record(
             mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera)
-            frames.append(renderer.render())
+            frames.append(renderer.render() if caption is None else _caption(renderer.render(), caption))
 
         draw()
         done, steps = 0, 0
@@ -103,13 +136,33 @@ def record(
             if policy == "eval":
                 action = torch.tanh(mu)
             else:
-                action = explore(mu, sigma, agent.sac.q_fn(x), cfg, generator).sample(generator)
+                action = explore(mu, sigma, agent.sac.q_fn(x), strategy, generator).sample(generator)
             step = env.step(action.numpy())
             obs = step.obs
             draw()  # an episode's end shows its first state next: the env resets at once
             done, steps = done + int(step.done[0]), steps + 1
-    _write_mp4(out, frames, fps)
-    return Video(out, len(frames), episodes, width, height)
+    return frames
+
+
+def _caption_text(cfg) -> str:
+    """ "OAC  delta 1000  beta_UB 16  seed 0": the strategy with its grid's settings (none for
+    SAC and SAC-Bang-Bang) and the seed."""
+    param = schema.GRID_PARAM.get(cfg.algorithm)
+    settings = f"  {param.rstrip('_')} {getattr(cfg, param):g}  beta_UB {cfg.beta_ub:g}" if param else ""
+    return f"{schema.STRATEGY_NAMES[cfg.algorithm]}{settings}  seed {cfg.seed}"
+
+
+def _caption(frame: np.ndarray, text: str) -> np.ndarray:
+    """The frame with `text` in white on a dark strip across its top (Pillow: matplotlib's own
+    image library)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    image = Image.fromarray(frame)
+    size = max(10, frame.shape[0] // 24)
+    draw = ImageDraw.Draw(image)
+    draw.rectangle((0, 0, frame.shape[1], int(size * 1.6)), fill=(20, 20, 20))
+    draw.text((size // 2, size // 4), text, fill=(255, 255, 255), font=ImageFont.load_default(size=size))
+    return np.asarray(image)
 
 
 def _write_mp4(path: Path, frames: list[np.ndarray], fps: int) -> None:
@@ -118,8 +171,6 @@ def _write_mp4(path: Path, frames: list[np.ndarray], fps: int) -> None:
         import imageio_ffmpeg  # noqa: F401  (imageio's MP4 writer needs it)
     except ImportError as e:
         raise ImportError(f"writing MP4 needs the video extra: pip install -e '.[video]' ({e})") from None
-    from agents import schema
-
     schema.atomic_write(
         path, lambda f: f.write(iio.imwrite("<bytes>", np.stack(frames), extension=".mp4", fps=fps, codec="libx264"))
     )

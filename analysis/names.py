@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 import textwrap
 
-from agents.schema import STRATEGIES, STRATEGY_NAMES  # the strategies, in order, and how the thesis names them
+# the strategies, in order, how the thesis names them, and the parameter each one's grid sweeps
+from agents.schema import GRID_PARAM, STRATEGIES, STRATEGY_NAMES
 
 # Fixed colours per strategy, so every benchmark figure uses the same ones.
 ALGORITHM_COLORS = {
@@ -26,9 +27,6 @@ PARAMS = {
     "online_fraction": ("α", r"$\alpha$", "online fraction α"),
     "algorithm": ("strategy", "strategy", "exploration strategy"),
 }
-
-# The hyperparameter that a strategy's grid sweeps beside beta_ub (Table 5.1, Tables C.2-C.10).
-GRID_PARAM = {"oac": "delta", "ngoac": "delta", "oac_reptrick": "lambda_"}
 
 # Which thesis table holds which grid (for titles: "cf. Table C.2").
 THESIS_GRID_TABLES = {

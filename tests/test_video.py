@@ -78,6 +78,34 @@ def test_the_exploration_policy_and_more_episodes(run_dir, tmp_path):
     assert np.abs(both[: len(first)].astype(np.int16) - first).mean() < 1.0
 
 
+def test_several_runs_play_side_by_side_on_the_same_episode_each_labelled(run_dir, tmp_path, capsys):
+    """Each panel is the run's own video on the same seed (up to the codec and the label strip at
+    the top); the shorter run holds its last frame while the longer plays on."""
+    other = tmp_path / "oac"
+    train(tiny_run.config(epochs=4, algorithm="oac", delta=1000.0), other, progress=False)
+    alone = {}
+    for name, path in (("sac", run_dir), ("oac", other)):
+        alone[name] = tmp_path / f"{name}.mp4"
+        assert sweep(["video", str(path), "--policy", "explore", "--size", "160x128", "--out", str(alone[name])]) == 0
+    both = tmp_path / "both.mp4"
+    argv = ["video", str(run_dir), str(other), "--policy", "explore", "--size", "160x128", "--out", str(both)]
+    assert sweep(argv) == 0
+    frames = iio.imread(both, index=None)
+    left, right = (iio.imread(alone[n], index=None) for n in ("sac", "oac"))
+    assert len(left) != len(right)  # their episodes end at different steps (15 and 7 frames here)
+    assert frames.shape == (max(len(left), len(right)), 128, 320, 3)
+    assert f"{both}: 1 episode(s), {len(frames)} frames, 320x128" in capsys.readouterr().out
+    below = slice(16, None)  # under the label strip (128 // 24 * 1.6 rows)
+    for panel, own in ((frames[:, :, :160], left), (frames[:, :, 160:], right)):
+        assert np.abs(panel[: len(own), below].astype(np.int16) - own[:, below]).mean() < 2.0
+        if len(own) < len(frames):  # the shorter run holds its last frame
+            assert np.abs(panel[len(own) :, below].astype(np.int16) - own[-1, below]).mean() < 2.0
+        bright = (panel[: len(own), :16] > 200).all(axis=-1).mean(), (own[:, :16] > 200).all(axis=-1).mean()
+        assert bright[0] > bright[1] + 0.01  # the label's white letters across the top
+    assert sweep(["video", str(run_dir), str(other)]) == 2  # side by side needs a file named
+    assert "2 runs side by side: name the MP4 with out (--out)" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "args, words",
     [

@@ -2,7 +2,8 @@
 by MuJoCo's offscreen renderer (EGL where there is no display). `--policy eval` plays
 tanh(mu), the action of the evaluations; `--policy explore` samples the run's exploration
 policy (its strategy against its critics), so OAC's pushes to the action bounds show next
-to NGOAC's. Needs the video extra: pip install -e '.[video]'."""
+to NGOAC's: given several runs, they play side by side on the same episode seed, each labelled
+with its strategy and settings. Needs the video extra: pip install -e '.[video]'."""
 
 from __future__ import annotations
 
@@ -13,7 +14,13 @@ from . import error
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a finished run's directory (it holds policy.pt)")
+    p.add_argument(
+        "run_dirs",
+        metavar="RUN_DIR",
+        nargs="+",
+        help="a finished run's directory (it holds policy.pt); several: side by side, left to right, on the same "
+        "episode seed (needs --out)",
+    )
     p.add_argument(
         "--policy",
         choices=("eval", "explore"),
@@ -22,7 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--episodes", metavar="N", type=int, default=1, help="episodes to play (default: 1)")
     p.add_argument("--out", metavar="FILE", default=None, help="the MP4 (default: RUN_DIR/<policy>.mp4)")
-    p.add_argument("--size", metavar="WxH", default="640x480", help="frame size, multiples of 16 (default: 640x480)")
+    p.add_argument(
+        "--size", metavar="WxH", default="640x480", help="frame size of each run, multiples of 16 (default: 640x480)"
+    )
     p.add_argument("--fps", type=int, default=30, help="frames per second (default: 30)")
     p.add_argument("--seed", type=int, default=0, help="the episodes' seed (default: 0)")
     p.add_argument("--steps", metavar="N", type=int, default=None, help="at most N steps in all (a preview)")
@@ -38,7 +47,7 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         video = record(
-            args.run_dir, args.out, args.policy, args.episodes, width, height, args.fps, args.seed, args.steps
+            args.run_dirs, args.out, args.policy, args.episodes, width, height, args.fps, args.seed, args.steps
         )
     except (ValueError, ImportError, schema.RunFileError) as e:
         return error("video", e)
