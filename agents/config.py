@@ -174,9 +174,37 @@ PRESETS["grid"] = dict(
 # the cheapest at which SAC solves (score >= 450) in at least 9 of 10 seeds; at `grid` it solved
 # in 7. `grid` stays as it is: the first study's committed runs were made with it.
 PRESETS["study"] = dict(PRESETS["grid"], hidden=(128, 128))
+# `study` on the MuJoCo tasks: the candidate Ant's calibration chose (REPRODUCTION.md, "Ant's
+# preset"; sweeps/reproduction/ant-calibration.toml), the cheapest at which plain SAC stands
+# (score >= 1000) in 2 of 3 seeds within ~45 minutes of one core a run; none walked. It is SB3's
+# settings (batch 256, lr 3e-4, initial temperature 1, no observation normalization, 10k random
+# steps; BENCHMARKS.md section 11) with an MLP of 128-128 and 4 environments stepped together,
+# with 2 updates after each vectorized step: one update per two environment steps, half SB3's.
+# Humanoid runs at Ant's (its geometry runs are short: sweeps/reproduction/humanoid-geometry.toml).
+# A test holds these equal to the chosen candidate's committed runs, field by field.
+MUJOCO_STUDY = dict(
+    num_envs=4,
+    n_steps=250,  # an epoch: 1000 environment steps
+    updates_per_step=2,
+    epochs=250,
+    warmup_epochs=10,
+    batch_size=256,
+    hidden=(128, 128),
+    lr_actor=3e-4,
+    lr_critic=3e-4,
+    lr_alpha=3e-4,
+    init_alpha=1.0,
+    buffer_size=300_000,  # a whole run: nothing is evicted
+    normalize_obs=False,
+    eval_interval=10,
+    eval_episodes=5,
+    checkpoint_interval=10,
+)
 ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("thesis", "ant"): dict(num_envs=4096),
     ("thesis", "humanoid"): dict(num_envs=4096),
+    ("study", "ant"): MUJOCO_STUDY,
+    ("study", "humanoid"): MUJOCO_STUDY,
 }
 
 

@@ -55,6 +55,8 @@ EXPECTED_RUNS = {
     "c5-replay": 20,
     "ant-sb3-reference": 2,
     "ant-calibration": 15,
+    "ant-corners": 12,
+    "humanoid-geometry": 4,
     "ngoac-beta-max": 90,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
     "pruning-median": 48,
@@ -63,7 +65,8 @@ EXPECTED_RUNS = {
 # The preset of each folder of shipped sweep files (the quick start runs at the study preset: its
 # runs are cells of c2-grid), and of the sweeps that differ from their folder's: the reproduction
 # study is being rerun at the calibrated `study` preset sweep by sweep (issue 18); Ant's reference
-# check and its calibration run at SB3's settings (`laptop` with overrides) until Ant has a preset.
+# check and its calibration run at SB3's settings (`laptop` with overrides); the Ant and Humanoid
+# studies at `study`, whose MuJoCo entries are the candidate that calibration chose.
 SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "study"}
 PRESET_OF = {
     "c2-grid": "study",
@@ -72,6 +75,8 @@ PRESET_OF = {
     "c5-replay": "study",
     "ant-sb3-reference": "laptop",
     "ant-calibration": "laptop",
+    "ant-corners": "study",
+    "humanoid-geometry": "study",
 }
 
 

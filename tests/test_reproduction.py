@@ -425,6 +425,30 @@ def test_ants_preset_is_the_cheapest_that_walks_else_stands_within_the_budget():
     assert "so the Ant verdicts are about early learning only" in text
 
 
+def test_ants_study_preset_is_the_candidate_ants_calibration_chose_field_by_field():
+    """ENV_PRESETS' Ant and Humanoid entries of `study` are the settings of the committed runs of
+    the candidate Ant's calibration chose, in every field but the ones a run of the study sets
+    itself (its algorithm, seed and env) and the preset's name; compile is not a run's identity."""
+    import json
+
+    from agents.config import preset
+    from analysis.reproduction.ant_calibration import KEY, ant_choice, ant_frontier
+
+    study = reproduction.Study.load(reproduction.RESULTS_DIR)
+    choice = ant_choice(ant_frontier(study.runs(KEY), study.plan(KEY)))
+    assert choice is not None, "Ant's calibration has not chosen a candidate: its seeds have not all finished"
+    members = study.per_run.loc[choice[0]["members"], "run"]
+    assert len(members) == 3
+    own = ("algorithm", "seed", "env", "preset", "compile")
+    for run in members:
+        chosen = json.loads((reproduction.RESULTS_DIR / run / "config.json").read_text())["config"]
+        for env in ("ant", "humanoid"):
+            ours = json.loads(json.dumps(preset("study", env, seed=chosen["seed"]).to_dict()))
+            assert ours["algorithm"] == "sac" and ours["env"] == env
+            differs = {k: (v, ours[k]) for k, v in chosen.items() if k not in own and ours[k] != v}
+            assert differs == {}, f"{env}: the study preset differs from {run}'s settings (chosen, ours): {differs}"
+
+
 def test_ants_calibration_curves_draw_one_line_per_candidate_over_its_seeds_with_the_bars():
     from analysis.reproduction import ant_calibration
 

@@ -163,7 +163,13 @@ def section(study: Study, doc: Doc) -> None:
         LEVELS[2]: "no candidate stands within the budget; this is the one that got furthest, so the Ant "
         "verdicts are about early learning only",
     }[level]
+    registered = (
+        " It is the `study` preset's entry for Ant and Humanoid (`agents/config.py`, `ENV_PRESETS`; a test holds "
+        "the two equal field by field): `sweep train --env ant --preset study`."
+        if not note
+        else ""
+    )
     doc.add(
         f"The preset of the Ant study: **{row.candidate}** ({fmt(row.minutes, 1)} minutes a run, mean score "
-        f"{fmt(row.mean_score, 0)}; {reading}).{note}\n"
+        f"{fmt(row.mean_score, 0)}; {reading}).{note}{registered}\n"
     )

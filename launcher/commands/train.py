@@ -71,11 +71,11 @@ def default_help(name: str) -> str:
 def _preset_value(preset_name: str, name: str) -> str:
     """The field's value in the preset as typed on the command line, with the preset's
     per-environment values: "512, for ant and humanoid 4096"."""
+    value = _typed(getattr(preset(preset_name), name))
     by_value: dict[str, list[str]] = {}
     for (p, env), values in sorted(ENV_PRESETS.items()):
-        if p == preset_name and name in values:
+        if p == preset_name and name in values and _typed(values[name]) != value:
             by_value.setdefault(_typed(values[name]), []).append(env)
-    value = _typed(getattr(preset(preset_name), name))
     return value + "".join(f", for {' and '.join(envs)} {v}" for v, envs in by_value.items())
 
 
