@@ -343,7 +343,7 @@ def test_humanoids_geometry_is_read_by_the_cartpole_rule_and_says_it_is_not_abou
                 beta_ub=16.0,
                 delta=[1.0, 1000.0, 1.0, 1000.0],
                 seed=0,
-                epoch=100,
+                epoch=100.0,  # as the run files load it: a float column
                 score=[50.0, 40.0, 55.0, 52.0],
                 bound_fraction=[0.02, oac_large_share, 0.01, 0.03],
                 kl=[0.9, 950.0, 0.4, 2.0],

@@ -38,7 +38,7 @@ def section(study: Study, doc: Doc) -> None:
             fmt_value(r.beta_ub),
             fmt_value(r.delta),
             str(r.seed),
-            str(r.epoch),
+            str(int(r.epoch)),
             fmt(r.bound_fraction, 3),
             fmt(r.kl, 3),
             fmt(r.binding_fraction, 2),
