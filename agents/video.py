@@ -11,8 +11,9 @@ pushes to the action bounds can be watched next to NGOAC's: given several runs, 
 plays each on the same episode seed and sets them side by side, left to right, each panel
 labelled with its strategy and settings.
 
-    record(["results/ant/OAC_RUN", "results/ant/NGOAC_RUN"], "oac-ngoac.mp4", policy="explore") Cartpole, the batched Ant and
-Humanoid, and Gymnasium's MuJoCo envs render (BatchedEnv.physics); others are refused.
+    record(["results/ant/OAC_RUN", "results/ant/NGOAC_RUN"], "oac-ngoac.mp4", policy="explore")
+
+Cartpole, the batched Ant and Humanoid, and Gymnasium's MuJoCo envs render (BatchedEnv.physics); others are refused.
 Without a display set MUJOCO_GL=egl (the `sweep video` command does) before mujoco is
 imported. Writing MP4 needs the `video` extra (imageio with imageio-ffmpeg)."""
 
@@ -114,7 +115,7 @@ def _play(
     camera.trackbodyid = 1
     camera.distance, camera.azimuth, camera.elevation = 0.6 * model.stat.extent, 90.0, -10.0
     cfg, strategy = agent.config, agent.config.exploration()
-    caption = _caption_text(cfg) if label else None
+    strip = _caption_strip(_caption_text(cfg), width, height) if label else None
     frames = []
     generator = torch.Generator().manual_seed(seed)
     with mujoco.Renderer(model, height, width) as renderer, env:
@@ -125,7 +126,10 @@ def _play(
             mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera)
-            frames.append(renderer.render() if caption is None else _caption(renderer.render(), caption))
+            frame = renderer.render()  # a new array each call
+            if strip is not None:
+                frame[: len(strip)] = strip
+            frames.append(frame)
 
         draw()
         done, steps = 0, 0
@@ -152,16 +156,16 @@ def _caption_text(cfg) -> str:
     return f"{schema.STRATEGY_NAMES[cfg.algorithm]}{settings}  seed {cfg.seed}"
 
 
-def _caption(frame: np.ndarray, text: str) -> np.ndarray:
-    """The frame with `text` in white on a dark strip across its top (Pillow: matplotlib's own
-    image library)."""
+def _caption_strip(text: str, width: int, height: int) -> np.ndarray:
+    """`text` in white on a dark strip as wide as a frame (drawn once, laid over each frame's
+    top rows; Pillow: matplotlib's own image library)."""
     from PIL import Image, ImageDraw, ImageFont
 
-    image = Image.fromarray(frame)
-    size = max(10, frame.shape[0] // 24)
-    draw = ImageDraw.Draw(image)
-    draw.rectangle((0, 0, frame.shape[1], int(size * 1.6)), fill=(20, 20, 20))
-    draw.text((size // 2, size // 4), text, fill=(255, 255, 255), font=ImageFont.load_default(size=size))
+    size = max(10, height // 24)
+    image = Image.new("RGB", (width, int(size * 1.6)), (20, 20, 20))
+    ImageDraw.Draw(image).text(
+        (size // 2, size // 4), text, fill=(255, 255, 255), font=ImageFont.load_default(size=size)
+    )
     return np.asarray(image)
 
 

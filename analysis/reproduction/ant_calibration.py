@@ -112,9 +112,9 @@ def section(study: Study, doc: Doc) -> None:
         "walking; a policy that does nothing (every action 0) scores just under 1000 (BENCHMARKS.md, section 11), "
         "so a score below that has not yet learned to stay up. Plain SAC was run at candidate presets, each the "
         f"base settings with one change, {seeds} seeds each (`sweeps/reproduction/{SWEEPS[KEY]}.toml`). The bars: "
-        f"walking (the goal) or at least standing (the least that can test C2) in {fmt(ANT_BAR_SHARE * 3, 0)} of 3 seeds, within ~{fmt(ANT_MINUTES, 0)} "
-        "minutes of one core a run. Minutes are the runs' own training seconds (one torch thread, two runs at "
-        "a time).\n"
+        "walking (the goal) or at least standing (the least that can test C2) in "
+        f"{fmt(ANT_BAR_SHARE * 3, 0)} of 3 seeds, within ~{fmt(ANT_MINUTES, 0)} minutes of one core a run. "
+        "Minutes are the runs' own training seconds (one torch thread, two runs at a time).\n"
     )
     rows = [
         [

@@ -16,8 +16,8 @@ innermost phase it is in (an evaluation's physics and policy count as evaluation
 The settings are a sweep file's first run (default: Ant's calibration base) or a preset's, at
 beta_UB 16 and delta 1000 (Ant's corner cell), with --set on top, one warm-up epoch and --epochs
 epochs in all; with --compile both (the default) every strategy runs eager and then with its
-update compiled, the cut item 2 asks for. The strategies run one after the other, each once; shares within a run are what to read, the
-absolute seconds move with the machine's load.
+update compiled, the cut item 2 asks for. The strategies run one after the other, each once;
+shares within a run are what to read, the absolute seconds move with the machine's load.
 
     .venv/bin/python tests/benchmarks/bench_time_shares.py [--sweep FILE | --preset P --env E]
         [--epochs 10] [--algorithms sac oac ngoac] [--compile both|false|true] [--set FIELD=VALUE ...]
