@@ -28,6 +28,8 @@ def test_the_committed_document_is_what_the_committed_data_gives():
     assert text == committed, "REPRODUCTION.md differs from the committed data: rebuild it with `sweep reproduction`"
     for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", committed):  # every figure it shows is committed
         assert (reproduction.DOCUMENT.parent / link).is_file(), link
+    for link in re.findall(r"\]\(([^)]+\.mp4)\)", committed):  # and every video it links, an MP4
+        assert (reproduction.DOCUMENT.parent / link).read_bytes()[4:8] == b"ftyp", link
     for claim in ("C1", "C2", "C3", "C4", "C5"):
         assert re.search(
             rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|inconclusive|not measured)( \(preliminary\))? \|",
@@ -270,6 +272,10 @@ def _ant_study(
             ),
         ]
     per_run = pd.DataFrame(rows).assign(sweep="ant-corners", preset="ant", env="ant")
+    per_run["path"] = [
+        str(reproduction.RESULTS_DIR / "ant-corners" / f"{r.algorithm}-d{r.delta:g}-s{r.seed}")
+        for r in per_run.itertuples()
+    ]
     sweeps = {}
     if sac_in_calibration:
         knobs = dict(num_envs=4, n_steps=250, epochs=250, updates_per_step=4, batch_size=256)
@@ -286,11 +292,11 @@ def _ant_study(
     return reproduction.Study(None, sweeps, load(THESIS_DIR), None, per_run)
 
 
-def _ant_section(study) -> tuple[str, dict]:
+def _ant_section(study, figures=reproduction.RESULTS_DIR / "figures") -> tuple[str, dict]:
     from analysis.document import Doc
     from analysis.reproduction import ant
 
-    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    doc = Doc(figures, reproduction.DOCUMENT, write_figures=False)
     ant.section(study, doc)
     return "\n".join(doc.parts), {c: v for c, v, _ in doc.verdicts}
 
@@ -328,6 +334,32 @@ def test_ant_verdicts_say_early_learning_where_sac_has_not_learned_to_stand():
     assert verdicts == {"C2 (Ant)": "reproduced (early learning)", "C3 (Ant)": "reproduced (early learning)"}
     assert "**Early learning:** SAC has not learned to stand" in text
     assert re.search(r"At early learning only \(SAC's mean score \d+ is below standing", text)
+
+
+def test_the_ant_video_is_linked_once_made_and_its_command_given_until_then(tmp_path):
+    study = _ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0)
+    figures = tmp_path / "results" / "reproduction" / "figures"
+    text, _ = _ant_section(study, figures)
+    command = re.search(r"is not made yet: `(sweep video [^`]*)`", text)
+    assert command, "no video yet: the section gives the command that makes it"
+    argv = command[1].split()
+    assert argv[2:4] == [
+        "results/reproduction/ant-corners/oac-d1000-s0",
+        "results/reproduction/ant-corners/ngoac-d1000-s0",
+    ]
+    assert argv[argv.index("--policy") + 1] == "explore"
+    assert "[the video](" not in text
+    figures.mkdir(parents=True)
+    (figures / "ant-oac-ngoac-explore.mp4").write_bytes(b"\0\0\0\x18ftypisom")
+    text, _ = _ant_section(study, figures)
+    link = re.search(r"\[the video\]\(([^)]+)\)", text)
+    assert (
+        link and (reproduction.DOCUMENT.parent / link[1]).resolve() == (figures / "ant-oac-ngoac-explore.mp4").resolve()
+    )
+    # until OAC's and NGOAC's seed-0 runs at delta 1000 have finished, no command either
+    study.per_run = study.per_run[~((study.per_run["delta"] == 1000.0) & (study.per_run["seed"] == 0))]
+    text, _ = _ant_section(study, figures)
+    assert "is made once OAC's and NGOAC's runs at seed 0 there have finished" in text and "sweep video" not in text
 
 
 def test_humanoids_geometry_is_read_by_the_cartpole_rule_and_says_it_is_not_about_learning():

@@ -12,10 +12,12 @@ not run twice. SAC runs of the corners sweep itself, if any, are taken first.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pandas as pd
 
 from .. import figures
-from ..document import Doc, fmt, fmt_ci, markdown_table, sign
+from ..document import ROOT, Doc, fmt, fmt_ci, markdown_table, relative, sign
 from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
 from ..names import algorithm_name, fmt_value
 from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier
@@ -28,6 +30,14 @@ STRATEGIES = ("oac", "ngoac")
 THESIS_TABLES = dict(oac="C.5", ngoac="C.6")
 
 TITLE = "## C2 and C3 on Ant: the thesis's corners (Tables C.5, C.6)\n"
+
+# The picture of bang-bang (item 6): `sweep video` of OAC's and NGOAC's exploration policies at
+# delta 1000, beta_UB 16, side by side, written once by hand (VIDEO_COMMAND) and committed with
+# its two runs' policy.pt, so that it can be made again; the section links it.
+VIDEO = "ant-oac-ngoac-explore.mp4"  # under the study's figures folder
+VIDEO_SEED = 0  # the runs' seed (and the episode's)
+VIDEO_STEPS = 300  # 10 s at 30 frames a second
+VIDEO_SIZE = "320x240"  # each run's panel
 
 
 def corner_effects(runs: pd.DataFrame) -> dict[tuple[str, float | None], dict]:
@@ -177,7 +187,60 @@ def section(study: Study, doc: Doc) -> None:
             f"Action histograms of {algorithm_name(alg)} on Ant, β_UB = {fmt_value(max(BETA_UBS))}, all 8 action "
             "dimensions, seeds and evaluations pooled",
         )
+    _video(runs, doc)
     _verdicts(study, runs, effects, early, sac_mean, doc)
+
+
+def video_runs(runs: pd.DataFrame) -> list[Path] | None:
+    """The run directories the video plays, OAC's then NGOAC's (delta 1000, the largest
+    beta_UB, VIDEO_SEED), or None until both have finished."""
+    paths = []
+    for alg in STRATEGIES:
+        sel = runs[
+            (runs["algorithm"] == alg)
+            & (runs["beta_ub"] == max(BETA_UBS))
+            & (runs["delta"] == max(CORNERS))
+            & (runs["seed"] == VIDEO_SEED)
+        ]
+        if sel.empty:
+            return None
+        paths.append(Path(sel["path"].iloc[0]))
+    return paths
+
+
+def video_command(paths: list[Path], out: Path) -> str:
+    """The `sweep video` command line that makes the video from these runs, paths from the
+    repository's root."""
+    dirs = " ".join(relative(p, ROOT) for p in paths)
+    return (
+        f"sweep video {dirs} --policy explore --seed {VIDEO_SEED} --steps {VIDEO_STEPS} --size {VIDEO_SIZE} "
+        f"--out {relative(out, ROOT)}"
+    )
+
+
+def _video(runs: pd.DataFrame, doc: Doc) -> None:
+    paths = video_runs(runs)
+    if paths is None:
+        doc.add(
+            f"**The picture of bang-bang** (a video of both exploration policies at δ {fmt_value(max(CORNERS))}) "
+            f"is made once OAC's and NGOAC's runs at seed {VIDEO_SEED} there have finished.\n"
+        )
+        return
+    out = doc.figures_dir / VIDEO
+    what = (
+        f"OAC's exploration policy (left) and NGOAC's (right) at δ {fmt_value(max(CORNERS))}, "
+        f"β_UB {fmt_value(max(BETA_UBS))}, seed {VIDEO_SEED}, on one episode (its seed {VIDEO_SEED}), "
+        f"at most {VIDEO_STEPS} steps: each action sampled from the strategy's exploration policy against the "
+        "run's final critics"
+    )
+    command = f"`{video_command(paths, out)}`"
+    if out.is_file():
+        doc.add(
+            f"**The picture of bang-bang:** [the video]({relative(out, doc.document.parent)}) ({what}). "
+            f"Made by {command}; the two runs' policy.pt are committed for it.\n"
+        )
+    else:
+        doc.add(f"**The picture of bang-bang** ({what}) is not made yet: {command}.\n")
 
 
 def _mean_sd(scores: pd.Series) -> str:
