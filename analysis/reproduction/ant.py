@@ -32,11 +32,13 @@ THESIS_TABLES = dict(oac="C.5", ngoac="C.6")
 TITLE = "## C2 and C3 on Ant: the thesis's corners (Tables C.5, C.6)\n"
 
 # The picture of bang-bang (item 6): `sweep video` of OAC's and NGOAC's exploration policies at
-# delta 1000, beta_UB 16, side by side, written once by hand (VIDEO_COMMAND) and committed with
+# delta 1000, beta_UB 16, side by side, written once by hand (video_command) and committed with
 # its two runs' policy.pt, so that it can be made again; the section links it.
 VIDEO = "ant-oac-ngoac-explore.mp4"  # under the study's figures folder
-VIDEO_SEED = 0  # the runs' seed (and the episode's)
-VIDEO_STEPS = 300  # 10 s at 30 frames a second
+VIDEO_SEED = 0  # the runs' seed (and the episodes')
+VIDEO_STEPS = 300  # steps in all, the episodes starting again as they end (OAC's end early)
+VIDEO_EPISODES = 100  # a cap on episodes that VIDEO_STEPS reaches first
+VIDEO_FPS = 20  # Ant-v5's real time (a step is 0.05 s): 15 s
 VIDEO_SIZE = "320x240"  # each run's panel
 
 
@@ -213,8 +215,8 @@ def video_command(paths: list[Path], out: Path) -> str:
     repository's root."""
     dirs = " ".join(relative(p, ROOT) for p in paths)
     return (
-        f"sweep video {dirs} --policy explore --seed {VIDEO_SEED} --steps {VIDEO_STEPS} --size {VIDEO_SIZE} "
-        f"--out {relative(out, ROOT)}"
+        f"sweep video {dirs} --policy explore --seed {VIDEO_SEED} --episodes {VIDEO_EPISODES} "
+        f"--steps {VIDEO_STEPS} --fps {VIDEO_FPS} --size {VIDEO_SIZE} --out {relative(out, ROOT)}"
     )
 
 
@@ -229,9 +231,9 @@ def _video(runs: pd.DataFrame, doc: Doc) -> None:
     out = doc.figures_dir / VIDEO
     what = (
         f"OAC's exploration policy (left) and NGOAC's (right) at δ {fmt_value(max(CORNERS))}, "
-        f"β_UB {fmt_value(max(BETA_UBS))}, seed {VIDEO_SEED}, on one episode (its seed {VIDEO_SEED}), "
-        f"at most {VIDEO_STEPS} steps: each action sampled from the strategy's exploration policy against the "
-        "run's final critics"
+        f"β_UB {fmt_value(max(BETA_UBS))}, seed {VIDEO_SEED}, in real time for {VIDEO_STEPS} steps, an episode "
+        "starting again where one ends (its torso left Ant-v5's healthy height range): each action sampled from the strategy's "
+        "exploration policy against the run's final critics"
     )
     command = f"`{video_command(paths, out)}`"
     if out.is_file():
