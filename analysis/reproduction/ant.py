@@ -21,7 +21,17 @@ from ..document import ROOT, Doc, fmt, fmt_ci, markdown_table, relative, sign
 from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
 from ..names import algorithm_name, fmt_value
 from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier
-from .study import ANT_STANDING, ANT_WALKING, AT_BOUND, NO_FALL_RATIO, SWEEPS, Study, bound_verdict, verdict_of
+from .study import (
+    ANT_COST_AT_BOUNDS,
+    ANT_STANDING,
+    ANT_WALKING,
+    AT_BOUND,
+    NO_FALL_RATIO,
+    SWEEPS,
+    Study,
+    bound_verdict,
+    verdict_of,
+)
 
 KEY = "ant"
 CORNERS = (1.0, 1000.0)  # the small and the large delta of the corners
@@ -95,7 +105,9 @@ def section(study: Study, doc: Doc) -> None:
         "not. Its reward is not Gymnasium's Ant-v5 reward, which ours uses (1 a step for staying healthy, minus "
         "the control cost, plus the forward velocity), so the comparison is in relative terms: each strategy's "
         "score at δ = 1000 over its score at δ = 1, and each cell as a share of plain SAC's score at the same "
-        "preset. Intervals are 95% bootstrap intervals over seeds.\n"
+        f"preset. An action at the bounds of all 8 dimensions costs {fmt(ANT_COST_AT_BOUNDS, 0)} a step against the "
+        "1 for staying healthy, so a policy that flails there scores below zero, and so does a ratio whose δ = 1000 "
+        "score did. Intervals are 95% bootstrap intervals over seeds.\n"
     )
     runs = study.runs(KEY)
     thesis = _thesis_cells(study)

@@ -37,6 +37,9 @@ SOLVED = tables.CARTPOLE_SOLVED  # the evaluation return that counts as solved (
 # cost, plus the forward velocity: ~1000 is standing still without flailing, >= 2000 walking.
 ANT_STANDING = 1000.0
 ANT_WALKING = 2000.0
+# Its control cost (ctrl_cost_weight 0.5 times |a|^2) for an action at the bounds of all 8 dimensions:
+# a policy flailing there pays up to 4 a step against the 1 for staying healthy.
+ANT_COST_AT_BOUNDS = 0.5 * 8
 AT_BOUND = 0.95  # agents.schema.BOUND_THRESHOLD, restated for the text
 DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift")
 PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS  # what Study adds to a run's row
