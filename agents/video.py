@@ -45,7 +45,7 @@ if "mujoco" not in sys.modules and not os.environ.get("DISPLAY"):
 class Video:
     path: Path
     frames: int  # one per environment step, and one of each episode's first state
-    episodes: int
+    episodes: tuple[int, ...]  # each run's, left to right, the last one cut short by max_steps counted
     width: int
     height: int
 
@@ -78,11 +78,12 @@ def record(
     if out is None and len(runs) > 1:
         raise ValueError(f"{len(runs)} runs side by side: name the MP4 with out (--out)")
     out = Path(runs[0]) / f"{policy}.mp4" if out is None else Path(out)
-    panels = [_play(run, policy, episodes, width, height, seed, max_steps, label=len(runs) > 1) for run in runs]
+    played = [_play(run, policy, episodes, width, height, seed, max_steps, label=len(runs) > 1) for run in runs]
+    panels = [p for p, _ in played]
     longest = max(len(p) for p in panels)
     frames = [np.concatenate([p[min(i, len(p) - 1)] for p in panels], axis=1) for i in range(longest)]
     _write_mp4(out, frames, fps)
-    return Video(out, len(frames), episodes, width * len(runs), height)
+    return Video(out, len(frames), tuple(n for _, n in played), width * len(runs), height)
 
 
 def _play(
@@ -94,9 +95,10 @@ def _play(
     seed: int,
     max_steps: int | None,
     label: bool,
-) -> list[np.ndarray]:
-    """The frames of one run's episodes: its first state, then one per step; with `label`,
-    the run's strategy and settings written in the top left corner of each."""
+) -> tuple[list[np.ndarray], int]:
+    """The frames of one run's episodes (its first state, then one per step; with `label`,
+    the run's strategy and settings written in the top left corner of each) and how many
+    episodes they show, one that max_steps cut short counted."""
     import mujoco
 
     agent = load_policy(run_dir)
@@ -145,7 +147,7 @@ def _play(
             obs = step.obs
             draw()  # an episode's end shows its first state next: the env resets at once
             done, steps = done + int(step.done[0]), steps + 1
-    return frames
+    return frames, done + (steps > 0 and not step.done[0])
 
 
 def _caption_text(cfg) -> str:

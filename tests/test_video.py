@@ -94,7 +94,7 @@ def test_several_runs_play_side_by_side_on_the_same_episode_each_labelled(run_di
     left, right = (iio.imread(alone[n], index=None) for n in ("sac", "oac"))
     assert len(left) != len(right)  # their episodes end at different steps (15 and 7 frames here)
     assert frames.shape == (max(len(left), len(right)), 128, 320, 3)
-    assert f"{both}: 1 episode(s), {len(frames)} frames, 320x128" in capsys.readouterr().out
+    assert f"{both}: 1, 1 episode(s) (left to right), {len(frames)} frames, 320x128" in capsys.readouterr().out
     below = slice(16, None)  # under the label strip (128 // 24 * 1.6 rows)
     for panel, own in ((frames[:, :, :160], left), (frames[:, :, 160:], right)):
         assert np.abs(panel[: len(own), below].astype(np.int16) - own[:, below]).mean() < 2.0
@@ -104,6 +104,18 @@ def test_several_runs_play_side_by_side_on_the_same_episode_each_labelled(run_di
         assert bright[0] > bright[1] + 0.01  # the label's white letters across the top
     assert sweep(["video", str(run_dir), str(other)]) == 2  # side by side needs a file named
     assert "2 runs side by side: name the MP4 with out (--out)" in capsys.readouterr().err
+
+
+def test_the_episodes_reported_are_those_played_each_run_left_to_right(run_dir, tmp_path, capsys):
+    """--steps cuts the video short of the episodes asked: the line says how many each run
+    played (one cut short counts), not how many were asked."""
+    steps = eval_episode_steps(run_dir)
+    out = tmp_path / "cut.mp4"
+    assert sweep(["video", str(run_dir), "--episodes", "50", "--steps", str(steps + 2), "--out", str(out)]) == 0
+    assert f"{out}: 2 episode(s), {steps + 3} frames" in capsys.readouterr().out
+    argv = ["video", str(run_dir), str(run_dir), "--episodes", "50", "--steps", str(steps - 1), "--out", str(out)]
+    assert sweep([*argv, "--size", "160x128"]) == 0
+    assert f"{out}: 1, 1 episode(s) (left to right), {steps} frames, 320x128" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

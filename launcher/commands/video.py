@@ -52,7 +52,9 @@ def main(args: argparse.Namespace) -> int:
     except (ValueError, ImportError, schema.RunFileError) as e:
         return error("video", e)
     print(
-        f"{video.path}: {video.episodes} episode(s), {video.frames} frames, {video.width}x{video.height}",
+        f"{video.path}: {', '.join(map(str, video.episodes))} episode(s)"
+        + (" (left to right)" if len(video.episodes) > 1 else "")
+        + f", {video.frames} frames, {video.width}x{video.height}",
         file=sys.stdout,
     )
     return 0
