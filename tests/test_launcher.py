@@ -55,7 +55,7 @@ EXPECTED_RUNS = {
     "c5-replay": 20,
     "ant-sb3-reference": 2,
     "ant-calibration": 15,
-    "ant-corners": 12,
+    "ant-corners": 24,
     "humanoid-geometry": 4,
     "ngoac-beta-max": 90,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
