@@ -7,7 +7,9 @@ scores are compared as ratios: each strategy's score at delta 1000 over its scor
 Where SAC itself has not learned to stand (ANT_STANDING), the verdicts say "early learning".
 Plain SAC at the study's preset is the calibration's runs of its chosen candidate, the settings
 that preset is made of, at the same seeds: the corners sweep runs only OAC and NGOAC, and SAC is
-not run twice. SAC runs of the corners sweep itself, if any, are taken first.
+not run twice. SAC runs of the corners sweep itself, if any, are taken first. The section links
+the picture of bang-bang (item 6), a video made once by `sweep video` and committed, and gives
+the command that makes it (video_command).
 """
 
 from __future__ import annotations
@@ -243,9 +245,9 @@ def _video(runs: pd.DataFrame, doc: Doc) -> None:
     out = doc.figures_dir / VIDEO
     what = (
         f"OAC's exploration policy (left) and NGOAC's (right) at δ {fmt_value(max(CORNERS))}, "
-        f"β_UB {fmt_value(max(BETA_UBS))}, seed {VIDEO_SEED}, in real time for {VIDEO_STEPS} steps, an episode "
-        "starting again where one ends (its torso left Ant-v5's healthy height range): each action sampled from the strategy's "
-        "exploration policy against the run's final critics"
+        f"β_UB {fmt_value(max(BETA_UBS))}, seed {VIDEO_SEED}, in real time for {VIDEO_STEPS} steps, an "
+        "episode starting again where one ends (its torso left Ant-v5's healthy height range): each action "
+        "sampled from the strategy's exploration policy against the run's final critics"
     )
     command = f"`{video_command(paths, out)}`"
     if out.is_file():
@@ -322,8 +324,8 @@ def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_
             "C2 (Ant)",
             verdict + label,
             f"{caveat}OAC's score {sign(oac)} from δ 1 to δ 1000 (ratio "
-            f"{fmt_ci(oac['ratio'], oac['ratio_low'], oac['ratio_high'], 2)}); NGOAC's {ng_reading}. Both pooled over the β_UB rows run; "
-            "the verdict rests on the ratio of mean scores.",
+            f"{fmt_ci(oac['ratio'], oac['ratio_low'], oac['ratio_high'], 2)}); NGOAC's {ng_reading}. "
+            "Both pooled over the β_UB rows run; the verdict rests on the ratio of mean scores.",
             partial,
             named=True,
         )
