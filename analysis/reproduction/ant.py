@@ -19,7 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import figures
-from ..document import ROOT, Doc, fmt, fmt_ci, markdown_table, relative, sign
+from ..document import Doc, fmt, fmt_ci, markdown_table, relative, sign
 from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
 from ..names import algorithm_name, fmt_value
 from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier
@@ -224,13 +224,13 @@ def video_runs(runs: pd.DataFrame) -> list[Path] | None:
     return paths
 
 
-def video_command(paths: list[Path], out: Path) -> str:
-    """The `sweep video` command line that makes the video from these runs, paths from the
-    repository's root."""
-    dirs = " ".join(relative(p, ROOT) for p in paths)
+def video_command(paths: list[Path], out: Path, start: Path) -> str:
+    """The `sweep video` command line that makes the video from these runs, run in `start`
+    (the document's folder, the checkout's root: its paths are relative to it, as its links)."""
+    dirs = " ".join(relative(p, start) for p in paths)
     return (
         f"sweep video {dirs} --policy explore --seed {VIDEO_SEED} --episodes {VIDEO_EPISODES} "
-        f"--steps {VIDEO_STEPS} --fps {VIDEO_FPS} --size {VIDEO_SIZE} --out {relative(out, ROOT)}"
+        f"--steps {VIDEO_STEPS} --fps {VIDEO_FPS} --size {VIDEO_SIZE} --out {relative(out, start)}"
     )
 
 
@@ -249,7 +249,7 @@ def _video(runs: pd.DataFrame, doc: Doc) -> None:
         "episode starting again where one ends (its torso left Ant-v5's healthy height range): each action "
         "sampled from the strategy's exploration policy against the run's final critics"
     )
-    command = f"`{video_command(paths, out)}`"
+    command = f"`{video_command(paths, out, doc.document.parent)}`"
     if out.is_file():
         doc.add(
             f"**The picture of bang-bang:** [the video]({relative(out, doc.document.parent)}) ({what}). "
