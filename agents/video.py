@@ -13,9 +13,9 @@ labelled with its strategy and settings.
 
     record(["results/ant/OAC_RUN", "results/ant/NGOAC_RUN"], "oac-ngoac.mp4", policy="explore")
 
-Cartpole, the batched Ant and Humanoid, and Gymnasium's MuJoCo envs render (BatchedEnv.physics); others are refused.
-Without a display set MUJOCO_GL=egl (the `sweep video` command does) before mujoco is
-imported. Writing MP4 needs the `video` extra (imageio with imageio-ffmpeg)."""
+Cartpole, the batched Ant and Humanoid, and Gymnasium's MuJoCo envs render
+(BatchedEnv.physics); others are refused. Without a display set MUJOCO_GL=egl (the `sweep
+video` command does) before mujoco is imported. Writing MP4 needs the `video` extra (imageio with imageio-ffmpeg)."""
 
 from __future__ import annotations
 
@@ -147,7 +147,7 @@ def _play(
             obs = step.obs
             draw()  # an episode's end shows its first state next: the env resets at once
             done, steps = done + int(step.done[0]), steps + 1
-    return frames, done + (steps > 0 and not step.done[0])
+    return frames, done + int(not step.done[0])  # the loop ran at least once: episodes, max_steps >= 1
 
 
 def _caption_text(cfg) -> str:

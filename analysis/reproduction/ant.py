@@ -90,9 +90,12 @@ def _thesis_cells(study: Study) -> pd.Series:
     return t.groupby(["algorithm", "beta_ub", "delta"])["score"].mean()
 
 
+def _cell_runs(runs: pd.DataFrame, alg: str, beta: float, delta: float) -> pd.DataFrame:
+    return runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == beta) & (runs["delta"] == delta)]
+
+
 def _cell(runs: pd.DataFrame, alg: str, beta: float, delta: float) -> pd.Series:
-    sel = runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == beta) & (runs["delta"] == delta)]
-    return sel.sort_values("seed")["score"]
+    return _cell_runs(runs, alg, beta, delta).sort_values("seed")["score"]
 
 
 def _planned(study: Study, alg: str, beta: float) -> int:
@@ -212,12 +215,8 @@ def video_runs(runs: pd.DataFrame) -> list[Path] | None:
     beta_UB, VIDEO_SEED), or None until both have finished."""
     paths = []
     for alg in STRATEGIES:
-        sel = runs[
-            (runs["algorithm"] == alg)
-            & (runs["beta_ub"] == max(BETA_UBS))
-            & (runs["delta"] == max(CORNERS))
-            & (runs["seed"] == VIDEO_SEED)
-        ]
+        sel = _cell_runs(runs, alg, max(BETA_UBS), max(CORNERS))
+        sel = sel[sel["seed"] == VIDEO_SEED]
         if sel.empty:
             return None
         paths.append(Path(sel["path"].iloc[0]))
@@ -270,10 +269,7 @@ def _bounds(runs: pd.DataFrame, sac_runs: pd.DataFrame, doc: Doc) -> None:
     rows = []
     for alg in STRATEGIES:
         for b in BETA_UBS:
-            cells = [
-                runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == b) & (runs["delta"] == d)]["bound_fraction"]
-                for d in CORNERS
-            ]
+            cells = [_cell_runs(runs, alg, b, d)["bound_fraction"] for d in CORNERS]
             if all(c.empty for c in cells):
                 continue
             rows.append(
