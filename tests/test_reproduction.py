@@ -4,6 +4,7 @@ its statistics on data with known answers; `sweep reproduction --check`."""
 import argparse
 import re
 import subprocess
+from pathlib import Path
 
 import matplotlib
 
@@ -310,6 +311,9 @@ def test_the_ant_corners_are_read_in_relative_terms_with_the_margin_fixed_before
     assert ratio and float(ratio[2]) <= float(ratio[1]) <= float(ratio[3]) < 0.2  # ~300 / ~3000
     assert "Left out: OAC, β_UB 4, NGOAC, β_UB 4: not in the sweep" in text
     assert "**Verdict on C2 (Ant): reproduced.**" in text and "early learning" not in text.lower()
+    # action histograms per strategy and beta_UB row run: the rows left out get none
+    pictures = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
+    assert [Path(p).name for p in pictures] == ["ant-histograms-oac-beta16.png", "ant-histograms-ngoac-beta16.png"]
     # NGOAC down by a fifth: refuted, not "no effect"; noisy seeds: inconclusive
     _, fell = _ant_section(_ant_study(sac=3200.0, ngoac_large=2400.0, ngoac_sd=20.0))
     assert fell["C2 (Ant)"] == "partly reproduced"

@@ -194,18 +194,19 @@ def section(study: Study, doc: Doc) -> None:
         )
     _bounds(runs, sac_frame, doc)
     res = study.sweeps[KEY]
-    for alg in STRATEGIES:
-        sel = runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == max(BETA_UBS))]
-        if sel.empty:
-            continue
-        doc.figure(
-            lambda sel=sel, alg=alg: figures.plot_histograms(
-                sel, res.histograms, "delta", algorithm=alg, env="ant", beta_ub=max(BETA_UBS), epoch="all"
-            ),
-            f"ant-histograms-{alg}",
-            f"Action histograms of {algorithm_name(alg)} on Ant, β_UB = {fmt_value(max(BETA_UBS))}, all 8 action "
-            "dimensions, seeds and evaluations pooled",
-        )
+    for b in sorted(BETA_UBS, reverse=True):  # the strongest row, beta_UB 16, first
+        for alg in STRATEGIES:
+            sel = runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == b)]
+            if sel.empty:
+                continue
+            doc.figure(
+                lambda sel=sel, alg=alg, b=b: figures.plot_histograms(
+                    sel, res.histograms, "delta", algorithm=alg, env="ant", beta_ub=b, epoch="all"
+                ),
+                f"ant-histograms-{alg}-beta{fmt_value(b)}",
+                f"Action histograms of {algorithm_name(alg)} on Ant, β_UB = {fmt_value(b)}, all 8 action "
+                "dimensions, seeds and evaluations pooled",
+            )
     _video(runs, doc)
     _verdicts(study, runs, effects, early, sac_mean, doc)
 
