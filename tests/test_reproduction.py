@@ -311,14 +311,50 @@ def test_the_ant_corners_are_read_in_relative_terms_with_the_margin_fixed_before
     assert ratio and float(ratio[2]) <= float(ratio[1]) <= float(ratio[3]) < 0.2  # ~300 / ~3000
     assert "Left out: OAC, β_UB 4, NGOAC, β_UB 4: not in the sweep" in text
     assert "**Verdict on C2 (Ant): reproduced.**" in text and "early learning" not in text.lower()
-    # action histograms per strategy and beta_UB row run: the rows left out get none
+    # curves and action histograms per beta_UB row run: the rows left out get none
     pictures = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
-    assert [Path(p).name for p in pictures] == ["ant-histograms-oac-beta16.png", "ant-histograms-ngoac-beta16.png"]
+    assert [Path(p).name for p in pictures] == [
+        "ant-curves-beta16.png",
+        "ant-histograms-oac-beta16.png",
+        "ant-histograms-ngoac-beta16.png",
+    ]
     # NGOAC down by a fifth: refuted, not "no effect"; noisy seeds: inconclusive
     _, fell = _ant_section(_ant_study(sac=3200.0, ngoac_large=2400.0, ngoac_sd=20.0))
     assert fell["C2 (Ant)"] == "partly reproduced"
     text, noisy = _ant_section(_ant_study(sac=3200.0, ngoac_large=2900.0, ngoac_sd=900.0))
     assert noisy["C2 (Ant)"] == "partly reproduced" and "is inconclusive (ratio" in text
+
+
+def test_ants_corner_curves_draw_a_panel_per_strategy_and_a_line_per_delta_of_one_beta_ub_row():
+    from analysis.reproduction import ant
+
+    cells = [(alg, b, d, s) for alg in ("oac", "ngoac") for b in (4.0, 16.0) for d in (1.0, 1000.0) for s in (0, 1)]
+    runs = pd.DataFrame(
+        [
+            dict(algorithm=a, beta_ub=b, delta=d, seed=s, run=f"{a}-b{b:g}-d{d:g}-s{s}", status="finished", env="ant")
+            for a, b, d, s in cells
+        ]
+    )
+    # a run's return: its delta's sign at beta_UB 16 (OAC falls below zero), 10 times more at beta_UB 4
+    metrics = pd.DataFrame(
+        [
+            dict(
+                run=f"{a}-b{b:g}-d{d:g}-s{s}",
+                epoch=e,
+                env_steps=1000 * e,
+                eval_return=e * (10 if b == 4 else 1) * (-100.0 if (a, d) == ("oac", 1000.0) else 100.0) + s,
+            )
+            for a, b, d, s in cells
+            for e in (1, 2)
+        ]
+    ).astype({"run": "category"})
+    fig = ant.corner_curves(runs, metrics, 16.0)
+    assert [axis.get_title() for axis in fig.axes] == ["OAC", "NGOAC"]
+    oac, ngoac = ({line.get_label(): list(line.get_ydata()) for line in axis.lines} for axis in fig.axes)
+    assert oac["1 (n=2)"] == [100.5, 200.5] and oac["1000 (n=2)"] == [-99.5, -199.5]  # beta_UB 16's runs only
+    assert ngoac["1000 (n=2)"] == [100.5, 200.5]
+    bars = {line.get_ydata()[0] for line in fig.axes[0].lines if line.get_linestyle() == "--"}
+    assert bars == {ant.ANT_STANDING, ant.ANT_WALKING}
 
 
 def test_ant_sac_is_the_calibrations_chosen_candidate_where_the_corners_run_none():

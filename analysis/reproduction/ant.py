@@ -22,7 +22,7 @@ from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table, relative, sign
 from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
 from ..names import algorithm_name, fmt_value
-from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier
+from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier, draw_bars
 from .study import (
     ANT_COST_AT_BOUNDS,
     ANT_STANDING,
@@ -195,6 +195,13 @@ def section(study: Study, doc: Doc) -> None:
     _bounds(runs, sac_frame, doc)
     res = study.sweeps[KEY]
     for b in sorted(BETA_UBS, reverse=True):  # the strongest row, beta_UB 16, first
+        if not runs[runs["beta_ub"] == b].empty:
+            doc.figure(
+                lambda b=b: corner_curves(runs, res.metrics, b),
+                f"ant-curves-beta{fmt_value(b)}",
+                f"Evaluation return of OAC and NGOAC on Ant at δ 1 and δ 1000, β_UB = {fmt_value(b)}, over "
+                "environment steps (mean and 95% bootstrap band over seeds)",
+            )
         for alg in STRATEGIES:
             sel = runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == b)]
             if sel.empty:
@@ -209,6 +216,19 @@ def section(study: Study, doc: Doc) -> None:
             )
     _video(runs, doc)
     _verdicts(study, runs, effects, early, sac_mean, doc)
+
+
+def corner_curves(runs: pd.DataFrame, metrics: pd.DataFrame, beta_ub: float):
+    """OAC's and NGOAC's evaluation return over environment steps at one beta_UB row: a panel per
+    strategy, a line per corner delta (mean and band over its finished seeds), with Ant's standing
+    and walking bars drawn across."""
+    sel = runs[runs["algorithm"].isin(STRATEGIES) & (runs["beta_ub"] == beta_ub) & runs["delta"].isin(CORNERS)]
+    fig = figures.plot_curves(
+        sel, metrics, "delta", panels="algorithm", title=f"OAC and NGOAC on Ant at β_UB {fmt_value(beta_ub)}"
+    )
+    for axis in fig.axes:
+        draw_bars(axis)
+    return fig
 
 
 def video_runs(runs: pd.DataFrame) -> list[Path] | None:

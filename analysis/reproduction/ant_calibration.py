@@ -87,11 +87,15 @@ def calibration_curves(runs: pd.DataFrame, metrics: pd.DataFrame, frontier: pd.D
     fig = figures.plot_curves(
         candidate_runs(runs, frontier), metrics, "candidate", title="Plain SAC on Ant at each candidate preset"
     )
-    axis = fig.axes[0]
+    draw_bars(fig.axes[0])
+    return fig
+
+
+def draw_bars(axis) -> None:
+    """Ant's standing and walking bars (ANT_STANDING, ANT_WALKING) across a curve's panel."""
     for bar, name in ((ANT_STANDING, "standing"), (ANT_WALKING, "walking")):
         axis.axhline(bar, color="grey", lw=0.8, ls="--")
         axis.annotate(name, (0, bar), xycoords=("axes fraction", "data"), fontsize="small", color="grey", va="bottom")
-    return fig
 
 
 def section(study: Study, doc: Doc) -> None:
