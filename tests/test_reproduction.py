@@ -31,6 +31,11 @@ def test_the_committed_document_is_what_the_committed_data_gives():
         assert (reproduction.DOCUMENT.parent / link).is_file(), link
     for link in re.findall(r"\]\(([^)]+\.mp4)\)", committed):  # and every video it links, an MP4
         assert (reproduction.DOCUMENT.parent / link).read_bytes()[4:8] == b"ftyp", link
+    # and the converse: no figure left behind that the document no longer shows (a renamed one)
+    linked = {(reproduction.DOCUMENT.parent / link).resolve() for link in re.findall(r"\]\(([^)]+)\)", committed)}
+    figures = reproduction.RESULTS_DIR / reproduction.FIGURES
+    unlinked = sorted(f.name for f in figures.iterdir() if f.resolve() not in linked)
+    assert not unlinked, f"{figures} holds files REPRODUCTION.md does not link (remove them): {unlinked}"
     for claim in ("C1", "C2", "C3", "C4", "C5"):
         assert re.search(
             rf"^\| {claim} \| (reproduced|partly reproduced|not reproduced|inconclusive|not measured)( \(preliminary\))? \|",

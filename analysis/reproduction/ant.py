@@ -7,9 +7,10 @@ scores are compared as ratios: each strategy's score at delta 1000 over its scor
 Where SAC itself has not learned to stand (ANT_STANDING), the verdicts say "early learning".
 Plain SAC at the study's preset is the calibration's runs of its chosen candidate, the settings
 that preset is made of, at the same seeds: the corners sweep runs only OAC and NGOAC, and SAC is
-not run twice. SAC runs of the corners sweep itself, if any, are taken first. The section links
-the picture of bang-bang (item 6), a video made once by `sweep video` and committed, and gives
-the command that makes it (video_command).
+not run twice. SAC runs of the corners sweep itself, if any, are taken first. Each beta_UB row
+run gets its learning curves (corner_curves) and its action histograms. The section links the
+picture of bang-bang (item 6), a video made once by `sweep video` and committed, and gives the
+command that makes it (video_command).
 """
 
 from __future__ import annotations
