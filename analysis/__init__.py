@@ -31,6 +31,15 @@ Sensitivity (analysis.sensitivity) and statistics over seeds and tasks (analysis
     analysis.mean_ratio(oac_scores, sac_scores)          # a ratio of means (a share of SAC's), bootstrap CI
     analysis.rules_out(low, high, below=-50)             # does a CI rule out the effects that would matter
 
+Inference a referee would accept (analysis.inference): the seed as the unit, intervals that
+cover at n = 3, one rule for an effect and its absence, identical runs counted once:
+
+    e = analysis.grid_effect(runs, ["beta_ub", "delta"])  # paired by seed where the cells share seeds
+    analysis.judge(e.difference, 50)                      # "an effect that matters", "no effect that matters", ...
+    analysis.inference.difference(x, y, paired=True)     # Student-t over seeds, or Welch; .ratio: Fieller
+    analysis.inference.mean_interval(x), analysis.bounded_interval(scores, (-2, 499))  # small-n means
+    analysis.identical_runs(res.metrics)                  # run -> its first identical twin
+
 `sweep report` (analysis.report, launcher.commands.report) writes all of them into a folder with
 an index page.
 """
@@ -50,6 +59,8 @@ from .sensitivity import (
     robustness_frame,
     sensitivity_table,
 )
+from . import inference
+from .inference import Effect, bounded_interval, grid_effect, identical_runs, judge
 from .intervals import delta_effect, mean_band, mean_ratio, rules_out, solved_share, wilson_interval
 from .stats import (
     ScoreMatrix,
@@ -122,4 +133,10 @@ __all__ = [
     "ScoreMatrix",
     "plot_interval_estimates",
     "plot_performance_profiles",
+    "inference",
+    "Effect",
+    "grid_effect",
+    "judge",
+    "bounded_interval",
+    "identical_runs",
 ]

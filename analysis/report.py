@@ -40,7 +40,7 @@ import pandas as pd
 
 from agents.schema import RunFileError
 
-from . import figures, sensitivity, stats, tables
+from . import figures, inference, sensitivity, stats, tables
 from .load import Results
 from .names import GRID_PARAM, algorithm_name, env_name, fmt_value, param_label, sort_key_algorithm, sort_key_env
 
@@ -230,6 +230,8 @@ class Report:
                 )
             self._plan_best_pairs(sweep, sec, units, fslug, suffix)
             self._plan_sensitivity(sweep, sec, sres, units, fslug, suffix)
+            if not sres.reference:
+                self._plan_effects(sweep, sec, sres, units, fslug, suffix)
             if self.figures:
                 self._plan_grid_figures(sweep, sec, sres, units, fslug, suffix)
         if not self.figures:
@@ -355,6 +357,52 @@ class Report:
             return "\n".join(md) + "\n"
 
         self.add(what, f"Sensitivity: {sec}", make)
+
+    def _plan_effects(self, sweep, sec, sres, units, fslug, suffix):
+        """Per grid, the effect of its delta or lambda from the smallest to the largest value, paired
+        by seed where the cells share seeds, with identical runs counted once (analysis.inference)."""
+        twins = inference.identical_runs(sres.metrics) if len(sres.metrics) else None
+        for (alg, env), unit in units.items():
+            param = GRID_PARAM[alg]
+            done = unit[unit["status"].isin(self.statuses)]
+
+            def make(done=done, param=param, alg=alg, env=env):
+                table = inference.effect_table(done, param, twins=twins)
+                if table.empty:
+                    raise Skip(f"fewer than two {param_label(param)} values with finished runs")
+                small, large = table.columns[1:3]
+                shown = pd.DataFrame(
+                    {
+                        "β_UB": [v if v == "all" else fmt_value(v) for v in table["beta_ub"]],
+                        f"{param_label(param)} {small.split()[-1]}": table[small].map(lambda v: f"{v:.1f}"),
+                        f"{param_label(param)} {large.split()[-1]}": table[large].map(lambda v: f"{v:.1f}"),
+                        "effect [95% CI]": [
+                            f"{e:.1f} [{lo:.1f}, {hi:.1f}]" if pd.notna(lo) else f"{e:.1f}"
+                            for e, lo, hi in zip(table["effect"], table["low"], table["high"])
+                        ],
+                        "ratio": table["ratio"].map(lambda v: f"{v:.2f}"),
+                        "seeds": table["seeds"].astype(str),
+                        "distinct runs": [f"{d} of {n}" for d, n in zip(table["distinct runs"], table["runs"])],
+                        "method": table["method"],
+                    }
+                ).set_index("β_UB")
+                return (
+                    f"The effect of {param_label(param)} on the score, from its smallest to its largest value, per "
+                    "β_UB column and pooled: seed by seed (Student-t over seeds) where the cells ran the same "
+                    "seeds, else Welch; 'distinct runs' counts runs whose metrics are identical once.\n\n"
+                    + self._write_frame(
+                        shown,
+                        f"{fslug}-effect-{alg}-{env}",
+                        f"Effect of {param_label(param)}: {algorithm_name(alg)} / {env_name(env)}{suffix}",
+                        csv=table,
+                    )
+                )
+
+            self.add(
+                f"{sweep}: effect of {param_label(param)}, {algorithm_name(alg)} / {env_name(env)}{suffix}",
+                f"Sensitivity: {sec}",
+                make,
+            )
 
     # -- statistics of benchmarks
     def _plan_statistics(self, sweep, sec, sres, slug):

@@ -109,6 +109,13 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float | np.ndarr
     return float(out) if np.ndim(out) == 0 else out
 
 
+@_batched
+def iqm_difference(x: np.ndarray, y: np.ndarray) -> float | np.ndarray:
+    """IQM(X) - IQM(Y): how much higher X's interquartile mean is (C4: a strategy against SAC);
+    in interval_estimates each is resampled on its own, within tasks."""
+    return iqm(x) - iqm(y)
+
+
 def score_distribution(scores: np.ndarray, taus: Iterable[float]) -> np.ndarray:
     """F(tau): the fraction of runs whose score exceeds tau, averaged over tasks (each task's
     non-NaN runs), for every tau; a stack (..., runs, tasks) gives (..., len(taus))."""

@@ -148,6 +148,7 @@ def test_report_writes_every_table_and_figure(root, capsys):
         [f"grid-grid-{a}-{e}" for a in ("oac", "ngoac", "oac_reptrick") for e in ("cartpole", "ant")]
         + [f"grid-grid-{a}-cartpole-solved" for a in ("oac", "ngoac", "oac_reptrick")]  # Cartpole: success shares
         + [f"grid-best-{a}" for a in ("oac", "ngoac", "oac_reptrick")]
+        + [f"grid-effect-{a}-{e}" for a in ("oac", "ngoac", "oac_reptrick") for e in ("cartpole", "ant")]
         + ["grid-importance", "grid-robustness", "benchmark-stats-iqm", "benchmark-stats-improvement"]
     )
     assert tables == sorted(f"{s}.{x}" for s in stems for x in ("md", "tex", "csv"))
@@ -160,7 +161,10 @@ def test_report_writes_every_table_and_figure(root, capsys):
     # what was skipped, and why, is printed
     assert "## Sensitivity: Sweep `grid`" in index and "## Statistics: Sweep `benchmark`" in index
     assert "| SAC-Bang-Bang | 1.000 | [1.000, 1.000] |" in index  # P(NGOAC > SAC-Bang-Bang): 450+ vs 100+
-    assert "wrote 16 tables and 29 figures" in stdout  # 3 of them the Cartpole grids' success shares
+    assert "wrote 22 tables and 29 figures" in stdout  # 3 of them the Cartpole grids' success shares
+    # each grid's effect of its delta or lambda, seed by seed where its cells ran the same seeds
+    assert "#### Effect of δ: OAC / Cartpole" in index and "#### Effect of λ: OAC-RepTrick / Ant" in index
+    assert "paired by seed, Student-t over seeds" in index
     assert "grid: statistics over seeds and environments: OAC, NGOAC, OAC-RepTrick ran several" in stdout
     assert "grid: performance benchmark / Cartpole: OAC, NGOAC, OAC-RepTrick ran several" in stdout
     assert "replay: grid tables, best pairs and their figures, α = 0: no strategy ran a grid" in stdout

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import intervals, reproduction, tables
+from analysis import inference, intervals, reproduction, tables
 from analysis.reproduction import changes
 from analysis.document import sign
 from launcher.commands import reproduction as reproduction_command
@@ -160,18 +160,29 @@ def test_a_claim_of_no_fall_holds_only_where_its_interval_rules_out_the_margin()
     assert not intervals.rules_out(np.nan, 0.5, above=0.65)  # no interval rules out nothing
 
 
-def test_the_verdicts_before_the_rerun_are_those_of_the_document_at_their_commit():
-    kept = pd.read_csv(reproduction.RESULTS_DIR / changes.PREVIOUS)
+@pytest.mark.parametrize(
+    "kept_file, commit, claims",
+    [
+        (changes.PREVIOUS, changes.PREVIOUS_COMMIT, ["C1", "C2", "C3", "C4", "C5"]),
+        (
+            changes.RULES_PREVIOUS,
+            changes.RULES_COMMIT,
+            ["C1", "C2", "C3", "C4", "C5", "C2 (Ant)", "C3 (Ant)", "C3 (Humanoid)"],
+        ),
+    ],
+)
+def test_the_verdicts_before_the_rerun_are_those_of_the_document_at_their_commit(kept_file, commit, claims):
+    kept = pd.read_csv(reproduction.RESULTS_DIR / kept_file)
     shown = subprocess.run(
-        ["git", "show", f"{changes.PREVIOUS_COMMIT}:REPRODUCTION.md"],
+        ["git", "show", f"{commit}:REPRODUCTION.md"],
         cwd=reproduction.ROOT,
         capture_output=True,
         text=True,
     )
     if shown.returncode != 0:
-        pytest.skip(f"git cannot show commit {changes.PREVIOUS_COMMIT} here (a shallow clone?): {shown.stderr.strip()}")
+        pytest.skip(f"git cannot show commit {commit} here (a shallow clone?): {shown.stderr.strip()}")
     pd.testing.assert_frame_equal(kept, changes.verdict_table(shown.stdout))
-    assert list(kept["claim"]) == ["C1", "C2", "C3", "C4", "C5"]
+    assert list(kept["claim"]) == claims
     with pytest.raises(ValueError, match="no verdicts' table"):
         changes.verdict_table("# a document without verdicts\n")
 
@@ -182,6 +193,28 @@ def test_a_verdict_comes_from_its_parts_shown_refuted_or_open():
     assert verdict_of(["yes", "open"]) == verdict_of(["yes", "no"]) == "partly reproduced"
     assert verdict_of(["no", "open"]) == verdict_of(["no"]) == "not reproduced"
     assert verdict_of(["open", "open"]) == verdict_of([]) == "inconclusive"
+
+
+@pytest.mark.parametrize(
+    "interval, falls, does_not_fall",
+    [
+        ((-320.0, -280.0, -315.0, -285.0), "yes", "no"),  # a fall beyond the margin of 50
+        ((-40.0, -10.0, -35.0, -15.0), "no", "yes"),  # a fall smaller than the margin holds "does not fall"
+        ((-82.7, 4.8, -72.6, -5.4), "open", "open"),  # NGOAC's delta effect on Cartpole, paired
+        ((60.0, 90.0, 62.0, 88.0), "no", "yes"),  # a rise that matters is not a fall
+        ((np.nan, np.nan, np.nan, np.nan), "open", "open"),
+    ],
+)
+def test_a_claims_half_is_read_by_the_rule_on_its_side_of_the_margin(interval, falls, does_not_fall):
+    claim_half = reproduction.study.claim_half
+    effect = inference.Effect((interval[0] + interval[1]) / 2, *interval, 5, True, "constructed")
+    assert claim_half(effect, 50.0, "falls") == falls
+    assert claim_half(effect, 50.0, "does not fall") == does_not_fall
+    p = inference.Effect(0.28, 0.0, 0.64, 0.04, 0.6, 5, False, "constructed", 0.5)  # C5's NGOAC: P
+    assert claim_half(p, (0.35, 0.65), "does not rise") == "yes"  # its 90 % interval stays below 0.65
+    assert claim_half(p, (0.35, 0.65), "rises") == "no"
+    with pytest.raises(ValueError, match="unknown claim"):
+        claim_half(effect, 50.0, "holds")
 
 
 def test_the_grid_rows_beside_the_lifted_cap_come_only_at_the_lifted_sweeps_preset():

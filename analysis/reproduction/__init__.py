@@ -25,14 +25,21 @@ and Doc in analysis.document.
 Conventions (the same in every section):
 - A run's score is the mean of its last five evaluations (agents.schema.score); a cell's
   score is the mean over its seeds. Only finished runs count.
-- Intervals are 95% percentile bootstrap intervals over seeds (BOOTSTRAP_REPS replicates,
-  seeded; analysis.intervals): for means over runs, and for effects and importances by resampling the seeds
-  within each cell; rliable's stratified bootstrap (analysis.stats) for IQMs. The figures'
-  bands are bootstrap intervals of the mean curve over runs (intervals.mean_band). Shares of
-  seeds that solved (score >= SOLVED) have Wilson intervals (intervals.solved_share).
-- A claim of no effect (C2 for NGOAC, C5) holds only where its interval rules out the
-  effects that would matter, by margins fixed before the rerun (study.NO_FALL_SCORE,
-  study.NO_GAIN_P; intervals.rules_out); otherwise it is "inconclusive".
+- Intervals are 95% and name their method (analysis.inference): where the cells compared
+  ran the same seeds (the delta cells of a sweep), the seed is the unit and an effect is
+  computed seed by seed (Student-t over seeds; Fieller's interval for a ratio); a mean over
+  a few seeds has a Student-t interval; a Cartpole score's mean (bimodal) the DKW interval
+  in the score's known range (study.CARTPOLE_RANGE), which covers at any n; IQMs and
+  probabilities of improvement rliable's stratified bootstrap (analysis.stats); fANOVA
+  importances a percentile bootstrap over each cell's seeds. The figures' bands are
+  bootstrap intervals of the mean curve over runs (intervals.mean_band). Shares of seeds
+  that solved (score >= SOLVED) have Wilson intervals (intervals.solved_share).
+- Every verdict reads its effect by one rule (inference.judge; study.claim_half for a
+  claim's side) against a margin fixed before the rerun (study.NO_FALL_SCORE,
+  study.NO_GAIN_P, study.NO_FALL_RATIO): an effect that matters, no effect that matters,
+  an effect smaller than the margin, or inconclusive.
+- Runs whose metrics are identical (NGOAC where its bound never binds, at every delta)
+  count once: Study's twin_of, and the tables' "distinct runs".
 - "Small delta" is delta in SMALL_DELTA, "large delta" is delta in LARGE_DELTA; the delta
   effect is the mean over the large-delta cells minus the mean over the small-delta cells,
   every beta_UB of the grid weighted the same.

@@ -20,8 +20,9 @@ from pathlib import Path
 import pandas as pd
 
 from .. import figures
-from ..document import Doc, fmt, fmt_ci, markdown_table, relative, sign
-from ..intervals import delta_effect, mean_interval, mean_ratio, rules_out
+from .. import inference
+from ..document import Doc, fmt, fmt_ci, markdown_table, relative
+from ..inference import mean_interval
 from ..names import algorithm_name, fmt_value
 from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier, draw_bars
 from .study import (
@@ -33,6 +34,8 @@ from .study import (
     SWEEPS,
     Study,
     bound_verdict,
+    claim_half,
+    reading,
     verdict_of,
 )
 
@@ -55,17 +58,31 @@ VIDEO_FPS = 20  # Ant-v5's real time (a step is 0.05 s): 15 s
 VIDEO_SIZE = "320x240"  # each run's panel
 
 
-def corner_effects(runs: pd.DataFrame) -> dict[tuple[str, float | None], dict]:
+# C2's margin on Ant as the bounds of the ratios that do not matter: a fall or a rise by a tenth
+RATIO_MARGIN = (NO_FALL_RATIO, 1 / NO_FALL_RATIO)
+
+
+def corner_effects(runs: pd.DataFrame) -> dict[tuple[str, float | None], inference.GridEffect]:
     """Per (strategy, beta_UB), and pooled over beta_UB (key None), the delta effect from delta 1
-    to delta 1000 (intervals.delta_effect: difference and ratio with their intervals)."""
+    to delta 1000 (inference.grid_effect: difference and ratio, paired by seed where the cells
+    ran the same seeds)."""
     out = {}
     for alg in STRATEGIES:
         mine = runs[(runs["algorithm"] == alg) & runs["delta"].isin(CORNERS)]
-        out[(alg, None)] = delta_effect(mine, ["beta_ub", "delta"], small=CORNERS[:1], large=CORNERS[1:])
+        out[(alg, None)] = inference.grid_effect(mine, ["beta_ub", "delta"], small=CORNERS[:1], large=CORNERS[1:])
         for b in sorted(mine["beta_ub"].unique()):
             part = mine[mine["beta_ub"] == b]
-            out[(alg, b)] = delta_effect(part, ["delta"], small=CORNERS[:1], large=CORNERS[1:])
+            out[(alg, b)] = inference.grid_effect(part, ["delta"], small=CORNERS[:1], large=CORNERS[1:])
     return out
+
+
+def share_of_sac(cell: pd.DataFrame, sac: pd.DataFrame) -> inference.Effect:
+    """A cell's mean score over SAC's (Fieller's interval), paired by seed where both ran the
+    same seeds."""
+    if sorted(cell["seed"]) == sorted(sac["seed"]) and cell["seed"].is_unique:
+        x, y = cell.sort_values("seed")["score"], sac.sort_values("seed")["score"]
+        return inference.ratio(x, y, paired=True)
+    return inference.ratio(cell["score"], sac["score"], paired=False)
 
 
 def sac_runs(study: Study) -> tuple[pd.DataFrame, str]:
@@ -113,7 +130,9 @@ def section(study: Study, doc: Doc) -> None:
         "score at δ = 1000 over its score at δ = 1, and each cell as a share of plain SAC's score at the same "
         f"preset. An action at the bounds of all 8 dimensions costs {fmt(ANT_COST_AT_BOUNDS, 0)} a step against the "
         "1 for staying healthy, so a policy that flails there scores below zero, and so does a ratio whose δ = 1000 "
-        "score did. Intervals are 95% bootstrap intervals over seeds.\n"
+        "score did. Intervals are 95%: Student-t over seeds for a mean; for a ratio or a difference of two cells "
+        "that ran the same seeds, paired by seed (Fieller's interval for a ratio, Student-t for a difference), "
+        "else unpaired.\n"
     )
     runs = study.runs(KEY)
     thesis = _thesis_cells(study)
@@ -157,10 +176,11 @@ def section(study: Study, doc: Doc) -> None:
                     fmt(th_large / th_small, 2) if th_small else "–",
                     _mean_sd(small),
                     _mean_sd(large),
-                    "–" if eff is None else fmt_ci(eff["ratio"], eff["ratio_low"], eff["ratio_high"], 2),
-                    "–" if eff is None else fmt_ci(eff["effect"], eff["low"], eff["high"], 0),
-                    fmt_ci(*mean_ratio(small, sac), 2),
-                    fmt_ci(*mean_ratio(large, sac), 2),
+                    "–" if eff is None else fmt_ci(*eff.ratio.ci(), 2),
+                    "–" if eff is None else fmt_ci(*eff.difference.ci(), 0),
+                    "–" if eff is None else ("paired" if eff.difference.paired else "unpaired"),
+                    fmt_ci(*share_of_sac(_cell_runs(runs, alg, b, CORNERS[0]), sac_frame).ci(), 2),
+                    fmt_ci(*share_of_sac(_cell_runs(runs, alg, b, CORNERS[1]), sac_frame).ci(), 2),
                 ]
             )
     doc.add(
@@ -178,6 +198,7 @@ def section(study: Study, doc: Doc) -> None:
                 "measured: δ 1000",
                 "ratio [95% CI]",
                 "difference [95% CI]",
+                "by seed",
                 "δ 1 / SAC",
                 "δ 1000 / SAC",
             ],
@@ -295,14 +316,15 @@ def _bounds(runs: pd.DataFrame, sac_runs: pd.DataFrame, doc: Doc) -> None:
             if all(c.empty for c in cells):
                 continue
             rows.append(
-                [f"{algorithm_name(alg)}, β_UB {fmt_value(b)}"] + [fmt_ci(*mean_interval(c), d=3) for c in cells]
+                [f"{algorithm_name(alg)}, β_UB {fmt_value(b)}"]
+                + [fmt_ci(*mean_interval(c, within=(0, 1)), d=3) for c in cells]
             )
     sac = sac_runs["bound_fraction"]
     if len(sac):
-        rows.append(["SAC (its own policy)", fmt_ci(*mean_interval(sac), d=3), ""])
+        rows.append(["SAC (its own policy)", fmt_ci(*mean_interval(sac, within=(0, 1)), d=3), ""])
     doc.add(
         f"**The share of exploration actions with |a| > {AT_BOUND}**, all 8 action dimensions (mean over "
-        "training after the warm-up; mean over runs [95% CI]):\n"
+        "training after the warm-up; mean over seeds [95% Student-t CI]):\n"
     )
     doc.add(markdown_table(["cell", "δ 1", "δ 1000"], rows))
 
@@ -316,34 +338,24 @@ def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_
     )
     label = " (early learning)" if early else ""
     oac, ng = effects[("oac", None)], effects[("ngoac", None)]
-    if pd.isna(oac["effect"]) or pd.isna(ng["effect"]):
+    if pd.isna(oac.difference.estimate) or pd.isna(ng.difference.estimate):
         doc.verdict(
             "C2 (Ant)", "not measured", "OAC and NGOAC need finished runs at δ 1 and at δ 1000.", partial, named=True
         )
     else:
-        ng_holds = rules_out(ng["ratio_low"], ng["ratio_high"], below=NO_FALL_RATIO)
-        ng_falls = not ng_holds and sign(ng) == "falls"
+        # by the one rule, on the ratio, with the margin fixed before the first Ant run
         verdict = verdict_of(
-            [
-                "yes" if sign(oac) == "falls" else "open" if sign(oac) == "no clear change" else "no",
-                "yes" if ng_holds else "no" if ng_falls else "open",
-            ]
-        )
-        ng_ratio = fmt_ci(ng["ratio"], ng["ratio_low"], ng["ratio_high"], 2)
-        margin = fmt(NO_FALL_RATIO, 1)
-        ng_reading = (
-            f"does not fall by a tenth or more (ratio {ng_ratio}, all of it above the margin {margin})"
-            if ng_holds
-            else f"falls (ratio {ng_ratio})"
-            if ng_falls
-            else f"is inconclusive (ratio {ng_ratio}: the interval holds falls by a tenth or more, below {margin})"
+            [claim_half(oac.ratio, RATIO_MARGIN, "falls"), claim_half(ng.ratio, RATIO_MARGIN, "does not fall")]
         )
         doc.verdict(
             "C2 (Ant)",
             verdict + label,
-            f"{caveat}OAC's score {sign(oac)} from δ 1 to δ 1000 (ratio "
-            f"{fmt_ci(oac['ratio'], oac['ratio_low'], oac['ratio_high'], 2)}); NGOAC's {ng_reading}. "
-            "Both pooled over the β_UB rows run; the verdict rests on the ratio of mean scores.",
+            f"{caveat}OAC's score from δ 1 to δ 1000: {reading(oac.ratio, RATIO_MARGIN)} (ratio "
+            f"{fmt_ci(*oac.ratio.ci(), 2)}); NGOAC's: {reading(ng.ratio, RATIO_MARGIN)} (ratio "
+            f"{fmt_ci(*ng.ratio.ci(), 2)}). Both pooled over the β_UB rows run, paired by seed over "
+            f"{ng.seeds} seeds (Fieller's interval); the verdict rests on the ratio of mean scores, by the rule "
+            f"with a margin of a tenth ({fmt(NO_FALL_RATIO, 1)} to {fmt(1 / NO_FALL_RATIO, 2)}), fixed before the "
+            "first Ant run.",
             partial,
             named=True,
         )

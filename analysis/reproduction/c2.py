@@ -7,11 +7,12 @@ import pandas as pd
 
 from .. import sensitivity
 from .. import tables
-from ..document import Doc, fmt, fmt_ci, markdown_table, sign
-from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA, delta_effect, rules_out
+from .. import inference
+from ..document import Doc, fmt, fmt_ci, markdown_table
+from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA
 from ..load import Results
 from ..names import algorithm_name, fmt_value
-from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, verdict_of
+from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, claim_half, reading, units, verdict_of
 
 
 def thesis_delta_effect(thesis: Results, algorithm: str, beta_ubs) -> dict:
@@ -64,8 +65,10 @@ def section(study: Study, doc: Doc) -> None:
         doc.add(tables.to_markdown(mine, std=True))
         doc.add(f"**Measured: the share of seeds that solved** (score ≥ {fmt(SOLVED, 0)}) [95% Wilson interval]:\n")
         doc.add(tables.to_markdown(tables.success_table(study.sweeps["grid"].runs, alg, "cartpole")))
-        eff = delta_effect(runs[runs["algorithm"] == alg], ["beta_ub", "delta"])
-        solved_eff = delta_effect(tables.solved_runs(runs[runs["algorithm"] == alg], SOLVED), ["beta_ub", "delta"])
+        eff = inference.grid_effect(runs[runs["algorithm"] == alg], ["beta_ub", "delta"])
+        solved_eff = inference.grid_effect(
+            tables.solved_runs(runs[runs["algorithm"] == alg], SOLVED), ["beta_ub", "delta"]
+        )
         shares[alg] = solved_eff
         th = thesis_delta_effect(study.thesis, alg, betas)
         effects[alg] = eff
@@ -83,10 +86,12 @@ def section(study: Study, doc: Doc) -> None:
                 fmt(th["small"]),
                 fmt(th["large"]),
                 fmt(th["effect"]),
-                fmt(eff["small"]),
-                fmt(eff["large"]),
-                fmt_ci(eff["effect"], eff["low"], eff["high"]),
-                fmt_ci(solved_eff["effect"], solved_eff["low"], solved_eff["high"], 2),
+                fmt(eff.small),
+                fmt(eff.large),
+                fmt_ci(*eff.difference.ci()),
+                reading(eff.difference, NO_FALL_SCORE),
+                fmt_ci(*solved_eff.difference.within(-1, 1).ci(), d=2),
+                units(runs[runs["algorithm"] == alg], eff),
                 fmt(th_imp["delta"], 2),
                 "–" if imp is None else fmt_ci(*imp.loc["delta", ["estimate", "low", "high"]], d=2),
             ]
@@ -98,9 +103,12 @@ def section(study: Study, doc: Doc) -> None:
     doc.add(
         f"Mean score over the small-δ and the large-δ cells (every β_UB in "
         f"{{{', '.join(fmt_value(b) for b in betas)}}} weighted the same), their difference (large − small), "
-        "the same difference in the share of seeds that solved, "
+        f"read by the rule with its margin of {fmt(NO_FALL_SCORE, 0)} points (analysis.inference.judge), "
+        "the same difference in the share of seeds that solved, the seeds and distinct runs behind it, "
         "and the fANOVA importance of δ (the share of the grid's variance of cell means explained by δ alone; "
-        "analysis.sensitivity), the thesis's from its cells of the same β_UB rows:\n"
+        "analysis.sensitivity; percentile bootstrap over each cell's seeds), the thesis's from its cells of the "
+        "same β_UB rows. Every cell ran the same seeds, so the effect is paired: computed seed by seed (that "
+        "seed's large-δ cells minus its small-δ cells) with a Student-t interval over seeds:\n"
     )
     doc.add(
         markdown_table(
@@ -112,7 +120,9 @@ def section(study: Study, doc: Doc) -> None:
                 "measured: small δ",
                 "measured: large δ",
                 "measured: effect [95% CI]",
+                "read as",
                 "measured: effect on the solved share [95% CI]",
+                "seeds (distinct runs)",
                 "thesis: importance of δ",
                 "measured: importance of δ [95% CI]",
             ],
@@ -120,69 +130,71 @@ def section(study: Study, doc: Doc) -> None:
         )
     )
     oac, ng = effects.get("oac"), effects.get("ngoac")
-    if oac is None or ng is None or pd.isna(oac["effect"]) or pd.isna(ng["effect"]):
+    if oac is None or ng is None or pd.isna(oac.difference.estimate) or pd.isna(ng.difference.estimate):
         doc.verdict(
             "C2", "not measured", "OAC and NGOAC need finished runs at small and at large δ.", study.partial("grid")
         )
         return
     columns = {
-        (a, b): delta_effect(runs[(runs["algorithm"] == a) & (runs["beta_ub"] == b)], ["delta"])
+        (a, b): inference.grid_effect(runs[(runs["algorithm"] == a) & (runs["beta_ub"] == b)], ["delta"])
         for a in ("oac", "ngoac")
         for b in betas
     }
-    doc.add("The same effect in each β_UB column (large − small δ, [95% CI]):\n")
+    doc.add(
+        "The same effect in each β_UB column (large − small δ, paired by seed [95% CI], read by the same rule; "
+        "where a column's runs are identical at every δ, its effect is zero by construction):\n"
+    )
     doc.add(
         markdown_table(
             ["strategy"] + [f"β_UB = {fmt_value(b)}" for b in betas],
             [
                 [algorithm_name(a)]
                 + [
-                    f"{fmt_ci(columns[(a, b)]['effect'], columns[(a, b)]['low'], columns[(a, b)]['high'])}"
-                    f" ({sign(columns[(a, b)])})"
+                    f"{fmt_ci(*columns[(a, b)].difference.ci())} ({reading(columns[(a, b)].difference, NO_FALL_SCORE)}"
+                    f"; {units(runs[(runs['algorithm'] == a) & (runs['beta_ub'] == b)], columns[(a, b)])})"
                     for b in betas
                 ]
                 for a in ("oac", "ngoac")
             ],
         )
     )
-    ng_columns_fall = [b for b in betas if sign(columns[("ngoac", b)]) == "falls"]
-    oac_falls = sign(oac) == "falls"
-    # NGOAC's half is a claim of no effect: it holds only if the interval rules out a fall of
-    # NO_FALL_SCORE or more; a clear fall refutes it; anything else is inconclusive
-    ng_holds = rules_out(ng["low"], ng["high"], below=-NO_FALL_SCORE)
-    ng_falls = not ng_holds and sign(ng) == "falls"
-    verdict = verdict_of(
-        [
-            "yes" if oac_falls else "open" if sign(oac) == "no clear change" else "no",
-            "yes" if ng_holds else "no" if ng_falls else "open",
-        ]
-    )
-    ng_reading = (
-        f"no fall of {fmt(NO_FALL_SCORE, 0)} points or more (the margin)"
-        if ng_holds
-        else "falls"
-        if ng_falls
-        else f"inconclusive, the interval holds falls of {fmt(NO_FALL_SCORE, 0)} points or more"
-    )
+    ng_columns_fall = [
+        b for b in betas if claim_half(columns[("ngoac", b)].difference, NO_FALL_SCORE, "does not fall") == "no"
+    ]
+    # each half by the one rule, with the margin fixed before the rerun: OAC's score falls by
+    # more than the margin; NGOAC's does not fall by that much (a smaller effect holds it)
+    halves = [
+        claim_half(oac.difference, NO_FALL_SCORE, "falls"),
+        claim_half(ng.difference, NO_FALL_SCORE, "does not fall"),
+    ]
+    verdict = verdict_of(halves)
     parts = [
-        f"OAC's score {sign(oac)} from small to large δ ({fmt_ci(oac['effect'], oac['low'], oac['high'])})",
-        f"NGOAC's: {ng_reading} ({fmt_ci(ng['effect'], ng['low'], ng['high'])})"
+        f"OAC's score from small to large δ: {reading(oac.difference, NO_FALL_SCORE)} "
+        f"({fmt_ci(*oac.difference.ci())}, paired over {oac.seeds} seeds)",
+        f"NGOAC's: {reading(ng.difference, NO_FALL_SCORE)} ({fmt_ci(*ng.difference.ci())})"
         + (
-            f", and it falls in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} column"
+            f", and it falls by more than the margin in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} "
+            "column"
             if ng_columns_fall
             else ""
         ),
     ]
     on_share = (
-        f"The verdict rests on the mean score; on the share of seeds that solved, OAC's effect is "
-        f"{fmt_ci(shares['oac']['effect'], shares['oac']['low'], shares['oac']['high'], 2)} and NGOAC's "
-        f"{fmt_ci(shares['ngoac']['effect'], shares['ngoac']['low'], shares['ngoac']['high'], 2)}."
+        f"The verdict rests on the mean score, by the rule with a margin of {fmt(NO_FALL_SCORE, 0)} points fixed "
+        "before the rerun; on the share of seeds that solved, OAC's effect is "
+        f"{fmt_ci(*shares['oac'].difference.within(-1, 1).ci(), d=2)} and NGOAC's "
+        f"{fmt_ci(*shares['ngoac'].difference.within(-1, 1).ci(), d=2)}."
     )
-    binding = study.runs("grid", algorithm="ngoac")["binding_fraction"].mean()
+    ng_runs = study.runs("grid", algorithm="ngoac")
+    binds = ng_runs.groupby("beta_ub")["binding_fraction"].mean()
+    where = sorted(binds.index[binds >= 0.01])  # the columns where it binds at all (in 1 % of the states or more)
+    binding = ng_runs.loc[ng_runs["beta_ub"].isin(where), "binding_fraction"].mean()
     note = (
         f"NGOAC runs as Algorithm 3 (β_max = 1): its KL bound limits the step in only {fmt(100 * binding)}% of "
-        "the exploration states (next section), the only ones where δ acts; the section after it lifts the cap."
-        if not pd.isna(binding)
+        f"the exploration states in the β_UB = {' and '.join(fmt_value(b) for b in where)} columns and almost "
+        "never at a smaller β_UB (next section); those states are the only ones where δ acts, and the section "
+        "after it lifts the cap."
+        if where
         else ""
     )
     doc.verdict("C2", verdict, "; ".join(parts) + ". " + on_share + " " + note, study.partial("grid"))

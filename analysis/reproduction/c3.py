@@ -7,7 +7,8 @@ import pandas as pd
 
 from .. import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..intervals import SEED, mean_band, mean_interval
+from ..inference import mean_interval
+from ..intervals import SEED, mean_band
 from ..names import ALGORITHM_COLORS, algorithm_name, fmt_value
 from .study import AT_BOUND, Study, beta_max_runs, bound_verdict, open_claim
 
@@ -59,13 +60,20 @@ def section(study: Study, doc: Doc) -> None:
     deltas = sorted(grid["delta"].unique())
     rows = []
     for name, r in variants:
-        cells = r.groupby("delta")["bound_fraction"]
+        # the seed is the unit: a seed's runs in the beta_UB rows share it, so they are averaged first
+        per_seed = r.groupby(["delta", "seed"])["bound_fraction"].mean()
         rows.append(
-            [name] + [fmt_ci(*mean_interval(cells.get_group(d)), d=3) if d in cells.groups else "–" for d in deltas]
+            [name]
+            + [
+                fmt_ci(*mean_interval(per_seed.loc[d], within=(0, 1)), d=3)
+                if d in per_seed.index.get_level_values(0)
+                else "–"
+                for d in deltas
+            ]
         )
     doc.add(
         f"**Measured:** the share of exploration actions with |a| > {AT_BOUND} (mean over training after the "
-        "warm-up; mean over runs [95% bootstrap CI]):\n"
+        "warm-up; mean over seeds, a seed's runs in the β_UB rows averaged first [95% Student-t CI over seeds]):\n"
     )
     doc.add(
         markdown_table(

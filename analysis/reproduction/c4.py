@@ -11,10 +11,11 @@ from agents.schema import HIST_EDGES
 from .. import figures
 from .. import stats
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..intervals import BOOTSTRAP_REPS, SEED, cell_bootstrap, mean_interval, solved_share
+from ..inference import BOUNDED_METHOD, bounded_interval, mean_interval
+from ..intervals import BOOTSTRAP_REPS, SEED, solved_share
 from ..load import Results
 from ..names import algorithm_name
-from .study import AT_BOUND, SOLVED, Study, open_claim, verdict_of
+from .study import AT_BOUND, CARTPOLE_RANGE, SOLVED, Study, bootstrap_effect, open_claim, verdict_of
 
 
 SEYDE = (
@@ -63,7 +64,7 @@ def section(study: Study, doc: Doc) -> None:
             [
                 algorithm_name(a),
                 len(r),
-                fmt_ci(*mean_interval(r["score"])),
+                fmt_ci(*bounded_interval(r["score"], CARTPOLE_RANGE)),
                 fmt_ci(*iqm.loc[a, ["estimate", "low", "high"]]),
                 fmt_ci(*solved_share(r["score"], SOLVED), 2),
                 fmt_ci(*mean_interval(r["auc"])),
@@ -74,9 +75,11 @@ def section(study: Study, doc: Doc) -> None:
             ]
         )
     doc.add(
-        f"**Measured:** score, its IQM (stratified bootstrap), the share of seeds that solved (score ≥ "
+        f"**Measured:** score (its interval: the {BOUNDED_METHOD} "
+        f"[{fmt(CARTPOLE_RANGE[0], 0)}, {fmt(CARTPOLE_RANGE[1], 0)}], which covers at any n on bimodal scores and is "
+        "wide for it), its IQM (stratified bootstrap), the share of seeds that solved (score ≥ "
         f"{fmt(SOLVED, 0)}, Wilson interval), the mean of all evaluations of a run (the area "
-        f"under its learning curve: higher is faster), the runs whose evaluation reached {fmt(SOLVED, 0)} with "
+        f"under its learning curve: higher is faster; Student-t interval), the runs whose evaluation reached {fmt(SOLVED, 0)} with "
         f"the median environment steps they took, and the share of actions with |a| > {AT_BOUND} of the "
         "deterministic evaluation policy tanh(μ) (all evaluations, seeds pooled) and of the exploration:\n"
     )
@@ -111,79 +114,82 @@ def section(study: Study, doc: Doc) -> None:
         "Evaluation return of the five strategies at their best pairs on Cartpole "
         f"(mean over seeds; {figures.BAND}; cf. Figure 5.2)",
     )
-    diffs = {}
-    if "ngoac" in algs:
-        cells, boot = cell_bootstrap(runs, ["algorithm"], "auc")
-        idx = {a: i for i, a in enumerate(cells["algorithm"])}
-        for a in algs:
-            if a != "ngoac":
-                d = boot[idx["ngoac"]] - boot[idx[a]]
-                diffs[a] = (
-                    float(cells["mean"].iloc[idx["ngoac"]] - cells["mean"].iloc[idx[a]]),
-                    *np.percentile(d, [2.5, 97.5]),
-                )
+    # the claim's halves, each tested on a difference, with stratified bootstrap intervals (runs of
+    # different strategies are independent: each strategy's seeds resampled on its own)
+    score = {a: runs.loc[runs["algorithm"] == a, "score"].to_numpy() for a in algs}
+    auc = {a: runs.loc[runs["algorithm"] == a, "auc"].to_numpy() for a in algs}
+    both = "sac_bangbang" in algs and "sac" in algs
+    halves, why = [], []
+    if both:
+        lower = bootstrap_effect(stats.iqm_difference, score["sac_bangbang"], score["sac"])
+        beats = bootstrap_effect(stats.probability_of_improvement, score["sac_bangbang"], score["sac"], null=0.5)
+        bang = runs[runs["algorithm"] == "sac_bangbang"]
+        reached = int(bang["solved_at"].notna().sum())
         doc.add(
-            "NGOAC's mean of all evaluations minus each other strategy's [95% bootstrap CI]: "
-            + ", ".join(f"{algorithm_name(a)} {fmt_ci(*v)}" for a, v in diffs.items())
+            "**Does SAC-Bang-Bang fail?** Its IQM minus SAC's: "
+            f"{fmt_ci(*lower.ci())}; the probability that a run of it scores higher than a run of SAC: "
+            f"{fmt_ci(*beats.ci(), d=2)} (stratified bootstrap, 95%). {reached} of its {len(bang)} runs reached "
+            f"{fmt(SOLVED, 0)} at some evaluation.\n"
+        )
+        shown_lower = lower.high < 0 and beats.high < 0.5
+        halves.append("yes" if shown_lower else "no" if lower.low > 0 else "open")
+        learns = reached >= len(bang) / 2  # most of its runs solve at some point: not a failure to learn
+        halves.append("no" if learns else "yes")
+        why.append(
+            f"SAC-Bang-Bang scores lower than SAC ({'shown' if shown_lower else 'not shown'}: IQM difference "
+            f"{fmt_ci(*lower.ci())}, P(it beats SAC) = {fmt_ci(*beats.ci(), d=2)}), but "
+            + (
+                f"it does not fail to learn: {reached} of {len(bang)} runs reach {fmt(SOLVED, 0)}, then fall back"
+                if learns
+                else f"only {reached} of {len(bang)} runs ever reach {fmt(SOLVED, 0)}"
+            )
+        )
+    if "ngoac" in algs and len(algs) > 1:
+        faster = {
+            a: bootstrap_effect(stats.probability_of_improvement, auc["ngoac"], auc[a], null=0.5)
+            for a in algs
+            if a != "ngoac"
+        }
+        doc.add(
+            "**Does NGOAC learn fastest?** The probability that a run of NGOAC has a higher mean of all evaluations "
+            "than a run of each other strategy [95% stratified bootstrap CI]: "
+            + ", ".join(f"{algorithm_name(a)} {fmt_ci(*e.ci(), d=2)}" for a, e in faster.items())
             + ".\n"
         )
-    both = "sac_bangbang" in algs and "sac" in algs
-    bang_fails = both and iqm.loc["sac_bangbang", "high"] < iqm.loc["sac", "low"]
-    # it holds its own where its interval reaches SAC's IQM; in between it scores lower, not surely
-    bang_holds = both and iqm.loc["sac_bangbang", "high"] >= iqm.loc["sac", "estimate"]
-    ng_fastest = bool(diffs) and all(v[1] > 0 for v in diffs.values())
-    ng_first = bool(diffs) and all(v[0] > 0 for v in diffs.values())
-    # each half of the claim: shown ("yes"), refuted ("no") or open (the intervals cannot tell)
-    halves = [
-        "yes" if bang_fails else "no" if bang_holds else "open",
-        "yes" if ng_fastest else "open" if ng_first else "no",
-    ][: 1 + bool(diffs)]
+        fastest = all(e.low > 0.5 for e in faster.values())
+        slower_than = [a for a, e in faster.items() if e.high < 0.5]
+        halves.append("yes" if fastest else "no" if slower_than else "open")
+        why.append(
+            "NGOAC learns fastest: shown"
+            if fastest
+            else f"NGOAC learns fastest: refuted ({', '.join(algorithm_name(a) for a in slower_than)} learns faster)"
+            if slower_than
+            else "NGOAC learns fastest: not shown (every interval of P holds 0.5)"
+        )
     verdict = verdict_of(halves)
-    why = []
-    if "sac_bangbang" in algs:
-        why.append(
-            f"SAC-Bang-Bang {'fails' if bang_fails else 'does not fail' if bang_holds else 'scores lower, but not with confidence'}: its IQM is "
-            f"{fmt_ci(*iqm.loc['sac_bangbang', ['estimate', 'low', 'high']])} against SAC's "
-            f"{fmt_ci(*iqm.loc['sac', ['estimate', 'low', 'high']])}"
-            if "sac" in algs
-            else ""
-        )
-    if diffs:
-        why.append(
-            "NGOAC is the fastest learner with confidence"
-            if ng_fastest
-            else "NGOAC has the highest mean of all evaluations but not with confidence"
-            if ng_first
-            else "NGOAC is not the fastest learner"
-        )
     rests = (
-        " The verdict rests on the IQM of the score (does SAC-Bang-Bang fail) and on the mean of all evaluations "
-        "(who learns fastest); the share of seeds that solved is in the table."
+        " The verdict rests on the IQM difference and the probability of improvement of the score (does "
+        "SAC-Bang-Bang score lower), on whether its runs ever reach the solved bar (does it fail to learn), and on "
+        "the probability of improvement of the mean of all evaluations (who learns fastest)."
     )
-    doc.verdict("C4", verdict, "; ".join(w for w in why if w) + "." + rests, study.partial("benchmark"))
-    if bang_holds:
-        bang = runs[runs["algorithm"] == "sac_bangbang"]
+    doc.verdict("C4", verdict, "; ".join(why) + "." + rests, study.partial("benchmark"))
+    if both:
         solved = runs.dropna(subset=["solved_at"]).groupby("algorithm")["solved_at"].median()
         first = solved.idxmin() if len(solved) else None
         doc.add(
-            f"**Why SAC-Bang-Bang does not fail here.** Its exploration is bang-bang as eq. 5.3 says (a share of "
+            f"**Why SAC-Bang-Bang learns at all.** Its exploration is bang-bang as eq. 5.3 says (a share of "
             f"{fmt(bang['bound_fraction'].mean(), 3)} of its exploration actions at the bounds), so its critics "
             "learn from a = ±1 only; yet the deterministic policy tanh(μ) that SAC's actor learns from them keeps "
             f"{fmt(100 * (1 - at_bounds.get('sac_bangbang', np.nan)))}% of its evaluation actions inside. "
             + (
                 f"It is even the first to reach {fmt(SOLVED, 0)} (median {fmt(solved['sac_bangbang'] / 1e3, 0)}k "
-                "environment steps): full-force pushes seem to cover Cartpole's states faster than Gaussian noise. "
+                "environment steps): full-force pushes seem to cover Cartpole's states faster than Gaussian noise; "
+                "it is the staying there that it does worse. "
                 if first == "sac_bangbang"
                 else ""
             )
-            + 'The thesis does not say why its SAC-Bang-Bang failed; its scale (see "Where the claims may depend on scale") is one '
-            "difference we could not test on CPUs. The literature does not back a failure either: " + SEYDE + "\n"
-        )
-    elif both and not bang_fails:
-        bang = runs[runs["algorithm"] == "sac_bangbang"]
-        doc.add(
-            "**SAC-Bang-Bang against SAC.** It scores lower (IQM above), and solves in "
-            f"{int((bang['score'] >= SOLVED).sum())} of {len(bang)} seeds, but the intervals overlap, so the "
-            "failure the thesis reports is neither shown nor ruled out by these seeds. The literature would "
-            "not expect a failure: " + SEYDE + "\n"
+            + 'The thesis does not say why its SAC-Bang-Bang failed; its scale (see "Where the claims may depend on '
+            'scale") is one difference we could not test on CPUs. The literature does not back a failure either: '
+            + SEYDE
+            + "\n"
         )

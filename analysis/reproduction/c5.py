@@ -6,9 +6,15 @@ from __future__ import annotations
 from .. import figures
 from .. import stats
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..intervals import BOOTSTRAP_REPS, SEED, mean_interval, rules_out, solved_share
+from ..inference import mean_interval
+from ..intervals import BOOTSTRAP_REPS, SEED, solved_share
 from ..names import algorithm_name, fmt_value
-from .study import NO_GAIN_P, SOLVED, SWEEPS, Study, open_claim, verdict_of
+from .study import NO_GAIN_P, SOLVED, SWEEPS, Study, bootstrap_effect, claim_half, open_claim, verdict_of
+
+# the probabilities of improvement that do not matter: within NO_GAIN_P's distance of 0.5, either way
+P_MARGIN = (1 - NO_GAIN_P, NO_GAIN_P)
+# the claim "no gain" read one-sided by the rule (study.claim_half): its words
+GAIN_WORDS = {"yes": "no gain that matters", "no": "a gain that matters", "open": "inconclusive"}
 
 
 TITLE = "## C5: the online/offline prioritized replay buffer brings no gain (Chapter 5.3)\n"
@@ -31,9 +37,7 @@ def section(study: Study, doc: Doc) -> None:
         by = {f: r.loc[r["online_fraction"] == f, "score"].to_numpy() for f in sorted(r["online_fraction"].unique())}
         iqm = stats.interval_estimates(by, stats.iqm, reps=BOOTSTRAP_REPS, seed=SEED)
         base, other = min(by), max(by)
-        poi = stats.interval_estimates(
-            {"p": (by[other], by[base])}, stats.probability_of_improvement, reps=BOOTSTRAP_REPS, seed=SEED
-        ).loc["p"]
+        poi = bootstrap_effect(stats.probability_of_improvement, by[other], by[base], null=0.5)
         gains[a] = poi
         for f in by:
             rows.append(
@@ -44,7 +48,9 @@ def section(study: Study, doc: Doc) -> None:
                     fmt_ci(*solved_share(by[f], SOLVED), 2),
                     fmt_ci(*iqm.loc[f, ["estimate", "low", "high"]]),
                     fmt_ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
-                    fmt_ci(poi["estimate"], poi["low"], poi["high"], 2) if f == other else "",
+                    f"{fmt_ci(*poi.ci(), 2)} ({GAIN_WORDS[claim_half(poi, P_MARGIN, 'does not rise')]})"
+                    if f == other
+                    else "",
                 ]
             )
     if not gains:
@@ -52,8 +58,9 @@ def section(study: Study, doc: Doc) -> None:
         return
     doc.add(
         f"**Measured:** the share of seeds that solved (score ≥ {fmt(SOLVED, 0)}, Wilson interval), the IQM of "
-        "the score (stratified bootstrap), the mean of all evaluations, and the "
-        "probability that a run with α = 0.5 scores higher than one with α = 0 [95% CI]:\n"
+        "the score (stratified bootstrap), the mean of all evaluations (Student-t interval), and the "
+        "probability that a run with α = 0.5 scores higher than one with α = 0 [95% stratified bootstrap CI], "
+        f"read by the rule on the claim's side: a gain that matters is a P above {fmt(NO_GAIN_P, 2)}:\n"
     )
     doc.add(
         markdown_table(
@@ -87,29 +94,31 @@ def section(study: Study, doc: Doc) -> None:
         "Evaluation return with uniform replay (α = 0) and half of each batch from the "
         f"newest transitions (α = 0.5), mean over seeds; {figures.BAND}",
     )
-    # a claim of no gain: it holds for a strategy only if the interval of P rules out a gain
-    # that matters (P above NO_GAIN_P); a P clearly above 0.5 refutes it; else inconclusive
-    helped = [a for a, p in gains.items() if p["low"] > 0.5]
-    held = [a for a, p in gains.items() if rules_out(p["low"], p["high"], above=NO_GAIN_P)]
-    verdict = verdict_of(["yes" if a in held else "no" if a in helped else "open" for a in gains])
-    reading = (
-        "No strategy gains from the online fraction, within the margin"
-        if len(held) == len(gains)
+    # a claim of no gain, by the one rule: it holds for a strategy unless P shows a gain that
+    # matters; a P whose interval holds gains that matter leaves it open
+    halves = {a: claim_half(p, P_MARGIN, "does not rise") for a, p in gains.items()}
+    verdict = verdict_of(list(halves.values()))
+    helped = [a for a, h in halves.items() if h == "no"]
+    reading_text = (
+        "No strategy gains from the online fraction by a margin that matters"
+        if all(h == "yes" for h in halves.values())
         else "The online fraction helps " + " and ".join(algorithm_name(a) for a in helped)
         if helped
-        else f"No strategy gains with confidence, but not every interval rules out a gain that matters, P above {fmt(NO_GAIN_P, 2)}"
+        else f"No strategy gains with confidence, but not every interval rules out a gain that matters, P above "
+        f"{fmt(NO_GAIN_P, 2)}"
     )
     seeds = int(runs.groupby(["algorithm", "online_fraction"]).size().min())
     doc.verdict(
         "C5",
         verdict,
-        reading
+        reading_text
         + " ("
         + ", ".join(
-            f"{algorithm_name(a)}: P = {fmt_ci(p['estimate'], p['low'], p['high'], 2)}" for a, p in gains.items()
+            f"{algorithm_name(a)}: P = {fmt_ci(*p.ci(), 2)} ({GAIN_WORDS[halves[a]]})" for a, p in gains.items()
         )
-        + f"). The verdict rests on P, the probability of improvement of the score; a claim of no gain holds "
-        f"only where its interval stays below {fmt(NO_GAIN_P, 2)}, a margin fixed before the rerun; "
+        + f"). The verdict rests on P, the probability of improvement of the score, by the rule with a margin fixed "
+        f"before the rerun (a gain that matters: P above {fmt(NO_GAIN_P, 2)}; no gain that matters: the 90% "
+        f"interval below it); "
         f"with {seeds} seeds a cell, only a large gain or loss would show.",
         study.partial("replay"),
     )

@@ -1,9 +1,12 @@
 """REPRODUCTION.md's "What changed": the verdicts of the document's last version before the
-rerun at the `study` preset beside today's, claim by claim, and why each changed.
+rerun at the `study` preset, and of its last version before the inference rules of issue 31
+(paired effects, small-n intervals, the effect/equivalence rule, identical runs counted once),
+beside today's, claim by claim, and why each changed.
 
-The earlier verdicts are data like any other: PREVIOUS (a CSV in the study's folder) holds
-the verdicts' table of REPRODUCTION.md at PREVIOUS_COMMIT, as verdict_table reads it from
-that document (tests/test_reproduction.py checks the file against `git show`):
+The earlier verdicts are data like any other: PREVIOUS and RULES_PREVIOUS (CSVs in the study's
+folder) hold the verdicts' table of REPRODUCTION.md at PREVIOUS_COMMIT and RULES_COMMIT, as
+verdict_table reads it from that document (tests/test_reproduction.py checks the files against
+`git show`):
 
     git show <PREVIOUS_COMMIT>:REPRODUCTION.md > old.md   # then verdict_table(old.md's text)
 """
@@ -15,11 +18,14 @@ import re
 import pandas as pd
 
 from ..document import Doc, markdown_table
-from .study import SWEEPS, Study
+from .study import NO_GAIN_P, SWEEPS, Study
 
 PREVIOUS = "verdicts-grid-preset.csv"  # in the study's folder
 PREVIOUS_COMMIT = "c41339f"  # the last version of REPRODUCTION.md before the rerun
 PREVIOUS_PRESET = "grid"
+RULES_PREVIOUS = "verdicts-before-inference-rules.csv"  # in the study's folder
+RULES_COMMIT = "c015885"  # the last version of REPRODUCTION.md before the inference rules
+RULES = "paired by seed, Student-t, Fieller's and DKW intervals, the effect/equivalence rule"
 CLAIM_SWEEPS = {
     "C1": (),
     "C2": ("grid",),
@@ -32,12 +38,23 @@ CLAIM_SWEEPS = {
 }
 
 
+# what else changed under a claim when the rules came in, beside the rules themselves
+RULE_NOTES = {
+    "C2": "NGOAC's half is judged on its paired effect",
+    "C5": f"no gain is held where P's 90 % interval stays below {NO_GAIN_P:g} (the rule's one-sided test)",
+    "C4": "the IQM difference to SAC is tested, and a strategy whose runs reach the solved bar is not called a failure",
+    "C3 (Humanoid)": "3 seeds a cell instead of 1, and the rule applied to the end of training too",
+}
+
+
 def verdict_table(document: str) -> pd.DataFrame:
     """The verdicts' table of a REPRODUCTION.md text: claim, verdict, in_one_line."""
-    rows = re.findall(r"^\| (C\d) \| ([^|]+?) \| (.*) \|$", document, re.M)
+    rows = re.findall(r"^\| (C\d(?: \([A-Za-z]+\))?) \| ([^|]+?) \| (.*) \|$", document, re.M)
     if not rows:
         raise ValueError("no verdicts' table (| C1 | verdict | in one line |) in the document")
-    return pd.DataFrame(rows, columns=["claim", "verdict", "in_one_line"])
+    # the verdicts' table comes first; the rows of "What changed" below it name the claims again
+    table = pd.DataFrame(rows, columns=["claim", "verdict", "in_one_line"])
+    return table.drop_duplicates("claim", keep="first").reset_index(drop=True)
 
 
 def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> None:
@@ -45,8 +62,10 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
     if not path.is_file():
         return
     before = pd.read_csv(path).set_index("claim")
+    rules_path = study.path / RULES_PREVIOUS
+    ruled = pd.read_csv(rules_path).set_index("claim") if rules_path.is_file() else None
     rows = []
-    for claim, verdict, _ in verdicts:
+    for claim, verdict, line in verdicts:
         keys = CLAIM_SWEEPS.get(claim, ())
         found = {key: set(study.runs(key)["preset"].dropna()) for key in keys}
         known = claim in before.index
@@ -58,14 +77,44 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
             why += ", read by this version's rules (a margin for a claim of no effect)"
         data = ", ".join(f"`{SWEEPS[k]}`" for k in CLAIM_SWEEPS.get(claim, ())) or "`sweep toy`"
         change = "unchanged" if same else "changed" if known else "new"
-        rows.append([claim, data, then, verdict, change, why])
+        row = [claim, data, then]
+        if ruled is not None:
+            last = ruled["verdict"].get(claim, "–")
+            row.append(last)
+            change, why = _since_the_rules(claim, verdict, line, ruled, change, why)
+        rows.append(row + [verdict, change, why])
     doc.add("## What changed since the study at the `grid` preset\n")
     doc.add(
         f"The verdicts of this document at commit {PREVIOUS_COMMIT} (the study at the `{PREVIOUS_PRESET}` preset, "
-        f"3 to 5 seeds a cell; `results/reproduction/{PREVIOUS}`) beside today's. A claim's data is rerun at the "
-        "calibrated `study` preset when its sweep's runs are; until then it rests on the earlier runs.\n"
+        f"3 to 5 seeds a cell; `results/reproduction/{PREVIOUS}`)"
+        + (
+            f" and at commit {RULES_COMMIT}, the last before the inference rules of issue 31 "
+            f"(`results/reproduction/{RULES_PREVIOUS}`),"
+            if ruled is not None
+            else ""
+        )
+        + " beside today's. A claim's data is rerun at the calibrated `study` preset when its sweep's runs are; "
+        "until then it rests on the earlier runs.\n"
     )
-    doc.add(markdown_table(["claim", "its data", "then", "now", "", "why"], rows))
+    header = ["claim", "its data", "at `grid`"] + (["before the rules"] if ruled is not None else [])
+    doc.add(markdown_table(header + ["now", "", "why"], rows))
+
+
+def _since_the_rules(claim: str, verdict: str, line: str, ruled: pd.DataFrame, change: str, why: str):
+    """The change column and the why of a claim against its verdict before the inference rules
+    (`ruled`, RULES_PREVIOUS): changed by them, the same verdict read anew (its one line before
+    them given), or as it was (the change since the `grid` preset, `change` and `why`, stands)."""
+    if claim not in ruled.index:
+        return "new", "a claim the document did not measure then"
+    last = ruled.loc[claim]
+    rules = f"the rules of issue 31 ({RULES})" + (f"; {more}" if (more := RULE_NOTES.get(claim)) else "")
+    if last["verdict"].removesuffix(" (preliminary)") != verdict.removesuffix(" (preliminary)"):
+        return "changed", f"read by {rules}"
+    if last["in_one_line"] != line.split(". ")[0].rstrip(".") + ".":
+        return "unchanged", f"the same verdict, its parts read anew by {rules}; before them: {last['in_one_line']}"
+    return (
+        ("unchanged", "as before the rules; the `grid` study did not measure it") if change == "new" else (change, why)
+    )
 
 
 def why_changed(keys: tuple[str, ...], found: dict[str, set[str]]) -> str:

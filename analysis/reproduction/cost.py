@@ -22,11 +22,13 @@ def section(study: Study, doc: Doc) -> None:
 
 def scale(study: Study, doc: Doc) -> None:
     doc.add("## Where the claims may depend on scale\n")
-    r = study.per_run
+    # the Cartpole claims' runs: the grid's, at the preset they ran at (not a calibration candidate)
+    r = study.runs("grid")
     if r.empty:
         return
     first = r.iloc[0]
     ours = {k: first[k] for k in THESIS_SCALE}
+    presets = " and ".join(f"`{p}`" for p in sorted(r["preset"].unique()))
     hidden = tuple(ours["hidden"]) if not isinstance(ours["hidden"], str) else ours["hidden"]
 
     def numbers(c) -> tuple[float, float, float]:
@@ -43,7 +45,7 @@ def scale(study: Study, doc: Doc) -> None:
         markdown_table(
             [
                 "per run",
-                "this study" + ("" if uniform else " (first run)"),
+                f"this study (c2-grid, {presets} preset)" + ("" if uniform else ", first run"),
                 "the thesis (Tables B.1, B.2)",
                 "thesis / ours",
             ],

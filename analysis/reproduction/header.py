@@ -71,8 +71,14 @@ another preset trains new runs; git keeps the earlier study):
 
 {sweeps_table(study)}
 A run's score is the mean of its last
-five evaluations; a cell is the mean over its seeds; intervals are 95% (bootstrap over seeds
-unless said otherwise). "Small δ" means δ ∈ {{{", ".join(fmt_value(d) for d in SMALL_DELTA)}}},
+five evaluations; a cell is the mean over its seeds. Intervals are 95% and name their method:
+where the cells compared ran the same seeds, the seed is the unit and an effect is paired by
+seed (Student-t over seeds; Fieller's interval for a ratio); a mean over a few seeds has a
+Student-t interval; a Cartpole score's mean, bimodal, the DKW interval in the score's known
+range; IQMs and probabilities of improvement rliable's stratified bootstrap. Each claim's
+verdict reads its effect by one rule against a margin fixed before the data (an effect that
+matters, no effect that matters, an effect smaller than the margin, or inconclusive;
+`analysis.inference`), and identical runs count once. "Small δ" means δ ∈ {{{", ".join(fmt_value(d) for d in SMALL_DELTA)}}},
 "large δ" δ ∈ {{{", ".join(fmt_value(d) for d in LARGE_DELTA)}}}. Conventions in full:
 `analysis/reproduction/__init__.py`.
 

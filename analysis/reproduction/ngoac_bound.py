@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .. import tables
-from ..document import Doc, fmt, fmt_ci, markdown_table, sign
-from ..intervals import LARGE_DELTA, delta_effect, solved_share
+from .. import inference, tables
+from ..document import Doc, fmt, fmt_ci, markdown_table
+from ..intervals import LARGE_DELTA, solved_share
 from ..names import fmt_value
-from .study import AT_BOUND, SOLVED, Study, beta_max_runs, preset_gap
+from .study import AT_BOUND, NO_FALL_SCORE, SOLVED, Study, beta_max_runs, preset_gap, reading, units
 
 
 def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | None = None) -> str:
@@ -90,34 +90,52 @@ def section(study: Study, doc: Doc) -> None:
         doc.add(_diag_table(bm, value, "setting", d, label="setting"))
     lines, effects = [], {}
     for name, part in bm.groupby("setting", sort=False):
-        eff = delta_effect(part, ["delta"])
-        on_share = delta_effect(tables.solved_runs(part, SOLVED), ["delta"])
+        eff = inference.grid_effect(part, ["delta"]).difference
+        on_share = inference.grid_effect(tables.solved_runs(part, SOLVED), ["delta"]).difference
         effects[name] = (part["beta_max"].iloc[0], eff)
         lines.append(
             [
                 name,
-                fmt(eff["small"]),
-                fmt(eff["large"]),
-                fmt_ci(eff["effect"], eff["low"], eff["high"]),
-                sign(eff),
-                fmt_ci(on_share["effect"], on_share["low"], on_share["high"], 2),
+                fmt(part.loc[part["delta"].isin(inference.SMALL_DELTA), "score"].mean()),
+                fmt(part.loc[part["delta"].isin(LARGE_DELTA), "score"].mean()),
+                fmt_ci(*eff.ci()),
+                reading(eff, NO_FALL_SCORE),
+                fmt_ci(*on_share.within(-1, 1).ci(), d=2),
+                units(part),
             ]
         )
-    doc.add("The effect of δ on the score (large − small), and on the share of seeds that solved:\n")
+    doc.add(
+        "The effect of δ on the score (large − small; each setting's cells ran the same seeds, so paired by seed, "
+        f"Student-t over seeds; read by the rule with C2's margin of {fmt(NO_FALL_SCORE, 0)} points), and on the "
+        "share of seeds that solved:\n"
+    )
     doc.add(
         markdown_table(
-            ["setting", "small δ", "large δ", "effect [95% CI]", "score with δ", "effect on the solved share [95% CI]"],
+            [
+                "setting",
+                "small δ",
+                "large δ",
+                "effect [95% CI]",
+                "score with δ",
+                "effect on the solved share [95% CI]",
+                "seeds (distinct runs)",
+            ],
             lines,
         )
     )
-    lifted = [n for n, (m, _) in effects.items() if m > 1 and not pd.isna(effects[n][1]["effect"])]
+    lifted = [n for n, (m, e) in effects.items() if m > 1 and not pd.isna(e.estimate)]
     if not lifted:
         doc.add("No lifted setting has runs at small and large δ yet.\n")
         return
-    falls = [n for n in lifted if sign(effects[n][1]) == "falls"]
-    capped = [n for n, (m, e) in effects.items() if m == 1 and not pd.isna(e["effect"])]
-    capped_falls = [n for n in capped if sign(effects[n][1]) == "falls"]
+    fell = "falls by more than the margin"
+    falls = [n for n in lifted if reading(effects[n][1], NO_FALL_SCORE) == fell]
+    capped = [n for n, (m, e) in effects.items() if m == 1 and not pd.isna(e.estimate)]
+    capped_falls = [n for n in capped if reading(effects[n][1], NO_FALL_SCORE) == fell]
     binds = bm[bm["beta_max"] > 1]["binding_fraction"].mean()
+    # like for like: the grid's cells at the beta_UB of the lifted settings (at a smaller beta_UB
+    # the bound cannot bind at all)
+    lifted_betas = sorted(bm.loc[bm["beta_max"] > 1, "beta_ub"].unique())
+    capped_binds = ng.loc[ng["beta_ub"].isin(lifted_betas), "binding_fraction"].mean()
     free = bm[np.isinf(bm["beta_max"]) & bm["delta"].isin(LARGE_DELTA)]
     if len(free):
         doc.add(
@@ -127,9 +145,10 @@ def section(study: Study, doc: Doc) -> None:
             "in Cartpole's one action dimension), and a larger δ changes nothing more there.\n"
         )
     doc.add(
-        f"**Which form of the claim the data supports.** At β_max = 1 the bound binds in "
-        f"{fmt(100 * ng['binding_fraction'].mean())}% of the exploration states (over the whole grid); with the "
-        f"cap lifted in {fmt(100 * binds)}%. The score falls with δ in {len(falls)} of the {len(lifted)} lifted "
+        f"**Which form of the claim the data supports.** In the β_UB = "
+        f"{' and '.join(fmt_value(b) for b in lifted_betas)} columns the bound binds in "
+        f"{fmt(100 * capped_binds)}% of the exploration states at β_max = 1 and in {fmt(100 * binds)}% with the "
+        f"cap lifted. The score falls with δ by more than the margin in {len(falls)} of the {len(lifted)} lifted "
         "settings"
         + (f" ({'; '.join(falls)})" if falls else "")
         + ". "
@@ -147,11 +166,11 @@ def section(study: Study, doc: Doc) -> None:
             "others."
         )
         + (
-            f" (At β_max = 1 the score falls with δ in {len(capped_falls)} of these {len(capped)} "
-            "β_UB columns too"
+            f" (At β_max = 1 the score falls with δ by more than the margin in {len(capped_falls)} of these "
+            f"{len(capped)} β_UB columns too"
             + (f": {'; '.join(capped_falls)}" if capped_falls else "")
-            + f"; pooled over the whole grid (C2) its score shows: "
-            f"{sign(delta_effect(ng, ['beta_ub', 'delta']))}.)"
+            + "; pooled over the whole grid (C2) its effect reads: "
+            f"{reading(inference.grid_effect(ng, ['beta_ub', 'delta']).difference, NO_FALL_SCORE)}.)"
             if capped
             else ""
         )

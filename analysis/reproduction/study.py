@@ -14,6 +14,9 @@ from agents.schema import RunFileError
 
 from .. import tables
 from ..document import ROOT, Doc
+from .. import inference, stats
+from ..inference import identical_runs
+from ..intervals import BOOTSTRAP_REPS, SEED
 from ..load import THESIS_DIR, NotAResultsFolder, Results, load
 from ..names import fmt_value
 
@@ -33,6 +36,9 @@ SWEEPS = dict(
 TOY = "toy"
 
 SOLVED = tables.CARTPOLE_SOLVED  # the evaluation return that counts as solved (the issue's bar)
+# The range of a Cartpole score (erratum 6): a step pays at most 1 (499 an episode), an episode
+# that fails at once -2. inference.bounded_interval uses it, and refuses a score outside it.
+CARTPOLE_RANGE = (-2.0, 499.0)
 # Gymnasium's Ant-v5: 1 a step for staying healthy (1000 steps an episode) minus the control
 # cost, plus the forward velocity: ~1000 is standing still without flailing, >= 2000 walking.
 ANT_STANDING = 1000.0
@@ -42,11 +48,11 @@ ANT_WALKING = 2000.0
 ANT_COST_AT_BOUNDS = 0.5 * 8
 AT_BOUND = 0.95  # agents.schema.BOUND_THRESHOLD, restated for the text
 DIAGNOSTICS = ("bound_fraction", "binding_fraction", "kl", "ls_step", "mean_shift")
-PER_RUN = ("auc", "solved_at", "wall") + DIAGNOSTICS  # what Study adds to a run's row
+PER_RUN = ("auc", "solved_at", "wall", "twin_of") + DIAGNOSTICS  # what Study adds to a run's row
 
-# The margins of the claims of no effect (intervals.rules_out), fixed before the rerun at the
-# `study` preset (issue 18, in its note of 2026-12-18) and one-sided as the claims are: C2 says
-# NGOAC's score does not fall for large delta, C5 that the online fraction brings no gain.
+# The margins of the claims (inference.judge, and claim_half on a claim's side), fixed before the
+# rerun at the `study` preset (issue 18, in its note of 2026-12-18): C2 says OAC's score falls and
+# NGOAC's does not fall for large delta, C5 that the online fraction brings no gain.
 NO_FALL_SCORE = 50.0  # C2: a fall of NGOAC's mean score by 50 points (of 499) or more would matter
 NO_GAIN_P = 0.65  # C5: a probability of improvement above 0.65 would be a gain that matters
 # C2 on Ant, in relative terms (its rewards differ from the thesis's): NGOAC's score at large delta
@@ -125,7 +131,9 @@ class Study:
     def _per_run(self) -> pd.DataFrame:
         """One row per finished run of every sweep: the run's columns, `auc` (the mean of all its
         evaluations), `solved_at` (env steps of its first evaluation >= SOLVED; NaN if never),
-        `wall` (its training seconds) and its exploration diagnostics after the warm-up."""
+        `wall` (its training seconds), `twin_of` (the first run of its sweep whose metrics are
+        identical: itself if none; inference.identical_runs) and its exploration diagnostics
+        after the warm-up."""
         frames = []
         for res in self.sweeps.values():
             if res is None:
@@ -143,6 +151,7 @@ class Study:
                     "auc": evals.groupby("run")["eval_return"].mean(),
                     "solved_at": solved,
                     "wall": m.groupby("run")["wall_seconds"].max(),
+                    "twin_of": identical_runs(m),
                 }
             ).join(explore)
             frames.append(runs.join(extra, on="run"))
@@ -174,6 +183,68 @@ def bound_verdict(oac_smallest_delta: float, oac_largest_delta: float, ngoac_wor
         oac_smallest_delta, 1e-3
     )
     return verdict_of(["yes" if oac_bang else "no", "yes" if ngoac_worst_cell < INSIDE_SHARE else "no"])
+
+
+def bootstrap_effect(func, x, y, null: float = 0.0) -> inference.Effect:
+    """func(x, y) (stats.iqm_difference, stats.probability_of_improvement) with its 95 % and
+    90 % stratified bootstrap intervals (stats.interval_estimates: x and y resampled on their
+    own), as an Effect the one rule can judge."""
+    at = {
+        c: stats.interval_estimates({"e": (x, y)}, func, reps=BOOTSTRAP_REPS, seed=SEED, confidence=c).loc["e"]
+        for c in (0.95, 0.90)
+    }
+    return inference.Effect(
+        float(at[0.95]["estimate"]),
+        float(at[0.95]["low"]),
+        float(at[0.95]["high"]),
+        float(at[0.90]["low"]),
+        float(at[0.90]["high"]),
+        int(min(len(x), len(y))),
+        False,
+        "stratified bootstrap",
+        null,
+    )
+
+
+def reading(effect: inference.Effect, margin) -> str:
+    """An effect judged by the one rule (inference.judge) against its margin, in words."""
+    label = inference.judge(effect, margin)
+    if label == inference.MATTERS:
+        return f"{inference.direction(effect)} by more than the margin"
+    if label == inference.SMALL:
+        return f"{inference.direction(effect)} by less than the margin"
+    return "no change that matters" if label == inference.NONE else "inconclusive"
+
+
+def claim_half(effect: inference.Effect, margin, claim: str) -> str:
+    """One half of a claim, "yes", "no" or "open" (verdict_of), from its effect by the one rule
+    (inference.judge) read on the claim's side of the margin: "falls" / "rises" is shown by an
+    interval all beyond the margin that way, refuted where the 90 % interval rules out such an
+    effect (the one-sided test of the equivalence rule); "does not fall" / "does not rise" the
+    other way round: held where the 90 % interval rules out a fall (rise) that matters, refuted
+    by a 95 % interval all beyond the margin. A fall smaller than the margin holds "does not fall"."""
+    if claim not in ("falls", "rises", "does not fall", "does not rise"):
+        raise ValueError(f"claim_half: unknown claim {claim!r}")
+    lo, hi = (effect.null - margin, effect.null + margin) if not isinstance(margin, tuple) else margin
+    if any(pd.isna(v) for v in (effect.low, effect.high, effect.low90, effect.high90)):
+        return "open"
+    fell, rose = effect.high < lo, effect.low > hi  # beyond the margin, at 95 %
+    no_fall, no_rise = effect.low90 > lo, effect.high90 < hi  # the one-sided tests at 5 %
+    shown, ruled_out = {
+        "falls": (fell, no_fall),
+        "rises": (rose, no_rise),
+        "does not fall": (no_fall, fell),
+        "does not rise": (no_rise, rose),
+    }[claim]
+    return "yes" if shown else "no" if ruled_out else "open"
+
+
+def units(runs: pd.DataFrame, effect: inference.GridEffect | None = None) -> str:
+    """The units behind a table's effect: its seeds, and how many of the runs are distinct
+    (identical runs under other names count once; Study's twin_of)."""
+    seeds = effect.seeds if effect is not None else runs["seed"].nunique()
+    distinct = runs["twin_of"].nunique() if "twin_of" in runs else len(runs)
+    return f"{seeds} seeds, {distinct} of {len(runs)} runs distinct" if distinct < len(runs) else f"{seeds} seeds"
 
 
 def verdict_of(parts: list[str]) -> str:
