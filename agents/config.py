@@ -271,12 +271,20 @@ def coerce(name: str, value: Any, prefix: str = "") -> Any:
             raise bad
         return value
     if kind == "tuple[int, ...]":
-        if (
-            not isinstance(value, (list, tuple))
-            or not value
-            or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)
-        ):
-            raise bad
+        # the one such field is a network's layer widths: say what is wrong with them, not that a
+        # list is (a TOML or JSON list is how they are written)
+        whole = (
+            [isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value]
+            if isinstance(value, (list, tuple))
+            else []
+        )
+        if not whole or not all(whole):
+            wrong = [v for v, ok in zip(value, whole) if not ok] if whole else []
+            why = f" ({', '.join(repr(v) for v in wrong)} {'is' if len(wrong) == 1 else 'are'} not)" if wrong else ""
+            raise ConfigError(
+                f"{prefix}field {name!r}: expected a list of layer widths, each a whole number >= 1, such as "
+                f"[256, 256]; got {value!r}{why}"
+            )
         return tuple(value)
     raise AssertionError(f"unhandled field type {kind}")  # pragma: no cover
 

@@ -77,6 +77,7 @@ PRESET_OF = {
     "ant-calibration": "laptop",
     "ant-corners": "study",
     "humanoid-geometry": "study",
+    "sac-falls": "study",
 }
 
 
@@ -254,6 +255,12 @@ BAD = {  # name: (file text after the name line, what the one error must say)
     "unknown base field": ("[base]\nbeta_up = 1\n[grid]\nseeds = 1", ["base", "'beta_up'", "did you mean 'beta_ub'"]),
     "wrong type": ("[grid]\ndelta = [1, 'ten']", ["grid.delta[1]", "'delta'", "'ten'", "float"]),
     "wrong type bool": ("[grid]\nepochs = [true]", ["grid.epochs[0]", "'epochs'", "True"]),
+    # layer widths: the message says what is wrong with them, not that a list is (issue 34, item 4)
+    "zero width": (
+        "[base]\nhidden = [0, 64]\n[grid]\nseeds = 1",
+        ["base", "'hidden'", "whole number >= 1", "(0 is not)"],
+    ),
+    "fractional width": ("[base]\nhidden = [64.5, 64]\n[grid]\nseeds = 1", ["'hidden'", "[64.5, 64]", "(64.5 is not)"]),
     "delta <= 0": ("[grid]\ndelta = [1, 0]", ["grid.delta[1]", "'delta'", "0.0", "> 0"]),
     "negative delta": ("[grid]\ndelta = -1", ["grid.delta", "'delta'", "-1.0"]),
     "lambda < 0": ("[grid]\nlambda = [0.1, -0.5]", ["grid.lambda[1]", "'lambda_'", "-0.5", ">= 0"]),
