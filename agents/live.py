@@ -20,13 +20,21 @@ from pathlib import Path
 from agents.config import run_id
 
 TENSORBOARD = "tensorboard"  # in a run directory: the events, one folder per label
-# metrics column -> TensorBoard tag (grouped as TensorBoard shows them: one panel per group)
+# metrics column -> TensorBoard tag (grouped as TensorBoard shows them: one panel per group); the
+# per-dimension columns (obs_mean, obs_std) are not scalars and stay in metrics.parquet
 TAGS = {
     "train_return": "return/train",
     "eval_return": "return/eval",
     "critic_loss": "loss/critic",
     "actor_loss": "loss/actor",
     "temperature": "sac/temperature",
+    "q_mean": "sac/q_mean",
+    "q_gap": "sac/q_gap",
+    "td_abs": "sac/td_abs",
+    "entropy": "sac/entropy",
+    "sigma": "sac/sigma",
+    "obs_clip_fraction": "sac/obs_clip_fraction",
+    "terminal_fraction": "sac/terminal_fraction",
     "kl": "exploration/kl",
     "mean_shift": "exploration/mean_shift",
     "ls_step": "exploration/ls_step",

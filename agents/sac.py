@@ -305,11 +305,19 @@ class ReplayBuffer:
         self.data[: self.size] = state["data"].to(self.device)
 
 
+# What an update measures of itself besides its losses (Losses.stats, in this order): the
+# metrics columns of the same names (agents.schema.METRICS_SCHEMA; the training loop averages
+# them over an epoch's updates). Reductions of tensors the update computes anyway: recording
+# them draws no random number and changes no value the update computes.
+UPDATE_STATS = ("q_mean", "q_gap", "td_abs", "entropy", "sigma", "obs_clip_fraction", "terminal_fraction")
+
+
 @dataclass
 class Losses:
     critic: Tensor
     actor: Tensor
     alpha: Tensor
+    stats: Tensor  # (len(UPDATE_STATS),): this update's diagnostics, on the learner's device
 
 
 class SAC(nn.Module):
@@ -332,6 +340,7 @@ class SAC(nn.Module):
         self.critic_opt = Adam(self.critics.net.flat, cfg.lr_critic)
         self.alpha_opt = Adam(self.log_alpha, cfg.lr_alpha)
         self._compiled = None  # torch.compile(self._update), made at the first update when cfg.compile
+        self._compiled_stats = None  # and torch.compile(self._stats)
 
     @property
     def alpha(self) -> Tensor:
@@ -396,16 +405,21 @@ class SAC(nn.Module):
         eps = torch.randn((2 * obs.shape[0], self.act_dim), generator=generator, device=obs.device, dtype=obs.dtype)
         for opt in (self.critic_opt, self.actor_opt, self.alpha_opt):
             opt.prepare()
-        step = self._update
+        step, stats = self._update, self._stats
         if self.cfg.compile:
             if self._compiled is None:
                 self._compiled = torch.compile(self._update)
-            step = self._compiled
+                self._compiled_stats = torch.compile(self._stats)
+            step, stats = self._compiled, self._compiled_stats
         with torch.no_grad():
-            return Losses(*step(batch, eps))
+            critic, actor, alpha, parts = step(batch, eps)
+            # the stats apart from the step (compiled apart): inside it they would change how the
+            # compiler fuses the update's kernels, and so the last bits of what it learns
+            return Losses(critic, actor, alpha, stats(*parts, batch[4]))
 
-    def _update(self, batch: tuple[Tensor, ...], eps: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """`update` with its noise eps (2B, d) given: the first B rows are the actor's, the rest the target's."""
+    def _update(self, batch: tuple[Tensor, ...], eps: Tensor) -> tuple[Tensor, Tensor, Tensor, tuple[Tensor, ...]]:
+        """`update` with its noise eps (2B, d) given: the first B rows are the actor's, the rest the target's.
+        Returns the critic, actor and temperature losses and the tensors `_stats` reads (but the terminations)."""
         cfg, n = self.cfg, batch[0].shape[0]
         obs, action, reward, next_obs, terminated = batch
         alpha = self.log_alpha.exp()
@@ -424,6 +438,7 @@ class SAC(nn.Module):
         q, inputs = self.critics.net.forward_cached(torch.cat([s, action], -1))
         err = q - target.unsqueeze(-1)  # (2, B, 1)
         critic_loss = err.pow(2).sum() / n
+        q_data = q  # the critics at the batch's (s, a), for the stats (with err, which the next line scales)
         self.critics.net.backward(inputs, err.mul_(2.0 / n))
         self._step(self.critic_opt, self.critics.net.flat)
 
@@ -450,7 +465,21 @@ class SAC(nn.Module):
 
         # Polyak averaging of the target critics: one op on the flat parameters
         self.target_critics.net.flat.lerp_(self.critics.net.flat, cfg.tau)
-        return critic_loss, actor_loss, alpha_loss
+
+        return critic_loss, actor_loss, alpha_loss, (q_data, err, log_prob, std, x)
+
+    def _stats(self, q: Tensor, d_q: Tensor, log_prob: Tensor, std: Tensor, x: Tensor, terminated: Tensor) -> Tensor:
+        """UPDATE_STATS of one update, from its tensors (read, never written): the critics (2, B, 1) at the
+        batch's (s, a) before their step and the critic loss's gradient d_q = (2 / B) (Q_i - y) (2, B, 1); the
+        actor's sampled log pi (B,) and std (B, d) at s; the normalized observations (2B, obs_dim) of s and s';
+        the terminations (B,). Without normalization the clip fraction has no meaning: 0 here, null in the metrics.
+        (The TD error is read from d_q, not from the target y: a compiled update that gives y out fuses its
+        kernels otherwise, and learns other last bits.)"""
+        clip = (x.abs() >= self.normalizer.clip).to(x.dtype).mean() if self.normalizer.enabled else x.new_zeros(())
+        td = d_q.abs().mean() * (q.shape[1] / 2)
+        return torch.stack(
+            [q.mean(), (q[0] - q[1]).abs().mean(), td, -log_prob.mean(), std.mean(), clip, terminated.mean()]
+        )
 
     def _step(self, opt: Adam, flat: Tensor) -> None:
         if self.cfg.grad_clip > 0:

@@ -118,12 +118,38 @@ METRICS_SCHEMA = pa.schema(
         pa.field("ls_step", pa.float64()),  # mean step length (NGOAC: line-search beta)
         pa.field("bound_fraction", pa.float64()),  # fraction of exploration actions with |a| > 0.95
         pa.field("binding_fraction", pa.float64()),  # share of exploration states whose step the KL bound limited
+        # The learner's diagnostics: means over the epoch's updates of their batches (null before learning
+        # starts), measured from what the update computes anyway (agents.sac.UPDATE_STATS)
+        pa.field("q_mean", pa.float64()),  # mean of Q1 and Q2 at the batch's (s, a)
+        pa.field("q_gap", pa.float64()),  # mean |Q1 - Q2| at the batch's (s, a)
+        pa.field("td_abs", pa.float64()),  # mean |Q_i(s, a) - y| over both critics, y the target of eq. 3.10
+        pa.field("entropy", pa.float64()),  # -mean log pi_T(a|s), a ~ pi_T at the batch's states (target: -act_dim)
+        pa.field("sigma", pa.float64()),  # mean pre-tanh std of pi_T over the batch's states and action dimensions
+        pa.field("obs_clip_fraction", pa.float64()),  # share of normalized batch observations (s, s') at the +-5 clip
+        pa.field("terminal_fraction", pa.float64()),  # share of the batch's transitions that end in a termination
+        # The observation normalizer's running statistics at the end of the epoch, one entry per observation
+        # dimension (null without normalize_obs)
+        pa.field("obs_mean", pa.list_(pa.float32())),  # running mean
+        pa.field("obs_std", pa.list_(pa.float32())),  # running std, sqrt(var)
     ]
 )
 
 # Nullable columns added to the schema after run files were first written: a file without
 # them is still of this schema, and reads them as nulls.
-ADDED_COLUMNS = frozenset({"binding_fraction"})
+ADDED_COLUMNS = frozenset(
+    {
+        "binding_fraction",
+        "q_mean",
+        "q_gap",
+        "td_abs",
+        "entropy",
+        "sigma",
+        "obs_clip_fraction",
+        "terminal_fraction",
+        "obs_mean",
+        "obs_std",
+    }
+)
 
 HISTOGRAM_SCHEMA = pa.schema(
     [

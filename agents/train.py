@@ -47,7 +47,7 @@ from agents.config import RunConfig, identity
 from agents.envs import check_env, make_env
 from agents.exploration import explore
 from agents.live import open_writers
-from agents.sac import SAC, ReplayBuffer, keep_freed_memory
+from agents.sac import SAC, UPDATE_STATS, ReplayBuffer, keep_freed_memory
 from agents.stops import StopRequests
 
 
@@ -354,7 +354,7 @@ class _Training:
         cfg, sac = self.cfg, self.sac
         self.epoch += 1
         warmup = self.epoch <= cfg.warmup_epochs
-        returns, diag, losses = [], [], []
+        returns, diag, losses, stats = [], [], [], []
         for _ in range(cfg.n_steps):
             obs = torch.as_tensor(self.obs, device=self.device)
             if warmup:  # uniform random actions
@@ -403,6 +403,7 @@ class _Training:
                     batch = self.buffer.sample(cfg.batch_size, self.gen, cfg.online_fraction, cfg.online_size)
                     loss = sac.update(batch, self.gen)
                     losses.append(torch.stack([loss.critic, loss.actor]))
+                    stats.append(loss.stats)
         row = {name: None for name in schema.METRICS_SCHEMA.names}
         row.update(
             epoch=self.epoch,
@@ -413,6 +414,12 @@ class _Training:
         if losses:
             critic_loss, actor_loss = self._mean_losses(losses)
             row.update(critic_loss=critic_loss, actor_loss=actor_loss)
+            row.update(zip(UPDATE_STATS, torch.stack(stats).mean(0).tolist()))  # one transfer an epoch
+            if not sac.normalizer.enabled:
+                row["obs_clip_fraction"] = None
+        if sac.normalizer.enabled:  # its running statistics at the end of the epoch, per observation dimension
+            norm = sac.normalizer
+            row["obs_mean"], row["obs_std"] = torch.stack([norm.mean, norm.var.sqrt()]).cpu().tolist()
         if diag:
             row.update(
                 zip(

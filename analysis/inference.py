@@ -375,9 +375,12 @@ def identical_runs(metrics: pd.DataFrame, ignore: tuple[str, ...] = TIMING) -> p
         return pd.Series(dtype=str, name="twin_of")
     cols = [c for c in metrics.columns if c not in ignore and c != "run"]
     m = metrics.assign(run=metrics["run"].astype(str)).sort_values(["run", "epoch"], kind="stable")
-    digests = {}
-    for run, rows in m.groupby("run", sort=True):
-        digests[run] = hashlib.sha1(pd.util.hash_pandas_object(rows[cols], index=False).to_numpy().tobytes()).digest()
+    values = m[cols].copy()
+    for c in values.select_dtypes(include="object").columns:  # per-dimension columns (obs_mean) hold arrays
+        values[c] = values[c].map(lambda v: repr(np.asarray(v).tolist()) if isinstance(v, (np.ndarray, list)) else v)
+    hashes = pd.util.hash_pandas_object(values, index=False).to_numpy()  # one per row
+    bounds = np.flatnonzero(np.r_[True, m["run"].to_numpy()[1:] != m["run"].to_numpy()[:-1], True])
+    digests = {m["run"].iloc[a]: hashlib.sha1(hashes[a:b].tobytes()).digest() for a, b in zip(bounds[:-1], bounds[1:])}
     first = {}
     twin = {run: first.setdefault(d, run) for run, d in digests.items()}
     return pd.Series(twin, name="twin_of").rename_axis("run")

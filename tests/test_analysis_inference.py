@@ -174,6 +174,12 @@ def test_identical_runs_are_found_and_counted_once():
     )
     twins = inference.identical_runs(metrics)
     assert twins.to_dict() == {"a": "a", "b": "a", "c": "c"}
+    # a per-dimension column (the normalizer's running mean) holds arrays: compared by value
+    arrays = metrics.assign(obs_mean=[np.array([0.1, float(e)], dtype=np.float32) for e in metrics["epoch"]])
+    arrays.loc[arrays["run"] == "b", "obs_mean"] = pd.Series(
+        [np.array([0.1, 9.0], dtype=np.float32)] * 3, index=arrays.index[arrays["run"] == "b"]
+    )
+    assert inference.identical_runs(arrays).to_dict() == {"a": "a", "b": "b", "c": "c"}
     assert inference.distinct_runs(pd.DataFrame({"run": ["a", "b", "c"]}), twins) == 2
     assert inference.identical_runs(metrics.iloc[0:0]).empty
 

@@ -56,7 +56,7 @@ EXPECTED_RUNS = {
     "ant-sb3-reference": 2,
     "ant-calibration": 15,
     "ant-corners": 24,
-    "humanoid-geometry": 4,
+    "humanoid-geometry": 12,
     "ngoac-beta-max": 90,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
     "pruning-median": 48,

@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 
 from agents.config import preset
-from agents.sac import SAC, EnsembleMLP, ReplayBuffer, confidence_bound, tanh_gaussian
+from agents.sac import SAC, UPDATE_STATS, EnsembleMLP, ReplayBuffer, confidence_bound, tanh_gaussian
 
 OBS, ACT, BATCH = 5, 2, 64
 
@@ -48,6 +48,16 @@ def reference_step(ref: SAC, data: tuple[torch.Tensor, ...], eps: torch.Tensor, 
         target = reward + cfg.gamma * (1 - terminated) * (q_lcb - alpha * log_prob[n:])
     q1, q2 = ref.critics(x[:n], action)
     critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)  # eq. 3.3
+    q = torch.stack([q1, q2]).detach()
+    stats = {  # UPDATE_STATS, the plain way
+        "q_mean": q.mean(),
+        "q_gap": (q1 - q2).abs().mean().detach(),
+        "td_abs": (q - target).abs().mean(),
+        "entropy": -log_prob[:n].mean().detach(),
+        "sigma": std[:n].mean().detach(),
+        "obs_clip_fraction": (x.abs() >= ref.normalizer.clip).double().mean(),
+        "terminal_fraction": terminated.mean(),
+    }
     grads = {"critic": torch.autograd.grad(critic_loss, ref.critics.net.flat)[0]}
 
     def step(name, param, grad):
@@ -66,7 +76,7 @@ def reference_step(ref: SAC, data: tuple[torch.Tensor, ...], eps: torch.Tensor, 
     with torch.no_grad():
         for p, t in zip(ref.critics.parameters(), ref.target_critics.parameters()):
             t.mul_(1 - cfg.tau).add_(cfg.tau * p)
-    return {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach(), **grads}
+    return {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach(), "stats": stats, **grads}
 
 
 def params(sac: SAC) -> dict[str, torch.Tensor]:
@@ -91,10 +101,20 @@ def test_update_equals_autograd_and_torch_adam(overrides):
     }
     for seed in range(3):  # three steps: Adam's moments and the target critics carry over
         data = batch(seed)
-        losses = sac.update(data, torch.Generator().manual_seed(10 + seed))
-        eps = torch.randn((2 * BATCH, ACT), generator=torch.Generator().manual_seed(10 + seed), dtype=torch.float64)
+        data = (data[0] * (1 + 9 * seed), *data[1:])  # the later batches reach the normalizer's clip
+        losses = sac.update(data, g := torch.Generator().manual_seed(10 + seed))
+        eps = torch.randn(
+            (2 * BATCH, ACT), generator=(g_ref := torch.Generator().manual_seed(10 + seed)), dtype=torch.float64
+        )
+        assert torch.equal(g.get_state(), g_ref.get_state())  # one draw, the noise: the stats draw nothing
         expected = reference_step(ref, data, eps, opts)
         torch.testing.assert_close(losses.critic, expected["critic_loss"], rtol=1e-10, atol=0)
+        assert losses.stats.shape == (len(UPDATE_STATS),)
+        for name, value in zip(UPDATE_STATS, losses.stats):
+            torch.testing.assert_close(
+                value, expected["stats"][name], rtol=1e-10, atol=1e-14, msg=lambda m: f"{name}: {m}"
+            )
+        assert (expected["stats"]["obs_clip_fraction"] > 0) == (seed > 0)
         torch.testing.assert_close(losses.actor, expected["actor_loss"], rtol=1e-10, atol=0)
         if overrides.get("grad_clip", 0) == 0:  # clipping rescales .grad in place
             torch.testing.assert_close(sac.critics.net.flat.grad, expected["critic"], rtol=1e-9, atol=1e-12)
@@ -161,7 +181,10 @@ def test_compiled_update_equals_the_eager_one_and_compiles_once():
         expected = eager.update(data, torch.Generator().manual_seed(20 + seed))
         with torch._dynamo.config.patch(error_on_recompile=seed > 0):  # one graph for every later update
             got = compiled.update(data, torch.Generator().manual_seed(20 + seed))
-        for e, c in zip((expected.critic, expected.actor, expected.alpha), (got.critic, got.actor, got.alpha)):
+        for e, c in zip(
+            (expected.critic, expected.actor, expected.alpha, expected.stats),
+            (got.critic, got.actor, got.alpha, got.stats),
+        ):
             torch.testing.assert_close(c, e, rtol=1e-9, atol=1e-12)
         for name, p in params(compiled).items():
             torch.testing.assert_close(p, params(eager)[name], rtol=1e-9, atol=1e-12, msg=lambda m: f"{name}: {m}")
@@ -169,6 +192,38 @@ def test_compiled_update_equals_the_eager_one_and_compiles_once():
         eager.normalizer.update(more)
         compiled.normalizer.update(more)
     assert compiled._compiled is not None and eager._compiled is None
+
+
+@pytest.mark.slow
+def test_the_stats_change_no_bit_of_what_a_compiled_update_learns(monkeypatch):
+    """The update's stats are computed apart from the compiled step (agents.sac.SAC.update): a compiled
+    step that gave out more of its tensors (the TD target, say) would fuse its kernels otherwise and learn
+    other last bits. Against the same compiled step without the stats (float32, as training runs)."""
+    original = SAC._update
+
+    def without_stats(self, batch, eps):  # what the compiler is left with: the losses alone
+        return (*original(self, batch, eps)[:3], ())
+
+    def train(patched: bool) -> dict[str, torch.Tensor]:
+        with monkeypatch.context() as m:
+            if patched:
+                m.setattr(SAC, "_update", without_stats)
+                m.setattr(SAC, "_stats", lambda self, *rest: torch.zeros(len(UPDATE_STATS)))
+            torch.manual_seed(0)
+            sac = SAC(4, 1, preset("study", "cartpole", compile=True))  # the kernels' sizes matter
+            g = torch.Generator().manual_seed(1)
+            replay = ReplayBuffer(4096, 4, 1, torch.device("cpu"))
+            replay.add(*(torch.randn(4096, w, generator=g) * 2 for w in (4, 1, 1, 4)), torch.zeros(4096))
+            sac.normalizer.update(torch.randn(1000, 4, generator=g))
+            for _ in range(30):
+                sac.update(replay.sample(256, g), g)
+            return {k: v.clone() for k, v in sac.state_dict().items()}
+
+    with_stats, alone = train(False), train(True)
+    assert with_stats.keys() == alone.keys()
+    assert all(torch.equal(with_stats[k], alone[k]) for k in with_stats), [
+        k for k in with_stats if not torch.equal(with_stats[k], alone[k])
+    ]
 
 
 @pytest.mark.parametrize("beta_ub", [0.0, 3.0])

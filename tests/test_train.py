@@ -17,7 +17,7 @@ import torch
 
 from agents import schema
 from agents.config import NOT_IDENTITY, ConfigError, identity, preset, run_id
-from agents.sac import SAC, Normalizer, ReplayBuffer, confidence_bound, tanh_gaussian
+from agents.sac import SAC, UPDATE_STATS, Normalizer, ReplayBuffer, confidence_bound, tanh_gaussian
 from agents.stops import StopRequests
 from agents.train import RunDirError, train
 from launcher.cli import main as sweep
@@ -125,6 +125,52 @@ def test_run_writes_the_schema(finished):
     assert (m.kl[learning] <= cfg.delta * (1 + 1e-5)).all() and m.ls_step[learning].notna().all()
     assert m.binding_fraction[learning].between(0, 1).all() and m.binding_fraction[~learning].isna().all()
     assert m.wall_seconds.is_monotonic_increasing
+    check_diagnostics(m, cfg, obs_dim=4)
+
+
+def check_diagnostics(m: pd.DataFrame, cfg, obs_dim: int) -> None:
+    """The learner's diagnostics (agents.sac.UPDATE_STATS, the normalizer's statistics): where and in what range."""
+    learning = m.epoch > cfg.warmup_epochs
+    stats = m.loc[learning, list(UPDATE_STATS)]
+    assert m.loc[~learning, list(UPDATE_STATS)].isna().all().all()  # no update yet
+    if not cfg.normalize_obs:
+        assert stats.obs_clip_fraction.isna().all() and m.obs_mean.isna().all() and m.obs_std.isna().all()
+        stats = stats.drop(columns="obs_clip_fraction")
+    assert np.isfinite(stats.to_numpy()).all()
+    assert (stats[["q_gap", "td_abs"]] >= 0).all().all() and (m.temperature > 0).all()
+    assert stats.sigma.between(math.exp(cfg.log_std_min), math.exp(cfg.log_std_max)).all()
+    assert stats.terminal_fraction.between(0, 1).all()
+    if cfg.normalize_obs:  # every epoch, warm-up included: the normalizer learns from the first step
+        assert stats.obs_clip_fraction.between(0, 1).all()
+        mean, std = np.stack(m.obs_mean), np.stack(m.obs_std)
+        assert mean.shape == std.shape == (len(m), obs_dim) and np.isfinite(mean).all() and (std > 0).all()
+        assert not np.array_equal(std[0], std[-1])  # they move as the run collects
+
+
+def test_the_diagnostics_change_nothing_the_run_learns(tmp_path, monkeypatch):
+    """A run that records the learner's diagnostics learns exactly what it learns without them: the
+    same metrics, evaluations and agent, bit for bit, as a run whose update computes no stats."""
+    from agents import sac as sac_module
+
+    cfg = tiny(epochs=6)
+    train(cfg, tmp_path / "with", progress=False)
+    monkeypatch.setattr(
+        sac_module.SAC, "_stats", lambda self, q, *rest: torch.full((len(UPDATE_STATS),), math.nan, dtype=q.dtype)
+    )
+    train(cfg, tmp_path / "without", progress=False)
+    with_, without = metrics(tmp_path / "with"), metrics(tmp_path / "without")
+    learned = [c for c in with_.columns if c not in {*UPDATE_STATS, "wall_seconds"}]
+    pd.testing.assert_frame_equal(with_[learned], without[learned])
+    assert with_.eval_return.notna().sum() == 3 and without.q_mean.isna().all()
+    a, b = (torch.load(tmp_path / d / schema.POLICY, weights_only=True)["model"] for d in ("with", "without"))
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    check_diagnostics(with_, cfg, obs_dim=4)
+
+
+def test_the_diagnostics_without_observation_normalization(tmp_path):
+    cfg = tiny(algorithm="oac", delta=1.0, beta_ub=2.0, epochs=4, eval_interval=4, normalize_obs=False)
+    train(cfg, tmp_path / "run", progress=False)
+    check_diagnostics(metrics(tmp_path / "run"), cfg, obs_dim=4)
 
 
 def test_histograms_count_every_action(finished):
