@@ -57,6 +57,7 @@ EXPECTED_RUNS = {
     "ant-calibration": 15,
     "ant-corners": 24,
     "humanoid-geometry": 12,
+    "baseline-candidates": 40,
     "ngoac-beta-max": 90,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
     "pruning-median": 48,
@@ -78,6 +79,7 @@ PRESET_OF = {
     "ant-corners": "study",
     "humanoid-geometry": "study",
     "sac-falls": "study",
+    "baseline-candidates": "study",
 }
 
 
