@@ -3,7 +3,11 @@
 Every hyperparameter of the thesis (Tables B.1 to B.5) is a named field of RunConfig; a sweep
 file's axes and `sweep train`'s flags set these fields by name. ExplorationConfig, what the
 strategies (agents.exploration) read, is built from RunConfig's exploration fields, so each of
-them is declared and checked once (check_exploration). resolve_config is the one place that
+them is declared and checked once (check_exploration). A plug-in strategy's own parameters
+(agents.schema.Strategy.parameters) are fields of its runs' config too: config_type(algorithm) is
+RunConfig with them added (exploration_type the same for ExplorationConfig), so they are typed,
+checked, written to config.json and named in the run id as RunConfig's own fields are; the five
+built-ins' runs are plain RunConfigs. resolve_config is the one place that
 layers a preset under a run's values. Import-light (no torch): the launcher validates sweep
 files against it without loading the training code.
 """
@@ -14,9 +18,10 @@ import dataclasses
 import difflib
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, ClassVar
 
-from agents.schema import STRATEGIES
+from agents import schema
+from agents.schema import PLUGIN_KEY, Strategy, StrategyError
 
 
 class ConfigError(ValueError):
@@ -27,7 +32,7 @@ class ConfigError(ValueError):
 class RunConfig:
     # ---- task
     env: str = "cartpole"  # cartpole | ant | humanoid | any Gymnasium id with a Box action space
-    algorithm: str = "sac"  # the exploration strategy: one of agents.schema.STRATEGIES
+    algorithm: str = "sac"  # the exploration strategy: a built-in (agents.schema.STRATEGIES) or a plug-in
     seed: int = 0
     preset: str = "thesis"  # the preset the other defaults came from (recorded, not re-applied)
     device: str = "auto"  # auto | cpu | cuda | cuda:N
@@ -78,18 +83,33 @@ class RunConfig:
     tensorboard: bool = False  # live TensorBoard scalars of every epoch (agents.live; the tensorboard extra)
     wandb_project: str = ""  # "": off; else every epoch logged to this W&B project too (agents.live; the wandb extra)
 
+    # A plug-in's config type (config_type) sets this to its Strategy; a built-in's run has none.
+    plugin: ClassVar[Strategy | None] = None
+
     def exploration_fields(self) -> dict[str, Any]:
-        """The values of EXPLORATION_FIELDS."""
-        return {k: getattr(self, k) for k in EXPLORATION_FIELDS}
+        """The values of EXPLORATION_FIELDS, and a plug-in's own parameters."""
+        names = (
+            EXPLORATION_FIELDS + tuple(p.name for p in self.plugin.parameters) if self.plugin else EXPLORATION_FIELDS
+        )
+        return {k: getattr(self, k) for k in names}
 
     def exploration(self) -> ExplorationConfig:
         """What the exploration strategy of this run reads: its algorithm and exploration fields."""
-        return ExplorationConfig(self.algorithm, **self.exploration_fields())
+        return exploration_type(self.algorithm)(self.algorithm, **self.exploration_fields())
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["hidden"] = list(self.hidden)
+        if self.plugin is not None:  # its declaration travels with the run (schema.PLUGIN_KEY)
+            d[PLUGIN_KEY] = self.plugin.describe()
         return d
+
+    def __reduce_ex__(self, protocol):
+        # a plug-in's config type is made at run time, so pickle (a worker process, spawned) rebuilds
+        # the config from its dict, whose PLUGIN_KEY names where to find the plug-in again
+        if self.plugin is None:
+            return super().__reduce_ex__(protocol)
+        return (make_config, (self.to_dict(),))
 
 
 FIELD_TYPES = {f.name: f.type for f in fields(RunConfig)}
@@ -102,9 +122,14 @@ INFINITE_ALLOWED = ("delta", "beta_max")
 
 def _check_exploration_config(cfg: ExplorationConfig) -> None:
     prefix = "exploration: "
-    for name in EXPLORATION_FIELDS:  # the types RunConfig's fields have (ints stay ints, floats floats)
-        object.__setattr__(cfg, name, coerce(name, getattr(cfg, name), prefix))
+    types = field_types(config_type(cfg.strategy)) if isinstance(cfg.strategy, str) else FIELD_TYPES
+    for name in EXPLORATION_FIELDS + _parameter_names(cfg):  # RunConfig's types (ints stay ints, floats floats)
+        object.__setattr__(cfg, name, coerce(name, getattr(cfg, name), prefix, types))
     check_exploration(cfg, "strategy", prefix)
+
+
+def _parameter_names(cfg: Any) -> tuple[str, ...]:
+    return tuple(p.name for p in cfg.plugin.parameters) if cfg.plugin else ()
 
 
 # The exploration policy's settings: a strategy (one of STRATEGIES) and RunConfig's exploration
@@ -124,8 +149,94 @@ ExplorationConfig = dataclasses.make_dataclass(
         "__module__": __name__,
         "__post_init__": _check_exploration_config,
         "__doc__": "The exploration strategy and its settings (RunConfig's exploration fields).",
+        "plugin": None,  # as RunConfig.plugin
     },
 )
+
+
+# ----------------------------------------------------------------------------- plug-ins' configs
+def strategy(name: str, prefix: str = "") -> Strategy:
+    """The registered or installed strategy called `name` (agents.schema.find_strategy); an unknown
+    one is a ConfigError that suggests the closest name, a plug-in that fails to load one naming it."""
+    try:
+        found = schema.find_strategy(name)
+    except StrategyError as e:
+        raise ConfigError(f"{prefix}field 'algorithm' = {name!r}: {e}") from None
+    if found is None:
+        names = schema.strategy_names()
+        raise ConfigError(
+            f"{prefix}field 'algorithm' = {name!r}: unknown algorithm; choose one of {', '.join(names)}"
+            f"{suggest(str(name), names)}"
+        )
+    return found
+
+
+_TYPES: dict[tuple[str, Strategy], type] = {}  # (base class, plug-in) -> its config type, made once
+
+
+def _with_parameters(base: type, plugin: Strategy, strategy_field: str) -> type:
+    key = (base.__name__, plugin)
+    if key not in _TYPES:
+        for p in plugin.parameters:
+            if p.name in FIELD_TYPES or p.name in ("strategy", PLUGIN_KEY):
+                raise ConfigError(f"strategy {plugin.name!r}: its parameter {p.name!r} is a field of every run already")
+        _TYPES[key] = dataclasses.make_dataclass(
+            f"{base.__name__}_{plugin.name}",
+            [(strategy_field, "str", dataclasses.field(default=plugin.name))]
+            + [(p.name, p.kind, dataclasses.field(default=p.default)) for p in plugin.parameters],
+            bases=(base,),
+            frozen=True,
+            namespace={"__module__": __name__, "plugin": plugin},
+        )
+    return _TYPES[key]
+
+
+def config_type(algorithm: str) -> type[RunConfig]:
+    """The config type of a run of `algorithm`: RunConfig for a built-in strategy (or an unknown
+    name, which validate then refuses), else RunConfig with the plug-in's parameters as fields."""
+    found = None if algorithm in schema.STRATEGIES else _find(algorithm)
+    if found is None:
+        return RunConfig
+    return _with_parameters(RunConfig, found, "algorithm")
+
+
+def exploration_type(strategy_name: str) -> type:
+    """ExplorationConfig, or for a plug-in ExplorationConfig with its parameters as fields."""
+    found = None if strategy_name in schema.STRATEGIES else _find(strategy_name)
+    if found is None:
+        return ExplorationConfig
+    return _with_parameters(ExplorationConfig, found, "strategy")
+
+
+def _find(name: Any) -> Strategy | None:
+    try:
+        return schema.find_strategy(name) if isinstance(name, str) else None
+    except StrategyError:
+        return None  # validate's call of `strategy` names the error
+
+
+def field_types(kind: type[RunConfig]) -> dict[str, str]:
+    """The fields of a config type and their types (FIELD_TYPES, plus a plug-in's parameters)."""
+    return {f.name: f.type for f in fields(kind)}
+
+
+def _plugin_of(values: dict[str, Any], prefix: str) -> None:
+    """A stored config (config.json, sweep.json, a pickled worker's) of a plug-in's run: find the
+    plug-in again where its record says it is declared; where that cannot be imported (the
+    analysis's machine), register what it recorded, enough to read and label the run."""
+    record, name = values.get(PLUGIN_KEY), values.get("algorithm")
+    if not isinstance(record, dict) or not isinstance(name, str) or _find(name) is not None:
+        return
+    try:
+        if record.get("source"):
+            schema.load_strategy(record["source"])
+            return
+    except StrategyError:
+        pass
+    try:
+        schema.register(Strategy.described(name, record))
+    except (KeyError, TypeError, AttributeError, StrategyError) as e:
+        raise ConfigError(f"{prefix}{PLUGIN_KEY}: not a strategy's record ({e})") from None
 
 
 # ----------------------------------------------------------------------------- presets
@@ -235,14 +346,32 @@ def resolve_config(values: dict[str, Any], where: str = "") -> RunConfig:
 def make_config(values: dict[str, Any], where: str = "") -> RunConfig:
     """Build and validate a RunConfig from a dict; errors name `where`, the field and the value."""
     prefix = f"{where}: " if where else ""
+    _plugin_of(values, prefix)
+    algorithm = values.get("algorithm", "sac")
+    if isinstance(algorithm, str) and algorithm not in schema.STRATEGIES:
+        strategy(algorithm, prefix)  # an unknown or broken plug-in: named before its fields are
+    kind = config_type(algorithm) if isinstance(algorithm, str) else RunConfig
+    types = field_types(kind)
     coerced = {}
     for name, value in values.items():
-        if name not in FIELD_TYPES:
-            raise ConfigError(f"{prefix}unknown field {name!r}{suggest(name, FIELD_TYPES)}")
-        coerced[name] = coerce(name, value, prefix)
-    cfg = RunConfig(**coerced)
+        if name == PLUGIN_KEY:  # the record of the plug-in (found again above), not a field
+            continue
+        if name not in types:
+            raise ConfigError(f"{prefix}unknown field {name!r}{suggest(name, types)}{_whose(name, algorithm)}")
+        coerced[name] = coerce(name, value, prefix, types)
+    cfg = kind(**coerced)
     validate(cfg, prefix)
     return cfg
+
+
+def _whose(name: str, algorithm: Any) -> str:
+    """A parameter of another (registered) strategy than the run's: say whose it is."""
+    owners = [s.name for s in schema.REGISTRY.values() if any(p.name == name for p in s.parameters)]
+    return (
+        f" ({name!r} is a parameter of {' and '.join(owners)}, and the run's algorithm is {algorithm!r})"
+        if owners
+        else ""
+    )
 
 
 def suggest(name: str, valid) -> str:
@@ -250,9 +379,10 @@ def suggest(name: str, valid) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
-def coerce(name: str, value: Any, prefix: str = "") -> Any:
-    """Check `value` against the type of field `name` (ints are accepted for floats)."""
-    kind = FIELD_TYPES[name]
+def coerce(name: str, value: Any, prefix: str = "", types: dict[str, str] | None = None) -> Any:
+    """Check `value` against the type of field `name` in `types` (default FIELD_TYPES: RunConfig's;
+    field_types gives a plug-in's config type's), ints accepted for floats."""
+    kind = (types or FIELD_TYPES)[name]
     bad = ConfigError(f"{prefix}field {name!r}: expected {kind}, got {value!r} ({type(value).__name__})")
     if kind == "bool":
         if not isinstance(value, bool):
@@ -302,14 +432,17 @@ def check_exploration(cfg: Any, strategy_field: str = "algorithm", prefix: str =
     the field and the value."""
     fail = _failing(cfg, prefix)
     strategy = getattr(cfg, strategy_field)
-    if strategy not in STRATEGIES:
+    if not isinstance(strategy, str) or _find(strategy) is None:
+        names = schema.strategy_names()
         fail(
-            strategy_field,
-            f"unknown {strategy_field}; choose one of {', '.join(STRATEGIES)}{suggest(str(strategy), STRATEGIES)}",
+            strategy_field, f"unknown {strategy_field}; choose one of {', '.join(names)}{suggest(str(strategy), names)}"
         )
     for name in EXPLORATION_FIELDS:
         if FIELD_TYPES[name] == "float" and name not in INFINITE_ALLOWED and not math.isfinite(getattr(cfg, name)):
             fail(name, "must be a finite number")
+    for p in cfg.plugin.parameters if cfg.plugin else ():  # a plug-in checks its own ranges (its first call)
+        if p.kind == "float" and not math.isfinite(getattr(cfg, p.name)):
+            fail(p.name, "must be a finite number")
     if not cfg.delta > 0 or math.isnan(cfg.delta):
         fail("delta", "the KL bound must be > 0")
     if math.isinf(cfg.delta) and strategy == "oac":
@@ -377,7 +510,9 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
 # ----------------------------------------------------------------------------- identity
 # Fields that do not change what a run computes, left out of its identity: where it runs, and
 # what its folder keeps once it is finished.
-NOT_IDENTITY = ("device", "compile", "keep_checkpoint", "tensorboard", "wandb_project")
+# A plug-in's record (schema.PLUGIN_KEY) describes its strategy and where it is declared: not
+# what the run computes (its parameters are fields, and named like any field added since version 1).
+NOT_IDENTITY = ("device", "compile", "keep_checkpoint", "tensorboard", "wandb_project", PLUGIN_KEY)
 
 # A run's id hashes its identity: exactly these fields (every field of version 1, minus
 # NOT_IDENTITY; frozen: never edit this list), plus each field added since then whose value

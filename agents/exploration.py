@@ -1,11 +1,14 @@
-"""The five exploration strategies, batched over states.
+"""The exploration strategies, batched over states: the five built-ins, and the dispatch that
+runs a plug-in's (declared in agents.schema's registry, docs/strategies.md) by the same contract.
 
 Every strategy takes the target policy pi_T as its pre-tanh diagonal Gaussian
 (`mu_t`, `sigma_t`, both (N, d)) and a critic function `q_fn` that maps pre-tanh actions
 of shape (S, N, d) (S samples for each of the N states) to the two critics' values
 (Q1, Q2), each (S, N); the critics themselves are evaluated at tanh(a) inside `q_fn`.
 It returns the exploration policy pi_E as another pre-tanh diagonal Gaussian plus
-diagnostics, in an `Exploration`, whose `sample()` draws the actions in [-1, 1].
+diagnostics, in an `Exploration` (`diagnostics` makes one and computes its KL), whose `sample()`
+draws the actions in [-1, 1]. Its settings come in `cfg` (an ExplorationConfig: beta_ub, delta, ...,
+and a plug-in's own parameters), its Monte-Carlo draws from `noise` (a Noise: `noise(shape)`).
 
     sac            pi_E = pi_T
     oac            eq. 3.8: mean shift along Sigma_T grad Q_UCB at mu_T, KL exactly delta
@@ -32,11 +35,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import torch
 from torch import Tensor
 
+from agents import schema
 from agents.config import ExplorationConfig  # the strategy and its settings (RunConfig's exploration fields)
 
 # pre-tanh actions (S, N, d) -> (Q1, Q2), each (S, N). A q_fn may also offer
@@ -136,7 +140,7 @@ def _check_policy(mu_t: Tensor, sigma_t: Tensor) -> None:
         raise ValueError("sigma_t must be > 0 everywhere")
 
 
-def _diagnostics(
+def diagnostics(
     mu: Tensor,
     sigma: Tensor,
     mu_t: Tensor,
@@ -146,6 +150,9 @@ def _diagnostics(
     bang_bang: bool = False,
     binds: Tensor | bool = False,
 ) -> Exploration:
+    """pi_E = N(mu, sigma^2) with the diagnostics the analysis reads, each (N,) (a number is taken
+    for every state): KL(pi_E || pi_T) computed here, the step length, the iterations and whether
+    the KL bound limited the step (`binds`). What a plug-in strategy returns (docs/strategies.md)."""
     n = mu.shape[0]
     step = torch.as_tensor(step, dtype=mu.dtype, device=mu.device).expand(n).clone()
     iterations = torch.as_tensor(iterations, dtype=torch.long, device=mu.device).expand(n).clone()
@@ -171,13 +178,18 @@ class Noise:
         raise ValueError(f"noise of shape {tuple(self.given.shape)} does not fit draws of shape {shape}")
 
 
+# The contract of a strategy, built-in or plug-in (docs/strategies.md, "Your own strategy"):
+# (mu_t, sigma_t, q_fn, cfg, noise) -> Exploration, batched over the N states.
+StrategyFn = Callable[[Tensor, Tensor, QFn, ExplorationConfig, Noise], Exploration]
+
+
 # ----------------------------------------------------------------------------- strategies
 def sac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
-    return _diagnostics(mu_t, sigma_t, mu_t, sigma_t, 0.0, 0)
+    return diagnostics(mu_t, sigma_t, mu_t, sigma_t, 0.0, 0)
 
 
 def sac_bangbang(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
-    return _diagnostics(mu_t, sigma_t, mu_t, sigma_t, 0.0, 0, bang_bang=True)
+    return diagnostics(mu_t, sigma_t, mu_t, sigma_t, 0.0, 0, bang_bang=True)
 
 
 def oac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise: Noise) -> Exploration:
@@ -187,7 +199,7 @@ def oac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, noise:
     norm = torch.sqrt((grad * grad * var_t).sum(-1, keepdim=True))  # ||g||_Sigma_T
     step = torch.where(norm > 0, math.sqrt(2.0 * cfg.delta) / norm.clamp_min(1e-30), torch.zeros_like(norm))
     mu_e = mu_t + step * var_t * grad  # eq. 3.8; Sigma_E = Sigma_T
-    return _diagnostics(mu_e, sigma_t, mu_t, sigma_t, step.squeeze(-1), 1, binds=(norm > 0).squeeze(-1))
+    return diagnostics(mu_e, sigma_t, mu_t, sigma_t, step.squeeze(-1), 1, binds=(norm > 0).squeeze(-1))
 
 
 def natural_gradient(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, beta_ub: float, eps: Tensor) -> tuple[Tensor, Tensor]:
@@ -230,7 +242,7 @@ def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, nois
     beta, iterations, binds = _line_search(kl_and_slope, prec64, g_sigma64, cfg)
     beta = beta.to(mu_t.dtype)
     mu_e, sigma_e = policy(beta.unsqueeze(-1))
-    return _diagnostics(mu_e, sigma_e, mu_t, sigma_t, beta, iterations, binds=binds)
+    return diagnostics(mu_e, sigma_e, mu_t, sigma_t, beta, iterations, binds=binds)
 
 
 # The largest NGOAC step the line search tries when beta_max = inf: far beyond any step that
@@ -366,10 +378,82 @@ def oac_reptrick(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfi
             g_mu, g_sigma = g_mu - cfg.lambda_ * k_mu, g_sigma - cfg.lambda_ * k_sigma
         mu = mu.detach() + cfg.lr_explore * g_mu
         sigma = torch.maximum(sigma.detach() + cfg.lr_explore * g_sigma, sigma_floor)
-    return _diagnostics(mu, sigma, mu_t, sigma_t, cfg.lr_explore * cfg.reptrick_steps, cfg.reptrick_steps)
+    return diagnostics(mu, sigma, mu_t, sigma_t, cfg.lr_explore * cfg.reptrick_steps, cfg.reptrick_steps)
 
 
-_STRATEGY_FNS = {"sac": sac, "oac": oac, "ngoac": ngoac, "oac_reptrick": oac_reptrick, "sac_bangbang": sac_bangbang}
+# ----------------------------------------------------------------------------- dispatch
+# A strategy's function, imported once from its "module:function" (agents.schema's registry holds
+# the built-ins' and the plug-ins' declarations: one table), and the plug-ins whose first result
+# was checked in this process.
+_FUNCTIONS: dict[schema.Strategy, StrategyFn] = {}
+_CHECKED: set[schema.Strategy] = set()
+
+
+def strategy_function(name: str) -> StrategyFn:
+    """The function that computes pi_E for the strategy called `name`; a plug-in whose function
+    cannot be found or imported is a StrategyError naming it."""
+    found = schema.find_strategy(name)
+    if found is None:
+        raise schema.StrategyError(f"unknown strategy {name!r}; choose one of {', '.join(schema.strategy_names())}")
+    if found not in _FUNCTIONS:
+        fn = found.explore
+        if fn is None and found.source:  # a recorded declaration (analysis registered it): load the real one
+            found = schema.load_strategy(found.source)
+            fn = found.explore
+        if isinstance(fn, str):
+            fn = _import(fn, _who(found))
+        if not callable(fn):
+            raise schema.StrategyError(f"{_who(found)}: its explore {fn!r} is not a function")
+        _FUNCTIONS[found] = fn
+    return _FUNCTIONS[found]
+
+
+def _import(ref: str, who: str) -> StrategyFn:
+    import importlib
+
+    module, _, attribute = ref.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attribute)
+    except ImportError as e:
+        raise schema.StrategyError(f"{who}: cannot import {module!r} for its explore {ref!r} ({e})") from None
+    except AttributeError:
+        raise schema.StrategyError(f"{who}: module {module!r} has no {attribute!r} (its explore {ref!r})") from None
+
+
+def _who(strategy: schema.Strategy) -> str:
+    return f"strategy {strategy.name!r}" + (f" ({strategy.source})" if strategy.source else "")
+
+
+def _plugin(
+    strategy: schema.Strategy, fn: StrategyFn, mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg, noise: Noise
+) -> Exploration:
+    """A plug-in's pi_E: any exception it raises names it, and its first result is checked."""
+    try:
+        result = fn(mu_t, sigma_t, q_fn, cfg, noise)
+    except Exception as e:
+        raise schema.StrategyError(f"{_who(strategy)} raised {type(e).__name__}: {e}") from e
+    if strategy not in _CHECKED:
+        _check_result(result, mu_t, _who(strategy))
+        _CHECKED.add(strategy)
+    return result
+
+
+def _check_result(e: Any, mu_t: Tensor, who: str) -> None:
+    """The Exploration contract, checked once (a few whole-tensor ops, not a loop over states):
+    mu and sigma (N, d) like mu_t, finite, sigma > 0; kl, step, iterations, binds (N,), finite."""
+    n, d = mu_t.shape
+    if not isinstance(e, Exploration):
+        raise schema.StrategyError(f"{who}: returned {type(e).__name__}, expected an agents.exploration.Exploration")
+    expected = {"mu": (n, d), "sigma": (n, d), "kl": (n,), "step": (n,), "iterations": (n,), "binds": (n,)}
+    for name, shape in expected.items():
+        value = getattr(e, name)
+        if not isinstance(value, Tensor) or tuple(value.shape) != shape:
+            got = tuple(value.shape) if isinstance(value, Tensor) else type(value).__name__
+            raise schema.StrategyError(f"{who}: returned {name} of shape {got}, expected {shape} (N states, d dims)")
+        if name != "binds" and not bool(torch.isfinite(value).all()):
+            raise schema.StrategyError(f"{who}: returned {name} with NaN or inf (from a finite pi_T)")
+    if not bool((e.sigma > 0).all()):
+        raise schema.StrategyError(f"{who}: returned sigma <= 0")
 
 
 def explore(
@@ -386,7 +470,11 @@ def explore(
     numbers): standard-normal draws of shape (n_mc, N, d) for NGOAC and
     (reptrick_steps, n_mc, N, d) for OAC-RepTrick."""
     _check_policy(mu_t, sigma_t)
-    result = _STRATEGY_FNS[cfg.strategy](mu_t, sigma_t, q_fn, cfg, Noise(mu_t, generator, noise))
+    fn, noise_ = strategy_function(cfg.strategy), Noise(mu_t, generator, noise)
+    if cfg.plugin is None:  # a built-in: trusted, and checked by its tests
+        result = fn(mu_t, sigma_t, q_fn, cfg, noise_)
+    else:
+        result = _plugin(cfg.plugin, fn, mu_t, sigma_t, q_fn, cfg, noise_)
     if not (torch.isfinite(result.mu).all() and torch.isfinite(result.sigma).all()):
         raise FloatingPointError(f"{cfg.strategy}: the exploration policy is not finite (do the critics return NaN?)")
     return result

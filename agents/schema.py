@@ -42,11 +42,14 @@ directory cheaply (the JSON files and the Parquet footers), naming each file.
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import json
 import math
 import os
+import re
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterable
 
@@ -67,21 +70,182 @@ SWEEP_MANIFEST = "sweep.json"
 REFERENCE = "reference.json"  # a reference folder (published numbers: results/thesis/) holds it instead of runs
 STUDY = "study.json"  # a committed study (results/reproduction/) holds it beside its sweep folders
 
-# config.json "algorithm": the exploration strategies, in the thesis's order, with the names the
-# thesis writes them by. The one list: agents.config validates a run's algorithm against it,
-# agents.exploration dispatches on it, analysis orders and labels by it (and may read only this
-# module of agents, so the list lives here rather than beside the training code).
-STRATEGY_NAMES = {
-    "sac": "SAC",
-    "oac": "OAC",
-    "ngoac": "NGOAC",
-    "oac_reptrick": "OAC-RepTrick",
-    "sac_bangbang": "SAC-Bang-Bang",
-}
-STRATEGIES = tuple(STRATEGY_NAMES)
-# The hyperparameter an optimistic strategy's grid sweeps beside beta_ub (Table 5.1, Tables
-# C.2-C.10): what names one of its runs, with beta_ub, in a table or a video's caption.
-GRID_PARAM = {"oac": "delta", "ngoac": "delta", "oac_reptrick": "lambda_"}
+# ----------------------------------------------------------------------------- strategies
+# config.json "algorithm": the run's exploration strategy. One registry holds them all: the five
+# built-in strategies, in the thesis's order and with the names the thesis writes them by, and the
+# plug-ins a researcher registers from outside the package (docs/strategies.md, "Your own
+# strategy"). agents.config validates a run's algorithm and a plug-in's parameters against it,
+# agents.exploration dispatches on it, analysis orders and labels by it. It lives here, beside the
+# run files' contract, because analysis may read only this module of agents; nothing here imports
+# torch, so a strategy's function is named by "module:function" and imported only where it runs.
+
+# The Python entry point group a plug-in package registers its strategies in: the entry point's
+# name is the strategy's name, its value the "module:attribute" of its Strategy declaration.
+PLUGIN_GROUP = "ngoac.strategies"
+# config.json's config of a plug-in's run holds its declaration (Strategy.describe) under this key,
+# so that the analysis can label the run where the plug-in is not installed, and a worker or a
+# resumed run can find the plug-in again (its "source"). Not part of the run's identity.
+PLUGIN_KEY = "plugin"
+STRATEGY_NAME = re.compile(r"^[a-z][a-z0-9_]*$")  # it names run folders (run ids) and sweep values
+
+
+class StrategyError(ValueError):
+    """A plug-in strategy that cannot be found, loaded or run: the message names it."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A plug-in strategy's own hyperparameter: a config field of that strategy's runs (its type is
+    its default's: bool, int, float or str), set in a sweep file like any field."""
+
+    name: str
+    default: bool | int | float | str
+    description: str  # one line: what the analysis calls it
+
+    @property
+    def kind(self) -> str:
+        return type(self.default).__name__
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """An exploration strategy: its name (config.json's "algorithm", the run ids' first word), the
+    name the tables print (`title`), the function that computes pi_E (`explore`, the contract of
+    agents.exploration: (mu_t, sigma_t, q_fn, cfg, noise) -> Exploration), as "module:function" or
+    the function itself, the hyperparameter its grid sweeps beside beta_ub (`grid_param`: a
+    RunConfig field such as "delta", or one of its own `parameters`; None: it has no grid), and
+    `parameters`, its own hyperparameters (the built-ins have none: theirs are RunConfig fields)."""
+
+    name: str
+    title: str
+    explore: str | Callable[..., Any] | None
+    grid_param: str | None = None
+    parameters: tuple[Parameter, ...] = ()
+    source: str = ""  # a plug-in's "module:attribute", where any process finds its declaration again
+
+    def describe(self) -> dict[str, Any]:
+        """What config.json records of a plug-in (under PLUGIN_KEY): all but the function."""
+        return {
+            "title": self.title,
+            "grid_param": self.grid_param,
+            "parameters": {p.name: {"default": p.default, "description": p.description} for p in self.parameters},
+            "source": self.source,
+        }
+
+    @classmethod
+    def described(cls, name: str, record: dict[str, Any]) -> Strategy:
+        """The Strategy that `describe` recorded, without its function (found again from its source)."""
+        params = tuple(Parameter(k, v["default"], v["description"]) for k, v in record.get("parameters", {}).items())
+        return cls(name, record["title"], None, record.get("grid_param"), params, record.get("source", ""))
+
+
+BUILT_IN = (
+    Strategy("sac", "SAC", "agents.exploration:sac"),
+    Strategy("oac", "OAC", "agents.exploration:oac", grid_param="delta"),
+    Strategy("ngoac", "NGOAC", "agents.exploration:ngoac", grid_param="delta"),
+    # (Table 5.1, Tables C.2-C.10: the grid parameter names one of a strategy's runs, with beta_ub,
+    # in a table or a video's caption)
+    Strategy("oac_reptrick", "OAC-RepTrick", "agents.exploration:oac_reptrick", grid_param="lambda_"),
+    Strategy("sac_bangbang", "SAC-Bang-Bang", "agents.exploration:sac_bangbang"),
+)
+REGISTRY: dict[str, Strategy] = {s.name: s for s in BUILT_IN}
+STRATEGIES = tuple(s.name for s in BUILT_IN)  # the built-ins, in the thesis's order
+# Views of REGISTRY that the analysis reads, kept in step by `register`: name -> title, and
+# name -> grid parameter (only the strategies that have a grid).
+STRATEGY_NAMES = {s.name: s.title for s in BUILT_IN}
+GRID_PARAM = {s.name: s.grid_param for s in BUILT_IN if s.grid_param}
+
+
+def register(strategy: Strategy) -> Strategy:
+    """Add a plug-in to the registry (again with an equal declaration: nothing changes). A name of
+    another strategy, or a declaration not well formed, is a StrategyError."""
+    if not isinstance(strategy, Strategy):
+        raise StrategyError(f"{strategy!r} is not an agents.schema.Strategy")
+    who = f"strategy {strategy.name!r}" + (f" ({strategy.source})" if strategy.source else "")
+    if not isinstance(strategy.name, str) or not STRATEGY_NAME.match(strategy.name):
+        raise StrategyError(f"{who}: a name is lower-case letters, digits and '_', starting with a letter")
+    known = REGISTRY.get(strategy.name)
+    if known is not None and known != strategy:
+        if strategy.name in STRATEGIES or known.explore is not None:
+            raise StrategyError(f"{who}: the name is taken by {known.source or 'a built-in strategy'}")
+    names = [p.name for p in strategy.parameters]
+    if len(set(names)) < len(names):
+        raise StrategyError(f"{who}: parameters {names} name one twice")
+    for p in strategy.parameters:
+        if not isinstance(p, Parameter) or type(p.default) not in (bool, int, float, str):
+            raise StrategyError(
+                f"{who}: parameter {p!r}: expected Parameter(name, default, description), a bool, "
+                "int, float or str default"
+            )
+    if strategy.grid_param is not None and not isinstance(strategy.grid_param, str):
+        raise StrategyError(f"{who}: grid_param {strategy.grid_param!r}: expected a field's name")
+    REGISTRY[strategy.name] = strategy
+    STRATEGY_NAMES[strategy.name] = strategy.title
+    if strategy.grid_param:
+        GRID_PARAM[strategy.name] = strategy.grid_param
+    return strategy
+
+
+def load_strategy(source: str) -> Strategy:
+    """Import the Strategy declared at "module:attribute" and register it (a sweep file's
+    `strategies`, a recorded run's source). A missing module or attribute is a StrategyError."""
+    module, _, attribute = source.partition(":")
+    if not module or not attribute:
+        raise StrategyError(f'plug-in {source!r}: expected "module:attribute" naming a Strategy')
+    import importlib
+
+    try:
+        found = getattr(importlib.import_module(module), attribute)
+    except ImportError as e:
+        raise StrategyError(f"plug-in {source!r}: cannot import {module!r} ({e})") from None
+    except AttributeError:
+        raise StrategyError(f"plug-in {source!r}: module {module!r} has no {attribute!r}") from None
+    if not isinstance(found, Strategy):
+        raise StrategyError(f"plug-in {source!r}: {type(found).__name__} {found!r} is not an agents.schema.Strategy")
+    if not found.source:
+        found = dataclasses.replace(found, source=source)
+    return register(found)
+
+
+def _entry_points() -> dict[str, Any]:
+    """The installed plug-ins' entry points, by name (read from the packages' metadata, nothing imported)."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=PLUGIN_GROUP)}
+
+
+def find_strategy(name: str) -> Strategy | None:
+    """The strategy called `name`: a built-in or one registered, else an installed plug-in's entry
+    point of that name (imported then, and only then: a sweep of built-ins imports no plug-in); None
+    where there is none. A plug-in that fails to load is a StrategyError naming it."""
+    known = REGISTRY.get(name)
+    if known is not None:
+        return known
+    ep = _entry_points().get(name) if isinstance(name, str) else None
+    if ep is None:
+        return None
+    strategy = load_strategy(ep.value)
+    if strategy.name != name:
+        raise StrategyError(
+            f"entry point {name!r} ({PLUGIN_GROUP}) = {ep.value!r} declares the strategy "
+            f"{strategy.name!r}; the two names must be one"
+        )
+    return strategy
+
+
+def strategy_names() -> list[str]:
+    """Every strategy's name that `find_strategy` knows: registered, then installed (for did-you-mean)."""
+    return list(REGISTRY) + [n for n in _entry_points() if n not in REGISTRY]
+
+
+def parameter_description(name: str) -> str | None:
+    """What a plug-in's parameter of this name is, as it declares it (None: no plug-in has one)."""
+    for s in REGISTRY.values():
+        for p in s.parameters:
+            if p.name == name:
+                return p.description
+    return None
+
 
 # status.json "status": running while training; interrupted after a clean stop with a
 # checkpoint (SIGTERM, SIGUSR2, Ctrl-C); finished or failed at the end; pruned: stopped

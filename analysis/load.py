@@ -396,7 +396,7 @@ def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, found: _Found
             f"{run_dir}: {schema.CONFIG} missing and the run is not in {schema.SWEEP_MANIFEST}; skipped"
         )
         return None
-    row["_config"] = cfg
+    row["_config"] = _strategy_of(cfg)
     if schema.STATUS in files:
         try:
             st = schema.read_json(run_dir / schema.STATUS)
@@ -415,6 +415,22 @@ def _read_run(run_dir: Path, files: set, planned_cfg: dict | None, found: _Found
     else:
         row["status"] = "unknown" if schema.METRICS in files else "pending"
     return row
+
+
+def _strategy_of(cfg: dict) -> dict:
+    """A plug-in strategy's run records its declaration in its config (schema.PLUGIN_KEY): register
+    what it says (its title, grid parameter and parameters' descriptions) where the registry does not
+    know the strategy yet, so the tables label it and grid it as they do the built-ins, with no
+    import of its code; the record itself is no column of `runs`."""
+    record, name = cfg.get(schema.PLUGIN_KEY), cfg.get("algorithm")
+    if not isinstance(record, dict):
+        return cfg
+    if isinstance(name, str) and name not in schema.REGISTRY:
+        try:
+            schema.register(schema.Strategy.described(name, record))
+        except (KeyError, TypeError, AttributeError, schema.StrategyError):
+            pass  # a record that is not one: the run keeps its plain name
+    return {k: v for k, v in cfg.items() if k != schema.PLUGIN_KEY}
 
 
 def _runs_frame(rows: list[dict]) -> pd.DataFrame:

@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 import textwrap
 
-# the strategies, in order, how the thesis names them, and the parameter each one's grid sweeps
-from agents.schema import GRID_PARAM, STRATEGIES, STRATEGY_NAMES
+# the strategies, in order, how the thesis names them, and the parameter each one's grid sweeps: views
+# of agents.schema's registry, which also holds the plug-ins (analysis.load registers what their runs'
+# config.json records of them)
+from agents.schema import GRID_PARAM, STRATEGIES, STRATEGY_NAMES, parameter_description
 
 # Fixed colours per strategy, so every benchmark figure uses the same ones.
 ALGORITHM_COLORS = {
@@ -57,7 +59,9 @@ def param_label(p: str, latex: bool = False) -> str:
 
 
 def param_description(p: str) -> str:
-    return PARAMS.get(p, (p, p, p))[2]
+    if p in PARAMS:
+        return PARAMS[p][2]
+    return parameter_description(p) or p  # a plug-in's parameter: as it describes itself
 
 
 def default_param(algorithm: str) -> str:

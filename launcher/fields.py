@@ -7,7 +7,18 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-from agents.config import FIELD_TYPES, ConfigError, RunConfig, coerce, resolve_config, suggest
+from agents import schema
+from agents.config import (
+    FIELD_TYPES,
+    ConfigError,
+    RunConfig,
+    coerce,
+    config_type,
+    field_types,
+    resolve_config,
+    strategy,
+    suggest,
+)
 from agents.envs import check_env
 
 ALIASES = {"lambda": "lambda_", "seeds": "seed"}  # what a sweep file may write -> the RunConfig field
@@ -24,15 +35,54 @@ class Run(NamedTuple):
     config: RunConfig
 
 
-def table_fields(table: dict, place: str, file: str) -> dict[str, tuple[str, str, Any]]:
+def plugin_parameters(file: str, *tables: dict) -> dict[str, str]:
+    """The parameters of the plug-in strategies the tables name (`algorithm`, a value or a list):
+    {parameter: its strategy}, the keys the tables may write beside RunConfig's fields. A plug-in
+    that fails to load is an error naming it, before anything is planned; an unknown name is left
+    to the algorithm's own check (its did-you-mean)."""
+    owners: dict[str, str] = {}
+    for table in tables:
+        names = table.get("algorithm", [])
+        for name in names if isinstance(names, list) else [names]:
+            if not isinstance(name, str) or name in schema.STRATEGIES:
+                continue
+            try:
+                found = strategy(name)
+            except ConfigError as e:
+                if "unknown algorithm" in str(e):
+                    continue
+                raise SweepError(f"{file}: {e}") from None
+            owners.update({p.name: found.name for p in found.parameters})
+    return owners
+
+
+def _unknown_strategies(table: dict) -> str:
+    """Where a table names an unknown strategy, the unknown field may be its parameter: say so."""
+    names = table.get("algorithm", [])
+    unknown = [n for n in (names if isinstance(names, list) else [names]) if isinstance(n, str) and not _known(n)]
+    return "".join(f"; and algorithm {n!r} is unknown{suggest(n, schema.strategy_names())}" for n in unknown)
+
+
+def _known(name: str) -> bool:
+    try:
+        return schema.find_strategy(name) is not None
+    except schema.StrategyError:
+        return True  # found, but broken: plugin_parameters said so already
+
+
+def table_fields(
+    table: dict, place: str, file: str, plugin: dict[str, str] | None = None
+) -> dict[str, tuple[str, str, Any]]:
     """{RunConfig field: (place, key as written, value)}; an unknown key, or two keys that set
-    one field (seed/seeds, lambda/lambda_), is an error."""
+    one field (seed/seeds, lambda/lambda_), is an error. `plugin`: the plug-in parameters the
+    table may also write (plugin_parameters)."""
     out: dict[str, tuple[str, str, Any]] = {}
-    valid = sorted(set(FIELD_TYPES) | set(ALIASES))
+    known = set(FIELD_TYPES) | set(plugin or ())
+    valid = sorted(known | set(ALIASES))
     for key, value in table.items():
         name = ALIASES.get(key, key)
-        if name not in FIELD_TYPES:
-            raise SweepError(f"{file}: {place}: unknown field {key!r}{suggest(key, valid)}")
+        if name not in known:
+            raise SweepError(f"{file}: {place}: unknown field {key!r}{suggest(key, valid)}{_unknown_strategies(table)}")
         if name in out:
             raise SweepError(f"{file}: {place}: {out[name][1]!r} and {key!r} both set the field {name!r}; keep one")
         out[name] = (place, key, value)
@@ -48,7 +98,8 @@ def check_value(base: dict[str, Any], name: str, value: Any, where: str) -> Any:
     except SweepError as e:
         if f"field {name!r}" in str(e) or "unknown environment" in str(e):
             raise
-        return coerce(name, value)
+        algorithm = base.get("algorithm", "sac")
+        return coerce(name, value, "", field_types(config_type(algorithm) if isinstance(algorithm, str) else RunConfig))
     return getattr(cfg, name)
 
 
@@ -75,15 +126,16 @@ def _check_env(env: str, where: str) -> None:
 def varying(runs: list[Run]) -> tuple[str, ...]:
     if len(runs) < 2:
         return ()
-    first = runs[0].config.to_dict()
     dicts = [r.config.to_dict() for r in runs]
-    return tuple(k for k in first if any(d[k] != first[k] for d in dicts))
+    names = dict.fromkeys(k for d in dicts for k in d if k != schema.PLUGIN_KEY)  # a plug-in's fields: its runs'
+    return tuple(k for k in names if any(d.get(k) != dicts[0].get(k) for d in dicts))
 
 
 def run_label(config: RunConfig, varying: tuple[str, ...]) -> str:
     """A run named by the fields its sweep varies, `algorithm=oac,delta=10,seed=0`: the name
     its live views give it (agents.live); the algorithm where nothing varies."""
-    return ",".join(f"{name}={_label_value(getattr(config, name))}" for name in varying) or config.algorithm
+    named = [name for name in varying if hasattr(config, name)]  # a plug-in's parameter: only on its runs
+    return ",".join(f"{name}={_label_value(getattr(config, name))}" for name in named) or config.algorithm
 
 
 def _label_value(value: Any) -> str:

@@ -592,7 +592,7 @@ class GridTask(Task):
         pool.write(f"[{done}/{self.total}] {msg}")
 
     def cell(self, run: Run) -> str:
-        fields = [f"{k}={getattr(run.config, k)}" for k in self.sweep.varying if k != "seed"]
+        fields = [f"{k}={getattr(run.config, k)}" for k in self.sweep.varying if k != "seed" and hasattr(run.config, k)]
         return f" ({', '.join(fields)})" if fields else ""
 
     # -------------------------------------------------------------- progress

@@ -74,7 +74,7 @@ class GridPlan:
         for k in snap.sweep.varying:
             values = []  # in order, once each (by ==: a value may be a list)
             for r in snap.sweep.runs:
-                if getattr(r.config, k) not in values:
+                if hasattr(r.config, k) and getattr(r.config, k) not in values:  # (a plug-in's field: its runs')
                     values.append(getattr(r.config, k))
             lines.append(f"  {k}: " + ", ".join(str(v) for v in values))
         return lines

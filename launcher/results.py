@@ -436,7 +436,9 @@ def run_states(sweep: Sweep, folder: Path, jobs: dict[str, Job] | None = None):
         if state == "running":  # status.json is written at checkpoints; the metrics at every evaluation
             epoch = max(epoch, _metrics_rows(run_dir))
         row = {"run_id": run.run_id}
-        row.update({k: _show(getattr(run.config, k)) for k in sweep.varying})
+        row.update(
+            {k: _show(getattr(run.config, k, None)) for k in sweep.varying}
+        )  # None: a plug-in's field, not this run's
         row.update(
             state=state,
             epoch=epoch,

@@ -19,6 +19,11 @@ A sweep file is TOML:
     time_min = 1440
     cpus_per_task = 8
 
+`strategies = ["my_package.module:STRATEGY"]` (top level) registers plug-in strategies by their
+declarations' "module:attribute" without installing them (docs/strategies.md); an installed
+plug-in (its entry point) needs no line. A plug-in's own parameters are keys of a table that
+runs it, like RunConfig's fields.
+
 A sweep file with a `[tune]` table is a hyperparameter search instead of a grid: its
 trials (Optuna) choose the runs; see launcher.tune.spec for the format (a `[grid]` there
 is the grid sampler's space). Its `runs` are only those known before any trial (the
@@ -49,14 +54,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
+from agents import schema
 from agents.config import FIELD_TYPES, PRESETS, run_id, suggest
 
-from .fields import Run, SweepError, check_value, resolve, table_fields, varying
+from .fields import Run, SweepError, check_value, plugin_parameters, resolve, table_fields, varying
 from .tune.spec import TuneSpec, parse_tune
 
 __all__ = ["MAX_RUNS", "Run", "SlurmResources", "Sweep", "SweepError", "load_sweep"]
 
-TOP_LEVEL_KEYS = ("name", "description", "base", "grid", "slurm", "tune")
+TOP_LEVEL_KEYS = ("name", "description", "strategies", "base", "grid", "slurm", "tune")
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 # The most runs one sweep may plan (the sum over its grid tables, counted from the axis lengths
 # before anything is expanded): more is a typo's product, or several sweeps' worth.
@@ -209,6 +215,7 @@ def load_sweep(path: str | Path, overrides: Iterable[str] = ()) -> Sweep:
     base = doc.get("base", {})
     if not isinstance(base, dict):
         raise SweepError(f"{file}: base: expected a table [base], got {base!r}")
+    _register_strategies(doc.get("strategies", []), file)
     tune = None
     if "tune" in doc:  # a search: the trials plan the runs
         tune = parse_tune(file, doc["tune"], base, doc.get("grid"))
@@ -226,6 +233,17 @@ def load_sweep(path: str | Path, overrides: Iterable[str] = ()) -> Sweep:
         tune=tune,
         overrides=overrides,
     )
+
+
+def _register_strategies(sources: Any, file: str) -> None:
+    """The plug-ins the file names by "module:attribute", registered before its runs are resolved."""
+    if not isinstance(sources, list) or not all(isinstance(s, str) for s in sources):
+        raise SweepError(f'{file}: strategies = {sources!r}: expected a list of "module:attribute" strings')
+    for i, source in enumerate(sources):
+        try:
+            schema.load_strategy(source)
+        except schema.StrategyError as e:
+            raise SweepError(f"{file}: strategies[{i}]: {e}") from None
 
 
 def _grids(doc: dict, file: str) -> tuple[list[dict], list[str]]:
@@ -299,7 +317,7 @@ def _axis_values(name: str, key: str, value: Any, where: str) -> list[Any]:
         return list(range(value))
     if not isinstance(value, list):
         return [value]
-    if FIELD_TYPES[name] == "tuple[int, ...]" and not all(isinstance(v, list) for v in value):
+    if FIELD_TYPES.get(name) == "tuple[int, ...]" and not all(isinstance(v, list) for v in value):
         return [value]
     if not value:
         raise SweepError(f"{where} = []: an axis needs at least one value")
@@ -307,7 +325,8 @@ def _axis_values(name: str, key: str, value: Any, where: str) -> list[Any]:
 
 
 def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -> list[Run]:
-    base = table_fields(base_table, "base", file)
+    plugin = plugin_parameters(file, base_table, *grids)  # {parameter: its plug-in strategy}
+    base = table_fields(base_table, "base", file, plugin)
     base_seeds = base.pop("seed", None)  # `seeds` in [base]: the seed axis of every grid
     base_values = {name: value for name, (_, _, value) in base.items()}
     preset_name = base_values.get("preset", "thesis")
@@ -319,7 +338,7 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
     for grid, label in zip(grids, labels):
         if not grid:
             raise SweepError(f"{file}: {label} is empty: give it at least one axis (e.g. seeds = 5)")
-    all_axes = [table_fields(grid, label, file) for grid, label in zip(grids, labels)]
+    all_axes = [table_fields(grid, label, file, plugin) for grid, label in zip(grids, labels)]
     try:  # the base alone must be valid, but for what the axes set
         resolve(base_values, {}, f"{file}: base", check_env=True)
     except SweepError as e:
@@ -338,7 +357,9 @@ def _expand(file: str, base_table: dict, grids: list[dict], labels: list[str]) -
             checked: list[Any] = []
             for i, v in enumerate(_axis_values(name, key, value, f"{file}: {place}.{key}")):
                 where = f"{file}: {place}.{key}" + (f"[{i}]" if isinstance(value, list) else "")
-                v = check_value(base_values, name, v, where)
+                # a plug-in's parameter is checked as a field of its strategy's runs
+                owner = {"algorithm": plugin[name]} if name in plugin else {}
+                v = check_value({**base_values, **owner}, name, v, where)
                 if v in checked:
                     raise SweepError(f"{where} = {v!r}: the value appears twice in the axis")
                 checked.append(v)
