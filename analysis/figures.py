@@ -348,6 +348,64 @@ def plot_histograms(
 
 
 # ----------------------------------------------------------------------------- saving
+# plot_diagnostics' rows: a panel's title and the metrics columns it draws (agents.schema's
+# METRICS_SCHEMA: the learner's diagnostics); obs_std is drawn per observation dimension
+DIAGNOSTIC_ROWS = (
+    ("evaluation return", ("eval_return",)),
+    ("critics' values", ("q_mean", "q_gap")),
+    ("TD error, critic loss", ("td_abs", "critic_loss")),
+    ("temperature, σ, entropy", ("temperature", "sigma", "entropy")),
+    ("normalizer's std", ("obs_std",)),
+)
+DIAGNOSTIC_SCALE = {"temperature": 10.0, "entropy": 0.2}  # drawn scaled, to share an axis with sigma
+OBS_STD_EPOCH = 100  # the normalizer's std is drawn relative to its value at this epoch
+
+
+def plot_diagnostics(
+    runs: pd.DataFrame, metrics: pd.DataFrame, *, label: str = "seed", solved: float | None = None, marks=None
+) -> Figure:
+    """A column of panels per run (its `label` as the column's title): the learner's diagnostics
+    over epochs (DIAGNOSTIC_ROWS; some scaled, DIAGNOSTIC_SCALE; the normalizer's running std per
+    observation dimension relative to its value at OBS_STD_EPOCH), to see what changes before a
+    run's evaluation falls. `solved`: a dashed line at that return; `marks`:
+    run -> epochs to mark with a red band in every panel (a run's falls, tables.stability)."""
+    runs = runs.sort_values(label, kind="stable")
+    fig = Figure(figsize=(3.4 * len(runs), 2.1 * len(DIAGNOSTIC_ROWS)), layout="constrained")
+    axes = fig.subplots(len(DIAGNOSTIC_ROWS), len(runs), sharex=True, squeeze=False)
+    for j, r in enumerate(runs.itertuples()):
+        m = metrics[metrics["run"].astype(str) == str(r.run)].sort_values("epoch")
+        for i, (title, columns) in enumerate(DIAGNOSTIC_ROWS):
+            ax = axes[i, j]
+            for col in columns:
+                if col not in m or m[col].isna().all():
+                    continue
+                part = m.dropna(subset=[col])
+                if col == "obs_std":
+                    std = np.stack(part[col].to_numpy())
+                    ref = std[min(np.searchsorted(part["epoch"].to_numpy(), OBS_STD_EPOCH), len(std) - 1)]
+                    for d in range(std.shape[1]):
+                        ax.plot(part["epoch"], std[:, d] / ref[d], lw=1, label=f"dim {d} ÷ epoch {OBS_STD_EPOCH}")
+                    continue
+                scale = DIAGNOSTIC_SCALE.get(col, 1.0)
+                name = col if scale == 1.0 else f"{scale:g} × {col}"
+                ax.plot(
+                    part["epoch"], part[col] * scale, lw=1, marker="." if col == "eval_return" else None, label=name
+                )
+            if i == 0:
+                ax.set_title(f"{label} {getattr(r, label)}")
+                if solved is not None:
+                    ax.axhline(solved, color="black", ls=":", lw=1)
+            for e in (marks or {}).get(str(r.run), []):
+                ax.axvspan(e - 20, e, color="tab:red", alpha=0.2, lw=0)
+            if j == 0:
+                ax.set_ylabel(title, fontsize=7)
+                ax.legend(fontsize=6, loc="best")
+            ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("epoch")
+    return fig
+
+
 def save_figure(
     fig: Figure, path: str | os.PathLike, formats: Iterable[str] = ("png", "pdf"), dpi: int = 150
 ) -> list[Path]:

@@ -179,6 +179,38 @@ def solved_runs(runs: pd.DataFrame, threshold: float = CARTPOLE_SOLVED) -> pd.Da
     return runs.assign(score=(runs["score"] >= threshold).astype(float).where(runs["score"].notna()))
 
 
+FALLEN = 300.0  # an evaluation below this, after one at or above the solved bar, is a fall
+
+
+def stability(
+    metrics: pd.DataFrame, solved: float = CARTPOLE_SOLVED, fallen: float = FALLEN, value: str = "eval_return"
+) -> pd.DataFrame:
+    """How well each run of `metrics` holds what it solved: the epoch of its first evaluation at
+    or above `solved` (NaN if none), the share of its evaluations from then on that are at or above
+    it (the stability a score, the mean of the last five, does not show), and its falls: an
+    evaluation at or above `solved` followed by one below `fallen` (`falls`, and `fall_epochs`,
+    the epochs of the evaluations fallen to). Returns one row per run, indexed by run."""
+    ev = metrics.dropna(subset=[value]).sort_values(["run", "epoch"], kind="stable")
+    run, epoch, ret = ev["run"].astype(str).to_numpy(), ev["epoch"].to_numpy(), ev[value].to_numpy(float)
+    same = np.r_[False, run[1:] == run[:-1]]  # the row before is the same run's previous evaluation
+    fell = same & (ret < fallen) & np.r_[False, ret[:-1] >= solved]
+    up = ret >= solved
+    first = pd.Series(np.where(up, epoch, np.nan), index=run).groupby(level=0).min()
+    after = epoch >= pd.Series(run).map(first).to_numpy()  # NaN compares False: never solved
+    frame = pd.DataFrame({"run": run, "up": up & after, "after": after, "fell": fell, "epoch": epoch})
+    g = frame.groupby("run")
+    out = pd.DataFrame(
+        {
+            "first_solved": first,
+            "share_after": g["up"].sum() / g["after"].sum().replace(0, np.nan),
+            "falls": g["fell"].sum().astype(int),
+            "fall_epochs": g.apply(lambda f: [int(e) for e in f.loc[f["fell"], "epoch"]], include_groups=False),
+        }
+    )
+    out.index.name = "run"
+    return out
+
+
 def success_table(
     runs: pd.DataFrame,
     algorithm: str,

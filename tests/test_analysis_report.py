@@ -377,3 +377,39 @@ def test_report_statistics_need_enough_runs_and_ngoac(tmp_path, capsys):
     rc, stdout, _ = run_report([str(no_ng), "--no-progress", "--tables-only"], capsys)
     assert "probability of improvement: no NGOAC runs to compare the other strategies with" in stdout
     assert "wrote 1 tables and 0 figures" in stdout
+
+
+def test_the_diagnostics_figure_draws_a_column_per_run_and_marks_its_falls():
+    epochs = np.arange(1, 201)
+    metrics = pd.concat(
+        [
+            pd.DataFrame(
+                dict(
+                    run=run,
+                    epoch=epochs,
+                    eval_return=np.where(epochs % 20 == 0, 450.0, np.nan),
+                    q_mean=epochs * 0.1,
+                    q_gap=0.1,
+                    td_abs=0.2,
+                    critic_loss=0.3,
+                    temperature=0.02,
+                    sigma=0.15,
+                    entropy=-1.0,
+                    obs_std=[np.array([1.0, 2.0]) * (1 + e / 100) for e in epochs],
+                )
+            )
+            for run in ("a", "b")
+        ],
+        ignore_index=True,
+    )
+    runs = pd.DataFrame(dict(run=["b", "a"], seed=[2, 1]))
+    fig = figures.plot_diagnostics(runs, metrics, solved=450.0, marks={"a": [120]})
+    axes = np.array(fig.axes).reshape(len(figures.DIAGNOSTIC_ROWS), 2)
+    assert [ax.get_title() for ax in axes[0]] == ["seed 1", "seed 2"]  # ordered by the label
+    std_lines = axes[-1, 0].lines
+    assert len(std_lines) == 2  # one per observation dimension
+    at = int(np.searchsorted(epochs, figures.OBS_STD_EPOCH))
+    assert std_lines[1].get_ydata()[at] == pytest.approx(1.0)  # relative to its value at OBS_STD_EPOCH
+    temperature = next(line for line in axes[3, 0].lines if "temperature" in line.get_label())
+    assert temperature.get_ydata()[0] == pytest.approx(0.02 * figures.DIAGNOSTIC_SCALE["temperature"])
+    assert len(axes[0, 0].patches) == 1 and len(axes[0, 1].patches) == 0  # run a's fall marked, b's none

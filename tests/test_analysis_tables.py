@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 import analysis
-from analysis import best_pairs, difference, grid_table, to_csv, to_latex, to_markdown
+from analysis import best_pairs, difference, grid_table, tables, to_csv, to_latex, to_markdown
 
 import analysis_data as ad
 
@@ -193,3 +193,23 @@ def test_success_table_counts_the_seeds_that_solved_per_cell():
     thesis = analysis.load(analysis.THESIS_DIR)
     with pytest.raises(ValueError, match="cell means of several seeds"):
         analysis.success_table(thesis.runs, "oac", "cartpole")
+
+
+def test_stability_finds_the_first_solved_evaluation_the_share_held_after_it_and_the_falls():
+    runs = {
+        "holds": [100, 460, 470, 480, 490],
+        "falls": [300, 455, 250, 470, 100, 460],  # two falls: to 250 and to 100
+        "sags": [460, 350, 460],  # between the bars: not a fall
+        "never": [100, 200, 449],
+    }
+    metrics = pd.DataFrame(
+        [dict(run=r, epoch=20 * (i + 1), eval_return=v) for r, vs in runs.items() for i, v in enumerate(vs)]
+        + [dict(run="holds", epoch=30, eval_return=np.nan)]  # an epoch without evaluation
+    )
+    s = tables.stability(metrics, solved=450, fallen=300)
+    assert s.loc["holds", "first_solved"] == 40 and s.loc["holds", "share_after"] == 1.0
+    assert s.loc["falls", "falls"] == 2 and s.loc["falls", "fall_epochs"] == [60, 100]
+    assert s.loc["falls", "share_after"] == pytest.approx(3 / 5)
+    assert s.loc["sags", "falls"] == 0 and s.loc["sags", "share_after"] == pytest.approx(2 / 3)
+    assert np.isnan(s.loc["never", "first_solved"]) and np.isnan(s.loc["never", "share_after"])
+    assert s.loc["never", "fall_epochs"] == []

@@ -360,7 +360,7 @@ def test_the_ant_corners_are_read_in_relative_terms_with_the_margin_fixed_before
     _, fell = _ant_section(_ant_study(sac=3200.0, ngoac_large=2400.0, ngoac_sd=20.0))
     assert fell["C2 (Ant)"] == "partly reproduced"
     text, noisy = _ant_section(_ant_study(sac=3200.0, ngoac_large=2900.0, ngoac_sd=900.0))
-    assert noisy["C2 (Ant)"] == "partly reproduced" and "is inconclusive (ratio" in text
+    assert noisy["C2 (Ant)"] == "partly reproduced" and "NGOAC's: inconclusive (ratio" in text
 
 
 def test_ants_corner_curves_draw_a_panel_per_strategy_and_a_line_per_delta_of_one_beta_ub_row():
@@ -440,35 +440,68 @@ def test_the_ant_video_is_linked_once_made_and_its_command_given_until_then(tmp_
     assert "is made once OAC's and NGOAC's runs at seed 0 there have finished" in text and "sweep video" not in text
 
 
-def test_humanoids_geometry_is_read_by_the_cartpole_rule_and_says_it_is_not_about_learning():
+def test_humanoids_geometry_is_read_by_the_cartpole_rule_over_training_and_at_its_end():
     from types import SimpleNamespace
 
     from analysis.document import Doc
     from analysis.reproduction import humanoid
 
-    def study(oac_large_share):
-        per_run = pd.DataFrame(
-            dict(
-                algorithm=["oac", "oac", "ngoac", "ngoac"],
-                beta_ub=16.0,
-                delta=[1.0, 1000.0, 1.0, 1000.0],
-                seed=0,
-                epoch=100.0,  # as the run files load it: a float column
-                score=[50.0, 40.0, 55.0, 52.0],
-                bound_fraction=[0.02, oac_large_share, 0.01, 0.03],
-                kl=[0.9, 950.0, 0.4, 2.0],
-                binding_fraction=[1.0, 1.0, 0.3, 0.0],
-                sweep="humanoid-geometry",
-            )
-        )
-        return reproduction.Study(None, {"humanoid": SimpleNamespace(runs=per_run)}, None, None, per_run)
+    cells = [("oac", 1.0), ("oac", 1000.0), ("ngoac", 1.0), ("ngoac", 1000.0)]
 
-    for share, verdict in ((0.8, "reproduced"), (0.06, "partly reproduced")):
+    def study(oac_large_share, oac_large_end, seeds=3):
+        per_run = pd.DataFrame(
+            [
+                dict(
+                    run=f"{a}-{d:g}-s{s}",
+                    algorithm=a,
+                    beta_ub=16.0,
+                    delta=d,
+                    seed=s,
+                    epoch=40.0,  # as the run files load it: a float column
+                    score=50.0,
+                    bound_fraction=oac_large_share if (a, d) == ("oac", 1000.0) else 0.02,
+                    kl=1.0,
+                    binding_fraction=1.0,
+                    sweep="humanoid-geometry",
+                )
+                for a, d in cells
+                for s in range(seeds)
+            ]
+        )
+        # every epoch explores at the run's share, but the last END_EPOCHS of OAC at delta 1000
+        metrics = pd.DataFrame(
+            [
+                dict(
+                    run=r.run,
+                    epoch=e,
+                    kl=1.0,
+                    bound_fraction=oac_large_end
+                    if (r.algorithm, r.delta) == ("oac", 1000.0) and e > 40 - humanoid.END_EPOCHS
+                    else r.bound_fraction,
+                )
+                for r in per_run.itertuples()
+                for e in range(1, 41)
+            ]
+        )
+        return reproduction.Study(
+            None, {"humanoid": SimpleNamespace(runs=per_run, metrics=metrics)}, None, None, per_run
+        )
+
+    for share, end, verdict in (
+        (0.8, 0.8, "reproduced"),
+        (0.06, 0.06, "partly reproduced"),
+        (0.8, 0.06, "partly reproduced"),
+    ):
         doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
-        humanoid.section(study(share), doc)
+        humanoid.section(study(share, end), doc)
         text = "\n".join(doc.parts)
         assert doc.verdicts[0][:2] == ("C3 (Humanoid)", verdict)
-        assert "| OAC | 16 | 1000 | 0 | 100 | " in text and "They say nothing about learning" in text
+        assert "| OAC | 16 | 1000 | 0, 1, 2 | 40 | " in text and "They say nothing about learning" in text
+        assert "Preliminary" not in text
+    # by rule, a claim that rests on one seed a cell is preliminary
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    humanoid.section(study(0.8, 0.8, seeds=1), doc)
+    assert doc.verdicts[0][1] == "reproduced (preliminary)" and "a cell rests on 1 seed" in doc.parts[-1]
 
 
 def _ant_calibration_section(candidates: dict[str, tuple[dict, list[float], float]]):
@@ -613,3 +646,18 @@ def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_ear
     assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": {"study"}}) == (
         "rerun at `study`"  # once, not once per sweep
     )
+
+
+def test_the_falls_diagnosis_compares_the_window_before_a_fall_with_the_window_before_a_hold():
+    from analysis.reproduction import falls
+
+    epochs = np.arange(1, 101)
+    # evaluations every 20 epochs: 460 (held), 470 (fell), 200, 455 (sagged: neither), 400
+    returns = {20: 460.0, 40: 470.0, 60: 200.0, 80: 455.0, 100: 400.0}
+    metrics = pd.DataFrame(
+        dict(run="r", epoch=epochs, eval_return=[returns.get(e, np.nan) for e in epochs], q_mean=epochs * 1.0)
+    ).assign(**{c: 0.0 for c in falls.COMPARED if c != "q_mean"})
+    ahead = falls.before(metrics)
+    assert list(ahead["next"]) == ["hold", "fall"] and list(ahead["epoch"]) == [20, 40]
+    assert ahead.set_index("next").loc["hold", "q_mean"] == pytest.approx(np.mean(np.arange(1, 21)))
+    assert ahead.set_index("next").loc["fall", "q_mean"] == pytest.approx(np.mean(np.arange(21, 41)))

@@ -32,6 +32,7 @@ SWEEPS = dict(
     beta_max="ngoac-beta-max",
     ant="ant-corners",
     humanoid="humanoid-geometry",
+    falls="sac-falls",
 )
 TOY = "toy"
 
