@@ -661,3 +661,23 @@ def test_the_falls_diagnosis_compares_the_window_before_a_fall_with_the_window_b
     assert list(ahead["next"]) == ["hold", "fall"] and list(ahead["epoch"]) == [20, 40]
     assert ahead.set_index("next").loc["hold", "q_mean"] == pytest.approx(np.mean(np.arange(1, 21)))
     assert ahead.set_index("next").loc["fall", "q_mean"] == pytest.approx(np.mean(np.arange(21, 41)))
+
+
+def test_the_baseline_is_chosen_by_its_rule_only_once_every_candidate_has_finished():
+    from analysis.reproduction import baseline
+
+    frontier = pd.DataFrame(
+        dict(
+            candidate=["study", "tau 0.02", "buffer_size 50000", "eval_episodes 10"],
+            solved=[7, 9, 9, 8],
+            stability=[0.6, 0.8, 0.9, 0.95],
+            seconds=[180.0, 185.0, 190.0, 160.0],
+            seeds=10,
+            planned=10,
+        )
+    )
+    assert baseline.choice(frontier)["candidate"] == "buffer_size 50000"  # a tie on solved: the more stable
+    tied = frontier.assign(stability=[0.6, 0.9, 0.9, 0.95])
+    assert baseline.choice(tied)["candidate"] == "tau 0.02"  # and then the cheaper
+    unfinished = frontier.assign(seeds=[10, 10, 10, 9])
+    assert baseline.choice(unfinished) is None

@@ -13,7 +13,8 @@ rebuilds the text and exits 1 if the committed document differs (the test suite 
 this, so the document cannot drift from the data).
 
 One module per part of the document, in its order (SECTIONS; each has `section(study,
-doc)`): calibration, falls (why the baseline falls back after solving), c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5,
+doc)`): calibration, falls (why the baseline falls back after solving), baseline (a preset that holds,
+confirmed on fresh seeds), c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5,
 ant_calibration (Ant's preset), ant (C2 and C3 on Ant, in relative terms), humanoid (C3's
 geometry on Humanoid), cost (scale and cost), and header (the opening, written above the
 verdicts' table) with changes (the verdicts before the rerun beside today's, written under
@@ -54,7 +55,23 @@ from pathlib import Path
 
 from ..document import Doc, markdown_table
 from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA
-from . import ant, ant_calibration, c1, c2, c3, c4, c5, calibration, changes, cost, falls, header, humanoid, ngoac_bound
+from . import (
+    ant,
+    ant_calibration,
+    baseline,
+    c1,
+    c2,
+    c3,
+    c4,
+    c5,
+    calibration,
+    changes,
+    cost,
+    falls,
+    header,
+    humanoid,
+    ngoac_bound,
+)
 from .calibration import (
     CALIBRATION_COST,
     CALIBRATION_KNOBS,
@@ -90,6 +107,7 @@ __all__ = [
 SECTIONS = (
     calibration,
     falls,
+    baseline,
     c1,
     c2,
     ngoac_bound,

@@ -33,6 +33,8 @@ SWEEPS = dict(
     ant="ant-corners",
     humanoid="humanoid-geometry",
     falls="sac-falls",
+    candidates="baseline-candidates",
+    confirmation="baseline-confirmation",
 )
 TOY = "toy"
 

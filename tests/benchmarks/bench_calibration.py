@@ -29,37 +29,46 @@ KNOBS = CALIBRATION_KNOBS
 COST_CSV = RESULTS_DIR / SWEEPS["calibration"] / CALIBRATION_COST_CSV
 
 
-def candidates():
-    """(label, config) of seed 0 of each candidate, the `grid` preset's first."""
+def candidates(sweep=SWEEP, knobs=KNOBS, base: str = "grid", base_label: str = "the grid preset"):
+    """(label, config) of the first seed of each candidate of `sweep`, the base preset's first:
+    each candidate labelled by the `knobs` it changes from `base`."""
     from agents.config import preset
     from launcher import load_sweep
 
-    grid = preset("grid", "cartpole", algorithm="sac")
+    reference = preset(base, "cartpole", algorithm="sac")
+    runs = load_sweep(sweep).runs
+    first = min(run.config.seed for run in runs)
     out = []
-    for run in load_sweep(SWEEP).runs:
-        if run.config.seed != 0:
+    for run in runs:
+        if run.config.seed != first:
             continue
-        changed = [k for k in KNOBS if getattr(run.config, k) != getattr(grid, k)]
-        label = ", ".join(f"{k} {getattr(run.config, k)}" for k in changed) or "the grid preset"
+        changed = [k for k in knobs if getattr(run.config, k) != getattr(reference, k)]
+        label = ", ".join(f"{k} {getattr(run.config, k)}" for k in changed) or base_label
         out.append((label, run.config))
-    return sorted(out, key=lambda c: c[0] != "the grid preset")
+    return sorted(out, key=lambda c: c[0] != base_label)
+
+
+def measure(args, cands, knobs=KNOBS, cost_csv=COST_CSV) -> list[list]:
+    """Interleave the candidates' epochs; rows (label, ms per epoch, whole run s, cost x the first),
+    and (but with --quick) the costs as a CSV a document reads: one row per candidate, its knobs as
+    the sweep file's values."""
+    seconds, projected = projected_runs({label: cfg for label, cfg in cands}, args)
+    per_epoch = [seconds[label] for label, _ in cands]
+    whole = [projected[label] for label, _ in cands]
+    if not args.quick:
+        import pandas as pd
+        from agents.schema import atomic_write_bytes
+
+        frame = pd.DataFrame([{k: str(getattr(cfg, k)) for k in knobs} for _, cfg in cands]).assign(
+            seconds_per_epoch=per_epoch, whole_run_seconds=whole, cost=[w / whole[0] for w in whole]
+        )
+        atomic_write_bytes(cost_csv, frame.to_csv(index=False).encode())
+    return [[label, pe * 1e3, w, w / whole[0]] for (label, _), pe, w in zip(cands, per_epoch, whole)]
 
 
 def main() -> None:
     args = interleaved_parser(__doc__).parse_args()
-    cands = candidates()
-    seconds, projected = projected_runs({label: cfg for label, cfg in cands}, args)
-    per_epoch = [seconds[label] for label, _ in cands]
-    whole = [projected[label] for label, _ in cands]
-    rows = [[label, pe * 1e3, w, w / whole[0]] for (label, _), pe, w in zip(cands, per_epoch, whole)]
-    if not args.quick:  # one row per candidate, its knobs as the sweep file's values: REPRODUCTION.md reads it
-        import pandas as pd
-        from agents.schema import atomic_write_bytes
-
-        frame = pd.DataFrame([{k: str(getattr(cfg, k)) for k in KNOBS} for _, cfg in cands]).assign(
-            seconds_per_epoch=per_epoch, whole_run_seconds=whole, cost=[w / whole[0] for w in whole]
-        )
-        atomic_write_bytes(COST_CSV, frame.to_csv(index=False).encode())
+    rows = measure(args, candidates())
     emit(
         args,
         "## 9. The calibration's candidate presets: their cost against the grid preset\n\n"

@@ -41,6 +41,7 @@ BENCHMARKS = {  # name: (script, section heading prefix)
     "study_runs": ("bench_study_runs.py", "## 10."),
     "ant_reference": ("ant_reference.py", "## 11."),  # the section from committed curves (--train makes them)
     "time_shares": ("bench_time_shares.py", "## 12."),
+    "baseline": ("bench_baseline.py", "## 13."),
 }
 OUT = ROOT / "BENCHMARKS.md"
 
