@@ -58,6 +58,7 @@ EXPECTED_RUNS = {
     "ant-corners": 24,
     "humanoid-geometry": 12,
     "baseline-candidates": 40,
+    "baseline-confirmation": 20,
     "ngoac-beta-max": 90,
     "pruning-none": 48,  # a full grid searched: its runs are known before any trial
     "pruning-median": 48,
@@ -80,6 +81,7 @@ PRESET_OF = {
     "humanoid-geometry": "study",
     "sac-falls": "study",
     "baseline-candidates": "study",
+    "baseline-confirmation": "study",
 }
 
 

@@ -138,6 +138,12 @@ def section(study: Study, doc: Doc) -> None:
     if any(v != [chosen["values"][k]] for k, v in changed.items()):
         doc.add(f"The confirmation sweep does not run the chosen candidate ({changed}): it confirms nothing.\n")
         return
+    if confirm.empty:
+        doc.add(
+            f"**The confirmation** (`sweeps/reproduction/{SWEEPS[CONFIRMATION]}.toml`): none of its {len(planned)} "
+            "runs has finished yet.\n"
+        )
+        return
     share, low, high = solved_share(confirm["score"], SOLVED)
     k = int((confirm["score"] >= SOLVED).sum())
     doc.add(
