@@ -13,7 +13,7 @@ import pandas as pd
 from .. import tables
 from ..document import Doc, fmt, markdown_table
 from ..intervals import solved_share
-from .calibration import calibration_frontier
+from .calibration import calibration_frontier, scores_text, solved_text
 from .study import SOLVED, SWEEPS, Study
 
 CANDIDATES, CONFIRMATION = "candidates", "confirmation"
@@ -77,10 +77,8 @@ def section(study: Study, doc: Doc) -> None:
     rows = [
         [
             r.candidate,
-            ", ".join(fmt(v, 0) for v in r.scores) or "–",
-            f"{r.solved} of {r.seeds}"
-            + (f" ({fmt(r.low, 2)}–{fmt(r.high, 2)})" if r.seeds else "")
-            + (f" [{r.planned - r.seeds} to run]" if r.seeds < r.planned else ""),
+            scores_text(r),
+            solved_text(r),
             fmt(r.stability, 2),
             str(r.falls),
             fmt(r.seconds, 0),
@@ -146,10 +144,13 @@ def section(study: Study, doc: Doc) -> None:
         return
     share, low, high = solved_share(confirm["score"], SOLVED)
     k = int((confirm["score"] >= SOLVED).sum())
+    held = tables.stability(study.sweeps[CONFIRMATION].metrics, SOLVED).reindex(confirm["run"].astype(str))
     doc.add(
         f"**The confirmation** (`sweeps/reproduction/{SWEEPS[CONFIRMATION]}.toml`, seeds "
         f"{', '.join(str(s) for s in sorted(planned['seed'].unique()))}): {k} of {len(confirm)} solved "
-        f"({fmt(low, 2)}–{fmt(high, 2)}, Wilson)"
+        f"({fmt(low, 2)}–{fmt(high, 2)}, Wilson; scores {fmt(confirm['score'].min(), 0)} to "
+        f"{fmt(confirm['score'].max(), 0)}), stability {fmt(held['share_after'].median(), 2)} (median), "
+        f"{int(held['falls'].sum())} falls in all"
         + (
             f"; {len(planned) - len(confirm)} of its {len(planned)} runs have not finished (preliminary)."
             if len(confirm) < len(planned)

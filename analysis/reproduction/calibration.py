@@ -86,6 +86,21 @@ def calibration_frontier(
     return frame.sort_values("cost", kind="stable").reset_index(drop=True)
 
 
+def solved_text(r) -> str:
+    """A frontier row's solved seeds as its table gives them: "k of n (low–high)", and how many
+    are still to run (the Cartpole and baseline calibrations' tables)."""
+    return (
+        f"{r.solved} of {r.seeds}"
+        + (f" ({fmt(r.low, 2)}–{fmt(r.high, 2)})" if r.seeds else "")
+        + (f" [{r.planned - r.seeds} to run]" if r.seeds < r.planned else "")
+    )
+
+
+def scores_text(r) -> str:
+    """A frontier row's scores, seed by seed, as its table gives them."""
+    return ", ".join(fmt(v, 0) for v in r.scores) or "–"
+
+
 def _knob(v) -> str:
     return "-".join(map(str, v)) if isinstance(v, tuple) else fmt_value(v)
 
@@ -135,10 +150,8 @@ def section(study: Study, doc: Doc) -> None:
     rows = [
         [
             r.candidate,
-            ", ".join(fmt(v, 0) for v in r.scores) or "–",
-            f"{r.solved} of {r.seeds}"
-            + (f" ({fmt(r.low, 2)}–{fmt(r.high, 2)})" if r.seeds else "")
-            + (f" [{r.planned - r.seeds} to run]" if r.seeds < r.planned else ""),
+            scores_text(r),
+            solved_text(r),
             fmt(r.seconds, 0),
             fmt(r.cost, 2),
             "yes" if meets_bars(r._asdict()) else "no" if r.seeds >= r.planned else "not yet",
