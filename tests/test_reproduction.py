@@ -681,3 +681,32 @@ def test_the_baseline_is_chosen_by_its_rule_only_once_every_candidate_has_finish
     assert baseline.choice(tied)["candidate"] == "tau 0.02"  # and then the cheaper
     unfinished = frontier.assign(seeds=[10, 10, 10, 9])
     assert baseline.choice(unfinished) is None
+
+
+def test_the_seeds_that_chose_are_told_apart_from_the_evidence_that_shares_them():
+    from types import SimpleNamespace
+
+    from analysis.document import Doc
+    from analysis.reproduction import seeds
+
+    assert seeds._ranges([4, 0, 1, 2, 100, 101, 7]) == "0-2, 4, 7, 100-101" and seeds._ranges([]) == "–"
+
+    def sweep(env, numbers):
+        return SimpleNamespace(runs=pd.DataFrame(dict(env=env, seed=list(numbers))))
+
+    def section(grid_seeds):
+        sweeps = dict(
+            calibration=sweep("cartpole", range(10)),
+            confirmation=sweep("cartpole", range(300, 320)),
+            grid=sweep("cartpole", grid_seeds),
+            ant=sweep("ant", range(3)),  # no choosing sweep of Ant here
+        )
+        doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+        seeds.section(reproduction.Study(None, sweeps, None, None, pd.DataFrame()), doc)
+        return "\n".join(doc.parts)
+
+    text = section(range(5))
+    assert "| `c2-grid` | Cartpole | evidence | 0-4 | `calibration` (0-4) |" in text
+    assert "| `baseline-confirmation` | Cartpole | confirmed | 300-319 | none |" in text
+    assert "share seeds with a sweep that chose: `c2-grid`." in text
+    assert "No evidence sweep shares a seed" in section(range(1000, 1005))

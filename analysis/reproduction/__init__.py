@@ -14,7 +14,7 @@ this, so the document cannot drift from the data).
 
 One module per part of the document, in its order (SECTIONS; each has `section(study,
 doc)`): calibration, falls (why the baseline falls back after solving), baseline (a preset that holds,
-confirmed on fresh seeds), c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5,
+confirmed on fresh seeds), seeds (which seeds chose and which made the evidence), c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5,
 ant_calibration (Ant's preset), ant (C2 and C3 on Ant, in relative terms), humanoid (C3's
 geometry on Humanoid), cost (scale and cost), and header (the opening, written above the
 verdicts' table) with changes (the verdicts before the rerun beside today's, written under
@@ -71,6 +71,7 @@ from . import (
     header,
     humanoid,
     ngoac_bound,
+    seeds,
 )
 from .calibration import (
     CALIBRATION_COST,
@@ -108,6 +109,7 @@ SECTIONS = (
     calibration,
     falls,
     baseline,
+    seeds,
     c1,
     c2,
     ngoac_bound,

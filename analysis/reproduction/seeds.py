@@ -1,0 +1,67 @@
+"""REPRODUCTION.md's account of seeds (issue 32, item 4): which sweeps' seeds chose a setting (a
+preset, a candidate) and which made the evidence of a claim, and where an evidence sweep ran seeds
+that a choosing sweep of the same environment ran too. Seeds that chose never serve as the
+evidence made with what they chose; until a shared sweep is rerun on disjoint seeds, the table
+says so."""
+
+from __future__ import annotations
+
+from ..document import Doc, markdown_table
+from ..names import env_name
+from .study import SWEEPS, Study
+
+# the sweeps whose runs chose something (a preset, a candidate) or diagnosed, and those whose runs
+# are a claim's evidence (changes.CLAIM_SWEEPS); in the document's order
+CHOOSING = ("calibration", "falls", "candidates", "confirmation", "ant_calibration")
+ROLE = dict(
+    calibration="chose", falls="diagnosed", candidates="chose", confirmation="confirmed", ant_calibration="chose"
+)
+EVIDENCE = ("grid", "beta_max", "benchmark", "replay", "ant", "humanoid")
+
+
+def _ranges(seeds) -> str:
+    """Sorted seeds as ranges: 0-4, 100-103, 7."""
+    seeds, out = sorted(int(s) for s in seeds), []
+    for s in seeds:
+        if out and s == out[-1][1] + 1:
+            out[-1][1] = s
+        else:
+            out.append([s, s])
+    return ", ".join(f"{a}-{b}" if b > a else str(a) for a, b in out) or "–"
+
+
+def section(study: Study, doc: Doc) -> None:
+    seeds = {}
+    for key in CHOOSING + EVIDENCE:
+        planned = study.plan(key)
+        if not planned.empty:
+            seeds[key] = {env: set(part["seed"]) for env, part in planned.groupby("env")}
+    if not seeds:
+        return
+    rows, shared_evidence = [], []
+    for key, by_env in seeds.items():
+        role = ROLE.get(key, "evidence")
+        for env, mine in sorted(by_env.items()):
+            others = [k for k in CHOOSING if k != key and k in seeds and seeds[k].get(env, set()) & mine]
+            shared = [f"`{SWEEPS[k]}` ({_ranges(seeds[k][env] & mine)})" for k in others]
+            if role == "evidence" and shared:
+                shared_evidence.append(f"`{SWEEPS[key]}`")
+            rows.append([f"`{SWEEPS[key]}`", env_name(env), role, _ranges(mine), "; ".join(shared) or "none"])
+    doc.add("### Which seeds chose, and which made the evidence\n")
+    doc.add(
+        "Per sweep and environment, its seeds, and the seeds it shares with a sweep of the same environment that "
+        "chose, diagnosed or confirmed a setting (a run's seed fixes its initial networks and its environments' "
+        "draws):\n"
+    )
+    doc.add(
+        markdown_table(["sweep", "environment", "role", "seeds", "seeds shared with a sweep that chose, ..."], rows)
+    )
+    doc.add(
+        (
+            f"Evidence sweeps that share seeds with a sweep that chose: {', '.join(shared_evidence)}. They ran before "
+            "the baseline was confirmed on fresh seeds; until they are rerun on seeds disjoint from every seed that "
+            "chose (issue 32, item 4), their claims rest in part on seeds that chose the preset they ran at.\n"
+        )
+        if shared_evidence
+        else "No evidence sweep shares a seed with a sweep that chose.\n"
+    )
