@@ -401,23 +401,11 @@ def strategy_function(name: str) -> StrategyFn:
             found = schema.load_strategy(found.source)
             fn = found.explore
         if isinstance(fn, str):
-            fn = _import(fn, _who(found))
+            fn = schema.import_ref(fn, f"{_who(found)}, its explore")
         if not callable(fn):
             raise schema.StrategyError(f"{_who(found)}: its explore {fn!r} is not a function")
         _FUNCTIONS[found] = fn
     return _FUNCTIONS[found]
-
-
-def _import(ref: str, who: str) -> StrategyFn:
-    import importlib
-
-    module, _, attribute = ref.partition(":")
-    try:
-        return getattr(importlib.import_module(module), attribute)
-    except ImportError as e:
-        raise schema.StrategyError(f"{who}: cannot import {module!r} for its explore {ref!r} ({e})") from None
-    except AttributeError:
-        raise schema.StrategyError(f"{who}: module {module!r} has no {attribute!r} (its explore {ref!r})") from None
 
 
 def _who(strategy: schema.Strategy) -> str:

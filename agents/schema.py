@@ -186,20 +186,26 @@ def register(strategy: Strategy) -> Strategy:
     return strategy
 
 
-def load_strategy(source: str) -> Strategy:
-    """Import the Strategy declared at "module:attribute" and register it (a sweep file's
-    `strategies`, a recorded run's source). A missing module or attribute is a StrategyError."""
-    module, _, attribute = source.partition(":")
+def import_ref(ref: str, who: str) -> Any:
+    """The object at "module:attribute" (a plug-in's declaration, a strategy's function); a missing
+    module or attribute is a StrategyError that starts with `who`."""
+    module, _, attribute = ref.partition(":")
     if not module or not attribute:
-        raise StrategyError(f'plug-in {source!r}: expected "module:attribute" naming a Strategy')
+        raise StrategyError(f'{who}: expected "module:attribute", got {ref!r}')
     import importlib
 
     try:
-        found = getattr(importlib.import_module(module), attribute)
+        return getattr(importlib.import_module(module), attribute)
     except ImportError as e:
-        raise StrategyError(f"plug-in {source!r}: cannot import {module!r} ({e})") from None
+        raise StrategyError(f"{who}: cannot import {module!r} ({e})") from None
     except AttributeError:
-        raise StrategyError(f"plug-in {source!r}: module {module!r} has no {attribute!r}") from None
+        raise StrategyError(f"{who}: module {module!r} has no {attribute!r}") from None
+
+
+def load_strategy(source: str) -> Strategy:
+    """Import the Strategy declared at "module:attribute" and register it (a sweep file's
+    `strategies`, a recorded run's source). A missing module or attribute is a StrategyError."""
+    found = import_ref(source, f"plug-in {source!r}")
     if not isinstance(found, Strategy):
         raise StrategyError(f"plug-in {source!r}: {type(found).__name__} {found!r} is not an agents.schema.Strategy")
     if not found.source:

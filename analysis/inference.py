@@ -48,6 +48,7 @@ LABELS = (MATTERS, NONE, SMALL, INCONCLUSIVE)
 T_METHOD = "Student-t over seeds"
 PAIRED_METHOD = "paired by seed, Student-t over seeds"
 WELCH_METHOD = "unpaired, Welch's t"
+FIELLER_METHOD = "unpaired, Fieller's interval"
 BOUNDED_METHOD = "DKW band of scores in their known range (Anderson)"
 # metrics columns that record how long a run took, not what it learned: they differ between
 # two copies of the same run
@@ -244,7 +245,7 @@ def ratio(x, y, paired: bool) -> Effect:
     ratio; unbounded (NaN) where mean(y)'s own interval holds 0, a ratio whose size, even its
     sign, the data cannot tell."""
     x, y = np.asarray(x, dtype=float).ravel(), np.asarray(y, dtype=float).ravel()
-    method = "paired by seed, Fieller's interval" if paired else "unpaired, Fieller's interval"
+    method = "paired by seed, Fieller's interval" if paired else FIELLER_METHOD
     if paired:
         keep = ~(np.isnan(x) | np.isnan(y))
         x, y = x[keep], y[keep]
@@ -325,7 +326,9 @@ def _unpaired_grid(r, keys, value, is_small, is_large, columns, lo, hi) -> tuple
     if np.isnan(v).any() or (counts < 2).any():
         return (
             Effect(hi - lo, np.nan, np.nan, np.nan, np.nan, int(counts.min()), False, WELCH_METHOD),
-            Effect(hi / lo if lo else np.nan, np.nan, np.nan, np.nan, np.nan, int(counts.min()), False, "", 1.0),
+            Effect(
+                hi / lo if lo else np.nan, np.nan, np.nan, np.nan, np.nan, int(counts.min()), False, FIELLER_METHOD, 1.0
+            ),
         )
     parts = np.concatenate([v[is_small] / k_small**2, v[is_large] / k_large**2])
     dfs = np.concatenate([counts[is_small], counts[is_large]]) - 1
@@ -336,20 +339,27 @@ def _unpaired_grid(r, keys, value, is_small, is_large, columns, lo, hi) -> tuple
         *_fieller(hi, lo, v_large, v_small, 0.0, df),
         int(counts.min()),
         False,
-        "unpaired, Fieller's interval",
+        FIELLER_METHOD,
         1.0,
     )
     return diff, rat
 
 
 # ----------------------------------------------------------------------------- the rule
-def judge(effect: Effect, margin: float | tuple[float, float]) -> str:
-    """The effect's reading by one rule (the module's docstring), against a margin fixed
-    before the data: a number m (effects within null ± m do not matter) or the bounds
-    (low, high) of the effects that do not matter (a ratio's (0.9, 1 / 0.9))."""
+def margin_bounds(effect: Effect, margin: float | tuple[float, float]) -> tuple[float, float]:
+    """The bounds (low, high) of the effects that do not matter: null ± margin for a number, the
+    margin itself for a pair (a ratio's (0.9, 1 / 0.9)); they must hold the effect's null."""
     lo, hi = (effect.null - margin, effect.null + margin) if np.isscalar(margin) else margin
     if not lo < effect.null < hi:
         raise ValueError(f"judge: the margin's bounds ({lo}, {hi}) must hold the null {effect.null}")
+    return lo, hi
+
+
+def judge(effect: Effect, margin: float | tuple[float, float]) -> str:
+    """The effect's reading by one rule (the module's docstring), against a margin fixed
+    before the data: a number m (effects within null ± m do not matter) or the bounds
+    (low, high) of the effects that do not matter (margin_bounds)."""
+    lo, hi = margin_bounds(effect, margin)
     if any(pd.isna(v) for v in (effect.low, effect.high, effect.low90, effect.high90)):
         return INCONCLUSIVE
     if effect.high < lo or effect.low > hi:

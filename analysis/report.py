@@ -361,6 +361,8 @@ class Report:
     def _plan_effects(self, sweep, sec, sres, units, fslug, suffix):
         """Per grid, the effect of its delta or lambda from the smallest to the largest value, paired
         by seed where the cells share seeds, with identical runs counted once (analysis.inference)."""
+        if not units:
+            return
         twins = inference.identical_runs(sres.metrics) if len(sres.metrics) else None
         for (alg, env), unit in units.items():
             param = GRID_PARAM[alg]

@@ -228,7 +228,7 @@ def claim_half(effect: inference.Effect, margin, claim: str) -> str:
     by a 95 % interval all beyond the margin. A fall smaller than the margin holds "does not fall"."""
     if claim not in ("falls", "rises", "does not fall", "does not rise"):
         raise ValueError(f"claim_half: unknown claim {claim!r}")
-    lo, hi = (effect.null - margin, effect.null + margin) if not isinstance(margin, tuple) else margin
+    lo, hi = inference.margin_bounds(effect, margin)
     if any(pd.isna(v) for v in (effect.low, effect.high, effect.low90, effect.high90)):
         return "open"
     fell, rose = effect.high < lo, effect.low > hi  # beyond the margin, at 95 %
