@@ -285,6 +285,13 @@ PRESETS["grid"] = dict(
 # the cheapest at which SAC solves (score >= 450) in at least 9 of 10 seeds; at `grid` it solved
 # in 7. `grid` stays as it is: the first study's committed runs were made with it.
 PRESETS["study"] = dict(PRESETS["grid"], hidden=(128, 128))
+# `study2`: `study` with a slower target update, tau 0.02 (REPRODUCTION.md, "Why a solved policy
+# falls" and "The baseline, confirmed"). At `study`, plain SAC solves and then falls back; the
+# candidates (sweeps/reproduction/baseline-candidates.toml, seeds 200-209) chose tau 0.02 by a rule
+# fixed before they ran, and it solved in 20 of 20 fresh seeds (baseline-confirmation.toml, seeds
+# 300-319) at `study`'s cost. A new name, so that `study`'s committed runs keep their ids; a test
+# holds it equal to the confirmation's runs, field by field. On MuJoCo it is `study`'s entries.
+PRESETS["study2"] = dict(PRESETS["study"], tau=0.02)
 # `study` on the MuJoCo tasks: the candidate Ant's calibration chose (REPRODUCTION.md, "Ant's
 # preset"; sweeps/reproduction/ant-calibration.toml), the cheapest at which plain SAC stands
 # (score >= 1000) in 2 of 3 seeds within ~45 minutes of one core a run; none walked. It is SB3's
@@ -305,6 +312,7 @@ MUJOCO_STUDY = dict(
     lr_critic=3e-4,
     lr_alpha=3e-4,
     init_alpha=1.0,
+    tau=0.005,  # SB3's (and the default): study2's slower Cartpole target update is not for MuJoCo
     buffer_size=300_000,  # a whole run: nothing is evicted
     normalize_obs=False,
     eval_interval=10,
@@ -316,6 +324,8 @@ ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("thesis", "humanoid"): dict(num_envs=4096),
     ("study", "ant"): MUJOCO_STUDY,
     ("study", "humanoid"): MUJOCO_STUDY,
+    ("study2", "ant"): MUJOCO_STUDY,
+    ("study2", "humanoid"): MUJOCO_STUDY,
 }
 
 
