@@ -285,8 +285,9 @@ PRESETS["grid"] = dict(
 # the cheapest at which SAC solves (score >= 450) in at least 9 of 10 seeds; at `grid` it solved
 # in 7. `grid` stays as it is: the first study's committed runs were made with it.
 PRESETS["study"] = dict(PRESETS["grid"], hidden=(128, 128))
-# `study2`: `study` with a slower target update, tau 0.02 (REPRODUCTION.md, "Why a solved policy
-# falls" and "The baseline, confirmed"). At `study`, plain SAC solves and then falls back; the
+# `study2`: `study` with a slower target update, tau 0.02 (REPRODUCTION.md, "Why plain SAC falls
+# back after solving" and "A baseline that holds on seeds it was not chosen on"). At `study`, plain
+# SAC solves and then falls back; the
 # candidates (sweeps/reproduction/baseline-candidates.toml, seeds 200-209) chose tau 0.02 by a rule
 # fixed before they ran, and it solved in 20 of 20 fresh seeds (baseline-confirmation.toml, seeds
 # 300-319) at `study`'s cost. A new name, so that `study`'s committed runs keep their ids; a test

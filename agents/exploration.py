@@ -239,7 +239,7 @@ def ngoac(mu_t: Tensor, sigma_t: Tensor, q_fn: QFn, cfg: ExplorationConfig, nois
         slope = (2.0 * b * g_sigma64**2 / prec**2 + b * g_mu64**2 * prec64**2 / prec**3).sum(-1)
         return kl, slope
 
-    beta, iterations, binds = _line_search(kl_and_slope, prec64, g_sigma64, cfg)
+    beta, iterations, binds = line_search(kl_and_slope, prec64, g_sigma64, cfg)
     beta = beta.to(mu_t.dtype)
     mu_e, sigma_e = policy(beta.unsqueeze(-1))
     return diagnostics(mu_e, sigma_e, mu_t, sigma_t, beta, iterations, binds=binds)
@@ -261,7 +261,7 @@ PD_SHARE_WITHOUT_BOUND = 0.5
 FALLBACK_FACTOR = 16.0
 
 
-def _line_search(
+def line_search(
     kl_and_slope: Callable[[Tensor], tuple[Tensor, Tensor]],
     prec_t: Tensor,
     grad_sigma: Tensor,
@@ -291,7 +291,10 @@ def _line_search(
     a beta beyond float range: the steps stop at BETA_CEILING, where pi_E already is the
     Newton step to the maximum of Q_UCB with Sigma ~ 0, and a state still feasible there
     keeps beta = BETA_CEILING (the bound does not bind). At most n_bs iterations; states
-    that converge stop early, and the loop ends when all have."""
+    that converge stop early, and the loop ends when all have.
+
+    Public, apart from `ngoac`, as a unit worth testing on its own: tests/test_exploration.py
+    spies on it for the KL and dKL/dbeta it is handed, and checks the slope against autograd."""
     # Sigma^-1 = Sigma_T^-1 - 2 beta grad_sigma stays PD for beta below this bound (eq. 4.2)
     ratio = torch.where(grad_sigma > 0, prec_t / (2.0 * grad_sigma.clamp_min(1e-30)), torch.full_like(prec_t, math.inf))
     beta_pd = ratio.min(-1).values

@@ -339,8 +339,10 @@ class SAC(nn.Module):
         self.actor_opt = Adam(self.actor.net.flat, cfg.lr_actor)
         self.critic_opt = Adam(self.critics.net.flat, cfg.lr_critic)
         self.alpha_opt = Adam(self.log_alpha, cfg.lr_alpha)
-        self._compiled = None  # torch.compile(self._update), made at the first update when cfg.compile
-        self._compiled_stats = None  # and torch.compile(self._stats)
+        # torch.compile(self.update_with_noise) and torch.compile(self.update_stats), made at the first
+        # update when cfg.compile (None until then, and always without it: what tests/test_sac.py checks)
+        self.compiled_update = None
+        self.compiled_stats = None
 
     @property
     def alpha(self) -> Tensor:
@@ -405,21 +407,25 @@ class SAC(nn.Module):
         eps = torch.randn((2 * obs.shape[0], self.act_dim), generator=generator, device=obs.device, dtype=obs.dtype)
         for opt in (self.critic_opt, self.actor_opt, self.alpha_opt):
             opt.prepare()
-        step, stats = self._update, self._stats
+        step, stats = self.update_with_noise, self.update_stats
         if self.cfg.compile:
-            if self._compiled is None:
-                self._compiled = torch.compile(self._update)
-                self._compiled_stats = torch.compile(self._stats)
-            step, stats = self._compiled, self._compiled_stats
+            if self.compiled_update is None:
+                self.compiled_update = torch.compile(self.update_with_noise)
+                self.compiled_stats = torch.compile(self.update_stats)
+            step, stats = self.compiled_update, self.compiled_stats
         with torch.no_grad():
             critic, actor, alpha, parts = step(batch, eps)
             # the stats apart from the step (compiled apart): inside it they would change how the
             # compiler fuses the update's kernels, and so the last bits of what it learns
             return Losses(critic, actor, alpha, stats(*parts, batch[4]))
 
-    def _update(self, batch: tuple[Tensor, ...], eps: Tensor) -> tuple[Tensor, Tensor, Tensor, tuple[Tensor, ...]]:
+    def update_with_noise(
+        self, batch: tuple[Tensor, ...], eps: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor, tuple[Tensor, ...]]:
         """`update` with its noise eps (2B, d) given: the first B rows are the actor's, the rest the target's.
-        Returns the critic, actor and temperature losses and the tensors `_stats` reads (but the terminations)."""
+        Returns the critic, actor and temperature losses and the tensors `update_stats` reads (but the
+        terminations). What torch.compile compiles (cfg.compile); public, with `update_stats`, because
+        the tests replace the two to show that the stats change no bit of what an update learns."""
         cfg, n = self.cfg, batch[0].shape[0]
         obs, action, reward, next_obs, terminated = batch
         alpha = self.log_alpha.exp()
@@ -468,7 +474,9 @@ class SAC(nn.Module):
 
         return critic_loss, actor_loss, alpha_loss, (q_data, err, log_prob, std, x)
 
-    def _stats(self, q: Tensor, d_q: Tensor, log_prob: Tensor, std: Tensor, x: Tensor, terminated: Tensor) -> Tensor:
+    def update_stats(
+        self, q: Tensor, d_q: Tensor, log_prob: Tensor, std: Tensor, x: Tensor, terminated: Tensor
+    ) -> Tensor:
         """UPDATE_STATS of one update, from its tensors (read, never written): the critics (2, B, 1) at the
         batch's (s, a) before their step and the critic loss's gradient d_q = (2 / B) (Q_i - y) (2, B, 1); the
         actor's sampled log pi (B,) and std (B, d) at s; the normalized observations (2B, obs_dim) of s and s';

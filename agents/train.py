@@ -6,10 +6,11 @@ actions). The action of every training step comes from the exploration strategy,
 from the current actor and critics. Every `eval_interval` epochs the deterministic policy
 tanh(mu) plays `eval_episodes` full episodes on separate evaluation environments.
 
-The run directory follows agents.schema. A run stopped by SIGTERM, SIGUSR2 (SLURM's
-timeout and preemption signals) or Ctrl-C saves a checkpoint at the end of the current
-epoch and continues from it when started again on the same directory; a finished run is
-never overwritten; a diverged run is recorded as failed with the reason.
+The run directory follows agents.schema (its lock, status and config.json: agents.rundir).
+A run stopped by SIGTERM, SIGUSR2 (SLURM's timeout and preemption signals) or Ctrl-C saves
+a checkpoint at the end of the current epoch and continues from it when started again on
+the same directory; a finished run is never overwritten; a diverged run is recorded as
+failed with the reason.
 
 A search that prunes (launcher.tune) hands train a `prune` judge: it sees every evaluated
 epoch's metrics row, and where it answers with a reason the run stops at the end of that
@@ -27,13 +28,9 @@ on it removes.
 from __future__ import annotations
 
 import contextlib
-import datetime as dt
 import math
 import os
-import pickle
-import platform
 import socket
-import subprocess
 import time
 import traceback
 from pathlib import Path
@@ -43,41 +40,30 @@ import numpy as np
 import torch
 
 from agents import schema
-from agents.config import RunConfig, identity
+from agents.config import RunConfig
 from agents.envs import check_env, make_env
 from agents.exploration import explore
 from agents.live import open_writers
+from agents.rundir import (
+    NoSpaceLeft,
+    RunDirError,
+    check_same_config,
+    checkpoint_epoch,
+    drop_checkpoint,
+    existing_status,
+    finished_status,
+    now,
+    run_lock,
+    save_torch,
+    write_config,
+)
+from agents.rundir import LOCK_WAIT_S, RunBusy, machine, out_dir  # noqa: F401 (re-exported for old imports)
 from agents.sac import SAC, UPDATE_STATS, ReplayBuffer, keep_freed_memory
 from agents.stops import StopRequests
 
 
-LOCK_WAIT_S = 2.0  # how long a second trainer waits for the run folder's lock before it is refused
-
-
 class Diverged(FloatingPointError):
     """A loss became NaN or inf."""
-
-
-class RunDirError(ValueError):
-    """The run directory belongs to another config, its checkpoint cannot be continued from,
-    or another process trains it."""
-
-
-class RunBusy(RunDirError):
-    """Stopped while waiting for the process that trains the run (train(..., wait=True))."""
-
-
-class NoSpaceLeft(OSError):
-    """The run folder's file system is full (or over quota). Not the run's failure: it is
-    recorded interrupted at its last checkpoint and continues once space is freed."""
-
-    def __init__(self, run_dir: Path, epoch: int):
-        self.run_dir, self.epoch = Path(run_dir), epoch
-        self.device = schema.mount_point(run_dir)
-        super().__init__(
-            f"no space left on {self.device} ({run_dir}): the run is interrupted at its last "
-            f"checkpoint (epoch {epoch}); free space and run again"
-        )
 
 
 def resolve_device(name: str) -> torch.device:
@@ -113,7 +99,7 @@ def train(
     what it left; a stop request while waiting raises RunBusy (nothing written)."""
     run_dir = Path(run_dir)
     check_env(cfg.env)
-    if _existing_status(run_dir).get("status") in schema.FINAL:  # read (and tidied) without the lock
+    if existing_status(run_dir).get("status") in schema.FINAL:  # read (and tidied) without the lock
         return _train(cfg, run_dir, progress, stop, label, prune)
     try:
         with run_lock(run_dir, (stop or StopRequests()) if wait else None):
@@ -125,7 +111,7 @@ def train(
         raise
     except OSError as e:
         if schema.no_space(e):  # before the run started (its config, its lock): nothing to record
-            raise NoSpaceLeft(run_dir, _checkpoint_epoch(run_dir)) from e
+            raise NoSpaceLeft(run_dir, checkpoint_epoch(run_dir)) from e
         raise
 
 
@@ -135,44 +121,36 @@ def record_pruned(cfg: RunConfig, run_dir: Path, reason: str) -> dict:
     while it trained. A run that another process already started keeps its own status."""
     run_dir = Path(run_dir)
     with run_lock(run_dir):
-        status = _existing_status(run_dir)
+        status = existing_status(run_dir)
         if status.get("status"):
             return status
-        _write_config(run_dir, cfg, resolve_device(cfg.device))
-        status = {"status": "pruned", "reason": reason, "traceback": None, "epoch": 0, "score": None, "updated": _now()}
+        write_config(run_dir, cfg, resolve_device(cfg.device))
+        status = {"status": "pruned", "reason": reason, "traceback": None, "epoch": 0, "score": None, "updated": now()}
         schema.write_json(run_dir / schema.STATUS, status)
     (run_dir / schema.RUN_LOCK).unlink(missing_ok=True)
     return status
 
 
-def _checkpoint_epoch(run_dir: Path) -> int:
-    """The epoch a restart continues from, as status.json says (0 if it cannot say)."""
-    try:
-        return int(_existing_status(run_dir).get("epoch") or 0)
-    except (schema.RunFileError, ValueError, TypeError):
-        return 0
-
-
 def _train(
     cfg: RunConfig, run_dir: Path, progress: bool, stop: StopRequests | None, label: str | None, prune: Judge | None
 ) -> dict:
-    status = _existing_status(run_dir)
+    status = existing_status(run_dir)
     if status.get("status") in schema.FINAL:
-        _check_same_config(run_dir, cfg)
-        _drop_checkpoint(run_dir, cfg)  # left by a finish cut short after its status was written
+        check_same_config(run_dir, cfg)
+        drop_checkpoint(run_dir, cfg)  # left by a finish cut short after its status was written
         return status
-    _check_same_config(run_dir, cfg)
+    check_same_config(run_dir, cfg)
     if not status and (run_dir / schema.POLICY).exists():  # finished, then its status.json was lost
-        restored = _finished_status(run_dir, cfg)
+        restored = finished_status(run_dir, cfg)
         if restored is not None:
             return restored
     device = resolve_device(cfg.device)
-    _write_config(run_dir, cfg, device)
+    write_config(run_dir, cfg, device)
     keep_freed_memory()
     state = None
     try:
         with StopRequests(interrupt=True) if stop is None else contextlib.nullcontext(stop) as stop:
-            state = _Training(cfg, run_dir, device, label)
+            state = Training(cfg, run_dir, device, label)
             state.write_status("running")
             pruned = state.loop(stop, progress, prune)
         if pruned is not None:
@@ -195,92 +173,26 @@ def _train(
             "traceback": str(run_dir / schema.TRACEBACK),
             "epoch": state.epoch if state else 0,
             "score": None,
-            "updated": _now(),
+            "updated": now(),
         }
         if state is not None:
             state.flush()
         schema.write_json(run_dir / schema.STATUS, failed)
         raise
-    _drop_checkpoint(run_dir, cfg)  # after the try: the run is final whatever happens here
+    drop_checkpoint(run_dir, cfg)  # after the try: the run is final whatever happens here
     return status
 
 
-def _finished_status(run_dir: Path, cfg: RunConfig) -> dict | None:
-    """status.json again for a run that holds policy.pt (written only once the run is final)
-    and its metrics up to policy.pt's epoch: finished, or pruned where that epoch is before
-    the last; None where the files do not show it final."""
-    try:
-        rows = schema.read_table(run_dir / schema.METRICS, schema.METRICS_SCHEMA).to_pylist()
-        epoch = int(torch.load(run_dir / schema.POLICY, map_location="cpu", weights_only=True)["epoch"])
-    except (schema.RunFileError, OSError, RuntimeError, pickle.UnpicklingError, KeyError, TypeError, ValueError):
-        return None  # unreadable (torch's own errors of a damaged file are RuntimeError and UnpicklingError)
-    if not 0 < epoch <= cfg.epochs or [r["epoch"] for r in rows] != list(range(1, epoch + 1)):
-        return None
-    pruned = epoch < cfg.epochs
-    status = {
-        "status": "pruned" if pruned else "finished",
-        "reason": f"{schema.STATUS} rebuilt from the run's files" + (f" (pruned at epoch {epoch})" if pruned else ""),
-        "traceback": None,
-        "epoch": epoch,
-        "score": None if pruned else schema.score(r["eval_return"] for r in rows),
-        "updated": _now(),
-    }
-    schema.write_json(run_dir / schema.STATUS, status)
-    return status
+class Training:
+    """The state of one run, and the loop. Continues from run_dir's checkpoint if any.
 
-
-def _drop_checkpoint(run_dir: Path, cfg: RunConfig) -> None:
-    """A finished (or pruned) run's checkpoint goes, unless cfg.keep_checkpoint; only where policy.pt
-    holds the agent (a run finished before policy.pt existed has it only in its checkpoint)."""
-    if not cfg.keep_checkpoint and (run_dir / schema.POLICY).exists():
-        (run_dir / schema.CHECKPOINT).unlink(missing_ok=True)
-
-
-@contextlib.contextmanager
-def run_lock(run_dir: Path, wait: StopRequests | None = None):
-    """Hold the run folder's exclusive lock (flock on schema.RUN_LOCK) while it trains, so
-    a second trainer (another `sweep train --out` on it, a requeued SLURM job overlapping
-    the one still running) is refused instead of writing the same files. The kernel drops
-    the lock when the process dies, however it dies. flock holds on one machine, and across
-    machines on the shared file systems that support it (NFSv4, Lustre mounted with flock).
-    With `wait`, a second trainer waits for the first instead, until `wait` has a stop
-    request (RunBusy)."""
-    import fcntl
-
-    run_dir.mkdir(parents=True, exist_ok=True)
-    fd = os.open(run_dir / schema.RUN_LOCK, os.O_RDWR | os.O_CREAT, 0o666)
-    try:
-        deadline = time.monotonic() + LOCK_WAIT_S  # a trainer that is just exiting lets go soon
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if wait is not None and wait.requested:
-                    raise RunBusy(f"{run_dir}: stopped while waiting for {_holder(fd)}, which trains it") from None
-                if wait is None and time.monotonic() > deadline:
-                    raise RunDirError(
-                        f"{run_dir}: is being trained by {_holder(fd)}; two trainers would write the "
-                        "same files: wait for it to end, or stop it (`sweep cancel`)"
-                    ) from None
-                time.sleep(0.1)
-        try:  # who holds it, for the message above; informational, so a full disk may skip it
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()} since {_now()}\n".encode(), 0)
-        except OSError:
-            pass
-        yield
-    finally:
-        os.close(fd)  # releases the lock
-
-
-def _holder(fd: int) -> str:
-    """Who holds the run's lock, as its holder wrote it in the lock file."""
-    return os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
-
-
-class _Training:
-    """The state of one run, and the loop. Continues from run_dir's checkpoint if any."""
+    train() drives it: Training(cfg, run_dir, device, label), write_status("running"),
+    loop(stop, progress, prune), then finish() (or write_status("interrupted") where a stop
+    came first). Tests and benchmarks drive it the same way, or an epoch at a time as loop()
+    does: train_epoch() (the epoch's steps and updates; its metrics row, without eval_return),
+    then evaluate() (the evaluation return; records the histograms); save() writes a
+    checkpoint with the metrics so far, finish() the final files and status. To change or time
+    a phase they patch its methods (evaluate, save, write_status, ...)."""
 
     def __init__(self, cfg: RunConfig, run_dir: Path, device: torch.device, label: str | None = None):
         self.cfg, self.run_dir, self.device = cfg, run_dir, device
@@ -323,10 +235,10 @@ class _Training:
         bar = _progress_bar(cfg, self.epoch, self.run_dir.name, progress)
         while self.epoch < cfg.epochs and not stop.requested and pruned is None:
             start = time.perf_counter()
-            row = self._train_epoch()
+            row = self.train_epoch()
             evaluated = self.epoch % cfg.eval_interval == 0 or self.epoch == cfg.epochs
             if evaluated:
-                row["eval_return"] = self._evaluate()
+                row["eval_return"] = self.evaluate()
             self.wall += time.perf_counter() - start
             row["wall_seconds"] = self.wall
             self.metrics.append(row)
@@ -350,7 +262,7 @@ class _Training:
             self.save()
         return pruned
 
-    def _train_epoch(self) -> dict:
+    def train_epoch(self) -> dict:
         cfg, sac = self.cfg, self.sac
         self.epoch += 1
         warmup = self.epoch <= cfg.warmup_epochs
@@ -442,7 +354,7 @@ class _Training:
         return means
 
     @torch.no_grad()
-    def _evaluate(self) -> float:
+    def evaluate(self) -> float:
         """Mean return of eval_episodes deterministic episodes, tanh(mu); records the histograms."""
         env = self.eval_env
         obs = env.reset()
@@ -567,7 +479,7 @@ class _Training:
             "traceback": None,
             "epoch": self.epoch if epoch is None else epoch,
             "score": None if status == "pruned" else schema.score(evals),
-            "updated": _now(),
+            "updated": now(),
             "pid": os.getpid(),
             "host": socket.gethostname(),
         }
@@ -576,159 +488,6 @@ class _Training:
 
 
 # ----------------------------------------------------------------------------- helpers
-def save_torch(obj, f) -> None:
-    """torch.save into the open file `f`. torch's zip writer turns the file's OSError (a
-    full disk) into RuntimeError("unexpected pos ..."): the OSError is what is raised."""
-    errors = []
-
-    class Writes:
-        def write(self, data):
-            try:
-                return f.write(data)
-            except OSError as e:
-                errors.append(e)
-                raise
-
-        def flush(self):
-            return f.flush()
-
-    try:
-        torch.save(obj, Writes())
-    except RuntimeError:
-        if errors:
-            raise errors[0] from None
-        raise
-
-
-_FOLDER_FILES = (schema.SWEEP_MANIFEST, schema.REFERENCE, schema.STUDY)
-
-
-def out_dir(out: str) -> Path:
-    """--out as a run directory: not empty (that would be the current folder), not a file, and
-    not a folder of runs (a sweep folder, a results root, a reference folder or a study),
-    whose runs the analysis would no longer tell apart from this one."""
-    path = Path(out)
-    why = (
-        "an empty path (it would write the run into the current folder)"
-        if not out.strip()
-        else ("not a directory" if path.exists() and not path.is_dir() else _holds_runs(path))
-    )
-    if why:
-        raise RunDirError(f"--out {out!r}: {why}; name a run directory of its own")
-    return path
-
-
-def _holds_runs(d: Path) -> str | None:
-    if not d.is_dir():
-        return None
-    for name in _FOLDER_FILES:
-        if (d / name).is_file():
-            return f"a folder of runs, not a run directory (it holds {name})"
-    for sub in sorted(p for p in d.iterdir() if p.is_dir() and not p.name.startswith((".", "_"))):
-        if schema.is_run_dir(sub):
-            return f"a folder of runs, not a run directory (it holds the run directory {sub.name})"
-        for name in _FOLDER_FILES:
-            if (sub / name).is_file():
-                return f"a folder of runs, not a run directory (it holds {sub.name}/{name})"
-    return None
-
-
-def _existing_status(run_dir: Path) -> dict:
-    path = run_dir / schema.STATUS
-    if not path.exists():
-        return {}
-    try:
-        status = schema.read_json(path)
-        if not isinstance(status, dict):
-            raise schema.RunFileError(f"{path}: not an object")
-        return status
-    except schema.RunFileError as e:
-        raise RunDirError(
-            f"{e}; move it away and train again: the run continues from its checkpoint (a sweep's run: "
-            "`sweep run FILE --retry-failed` does both, keeping it in _damaged/)"
-        ) from None
-
-
-def _check_same_config(run_dir: Path, cfg: RunConfig) -> None:
-    path = run_dir / schema.CONFIG
-    if path.exists():
-        try:
-            stored = schema.read_json(path)
-            stored = stored.get("config", {}) if isinstance(stored, dict) else {}
-        except schema.RunFileError as e:
-            raise RunDirError(
-                f"{e}; move the run directory away to train the run again (a sweep's run: "
-                "`sweep run FILE --retry-failed` moves it to _damaged/)"
-            ) from None
-        mine, theirs = identity(cfg.to_dict(), type(cfg)), identity(stored, type(cfg))
-        if mine != theirs:
-            diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
-            raise RunDirError(
-                f"{run_dir}: holds a run of another config (differs in {', '.join(diff)}); use another run directory"
-            )
-
-
-def _write_config(run_dir: Path, cfg: RunConfig, device: torch.device) -> None:
-    import gymnasium
-    import mujoco
-
-    schema.write_json(
-        run_dir / schema.CONFIG,
-        {
-            "config": cfg.to_dict(),
-            "run_id": run_dir.name,
-            "git_commit": _git_commit(),
-            "device": str(device),
-            "machine": machine(),
-            "versions": {
-                "python": platform.python_version(),
-                "torch": torch.__version__,
-                "numpy": np.__version__,
-                "gymnasium": gymnasium.__version__,
-                "mujoco": mujoco.__version__,
-            },
-            "created": _now(),
-        },
-    )
-
-
-def machine() -> dict:
-    """What made the run, beside the versions: runs repeat bit for bit only on the same kind of
-    CPU, so a document can say which machine made which run. Recorded by the process that last
-    (re)started the run."""
-    return {
-        "cpu_model": _cpu_model(),
-        "logical_cores": os.cpu_count(),
-        "torch_threads": torch.get_num_threads(),
-        "host": socket.gethostname(),
-    }
-
-
-def _cpu_model() -> str:
-    try:  # Linux: the kernel's name of the CPU ("AMD EPYC 7B13"); platform.processor() says only "x86_64"
-        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
-
-
-def _git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
-        )
-        return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def _now() -> str:
-    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
-
-
 def _progress_bar(cfg: RunConfig, start: int, name: str, enabled: bool):
     if not enabled:
         return None

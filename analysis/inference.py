@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from .intervals import LARGE_DELTA, SMALL_DELTA
+from .thesis import LARGE_DELTA, SMALL_DELTA
 
 MATTERS = "an effect that matters"
 NONE = "no effect that matters"

@@ -18,10 +18,10 @@ import statistics
 import numpy as np
 import pandas as pd
 
+from .thesis import LARGE_DELTA, SMALL_DELTA  # delta_effect's small and large deltas, of the thesis's grid
+
 BOOTSTRAP_REPS = 2000  # the bootstrap replicates of mean_interval, cell_bootstrap and delta_effect
 SEED = 0
-SMALL_DELTA = (0.1, 1.0)  # delta_effect's small and large deltas, of the thesis's grid
-LARGE_DELTA = (100.0, 200.0, 1000.0)
 
 
 # ----------------------------------------------------------------------------- curves

@@ -29,6 +29,8 @@ import pyarrow.dataset as ds
 from agents import schema
 from agents.schema import RunFileError
 
+from .thesis import THESIS_DIR  # the thesis's own numbers, a reference folder (kept importable here)
+
 # A run that is planned (sweep.json) but has written no status yet is "pending"; a run
 # directory with metrics but no readable status.json is "unknown"; a finished run whose
 # config.json or metrics.parquet is missing or unreadable is "damaged". The others are
@@ -60,7 +62,6 @@ REFERENCE = schema.REFERENCE
 # this file beside its sweep folders. It loads as runs by its own path, but like a reference
 # folder it is never mixed into the runs of a root above it.
 STUDY = schema.STUDY
-THESIS_DIR = Path(__file__).resolve().parents[1] / "results" / "thesis"
 
 # What load reads of metrics.parquet for the scores and the progress of each run.
 _PROGRESS_SCHEMA = pa.schema([schema.METRICS_SCHEMA.field(n) for n in ("epoch", "env_steps", "eval_return")])

@@ -10,6 +10,9 @@ import textwrap
 # config.json records of them)
 from agents.schema import GRID_PARAM, STRATEGIES, STRATEGY_NAMES, parameter_description
 
+# Which thesis table holds which grid and which best pairs: analysis.thesis's, kept importable here.
+from .thesis import THESIS_BEST_PAIR_TABLES, THESIS_GRID_TABLES  # noqa: F401
+
 # Fixed colours per strategy, so every benchmark figure uses the same ones.
 ALGORITHM_COLORS = {
     "sac": "tab:blue",
@@ -29,20 +32,6 @@ PARAMS = {
     "online_fraction": ("α", r"$\alpha$", "online fraction α"),
     "algorithm": ("strategy", "strategy", "exploration strategy"),
 }
-
-# Which thesis table holds which grid (for titles: "cf. Table C.2").
-THESIS_GRID_TABLES = {
-    ("oac", "cartpole"): "C.2",
-    ("ngoac", "cartpole"): "C.3",
-    ("oac_reptrick", "cartpole"): "C.4",
-    ("oac", "ant"): "C.5",
-    ("ngoac", "ant"): "C.6",
-    ("oac_reptrick", "ant"): "C.7",
-    ("oac", "humanoid"): "C.8",
-    ("ngoac", "humanoid"): "C.9",
-    ("oac_reptrick", "humanoid"): "C.10",
-}
-THESIS_BEST_PAIR_TABLES = {"oac": "5.2", "ngoac": "5.3", "oac_reptrick": "C.1"}
 
 
 def algorithm_name(a: str) -> str:

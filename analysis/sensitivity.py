@@ -106,7 +106,7 @@ def grid_cells(
     """One row per cell of the grid of `params` (default: delta or lambda_, and beta_ub) with
     a scored run: the params, mean (over seeds, weighted by `seeds`), n (seeds), var (the
     variance of the run scores over the seeds; NaN for fewer than two, or for reference cells)."""
-    from .tables import _check_uniform
+    from .tables import check_uniform
 
     params = _params_of(algorithm, params)
     sel = runs[(runs["algorithm"] == algorithm) & (runs["env"] == env)]
@@ -115,7 +115,7 @@ def grid_cells(
     for p in params:
         if p not in sel.columns or sel[p].isna().all():
             raise ValueError(f"the runs of {algorithm_name(algorithm)} on {env_name(env)} have no {p} values")
-    _check_uniform(sel, set(params) | {"beta_ub", "delta", "lambda_"}, f"{algorithm} on {env}")
+    check_uniform(sel, set(params) | {"beta_ub", "delta", "lambda_"}, f"{algorithm} on {env}")
     ok = sel[sel["status"].isin(list(statuses)) & sel["score"].notna()].dropna(subset=list(params))
     if ok.empty:
         raise ValueError(f"no finished run of {algorithm_name(algorithm)} on {env_name(env)} with a score")

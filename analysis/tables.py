@@ -18,11 +18,9 @@ from typing import Iterable
 import numpy as np
 import pandas as pd
 
-from .load import RUN_COLUMNS, THESIS_DIR, RunFileError
+from .load import RUN_COLUMNS
 from .intervals import wilson_interval
 from .names import (
-    THESIS_BEST_PAIR_TABLES,
-    THESIS_GRID_TABLES,
     algorithm_name,
     default_param,
     env_name,
@@ -30,6 +28,7 @@ from .names import (
     param_label,
     sort_key_env,
 )
+from .thesis import THESIS_BEST_PAIR_TABLES, THESIS_DIR, THESIS_GRID_TABLES, printed_best_pairs
 
 FINISHED = ("finished",)
 # Config fields that may differ between the runs of one cell without changing the result.
@@ -148,7 +147,7 @@ def grid_table(
     for col in ("beta_ub", param):
         if col not in sel.columns or sel[col].isna().all():
             raise ValueError(f"grid_table: the runs of {algorithm} on {env} have no {col} values")
-    _check_uniform(sel, {"beta_ub", param} | ({"delta", "lambda_"} - {param}), f"{algorithm} on {env}")
+    check_uniform(sel, {"beta_ub", param} | ({"delta", "lambda_"} - {param}), f"{algorithm} on {env}")
     sel = sel.dropna(subset=["beta_ub", param])
     keys = ["beta_ub", param]
     ok = sel["status"].isin(list(statuses)) & sel["score"].notna()
@@ -238,7 +237,7 @@ def success_table(
     return GridTable(table.algorithm, table.env, table.param, cells, title + " [95% Wilson interval]", decimals=2)
 
 
-def _check_uniform(sel: pd.DataFrame, axes: set, what: str) -> None:
+def check_uniform(sel: pd.DataFrame, axes: set, what: str) -> None:
     """The runs of one table may differ only in seed, beta_ub and the table's parameter."""
     skip = set(RUN_COLUMNS) | _NOT_RESULT_FIELDS | axes | {"algorithm", "env"}
     varying = []
@@ -352,32 +351,12 @@ def best_pairs(
 
 
 def thesis_best_pairs(algorithm: str, path: str | os.PathLike = THESIS_DIR) -> BestPairs:
-    """Tables 5.2, 5.3 or C.1 as printed in the thesis (two decimals), from best_pairs.csv."""
-    f = Path(path) / "best_pairs.csv"
-    try:
-        bp = pd.read_csv(f)
-    except FileNotFoundError:
-        raise RunFileError(f"{f}: missing") from None
-    bp = bp[bp["algorithm"] == algorithm]
-    if bp.empty:
-        raise ValueError(f"{f}: no best pairs of {algorithm}")
-    param = bp["param"].iloc[0].replace("lambda", "lambda_")
-    pairs = pd.DataFrame(
-        {
-            "env": bp["env"],
-            "rank": bp["rank"].astype(int),
-            "tied": False,
-            "beta_ub": bp["beta_ub"].astype(float),
-            "value": bp["value"].astype(float),
-            "mean": bp["mean_reward"].astype(float),
-            "std": np.nan,
-            "n": 5,
-            "planned": 5,
-        }
-    )
-    pairs["tied"] = pairs.duplicated(["env", "rank"], keep=False)
+    """Tables 5.2, 5.3 or C.1 as printed in the thesis (two decimals), from best_pairs.csv
+    (thesis.printed_best_pairs), as a BestPairs beside best_pairs' of a sweep."""
+    param, table, pairs = printed_best_pairs(algorithm, path)
+    pairs = pairs.assign(std=np.nan, n=5, planned=5)
+    pairs.insert(2, "tied", pairs.duplicated(["env", "rank"], keep=False))
     pairs = pairs.sort_values(["env", "rank"], key=lambda s: s.map(sort_key_env) if s.name == "env" else s)
-    table = bp["table"].iloc[0]
     return BestPairs(
         algorithm,
         param,
@@ -396,7 +375,7 @@ def to_markdown(table: Table, *, std: bool = False, seeds: bool = False, decimal
         f = table.frame(std=std, seeds=seeds, decimals=decimals)
         head = [f"{f.index.name} \\ {f.columns.name}"] + list(f.columns)
         rows = [[idx] + list(r) for idx, r in zip(f.index, f.values)]
-        lines = [_md_row(head), _md_row(["---"] + ["---:"] * len(f.columns))] + [_md_row(r) for r in rows]
+        lines = [md_row(head), md_row(["---"] + ["---:"] * len(f.columns))] + [md_row(r) for r in rows]
         if table.any_short:
             lines += ["", SHORT_NOTE]
         return "\n".join(lines) + "\n"
@@ -407,17 +386,19 @@ def to_markdown(table: Table, *, std: bool = False, seeds: bool = False, decimal
         k = sum(1 for x, _ in f.columns if x == e)
         top += [f"**{e}**"] + [""] * (k - 1)
     sub = [f"*{c}*" for _, c in f.columns]
-    lines = [_md_row(top), _md_row(["---:"] * len(f.columns)), _md_row(sub)] + [_md_row(list(r)) for r in f.values]
+    lines = [md_row(top), md_row(["---:"] * len(f.columns)), md_row(sub)] + [md_row(list(r)) for r in f.values]
     if table.pairs["tied"].any():
         lines += ["", TIE_NOTE]
     return "\n".join(lines) + "\n"
 
 
-def _md_row(cells) -> str:
+def md_row(cells) -> str:
+    """One row of a Markdown table, its cells' `|` escaped."""
     return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
 
 
-def _tex(s: str) -> str:
+def tex(s: str) -> str:
+    """`s` in LaTeX: its special characters escaped, its symbols (±, †, −, β_UB, δ, λ, α) in math mode."""
     s = str(s).replace("\\", r"\textbackslash{}").replace("&", r"\&").replace("%", r"\%").replace("_", r"\_")
     s = s.replace("#", r"\#")
     return (
@@ -445,10 +426,10 @@ def to_latex(
             r"\toprule",
             rf" & \multicolumn{{{k}}}{{c}}{{{param_label(table.param, latex=True)}}} \\",
             rf"\cmidrule(lr){{2-{k + 1}}}",
-            param_label("beta_ub", latex=True) + " & " + " & ".join(_tex(c) for c in f.columns) + r" \\",
+            param_label("beta_ub", latex=True) + " & " + " & ".join(tex(c) for c in f.columns) + r" \\",
             r"\midrule",
         ]
-        out += [_tex(i) + " & " + " & ".join(_tex(v) for v in r) + r" \\" for i, r in zip(f.index, f.values)]
+        out += [tex(i) + " & " + " & ".join(tex(v) for v in r) + r" \\" for i, r in zip(f.index, f.values)]
         note = SHORT_NOTE if table.any_short else ""
     else:
         f = table.frame(decimals=decimals)
@@ -458,17 +439,17 @@ def to_latex(
         out += [
             r"\begin{tabular}{" + spec + "}",
             r"\toprule",
-            " & ".join(rf"\multicolumn{{{w}}}{{c}}{{{_tex(e)}}}" for e, w in zip(envs, widths)) + r" \\",
+            " & ".join(rf"\multicolumn{{{w}}}{{c}}{{{tex(e)}}}" for e, w in zip(envs, widths)) + r" \\",
         ]
         start, rules = 1, []
         for w in widths:
             rules.append(rf"\cmidrule(lr){{{start}-{start + w - 1}}}")
             start += w
-        out += ["".join(rules), " & ".join(_tex(c) for _, c in f.columns) + r" \\", r"\midrule"]
-        out += [" & ".join(_tex(v) for v in r) + r" \\" for r in f.values]
+        out += ["".join(rules), " & ".join(tex(c) for _, c in f.columns) + r" \\", r"\midrule"]
+        out += [" & ".join(tex(v) for v in r) + r" \\" for r in f.values]
         note = TIE_NOTE if table.pairs["tied"].any() else ""
     out += [r"\bottomrule", r"\end{tabular}"]
-    caption = _tex(table.title) + (f". {_tex(note)}" if note else "")
+    caption = tex(table.title) + (f". {tex(note)}" if note else "")
     out.append(rf"\caption{{{caption}}}")
     if label:
         out.append(rf"\label{{{label}}}")

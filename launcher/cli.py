@@ -1,6 +1,8 @@
 """The `sweep` command. Each subcommand is the module launcher.commands.<name>, which exposes
-`add_arguments(parser)` and `main(args) -> int`; only the chosen one is imported, so
-`sweep --help` and the light commands start fast."""
+`add_arguments(parser)` and `main(args) -> int`, and may expose `add_arguments_for(parser, argv)`:
+the flags that depend on its command line (`sweep train`: a plug-in strategy's parameters, where
+--algorithm names one); only the chosen one is imported, so `sweep --help` and the light
+commands start fast."""
 
 from __future__ import annotations
 
@@ -65,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     module.add_arguments(parser)
+    if hasattr(module, "add_arguments_for"):
+        module.add_arguments_for(parser, rest)
     args = parser.parse_args(rest)
     try:
         return int(module.main(args) or 0)

@@ -1,5 +1,5 @@
 """A sweep file's fields, shared by the grid (launcher.sweepfile) and the search
-(launcher.tune.spec): the keys a table may write, one value checked where it is written, a
+(launcher.tunespec): the keys a table may write, one value checked where it is written, a
 [base] plus a point resolved into a RunConfig, and the error that names the file, the
 place, the field and the value. Nothing here imports torch."""
 

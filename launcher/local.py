@@ -459,7 +459,8 @@ class GridWorker(TorchWorker):
 
     def do(self, unit: Run, emit, stop) -> tuple[str, float | None, str | None]:
         """Train the run: (its status, its score, why it stopped)."""
-        from agents.train import NoSpaceLeft, train
+        from agents.rundir import NoSpaceLeft
+        from agents.train import train
 
         run_dir = self.folder / unit.run_id
         with output_to(run_dir / schema.RUN_LOG):

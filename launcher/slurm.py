@@ -274,7 +274,7 @@ def query_states(arrays: list[str]) -> dict[str, str]:
                 timeout=60,
             )
             if out.returncode == 0:
-                states.update(_parse_states(out.stdout))
+                states.update(parse_states(out.stdout))
         except (OSError, subprocess.SubprocessError):
             pass
     # the controller's view is the freshest; --states=all keeps the jobs that ended in the
@@ -288,14 +288,15 @@ def query_states(arrays: list[str]) -> dict[str, str]:
                 timeout=60,
             )
             if out.returncode == 0:
-                states.update({k: v for k, v in _parse_states(out.stdout).items() if k.split("_")[0] in arrays})
+                states.update({k: v for k, v in parse_states(out.stdout).items() if k.split("_")[0] in arrays})
         except (OSError, subprocess.SubprocessError):
             pass
     return states
 
 
-def _parse_states(text: str) -> dict[str, str]:
-    """sacct/squeue `JobID|State` lines; pending array parts look like 12_[3-5,7%2]."""
+def parse_states(text: str) -> dict[str, str]:
+    """sacct/squeue `JobID|State` lines; pending array parts look like 12_[3-5,7%2]. (Public: the
+    tests read SLURM's own lines through it, with no cluster.)"""
     out: dict[str, str] = {}
     for line in text.splitlines():
         if "|" not in line:

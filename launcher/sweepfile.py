@@ -25,7 +25,7 @@ plug-in (its entry point) needs no line. A plug-in's own parameters are keys of 
 runs it, like RunConfig's fields.
 
 A sweep file with a `[tune]` table is a hyperparameter search instead of a grid: its
-trials (Optuna) choose the runs; see launcher.tune.spec for the format (a `[grid]` there
+trials (Optuna) choose the runs; see launcher.tunespec for the format (a `[grid]` there
 is the grid sampler's space). Its `runs` are only those known before any trial (the
 enqueued points', a full grid's): the trials plan the others as they start.
 
@@ -58,7 +58,7 @@ from agents import schema
 from agents.config import FIELD_TYPES, PRESETS, run_id, suggest
 
 from .fields import Run, SweepError, check_value, plugin_parameters, resolve, table_fields, varying
-from .tune.spec import TuneSpec, parse_tune
+from .tunespec import TuneSpec, parse_tune
 
 __all__ = ["MAX_RUNS", "Run", "SlurmResources", "Sweep", "SweepError", "load_sweep"]
 

@@ -23,7 +23,7 @@ def kernel_or_fail():
 
 
 def test_notebook_runs_on_generated_results(tmp_path):
-    from analysis import notebook
+    from analysis.documents import notebook
 
     kernel_or_fail()
     root = ad.small_results(tmp_path / "results")
@@ -45,7 +45,7 @@ def test_the_committed_notebook_shows_the_outputs_the_committed_study_gives():
     --check` executes it on the committed study and compares its text outputs, figures left out."""
     import nbformat
 
-    from analysis import notebook
+    from analysis.documents import notebook
     from launcher.cli import main as sweep
 
     kernel_or_fail()

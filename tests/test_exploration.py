@@ -365,7 +365,7 @@ def test_ngoac_kl_slope_is_the_derivative_of_kl_in_beta():
     from agents import exploration
 
     seen = {}
-    real = exploration._line_search
+    real = exploration.line_search
 
     def spy(kl_and_slope, *args, **kwargs):
         seen["f"] = kl_and_slope
@@ -374,7 +374,7 @@ def test_ngoac_kl_slope_is_the_derivative_of_kl_in_beta():
     mu_t, sigma_t = policy(8, 3)
     q_fn = lambda a: (-0.5 * (torch.tensor([4.0, 1.0, -0.5]) * (a - 0.3) ** 2).sum(-1),) * 2  # noqa: E731
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(exploration, "_line_search", spy)
+        mp.setattr(exploration, "line_search", spy)
         explore(mu_t, sigma_t, q_fn, ExplorationConfig("ngoac", delta=0.5, n_mc=64), gen(2))
     beta = torch.full((8,), 0.05, requires_grad=True)
     kl, slope = seen["f"](beta)

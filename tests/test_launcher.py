@@ -53,6 +53,10 @@ EXPECTED_RUNS = {
     "c2-grid": 240,
     "c4-benchmark": 50,
     "c5-replay": 20,
+    "c2-grid-study2": 240,
+    "c4-benchmark-study2": 50,
+    "c5-replay-study2": 20,
+    "ngoac-beta-max-study2": 90,
     "ant-sb3-reference": 2,
     "ant-calibration": 15,
     "ant-corners": 24,
@@ -68,7 +72,8 @@ EXPECTED_RUNS = {
 # runs are cells of c2-grid), and of the sweeps that differ from their folder's: the reproduction
 # study is being rerun at the calibrated `study` preset sweep by sweep (issue 18); Ant's reference
 # check and its calibration run at SB3's settings (`laptop` with overrides); the Ant and Humanoid
-# studies at `study`, whose MuJoCo entries are the candidate that calibration chose.
+# studies at `study`, whose MuJoCo entries are the candidate that calibration chose; the evidence
+# sweeps' reruns at `study2`, the baseline confirmed on fresh seeds (issue 32).
 SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "study"}
 PRESET_OF = {
     "c2-grid": "study",
@@ -82,6 +87,10 @@ PRESET_OF = {
     "sac-falls": "study",
     "baseline-candidates": "study",
     "baseline-confirmation": "study",
+    "c2-grid-study2": "study2",
+    "ngoac-beta-max-study2": "study2",
+    "c4-benchmark-study2": "study2",
+    "c5-replay-study2": "study2",
 }
 
 
@@ -131,9 +140,16 @@ def test_the_benchmark_uses_the_best_pairs_of_tables_5_2_5_3_c_1():
         assert cfg == (float(row["beta_ub"]), float(row["value"]))
 
 
-def test_the_reproduction_study_runs_what_issues_11_and_18_ask():
+# the study at `study` on seeds 0-9 (issue 18), and its rerun at `study2` on seeds 400-409, disjoint
+# from every seed that chose or confirmed the baseline (issue 32, item 4)
+@pytest.mark.parametrize("suffix, preset, first_seed", [("", "study", 0), ("-study2", "study2", 400)])
+def test_the_reproduction_study_runs_what_issues_11_18_and_32_ask(suffix, preset, first_seed):
     def cells(name):
-        return load_sweep(ROOT / f"sweeps/reproduction/{name}.toml").runs
+        runs = load_sweep(ROOT / f"sweeps/reproduction/{name}{suffix}.toml").runs
+        assert {r.config.preset for r in runs} == {preset}
+        return runs
+
+    five, ten = set(range(first_seed, first_seed + 5)), set(range(first_seed, first_seed + 10))
 
     grid = cells("c2-grid")
     assert {(r.config.algorithm, r.config.delta, r.config.beta_ub, r.config.seed) for r in grid} == {
@@ -141,17 +157,17 @@ def test_the_reproduction_study_runs_what_issues_11_and_18_ask():
         for a in ("oac", "ngoac")
         for d in (0.1, 1, 10, 100, 200, 1000)
         for b in (0, 4, 16, 64)
-        for s in range(5)  # issue 18: the thesis's 5 seeds
+        for s in five  # issue 18: the thesis's 5 seeds
     }
     assert {r.config.beta_max for r in grid} == {1.0}  # Algorithm 3's NGOAC
     lifted = cells("ngoac-beta-max")
     assert {r.config.beta_max for r in lifted} == {1e3, math.inf} and {r.config.algorithm for r in lifted} == {"ngoac"}
     assert {r.config.delta for r in lifted} == {0.1, 1, 10, 100, 200, 1000}
-    assert {r.config.seed for r in lifted} == set(range(5))  # issue 18: 5 seeds
+    assert {r.config.seed for r in lifted} == five  # issue 18: 5 seeds
     assert {r.config.beta_ub for r in lifted} <= {r.config.beta_ub for r in grid}  # a column of the grid
     bench = cells("c4-benchmark")
     assert {r.config.algorithm for r in bench} == {"sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang"}
-    assert {r.config.seed for r in bench} == set(range(10))  # issue 18: C4 at 10 seeds
+    assert {r.config.seed for r in bench} == ten  # issue 18: C4 at 10 seeds
     with open(ROOT / "results/thesis/best_pairs.csv") as f:
         best = {row["algorithm"]: row for row in csv.DictReader(f) if row["rank"] == "1" and row["env"] == "cartpole"}
     for r in bench + cells("c5-replay"):
@@ -162,7 +178,11 @@ def test_the_reproduction_study_runs_what_issues_11_and_18_ask():
     replay = cells("c5-replay")
     assert {(r.config.algorithm, r.config.online_fraction) for r in replay} == {
         (a, f) for a in ("oac", "ngoac") for f in (0.0, 0.5)
-    } and {r.config.seed for r in replay} == set(range(5))
+    } and {r.config.seed for r in replay} == five
+    if preset == "study2":  # no seed that chose, diagnosed or confirmed the baseline
+        chose = ("calibration", "sac-falls", "baseline-candidates", "baseline-confirmation")
+        seeds = {r.config.seed for name in chose for r in load_sweep(ROOT / f"sweeps/reproduction/{name}.toml").runs}
+        assert seeds >= set(range(10)) | set(range(300, 320)) and not seeds & (five | ten)
 
 
 def test_quickstart_shows_oac_against_ngoac_across_delta():
@@ -486,7 +506,7 @@ def test_status_table_reports_each_failure_with_its_reason_and_traceback(done, c
     assert list(table["state"]) == ["finished", "finished", "failed"]
     row = table.set_index("run_id").loc[failed_id(s)]
     assert row["reason"].startswith("Diverged: diverged at epoch 3: ") and "loss is NaN" in row["reason"]
-    assert Path(row["traceback"]).is_file() and "_train_epoch" in Path(row["traceback"]).read_text()
+    assert Path(row["traceback"]).is_file() and "in train_epoch" in Path(row["traceback"]).read_text()
     text = status_text(s, results)
     assert "3 runs: 2 finished, 0 running, 0 pending, 1 failed" in text
     assert f"{failed_id(s)}: Diverged: diverged at epoch 3" in text and row["traceback"] in text
@@ -617,7 +637,8 @@ def test_a_garbage_status_json_says_what_to_do_and_retry_failed_keeps_its_progre
     text = status_text(s, results)
     assert f"sweep run {s.file} --results {results} --retry-failed" in text
     assert f"{rid}: {run_dir / schema.STATUS}: corrupt JSON" in text and "rebuilds it (the run had finished)" in text
-    from agents.train import RunDirError, train
+    from agents.rundir import RunDirError
+    from agents.train import train
 
     with pytest.raises(RunDirError, match=r"status.json: corrupt JSON .*--retry-failed"):  # what `sweep train` says
         train(s.runs[0].config, run_dir, progress=False)
@@ -894,10 +915,10 @@ def test_plan_is_a_table_of_the_runs_and_nothing_is_written(tmp_path):
 
 
 def test_sacct_and_squeue_lines_with_array_ranges_are_read():
-    from launcher.slurm import _parse_states
+    from launcher.slurm import parse_states
 
     text = "12_0|COMPLETED\n12_1|RUNNING\n12_[2-4,7%2]|PENDING\n13|CANCELLED by 0\n13.batch|CANCELLED\n"
-    assert _parse_states(text) == {
+    assert parse_states(text) == {
         "12_0": "COMPLETED",
         "12_1": "RUNNING",
         "12_2": "PENDING",

@@ -121,6 +121,15 @@ RAISES = Strategy("raises", "Raises", "broken_plugin:raises")
 WRONG_SHAPE = Strategy("wrong_shape", "Wrong shape", "broken_plugin:wrong_shape")
 NAN = Strategy("nan", "NaN", "broken_plugin:nan")
 NO_FUNCTION = Strategy("no_function", "No function", "broken_plugin:missing")
+
+CALLS = []
+
+def good_then_wrong(mu_t, sigma_t, q_fn, cfg, noise):  # right at its first call, of the wrong shape after it
+    CALLS.append(len(mu_t))
+    n = len(mu_t) if len(CALLS) == 1 else 1
+    return diagnostics(mu_t[:n], sigma_t[:n], mu_t[:n], sigma_t[:n], 0.0, 0)
+
+GOOD_THEN_WRONG = Strategy("good_then_wrong", "Good, then wrong", "broken_plugin:good_then_wrong")
 """
 
 
@@ -179,24 +188,138 @@ def test_a_broken_plugin_fails_its_run_at_the_first_step_naming_it(name, expecte
 
 
 def test_the_first_result_is_checked_once(registry, tmp_path):
+    """Only a plug-in's first result is held to the contract (a few whole-tensor operations, once):
+    a strategy right at its first call and of the wrong shape after it is not stopped later."""
     (tmp_path / "broken_plugin.py").write_text(BROKEN)
     sys.path.insert(0, str(tmp_path))
     try:
-        schema.load_strategy("capped_oac:STRATEGY")
-        cfg = preset("laptop", algorithm="capped_oac").exploration()
+        schema.load_strategy("broken_plugin:GOOD_THEN_WRONG")
+        cfg = preset("laptop", algorithm="good_then_wrong").exploration()
         mu, sigma = torch.zeros(3, 1), torch.ones(3, 1)
-        calls = []
-        check = exploration._check_result
-        exploration._CHECKED.clear()
-        try:
-            exploration._check_result = lambda *a: calls.append(a) or check(*a)
-            for _ in range(3):
-                exploration.explore(mu, sigma, lambda a: (a.sum(-1), a.sum(-1)), cfg)
-        finally:
-            exploration._check_result = check
-        assert len(calls) == 1
+        shapes = [
+            tuple(exploration.explore(mu, sigma, lambda a: (a.sum(-1), a.sum(-1)), cfg).mu.shape) for _ in range(3)
+        ]
+        assert shapes == [(3, 1), (1, 1), (1, 1)] and sys.modules["broken_plugin"].CALLS == [3, 3, 3]
+        schema.load_strategy("capped_oac:STRATEGY")
         with pytest.raises(ConfigError, match="unknown algorithm"):
             preset("laptop", algorithm="capped_oak")
-        assert not math.isnan(cfg.cap)
+        assert not math.isnan(preset("laptop", algorithm="capped_oac").exploration().cap)
     finally:
         sys.path.remove(str(tmp_path))
+
+
+# ----------------------------------------------------------------------------- sweep train and sweep tune
+def test_sweep_train_takes_a_plugins_parameters_as_flags(tmp_path, registry, capsys):
+    """`--strategy MODULE:ATTR` registers a plug-in that is not installed, and with `--algorithm`
+    naming it its parameters are flags (`--cap`), typed and described in the help; the run
+    records them and the plug-in as a sweep's run does."""
+    out = tmp_path / "run"
+    flags = ["--strategy", "capped_oac:STRATEGY", "--algorithm", "capped_oac"]
+    tiny = tiny_run.flags(epochs=4, eval_interval=2, beta_ub=4)
+    assert sweep(["train", *flags, "--cap", "0.1", *tiny, "--out", str(out), "--no-progress"]) == 0
+    meta = schema.read_json(out / schema.CONFIG)
+    assert meta["config"]["cap"] == 0.1 and meta["config"]["algorithm"] == "capped_oac"
+    assert meta["config"][schema.PLUGIN_KEY]["source"] == "capped_oac:STRATEGY"
+    assert meta["config"][schema.PLUGIN_KEY]["title"] == "Capped-OAC"
+    assert schema.read_json(out / schema.STATUS)["status"] == "finished"
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as e:
+        sweep(["train", *flags, "--help"])
+    assert e.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "capped_oac's parameters (the plug-in strategy Capped-OAC, capped_oac:STRATEGY): --cap FLOAT" in text
+    assert "largest shift of the exploration action from the target's, per dimension (default: 0.25)" in text
+    with pytest.raises(SystemExit):  # without a plug-in: no plug-in's flags
+        sweep(["train", "--algorithm", "oac", "--help"])
+    assert "--cap FLOAT" not in capsys.readouterr().out
+
+
+def test_sweep_train_finds_an_installed_plugin_by_its_name(tmp_path, registry, monkeypatch, capsys):
+    ep = EntryPoint("capped_oac", "capped_oac:STRATEGY", schema.PLUGIN_GROUP)
+    monkeypatch.setattr(
+        "importlib.metadata.entry_points", lambda group=None: [ep] if group == schema.PLUGIN_GROUP else []
+    )
+    with pytest.raises(SystemExit) as e:
+        sweep(["train", "--algorithm", "capped_oac", "--help"])
+    assert e.value.code == 0 and "--cap FLOAT" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "flags, expected",
+    [
+        (["--strategy", "capped_oac:STRATEGY", "--algorithm", "capped_oac", "--cpa", "0.1"],
+         "sweep train: error: unrecognized arguments: --cpa 0.1"),
+        (["--strategy", "capped_oac:STRATEGY", "--algorithm", "oac", "--cap", "0.1"],
+         "sweep train: error: unrecognized arguments: --cap 0.1"),
+        (["--algorithm", "capped_oac", "--cap", "0.1"],  # not installed, not named by --strategy
+         "sweep train: error: unrecognized arguments: --cap 0.1 (--algorithm capped_oac: unknown algorithm; "
+         "choose one of sac, oac, ngoac, oac_reptrick, sac_bangbang; a plug-in strategy that is not installed is "
+         "named by its declaration, --strategy MODULE:ATTR)"),
+        (["--strategy", "no_such_module:STRATEGY", "--algorithm", "capped_oac"],
+         "sweep train: error: --strategy no_such_module:STRATEGY: plug-in 'no_such_module:STRATEGY': cannot import"),
+    ],
+)  # fmt: skip
+def test_sweep_train_refuses_a_wrong_plugin_flag_naming_it(flags, expected, tmp_path, registry, capsys):
+    with pytest.raises(SystemExit) as e:
+        sweep(["train", *flags, "--out", str(tmp_path / "never")])
+    assert e.value.code == 2 and expected in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+
+
+def test_sweep_train_checks_a_plugins_values_as_a_fields(tmp_path, registry, capsys):
+    flags = ["--strategy", "capped_oac:STRATEGY", "--algorithm", "capped_oac"]
+    assert sweep(["train", *flags, "--cap", "big", "--out", str(tmp_path / "never")]) == 2
+    assert capsys.readouterr().err.strip() == "sweep train: --cap: expected float, got 'big'"
+    assert sweep(["train", "--algorithm", "capped_oak", "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "unknown algorithm" in err and "--strategy MODULE:ATTR" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "never").exists()
+
+
+def tune_text(space: str, base: str = "") -> str:
+    tiny = tiny_run.base_toml(algorithm="capped_oac", epochs=4, eval_interval=2, beta_ub=4)
+    return (
+        f'strategies = ["capped_oac:STRATEGY"]\nname = "plugtune"\n[base]\n{tiny}{base}\n'
+        f"[tune]\ntrials = 2\nseeds = 1\nstartup_trials = 2\n[tune.space]\n{space}\n"
+    )
+
+
+def test_a_tune_search_over_a_plugins_parameter_runs_its_trials(tmp_path, registry):
+    """Its local worker (a spawned process, where the plug-in was never registered) finds it again."""
+    from launcher.tune import trials
+
+    path = tmp_path / "plugtune.toml"
+    path.write_text(tune_text("cap = { low = 0.05, high = 0.5 }"))
+    results = tmp_path / "results"
+    assert sweep(["tune", str(path), "--results", str(results), "--workers", "1", "--no-progress"]) == 0
+    table = trials(load_sweep(path), results)
+    assert list(table["state"]) == ["COMPLETE"] * 2 and table["cap"].between(0.05, 0.5).all()
+    for row in table.itertuples():
+        (rid,) = row.runs
+        config = schema.read_json(results / "plugtune" / rid / schema.CONFIG)["config"]
+        assert config["cap"] == pytest.approx(row.cap) and config["algorithm"] == "capped_oac"
+        assert config[schema.PLUGIN_KEY]["source"] == "capped_oac:STRATEGY"
+        assert schema.read_json(results / "plugtune" / rid / schema.STATUS)["status"] == "finished"
+
+
+def test_a_typo_in_a_plugins_parameter_in_tune_gets_the_did_you_mean_error(tmp_path, registry, capsys):
+    path = tmp_path / "typo.toml"
+    path.write_text(tune_text("cpa = { low = 0.05, high = 0.5 }"))
+    msg = f"{path}: tune.space: unknown field 'cpa' (did you mean 'cap'?)"
+    with pytest.raises(SweepError) as e:
+        load_sweep(path)
+    assert str(e.value) == msg
+    assert sweep(["tune", str(path), "--results", str(tmp_path / "results")]) == 2
+    assert capsys.readouterr().err.strip() == f"sweep tune: {msg}" and not (tmp_path / "results").exists()
+    path.write_text(tune_text("cap = { low = 0.05, high = 'big' }"))
+    with pytest.raises(SweepError, match=r"tune\.space\.cap\.high = 'big': expected a finite number"):
+        load_sweep(path)
+    # [base] and enqueue write it too; a search of a field beside it keeps it fixed
+    path.write_text(tune_text("delta = { low = 0.1, high = 10 }", base="cap = 0.4\n"))
+    spec = load_sweep(path).tune
+    assert spec.config({"delta": 1.0}, 0).cap == 0.4 and spec.plugins == (("capped_oac", "capped_oac:STRATEGY"),)
+    path.write_text(
+        tune_text("cap = { low = 0.05, high = 0.5 }").replace("[tune.space]", "enqueue = [{ cpa = 0.1 }]\n[tune.space]")
+    )
+    with pytest.raises(SweepError, match=r"tune\.enqueue\[0\]: unknown field 'cpa' \(did you mean 'cap'\?\)"):
+        load_sweep(path)

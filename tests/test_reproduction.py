@@ -14,9 +14,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import inference, intervals, reproduction, tables
-from analysis.reproduction import changes
-from analysis.document import sign
+import analysis
+from analysis import inference, intervals, tables
+from analysis.documents import reproduction
+from analysis.documents.reproduction import changes
+from analysis.documents.document import sign
 from launcher.commands import reproduction as reproduction_command
 
 
@@ -169,6 +171,11 @@ def test_a_claim_of_no_fall_holds_only_where_its_interval_rules_out_the_margin()
             changes.RULES_COMMIT,
             ["C1", "C2", "C3", "C4", "C5", "C2 (Ant)", "C3 (Ant)", "C3 (Humanoid)"],
         ),
+        (
+            changes.FRESH_PREVIOUS,
+            changes.FRESH_COMMIT,
+            ["C1", "C2", "C3", "C4", "C5", "C2 (Ant)", "C3 (Ant)", "C3 (Humanoid)"],
+        ),
     ],
 )
 def test_the_verdicts_before_the_rerun_are_those_of_the_document_at_their_commit(kept_file, commit, claims):
@@ -244,8 +251,8 @@ def test_lifted_cap_cells_short_of_their_planned_seeds_are_marked_as_in_the_grid
     so, † (seeds / planned), as the grid tables do; whole cells carry no mark."""
     from types import SimpleNamespace
 
-    from analysis.document import Doc
-    from analysis.reproduction import ngoac_bound
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import ngoac_bound
 
     def rows(sweep, beta_max, seeds):
         return pd.DataFrame(
@@ -332,8 +339,8 @@ def _ant_study(
 
 
 def _ant_section(study, figures=reproduction.RESULTS_DIR / "figures") -> tuple[str, dict]:
-    from analysis.document import Doc
-    from analysis.reproduction import ant
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import ant
 
     doc = Doc(figures, reproduction.DOCUMENT, write_figures=False)
     ant.section(study, doc)
@@ -364,7 +371,7 @@ def test_the_ant_corners_are_read_in_relative_terms_with_the_margin_fixed_before
 
 
 def test_ants_corner_curves_draw_a_panel_per_strategy_and_a_line_per_delta_of_one_beta_ub_row():
-    from analysis.reproduction import ant
+    from analysis.documents.reproduction import ant
 
     cells = [(alg, b, d, s) for alg in ("oac", "ngoac") for b in (4.0, 16.0) for d in (1.0, 1000.0) for s in (0, 1)]
     runs = pd.DataFrame(
@@ -443,8 +450,8 @@ def test_the_ant_video_is_linked_once_made_and_its_command_given_until_then(tmp_
 def test_humanoids_geometry_is_read_by_the_cartpole_rule_over_training_and_at_its_end():
     from types import SimpleNamespace
 
-    from analysis.document import Doc
-    from analysis.reproduction import humanoid
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import humanoid
 
     cells = [("oac", 1.0), ("oac", 1000.0), ("ngoac", 1.0), ("ngoac", 1000.0)]
 
@@ -509,8 +516,8 @@ def _ant_calibration_section(candidates: dict[str, tuple[dict, list[float], floa
     the base settings, its seeds' scores and its training minutes a run."""
     from types import SimpleNamespace
 
-    from analysis.document import Doc
-    from analysis.reproduction import ant_calibration
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import ant_calibration
 
     base = dict(num_envs=8, n_steps=8, epochs=2000, updates_per_step=1.0, batch_size=256, hidden=[256, 256])
     rows = [
@@ -554,7 +561,7 @@ def test_ants_preset_is_the_cheapest_that_walks_else_stands_within_the_budget():
             "dear": (dict(batch_size=512), [3000.0] * 3, 50.0),
         }
     )
-    from analysis.reproduction.ant_calibration import ant_choice
+    from analysis.documents.reproduction.ant_calibration import ant_choice
 
     assert ant_choice(frontier)[0]["candidate"] == "the base settings" and ant_choice(frontier)[1] == "walking"
     text, frontier = _ant_calibration_section(
@@ -568,6 +575,28 @@ def test_ants_preset_is_the_cheapest_that_walks_else_stands_within_the_budget():
     assert "so the Ant verdicts are about early learning only" in text
 
 
+def test_the_study2_preset_is_the_confirmed_baseline_field_by_field():
+    """Issue 32, item 2: study2 is the settings the confirmation's runs ran at (study, tau 0.02)."""
+    import json
+
+    from agents.config import preset
+
+    study = reproduction.Study.load(reproduction.RESULTS_DIR)
+    runs = study.runs("confirmation")
+    assert len(runs) == 20
+    own = ("seed", "preset", "compile")
+    for run in runs["run"]:
+        confirmed = json.loads((reproduction.RESULTS_DIR / run / "config.json").read_text())["config"]
+        assert confirmed["preset"] == "study" and confirmed["tau"] == 0.02
+        ours = json.loads(json.dumps(preset("study2", "cartpole", seed=confirmed["seed"]).to_dict()))
+        differs = {k: (v, ours[k]) for k, v in confirmed.items() if k not in own and ours[k] != v}
+        assert differs == {}, f"study2 differs from {run}'s settings (confirmed, ours): {differs}"
+    # on MuJoCo it is study's entries, tau included
+    for env in ("ant", "humanoid"):
+        mine, theirs = preset("study2", env).to_dict(), preset("study", env).to_dict()
+        assert {k: v for k, v in mine.items() if theirs[k] != v} == {"preset": "study2"}
+
+
 def test_ants_study_preset_is_the_candidate_ants_calibration_chose_field_by_field():
     """ENV_PRESETS' Ant and Humanoid entries of `study` are the settings of the committed runs of
     the candidate Ant's calibration chose, in every field but the ones a run of the study sets
@@ -575,7 +604,7 @@ def test_ants_study_preset_is_the_candidate_ants_calibration_chose_field_by_fiel
     import json
 
     from agents.config import preset
-    from analysis.reproduction.ant_calibration import KEY, ant_choice, ant_frontier
+    from analysis.documents.reproduction.ant_calibration import KEY, ant_choice, ant_frontier
 
     study = reproduction.Study.load(reproduction.RESULTS_DIR)
     choice = ant_choice(ant_frontier(study.runs(KEY), study.plan(KEY)))
@@ -593,7 +622,7 @@ def test_ants_study_preset_is_the_candidate_ants_calibration_chose_field_by_fiel
 
 
 def test_ants_calibration_curves_draw_one_line_per_candidate_over_its_seeds_with_the_bars():
-    from analysis.reproduction import ant_calibration
+    from analysis.documents.reproduction import ant_calibration
 
     base = dict(num_envs=4, n_steps=250, epochs=3, updates_per_step=4, batch_size=256, hidden=[128, 128])
     changes = [{}, dict(batch_size=128), dict(updates_per_step=2), {}]
@@ -628,7 +657,7 @@ def test_ants_calibration_curves_draw_one_line_per_candidate_over_its_seeds_with
 def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_earlier_preset():
     from types import SimpleNamespace
 
-    from analysis.reproduction import changes
+    from analysis.documents.reproduction import changes
 
     per_run = pd.DataFrame(dict(sweep="c2-grid", preset="study", seed=[0, 1], score=[400.0, 450.0]))
     planned = SimpleNamespace(runs=pd.DataFrame(dict(seed=[0, 1, 2])))
@@ -649,7 +678,7 @@ def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_ear
 
 
 def test_the_falls_diagnosis_compares_the_window_before_a_fall_with_the_window_before_a_hold():
-    from analysis.reproduction import falls
+    from analysis.documents.reproduction import falls
 
     epochs = np.arange(1, 101)
     # evaluations every 20 epochs: 460 (held), 470 (fell), 200, 455 (sagged: neither), 400
@@ -664,7 +693,7 @@ def test_the_falls_diagnosis_compares_the_window_before_a_fall_with_the_window_b
 
 
 def test_the_baseline_is_chosen_by_its_rule_only_once_every_candidate_has_finished():
-    from analysis.reproduction import baseline
+    from analysis.documents.reproduction import baseline
 
     frontier = pd.DataFrame(
         dict(
@@ -683,13 +712,32 @@ def test_the_baseline_is_chosen_by_its_rule_only_once_every_candidate_has_finish
     assert baseline.choice(unfinished) is None
 
 
+def test_no_evidence_sweep_rerun_at_the_confirmed_preset_shares_a_seed_with_one_that_chose():
+    """Issue 32, item 4: seeds that chose never serve as the evidence made with what they chose. The
+    evidence sweeps still sharing seeds are exactly those not yet rerun at study2; each rerun, once
+    the document reads it, must share none (and the check can fail: the old c2-grid shares 0-4)."""
+    from analysis.documents.reproduction import seeds
+    from analysis.documents.reproduction.changes import FRESH_PRESET
+
+    study = reproduction.Study.load(reproduction.RESULTS_DIR)
+    shared = seeds.shared_with_choosing(study)
+    rerun = {key for key in seeds.EVIDENCE if set(study.plan(key)["preset"]) == {FRESH_PRESET}}
+    assert not rerun & set(shared), {key: shared[key] for key in rerun & set(shared)}
+    cartpole = {key for key in seeds.EVIDENCE if "cartpole" in set(study.plan(key)["env"])}
+    assert set(shared) >= cartpole - rerun  # the ones at `study` ran seeds 0-9, the calibration's
+    old = reproduction.Study(
+        None, dict(study.sweeps, grid=analysis.load(reproduction.RESULTS_DIR / "c2-grid")), None, None
+    )
+    assert seeds.shared_with_choosing(old)["grid"] == {"cartpole": set(range(5))}
+
+
 def test_the_seeds_that_chose_are_told_apart_from_the_evidence_that_shares_them():
     from types import SimpleNamespace
 
-    from analysis.document import Doc
-    from analysis.reproduction import seeds
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import seeds
 
-    assert seeds._ranges([4, 0, 1, 2, 100, 101, 7]) == "0-2, 4, 7, 100-101" and seeds._ranges([]) == "–"
+    assert seeds.seed_ranges([4, 0, 1, 2, 100, 101, 7]) == "0-2, 4, 7, 100-101" and seeds.seed_ranges([]) == "–"
 
     def sweep(env, numbers):
         return SimpleNamespace(runs=pd.DataFrame(dict(env=env, seed=list(numbers))))

@@ -191,7 +191,7 @@ def test_compiled_update_equals_the_eager_one_and_compiles_once():
         more = torch.randn(40, OBS, generator=g, dtype=torch.float64)  # as training does between updates
         eager.normalizer.update(more)
         compiled.normalizer.update(more)
-    assert compiled._compiled is not None and eager._compiled is None
+    assert compiled.compiled_update is not None and eager.compiled_update is None
 
 
 @pytest.mark.slow
@@ -199,7 +199,7 @@ def test_the_stats_change_no_bit_of_what_a_compiled_update_learns(monkeypatch):
     """The update's stats are computed apart from the compiled step (agents.sac.SAC.update): a compiled
     step that gave out more of its tensors (the TD target, say) would fuse its kernels otherwise and learn
     other last bits. Against the same compiled step without the stats (float32, as training runs)."""
-    original = SAC._update
+    original = SAC.update_with_noise
 
     def without_stats(self, batch, eps):  # what the compiler is left with: the losses alone
         return (*original(self, batch, eps)[:3], ())
@@ -207,8 +207,8 @@ def test_the_stats_change_no_bit_of_what_a_compiled_update_learns(monkeypatch):
     def train(patched: bool) -> dict[str, torch.Tensor]:
         with monkeypatch.context() as m:
             if patched:
-                m.setattr(SAC, "_update", without_stats)
-                m.setattr(SAC, "_stats", lambda self, *rest: torch.zeros(len(UPDATE_STATS)))
+                m.setattr(SAC, "update_with_noise", without_stats)
+                m.setattr(SAC, "update_stats", lambda self, *rest: torch.zeros(len(UPDATE_STATS)))
             torch.manual_seed(0)
             sac = SAC(4, 1, preset("study", "cartpole", compile=True))  # the kernels' sizes matter
             g = torch.Generator().manual_seed(1)

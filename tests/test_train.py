@@ -17,9 +17,10 @@ import torch
 
 from agents import schema
 from agents.config import NOT_IDENTITY, ConfigError, identity, preset, run_id
+from agents.rundir import RunDirError
 from agents.sac import SAC, UPDATE_STATS, Normalizer, ReplayBuffer, confidence_bound, tanh_gaussian
 from agents.stops import StopRequests
-from agents.train import RunDirError, train
+from agents.train import train
 from launcher.cli import main as sweep
 from stops import StopAfter
 import tiny_run
@@ -155,7 +156,7 @@ def test_the_diagnostics_change_nothing_the_run_learns(tmp_path, monkeypatch):
     cfg = tiny(epochs=6)
     train(cfg, tmp_path / "with", progress=False)
     monkeypatch.setattr(
-        sac_module.SAC, "_stats", lambda self, q, *rest: torch.full((len(UPDATE_STATS),), math.nan, dtype=q.dtype)
+        sac_module.SAC, "update_stats", lambda self, q, *rest: torch.full((len(UPDATE_STATS),), math.nan, dtype=q.dtype)
     )
     train(cfg, tmp_path / "without", progress=False)
     with_, without = metrics(tmp_path / "with"), metrics(tmp_path / "without")
@@ -422,15 +423,15 @@ def test_unknown_field_suggests_the_closest():
 
 def test_compile_and_device_are_not_part_of_a_runs_identity(tmp_path):
     import dataclasses
-    from agents.train import _check_same_config, _write_config
+    from agents.rundir import check_same_config, write_config
 
     cfg = tiny()
     other_machine = dataclasses.replace(cfg, compile=True, device="cuda")
     assert run_id(cfg) == run_id(other_machine) and run_id(cfg) != run_id(dataclasses.replace(cfg, seed=1))
-    _write_config(tmp_path, cfg, torch.device("cpu"))
-    _check_same_config(tmp_path, other_machine)  # continuing on another machine, compiled: the same run
+    write_config(tmp_path, cfg, torch.device("cpu"))
+    check_same_config(tmp_path, other_machine)  # continuing on another machine, compiled: the same run
     with pytest.raises(RunDirError, match="lr_critic"):
-        _check_same_config(tmp_path, dataclasses.replace(cfg, lr_critic=1e-3))
+        check_same_config(tmp_path, dataclasses.replace(cfg, lr_critic=1e-3))
 
 
 def test_a_damaged_checkpoint_gives_one_error_naming_it(tmp_path):
@@ -481,20 +482,20 @@ def _with_a_later_field(cfg, **value):
 
 
 def test_a_field_added_later_changes_no_id_at_its_default(tmp_path):
-    from agents.train import _check_same_config, _write_config
+    from agents.rundir import check_same_config, write_config
 
     cfg = preset("grid", "cartpole", algorithm="ngoac", beta_ub=16, delta=10)
     at_default, off_default = _with_a_later_field(cfg), _with_a_later_field(cfg, later_knob=0.7)
     assert run_id(at_default) == run_id(cfg) == "ngoac-cartpole-s0-3fdcebf4c0"
     assert run_id(off_default) != run_id(cfg)
     assert run_id(off_default) != run_id(_with_a_later_field(cfg, later_knob=0.9))
-    _write_config(tmp_path, cfg, torch.device("cpu"))  # a config.json from before the field existed
+    write_config(tmp_path, cfg, torch.device("cpu"))  # a config.json from before the field existed
     assert "later_knob" not in schema.read_json(tmp_path / schema.CONFIG)["config"]
-    _check_same_config(tmp_path, at_default)  # the same run
+    check_same_config(tmp_path, at_default)  # the same run
     with pytest.raises(RunDirError, match="later_knob"):
-        _check_same_config(tmp_path, off_default)
-    _write_config(tmp_path, at_default, torch.device("cpu"))  # and one written with the field at its default
-    _check_same_config(tmp_path, at_default)
+        check_same_config(tmp_path, off_default)
+    write_config(tmp_path, at_default, torch.device("cpu"))  # and one written with the field at its default
+    check_same_config(tmp_path, at_default)
 
 
 def test_the_frozen_identity_fields_are_fields():
@@ -561,14 +562,14 @@ def test_out_may_be_a_new_or_an_existing_run_directory(tmp_path, capsys):
 
 # ----------------------------------------------------------------------------- atomic checkpoints
 def test_a_checkpoint_that_fails_mid_write_leaves_the_old_one_and_no_temporary_file(tmp_path, monkeypatch):
-    from agents.train import _Training
+    from agents.train import Training
 
     run_dir = tmp_path / "run"
     cfg = tiny(epochs=2, checkpoint_interval=1, keep_checkpoint=True)
     train(cfg, run_dir, progress=False)
     old = (run_dir / schema.CHECKPOINT).read_bytes()
     files = sorted(p.name for p in run_dir.iterdir())
-    state = _Training(cfg, run_dir, torch.device("cpu"))
+    state = Training(cfg, run_dir, torch.device("cpu"))
 
     def disk_full(obj, f, *args, **kwargs):
         (open(f, "wb") if isinstance(f, (str, os.PathLike)) else f).write(b"half a checkpoint")
@@ -589,7 +590,9 @@ def test_atomic_write_replaces_whole_files_only(tmp_path):
     assert path.read_bytes() == b"first" and os.listdir(path.parent) == ["f.bin"]
     schema.atomic_write_bytes(path, b"second")
     assert path.read_bytes() == b"second" and os.listdir(path.parent) == ["f.bin"]
-    assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~schema._UMASK)
+    # the mode an ordinary new file gets (0666 less the umask), not mkstemp's 0600: run files are for colleagues too
+    (tmp_path / "plain").write_bytes(b"")
+    assert oct(path.stat().st_mode & 0o777) == oct((tmp_path / "plain").stat().st_mode & 0o777)
 
 
 # ----------------------------------------------------------------------------- what a finished run keeps
@@ -632,17 +635,17 @@ def test_keep_checkpoint_is_a_sweep_train_flag(tmp_path):
 
 def test_the_checkpoint_goes_only_after_the_run_is_recorded_finished(tmp_path, monkeypatch):
     """A crash at any point of the finish leaves a run that is finished or continues from its checkpoint."""
-    from agents.train import _Training
+    from agents.train import Training
 
     run_dir, seen = tmp_path / "run", []
-    original = _Training.write_status
+    original = Training.write_status
 
     def write_status(self, status, reason=None):
         out = original(self, status, reason)
         seen.append((status, (run_dir / schema.POLICY).exists(), (run_dir / schema.CHECKPOINT).exists()))
         return out
 
-    monkeypatch.setattr(_Training, "write_status", write_status)
+    monkeypatch.setattr(Training, "write_status", write_status)
     train(tiny(epochs=4, checkpoint_interval=2, eval_interval=2), run_dir, progress=False)
     assert seen[-1] == ("finished", True, True)  # policy.pt written first, the checkpoint still there
     assert not (run_dir / schema.CHECKPOINT).exists()
@@ -805,7 +808,7 @@ def test_a_trainer_that_waits_trains_once_the_holder_lets_go_and_a_stop_ends_the
     import fcntl
     import threading
 
-    from agents.train import RunBusy
+    from agents.rundir import RunBusy
 
     cfg, run_dir = tiny(epochs=2, eval_interval=2), tmp_path / "run"
     run_dir.mkdir()

@@ -415,12 +415,12 @@ def test_the_grid_sampler_covers_its_grid_once_though_a_trial_was_interrupted(tm
     folder = tmp_path / "results" / "gi"
     study = book.start(s, folder)
     dists, here, rep, events = s.tune.distributions(), book.Identity.here("test"), worker.WorkerReport(), []
-    while (got := worker._ask(study, s, folder, here, dists)) != "done":  # the worker loop, without training
+    while (got := worker.ask_trial(study, s, folder, here, dists)) != "done":  # the worker loop, without training
         trial, runs = got
         if trial.number == 0:
-            worker._finish(study, s, folder, trial, "interrupted", None, runs[0].run_id, rep, events.append)
+            worker.finish_trial(study, s, folder, trial, "interrupted", None, runs[0].run_id, rep, events.append)
         else:
-            worker._finish(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
+            worker.finish_trial(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
     t = study.get_trials()
     assert len(t) == 5 and t[0].state.name == "FAIL" and t[1].user_attrs["continues"] == 0
     assert t[1].params == t[0].params and events[0]["event"] == "interrupted" and events[0]["by"] == 1
@@ -442,7 +442,7 @@ def test_a_trial_marked_failed_while_its_worker_tells_it_stays_failed(tmp_path, 
 
     monkeypatch.setattr(study.sampler, "after_trial", judged_dead_meanwhile)
     rep, events = worker.WorkerReport(), []
-    worker._finish(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
+    worker.finish_trial(study, s, folder, trial, "complete", 1.0, [1.0], rep, events.append)
     assert study.get_trials()[0].state.name == "FAIL" and rep.lost == [0] and events[0]["event"] == "lost"
 
 

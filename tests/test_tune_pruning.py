@@ -101,10 +101,10 @@ def search(tmp_path, monkeypatch, pruner: str, trials: int = 8):
     """A TPE search over delta x beta_ub whose first two trials are good points, in this
     process (the worker loop of one local worker): the sweep, its folder, the worker's events."""
     from agents.stops import StopRequests
-    from agents.train import _Training
+    from agents.train import Training
     from launcher.tune import book, worker
 
-    monkeypatch.setattr(_Training, "_evaluate", landscape)
+    monkeypatch.setattr(Training, "evaluate", landscape)
     table = (
         f"trials = {trials}\nseeds = 2\nstartup_trials = 2\npruner = {pruner}\n"
         "enqueue = [{ delta = 0.1, beta_ub = 4 }, { delta = 0.5, beta_ub = 16 }]"
@@ -208,7 +208,7 @@ def test_each_pruner_is_optunas_with_the_files_arguments(tmp_path, table, kind, 
         assert getattr(pruner, name) == value
 
 
-# ----------------------------------------------------------------------------- the replay (analysis.pruning)
+# ----------------------------------------------------------------------------- the replay (analysis.documents.pruning)
 @pytest.fixture(scope="module")
 def tiny_study(tmp_path_factory):
     """The pruning study's three searches in small (a grid of 8 points, 2 seeds, 8 epochs),
@@ -219,10 +219,10 @@ def tiny_study(tmp_path_factory):
 
 def _tiny_study(tmp_path, monkeypatch):
     from agents.stops import StopRequests
-    from agents.train import _Training
+    from agents.train import Training
     from launcher.tune import book, storage, worker
 
-    monkeypatch.setattr(_Training, "_evaluate", lambda self: landscape(self) + self.cfg.beta_ub / 10)
+    monkeypatch.setattr(Training, "evaluate", lambda self: landscape(self) + self.cfg.beta_ub / 10)
     results, pruners = tmp_path / "pruning", {}
     for name, pruner in (
         ("none", '"none"'),
@@ -240,7 +240,7 @@ def _tiny_study(tmp_path, monkeypatch):
 
 
 def test_the_replay_from_the_unpruned_curves_gives_each_live_search_exactly(tiny_study):
-    from analysis import pruning
+    from analysis.documents import pruning
 
     results, pruners = tiny_study
     study = pruning.Study.load(results, pruners)
@@ -260,7 +260,7 @@ def test_the_replays_are_written_and_the_document_is_rebuilt_and_checked(tiny_st
     import matplotlib
 
     matplotlib.use("Agg")
-    from analysis import pruning
+    from analysis.documents import pruning
     from launcher.commands import pruning as pruning_command
 
     import shutil
@@ -298,7 +298,7 @@ def test_the_committed_pruning_document_is_what_the_committed_study_gives():
 
     matplotlib.use("Agg")
 
-    from analysis import pruning
+    from analysis.documents import pruning
     from launcher.commands.pruning import pruners
 
     study = pruning.Study.load(pruning.RESULTS_DIR, pruners())

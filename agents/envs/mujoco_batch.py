@@ -101,7 +101,9 @@ class _GymMujocoBatchedEnv(BoxActionEnv):
         import mujoco
         from gymnasium.utils import seeding
 
-        self._mujoco = mujoco
+        # the mujoco module the physics calls go through: public so that a benchmark can stand in
+        # for it and time them (tests/benchmarks/envs_bench.py, PhysicsTimer)
+        self.mujoco = mujoco
         self._seeding = seeding
         unknown = set(kwargs) - set(self.DEFAULTS)
         if unknown:
@@ -165,7 +167,7 @@ class _GymMujocoBatchedEnv(BoxActionEnv):
             buf[i] = views[k]
 
     def _step_range(self, lo: int, hi: int) -> None:
-        mj_step, mj_rne = self._mujoco.mj_step, self._mujoco.mj_rnePostConstraint
+        mj_step, mj_rne = self.mujoco.mj_step, self.mujoco.mj_rnePostConstraint
         m, nstep = self.model, self.frame_skip
         for i in range(lo, hi):
             d = self.datas[i]
@@ -180,7 +182,7 @@ class _GymMujocoBatchedEnv(BoxActionEnv):
         """Gymnasium's MujocoEnv.reset + the task's reset_model (+ TimeLimit's counter)."""
         if self._rngs[i] is None:
             self._rngs[i], _ = self._seeding.np_random(self.seed + i)
-        mj = self._mujoco
+        mj = self.mujoco
         d = self.datas[i]
         mj.mj_resetData(self.model, d)
         qpos, qvel = self._noise(self._rngs[i])

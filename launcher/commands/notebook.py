@@ -1,5 +1,5 @@
 """Rebuild analysis/notebooks/explore_results.ipynb with its outputs: executed in a real Jupyter
-kernel on the committed reproduction study and written back (analysis.notebook), so a preview
+kernel on the committed reproduction study and written back (analysis.documents.notebook), so a preview
 shows every table and figure. --check executes it without writing and exits 1 if its text
 outputs (figures left out) differ from the committed ones (the test suite runs it); a cell
 that fails exits 1 too. Needs nbclient, nbformat and ipykernel (the `notebook` extra)."""
@@ -12,7 +12,7 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from analysis.notebook import NOTEBOOK
+    from analysis.documents.notebook import NOTEBOOK
 
     p.add_argument("--notebook", type=Path, default=NOTEBOOK, help="the notebook (default: the shipped one)")
     p.add_argument(
@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from analysis import notebook
+    from analysis.documents import notebook
 
     try:
         import nbformat

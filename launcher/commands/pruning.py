@@ -1,5 +1,5 @@
 """Rebuild PRUNING.md, what pruning saves on a real search, and its figure (under the study's
-folder, figures/) from the pruning study's committed run files (analysis.pruning). The
+folder, figures/) from the pruning study's committed run files (analysis.documents.pruning). The
 pruners are built from the study's sweep files as `sweep tune` builds them. --replay first
 replays each pruner over the random orders of the points into the study's replays.csv
 (minutes); --check writes nothing and exits 1 if the document differs from what the data
@@ -15,7 +15,7 @@ from . import add_document_arguments, error, write_document
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from analysis.pruning import DOCUMENT, RESULTS_DIR, ROOT
+    from analysis.documents.pruning import DOCUMENT, RESULTS_DIR, ROOT
 
     add_document_arguments(p, RESULTS_DIR, DOCUMENT, ROOT)
     p.add_argument("--replay", action="store_true", help="replay the pruners over random orders first (minutes)")
@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def pruners() -> dict:
     """Each pruned search's pruner factory, from its sweep file in sweeps/pruning/."""
-    from analysis.pruning import SEARCHES, sweep_file
+    from analysis.documents.pruning import SEARCHES, sweep_file
     from launcher import load_sweep
     from launcher.tune.storage import make_pruner
 
@@ -33,7 +33,7 @@ def pruners() -> dict:
 def main(args: argparse.Namespace) -> int:
     from agents.schema import RunFileError
     from analysis.load import NotAResultsFolder
-    from analysis.pruning import FIGURES, Study, render, write_replays
+    from analysis.documents.pruning import FIGURES, Study, render, write_replays
     from launcher import SweepError
 
     try:

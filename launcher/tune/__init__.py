@@ -18,7 +18,7 @@ that [tune] storage names; running `sweep tune` again continues it. With a [tune
 trial whose evaluations fall behind is stopped early: its runs are recorded pruned and the
 trial PRUNED (launcher.tune.worker; PRUNING.md measures what it saves).
 
-The format: launcher.tune.spec. The study's storage, sampler and lock: launcher.tune.storage.
+The format: launcher.tunespec. The study's storage, sampler and lock: launcher.tune.storage.
 The trials' attributes, what counts, dead workers and retries: launcher.tune.book. The
 worker loop, interruption and pruning: launcher.tune.worker. The backends: launcher.tune.local,
 launcher.tune.slurm.
@@ -28,26 +28,26 @@ from __future__ import annotations
 
 import importlib
 
-_EXPORTS = {
-    "tune": "api",
-    "tune_summary": "api",
-    "trials": "api",
-    "trials_text": "api",
-    "wait": "api",
-    "importance": "api",
-    "TuneSummary": "api",
-    "TuneSpec": "spec",
-    "Param": "spec",
-    "parse_tune": "spec",
-    "load_study": "storage",
-    "recover": "book",
-    "work": "worker",
-    "Identity": "book",
+_EXPORTS = {  # name -> its module, relative to this package (..tunespec: launcher.tunespec, the [tune] format)
+    "tune": ".api",
+    "tune_summary": ".api",
+    "trials": ".api",
+    "trials_text": ".api",
+    "wait": ".api",
+    "importance": ".api",
+    "TuneSummary": ".api",
+    "TuneSpec": "..tunespec",
+    "Param": "..tunespec",
+    "parse_tune": "..tunespec",
+    "load_study": ".storage",
+    "recover": ".book",
+    "work": ".worker",
+    "Identity": ".book",
 }
 __all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name: str):
     if name in _EXPORTS:
-        return getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -12,8 +12,8 @@ from ..backends import check_launch
 from ..local import StopRequests
 from ..results import DEFAULT_RESULTS, already_running, check_owner, local_sweep_running, sweep_dir
 from ..sweepfile import Sweep
+from ..tunespec import JOURNAL
 from . import book, storage
-from .spec import JOURNAL
 from .local import LocalTuneReport, best_trial, describe, params_text
 
 WIDE = 40

@@ -28,7 +28,7 @@ from agents import schema
 from ..fields import SweepError
 from ..results import damaged_path
 from ..sweepfile import Sweep
-from .spec import JOURNAL, TuneSpec
+from ..tunespec import JOURNAL, TuneSpec
 
 STUDY_JOURNAL = "study.journal"
 LOCK = ".tune"  # the symlink lock is LOCK + ".lock"
@@ -182,7 +182,7 @@ def check_sampler(spec: TuneSpec) -> None:
 
 
 def make_pruner(spec: TuneSpec):
-    """Optuna's pruner of [tune] pruner (launcher.tune.spec), with the file's arguments;
+    """Optuna's pruner of [tune] pruner (launcher.tunespec), with the file's arguments;
     hyperband's max_resource defaults to a whole trial's steps (its epochs over its seeds)."""
     import optuna
 

@@ -15,7 +15,7 @@ trial is marked FAIL with outcome "interrupted". Interrupted trials do not count
 [tune] trials; the continuations do. A continuation of a continuation is fine (a long trial
 over several SLURM time limits).
 
-Pruning ([tune] pruner, launcher.tune.spec): every evaluation of a trial's runs is reported
+Pruning ([tune] pruner, launcher.tunespec): every evaluation of a trial's runs is reported
 to the trial as it is written (Judge, handed to agents.train as its prune judge), at the step
 that counts the trial's epochs over its seeds, and the study's pruner is asked. Where it says
 prune, the run stops at the end of that epoch, recorded pruned; the trial's later seeds are
@@ -45,8 +45,8 @@ from agents.stops import StopRequests
 from ..results import read_status
 from ..fields import Run, SweepError, run_label
 from ..sweepfile import Sweep
+from ..tunespec import NO_PRUNER, TuneSpec
 from .book import MAX_DEATHS, Identity, add_runs, counted, recover, successors, trial_states
-from .spec import NO_PRUNER, TuneSpec
 from .storage import load_study, make_sampler, spec_of, study_lock, worker_seed
 
 
@@ -145,7 +145,7 @@ def work(
             break
         for e in recover(study, sweep, folder, here):
             emit(e)
-        got = _ask(study, sweep, folder, here, dists)
+        got = ask_trial(study, sweep, folder, here, dists)
         if got == "again":
             continue
         if isinstance(got, str):
@@ -164,17 +164,18 @@ def work(
             }
         )
         outcome, value, detail = _train_trial(train, sweep, folder, trial, runs, stop)
-        _finish(study, sweep, folder, trial, outcome, value, detail, rep, emit)
+        finish_trial(study, sweep, folder, trial, outcome, value, detail, rep, emit)
         if outcome == "interrupted":
             rep.stopped = True
             break
     return rep
 
 
-def _ask(study, sweep: Sweep, folder: Path, here: Identity, dists: dict):
+def ask_trial(study, sweep: Sweep, folder: Path, here: Identity, dists: dict):
     """Under the study lock: a waiting (enqueued) trial, else a new one if the study has
     fewer than [tune] trials; "done" when it has them; "again" after a sampled config that
-    is no valid run (recorded as a failed trial)."""
+    is no valid run (recorded as a failed trial). With finish_trial, the worker loop's two
+    steps around training: public so that a test drives the loop without training (test_tune.py)."""
     spec = spec_of(sweep)
     with study_lock(folder):
         trials = study.get_trials(deepcopy=False)
@@ -204,7 +205,7 @@ def _ask(study, sweep: Sweep, folder: Path, here: Identity, dists: dict):
 def _train_trial(train, sweep: Sweep, folder: Path, trial, runs: list[Run], stop: StopRequests):
     """Train the trial's runs, one seed after the other: ("complete", mean, scores),
     ("pruned", None, reason), ("interrupted", None, run_id) or ("failed", None, reason)."""
-    from agents.train import RunBusy
+    from agents.rundir import RunBusy
 
     spec = spec_of(sweep)
     judge = None if spec.pruner == NO_PRUNER else Judge(trial, spec)
@@ -248,7 +249,11 @@ def _record_pruned(folder: Path, runs: list[Run], number: int, after: str) -> No
         record_pruned(run.config, folder / run.run_id, f"trial {number} was pruned in its run {after}; not trained")
 
 
-def _finish(study, sweep: Sweep, folder: Path, trial, outcome: str, value, detail, rep: WorkerReport, emit) -> None:
+def finish_trial(
+    study, sweep: Sweep, folder: Path, trial, outcome: str, value, detail, rep: WorkerReport, emit
+) -> None:
+    """Tell the study a trial's outcome ("complete", "pruned", "failed" or "interrupted": an enqueued
+    continuation replaces it), recorded in `rep` and emitted as an event (ask_trial: why it is public)."""
     TrialState = trial_states()
     base = {"trial": trial.number, "params": dict(trial.params)}
     if outcome == "complete":

@@ -140,21 +140,21 @@ def interleaved_epochs(configs: dict, epochs: int, out: Path, *, skip_warmup: bo
     epochs (uniform actions, no updates) run first and are not counted."""
     import torch
 
-    from agents.train import _Training
+    from agents.train import Training
 
     keys = list(configs)
-    runs = {k: _Training(configs[k], out / str(i), torch.device("cpu")) for i, k in enumerate(keys)}
+    runs = {k: Training(configs[k], out / str(i), torch.device("cpu")) for i, k in enumerate(keys)}
     if skip_warmup:
         for t in runs.values():
             while t.epoch < t.cfg.warmup_epochs:
-                t._train_epoch()
+                t.train_epoch()
     spent = dict.fromkeys(keys, 0.0)
     for e in range(epochs):
         for k in keys[e % len(keys) :] + keys[: e % len(keys)]:
             t = runs[k]
             start = time.perf_counter()
-            t._train_epoch()
+            t.train_epoch()
             if t.epoch % t.cfg.eval_interval == 0:
-                t._evaluate()
+                t.evaluate()
             spent[k] += time.perf_counter() - start
     return {k: spent[k] / epochs for k in keys}

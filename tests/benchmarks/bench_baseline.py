@@ -18,8 +18,8 @@ import _common  # noqa: F401
 from _common import ROOT, emit, interleaved_parser, machine, table
 from bench_calibration import candidates, measure
 
-from analysis.reproduction import RESULTS_DIR, SWEEPS
-from analysis.reproduction.baseline import CANDIDATES, COST_BAR, COST_CSV, KNOBS
+from analysis.documents.reproduction import RESULTS_DIR, SWEEPS
+from analysis.documents.reproduction.baseline import CANDIDATES, COST_BAR, COST_CSV, KNOBS
 
 SWEEP = ROOT / "sweeps" / "reproduction" / "baseline-candidates.toml"
 

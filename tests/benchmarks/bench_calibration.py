@@ -20,8 +20,8 @@ import _common  # noqa: F401
 
 from _common import ROOT, emit, interleaved_parser, machine, projected_runs, table
 
-from analysis.reproduction import RESULTS_DIR, SWEEPS
-from analysis.reproduction.calibration import CALIBRATION_KNOBS, COST_CSV as CALIBRATION_COST_CSV
+from analysis.documents.reproduction import RESULTS_DIR, SWEEPS
+from analysis.documents.reproduction.calibration import CALIBRATION_KNOBS, COST_CSV as CALIBRATION_COST_CSV
 
 SWEEP = ROOT / "sweeps" / "reproduction" / "calibration.toml"
 # the knobs a candidate changes, and where its costs go: the calibration's own (REPRODUCTION.md reads them)

@@ -110,7 +110,7 @@ def whole_runs(steps: int, learning_starts: int, threads: int, chunk: int = 100)
     one evaluation episode at the end) and SB3's `learn` continued `chunk` steps at a time,
     alternating."""
     from agents.config import preset
-    from agents.train import _Training
+    from agents.train import Training
     from stable_baselines3 import SAC as SB3SAC
     import gymnasium as gym
 
@@ -135,7 +135,7 @@ def whole_runs(steps: int, learning_starts: int, threads: int, chunk: int = 100)
     spent = {"ours": 0.0, "sb3": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
         torch.set_num_threads(threads)
-        ours_run = _Training(cfg, Path(tmp) / "run", torch.device("cpu"))
+        ours_run = Training(cfg, Path(tmp) / "run", torch.device("cpu"))
         model = SB3SAC(
             "MlpPolicy",
             gym.make(ENV),
@@ -151,9 +151,9 @@ def whole_runs(steps: int, learning_starts: int, threads: int, chunk: int = 100)
         )
         for e in range(epochs):
             start = time.perf_counter()
-            ours_run._train_epoch()
+            ours_run.train_epoch()
             if e == epochs - 1:
-                ours_run._evaluate()
+                ours_run.evaluate()
             spent["ours"] += time.perf_counter() - start
             start = time.perf_counter()
             model.learn(total_timesteps=chunk, reset_num_timesteps=e == 0)
@@ -242,7 +242,7 @@ def main() -> None:
             "",
             f"Whole runs on {ENV}, one update per environment step, {args.run_steps} environment steps "
             f"(the first {min(1000, args.run_steps // 5)} random), side by side: the two runs alternate in chunks of "
-            "100 environment steps (ours: one epoch of `_Training`, as `train` runs it, evaluation at the end; SB3: "
+            "100 environment steps (ours: one epoch of `Training`, as `train` runs it, evaluation at the end; SB3: "
             "`learn` continued), same threads:",
             "",
             table(["threads", "ours env steps/s", "SB3 env steps/s", "ours / SB3"], run_rows),

@@ -83,18 +83,18 @@ def interleaved_runs(epochs: int, out: Path) -> dict[str, float]:
     them, then epoch by epoch in turn (order rotated each epoch), evaluations included; the
     seconds each run spent in its epochs (what `wall_seconds` records)."""
     import torch as _torch
-    from agents.train import _Training
+    from agents.train import Training
 
-    runs = {a: _Training(laptop(a, epochs), out / f"i-{a}", _torch.device("cpu")) for a in STRATEGIES}
+    runs = {a: Training(laptop(a, epochs), out / f"i-{a}", _torch.device("cpu")) for a in STRATEGIES}
     spent = dict.fromkeys(STRATEGIES, 0.0)
     names = list(STRATEGIES)
     for e in range(epochs):
         for a in names[e % len(names) :] + names[: e % len(names)]:
             t, cfg = runs[a], runs[a].cfg
             start = time.perf_counter()
-            t._train_epoch()
+            t.train_epoch()
             if t.epoch % cfg.eval_interval == 0 or t.epoch == cfg.epochs:
-                t._evaluate()
+                t.evaluate()
             spent[a] += time.perf_counter() - start
     return spent
 

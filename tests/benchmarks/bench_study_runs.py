@@ -18,7 +18,7 @@ import _common  # noqa: F401
 
 from _common import ROOT, emit, interleaved_parser, machine, projected_runs, table
 
-from analysis.reproduction import RESULTS_DIR, SWEEPS, Study
+from analysis.documents.reproduction import RESULTS_DIR, SWEEPS, Study
 
 SWEEP = ROOT / "sweeps" / "reproduction" / "c4-benchmark.toml"
 ORDER = ("sac", "oac", "ngoac", "oac_reptrick", "sac_bangbang")

@@ -102,15 +102,15 @@ def timed_phases(clock: PhaseClock):
         (sac.SAC, "policy", "exploration"),
         (sac.ReplayBuffer, "sample", "updates"),
         (sac.SAC, "update", update_phases()),
-        (train._Training, "_evaluate", "evaluation"),
-        (train._Training, "flush", "writes"),
-        (train._Training, "save", "writes"),
-        (train._Training, "write_status", "writes"),
-        (train._Training, "write_policy", "writes"),
-        (train, "_write_config", "setup"),
+        (train.Training, "evaluate", "evaluation"),
+        (train.Training, "flush", "writes"),
+        (train.Training, "save", "writes"),
+        (train.Training, "write_status", "writes"),
+        (train.Training, "write_policy", "writes"),
+        (train, "write_config", "setup"),
     ]
     saved = [(owner, name, getattr(owner, name)) for owner, name, _ in patches]
-    original_init = train._Training.__init__
+    original_init = train.Training.__init__
 
     def init(self, *args, **kwargs):  # the env's class is known only once it is made
         original_init(self, *args, **kwargs)
@@ -119,10 +119,10 @@ def timed_phases(clock: PhaseClock):
     try:
         for owner, name, phase in patches:
             setattr(owner, name, clock.wrap(phase, getattr(owner, name)))
-        train._Training.__init__ = clock.wrap("setup", init)
+        train.Training.__init__ = clock.wrap("setup", init)
         yield
     finally:
-        train._Training.__init__ = original_init
+        train.Training.__init__ = original_init
         for owner, name, fn in saved:
             setattr(owner, name, fn)
 

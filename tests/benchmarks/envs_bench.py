@@ -97,7 +97,7 @@ class ChunkEnv(gym.Env):
 
 class PhysicsTimer:
     """Stands in for the `mujoco` module inside a project env (agents/envs/mujoco_batch.py calls
-    MuJoCo through `env._mujoco`): times its physics calls, per calling thread."""
+    MuJoCo through `env.mujoco`): times its physics calls, per calling thread."""
 
     TIMED = ("mj_step", "mj_rnePostConstraint", "mj_resetData", "mj_forward")
 
@@ -127,7 +127,7 @@ def build(task: str, impl: str, n: int, nthread: int | None):
         env.reset()
         if task not in GYM_IDS:  # cartpole steps through mujoco.rollout
             return env.step, env.act_dim, env.close
-        timer = env._mujoco = PhysicsTimer(env._mujoco)
+        timer = env.mujoco = PhysicsTimer(env.mujoco)
 
         def step(a):
             return env.step(a)

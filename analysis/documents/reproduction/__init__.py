@@ -21,7 +21,7 @@ verdicts' table) with changes (the verdicts before the rerun beside today's, wri
 that table). They share
 study (the constants, Study and the helpers of more than one section), which imports none
 of them; the statistics any sweep can use are in analysis.intervals, the text formatters
-and Doc in analysis.document.
+and Doc in analysis.documents.document.
 
 Conventions (the same in every section):
 - A run's score is the mean of its last five evaluations (agents.schema.score); a cell's
@@ -54,7 +54,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..document import Doc, markdown_table
-from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA
+from ...intervals import BOOTSTRAP_REPS, SEED
+from ...thesis import LARGE_DELTA, SMALL_DELTA
 from . import (
     ant,
     ant_calibration,

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import pandas as pd
 
-from .. import figures
+from ... import figures
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..inference import mean_interval
-from ..intervals import SEED, mean_band
-from ..names import ALGORITHM_COLORS, algorithm_name, fmt_value
+from ...inference import mean_interval
+from ...intervals import SEED, mean_band
+from ...names import ALGORITHM_COLORS, algorithm_name, fmt_value
 from .study import AT_BOUND, Study, beta_max_runs, bound_verdict, open_claim
 
 

@@ -4,8 +4,8 @@ conventions, and the heading of the verdicts' table (render writes the table und
 from __future__ import annotations
 
 from ..document import Doc, fmt, markdown_table
-from ..intervals import LARGE_DELTA, SMALL_DELTA
-from ..names import fmt_value
+from ...names import fmt_value
+from ...thesis import LARGE_DELTA, SMALL_DELTA
 from .study import SWEEPS, Study
 
 
@@ -57,14 +57,18 @@ sweep run sweeps/reproduction/calibration.toml --results results/reproduction   
 sweep toy --out results/reproduction/toy                                          # C1
 sweep run sweeps/reproduction/c2-grid.toml --results results/reproduction         # C2, C3
 sweep run sweeps/reproduction/ngoac-beta-max.toml --results results/reproduction  # NGOAC's bound
-sweep run sweeps/reproduction/c4-benchmark.toml --results results/reproduction    # C4
-sweep run sweeps/reproduction/c5-replay.toml --results results/reproduction       # C5
+sweep run sweeps/reproduction/baseline-candidates.toml --results results/reproduction    # the baseline's fix
+sweep run sweeps/reproduction/baseline-confirmation.toml --results results/reproduction  # ... confirmed
+sweep run sweeps/reproduction/c4-benchmark-study2.toml --results results/reproduction    # C4
+sweep run sweeps/reproduction/c5-replay-study2.toml --results results/reproduction       # C5
 sweep reproduction                                                                # this file
 ```
 
 All runs are Cartpole, at one preset for every strategy of a sweep (`agents/config.py`: `grid`
 is the `laptop` preset with an MLP of 64-64, batch 256, learning rate 1e-3 for actor and
-critics, 1000 epochs; `study` is `grid` with 128-128, the calibrated baseline below), far
+critics, 1000 epochs; `study` is `grid` with 128-128, the calibrated baseline below; `study2` is
+`study` with a slower target update, tau 0.02, the baseline confirmed on seeds that chose nothing,
+which the evidence sweeps are rerun at on fresh seeds, `-study2` in their names), far
 smaller than the thesis's 512 environments, batch 4096 and 12 updates per step. The sweeps,
 from their runs' own records (the preset is part of a run's identity, so a sweep rerun at
 another preset trains new runs; git keeps the earlier study):
@@ -80,7 +84,7 @@ verdict reads its effect by one rule against a margin fixed before the data (an 
 matters, no effect that matters, an effect smaller than the margin, or inconclusive;
 `analysis.inference`), and identical runs count once. "Small δ" means δ ∈ {{{", ".join(fmt_value(d) for d in SMALL_DELTA)}}},
 "large δ" δ ∈ {{{", ".join(fmt_value(d) for d in LARGE_DELTA)}}}. Conventions in full:
-`analysis/reproduction/__init__.py`.
+`analysis/documents/reproduction/__init__.py`.
 
 ## Verdicts
 """

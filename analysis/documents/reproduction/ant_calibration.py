@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .. import figures
+from ... import figures
 from ..document import Doc, fmt, markdown_table
 from .calibration import calibration_frontier
 from .study import ANT_STANDING, ANT_WALKING, SWEEPS, Study

@@ -3,12 +3,12 @@
 
 from __future__ import annotations
 
-from .. import figures
-from .. import stats
+from ... import figures
+from ... import stats
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..inference import mean_interval
-from ..intervals import BOOTSTRAP_REPS, SEED, solved_share
-from ..names import algorithm_name, fmt_value
+from ...inference import mean_interval
+from ...intervals import BOOTSTRAP_REPS, SEED, solved_share
+from ...names import algorithm_name, fmt_value
 from .study import NO_GAIN_P, SOLVED, SWEEPS, Study, bootstrap_effect, claim_half, open_claim, verdict_of
 
 # the probabilities of improvement that do not matter: within NO_GAIN_P's distance of 0.5, either way

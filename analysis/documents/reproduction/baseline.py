@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .. import tables
+from ... import tables
 from ..document import Doc, fmt, markdown_table
-from ..intervals import solved_share
+from ...intervals import solved_share
 from .calibration import calibration_frontier, scores_text, solved_text
 from .study import SOLVED, SWEEPS, Study
 

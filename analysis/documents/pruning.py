@@ -49,8 +49,8 @@ from agents import schema
 from agents.schema import RunFileError
 
 from .document import ROOT, Doc, fmt, fmt_ci, markdown_table
-from .intervals import mean_interval
-from .load import NotAResultsFolder, Results, load
+from ..intervals import mean_interval
+from ..load import NotAResultsFolder, Results, load
 
 RESULTS_DIR = ROOT / "results" / "pruning"
 DOCUMENT = ROOT / "PRUNING.md"
@@ -295,7 +295,7 @@ def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_fig
     doc = Doc(figures_dir, document, write_figures)
     doc.add("# Pruning in `sweep tune`: what it saves on a real search\n")
     doc.add(
-        "Rebuilt from the committed run files in `results/pruning/` by `sweep pruning` (`analysis/pruning.py`); "
+        "Rebuilt from the committed run files in `results/pruning/` by `sweep pruning` (`analysis/documents/pruning.py`); "
         "the test suite checks that it is what the data gives.\n\n"
         f"One search, **OAC on Cartpole over the {len(study.curves)} points of (delta x beta_UB)** with "
         f"{len(study.seeds)} seeds each at the `grid` preset ({study.epochs} epochs a run), its points in one seeded "
@@ -303,7 +303,7 @@ def render(study: Study, figures_dir: Path, document: Path = DOCUMENT, write_fig
         "without a pruner, with Optuna's median pruner and with its Wilcoxon pruner (`sweeps/pruning/`). Both "
         "pruners wait 200 epochs (a fifth of the first seed's run) and keep Optuna's other defaults; the "
         "settings were chosen once, before any run. A trial reports every evaluation return at the step "
-        "that counts its epochs over its seeds (`launcher/tune/spec.py`).\n"
+        "that counts its epochs over its seeds (`launcher/tunespec.py`).\n"
     )
     _live(study, doc)
     _replayed(study, doc)

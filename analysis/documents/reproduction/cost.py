@@ -6,7 +6,7 @@ from __future__ import annotations
 import pandas as pd
 
 from ..document import Doc, fmt, markdown_table
-from ..names import algorithm_name
+from ...names import algorithm_name
 from .study import Study
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..document import Doc, fmt, markdown_table, relative
-from ..names import fmt_value
+from ...names import fmt_value
 from .study import AT_BOUND, TOY, Study
 
 

@@ -8,14 +8,22 @@ import pandas as pd
 
 from agents.schema import HIST_EDGES
 
-from .. import figures
-from .. import stats
+from ... import figures
+from ... import stats
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..inference import BOUNDED_METHOD, bounded_interval, mean_interval
-from ..intervals import BOOTSTRAP_REPS, SEED, solved_share
-from ..load import Results
-from ..names import algorithm_name
+from ...inference import BOUNDED_METHOD, bounded_interval, mean_interval
+from ...intervals import BOOTSTRAP_REPS, SEED, solved_share
+from ...load import Results
+from ...names import algorithm_name
+from .baseline import CONFIRM_SEEDS, CONFIRM_SOLVED
+from .calibration import CALIBRATION_SOLVED
 from .study import AT_BOUND, CARTPOLE_RANGE, SOLVED, Study, bootstrap_effect, open_claim, verdict_of
+
+# the bar each preset of plain SAC was chosen or confirmed by, for the sentence on C4's SAC runs
+BAR = {
+    "`study`": f"the calibration's bar: {round(CALIBRATION_SOLVED * 10)} of 10",
+    "`study2`": f"the confirmation's bar: {CONFIRM_SOLVED} of {CONFIRM_SEEDS}",
+}
 
 
 SEYDE = (
@@ -105,7 +113,7 @@ def section(study: Study, doc: Doc) -> None:
         presets = " and ".join(f"`{p}`" for p in sorted(runs["preset"].unique()))
         doc.add(
             f"Plain SAC scores at least {fmt(SOLVED, 0)} in {int((sac >= SOLVED).sum())} of {len(sac)} seeds at the "
-            f"{presets} preset (the calibration's bar: 9 of 10); its scores, seed by seed: "
+            f"{presets} preset ({BAR.get(presets, 'no bar was set at it')}); its scores, seed by seed: "
             f"{', '.join(fmt(v) for v in sac)}.\n"
         )
     doc.figure(

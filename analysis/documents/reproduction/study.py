@@ -12,13 +12,14 @@ import pandas as pd
 
 from agents.schema import RunFileError
 
-from .. import tables
+from ... import tables
 from ..document import ROOT, Doc
-from .. import inference, stats
-from ..inference import identical_runs
-from ..intervals import BOOTSTRAP_REPS, SEED
-from ..load import THESIS_DIR, NotAResultsFolder, Results, load
-from ..names import fmt_value
+from ... import inference, stats
+from ...inference import identical_runs
+from ...intervals import BOOTSTRAP_REPS, SEED
+from ...load import NotAResultsFolder, Results, load
+from ...names import fmt_value
+from ...thesis import THESIS_DIR
 
 RESULTS_DIR = ROOT / "results" / "reproduction"
 DOCUMENT = ROOT / "REPRODUCTION.md"
@@ -27,8 +28,8 @@ SWEEPS = dict(
     calibration="calibration",
     ant_calibration="ant-calibration",
     grid="c2-grid",
-    benchmark="c4-benchmark",
-    replay="c5-replay",
+    benchmark="c4-benchmark-study2",  # rerun at study2 on fresh seeds (issue 32); c4-benchmark stays committed
+    replay="c5-replay-study2",  # likewise; c5-replay stays committed
     beta_max="ngoac-beta-max",
     ant="ant-corners",
     humanoid="humanoid-geometry",

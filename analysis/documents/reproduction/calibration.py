@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 
 from ..document import Doc, fmt, markdown_table
-from ..intervals import solved_share
-from ..names import fmt_value
+from ...intervals import solved_share
+from ...names import fmt_value
 from .study import SOLVED, SWEEPS, Study
 
 # The calibration's bars (issue 18): plain SAC solves in at least 9 of 10 seeds, at a cost of at

@@ -18,6 +18,12 @@
     n_mc = { choices = [32, 100] }                     # categorical (a bare list means the same)
     reptrick_steps = { low = 1, high = 4 }             # an int field: IntDistribution (step = 1)
 
+A plug-in strategy's parameters (docs/strategies.md) are fields of its runs: where [base]'s
+`algorithm` is the plug-in, [base], [tune.space] and `enqueue` write them as any field
+(`cap = { low = 0.05, high = 0.5 }`, typed by the parameter's default), and a typo in one
+gets the did-you-mean error a field gets. The plug-ins a search runs are recorded in its spec
+(TuneSpec.plugins), so that its worker processes find them again.
+
 With `sampler = "grid"` the space is a grid: lists of values, in [tune.space] or in the
 sweep file's [grid] table (whose `seeds` are then the trials' seeds), and the study runs
 every point of it (in a seeded random order), each point one trial.
@@ -49,9 +55,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from agents.config import FIELD_TYPES, PRESETS, RunConfig, run_id, suggest
+from agents import schema
+from agents.config import FIELD_TYPES, PRESETS, RunConfig, config_type, field_types, run_id, suggest
 
-from ..fields import Run, SweepError, check_value, resolve, table_fields
+from .fields import Run, SweepError, check_value, plugin_parameters, resolve, table_fields
 
 SAMPLERS = ("tpe", "grid", "cmaes")
 DIRECTIONS = ("maximize", "minimize")
@@ -133,6 +140,9 @@ class TuneSpec:
     enqueue: tuple[tuple[tuple[str, Any], ...], ...] = ()  # the first trials' params
     pruner: str = NO_PRUNER  # one of PRUNERS
     pruner_options: tuple[tuple[str, Any], ...] = ()  # its arguments as the file gives them
+    # the plug-in strategies its trials may run, (name, "module:attribute"): a worker process (spawned,
+    # or a SLURM job) registers them again before it resolves a trial's runs (`config`)
+    plugins: tuple[tuple[str, str], ...] = ()
 
     @property
     def points(self) -> list[dict[str, Any]]:
@@ -165,6 +175,12 @@ class TuneSpec:
 
     def config(self, params: dict[str, Any], seed: int, where: str = "") -> RunConfig:
         """The run config of one seed of a trial: preset, [base], the trial's params, the seed."""
+        for name, source in self.plugins:
+            if name not in schema.REGISTRY:
+                try:
+                    schema.load_strategy(source)
+                except schema.StrategyError as e:
+                    raise SweepError(f"{self.file}: {e}") from None
         return resolve(dict(self.base), {**params, "seed": seed}, where or f"{self.file}: the trial {_point(params)}")
 
     def runs(self, params: dict[str, Any]) -> list[Run]:
@@ -243,7 +259,8 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
         if not _int(startup) or startup < 0:
             raise SweepError(f"{file}: tune.startup_trials = {startup!r}: expected an integer >= 0")
 
-    base = table_fields(base_table, "base", file)
+    plugin = plugin_parameters(file, base_table)  # {parameter: its plug-in}: keys [base] may write
+    base = table_fields(base_table, "base", file, plugin)
     if "seed" in base:
         raise SweepError(
             f"{file}: base: {base['seed'][1]!r}: the seeds of a tune sweep are [tune] seeds "
@@ -258,7 +275,8 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
         )
 
     space, space_place, grid_seeds = _space_table(file, sampler, table.get("space"), grid)
-    fields = table_fields(space, space_place, file)
+    plugin = {**plugin, **plugin_parameters(file, space)}  # and the space (its `algorithm` values')
+    fields = table_fields(space, space_place, file, plugin)
     if "seed" in fields:
         raise SweepError(
             f"{file}: {space_place}: {fields['seed'][1]!r}: the seeds are not a parameter of the "
@@ -269,8 +287,10 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
     except SweepError as e:
         if not any(f"field {name!r}" in str(e) for name in fields):
             raise
+    kinds = {**FIELD_TYPES, **{name: field_types(config_type(owner))[name] for name, owner in plugin.items()}}
     params = tuple(
-        _param(file, space_place, name, key, value, sampler, base_values) for name, (_, key, value) in fields.items()
+        _param(file, space_place, name, key, value, sampler, base_values, kinds[name])
+        for name, (_, key, value) in fields.items()
     )
     if not params:
         raise SweepError(
@@ -297,7 +317,7 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
         raise SweepError(
             f"{file}: tune.trials = {trials}: the grid has only {grid_size} points (each point is one trial)"
         )
-    enqueue = _enqueue(file, table.get("enqueue"), sampler, params, base_values, trials)
+    enqueue = _enqueue(file, table.get("enqueue"), sampler, params, base_values, trials, plugin)
     pruner, pruner_options = _pruner(file, table.get("pruner", NO_PRUNER), params)
     spec = TuneSpec(
         file=file,
@@ -313,11 +333,27 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
         enqueue=enqueue,
         pruner=pruner,
         pruner_options=pruner_options,
+        plugins=_plugins(base_values, params),
     )
     _check_corners(spec, space_place)
     for i, point in enumerate(spec.points):
         spec.config(point, spec.seeds[0], where=f"{file}: tune.enqueue[{i}]: the trial {_point(point)}")
     return spec
+
+
+def _plugins(base: dict, params: tuple[Param, ...]) -> tuple[tuple[str, str], ...]:
+    """The plug-in strategies (name, source) that [base]'s algorithm and the space's choices name
+    (validated by then: each is found)."""
+    names = [base.get("algorithm", "sac")] + [c for p in params if p.name == "algorithm" for c in p.choices]
+    out = []
+    for name in dict.fromkeys(n for n in names if isinstance(n, str) and n not in schema.STRATEGIES):
+        try:
+            found = schema.find_strategy(name)
+        except schema.StrategyError:  # named by the check of its runs
+            continue
+        if found is not None and found.source:
+            out.append((found.name, found.source))
+    return tuple(out)
 
 
 def _pruner(file: str, value: Any, params: tuple[Param, ...]) -> tuple[str, tuple[tuple[str, Any], ...]]:
@@ -357,7 +393,7 @@ def _pruner(file: str, value: Any, params: tuple[Param, ...]) -> tuple[str, tupl
 
 
 def _enqueue(
-    file: str, value: Any, sampler: str, params: tuple[Param, ...], base: dict, trials: int
+    file: str, value: Any, sampler: str, params: tuple[Param, ...], base: dict, trials: int, plugin: dict[str, str]
 ) -> tuple[tuple[tuple[str, Any], ...], ...]:
     if value is None:
         return ()
@@ -376,7 +412,7 @@ def _enqueue(
     out: list[tuple[tuple[str, Any], ...]] = []
     for i, point in enumerate(value):
         place = f"tune.enqueue[{i}]"
-        fields = table_fields(point, place, file)
+        fields = table_fields(point, place, file, plugin)
         missing = [p.key for p in params if p.name not in fields]
         if missing:
             raise SweepError(
@@ -464,9 +500,9 @@ def _seeds(file: str, place: str, value: Any, base_values: dict) -> tuple[int, .
     return tuple(out)
 
 
-def _param(file: str, place: str, name: str, key: str, value: Any, sampler: str, base: dict) -> Param:
+def _param(file: str, place: str, name: str, key: str, value: Any, sampler: str, base: dict, kind: str) -> Param:
+    """One dimension of the space; `kind`: the field's type (a plug-in's parameter: its default's)."""
     where = f"{file}: {place}.{key}"
-    kind = FIELD_TYPES[name]
     if kind == "tuple[int, ...]":
         raise SweepError(f"{where}: the field {name!r} is a list and cannot be searched; set it in [base]")
     if sampler == "grid":

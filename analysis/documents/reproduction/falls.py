@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .. import figures, tables
+from ... import figures, tables
 from ..document import Doc, fmt, markdown_table
 from .study import SOLVED, SWEEPS, Study
 

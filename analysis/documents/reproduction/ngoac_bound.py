@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .. import inference, tables
+from ... import inference, tables
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..intervals import LARGE_DELTA, solved_share
-from ..names import fmt_value
+from ...intervals import solved_share
+from ...names import fmt_value
+from ...thesis import LARGE_DELTA
 from .study import AT_BOUND, NO_FALL_SCORE, SOLVED, Study, beta_max_runs, preset_gap, reading, units
 
 

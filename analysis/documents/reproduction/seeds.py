@@ -7,7 +7,7 @@ says so."""
 from __future__ import annotations
 
 from ..document import Doc, markdown_table
-from ..names import env_name
+from ...names import env_name
 from .study import SWEEPS, Study
 
 # the sweeps whose runs chose something (a preset, a candidate) or diagnosed, and those whose runs
@@ -19,7 +19,7 @@ ROLE = dict(
 EVIDENCE = ("grid", "beta_max", "benchmark", "replay", "ant", "humanoid")
 
 
-def _ranges(seeds) -> str:
+def seed_ranges(seeds) -> str:
     """Sorted seeds as ranges: 0-4, 100-103, 7."""
     seeds, out = sorted(int(s) for s in seeds), []
     for s in seeds:
@@ -30,12 +30,31 @@ def _ranges(seeds) -> str:
     return ", ".join(f"{a}-{b}" if b > a else str(a) for a, b in out) or "–"
 
 
-def section(study: Study, doc: Doc) -> None:
+def planned_seeds(study: Study) -> dict[str, dict[str, set[int]]]:
+    """Per sweep (CHOOSING and EVIDENCE keys with planned runs), per environment, its seeds."""
     seeds = {}
     for key in CHOOSING + EVIDENCE:
         planned = study.plan(key)
         if not planned.empty:
-            seeds[key] = {env: set(part["seed"]) for env, part in planned.groupby("env")}
+            seeds[key] = {env: set(int(s) for s in part["seed"]) for env, part in planned.groupby("env")}
+    return seeds
+
+
+def shared_with_choosing(study: Study) -> dict[str, dict[str, set[int]]]:
+    """Per evidence sweep, per environment, the seeds it shares with a sweep of that environment that
+    chose, diagnosed or confirmed a setting (only those that share any): what must be empty
+    before a claim rests on the sweep alone (tests/test_reproduction.py holds it so for the reruns)."""
+    seeds, out = planned_seeds(study), {}
+    for key in EVIDENCE:
+        for env, mine in seeds.get(key, {}).items():
+            common = set().union(*(seeds[k].get(env, set()) & mine for k in CHOOSING if k in seeds))
+            if common:
+                out.setdefault(key, {})[env] = common
+    return out
+
+
+def section(study: Study, doc: Doc) -> None:
+    seeds = planned_seeds(study)
     if not seeds:
         return
     rows, shared_evidence = [], []
@@ -43,10 +62,10 @@ def section(study: Study, doc: Doc) -> None:
         role = ROLE.get(key, "evidence")
         for env, mine in sorted(by_env.items()):
             others = [k for k in CHOOSING if k != key and k in seeds and seeds[k].get(env, set()) & mine]
-            shared = [f"`{SWEEPS[k]}` ({_ranges(seeds[k][env] & mine)})" for k in others]
+            shared = [f"`{SWEEPS[k]}` ({seed_ranges(seeds[k][env] & mine)})" for k in others]
             if role == "evidence" and shared:
                 shared_evidence.append(f"`{SWEEPS[key]}`")
-            rows.append([f"`{SWEEPS[key]}`", env_name(env), role, _ranges(mine), "; ".join(shared) or "none"])
+            rows.append([f"`{SWEEPS[key]}`", env_name(env), role, seed_ranges(mine), "; ".join(shared) or "none"])
     doc.add("### Which seeds chose, and which made the evidence\n")
     doc.add(
         "Per sweep and environment, its seeds, and the seeds it shares with a sweep of the same environment that "

@@ -1,12 +1,13 @@
 """REPRODUCTION.md's "What changed": the verdicts of the document's last version before the
-rerun at the `study` preset, and of its last version before the inference rules of issue 31
+rerun at the `study` preset, of its last version before the inference rules of issue 31
 (paired effects, small-n intervals, the effect/equivalence rule, identical runs counted once),
-beside today's, claim by claim, and why each changed.
+and of its last version before the evidence was rerun at `study2` on seeds that chose nothing
+(issue 32), beside today's, claim by claim, and why each changed.
 
-The earlier verdicts are data like any other: PREVIOUS and RULES_PREVIOUS (CSVs in the study's
-folder) hold the verdicts' table of REPRODUCTION.md at PREVIOUS_COMMIT and RULES_COMMIT, as
-verdict_table reads it from that document (tests/test_reproduction.py checks the files against
-`git show`):
+The earlier verdicts are data like any other: PREVIOUS, RULES_PREVIOUS and FRESH_PREVIOUS (CSVs
+in the study's folder) hold the verdicts' table of REPRODUCTION.md at PREVIOUS_COMMIT,
+RULES_COMMIT and FRESH_COMMIT, as verdict_table reads it from that document
+(tests/test_reproduction.py checks the files against `git show`):
 
     git show <PREVIOUS_COMMIT>:REPRODUCTION.md > old.md   # then verdict_table(old.md's text)
 """
@@ -26,6 +27,9 @@ PREVIOUS_PRESET = "grid"
 RULES_PREVIOUS = "verdicts-before-inference-rules.csv"  # in the study's folder
 RULES_COMMIT = "c015885"  # the last version of REPRODUCTION.md before the inference rules
 RULES = "paired by seed, Student-t, Fieller's and DKW intervals, the effect/equivalence rule"
+FRESH_PREVIOUS = "verdicts-before-fresh-seeds.csv"  # in the study's folder
+FRESH_COMMIT = "1b7ab1a"  # the last version of REPRODUCTION.md before the rerun on fresh seeds
+FRESH_PRESET = "study2"  # the baseline confirmed on fresh seeds, the evidence's rerun's preset
 CLAIM_SWEEPS = {
     "C1": (),
     "C2": ("grid",),
@@ -64,6 +68,8 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
     before = pd.read_csv(path).set_index("claim")
     rules_path = study.path / RULES_PREVIOUS
     ruled = pd.read_csv(rules_path).set_index("claim") if rules_path.is_file() else None
+    fresh_path = study.path / FRESH_PREVIOUS
+    fresh = pd.read_csv(fresh_path).set_index("claim") if fresh_path.is_file() else None
     rows = []
     for claim, verdict, line in verdicts:
         keys = CLAIM_SWEEPS.get(claim, ())
@@ -82,6 +88,9 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
             last = ruled["verdict"].get(claim, "–")
             row.append(last)
             change, why = _since_the_rules(claim, verdict, line, ruled, change, why)
+        if fresh is not None:
+            row.append(fresh["verdict"].get(claim, "–"))
+            change, why = _since_fresh_seeds(claim, verdict, keys, found, fresh, change, why)
         rows.append(row + [verdict, change, why])
     doc.add("## What changed since the study at the `grid` preset\n")
     doc.add(
@@ -93,10 +102,17 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
             if ruled is not None
             else ""
         )
-        + " beside today's. A claim's data is rerun at the calibrated `study` preset when its sweep's runs are; "
-        "until then it rests on the earlier runs.\n"
+        + (
+            f" and at commit {FRESH_COMMIT}, the last before the evidence was rerun at `{FRESH_PRESET}` on seeds "
+            f"that chose nothing (issue 32; `results/reproduction/{FRESH_PREVIOUS}`),"
+            if fresh is not None
+            else ""
+        )
+        + f" beside today's. A claim's data is rerun at the confirmed `{FRESH_PRESET}` preset on fresh seeds when "
+        "its sweeps' runs are; until then it rests on the runs at `study`, on seeds that chose.\n"
     )
     header = ["claim", "its data", "at `grid`"] + (["before the rules"] if ruled is not None else [])
+    header += ["on the seeds that chose"] if fresh is not None else []
     doc.add(markdown_table(header + ["now", "", "why"], rows))
 
 
@@ -115,6 +131,25 @@ def _since_the_rules(claim: str, verdict: str, line: str, ruled: pd.DataFrame, c
     return (
         ("unchanged", "as before the rules; the `grid` study did not measure it") if change == "new" else (change, why)
     )
+
+
+def _since_fresh_seeds(claim, verdict, keys, found, fresh, change, why):
+    """The change column and the why of a claim against its verdict before the rerun on fresh seeds
+    (`fresh`, FRESH_PREVIOUS): rerun (all its sweeps, or which of them) at FRESH_PRESET, or as it
+    was (the earlier change and why stand; `found`: the presets of each sweep's finished runs)."""
+    if claim not in fresh.index:
+        return "new", "a claim the document did not measure then"
+    rerun = [key for key in keys if FRESH_PRESET in found[key]]
+    if not rerun:
+        if fresh.loc[claim, "verdict"].removesuffix(" (preliminary)") != verdict.removesuffix(" (preliminary)"):
+            return "changed", "the same runs, read by this version"
+        if not keys:
+            return change, why
+        return "unchanged", f"its sweeps not yet rerun on fresh seeds; the change before: {why}"
+    same = fresh.loc[claim, "verdict"].removesuffix(" (preliminary)") == verdict.removesuffix(" (preliminary)")
+    left = [f"`{SWEEPS[key]}` still at `study`, on seeds that chose" for key in keys if key not in rerun]
+    said = f"rerun at `{FRESH_PRESET}` on seeds that chose nothing (" + ", ".join(f"`{SWEEPS[k]}`" for k in rerun) + ")"
+    return ("unchanged" if same else "changed"), "; ".join([said] + left)
 
 
 def why_changed(keys: tuple[str, ...], found: dict[str, set[str]]) -> str:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]  # the checkout: the documents and results/ live here
+ROOT = Path(__file__).resolve().parents[2]  # the checkout: the documents and results/ live here
 
 
 # ----------------------------------------------------------------------------- numbers

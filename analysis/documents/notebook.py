@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the checkout
 NOTEBOOK = ROOT / "analysis" / "notebooks" / "explore_results.ipynb"
 TIMEOUT_S = 600  # per cell
 # What an output shows as text: its stream, or the text forms of its data. Images differ in

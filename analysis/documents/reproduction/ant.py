@@ -19,11 +19,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from .. import figures
-from .. import inference
+from ... import figures
+from ... import inference
 from ..document import Doc, fmt, fmt_ci, markdown_table, relative
-from ..inference import mean_interval
-from ..names import algorithm_name, fmt_value
+from ...inference import mean_interval
+from ...names import algorithm_name, fmt_value
 from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier, draw_bars
 from .study import (
     ANT_COST_AT_BOUNDS,

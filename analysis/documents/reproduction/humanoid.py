@@ -12,8 +12,8 @@ from __future__ import annotations
 import pandas as pd
 
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..inference import mean_interval
-from ..names import algorithm_name, fmt_value
+from ...inference import mean_interval
+from ...names import algorithm_name, fmt_value
 from .study import AT_BOUND, SWEEPS, Study, bound_verdict
 
 KEY = "humanoid"

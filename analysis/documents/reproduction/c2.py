@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import pandas as pd
 
-from .. import sensitivity
-from .. import tables
-from .. import inference
+from ... import sensitivity
+from ... import tables
+from ... import inference
 from ..document import Doc, fmt, fmt_ci, markdown_table
-from ..intervals import BOOTSTRAP_REPS, LARGE_DELTA, SEED, SMALL_DELTA
-from ..load import Results
-from ..names import algorithm_name, fmt_value
+from ...intervals import BOOTSTRAP_REPS, SEED
+from ...load import Results
+from ...names import algorithm_name, fmt_value
+from ...thesis import LARGE_DELTA, SMALL_DELTA
 from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, claim_half, reading, units, verdict_of
 
 
