@@ -726,9 +726,40 @@ def test_no_evidence_sweep_rerun_at_the_confirmed_preset_shares_a_seed_with_one_
     cartpole = {key for key in seeds.EVIDENCE if "cartpole" in set(study.plan(key)["env"])}
     assert set(shared) >= cartpole - rerun  # the ones at `study` ran seeds 0-9, the calibration's
     old = reproduction.Study(
-        None, dict(study.sweeps, grid=analysis.load(reproduction.RESULTS_DIR / "c2-grid")), None, None
+        None, dict(study.sweeps, grid=analysis.load(reproduction.RESULTS_DIR / "c2-grid")), None, None, study.per_run
     )
     assert seeds.shared_with_choosing(old)["grid"] == {"cartpole": set(range(5))}
+
+
+def test_the_baseline_on_the_evidence_seeds_counts_plain_sac_at_study2_and_says_who_fell():
+    """C4's plain SAC runs at study2 are a second confirmation (seeds that chose nothing): counted,
+    pooled with the confirmation's, and each run below the bar told apart (reached it, or never)."""
+    from types import SimpleNamespace
+
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import baseline
+
+    curves = {"a": [100, 480, 490, 495], "b": [100, 480, 60, 80], "c": [100, 150, 200, 210], "d": [480] * 4}
+    metrics = pd.DataFrame(
+        [dict(run=r, epoch=20 * (i + 1), eval_return=v) for r, vs in curves.items() for i, v in enumerate(vs)]
+    )
+    per_run = pd.DataFrame(
+        dict(
+            sweep=reproduction.SWEEPS["benchmark"],
+            run=list(curves),
+            seed=[400, 401, 402, 403],
+            algorithm=["sac", "sac", "sac", "oac"],
+            preset="study2",
+            score=[np.mean(v[-2:]) for v in curves.values()],
+        )
+    )
+    study = reproduction.Study(None, dict(benchmark=SimpleNamespace(metrics=metrics)), None, None, per_run)
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    baseline.on_the_evidence_seeds(study, doc, pd.DataFrame(dict(score=[495.0] * 19 + [300.0])))
+    text = "\n".join(doc.parts)
+    assert "seeds 400-402), which chose nothing either: 1 of 3 solved" in text  # OAC is not plain SAC
+    assert "seed 401 70.0 (first at 450 at epoch 40); seed 402 205.0 (never at 450)" in text
+    assert "With the confirmation's: 20 of 23" in text and "a run that reached 450 can end below it" in text
 
 
 def test_the_seeds_that_chose_are_told_apart_from_the_evidence_that_shares_them():
@@ -736,8 +767,9 @@ def test_the_seeds_that_chose_are_told_apart_from_the_evidence_that_shares_them(
 
     from analysis.documents.document import Doc
     from analysis.documents.reproduction import seeds
+    from analysis.documents.reproduction.study import seed_ranges
 
-    assert seeds.seed_ranges([4, 0, 1, 2, 100, 101, 7]) == "0-2, 4, 7, 100-101" and seeds.seed_ranges([]) == "–"
+    assert seed_ranges([4, 0, 1, 2, 100, 101, 7]) == "0-2, 4, 7, 100-101" and seed_ranges([]) == "–"
 
     def sweep(env, numbers):
         return SimpleNamespace(runs=pd.DataFrame(dict(env=env, seed=list(numbers))))

@@ -14,7 +14,7 @@ from ... import tables
 from ..document import Doc, fmt, markdown_table
 from ...intervals import solved_share
 from .calibration import calibration_frontier, scores_text, solved_text
-from .study import SOLVED, SWEEPS, Study
+from .study import CONFIRMED_PRESET, SOLVED, SWEEPS, Study, seed_ranges
 
 CANDIDATES, CONFIRMATION = "candidates", "confirmation"
 KNOBS = ("tau", "buffer_size", "eval_episodes")  # what the candidates change (baseline-candidates.toml)
@@ -158,6 +158,45 @@ def section(study: Study, doc: Doc) -> None:
                 f": the bar of {CONFIRM_SOLVED} of {CONFIRM_SEEDS} is "
                 + ("met." if k >= CONFIRM_SOLVED and len(confirm) >= CONFIRM_SEEDS else "not met.")
             )
+        )
+        + "\n"
+    )
+    on_the_evidence_seeds(study, doc, confirm)
+
+
+def on_the_evidence_seeds(study: Study, doc: Doc, confirm: pd.DataFrame) -> None:
+    """Plain SAC of C4's rerun at the confirmed preset: seeds that chose nothing either, so a second
+    confirmation, pooled with the first."""
+    sac = study.runs("benchmark", algorithm="sac", preset=CONFIRMED_PRESET)
+    if sac.empty:
+        return
+    k = int((sac["score"] >= SOLVED).sum())
+    _, low, high = solved_share(sac["score"], SOLVED)
+    held = tables.stability(study.sweeps["benchmark"].metrics, SOLVED).reindex(sac["run"].astype(str))
+    below = sac[sac["score"] < SOLVED]
+    told = [
+        f"seed {int(r.seed)} {fmt(r.score, 1)}"
+        + (
+            f" (first at {fmt(SOLVED, 0)} at epoch {int(held.loc[str(r.run), 'first_solved'])})"
+            if np.isfinite(held.loc[str(r.run), "first_solved"])
+            else f" (never at {fmt(SOLVED, 0)})"
+        )
+        for r in below.itertuples()
+    ]
+    both = pd.concat([confirm["score"], sac["score"]])
+    _, both_low, both_high = solved_share(both, SOLVED)
+    doc.add(
+        f"**On the evidence's own seeds.** C4's plain SAC runs at `{CONFIRMED_PRESET}` "
+        f"(`{SWEEPS['benchmark']}`, seeds {seed_ranges(sac['seed'])}), which chose "
+        f"nothing either: {k} of {len(sac)} solved ({fmt(low, 2)}–{fmt(high, 2)}, Wilson), stability "
+        f"{fmt(held['share_after'].median(), 2)} (median), {int(held['falls'].sum())} falls in all"
+        + (f"; below the bar: {'; '.join(told)}" if told else "")
+        + f". With the confirmation's: {int((both >= SOLVED).sum())} of {len(both)} "
+        f"({fmt(both_low, 2)}–{fmt(both_high, 2)}, Wilson)."
+        + (
+            f" At `{CONFIRMED_PRESET}` too, a run that reached {fmt(SOLVED, 0)} can end below it."
+            if any(np.isfinite(held.loc[str(r), "first_solved"]) for r in below["run"])
+            else ""
         )
         + "\n"
     )

@@ -83,8 +83,13 @@ def section(study: Study, doc: Doc) -> None:
         trained = [r for r in shared if walls[(SWEEPS["replay"], r)] != walls[(SWEEPS["benchmark"], r)]]
         doc.add(
             f"{len(shared)} of these runs (α = 0) are C4's runs at the same best pairs: the same configs, so the "
-            f"same run ids. {len(trained)} of them were trained in both sweeps, the others copied from C4's "
-            f"folder (their wall seconds are C4's); the evaluation curves of {same} of the {len(shared)} are "
+            "same run ids. "
+            + (
+                f"{len(trained)} of them were trained in both sweeps, the others copied from C4's folder"
+                if trained
+                else "All of them were copied from C4's folder"
+            )
+            + f" (their wall seconds are C4's); the evaluation curves of {same} of the {len(shared)} are "
             "identical in both folders.\n"
         )
     res = study.sweeps["replay"]

@@ -19,7 +19,7 @@ import re
 import pandas as pd
 
 from ..document import Doc, markdown_table
-from .study import NO_GAIN_P, SWEEPS, Study
+from .study import CONFIRMED_PRESET, NO_GAIN_P, SWEEPS, Study
 
 PREVIOUS = "verdicts-grid-preset.csv"  # in the study's folder
 PREVIOUS_COMMIT = "c41339f"  # the last version of REPRODUCTION.md before the rerun
@@ -29,7 +29,7 @@ RULES_COMMIT = "c015885"  # the last version of REPRODUCTION.md before the infer
 RULES = "paired by seed, Student-t, Fieller's and DKW intervals, the effect/equivalence rule"
 FRESH_PREVIOUS = "verdicts-before-fresh-seeds.csv"  # in the study's folder
 FRESH_COMMIT = "1b7ab1a"  # the last version of REPRODUCTION.md before the rerun on fresh seeds
-FRESH_PRESET = "study2"  # the baseline confirmed on fresh seeds, the evidence's rerun's preset
+FRESH_PRESET = CONFIRMED_PRESET  # the baseline confirmed on fresh seeds, the evidence's rerun's preset
 CLAIM_SWEEPS = {
     "C1": (),
     "C2": ("grid",),

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from ..document import Doc, markdown_table
 from ...names import env_name
-from .study import SWEEPS, Study
+from .study import SWEEPS, Study, seed_ranges
 
 # the sweeps whose runs chose something (a preset, a candidate) or diagnosed, and those whose runs
 # are a claim's evidence (changes.CLAIM_SWEEPS); in the document's order
@@ -17,17 +17,6 @@ ROLE = dict(
     calibration="chose", falls="diagnosed", candidates="chose", confirmation="confirmed", ant_calibration="chose"
 )
 EVIDENCE = ("grid", "beta_max", "benchmark", "replay", "ant", "humanoid")
-
-
-def seed_ranges(seeds) -> str:
-    """Sorted seeds as ranges: 0-4, 100-103, 7."""
-    seeds, out = sorted(int(s) for s in seeds), []
-    for s in seeds:
-        if out and s == out[-1][1] + 1:
-            out[-1][1] = s
-        else:
-            out.append([s, s])
-    return ", ".join(f"{a}-{b}" if b > a else str(a) for a, b in out) or "–"
 
 
 def planned_seeds(study: Study) -> dict[str, dict[str, set[int]]]:
@@ -77,9 +66,10 @@ def section(study: Study, doc: Doc) -> None:
     )
     doc.add(
         (
-            f"Evidence sweeps that share seeds with a sweep that chose: {', '.join(shared_evidence)}. They ran before "
-            "the baseline was confirmed on fresh seeds; until they are rerun on seeds disjoint from every seed that "
-            "chose (issue 32, item 4), their claims rest in part on seeds that chose the preset they ran at.\n"
+            f"Evidence sweeps that share seeds with a sweep that chose: {', '.join(shared_evidence)}. Until they are "
+            "rerun on seeds disjoint from every seed that chose (Cartpole's at `study2`: issue 32, item 4; Ant's at "
+            "the preset of a new calibration: issue 33), their claims rest in part on seeds that chose the preset "
+            "they ran at.\n"
         )
         if shared_evidence
         else "No evidence sweep shares a seed with a sweep that chose.\n"

@@ -38,6 +38,9 @@ SWEEPS = dict(
     confirmation="baseline-confirmation",
 )
 TOY = "toy"
+# the baseline confirmed on fresh seeds (issue 32; agents/config.py's PRESETS): the preset the
+# evidence sweeps are rerun at, on seeds that chose nothing
+CONFIRMED_PRESET = "study2"
 
 SOLVED = tables.CARTPOLE_SOLVED  # the evaluation return that counts as solved (the issue's bar)
 # The range of a Cartpole score (erratum 6): a step pays at most 1 (499 an episode), an episode
@@ -287,3 +290,14 @@ def preset_gap(study: Study, key: str, other: str) -> str:
         return ""
     names = (", ".join(f"`{p}`" for p in ps) for ps in (a, b))
     return f"{SWEEPS[key]}'s runs were made at the {next(names)} preset, {SWEEPS[other]}'s at {next(names)}"
+
+
+def seed_ranges(seeds) -> str:
+    """Sorted seeds as ranges: 0-4, 100-103, 7."""
+    seeds, out = sorted(int(s) for s in seeds), []
+    for s in seeds:
+        if out and s == out[-1][1] + 1:
+            out[-1][1] = s
+        else:
+            out.append([s, s])
+    return ", ".join(f"{a}-{b}" if b > a else str(a) for a, b in out) or "–"
