@@ -194,6 +194,22 @@ def test_the_verdicts_before_the_rerun_are_those_of_the_document_at_their_commit
         changes.verdict_table("# a document without verdicts\n")
 
 
+def test_a_claims_change_since_the_fresh_seeds_says_rerun_still_to_rerun_or_never_needed():
+    fresh = pd.DataFrame(dict(claim=["C4", "C2", "C3 (Humanoid)"], verdict="partly reproduced")).set_index("claim")
+    rerun = changes.since_fresh_seeds(
+        "C4", "inconclusive", ("benchmark",), {"benchmark": {"study2"}}, fresh, "changed", "old", set()
+    )
+    assert rerun == ("changed", "rerun at `study2` on seeds that chose nothing (`c4-benchmark-study2`)")
+    waiting = changes.since_fresh_seeds(
+        "C2", "partly reproduced", ("grid",), {"grid": {"study"}}, fresh, "unchanged", "old", {"grid"}
+    )
+    assert waiting == ("unchanged", "its sweeps not yet rerun on fresh seeds; the change before: old")
+    never = changes.since_fresh_seeds(
+        "C3 (Humanoid)", "partly reproduced", ("humanoid",), {"humanoid": {"study"}}, fresh, "changed", "old", {"grid"}
+    )
+    assert never[0] == "unchanged" and never[1].startswith("the same runs (no seed of theirs chose a setting)")
+
+
 def test_a_verdict_comes_from_its_parts_shown_refuted_or_open():
     verdict_of = reproduction.study.verdict_of
     assert verdict_of(["yes", "yes"]) == "reproduced"

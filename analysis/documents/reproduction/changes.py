@@ -19,6 +19,7 @@ import re
 import pandas as pd
 
 from ..document import Doc, markdown_table
+from .seeds import shared_with_choosing
 from .study import CONFIRMED_PRESET, NO_GAIN_P, SWEEPS, Study
 
 PREVIOUS = "verdicts-grid-preset.csv"  # in the study's folder
@@ -70,6 +71,7 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
     ruled = pd.read_csv(rules_path).set_index("claim") if rules_path.is_file() else None
     fresh_path = study.path / FRESH_PREVIOUS
     fresh = pd.read_csv(fresh_path).set_index("claim") if fresh_path.is_file() else None
+    shared = set(shared_with_choosing(study))  # the evidence sweeps that share a seed with one that chose
     rows = []
     for claim, verdict, line in verdicts:
         keys = CLAIM_SWEEPS.get(claim, ())
@@ -90,7 +92,7 @@ def section(study: Study, doc: Doc, verdicts: list[tuple[str, str, str]]) -> Non
             change, why = _since_the_rules(claim, verdict, line, ruled, change, why)
         if fresh is not None:
             row.append(fresh["verdict"].get(claim, "–"))
-            change, why = _since_fresh_seeds(claim, verdict, keys, found, fresh, change, why)
+            change, why = since_fresh_seeds(claim, verdict, keys, found, fresh, change, why, shared)
         rows.append(row + [verdict, change, why])
     doc.add("## What changed since the study at the `grid` preset\n")
     doc.add(
@@ -133,10 +135,11 @@ def _since_the_rules(claim: str, verdict: str, line: str, ruled: pd.DataFrame, c
     )
 
 
-def _since_fresh_seeds(claim, verdict, keys, found, fresh, change, why):
+def since_fresh_seeds(claim, verdict, keys, found, fresh, change, why, shared):
     """The change column and the why of a claim against its verdict before the rerun on fresh seeds
-    (`fresh`, FRESH_PREVIOUS): rerun (all its sweeps, or which of them) at FRESH_PRESET, or as it
-    was (the earlier change and why stand; `found`: the presets of each sweep's finished runs)."""
+    (`fresh`, FRESH_PREVIOUS): rerun (all its sweeps, or which of them) at FRESH_PRESET, still to be
+    rerun (a sweep of it in `shared`: it shares seeds with one that chose), or never in need of it
+    (`found`: the presets of each sweep's finished runs; `change`, `why`: the change before)."""
     if claim not in fresh.index:
         return "new", "a claim the document did not measure then"
     rerun = [key for key in keys if FRESH_PRESET in found[key]]
@@ -145,6 +148,8 @@ def _since_fresh_seeds(claim, verdict, keys, found, fresh, change, why):
             return "changed", "the same runs, read by this version"
         if not keys:
             return change, why
+        if not set(keys) & shared:
+            return "unchanged", f"the same runs (no seed of theirs chose a setting); the change before: {why}"
         return "unchanged", f"its sweeps not yet rerun on fresh seeds; the change before: {why}"
     same = fresh.loc[claim, "verdict"].removesuffix(" (preliminary)") == verdict.removesuffix(" (preliminary)")
     left = [f"`{SWEEPS[key]}` still at `study`, on seeds that chose" for key in keys if key not in rerun]
