@@ -74,15 +74,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     for f in dataclasses.fields(RunConfig):
         if f.name == "preset":
             continue
-        kind = FIELD_TYPES[f.name]
-        kwargs: dict = dict(dest=f.name, default=None, help=default_help(f.name))
-        if kind == "bool":
-            kwargs.update(type=parse_bool, metavar="true|false")
-        elif kind == "tuple[int, ...]":
-            kwargs.update(type=int, nargs="+", metavar="N")
-        else:
-            kwargs.update(type=str, metavar=kind.upper())
-        fields.add_argument(flag(f.name), **kwargs)
+        fields.add_argument(flag(f.name), dest=f.name, help=default_help(f.name), **typed_flag(FIELD_TYPES[f.name]))
+
+
+def typed_flag(kind: str) -> dict:
+    """argparse's keywords for a field's flag of type `kind` (a RunConfig field's or a plug-in
+    parameter's): parsed as typed on the command line, checked by config_from_args."""
+    if kind == "bool":
+        return dict(type=parse_bool, metavar="true|false", default=None)
+    if kind == "tuple[int, ...]":
+        return dict(type=int, nargs="+", metavar="N", default=None)
+    return dict(type=str, metavar=kind.upper(), default=None)
 
 
 # the dests of sweep train's own options: a plug-in's parameter may not take one
@@ -126,13 +128,9 @@ def add_arguments_for(p: argparse.ArgumentParser, argv: list[str]) -> None:
     where = f", {found.source}" if found.source else ""
     group = p.add_argument_group(f"{found.name}'s parameters (the plug-in strategy {found.title}{where})")
     for param in found.parameters:
-        kwargs: dict = dict(
-            dest=param.name, default=None, help=f"{param.description} (default: {_typed(param.default)})"
+        kwargs = dict(
+            dest=param.name, help=f"{param.description} (default: {_typed(param.default)})", **typed_flag(param.kind)
         )
-        if param.kind == "bool":
-            kwargs.update(type=parse_bool, metavar="true|false")
-        else:
-            kwargs.update(type=str, metavar=param.kind.upper())
         taken = param.name in OWN_DESTS
         if not taken:
             try:
