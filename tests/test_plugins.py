@@ -323,3 +323,23 @@ def test_a_typo_in_a_plugins_parameter_in_tune_gets_the_did_you_mean_error(tmp_p
     )
     with pytest.raises(SweepError, match=r"tune\.enqueue\[0\]: unknown field 'cpa' \(did you mean 'cap'\?\)"):
         load_sweep(path)
+
+
+def test_a_tune_search_whose_trials_fail_exits_1(tmp_path, registry, capsys):
+    """docs/commands.md: `sweep tune` exits 1 when runs failed, as `sweep run` does; a search
+    whose every trial raised says so in its summary and in its exit code."""
+    (tmp_path / "broken_plugin.py").write_text(BROKEN)
+    sys.path.insert(0, str(tmp_path))
+    try:
+        path = tmp_path / "badtune.toml"
+        path.write_text(
+            tune_text("delta = { low = 0.1, high = 10 }")
+            .replace("capped_oac:STRATEGY", "broken_plugin:RAISES")
+            .replace('algorithm = "capped_oac"', 'algorithm = "raises"')
+        )
+        results = tmp_path / "results"
+        assert sweep(["tune", str(path), "--results", str(results), "--workers", "1", "--no-progress"]) == 1
+        out = capsys.readouterr().out
+        assert "0 trials complete, 2 failed" in out and "raised ZeroDivisionError: oops" in out
+    finally:
+        sys.path.remove(str(tmp_path))

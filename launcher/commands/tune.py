@@ -63,8 +63,8 @@ def main(args: argparse.Namespace) -> int:
     print("\n".join(summary_lines(sweep, summary, again, args.file, where)), flush=True)
     if summary.local is not None and summary.local.stopped:
         return 3
-    if summary.local is not None and summary.local.errors:
-        return 1
+    if summary.local is not None and (summary.local.errors or summary.local.failed):
+        return 1  # a trial that raised is a failed run (docs/commands.md), as in `sweep run`
     return 0
 
 
