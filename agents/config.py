@@ -59,7 +59,7 @@ class RunConfig:
     tau: float = 0.005  # Polyak factor of the target critics
     lr_actor: float = 5e-4
     lr_critic: float = 5e-4
-    lr_alpha: float = 5e-3  # learning rate of the temperature (entropy)
+    lr_alpha: float = 5e-3  # learning rate of the temperature (entropy); 0: fixed at init_alpha
     init_alpha: float = 1.0
     beta_lb: float = -1.0  # Q_LCB = mu_Q + beta_LB * sigma_Q (eq. 3.9); -1 is min(Q1, Q2)
     warmup_epochs: int = 5  # epochs of uniform random actions before learning starts
@@ -501,9 +501,11 @@ def validate(cfg: RunConfig, prefix: str = "") -> None:
     for name in ("updates_per_step", "warmup_epochs", "checkpoint_interval", "seed"):
         if getattr(cfg, name) < 0:
             fail(name, "must be >= 0")
-    for name in ("lr_actor", "lr_critic", "lr_alpha", "init_alpha"):
+    for name in ("lr_actor", "lr_critic", "init_alpha"):
         if not getattr(cfg, name) > 0:
             fail(name, "must be > 0")
+    if not cfg.lr_alpha >= 0:  # 0: a fixed temperature, as Tianshou's SAC's default alpha = 0.2
+        fail("lr_alpha", "must be >= 0 (0 keeps the temperature at init_alpha)")
     if not 0 < cfg.tau <= 1:
         fail("tau", "must lie in (0, 1]")
     if not 0 <= cfg.gamma < 1:

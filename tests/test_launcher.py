@@ -59,6 +59,7 @@ EXPECTED_RUNS = {
     "ngoac-beta-max-study2": 90,
     "ant-sb3-reference": 2,
     "ant-calibration": 15,
+    "ant-walk-calibration": 6,
     "ant-corners": 24,
     "humanoid-geometry": 12,
     "baseline-candidates": 40,
@@ -73,7 +74,8 @@ EXPECTED_RUNS = {
 # study is being rerun at the calibrated `study` preset sweep by sweep (issue 18); Ant's reference
 # check and its calibration run at SB3's settings (`laptop` with overrides); the Ant and Humanoid
 # studies at `study`, whose MuJoCo entries are the candidate that calibration chose; the evidence
-# sweeps' reruns at `study2`, the baseline confirmed on fresh seeds (issue 32).
+# sweeps' reruns at `study2`, the baseline confirmed on fresh seeds (issue 32), and the Ant
+# calibration where SAC walks (issue 33) on `study2`'s Ant entry with its candidates' overrides.
 SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "study"}
 PRESET_OF = {
     "c2-grid": "study",
@@ -91,6 +93,7 @@ PRESET_OF = {
     "ngoac-beta-max-study2": "study2",
     "c4-benchmark-study2": "study2",
     "c5-replay-study2": "study2",
+    "ant-walk-calibration": "study2",
 }
 
 

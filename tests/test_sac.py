@@ -89,7 +89,9 @@ def params(sac: SAC) -> dict[str, torch.Tensor]:
 
 
 @pytest.mark.parametrize(
-    "overrides", [dict(), dict(beta_lb=0.4, grad_clip=0.05, gamma=0.9)], ids=["min-of-two", "beta_lb-0.4-clipped"]
+    "overrides",
+    [dict(), dict(beta_lb=0.4, grad_clip=0.05, gamma=0.9), dict(lr_alpha=0.0)],
+    ids=["min-of-two", "beta_lb-0.4-clipped", "fixed-temperature"],
 )
 def test_update_equals_autograd_and_torch_adam(overrides):
     sac = learner(**overrides)
@@ -99,6 +101,7 @@ def test_update_equals_autograd_and_torch_adam(overrides):
         "actor": torch.optim.Adam([ref.actor.net.flat], lr=ref.cfg.lr_actor),
         "alpha": torch.optim.Adam([ref.log_alpha], lr=ref.cfg.lr_alpha),
     }
+    initial_log_alpha = sac.log_alpha.detach().clone()
     for seed in range(3):  # three steps: Adam's moments and the target critics carry over
         data = batch(seed)
         data = (data[0] * (1 + 9 * seed), *data[1:])  # the later batches reach the normalizer's clip
@@ -123,6 +126,8 @@ def test_update_equals_autograd_and_torch_adam(overrides):
         for name, p in params(sac).items():
             torch.testing.assert_close(p, params(ref)[name], rtol=1e-9, atol=1e-12, msg=lambda m: f"{name}: {m}")
         assert not torch.equal(sac.critics.net.flat, sac.target_critics.net.flat)
+        # lr_alpha = 0 holds the temperature at init_alpha, bit for bit; otherwise it learns
+        assert torch.equal(sac.log_alpha, initial_log_alpha) == (sac.cfg.lr_alpha == 0)
 
 
 def test_ensemble_backward_equals_autograd_for_every_member():

@@ -193,6 +193,18 @@ def test_same_seed_same_run_bit_for_bit(tmp_path, finished):
     assert other["score"] != pytest.approx(schema.read_json(run_dir / schema.STATUS)["score"])
 
 
+def test_a_longer_run_begins_as_the_shorter_one_bit_for_bit(tmp_path, finished):
+    """A run's first N epochs are the N-epoch run's (nothing depends on the epochs still to come), so
+    a calibration reads the frontier at fewer steps from a long run's curve (sweeps/reproduction/
+    ant-walk-calibration.toml)."""
+    cfg, run_dir, _ = finished
+    longer = dataclasses.replace(cfg, epochs=2 * cfg.epochs)
+    train(longer, tmp_path / "longer", progress=False)
+    short, long = (metrics(d).drop(columns="wall_seconds") for d in (run_dir, tmp_path / "longer"))
+    assert len(long) == 2 * len(short)
+    pd.testing.assert_frame_equal(short, long.iloc[: len(short)])
+
+
 def test_a_finished_run_is_never_overwritten(finished):
     cfg, run_dir, status = finished
     before = {p.name: p.stat().st_mtime_ns for p in run_dir.iterdir()}
@@ -405,6 +417,14 @@ def test_every_float_field_must_be_finite(field, value):
         preset("laptop", "cartpole", **{field: value})
     assert str(e.value).startswith(f"field {field!r} = {value!r}: ") and "finite" in str(e.value)
     assert len(str(e.value).splitlines()) == 1
+
+
+def test_a_fixed_temperature_is_lr_alpha_0_and_a_negative_rate_is_refused():
+    assert preset("laptop", "cartpole", lr_alpha=0.0, init_alpha=0.2).lr_alpha == 0
+    with pytest.raises(ConfigError, match=r"^field 'lr_alpha' = -0.001: must be >= 0 \(0 keeps the temperature"):
+        preset("laptop", "cartpole", lr_alpha=-1e-3)
+    with pytest.raises(ConfigError, match=r"^field 'lr_actor' = 0.0: must be > 0"):
+        preset("laptop", "cartpole", lr_actor=0.0)
 
 
 def test_only_ngoac_and_the_others_take_an_infinite_kl_bound_not_oac():
