@@ -22,7 +22,8 @@ A plug-in strategy's parameters (docs/strategies.md) are fields of its runs: whe
 `algorithm` is the plug-in, [base], [tune.space] and `enqueue` write them as any field
 (`cap = { low = 0.05, high = 0.5 }`, typed by the parameter's default), and a typo in one
 gets the did-you-mean error a field gets. The plug-ins a search runs are recorded in its spec
-(TuneSpec.plugins), so that its worker processes find them again.
+(TuneSpec.plugins) as config.json records them, and a trial's config carries its record: a
+worker process finds the plug-in again as a stored run's config does (agents.config.make_config).
 
 With `sampler = "grid"` the space is a grid: lists of values, in [tune.space] or in the
 sweep file's [grid] table (whose `seeds` are then the trials' seeds), and the study runs
@@ -51,6 +52,7 @@ Errors name the file and the place (`tune.space.delta.low`). Imports no optuna a
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -140,8 +142,8 @@ class TuneSpec:
     enqueue: tuple[tuple[tuple[str, Any], ...], ...] = ()  # the first trials' params
     pruner: str = NO_PRUNER  # one of PRUNERS
     pruner_options: tuple[tuple[str, Any], ...] = ()  # its arguments as the file gives them
-    # the plug-in strategies its trials may run, (name, "module:attribute"): a worker process (spawned,
-    # or a SLURM job) registers them again before it resolves a trial's runs (`config`)
+    # the plug-in strategies its trials may run, (name, its record as JSON: Strategy.describe, what
+    # config.json records under schema.PLUGIN_KEY); `config` hands a trial's run its plug-in's record
     plugins: tuple[tuple[str, str], ...] = ()
 
     @property
@@ -175,13 +177,11 @@ class TuneSpec:
 
     def config(self, params: dict[str, Any], seed: int, where: str = "") -> RunConfig:
         """The run config of one seed of a trial: preset, [base], the trial's params, the seed."""
-        for name, source in self.plugins:
-            if name not in schema.REGISTRY:
-                try:
-                    schema.load_strategy(source)
-                except schema.StrategyError as e:
-                    raise SweepError(f"{self.file}: {e}") from None
-        return resolve(dict(self.base), {**params, "seed": seed}, where or f"{self.file}: the trial {_point(params)}")
+        point = {**params, "seed": seed}
+        record = dict(self.plugins).get(point.get("algorithm", dict(self.base).get("algorithm")))
+        if record is not None:  # found again where the plug-in is not registered (a worker process)
+            point[schema.PLUGIN_KEY] = json.loads(record)
+        return resolve(dict(self.base), point, where or f"{self.file}: the trial {_point(params)}")
 
     def runs(self, params: dict[str, Any]) -> list[Run]:
         out = []
@@ -342,8 +342,8 @@ def parse_tune(file: str, table: Any, base_table: dict, grid: Any) -> TuneSpec:
 
 
 def _plugins(base: dict, params: tuple[Param, ...]) -> tuple[tuple[str, str], ...]:
-    """The plug-in strategies (name, source) that [base]'s algorithm and the space's choices name
-    (validated by then: each is found)."""
+    """The plug-in strategies (name, record as JSON) that [base]'s algorithm and the space's choices
+    name (validated by then: each is found)."""
     names = [base.get("algorithm", "sac")] + [c for p in params if p.name == "algorithm" for c in p.choices]
     out = []
     for name in dict.fromkeys(n for n in names if isinstance(n, str) and n not in schema.STRATEGIES):
@@ -351,8 +351,8 @@ def _plugins(base: dict, params: tuple[Param, ...]) -> tuple[tuple[str, str], ..
             found = schema.find_strategy(name)
         except schema.StrategyError:  # named by the check of its runs
             continue
-        if found is not None and found.source:
-            out.append((found.name, found.source))
+        if found is not None:
+            out.append((found.name, json.dumps(found.describe(), sort_keys=True)))
     return tuple(out)
 
 

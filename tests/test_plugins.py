@@ -3,6 +3,7 @@ plug-in (examples/capped_oac) found through the entry point group or a sweep fil
 "module:attribute", validated by `sweep plan`, trained beside OAC and NGOAC, and in the report's
 grid table; and a broken plug-in's one clear error."""
 
+import json
 import math
 import sys
 from importlib.metadata import EntryPoint
@@ -317,7 +318,8 @@ def test_a_typo_in_a_plugins_parameter_in_tune_gets_the_did_you_mean_error(tmp_p
     # [base] and enqueue write it too; a search of a field beside it keeps it fixed
     path.write_text(tune_text("delta = { low = 0.1, high = 10 }", base="cap = 0.4\n"))
     spec = load_sweep(path).tune
-    assert spec.config({"delta": 1.0}, 0).cap == 0.4 and spec.plugins == (("capped_oac", "capped_oac:STRATEGY"),)
+    assert spec.config({"delta": 1.0}, 0).cap == 0.4 and [name for name, _ in spec.plugins] == ["capped_oac"]
+    assert json.loads(dict(spec.plugins)["capped_oac"]) == schema.REGISTRY["capped_oac"].describe()  # config.json's
     path.write_text(
         tune_text("cap = { low = 0.05, high = 0.5 }").replace("[tune.space]", "enqueue = [{ cpa = 0.1 }]\n[tune.space]")
     )
