@@ -86,3 +86,32 @@ def test_a_link_to_nothing_is_caught(tmp_path):
         "`[code](nothing.md)`\n```\n[fenced](nothing.md)\n```\n"
     )
     assert broken_links(page, tmp_path) == ["REPRODUCTION.md", "figures/missing.png", "../.."]
+
+
+# The study whose committed runs the quick start's are cells of (tests/test_launcher.py checks the
+# run ids): the README's numbers of "What the quick start shows" are read from them.
+QUICK_START_CELLS_OF = "c2-grid"
+
+
+def test_the_readmes_quick_start_numbers_are_the_committed_runs():
+    """Every number of the README's quick start paragraph, recomputed from the committed runs as the
+    README's own snippet computes them (share of exploration actions at the bounds, mean score)."""
+    import analysis
+    from launcher import load_sweep
+
+    ids = {r.run_id for r in load_sweep(ROOT / "sweeps" / "quickstart.toml").runs}
+    res = analysis.load(ROOT / "results" / "reproduction" / QUICK_START_CELLS_OF)
+    runs = res.runs[res.runs.run_id.isin(ids)]
+    assert len(runs) == len(ids) and (runs.status == "finished").all()
+    m = res.metrics[res.metrics.run.isin(runs.run)].dropna(subset=["kl"]).merge(runs[["run", "algorithm", "delta"]])
+    bounds = m.groupby(["algorithm", "delta"])["bound_fraction"].mean().map("{:.3f}".format)
+    score = runs.groupby(["algorithm", "delta"])["score"].mean().map("{:.1f}".format)
+    text = " ".join((ROOT / "README.md").read_text().split())
+    assert f'analysis.load("results/reproduction/{QUICK_START_CELLS_OF}")' in text
+    for phrase in (
+        f"over training: {bounds['oac', 0.1]} for delta 0.1, {bounds['oac', 1000.0]} for delta 1000)",
+        f"({score['oac', 0.1]} to {score['oac', 1000.0]})",
+        f"stays inside ({bounds['ngoac', 0.1]}, {bounds['ngoac', 1000.0]})",
+        f"({score['ngoac', 0.1]}, {score['ngoac', 1000.0]})",
+    ):
+        assert phrase in text, phrase
