@@ -13,7 +13,7 @@ from ...intervals import BOOTSTRAP_REPS, SEED
 from ...load import Results
 from ...names import algorithm_name, fmt_value
 from ...thesis import LARGE_DELTA, SMALL_DELTA
-from .study import NO_FALL_SCORE, PER_RUN, SOLVED, Study, claim_half, reading, units, verdict_of
+from .study import NO_FALL_SCORE, PER_RUN, SOLVED, SWEEPS, Study, claim_half, reading, units, verdict_of
 
 
 def thesis_delta_effect(thesis: Results, algorithm: str, beta_ubs) -> dict:
@@ -98,7 +98,7 @@ def section(study: Study, doc: Doc) -> None:
             ]
         )
     if not effects:
-        doc.verdict("C2", "not measured", "The c2-grid sweep has no finished runs yet.")
+        doc.verdict("C2", "not measured", f"The {SWEEPS['grid']} sweep has no finished runs yet.")
         return
     doc.add("### The effect of δ\n")
     doc.add(

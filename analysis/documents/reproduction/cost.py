@@ -7,7 +7,7 @@ import pandas as pd
 
 from ..document import Doc, fmt, markdown_table
 from ...names import algorithm_name
-from .study import Study
+from .study import SWEEPS, Study
 
 
 # The thesis's Cartpole runs (Tables B.1 and B.2): environments, vectorized steps per epoch,
@@ -45,7 +45,7 @@ def scale(study: Study, doc: Doc) -> None:
         markdown_table(
             [
                 "per run",
-                f"this study (c2-grid, {presets} preset)" + ("" if uniform else ", first run"),
+                f"this study ({SWEEPS['grid']}, {presets} preset)" + ("" if uniform else ", first run"),
                 "the thesis (Tables B.1, B.2)",
                 "thesis / ours",
             ],

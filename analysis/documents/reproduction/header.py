@@ -9,6 +9,24 @@ from ...thesis import LARGE_DELTA, SMALL_DELTA
 from .study import SWEEPS, Study
 
 
+def study_commands() -> str:
+    """The commands that make the study, in its order, with the sweeps the document reads (SWEEPS)."""
+    run = "sweep run sweeps/reproduction/{}.toml --results results/reproduction"
+    lines = [
+        (run.format(SWEEPS["calibration"]), "the baseline's calibration"),
+        ("sweep toy --out results/reproduction/toy", "C1"),
+        (run.format(SWEEPS["grid"]), "C2, C3"),
+        (run.format(SWEEPS["beta_max"]), "NGOAC's bound"),
+        (run.format(SWEEPS["candidates"]), "the baseline's fix"),
+        (run.format(SWEEPS["confirmation"]), "... confirmed"),
+        (run.format(SWEEPS["benchmark"]), "C4"),
+        (run.format(SWEEPS["replay"]), "C5"),
+        ("sweep reproduction", "this file"),
+    ]
+    width = max(len(command) for command, _ in lines) + 2
+    return "\n".join(f"{command:<{width}}# {what}" for command, what in lines)
+
+
 def sweeps_table(study: Study) -> str:
     """One row per sweep, from its runs' own records: the preset and what it sets that matters
     for cost, the seeds, how many runs finished, and the commits of the code that made them."""
@@ -53,15 +71,7 @@ This document is written by `sweep reproduction` from the run files committed un
 it and fails if this file differs, so every number here comes from that data. The study:
 
 ```bash
-sweep run sweeps/reproduction/calibration.toml --results results/reproduction   # the baseline's calibration
-sweep toy --out results/reproduction/toy                                          # C1
-sweep run sweeps/reproduction/c2-grid.toml --results results/reproduction         # C2, C3
-sweep run sweeps/reproduction/ngoac-beta-max.toml --results results/reproduction  # NGOAC's bound
-sweep run sweeps/reproduction/baseline-candidates.toml --results results/reproduction    # the baseline's fix
-sweep run sweeps/reproduction/baseline-confirmation.toml --results results/reproduction  # ... confirmed
-sweep run sweeps/reproduction/c4-benchmark-study2.toml --results results/reproduction    # C4
-sweep run sweeps/reproduction/c5-replay-study2.toml --results results/reproduction       # C5
-sweep reproduction                                                                # this file
+{study_commands()}
 ```
 
 All runs are Cartpole, at one preset for every strategy of a sweep (`agents/config.py`: `grid`

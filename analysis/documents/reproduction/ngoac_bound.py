@@ -11,7 +11,7 @@ from ..document import Doc, fmt, fmt_ci, markdown_table
 from ...intervals import solved_share
 from ...names import fmt_value
 from ...thesis import LARGE_DELTA
-from .study import AT_BOUND, NO_FALL_SCORE, SOLVED, Study, beta_max_runs, preset_gap, reading, units
+from .study import AT_BOUND, NO_FALL_SCORE, SOLVED, SWEEPS, Study, beta_max_runs, preset_gap, reading, units
 
 
 def _diag_table(runs: pd.DataFrame, value: str, rows: str, d: int, label: str | None = None) -> str:
@@ -42,11 +42,11 @@ def section(study: Study, doc: Doc) -> None:
     doc.add(_diag_table(ng, "kl", "beta_ub", 4))
     bm = beta_max_runs(study)
     if bm.empty:
-        doc.add("The ngoac-beta-max sweep has no finished runs yet.\n")
+        doc.add(f"The {SWEEPS['beta_max']} sweep has no finished runs yet.\n")
         return
     doc.add("### NGOAC with the cap lifted\n")
     doc.add(
-        "With β_max = 1e3 or ∞ (∞: the KL bound alone limits the step; `sweeps/reproduction/ngoac-beta-max.toml`) "
+        f"With β_max = 1e3 or ∞ (∞: the KL bound alone limits the step; `sweeps/reproduction/{SWEEPS['beta_max']}.toml`) "
         "the bound binds, and δ sets how far NGOAC moves. Per setting, the score (mean ± sd over seeds), the "
         "share of states where the bound binds, the KL used, and the share of exploration actions at the bounds; "
         + (
