@@ -42,11 +42,16 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(path)], capture_output=True)
 
 
+# The reproduction sweep whose committed runs the quick start's are cells of (the same configs, so
+# the same run ids): the tests of the quick start's figures, report and README numbers read them.
+QUICK_START_CELLS_OF = "c2-grid"
+
+
 @pytest.fixture(scope="session")
 def quickstart_cells():
     """The quick start's runs as the committed reproduction study holds them: its run ids (the
-    same configs as cells of sweeps/reproduction/c2-grid.toml) selected from that sweep's
-    folder, so a test of the quick start's figures or report trains nothing."""
+    same configs as cells of sweeps/reproduction/<QUICK_START_CELLS_OF>.toml) selected from that
+    sweep's folder, so a test of the quick start's figures or report trains nothing."""
     from pathlib import Path
 
     import analysis
@@ -54,6 +59,6 @@ def quickstart_cells():
 
     root = Path(__file__).resolve().parents[1]
     ids = [r.run_id for r in load_sweep(root / "sweeps" / "quickstart.toml").runs]
-    cells = analysis.load(root / "results" / "reproduction" / "c2-grid").select(run_id=ids)
+    cells = analysis.load(root / "results" / "reproduction" / QUICK_START_CELLS_OF).select(run_id=ids)
     assert sorted(cells.runs["run_id"]) == sorted(ids), "the quick start's cells are not all in the committed study"
     return cells

@@ -88,26 +88,17 @@ def test_a_link_to_nothing_is_caught(tmp_path):
     assert broken_links(page, tmp_path) == ["REPRODUCTION.md", "figures/missing.png", "../.."]
 
 
-# The study whose committed runs the quick start's are cells of (tests/test_launcher.py checks the
-# run ids): the README's numbers of "What the quick start shows" are read from them.
-QUICK_START_CELLS_OF = "c2-grid"
-
-
-def test_the_readmes_quick_start_numbers_are_the_committed_runs():
-    """Every number of the README's quick start paragraph, recomputed from the committed runs as the
-    README's own snippet computes them (share of exploration actions at the bounds, mean score)."""
-    import analysis
-    from launcher import load_sweep
-
-    ids = {r.run_id for r in load_sweep(ROOT / "sweeps" / "quickstart.toml").runs}
-    res = analysis.load(ROOT / "results" / "reproduction" / QUICK_START_CELLS_OF)
-    runs = res.runs[res.runs.run_id.isin(ids)]
-    assert len(runs) == len(ids) and (runs.status == "finished").all()
-    m = res.metrics[res.metrics.run.isin(runs.run)].dropna(subset=["kl"]).merge(runs[["run", "algorithm", "delta"]])
+def test_the_readmes_quick_start_numbers_are_the_committed_runs(quickstart_cells):
+    """Every number of the README's quick start paragraph, recomputed from the committed runs its
+    runs are cells of, as the README's own snippet computes them (share of exploration actions at
+    the bounds, mean score)."""
+    runs, (folder,) = quickstart_cells.runs, quickstart_cells.runs["sweep"].unique()
+    assert (runs.status == "finished").all()
+    m = quickstart_cells.metrics.dropna(subset=["kl"]).merge(runs[["run", "algorithm", "delta"]])
     bounds = m.groupby(["algorithm", "delta"])["bound_fraction"].mean().map("{:.3f}".format)
     score = runs.groupby(["algorithm", "delta"])["score"].mean().map("{:.1f}".format)
     text = " ".join((ROOT / "README.md").read_text().split())
-    assert f'analysis.load("results/reproduction/{QUICK_START_CELLS_OF}")' in text
+    assert f'analysis.load("results/reproduction/{folder}")' in text
     for phrase in (
         f"over training: {bounds['oac', 0.1]} for delta 0.1, {bounds['oac', 1000.0]} for delta 1000)",
         f"({score['oac', 0.1]} to {score['oac', 1000.0]})",

@@ -188,13 +188,15 @@ def test_the_reproduction_study_runs_what_issues_11_18_and_32_ask(suffix, preset
         assert seeds >= set(range(10)) | set(range(300, 320)) and not seeds & (five | ten)
 
 
-def test_quickstart_shows_oac_against_ngoac_across_delta():
+def test_quickstart_shows_oac_against_ngoac_across_delta(quickstart_cells):
     s = load_sweep(ROOT / "sweeps/quickstart.toml")
     assert {r.config.algorithm for r in s.runs} == {"oac", "ngoac"}
     assert {r.config.delta for r in s.runs} == {0.1, 1000} and {r.config.env for r in s.runs} == {"cartpole"}
     assert {r.config.seed for r in s.runs} == {0, 1}  # two seeds: a band of the mean in its curve figure
-    grid = {r.run_id for r in load_sweep(ROOT / "sweeps/reproduction/c2-grid.toml").runs}
-    assert {r.run_id for r in s.runs} <= grid  # cells of the study: its numbers can be read there
+    (cells_of,) = quickstart_cells.runs["sweep"].unique()
+    grid = load_sweep(ROOT / "sweeps" / "reproduction" / f"{cells_of}.toml")
+    assert {r.run_id for r in s.runs} <= {r.run_id for r in grid.runs}  # cells of the study: read there
+    assert {r.config.preset for r in s.runs} == {r.config.preset for r in grid.runs}
     assert "epochs" in (ROOT / "sweeps/quickstart.toml").read_text().split("[grid]")[0]  # not left to the preset
 
 

@@ -3,7 +3,8 @@ chromium-driver through selenium (the test extra; .ci/run installs both packages
 browser is present the test skips and says why.
 
 The report is the quick start's: its 8 runs are cells of the committed reproduction study
-(the same configs, so the same run ids), copied out of results/reproduction/c2-grid."""
+(the same configs, so the same run ids), copied out of the reproduction sweep that
+tests/conftest.py names (QUICK_START_CELLS_OF)."""
 
 import re
 import shutil
