@@ -18,6 +18,7 @@ from typing import Iterable
 import numpy as np
 import pandas as pd
 
+from agents.schema import SCORE_LAST_EVALS
 from .load import RUN_COLUMNS
 from .intervals import wilson_interval
 from .names import (
@@ -207,6 +208,23 @@ def stability(
         }
     )
     out.index.name = "run"
+    return out
+
+
+def scores_at(metrics: pd.DataFrame, epochs: Iterable[int], value: str = "eval_return") -> pd.DataFrame:
+    """The score each run of `metrics` would have had had it ended at each of `epochs`: the mean of
+    its last SCORE_LAST_EVALS evaluations at or before that epoch, as a run's own score (agents.schema).
+    NaN where the run has not reached that epoch. A calibration reads the frontier of shorter runs
+    from longer runs' curves this way: a run's first N epochs are the N-epoch run's, bit for bit
+    (tests/test_train.py). Returns one row per run (indexed by run), one column per epoch."""
+    ev = metrics.dropna(subset=[value]).sort_values(["run", "epoch"], kind="stable")
+    reached = metrics.groupby("run")["epoch"].max()
+    columns = {}
+    for end in epochs:
+        upto = ev[ev["epoch"] <= end].groupby("run").tail(SCORE_LAST_EVALS)
+        columns[int(end)] = upto.groupby("run")[value].mean().reindex(reached.index).where(reached >= end)
+    out = pd.DataFrame(columns, index=reached.index)
+    out.columns.name = "epoch"
     return out
 
 

@@ -213,3 +213,28 @@ def test_stability_finds_the_first_solved_evaluation_the_share_held_after_it_and
     assert s.loc["sags", "falls"] == 0 and s.loc["sags", "share_after"] == pytest.approx(2 / 3)
     assert np.isnan(s.loc["never", "first_solved"]) and np.isnan(s.loc["never", "share_after"])
     assert s.loc["never", "fall_epochs"] == []
+
+
+def test_scores_at_an_earlier_epoch_are_the_score_a_run_ending_there_would_have():
+    epochs = np.arange(10, 101, 10)
+    metrics = pd.concat(
+        [
+            pd.DataFrame(dict(run="long", epoch=epochs, eval_return=epochs.astype(float))),
+            pd.DataFrame(dict(run="short", epoch=epochs[:5], eval_return=[1.0, np.nan, 3.0, 4.0, 5.0])),
+        ]
+    )
+    s = tables.scores_at(metrics, [30, 50, 100])
+    assert list(s.columns) == [30, 50, 100] and set(s.index) == {"long", "short"}
+    assert s.loc["long", 30] == 20.0 and s.loc["long", 50] == 30.0 and s.loc["long", 100] == 80.0  # the last five
+    assert s.loc["short", 50] == pytest.approx(13 / 4)  # a missing evaluation is skipped, as in a run's score
+    assert np.isnan(s.loc["short", 100])  # it never reached epoch 100
+
+
+def test_scores_at_the_last_epoch_are_the_runs_own_scores():
+    """On committed runs of different lengths (Ant's calibration: 250 and 320 epochs)."""
+    res = analysis.load(analysis.thesis.THESIS_DIR.parent / "reproduction" / "ant-calibration")
+    last = res.runs.set_index("run")["epoch"]
+    s = tables.scores_at(res.metrics, sorted(set(last)))
+    at_end = pd.Series({run: s.loc[run, end] for run, end in last.items()})
+    pd.testing.assert_series_equal(at_end, res.runs.set_index("run")["score"], check_names=False)
+    assert s[320].notna().sum() == (last == 320).sum() == 3
