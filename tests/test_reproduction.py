@@ -806,3 +806,84 @@ def test_the_seeds_that_chose_are_told_apart_from_the_evidence_that_shares_them(
     assert "| `baseline-confirmation` | Cartpole | confirmed | 300-319 | none |" in text
     assert "share seeds with a sweep that chose: `c2-grid`." in text
     assert "No evidence sweep shares a seed" in section(range(1000, 1005))
+
+
+def _ant_walk_study(curves: dict[tuple[float, float], list[list[float]]], seconds_per_epoch: float = 6.0):
+    """The second Ant calibration on a synthetic sweep: per temperature (lr_alpha, init_alpha), per
+    seed, its evaluation returns every 10 epochs of 1000 environment steps; a run's wall time grows by
+    `seconds_per_epoch`; a missing seed (a shorter list) has not finished."""
+    from types import SimpleNamespace
+
+    base = dict(algorithm="sac", env="ant", num_envs=4, n_steps=250, epochs=500, status="finished")
+    planned, runs, metrics = [], [], []
+    for (lr_alpha, init_alpha), seeds in curves.items():
+        for seed in range(3):
+            run = f"ant-walk-calibration/sac-{lr_alpha}-{seed}"
+            config = dict(base, lr_alpha=lr_alpha, init_alpha=init_alpha, seed=seed, run=run)
+            planned.append(config)
+            if seed < len(seeds):
+                ev = seeds[seed]
+                runs.append(dict(config, sweep="ant-walk-calibration", score=float(np.mean(ev[-5:]))))
+                metrics += [
+                    dict(
+                        run=run,
+                        epoch=(e := 10 * (i + 1)),
+                        env_steps=1000 * e,
+                        eval_return=v,
+                        wall_seconds=seconds_per_epoch * e,
+                    )
+                    for i, v in enumerate(ev)
+                ]
+    per_run = pd.DataFrame(runs)
+    res = SimpleNamespace(runs=pd.DataFrame(planned), metrics=pd.DataFrame(metrics))
+    return reproduction.Study(None, {"ant_walk": res}, None, None, per_run)
+
+
+def test_the_ant_walk_calibration_reads_its_frontier_over_steps_from_the_curves_and_takes_the_cheapest_that_walks():
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import ant_walk
+
+    rising = [[100.0 * k for k in range(1, 51)]] * 3  # 100 at epoch 10 ... 5000 at epoch 500: walks from ~2200 on
+    slow = [[42.0 * k for k in range(1, 51)]] * 2 + [[10.0] * 50]  # stands from 300k; walks at 500k, in 2 of 3
+    study = _ant_walk_study({(3e-4, 1.0): slow, (0.0, 0.2): rising})
+    frontier = ant_walk.walk_frontier(study.runs("ant_walk"), study.sweeps["ant_walk"].metrics, study.plan("ant_walk"))
+    assert list(frontier["steps"]) == [250_000, 300_000, 400_000, 500_000] * 2
+    fixed = frontier[frontier["candidate"] == "fixed temperature 0.2"].set_index("steps")
+    assert fixed.loc[250_000, "scores"] == [2300.0] * 3  # the last five evaluations up to epoch 250: 2100 ... 2500
+    assert list(fixed["reaches"]) == ["walking"] * 4 and list(fixed["minutes"]) == [25.0, 30.0, 40.0, 50.0]
+    learned = frontier[frontier["candidate"].str.startswith("learned")].set_index("steps")
+    assert list(learned["walking"]) == [0, 0, 0, 2] and learned.loc[500_000, "scores"] == [2016.0, 2016.0, 10.0]
+    assert list(learned["reaches"]) == ["early learning", "standing", "standing", "walking"]
+    row, level = ant_walk.walk_choice(frontier)
+    assert (row["candidate"], row["steps"], level) == ("fixed temperature 0.2", 250_000, "walking")
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    ant_walk.section(study, doc)
+    text = "\n".join(doc.parts)
+    assert "| fixed temperature 0.2 | 250,000 | 2300, 2300, 2300 | 3 of 3 | 0 of 3 | 25.0 | walking |" in text
+    assert (
+        "**fixed temperature 0.2, 250,000 environment steps** (25.0 minutes a run, mean score 2300; it walks)" in text
+    )
+    axis = ant_walk.walk_curves(
+        study.runs("ant_walk"), study.sweeps["ant_walk"].metrics.astype({"run": "category"})
+    ).axes[0]
+    labels = sorted(t.get_text() for t in axis.get_legend().get_texts())
+    assert labels == ["fixed temperature 0.2 (n=3)", "learned temperature (init 1, lr 0.0003) (n=3)"]
+    # over the budget nothing counts; a seed still running leaves its candidate "not yet"
+    dear = _ant_walk_study({(3e-4, 1.0): slow[:2], (0.0, 0.2): rising}, seconds_per_epoch=12.0)
+    frontier = ant_walk.walk_frontier(dear.runs("ant_walk"), dear.sweeps["ant_walk"].metrics, dear.plan("ant_walk"))
+    assert set(frontier.loc[frontier["candidate"].str.startswith("learned"), "reaches"]) == {"not yet"}
+    row, level = ant_walk.walk_choice(frontier)  # 12 s an epoch: 60 minutes at 300k steps, 80 at 400k
+    assert (row["steps"], level, row["minutes"]) == (250_000, "walking", 50.0)
+    none = _ant_walk_study({(3e-4, 1.0): slow, (0.0, 0.2): rising}, seconds_per_epoch=20.0)
+    frontier = ant_walk.walk_frontier(none.runs("ant_walk"), none.sweeps["ant_walk"].metrics, none.plan("ant_walk"))
+    assert ant_walk.walk_choice(frontier) is None  # 83 minutes at 250k steps already
+
+
+def test_the_ant_walk_calibration_says_so_before_any_run_has_finished():
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import ant_walk
+
+    study = reproduction.Study(None, {"ant_walk": None}, None, None, pd.DataFrame(dict(sweep=["c2-grid"])))
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    ant_walk.section(study, doc)
+    assert "No run of the second Ant calibration has finished yet" in doc.parts[-1]

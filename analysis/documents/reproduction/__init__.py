@@ -15,7 +15,8 @@ this, so the document cannot drift from the data).
 One module per part of the document, in its order (SECTIONS; each has `section(study,
 doc)`): calibration, falls (why the baseline falls back after solving), baseline (a preset that holds,
 confirmed on fresh seeds), seeds (which seeds chose and which made the evidence), c1, c2, ngoac_bound (does NGOAC's KL bound bind), c3, c4, c5,
-ant_calibration (Ant's preset), ant (C2 and C3 on Ant, in relative terms), humanoid (C3's
+ant_calibration (Ant's preset), ant_walk (a second Ant calibration, where SAC walks), ant (C2
+and C3 on Ant, in relative terms), humanoid (C3's
 geometry on Humanoid), cost (scale and cost), and header (the opening, written above the
 verdicts' table) with changes (the verdicts before the rerun beside today's, written under
 that table). They share
@@ -59,6 +60,7 @@ from ...thesis import LARGE_DELTA, SMALL_DELTA
 from . import (
     ant,
     ant_calibration,
+    ant_walk,
     baseline,
     c1,
     c2,
@@ -118,6 +120,7 @@ SECTIONS = (
     c4,
     c5,
     ant_calibration,
+    ant_walk,
     ant,
     humanoid,
     cost,

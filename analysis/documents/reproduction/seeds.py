@@ -12,9 +12,14 @@ from .study import SWEEPS, Study, seed_ranges
 
 # the sweeps whose runs chose something (a preset, a candidate) or diagnosed, and those whose runs
 # are a claim's evidence (changes.CLAIM_SWEEPS); in the document's order
-CHOOSING = ("calibration", "falls", "candidates", "confirmation", "ant_calibration")
+CHOOSING = ("calibration", "falls", "candidates", "confirmation", "ant_calibration", "ant_walk")
 ROLE = dict(
-    calibration="chose", falls="diagnosed", candidates="chose", confirmation="confirmed", ant_calibration="chose"
+    calibration="chose",
+    falls="diagnosed",
+    candidates="chose",
+    confirmation="confirmed",
+    ant_calibration="chose",
+    ant_walk="chose",
 )
 EVIDENCE = ("grid", "beta_max", "benchmark", "replay", "ant", "humanoid")
 

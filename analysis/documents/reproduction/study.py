@@ -27,6 +27,7 @@ FIGURES = "figures"  # under the results folder
 SWEEPS = dict(
     calibration="calibration",
     ant_calibration="ant-calibration",
+    ant_walk="ant-walk-calibration",  # where SAC walks (issue 33)
     grid="c2-grid",
     benchmark="c4-benchmark-study2",  # rerun at study2 on fresh seeds (issue 32); c4-benchmark stays committed
     replay="c5-replay-study2",  # likewise; c5-replay stays committed
