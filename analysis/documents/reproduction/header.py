@@ -74,12 +74,13 @@ it and fails if this file differs, so every number here comes from that data. Th
 {study_commands()}
 ```
 
-All runs are Cartpole, at one preset for every strategy of a sweep (`agents/config.py`: `grid`
+Every sweep runs one preset for all its strategies. On Cartpole (`agents/config.py`): `grid`
 is the `laptop` preset with an MLP of 64-64, batch 256, learning rate 1e-3 for actor and
 critics, 1000 epochs; `study` is `grid` with 128-128, the calibrated baseline below; `study2` is
 `study` with a slower target update, tau 0.02, the baseline confirmed on seeds that chose nothing,
 which the evidence sweeps are rerun at on fresh seeds, `-study2` in their names), far
-smaller than the thesis's 512 environments, batch 4096 and 12 updates per step. The sweeps,
+smaller than the thesis's 512 environments, batch 4096 and 12 updates per step; Ant and Humanoid
+run at their own entries of these presets, chosen by Ant's calibrations below. The sweeps,
 from their runs' own records (the preset is part of a run's identity, so a sweep rerun at
 another preset trains new runs; git keeps the earlier study):
 
