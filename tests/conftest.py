@@ -44,7 +44,7 @@ def small_disk(tmp_path):
 
 # The reproduction sweep whose committed runs the quick start's are cells of (the same configs, so
 # the same run ids): the tests of the quick start's figures, report and README numbers read them.
-QUICK_START_CELLS_OF = "c2-grid"
+QUICK_START_CELLS_OF = "c2-grid-study2"
 
 
 @pytest.fixture(scope="session")

@@ -69,14 +69,14 @@ EXPECTED_RUNS = {
     "pruning-median": 48,
     "pruning-wilcoxon": 48,
 }
-# The preset of each folder of shipped sweep files (the quick start runs at the study preset: its
-# runs are cells of c2-grid), and of the sweeps that differ from their folder's: the reproduction
+# The preset of each folder of shipped sweep files (the quick start runs at the study2 preset: its
+# runs are cells of c2-grid-study2), and of the sweeps that differ from their folder's: the reproduction
 # study is being rerun at the calibrated `study` preset sweep by sweep (issue 18); Ant's reference
 # check and its calibration run at SB3's settings (`laptop` with overrides); the Ant and Humanoid
 # studies at `study`, whose MuJoCo entries are the candidate that calibration chose; the evidence
 # sweeps' reruns at `study2`, the baseline confirmed on fresh seeds (issue 32), and the Ant
 # calibration where SAC walks (issue 33) on `study2`'s Ant entry with its candidates' overrides.
-SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "study"}
+SCALE = {"thesis": "thesis", "laptop": "laptop", "reproduction": "grid", "pruning": "grid", "sweeps": "study2"}
 PRESET_OF = {
     "c2-grid": "study",
     "ngoac-beta-max": "study",
@@ -192,7 +192,7 @@ def test_quickstart_shows_oac_against_ngoac_across_delta(quickstart_cells):
     s = load_sweep(ROOT / "sweeps/quickstart.toml")
     assert {r.config.algorithm for r in s.runs} == {"oac", "ngoac"}
     assert {r.config.delta for r in s.runs} == {0.1, 1000} and {r.config.env for r in s.runs} == {"cartpole"}
-    assert {r.config.seed for r in s.runs} == {0, 1}  # two seeds: a band of the mean in its curve figure
+    assert {r.config.seed for r in s.runs} == {400, 401}  # two seeds: a band of the mean in its curve figure
     (cells_of,) = quickstart_cells.runs["sweep"].unique()
     grid = load_sweep(ROOT / "sweeps" / "reproduction" / f"{cells_of}.toml")
     assert {r.run_id for r in s.runs} <= {r.run_id for r in grid.runs}  # cells of the study: read there
