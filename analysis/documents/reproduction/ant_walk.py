@@ -46,12 +46,13 @@ def walk_frontier(
     over its seeds of the wall time at that epoch) and `reaches` (the best of LEVELS its seeds reach
     in ANT_BAR_SHARE of the planned ones; "not yet" before every seed has finished), sorted by
     candidate (in plan order) and steps."""
-    planned_of = candidates(planned).value_counts()
+    planned_names = candidates(planned)
+    planned_of = planned_names.value_counts()
     runs = runs.assign(candidate=candidates(runs)).sort_values("seed", kind="stable")
     m = metrics.assign(run=metrics["run"].astype(str))
     wall = m.set_index(["run", "epoch"])["wall_seconds"]
     rows = []
-    for name in dict.fromkeys(candidates(planned)):
+    for name in dict.fromkeys(planned_names):
         part = runs[runs["candidate"] == name]
         if part.empty:
             continue

@@ -10,9 +10,8 @@ from ..document import Doc, markdown_table
 from ...names import env_name
 from .study import SWEEPS, Study, seed_ranges
 
-# the sweeps whose runs chose something (a preset, a candidate) or diagnosed, and those whose runs
-# are a claim's evidence (changes.CLAIM_SWEEPS); in the document's order
-CHOOSING = ("calibration", "falls", "candidates", "confirmation", "ant_calibration", "ant_walk")
+# the sweeps whose runs chose something (a preset, a candidate), diagnosed or confirmed, with that
+# role, and those whose runs are a claim's evidence (changes.CLAIM_SWEEPS); in the document's order
 ROLE = dict(
     calibration="chose",
     falls="diagnosed",
@@ -21,6 +20,7 @@ ROLE = dict(
     ant_calibration="chose",
     ant_walk="chose",
 )
+CHOOSING = tuple(ROLE)
 EVIDENCE = ("grid", "beta_max", "benchmark", "replay", "ant", "humanoid")
 
 
