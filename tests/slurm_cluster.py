@@ -27,3 +27,10 @@ ON_SLURM = [
         reason="sbatch is installed but no slurmctld answers `scontrol ping`",
     ),
 ]
+
+
+def needs_slurm(f):
+    """A test function with the ON_SLURM marks (for a module whose other tests need no cluster)."""
+    for mark in reversed(ON_SLURM):
+        f = mark(f)
+    return f

@@ -18,6 +18,8 @@ from agents import exploration, schema
 from agents.config import ConfigError, preset, run_id
 from launcher import SweepError, load_sweep
 from launcher.cli import main as sweep
+from slurm_cluster import needs_slurm
+
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "capped_oac"
 
@@ -343,5 +345,27 @@ def test_a_tune_search_whose_trials_fail_exits_1(tmp_path, registry, capsys):
         assert sweep(["tune", str(path), "--results", str(results), "--workers", "1", "--no-progress"]) == 1
         out = capsys.readouterr().out
         assert "0 trials complete, 2 failed" in out and "raised ZeroDivisionError: oops" in out
+    finally:
+        sys.path.remove(str(tmp_path))
+
+
+@needs_slurm
+def test_a_tune_search_on_slurm_whose_trials_fail_exits_1_after_the_wait(tmp_path, registry, capsys):
+    """The same on SLURM with --wait: the workers' trials raised, so the command that waited for them
+    exits 1 (docs/commands.md), as `sweep run --backend slurm --wait` does for failed runs."""
+    (tmp_path / "broken_plugin.py").write_text(BROKEN)
+    path = tmp_path / "badtune.toml"
+    path.write_text(
+        tune_text("delta = { low = 0.1, high = 10 }")
+        .replace("capped_oac:STRATEGY", "broken_plugin:RAISES")
+        .replace('algorithm = "capped_oac"', 'algorithm = "raises"')
+        + f'[slurm]\ntime_min = 5\nsetup = ["export PYTHONPATH={tmp_path}:$PYTHONPATH"]\n'
+    )
+    sys.path.insert(0, str(tmp_path))
+    try:
+        results = tmp_path / "results"
+        assert sweep(["tune", str(path), "--results", str(results), "--backend", "slurm", "--wait"]) == 1
+        out = capsys.readouterr().out
+        assert "(0 complete, 2 failed)" in out, out
     finally:
         sys.path.remove(str(tmp_path))

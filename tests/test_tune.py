@@ -22,7 +22,7 @@ from launcher import SweepError, load_sweep, status, status_text
 from launcher.cli import main as sweep
 from launcher.tune import book, storage, worker
 from launcher.tune import tune, trials, trials_text, wait
-from slurm_cluster import ON_SLURM
+from slurm_cluster import needs_slurm
 from stops import press_ctrl_c, start
 import tiny_run
 
@@ -616,13 +616,6 @@ def test_which_workers_are_gone():
 
 
 # ----------------------------------------------------------------------------- the real SLURM cluster
-on_slurm = ON_SLURM
-
-
-def needs_slurm(f):
-    for mark in reversed(on_slurm):
-        f = mark(f)
-    return f
 
 
 @needs_slurm

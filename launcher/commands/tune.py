@@ -50,7 +50,9 @@ def main(args: argparse.Namespace) -> int:
             summary = api.tune(
                 sweep, args.backend, args.workers, args.results, args.threads, progress=not args.no_progress, stop=stop
             )
-        if args.backend == "slurm" and summary.submission and args.wait:
+        failed_before = summary.failed  # what its workers failed is what the wait adds
+        waited = args.backend == "slurm" and summary.submission is not None and args.wait
+        if waited:
             sub = summary.submission
             print(f"submitted {len(sub['jobs'])} tune worker(s) as job array {sub['array_id']}; waiting", flush=True)
             api.wait(sweep, args.results)
@@ -65,6 +67,8 @@ def main(args: argparse.Namespace) -> int:
         return 3
     if summary.local is not None and (summary.local.errors or summary.local.failed):
         return 1  # a trial that raised is a failed run (docs/commands.md), as in `sweep run`
+    if waited and (summary.failed > failed_before or not summary.finished):
+        return 1  # as `sweep run --backend slurm --wait`: a trial raised, or the workers left the study unfinished
     return 0
 
 
