@@ -1,5 +1,6 @@
-"""The README stays a page a newcomer reads in five minutes, with its two commands, and every
-relative link of the README and of docs/ names a file or folder of the repository."""
+"""The README stays a page a newcomer reads in five minutes, with its two commands, every
+relative link of the README and of docs/ names a file or folder of the repository, and every
+Markdown table of the pages and the documents of evidence has its header's columns."""
 
 import re
 from pathlib import Path
@@ -55,6 +56,37 @@ def broken_links(page: Path, root: Path = ROOT) -> list[str]:
 
 def pages() -> list[Path]:
     return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+UNESCAPED_BAR = re.compile(r"(?<!\\)\|")
+
+
+def ragged_tables(text: str) -> list[str]:
+    """The rows of `text`'s Markdown tables (outside fenced code) with another number of cells
+    than their header: a bar in a cell, code spans included, splits it unless escaped (GFM)."""
+    ragged, width = [], None
+    for line in FENCE.sub("", text).splitlines():
+        if not line.startswith("|"):
+            width = None
+            continue
+        cells = len(UNESCAPED_BAR.split(line.strip())) - 2
+        if width is None:
+            width = cells
+        elif cells != width:
+            ragged.append(line)
+    return ragged
+
+
+def test_every_markdown_table_has_its_headers_columns():
+    documents = [*pages(), *sorted(ROOT.glob("*.md"))]
+    assert sum(line.startswith("| ---") for page in documents for line in page.read_text().splitlines()) > 10
+    ragged = {page.relative_to(ROOT).as_posix(): ragged_tables(page.read_text()) for page in documents}
+    assert {page: rows for page, rows in ragged.items() if rows} == {}
+
+
+def test_a_bar_in_a_cell_is_caught():
+    table = "| a | b |\n| --- | --- |\n| `|x|` | 1 |\n| `\\|x\\|` | 2 |\n\ntext\n| c |\n| --- |\n"
+    assert ragged_tables(table) == ["| `|x|` | 1 |"]
 
 
 def test_the_readme_is_short_and_keeps_its_two_commands():

@@ -18,7 +18,7 @@ import analysis
 from analysis import inference, intervals, tables
 from analysis.documents import reproduction
 from analysis.documents.reproduction import changes
-from analysis.documents.document import sign
+from analysis.documents.document import markdown_table, sign
 from launcher.commands import reproduction as reproduction_command
 
 
@@ -887,3 +887,11 @@ def test_the_ant_walk_calibration_says_so_before_any_run_has_finished():
     doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
     ant_walk.section(study, doc)
     assert "No run of the second Ant calibration has finished yet" in doc.parts[-1]
+
+
+def test_a_documents_table_keeps_its_columns_when_a_cell_holds_a_bar():
+    """A header such as "share of actions with |a| > 0.95" once split its column in two: every row
+    of a document's table has as many cells as its header, its bars escaped."""
+    text = markdown_table(["strategy", "share with |a| > 0.95"], [["OAC", "0.42"], ["x | y", "1"]])
+    rows = [re.split(r"(?<!\\)\|", line)[1:-1] for line in text.splitlines()]
+    assert [len(r) for r in rows] == [2, 2, 2, 2] and rows[3][0].strip() == "x \\| y", text

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from .. import tables
+
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: the documents and results/ live here
 
 
@@ -41,9 +43,7 @@ def sign(effect: dict) -> str:
 
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     """A Markdown table of the rows under the header (the documents' tables)."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+    return "\n".join(tables.md_row(r) for r in [header, ["---"] * len(header), *rows]) + "\n"
 
 
 # ----------------------------------------------------------------------------- the document
