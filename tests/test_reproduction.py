@@ -437,6 +437,62 @@ def test_ant_verdicts_say_early_learning_where_sac_has_not_learned_to_stand():
     assert re.search(r"At early learning only \(SAC's mean score \d+ is below standing", text)
 
 
+def _two_regimes(early_oac_large: float) -> "reproduction.Study":
+    """The corners at a preset where SAC walks (~3200, its own SAC runs: ant-walk-corners) and the
+    first corners (ant-corners) at the first calibration's preset, where SAC stands (~1100), OAC's
+    delta-1000 cell there at `early_oac_large`."""
+    from types import SimpleNamespace
+
+    walk = _ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0)
+    early = _ant_study(sac=1100.0, ngoac_large=1000.0, ngoac_sd=20.0, sac_in_calibration=True)
+    walking = walk.per_run.assign(
+        sweep="ant-walk-corners", path=walk.per_run["path"].str.replace("ant-corners", "ant-walk-corners")
+    )
+    first = early.per_run.copy()
+    corner = (first["sweep"] == "ant-corners") & (first["algorithm"] == "oac") & (first["delta"] == 1000.0)
+    first.loc[corner, "score"] = early_oac_large + first.loc[corner, "seed"]
+    first.loc[(first["sweep"] == "ant-corners") & (first["delta"] == 1.0), "score"] = 1100.0
+    sweeps = dict(
+        ant=SimpleNamespace(runs=walking.drop(columns=["score"])),
+        ant_early=early.sweeps["ant"],
+        ant_calibration=early.sweeps["ant_calibration"],
+    )
+    return reproduction.Study(None, sweeps, walk.thesis, None, pd.concat([walking, first], ignore_index=True))
+
+
+def test_the_early_corners_stay_as_their_own_table_beside_the_walking_ones(monkeypatch):
+    """Issue 33: once the verdicts rest on the corners where SAC walks, the first corners follow as
+    the early-learning regime (their SAC from the first calibration), with no verdict, and a sentence
+    compares each strategy's effect of delta in the two regimes."""
+    from analysis.documents.document import Doc
+    from analysis.documents.reproduction import seeds, study as study_module
+
+    monkeypatch.setitem(study_module.SWEEPS, "ant", "ant-walk-corners")
+    monkeypatch.setitem(study_module.SWEEPS, "ant_early", "ant-corners")
+    text, verdicts = _ant_section(_two_regimes(early_oac_large=1000.0))
+    assert verdicts == {"C2 (Ant)": "reproduced", "C3 (Ant)": "reproduced"}  # the walking corners' alone
+    main, early = text.split("### The early-learning regime: the corners where SAC does not walk\n")
+    assert "the ant-walk-corners sweep" in main and "early learning" not in main.lower()
+    assert "`sweeps/reproduction/ant-corners.toml`" in early and "standing, not walking" in early
+    assert "(the calibration's runs of its chosen candidate (the base settings))" in early
+    oac_rows = [line for line in text.splitlines() if line.startswith("| OAC, β_UB 16 | 3482.4 |")]  # with the thesis's
+    assert len(oac_rows) == 2 and oac_rows[0] != oac_rows[1]  # a table per regime, each from its own runs
+    sentence = next(line for line in early.splitlines() if line.startswith("**The two regimes compared**"))
+    oac, ngoac = sentence.split("; NGOAC's")
+    assert re.search(
+        r"where SAC scores 3\d{3} \(walking\), against .* where it scores 1\d{3} \(standing, not walking;", oac
+    )
+    assert "do not overlap" in oac  # OAC falls to ~0.1 of its delta-1 score where SAC walks, not at all here
+    close, _ = _ant_section(_two_regimes(early_oac_large=110.0))  # ~0.1 in both regimes
+    assert "the intervals overlap" in close.split("**The two regimes compared**")[1].split("; NGOAC's")[0]
+    # the seeds' table shows the first corners as what they are, and no evidence sharing a seed
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    seeds.section(_two_regimes(early_oac_large=1000.0), doc)
+    rows = "\n".join(doc.parts)
+    assert "| `ant-corners` | Ant | early-learning table, no verdict | 0-2 | `ant-calibration` (0-2) |" in rows
+    assert "| `ant-walk-corners` | Ant | evidence | 0-2 |" in rows
+
+
 def test_the_ant_video_is_linked_once_made_and_its_command_given_until_then(tmp_path):
     study = _ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0)
     figures = tmp_path / "results" / "reproduction" / "figures"

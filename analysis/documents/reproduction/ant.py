@@ -11,6 +11,12 @@ not run twice. SAC runs of the corners sweep itself, if any, are taken first. Ea
 run gets its learning curves (corner_curves) and its action histograms. The section links the
 picture of bang-bang (item 6), a video made once by `sweep video` and committed, and gives the
 command that makes it (video_command).
+
+Issue 33 reruns the corners at a preset where SAC walks (ant_walk's choice). Then KEY names those
+corners, whose verdicts stand, and EARLY the first corners (ant-corners, at the first calibration's
+preset, where SAC stands but does not walk): their own table follows as the early-learning
+regime, with its SAC, its shares at the bounds and a sentence comparing the two regimes' effects;
+no verdict rests on it.
 """
 
 from __future__ import annotations
@@ -39,7 +45,8 @@ from .study import (
     verdict_of,
 )
 
-KEY = "ant"
+KEY = "ant"  # the corners the verdicts rest on
+EARLY = "ant_early"  # the first corners, kept as the early-learning regime once KEY walks (in SWEEPS then)
 CORNERS = (1.0, 1000.0)  # the small and the large delta of the corners
 BETA_UBS = (4.0, 16.0)  # the thesis's rows of the corners (its strongest cell: beta_UB 16)
 STRATEGIES = ("oac", "ngoac")
@@ -85,11 +92,11 @@ def share_of_sac(cell: pd.DataFrame, sac: pd.DataFrame) -> inference.Effect:
     return inference.ratio(cell["score"], sac["score"], paired=False)
 
 
-def sac_runs(study: Study) -> tuple[pd.DataFrame, str]:
-    """Plain SAC at the corners' preset, and where its runs come from: the corners sweep's own
-    SAC runs, else the calibration's runs of its chosen candidate (ant_calibration.ant_choice),
-    which is the preset the corners run at."""
-    own = (study.runs(KEY, algorithm="sac"), f"the {SWEEPS[KEY]} sweep")
+def sac_runs(study: Study, key: str = KEY) -> tuple[pd.DataFrame, str]:
+    """Plain SAC at a corners sweep's preset, and where its runs come from: the sweep's own SAC
+    runs, else the first calibration's runs of its chosen candidate (ant_calibration.ant_choice),
+    the preset the first corners ran at."""
+    own = (study.runs(key, algorithm="sac"), f"the {SWEEPS[key]} sweep")
     calibration = study.runs(CALIBRATION)
     if len(own[0]) or calibration.empty:
         return own
@@ -116,8 +123,8 @@ def _cell(runs: pd.DataFrame, alg: str, beta: float, delta: float) -> pd.Series:
     return _cell_runs(runs, alg, beta, delta).sort_values("seed")["score"]
 
 
-def _planned(study: Study, alg: str, beta: float) -> int:
-    r = study.sweeps[KEY].runs  # every run of the sweep's plan, finished or not
+def _planned(study: Study, key: str, alg: str, beta: float) -> int:
+    r = study.sweeps[key].runs  # every run of the sweep's plan, finished or not
     return int(((r["algorithm"] == alg) & (r["beta_ub"] == beta) & r["delta"].isin(CORNERS)).sum())
 
 
@@ -135,7 +142,6 @@ def section(study: Study, doc: Doc) -> None:
         "else unpaired.\n"
     )
     runs = study.runs(KEY)
-    thesis = _thesis_cells(study)
     sac_frame, sac_source = sac_runs(study)
     sac = sac_frame.sort_values("seed")["score"]
     sac_mean, sac_low, sac_high = mean_interval(sac)
@@ -159,60 +165,20 @@ def section(study: Study, doc: Doc) -> None:
             + "\n"
         )
     effects = corner_effects(runs)
-    rows, left_out = [], []
-    for alg in STRATEGIES:
-        for b in BETA_UBS:
-            small, large = (_cell(runs, alg, b, d) for d in CORNERS)
-            th_small, th_large = (thesis.get((alg, b, d)) for d in CORNERS)
-            name = f"{algorithm_name(alg)}, β_UB {fmt_value(b)}"
-            if not runs.empty and not _planned(study, alg, b):
-                left_out.append(name)
-            eff = effects.get((alg, b))
-            rows.append(
-                [
-                    name,
-                    fmt(th_small),
-                    fmt(th_large),
-                    fmt(th_large / th_small, 2) if th_small else "–",
-                    _mean_sd(small),
-                    _mean_sd(large),
-                    "–" if eff is None else fmt_ci(*eff.ratio.ci(), 2),
-                    "–" if eff is None else fmt_ci(*eff.difference.ci(), 0),
-                    "–" if eff is None else ("paired" if eff.difference.paired else "unpaired"),
-                    fmt_ci(*share_of_sac(_cell_runs(runs, alg, b, CORNERS[0]), sac_frame).ci(), 2),
-                    fmt_ci(*share_of_sac(_cell_runs(runs, alg, b, CORNERS[1]), sac_frame).ci(), 2),
-                ]
-            )
     doc.add(
         "**The corners** (measured: mean ± standard deviation over seeds (n); ratio δ 1000 / δ 1 and difference "
         "δ 1000 − δ 1 [95% CI]; share of SAC's mean score [95% CI]):\n"
     )
-    doc.add(
-        markdown_table(
-            [
-                "cell",
-                "thesis: δ 1",
-                "thesis: δ 1000",
-                "thesis: ratio",
-                "measured: δ 1",
-                "measured: δ 1000",
-                "ratio [95% CI]",
-                "difference [95% CI]",
-                "by seed",
-                "δ 1 / SAC",
-                "δ 1000 / SAC",
-            ],
-            rows,
-        )
-    )
+    table, left_out = corners_table(study, KEY, sac_frame, effects)
+    doc.add(table)
     if runs.empty:
         for claim in ("C2 (Ant)", "C3 (Ant)"):
             doc.verdict(claim, "not measured", f"The {SWEEPS[KEY]} sweep has no finished runs yet.", named=True)
         return
     if left_out:
         doc.add(
-            f"Left out: {', '.join(left_out)}: not in the sweep, whose budget (~10 core-hours) ran the thesis's "
-            "strongest cell, β_UB 16, first.\n"
+            f"Left out: {', '.join(left_out)}: not in the sweep, whose budget ran the thesis's strongest cell, "
+            "β_UB 16, first.\n"
         )
     _bounds(runs, sac_frame, doc)
     res = study.sweeps[KEY]
@@ -238,6 +204,99 @@ def section(study: Study, doc: Doc) -> None:
             )
     _video(runs, doc)
     _verdicts(study, runs, effects, early, sac_mean, doc)
+    if EARLY in SWEEPS:
+        _early_regime(study, effects, sac_mean, doc)
+
+
+def corners_table(
+    study: Study, key: str, sac_frame: pd.DataFrame, effects: dict[tuple[str, float | None], inference.GridEffect]
+) -> tuple[str, list[str]]:
+    """The corners of one sweep beside the thesis's cells (a row per strategy and beta_UB), and
+    the rows its plan leaves out."""
+    runs, thesis = study.runs(key), _thesis_cells(study)
+    rows, left_out = [], []
+    for alg in STRATEGIES:
+        for b in BETA_UBS:
+            small, large = (_cell(runs, alg, b, d) for d in CORNERS)
+            th_small, th_large = (thesis.get((alg, b, d)) for d in CORNERS)
+            name = f"{algorithm_name(alg)}, β_UB {fmt_value(b)}"
+            if not runs.empty and not _planned(study, key, alg, b):
+                left_out.append(name)
+            eff = effects.get((alg, b))
+            rows.append(
+                [
+                    name,
+                    fmt(th_small),
+                    fmt(th_large),
+                    fmt(th_large / th_small, 2) if th_small else "–",
+                    _mean_sd(small),
+                    _mean_sd(large),
+                    "–" if eff is None else fmt_ci(*eff.ratio.ci(), 2),
+                    "–" if eff is None else fmt_ci(*eff.difference.ci(), 0),
+                    "–" if eff is None else ("paired" if eff.difference.paired else "unpaired"),
+                    fmt_ci(*share_of_sac(_cell_runs(runs, alg, b, CORNERS[0]), sac_frame).ci(), 2),
+                    fmt_ci(*share_of_sac(_cell_runs(runs, alg, b, CORNERS[1]), sac_frame).ci(), 2),
+                ]
+            )
+    header = [
+        "cell",
+        "thesis: δ 1",
+        "thesis: δ 1000",
+        "thesis: ratio",
+        "measured: δ 1",
+        "measured: δ 1000",
+        "ratio [95% CI]",
+        "difference [95% CI]",
+        "by seed",
+        "δ 1 / SAC",
+        "δ 1000 / SAC",
+    ]
+    return markdown_table(header, rows), left_out
+
+
+def _early_regime(study: Study, effects: dict, sac_mean: float, doc: Doc) -> None:
+    """The first corners as their own table, the early-learning regime, and a sentence comparing
+    each strategy's effect of delta there with its effect in the regime the verdicts rest on."""
+    doc.add("### The early-learning regime: the corners where SAC does not walk\n")
+    runs = study.runs(EARLY)
+    if runs.empty:
+        doc.add(f"No run of the {SWEEPS[EARLY]} sweep has finished.\n")
+        return
+    sac_frame, sac_source = sac_runs(study, EARLY)
+    sac = sac_frame.sort_values("seed")["score"]
+    early_mean, low, high = mean_interval(sac)
+    early_effects = corner_effects(runs)
+    doc.add(
+        f"The corners first ran at the preset of Ant's first calibration (`sweeps/reproduction/{SWEEPS[EARLY]}.toml`), "
+        f"where plain SAC ({sac_source}) scores {fmt_ci(early_mean, low, high)} over {len(sac)} seeds "
+        f"({', '.join(fmt(v, 0) for v in sac) or '–'}; {regime(early_mean)}: standing still is ~{fmt(ANT_STANDING, 0)}, "
+        f"walking ≥ {fmt(ANT_WALKING, 0)}). They stay here as the early-learning regime, read as above; no verdict "
+        "rests on them:\n"
+    )
+    doc.add(corners_table(study, EARLY, sac_frame, early_effects)[0])
+    _bounds(runs, sac_frame, doc)
+    compared = []
+    for alg in STRATEGIES:
+        here, there = effects[(alg, None)].ratio, early_effects[(alg, None)].ratio
+        compared.append(
+            f"{algorithm_name(alg)}'s ratio δ 1000 / δ 1 is {fmt_ci(*here.ci(), 2)} where SAC scores "
+            f"{fmt(sac_mean, 0)} ({regime(sac_mean)}), against {fmt_ci(*there.ci(), 2)} where it scores "
+            f"{fmt(early_mean, 0)} ({regime(early_mean)}; the intervals {_overlap(here, there)})"
+        )
+    doc.add(f"**The two regimes compared** (pooled over the β_UB rows each ran): {'; '.join(compared)}.\n")
+
+
+def regime(sac_mean: float) -> str:
+    """What plain SAC has learned at a preset, by Ant's bars: the regime its corners are evidence from."""
+    if sac_mean >= ANT_WALKING:
+        return "walking"
+    return "standing, not walking" if sac_mean >= ANT_STANDING else "not yet standing"
+
+
+def _overlap(a: inference.Effect, b: inference.Effect) -> str:
+    if any(pd.isna(v) for v in (a.low, a.high, b.low, b.high)):
+        return "not both measured"
+    return "overlap" if a.low <= b.high and b.low <= a.high else "do not overlap"
 
 
 def corner_curves(runs: pd.DataFrame, metrics: pd.DataFrame, beta_ub: float):

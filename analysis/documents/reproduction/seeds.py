@@ -22,12 +22,14 @@ ROLE = dict(
 )
 CHOOSING = tuple(ROLE)
 EVIDENCE = ("grid", "beta_max", "benchmark", "replay", "ant", "humanoid")
+# the sweeps shown beside the evidence with no verdict resting on them, with their role
+SHOWN = dict(ant_early="early-learning table, no verdict")
 
 
 def planned_seeds(study: Study) -> dict[str, dict[str, set[int]]]:
-    """Per sweep (CHOOSING and EVIDENCE keys with planned runs), per environment, its seeds."""
+    """Per sweep (CHOOSING, EVIDENCE and SHOWN keys with planned runs), per environment, its seeds."""
     seeds = {}
-    for key in CHOOSING + EVIDENCE:
+    for key in CHOOSING + EVIDENCE + tuple(SHOWN):
         planned = study.plan(key)
         if not planned.empty:
             seeds[key] = {env: set(int(s) for s in part["seed"]) for env, part in planned.groupby("env")}
@@ -53,7 +55,7 @@ def section(study: Study, doc: Doc) -> None:
         return
     rows, shared_evidence = [], []
     for key, by_env in seeds.items():
-        role = ROLE.get(key, "evidence")
+        role = ROLE.get(key) or SHOWN.get(key, "evidence")
         for env, mine in sorted(by_env.items()):
             others = [k for k in CHOOSING if k != key and k in seeds and seeds[k].get(env, set()) & mine]
             shared = [f"`{SWEEPS[k]}` ({seed_ranges(seeds[k][env] & mine)})" for k in others]
