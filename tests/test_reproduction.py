@@ -460,7 +460,7 @@ def _two_regimes(early_oac_large: float) -> "reproduction.Study":
     return reproduction.Study(None, sweeps, walk.thesis, None, pd.concat([walking, first], ignore_index=True))
 
 
-def test_the_early_corners_stay_as_their_own_table_beside_the_walking_ones(monkeypatch):
+def test_the_early_corners_stay_as_their_own_table_beside_the_walking_ones(monkeypatch, tmp_path):
     """Issue 33: once the verdicts rest on the corners where SAC walks, the first corners follow as
     the early-learning regime (their SAC from the first calibration), with no verdict, and a sentence
     compares each strategy's effect of delta in the two regimes."""
@@ -469,7 +469,10 @@ def test_the_early_corners_stay_as_their_own_table_beside_the_walking_ones(monke
 
     monkeypatch.setitem(study_module.SWEEPS, "ant", "ant-walk-corners")
     monkeypatch.setitem(study_module.SWEEPS, "ant_early", "ant-corners")
-    text, verdicts = _ant_section(_two_regimes(early_oac_large=1000.0))
+    figures = tmp_path / "results" / "reproduction" / "figures"
+    figures.mkdir(parents=True)
+    (figures / "ant-corners-oac-ngoac-explore.mp4").write_bytes(b"\0\0\0\x18ftypisom")  # the first corners' video
+    text, verdicts = _ant_section(_two_regimes(early_oac_large=1000.0), figures)
     assert verdicts == {"C2 (Ant)": "reproduced", "C3 (Ant)": "reproduced"}  # the walking corners' alone
     main, early = text.split("### The early-learning regime: the corners where SAC does not walk\n")
     assert "the ant-walk-corners sweep" in main and "early learning" not in main.lower()
@@ -483,6 +486,7 @@ def test_the_early_corners_stay_as_their_own_table_beside_the_walking_ones(monke
         r"where SAC scores 3\d{3} \(walking\), against .* where it scores 1\d{3} \(standing, not walking;", oac
     )
     assert "do not overlap" in oac  # OAC falls to ~0.1 of its delta-1 score where SAC walks, not at all here
+    assert "is not made yet: `sweep video results/reproduction/ant-walk-corners/oac-d1000-s0 " in main
     close, _ = _ant_section(_two_regimes(early_oac_large=110.0))  # ~0.1 in both regimes
     assert "the intervals overlap" in close.split("**The two regimes compared**")[1].split("; NGOAC's")[0]
     # the seeds' table shows the first corners as what they are, and no evidence sharing a seed
@@ -507,11 +511,13 @@ def test_the_ant_video_is_linked_once_made_and_its_command_given_until_then(tmp_
     assert argv[argv.index("--policy") + 1] == "explore"
     assert "[the video](" not in text
     figures.mkdir(parents=True)
-    (figures / "ant-oac-ngoac-explore.mp4").write_bytes(b"\0\0\0\x18ftypisom")
+    (figures / "ant-corners-oac-ngoac-explore.mp4").write_bytes(b"\0\0\0\x18ftypisom")
     text, _ = _ant_section(study, figures)
     link = re.search(r"\[the video\]\(([^)]+)\)", text)
     assert (
-        link and (reproduction.DOCUMENT.parent / link[1]).resolve() == (figures / "ant-oac-ngoac-explore.mp4").resolve()
+        link
+        and (reproduction.DOCUMENT.parent / link[1]).resolve()
+        == (figures / "ant-corners-oac-ngoac-explore.mp4").resolve()
     )
     # until OAC's and NGOAC's seed-0 runs at delta 1000 have finished, no command either
     study.per_run = study.per_run[~((study.per_run["delta"] == 1000.0) & (study.per_run["seed"] == 0))]

@@ -56,9 +56,8 @@ TITLE = "## C2 and C3 on Ant: the thesis's corners (Tables C.5, C.6)\n"
 
 # The picture of bang-bang (item 6): `sweep video` of OAC's and NGOAC's exploration policies at
 # delta 1000, beta_UB 16, side by side, written once by hand (video_command) and committed with
-# its two runs' policy.pt, so that it can be made again; the section links it.
-VIDEO = "ant-oac-ngoac-explore.mp4"  # under the study's figures folder
-VIDEO_SEED = 0  # the runs' seed (and the episodes')
+# its two runs' policy.pt, so that it can be made again; the section links it. A video belongs
+# to the sweep whose runs it plays (video_file), at the smallest seed that sweep planned.
 VIDEO_STEPS = 300  # steps in all, the episodes starting again as they end (OAC's end early)
 VIDEO_EPISODES = 100  # a cap on episodes that VIDEO_STEPS reaches first
 VIDEO_FPS = 20  # Ant-v5's real time (a step is 0.05 s): 15 s
@@ -202,7 +201,7 @@ def section(study: Study, doc: Doc) -> None:
                 f"Action histograms of {algorithm_name(alg)} on Ant, β_UB = {fmt_value(b)}, all 8 action "
                 "dimensions, seeds and evaluations pooled",
             )
-    _video(runs, doc)
+    _video(study, runs, doc)
     _verdicts(study, runs, effects, early, sac_mean, doc)
     if EARLY in SWEEPS:
         _early_regime(study, effects, sac_mean, doc)
@@ -312,45 +311,52 @@ def corner_curves(runs: pd.DataFrame, metrics: pd.DataFrame, beta_ub: float):
     return fig
 
 
-def video_runs(runs: pd.DataFrame) -> list[Path] | None:
+def video_file(key: str = KEY) -> str:
+    """The video's file name under the study's figures folder: the sweep's whose runs it plays."""
+    return f"{SWEEPS[key]}-oac-ngoac-explore.mp4"
+
+
+def video_runs(runs: pd.DataFrame, seed: int) -> list[Path] | None:
     """The run directories the video plays, OAC's then NGOAC's (delta 1000, the largest
-    beta_UB, VIDEO_SEED), or None until both have finished."""
+    beta_UB, `seed`), or None until both have finished."""
     paths = []
     for alg in STRATEGIES:
         sel = _cell_runs(runs, alg, max(BETA_UBS), max(CORNERS))
-        sel = sel[sel["seed"] == VIDEO_SEED]
+        sel = sel[sel["seed"] == seed]
         if sel.empty:
             return None
         paths.append(Path(sel["path"].iloc[0]))
     return paths
 
 
-def video_command(paths: list[Path], out: Path, start: Path) -> str:
-    """The `sweep video` command line that makes the video from these runs, run in `start`
-    (the document's folder, the checkout's root: its paths are relative to it, as its links)."""
+def video_command(paths: list[Path], out: Path, start: Path, seed: int) -> str:
+    """The `sweep video` command line that makes the video from these runs (its episodes drawn
+    from `seed`, the runs' own), run in `start` (the document's folder, the checkout's root: its
+    paths are relative to it, as its links)."""
     dirs = " ".join(relative(p, start) for p in paths)
     return (
-        f"sweep video {dirs} --policy explore --seed {VIDEO_SEED} --episodes {VIDEO_EPISODES} "
+        f"sweep video {dirs} --policy explore --seed {seed} --episodes {VIDEO_EPISODES} "
         f"--steps {VIDEO_STEPS} --fps {VIDEO_FPS} --size {VIDEO_SIZE} --out {relative(out, start)}"
     )
 
 
-def _video(runs: pd.DataFrame, doc: Doc) -> None:
-    paths = video_runs(runs)
+def _video(study: Study, runs: pd.DataFrame, doc: Doc) -> None:
+    seed = int(study.plan(KEY)["seed"].min())
+    paths = video_runs(runs, seed)
     if paths is None:
         doc.add(
             f"**The picture of bang-bang** (a video of both exploration policies at δ {fmt_value(max(CORNERS))}) "
-            f"is made once OAC's and NGOAC's runs at seed {VIDEO_SEED} there have finished.\n"
+            f"is made once OAC's and NGOAC's runs at seed {seed} there have finished.\n"
         )
         return
-    out = doc.figures_dir / VIDEO
+    out = doc.figures_dir / video_file()
     what = (
         f"OAC's exploration policy (left) and NGOAC's (right) at δ {fmt_value(max(CORNERS))}, "
-        f"β_UB {fmt_value(max(BETA_UBS))}, seed {VIDEO_SEED}, in real time for {VIDEO_STEPS} steps, an "
+        f"β_UB {fmt_value(max(BETA_UBS))}, seed {seed}, in real time for {VIDEO_STEPS} steps, an "
         "episode starting again where one ends (its torso left Ant-v5's healthy height range): each action "
         "sampled from the strategy's exploration policy against the run's final critics"
     )
-    command = f"`{video_command(paths, out, doc.document.parent)}`"
+    command = f"`{video_command(paths, out, doc.document.parent, seed)}`"
     if out.is_file():
         doc.add(
             f"**The picture of bang-bang:** [the video]({relative(out, doc.document.parent)}) ({what}). "
