@@ -98,3 +98,16 @@ def test_the_sb3_comparison_gives_each_sides_mean_their_ratio_and_whether_the_se
     assert "last: ours 200, SB3 400, 0.50x (the seeds overlap)" in text
     assert "after: ours 15, SB3 40, 0.38x (every seed of ours below every seed of SB3's)" in text
     assert ant_reference.side_by_side(rows[:2], {"last": 2}) == ""  # nothing to compare with
+
+
+def test_the_sb3_verdict_on_speed_per_step_is_the_ratios_reading_against_a_tenth():
+    def rows(ours, sb3):
+        return [["ours", i, v] for i, v in enumerate(ours)] + [["SB3", i, v] for i, v in enumerate(sb3)]
+
+    same = ant_reference.speed_verdict(rows([400, 401, 399], [400, 402, 398]), 2)
+    assert "1.00x [" in same and "**ours learns Ant as fast per step as SB3's** (within a tenth)" in same
+    slower = ant_reference.speed_verdict(rows([300, 301, 299], [400, 402, 398]), 2)
+    assert "0.75x [" in slower and "**ours learns Ant slower per step than SB3's**" in slower
+    noisy = ant_reference.speed_verdict(rows([406, 300, 500], [437, 300, 560]), 2)
+    assert "not settled by these seeds" in noisy and "unpaired" in noisy
+    assert ant_reference.speed_verdict(rows([400], [400, 402]), 2) == ""  # one seed: no interval

@@ -57,7 +57,7 @@ EXPECTED_RUNS = {
     "c4-benchmark-study2": 50,
     "c5-replay-study2": 20,
     "ngoac-beta-max-study2": 90,
-    "ant-sb3-reference": 2,
+    "ant-sb3-reference": 3,
     "ant-calibration": 15,
     "ant-walk-calibration": 6,
     "ant-corners": 24,

@@ -4,9 +4,9 @@
 Both sides at SB3's SAC defaults, the schedule of sweeps/reproduction/ant-sb3-reference.toml:
 one update per environment step, batch 256, MLP 256-256, learning rate 3e-4 everywhere, initial
 temperature 1, 10k random steps first, 150k steps, the deterministic policy evaluated on 5
-episodes every 5k steps, seeds 0 and 1. Ours are that sweep's runs; SB3's are trained here:
+episodes every 5k steps, seeds 0, 1 and 2. Ours are that sweep's runs; SB3's are trained here:
 
-    .venv/bin/python tests/benchmarks/ant_reference.py --train [--seeds 0 1] [--steps 150000] [--threads 1]
+    .venv/bin/python tests/benchmarks/ant_reference.py --train [--seeds 0 1 2] [--steps 150000] [--threads 1]
         # writes results/reproduction/ant-sb3-reference-sb3/seed<S>.csv (env_steps, eval_return,
         # wall_seconds), one row per evaluation, atomically after each (a killed run restarts)
     .venv/bin/python tests/benchmarks/ant_reference.py [--markdown FILE]
@@ -24,7 +24,7 @@ import pandas as pd
 
 from _common import ROOT, emit, machine, parser, table
 
-from analysis import load
+from analysis import inference, load
 
 SWEEP = ROOT / "sweeps" / "reproduction" / "ant-sb3-reference.toml"
 FOLDER = ROOT / "results" / "reproduction" / "ant-sb3-reference"
@@ -32,6 +32,12 @@ FOLDER = ROOT / "results" / "reproduction" / "ant-sb3-reference"
 # there before its sweep.json makes `sweep run` refuse the folder as another's).
 SB3_DIR = FOLDER.with_name(FOLDER.name + "-sb3")
 MARKS = (10_000, 25_000, 50_000, 100_000, 150_000)  # environment steps the table reads
+# Whether ours learns Ant as fast per step as SB3's (issue 33, item 4): the ratio of the sides' means
+# of "mean after the random steps" (a run's evaluations after SB3's learning_starts: the area under
+# its curve, so how fast it learns per step), read by inference.judge against the margin of Ant's
+# other claims, a tenth either way. Fixed on 2026-12-24, before the third seed of either side ran.
+AS_FAST = (0.9, 1 / 0.9)
+SPEED = "mean after the random steps"  # the measure the verdict reads
 
 
 def schedule() -> dict:
@@ -164,10 +170,32 @@ def side_by_side(rows: list[list], measures: dict[str, int]) -> str:
     return f"\n\nMeans over the seeds ({count}): " + "; ".join(parts) + "." if parts else ""
 
 
+def speed_verdict(rows: list[list], col: int) -> str:
+    """Whether ours learns as fast per step as SB3's: ours' mean of column `col` over SB3's, with
+    Fieller's interval (unpaired: a seed draws other networks and episodes on each side), judged
+    against AS_FAST."""
+    ours, sb3 = ([r[col] for r in rows if r[0] == side] for side in ("ours", "SB3"))
+    if min(len(ours), len(sb3)) < 2:
+        return ""
+    effect = inference.ratio(ours, sb3, paired=False)
+    reading = inference.judge(effect, AS_FAST)
+    if reading == inference.MATTERS:
+        said = f"**ours learns Ant {'slower' if effect.estimate < 1 else 'faster'} per step than SB3's**"
+    elif reading in (inference.NONE, inference.SMALL):
+        said = "**ours learns Ant as fast per step as SB3's** (within a tenth)"
+    else:
+        said = "**not settled by these seeds**: the interval holds a difference of a tenth or more"
+    interval = "unbounded" if pd.isna(effect.low) else f"[{effect.low:.2f}, {effect.high:.2f}]"
+    return (
+        f"\n\nOurs over SB3's, {SPEED}: {effect.estimate:.2f}x {interval} (95 %, {effect.method}; "
+        f"the margin, a tenth either way, fixed before the third seed ran): {said}."
+    )
+
+
 def main() -> None:
     p = parser(__doc__)
     p.add_argument("--train", action="store_true", help="train SB3's side (long) instead of writing the section")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--steps", type=int, default=None, help="environment steps (default: the sweep's)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (ours run with 1)")
     args = p.parse_args()
@@ -211,7 +239,8 @@ def main() -> None:
                 + ["mean of the last 5", "mean after the random steps", "steps run", "minutes"],
                 rows,
             )
-            + side_by_side(rows, {"mean of the last 5": 2 + len(MARKS), "mean after the random steps": 3 + len(MARKS)})
+            + side_by_side(rows, {"mean of the last 5": 2 + len(MARKS), SPEED: 3 + len(MARKS)})
+            + speed_verdict(rows, 3 + len(MARKS))
             if rows
             else "No curves yet: run the sweep and `--train`."
         ),
