@@ -122,9 +122,9 @@ def table(header: list[str], rows: list[list[object]]) -> str:
             return f"{v:.3g}" if abs(v) < 1000 else f"{v:,.0f}"
         return str(v)
 
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
-    return "\n".join(lines)
+    from analysis.tables import md_row  # the one writer of a Markdown row, its bars escaped
+
+    return "\n".join(md_row(r) for r in [header, ["---"] * len(header), *[[fmt(v) for v in row] for row in rows]])
 
 
 def emit(args: argparse.Namespace, text: str) -> None:
