@@ -249,8 +249,10 @@ def test_the_grid_rows_beside_the_lifted_cap_come_only_at_the_lifted_sweeps_pres
             dict(sweep=sweep, preset=preset, algorithm="ngoac", beta_ub=16.0, beta_max=beta_max, delta=[0.1, 1000.0])
         )
 
+    grid, lifted = reproduction.study.SWEEPS["grid"], reproduction.study.SWEEPS["beta_max"]
+
     def study(grid_preset):
-        per_run = pd.concat([rows("c2-grid", grid_preset, 1.0), rows("ngoac-beta-max", "grid", np.inf)])
+        per_run = pd.concat([rows(grid, grid_preset, 1.0), rows(lifted, "grid", np.inf)])
         sweeps = {"grid": "loaded", "beta_max": "loaded"}  # Study.runs asks only whether a sweep has a folder
         return reproduction.Study(None, sweeps, None, None, per_run.reset_index(drop=True))
 
@@ -259,7 +261,7 @@ def test_the_grid_rows_beside_the_lifted_cap_come_only_at_the_lifted_sweeps_pres
     assert reproduction.study.preset_gap(same, "beta_max", "grid") == ""
     assert sorted(reproduction.study.beta_max_runs(moved)["beta_max"]) == [np.inf, np.inf]
     gap = reproduction.study.preset_gap(moved, "beta_max", "grid")
-    assert gap == "ngoac-beta-max's runs were made at the `grid` preset, c2-grid's at `study`"
+    assert gap == f"{lifted}'s runs were made at the `grid` preset, {grid}'s at `study`"
 
 
 def test_lifted_cap_cells_short_of_their_planned_seeds_are_marked_as_in_the_grid_tables():
@@ -279,7 +281,8 @@ def test_lifted_cap_cells_short_of_their_planned_seeds_are_marked_as_in_the_grid
             ]
         )
 
-    plan = {"grid": rows("c2-grid", 1.0, 3), "beta_max": rows("ngoac-beta-max", np.inf, 3)}
+    names = reproduction.study.SWEEPS
+    plan = {"grid": rows(names["grid"], 1.0, 3), "beta_max": rows(names["beta_max"], np.inf, 3)}
     finished = pd.concat([plan["grid"], plan["beta_max"].iloc[:-1]], ignore_index=True)  # one lifted run unfinished
     finished = finished.assign(score=400.0 + finished["seed"], binding_fraction=0.5, kl=0.1, bound_fraction=0.2)
     study = reproduction.Study(None, {k: SimpleNamespace(runs=v) for k, v in plan.items()}, None, None, finished)
@@ -737,18 +740,20 @@ def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_ear
 
     from analysis.documents.reproduction import changes
 
-    per_run = pd.DataFrame(dict(sweep="c2-grid", preset="study", seed=[0, 1], score=[400.0, 450.0]))
+    grid = reproduction.study.SWEEPS["grid"]  # the names the prose takes from SWEEPS
+
+    per_run = pd.DataFrame(dict(sweep=grid, preset="study", seed=[0, 1], score=[400.0, 450.0]))
     planned = SimpleNamespace(runs=pd.DataFrame(dict(seed=[0, 1, 2])))
     study = reproduction.Study(None, {"grid": planned, "beta_max": None}, None, None, per_run)
     assert study.partial("grid", "beta_max") == (
-        " Preliminary: only 2 of 3 runs of c2-grid have finished; ngoac-beta-max has no finished runs yet."
+        f" Preliminary: only 2 of 3 runs of {grid} have finished; ngoac-beta-max has no finished runs yet."
     )
     assert study.partial("beta_max") == " Preliminary: ngoac-beta-max has no finished runs yet."
     assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": set()}) == (
-        "`c2-grid` rerun at `study`; `ngoac-beta-max` has no finished runs yet"
+        f"`{grid}` rerun at `study`; `ngoac-beta-max` has no finished runs yet"
     )
     assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": {"grid"}}) == (
-        "`c2-grid` rerun at `study`; `ngoac-beta-max` still at `grid`"
+        f"`{grid}` rerun at `study`; `ngoac-beta-max` still at `grid`"
     )
     assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": {"study"}}) == (
         "rerun at `study`"  # once, not once per sweep
@@ -863,10 +868,11 @@ def test_the_seeds_that_chose_are_told_apart_from_the_evidence_that_shares_them(
         seeds.section(reproduction.Study(None, sweeps, None, None, pd.DataFrame()), doc)
         return "\n".join(doc.parts)
 
+    grid = reproduction.study.SWEEPS["grid"]
     text = section(range(5))
-    assert "| `c2-grid` | Cartpole | evidence | 0-4 | `calibration` (0-4) |" in text
+    assert f"| `{grid}` | Cartpole | evidence | 0-4 | `calibration` (0-4) |" in text
     assert "| `baseline-confirmation` | Cartpole | confirmed | 300-319 | none |" in text
-    assert "share seeds with a sweep that chose: `c2-grid`." in text
+    assert f"share seeds with a sweep that chose: `{grid}`." in text
     assert "No evidence sweep shares a seed" in section(range(1000, 1005))
 
 
