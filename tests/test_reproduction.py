@@ -293,7 +293,7 @@ def test_lifted_cap_cells_short_of_their_planned_seeds_are_marked_as_in_the_grid
     assert score[2] == "| β_UB 16, β_max 1 | 401.0 ± 1.0 | 401.0 ± 1.0 |"
     assert score[3] == "| β_UB 16, β_max ∞ | 401.0 ± 1.0 | 400.5 ± 0.7† (2/3) |"
     assert text.count("† (2/3)") == 2 and tables.SHORT_NOTE in text  # score and solved share
-    assert "only 5 of 6 runs of ngoac-beta-max have finished" in text
+    assert f"only 5 of 6 runs of {names['beta_max']} have finished" in text
 
 
 def _ant_study(
@@ -740,20 +740,20 @@ def test_a_sweep_with_no_finished_runs_is_said_to_have_none_not_to_be_at_the_ear
 
     from analysis.documents.reproduction import changes
 
-    grid = reproduction.study.SWEEPS["grid"]  # the names the prose takes from SWEEPS
+    grid, lifted = reproduction.study.SWEEPS["grid"], reproduction.study.SWEEPS["beta_max"]  # the prose's names
 
     per_run = pd.DataFrame(dict(sweep=grid, preset="study", seed=[0, 1], score=[400.0, 450.0]))
     planned = SimpleNamespace(runs=pd.DataFrame(dict(seed=[0, 1, 2])))
     study = reproduction.Study(None, {"grid": planned, "beta_max": None}, None, None, per_run)
     assert study.partial("grid", "beta_max") == (
-        f" Preliminary: only 2 of 3 runs of {grid} have finished; ngoac-beta-max has no finished runs yet."
+        f" Preliminary: only 2 of 3 runs of {grid} have finished; {lifted} has no finished runs yet."
     )
-    assert study.partial("beta_max") == " Preliminary: ngoac-beta-max has no finished runs yet."
+    assert study.partial("beta_max") == f" Preliminary: {lifted} has no finished runs yet."
     assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": set()}) == (
-        f"`{grid}` rerun at `study`; `ngoac-beta-max` has no finished runs yet"
+        f"`{grid}` rerun at `study`; `{lifted}` has no finished runs yet"
     )
     assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": {"grid"}}) == (
-        f"`{grid}` rerun at `study`; `ngoac-beta-max` still at `grid`"
+        f"`{grid}` rerun at `study`; `{lifted}` still at `grid`"
     )
     assert changes.why_changed(("grid", "beta_max"), {"grid": {"study"}, "beta_max": {"study"}}) == (
         "rerun at `study`"  # once, not once per sweep

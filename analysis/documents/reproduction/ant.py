@@ -142,9 +142,8 @@ def section(study: Study, doc: Doc) -> None:
     )
     runs = study.runs(KEY)
     sac_frame, sac_source = sac_runs(study)
-    sac = sac_frame.sort_values("seed")["score"]
-    sac_mean, sac_low, sac_high = mean_interval(sac)
-    early = not sac_mean >= ANT_STANDING
+    sac_mean, sac_said = _sac_scores(sac_frame)
+    early = regime(sac_mean) == NOT_STANDING
     if runs.empty:
         doc.add(
             f"No run of the {SWEEPS[KEY]} sweep has finished yet (`sweeps/reproduction/{SWEEPS[KEY]}.toml`; "
@@ -152,8 +151,7 @@ def section(study: Study, doc: Doc) -> None:
         )
     else:
         doc.add(
-            f"**Plain SAC** at the same preset ({sac_source}): {fmt_ci(sac_mean, sac_low, sac_high)} over "
-            f"{len(sac)} seeds ({', '.join(fmt(v, 0) for v in sac) or '–'}); standing still is "
+            f"**Plain SAC** at the same preset ({sac_source}): {sac_said}; standing still is "
             f"~{fmt(ANT_STANDING, 0)}, walking ≥ {fmt(ANT_WALKING, 0)}."
             + (
                 " **Early learning:** SAC has not learned to stand at this preset, so what follows is about "
@@ -262,15 +260,13 @@ def _early_regime(study: Study, effects: dict, sac_mean: float, doc: Doc) -> Non
         doc.add(f"No run of the {SWEEPS[EARLY]} sweep has finished.\n")
         return
     sac_frame, sac_source = sac_runs(study, EARLY)
-    sac = sac_frame.sort_values("seed")["score"]
-    early_mean, low, high = mean_interval(sac)
+    early_mean, sac_said = _sac_scores(sac_frame)
     early_effects = corner_effects(runs)
     doc.add(
         f"The corners first ran at the preset of Ant's first calibration (`sweeps/reproduction/{SWEEPS[EARLY]}.toml`), "
-        f"where plain SAC ({sac_source}) scores {fmt_ci(early_mean, low, high)} over {len(sac)} seeds "
-        f"({', '.join(fmt(v, 0) for v in sac) or '–'}; {regime(early_mean)}: standing still is ~{fmt(ANT_STANDING, 0)}, "
-        f"walking ≥ {fmt(ANT_WALKING, 0)}). They stay here as the early-learning regime, read as above; no verdict "
-        "rests on them:\n"
+        f"where plain SAC ({sac_source}) scores {sac_said}: {regime(early_mean)} (standing still is "
+        f"~{fmt(ANT_STANDING, 0)}, walking ≥ {fmt(ANT_WALKING, 0)}). They stay here as the early-learning "
+        "regime, read as above; no verdict rests on them:\n"
     )
     doc.add(corners_table(study, EARLY, sac_frame, early_effects)[0])
     _bounds(runs, sac_frame, doc)
@@ -285,11 +281,23 @@ def _early_regime(study: Study, effects: dict, sac_mean: float, doc: Doc) -> Non
     doc.add(f"**The two regimes compared** (pooled over the β_UB rows each ran): {'; '.join(compared)}.\n")
 
 
+NOT_STANDING = "not yet standing"  # the regime whose verdicts say "early learning"
+
+
 def regime(sac_mean: float) -> str:
-    """What plain SAC has learned at a preset, by Ant's bars: the regime its corners are evidence from."""
+    """What plain SAC has learned at a preset, by Ant's bars: the regime its corners are evidence
+    from (a mean that is not a number, no SAC run, counts as not yet standing)."""
     if sac_mean >= ANT_WALKING:
         return "walking"
-    return "standing, not walking" if sac_mean >= ANT_STANDING else "not yet standing"
+    return "standing, not walking" if sac_mean >= ANT_STANDING else NOT_STANDING
+
+
+def _sac_scores(sac_frame: pd.DataFrame) -> tuple[float, str]:
+    """Plain SAC's mean score, and its reading: the mean [95% CI] over its seeds, with the seeds'
+    scores in seed order."""
+    scores = sac_frame.sort_values("seed")["score"]
+    mean, low, high = mean_interval(scores)
+    return mean, f"{fmt_ci(mean, low, high)} over {len(scores)} seeds ({', '.join(fmt(v, 0) for v in scores) or '–'})"
 
 
 def _overlap(a: inference.Effect, b: inference.Effect) -> str:
@@ -311,9 +319,9 @@ def corner_curves(runs: pd.DataFrame, metrics: pd.DataFrame, beta_ub: float):
     return fig
 
 
-def video_file(key: str = KEY) -> str:
+def video_file() -> str:
     """The video's file name under the study's figures folder: the sweep's whose runs it plays."""
-    return f"{SWEEPS[key]}-oac-ngoac-explore.mp4"
+    return f"{SWEEPS[KEY]}-oac-ngoac-explore.mp4"
 
 
 def video_runs(runs: pd.DataFrame, seed: int) -> list[Path] | None:
