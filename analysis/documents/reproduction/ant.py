@@ -185,7 +185,7 @@ def section(study: Study, doc: Doc) -> None:
                 lambda b=b: corner_curves(runs, res.metrics, b),
                 f"ant-curves-beta{fmt_value(b)}",
                 f"Evaluation return of OAC and NGOAC on Ant at δ 1 and δ 1000, β_UB = {fmt_value(b)}, over "
-                "environment steps (mean and 95% bootstrap band over seeds)",
+                "environment steps (mean and 95% bootstrap band over seeds), the standing and walking bars dashed",
             )
         for alg in STRATEGIES:
             sel = runs[(runs["algorithm"] == alg) & (runs["beta_ub"] == b)]
