@@ -208,6 +208,14 @@ def test_a_claims_change_since_the_fresh_seeds_says_rerun_still_to_rerun_or_neve
         "C3 (Humanoid)", "partly reproduced", ("humanoid",), {"humanoid": {"study"}}, fresh, "changed", "old", {"grid"}
     )
     assert never[0] == "unchanged" and never[1].startswith("the same runs (no seed of theirs chose a setting)")
+    # Ant's corners, rerun where SAC walks: at study3, on fresh seeds; before any has finished, said so
+    ant = pd.DataFrame(dict(claim=["C2 (Ant)"], verdict="partly reproduced")).set_index("claim")
+    walked = changes.since_fresh_seeds(
+        "C2 (Ant)", "reproduced", ("ant",), {"ant": {"study3"}}, ant, "changed", "x", set()
+    )
+    assert walked == ("changed", f"rerun at `study3` on seeds that chose nothing (`{reproduction.SWEEPS['ant']}`)")
+    unrun = changes.since_fresh_seeds("C2 (Ant)", "not measured", ("ant",), {"ant": set()}, ant, "changed", "x", set())
+    assert unrun == ("changed", f"`{reproduction.SWEEPS['ant']}` has no finished runs yet")
 
 
 def test_a_verdict_comes_from_its_parts_shown_refuted_or_open():
@@ -498,6 +506,30 @@ def test_the_early_corners_stay_as_their_own_table_beside_the_walking_ones(monke
     rows = "\n".join(doc.parts)
     assert "| `ant-corners` | Ant | early-learning table, no verdict | 0-2 | `ant-calibration` (0-2) |" in rows
     assert "| `ant-walk-corners` | Ant | evidence | 0-2 |" in rows
+
+
+def test_before_the_walking_corners_finish_a_run_the_early_table_shows_and_no_sac_is_borrowed(monkeypatch):
+    """Issue 33: while the corners where SAC walks are planned but none has finished, the verdicts
+    are not measured, the first corners still show as the early-learning regime, and the two regimes
+    are not compared; the walking sweep plans its own SAC runs, so the first calibration's SAC (the
+    first corners' preset) is never read as the walking preset's."""
+    from analysis.documents.reproduction import ant, study as study_module
+
+    monkeypatch.setitem(study_module.SWEEPS, "ant", "ant-walk-corners")
+    monkeypatch.setitem(study_module.SWEEPS, "ant_early", "ant-corners")
+    both = _two_regimes(early_oac_large=1000.0)
+    planned = reproduction.Study(
+        None, both.sweeps, both.thesis, None, both.per_run[both.per_run["sweep"] != "ant-walk-corners"]
+    )
+    sac, source = ant.sac_runs(planned)
+    assert sac.empty and source == "the ant-walk-corners sweep"
+    text, verdicts = _ant_section(planned)
+    assert verdicts == {"C2 (Ant)": "not measured", "C3 (Ant)": "not measured"}
+    main, early = text.split("### The early-learning regime: the corners where SAC does not walk\n")
+    assert "No run of the ant-walk-corners sweep has finished yet" in main
+    assert "| OAC, β_UB 16 | 3482.4 |" in early and "standing, not walking" in early
+    assert "**The two regimes** are compared once runs of the ant-walk-corners sweep have finished." in early
+    assert "**The two regimes compared**" not in early
 
 
 def test_the_ant_video_is_linked_once_made_and_its_command_given_until_then(tmp_path):

@@ -93,11 +93,11 @@ def share_of_sac(cell: pd.DataFrame, sac: pd.DataFrame) -> inference.Effect:
 
 def sac_runs(study: Study, key: str = KEY) -> tuple[pd.DataFrame, str]:
     """Plain SAC at a corners sweep's preset, and where its runs come from: the sweep's own SAC
-    runs, else the first calibration's runs of its chosen candidate (ant_calibration.ant_choice),
-    the preset the first corners ran at."""
+    runs where it plans any, else the first calibration's runs of its chosen candidate
+    (ant_calibration.ant_choice), the preset the first corners ran at (they plan no SAC run)."""
     own = (study.runs(key, algorithm="sac"), f"the {SWEEPS[key]} sweep")
     calibration = study.runs(CALIBRATION)
-    if len(own[0]) or calibration.empty:
+    if (study.plan(key)["algorithm"] == "sac").any() or calibration.empty:
         return own
     choice = ant_choice(ant_frontier(calibration, study.plan(CALIBRATION)))
     if choice is None:
@@ -147,7 +147,7 @@ def section(study: Study, doc: Doc) -> None:
     if runs.empty:
         doc.add(
             f"No run of the {SWEEPS[KEY]} sweep has finished yet (`sweeps/reproduction/{SWEEPS[KEY]}.toml`; "
-            "Ant's preset is calibrated first, issue 19): the thesis's cells alone.\n"
+            "at the preset Ant's calibration chose): the thesis's cells alone.\n"
         )
     else:
         doc.add(
@@ -171,6 +171,8 @@ def section(study: Study, doc: Doc) -> None:
     if runs.empty:
         for claim in ("C2 (Ant)", "C3 (Ant)"):
             doc.verdict(claim, "not measured", f"The {SWEEPS[KEY]} sweep has no finished runs yet.", named=True)
+        if EARLY in SWEEPS:
+            _early_regime(study, effects, sac_mean, doc)
         return
     if left_out:
         doc.add(
@@ -270,6 +272,9 @@ def _early_regime(study: Study, effects: dict, sac_mean: float, doc: Doc) -> Non
     )
     doc.add(corners_table(study, EARLY, sac_frame, early_effects)[0])
     _bounds(runs, sac_frame, doc)
+    if study.runs(KEY).empty:
+        doc.add(f"**The two regimes** are compared once runs of the {SWEEPS[KEY]} sweep have finished.\n")
+        return
     compared = []
     for alg in STRATEGIES:
         here, there = effects[(alg, None)].ratio, early_effects[(alg, None)].ratio

@@ -31,6 +31,7 @@ RULES = "paired by seed, Student-t, Fieller's and DKW intervals, the effect/equi
 FRESH_PREVIOUS = "verdicts-before-fresh-seeds.csv"  # in the study's folder
 FRESH_COMMIT = "1b7ab1a"  # the last version of REPRODUCTION.md before the rerun on fresh seeds
 FRESH_PRESET = CONFIRMED_PRESET  # the baseline confirmed on fresh seeds, the evidence's rerun's preset
+STUDY_PRESET = "study"  # the preset of the study the evidence was rerun from
 CLAIM_SWEEPS = {
     "C1": (),
     "C2": ("grid",),
@@ -137,24 +138,36 @@ def _since_the_rules(claim: str, verdict: str, line: str, ruled: pd.DataFrame, c
 
 def since_fresh_seeds(claim, verdict, keys, found, fresh, change, why, shared):
     """The change column and the why of a claim against its verdict before the rerun on fresh seeds
-    (`fresh`, FRESH_PREVIOUS): rerun (all its sweeps, or which of them) at FRESH_PRESET, still to be
-    rerun (a sweep of it in `shared`: it shares seeds with one that chose), or never in need of it
+    (`fresh`, FRESH_PREVIOUS): rerun (all its sweeps, or which of them) at a preset after `study`'s
+    (FRESH_PRESET; Ant's at study3, where SAC walks), its rerun not yet finished, still to be rerun
+    (a sweep of it in `shared`: it shares seeds with one that chose), or never in need of it
     (`found`: the presets of each sweep's finished runs; `change`, `why`: the change before)."""
     if claim not in fresh.index:
         return "new", "a claim the document did not measure then"
-    rerun = [key for key in keys if FRESH_PRESET in found[key]]
+    same = fresh.loc[claim, "verdict"].removesuffix(" (preliminary)") == verdict.removesuffix(" (preliminary)")
+    rerun = [key for key in keys if found[key] - {STUDY_PRESET}]
     if not rerun:
-        if fresh.loc[claim, "verdict"].removesuffix(" (preliminary)") != verdict.removesuffix(" (preliminary)"):
+        unrun = [key for key in keys if not found[key]]
+        if unrun:
+            return ("unchanged" if same else "changed"), "; ".join(
+                f"`{SWEEPS[key]}` has no finished runs yet" for key in unrun
+            )
+        if not same:
             return "changed", "the same runs, read by this version"
         if not keys:
             return change, why
         if not set(keys) & shared:
             return "unchanged", f"the same runs (no seed of theirs chose a setting); the change before: {why}"
         return "unchanged", f"its sweeps not yet rerun on fresh seeds; the change before: {why}"
-    same = fresh.loc[claim, "verdict"].removesuffix(" (preliminary)") == verdict.removesuffix(" (preliminary)")
-    left = [f"`{SWEEPS[key]}` still at `study`, on seeds that chose" for key in keys if key not in rerun]
-    said = f"rerun at `{FRESH_PRESET}` on seeds that chose nothing (" + ", ".join(f"`{SWEEPS[k]}`" for k in rerun) + ")"
-    return ("unchanged" if same else "changed"), "; ".join([said] + left)
+    left = [f"`{SWEEPS[key]}` still at `{STUDY_PRESET}`, on seeds that chose" for key in keys if key not in rerun]
+    presets = {key: ", ".join(f"`{p}`" for p in sorted(found[key] - {STUDY_PRESET})) for key in rerun}
+    said = [
+        f"rerun at {at} on seeds that chose nothing ("
+        + ", ".join(f"`{SWEEPS[k]}`" for k in rerun if presets[k] == at)
+        + ")"
+        for at in dict.fromkeys(presets.values())
+    ]
+    return ("unchanged" if same else "changed"), "; ".join(said + left)
 
 
 def why_changed(keys: tuple[str, ...], found: dict[str, set[str]]) -> str:
