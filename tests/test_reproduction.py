@@ -979,6 +979,38 @@ def test_the_ant_walk_calibration_reads_its_frontier_over_steps_from_the_curves_
     assert ant_walk.walk_choice(frontier) is None  # 83 minutes at 250k steps already
 
 
+def test_the_ant_walk_calibration_breaks_a_tie_of_steps_by_the_score_not_by_the_clocks_noise():
+    """The temperatures cost the same computation a step: where both walk at the fewest steps that
+    walk, the higher mean score is chosen, not the run whose clock was a few seconds faster."""
+    from analysis.documents.reproduction import ant_walk
+
+    def row(candidate, steps, minutes, mean_score, reaches="walking"):
+        return dict(
+            candidate=candidate,
+            steps=steps,
+            seeds=3,
+            planned=3,
+            minutes=minutes,
+            mean_score=mean_score,
+            reaches=reaches,
+        )
+
+    frontier = pd.DataFrame(
+        [
+            row("learned", 300_000, 20.1, 1900.0, reaches="standing"),
+            row("learned", 400_000, 28.8, 2600.0),
+            row("fixed", 300_000, 19.8, 1500.0, reaches="standing"),
+            row("fixed", 400_000, 28.5, 2100.0),
+            row("fixed", 500_000, 37.4, 3100.0),
+        ]
+    )
+    chosen, level = ant_walk.walk_choice(frontier)
+    assert (chosen["candidate"], chosen["steps"], level) == ("learned", 400_000, "walking")
+    # fewer steps still win over a higher score at more steps
+    chosen, _ = ant_walk.walk_choice(frontier[frontier["candidate"] == "fixed"])
+    assert chosen["steps"] == 400_000
+
+
 def test_the_ant_walk_calibration_says_so_before_any_run_has_finished():
     from analysis.documents.document import Doc
     from analysis.documents.reproduction import ant_walk

@@ -87,13 +87,15 @@ def walk_frontier(
 def walk_choice(frontier: pd.DataFrame) -> tuple[pd.Series, str] | None:
     """The corners' preset and what it reaches: among the rows whose seeds have all finished within
     WALK_MINUTES a run, the cheapest that walks; else the one with the highest mean score (what it
-    reaches then names the regime); None while no row qualifies."""
+    reaches then names the regime); None while no row qualifies. Cheapest is fewest environment
+    steps: the temperatures cost the same computation a step, so at one step count their minutes
+    differ by the clock's noise alone, and the higher mean score is taken there."""
     if frontier.empty:
         return None
     ok = frontier[(frontier["seeds"] >= frontier["planned"]) & (frontier["minutes"] <= WALK_MINUTES)]
     if ok.empty:
         return None
-    walks = ok[ok["reaches"] == LEVELS[0]].sort_values("minutes", kind="stable")
+    walks = ok[ok["reaches"] == LEVELS[0]].sort_values(["steps", "mean_score"], ascending=[True, False], kind="stable")
     row = walks.iloc[0] if len(walks) else ok.loc[ok["mean_score"].idxmax()]
     return row, row["reaches"]
 
@@ -129,7 +131,9 @@ def section(study: Study, doc: Doc) -> None:
         "that many steps scores, read from the runs' curves (the mean of the last five evaluations up to "
         "that step), and its minutes are the runs' own wall time up to it (compiled, one torch thread, two runs "
         f"at a time). The bar: ≥ {fmt(ANT_WALKING, 0)} in {fmt(ANT_BAR_SHARE * 3, 0)} of 3 seeds within "
-        f"~{fmt(WALK_MINUTES, 0)} minutes (the goal: ≥ {fmt(WALK_GOAL, 0)}).\n"
+        f"~{fmt(WALK_MINUTES, 0)} minutes (the goal: ≥ {fmt(WALK_GOAL, 0)}); the cheapest is the fewest steps, and where "
+        "both temperatures walk at that many (the same computation, minutes apart only by the clock's noise), the "
+        "higher mean score.\n"
     )
     rows = [
         [
