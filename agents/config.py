@@ -293,6 +293,10 @@ PRESETS["study"] = dict(PRESETS["grid"], hidden=(128, 128))
 # 300-319) at `study`'s cost. A new name, so that `study`'s committed runs keep their ids; a test
 # holds it equal to the confirmation's runs, field by field. On MuJoCo it is `study`'s entries.
 PRESETS["study2"] = dict(PRESETS["study"], tau=0.02)
+# `study3`: `study2`, with the MuJoCo entries Ant's second calibration chose (REPRODUCTION.md, "Ant
+# where SAC walks: a second calibration"; sweeps/reproduction/ant-walk-calibration.toml). On Cartpole
+# it is study2's. A new name, so that the first corners (ant-corners, at `study`) keep their ids.
+PRESETS["study3"] = dict(PRESETS["study2"])
 # `study` on the MuJoCo tasks: the candidate Ant's calibration chose (REPRODUCTION.md, "Ant's
 # preset"; sweeps/reproduction/ant-calibration.toml), the cheapest at which plain SAC stands
 # (score >= 1000) in 2 of 3 seeds within ~45 minutes of one core a run; none walked. It is SB3's
@@ -320,6 +324,24 @@ MUJOCO_STUDY = dict(
     eval_episodes=5,
     checkpoint_interval=10,
 )
+# `study3` on the MuJoCo tasks: the preset where plain SAC walks (issue 33), the cheapest (temperature,
+# steps) of Ant's second calibration (sweeps/reproduction/ant-walk-calibration.toml) at which it scores
+# >= 2000 in 2 of 3 seeds within ~60 minutes of one core a run: the first calibration's best candidate
+# (learning rate 1e-3 for actor and critics, one update per environment step, 4 updates after each
+# vectorized step of 4 environments) with the learned temperature (SB3's: init 1, lr 3e-4), to 400k
+# environment steps: 2195, 3235 and 1916 on seeds 500-502, ~32 minutes a run here. The fixed
+# temperature 0.2 walks there too (1267, 2210, 2220): at one step count the higher mean score is taken.
+# Humanoid runs at Ant's. A test holds these equal to the chosen runs, field by field.
+MUJOCO_WALK = dict(
+    MUJOCO_STUDY,
+    updates_per_step=4,  # one update per environment step
+    lr_actor=1e-3,
+    lr_critic=1e-3,
+    epochs=400,
+    lr_alpha=3e-4,
+    init_alpha=1.0,
+    buffer_size=500_000,  # the calibration's: the whole of its runs, nothing is evicted
+)
 ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("thesis", "ant"): dict(num_envs=4096),
     ("thesis", "humanoid"): dict(num_envs=4096),
@@ -327,6 +349,8 @@ ENV_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("study", "humanoid"): MUJOCO_STUDY,
     ("study2", "ant"): MUJOCO_STUDY,
     ("study2", "humanoid"): MUJOCO_STUDY,
+    ("study3", "ant"): MUJOCO_WALK,
+    ("study3", "humanoid"): MUJOCO_WALK,
 }
 
 

@@ -123,19 +123,19 @@ def test_train_help_shows_the_default_presets_values():
     assert "default: laptop" in lines["--preset"]
     epochs = (
         "default: 1500 (--preset laptop; grid: 1000; study: 1000, for ant and humanoid 250; study2: 1000, for ant and "
-        "humanoid 250; thesis: 1000)"
+        "humanoid 250; study3: 1000, for ant and humanoid 400; thesis: 1000)"
     )
     assert epochs in lines["--epochs"]  # laptop's, then each other preset's with its MuJoCo entries
     # an entry equal to its preset's own value is not repeated (study's 128-128 for Ant)
     assert (
-        "default: 256 256 (--preset laptop; grid: 64 64; study: 128 128; study2: 128 128; thesis: 512 256)"
+        "default: 256 256 (--preset laptop; grid: 64 64; study: 128 128; study2: 128 128; study3: 128 128; thesis: 512 256)"
         in lines["--hidden"]
     )
     # study2's tau is Cartpole's; its MuJoCo entries keep study's (SB3's) 0.005
     assert "study: 0.005; study2: 0.02, for ant and humanoid 0.005;" in lines["--tau"]
     assert (
         "default: 32 (--preset laptop; grid: 32; study: 32, for ant and humanoid 4; study2: 32, for ant and humanoid 4; "
-        "thesis: 512, for ant and humanoid 4096)" in lines["--num-envs"]
+        "study3: 32, for ant and humanoid 4; thesis: 512, for ant and humanoid 4096)" in lines["--num-envs"]
     )
     assert lines["--gamma"] == "default: 0.99"  # the same in every preset
     assert "(thesis)" not in lines["--gamma"] and "(thesis)" not in lines["--epochs"]

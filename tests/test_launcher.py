@@ -61,6 +61,7 @@ EXPECTED_RUNS = {
     "ant-calibration": 15,
     "ant-walk-calibration": 6,
     "ant-corners": 24,
+    "ant-walk-corners": 15,
     "humanoid-geometry": 12,
     "baseline-candidates": 40,
     "baseline-confirmation": 20,
@@ -94,6 +95,7 @@ PRESET_OF = {
     "c4-benchmark-study2": "study2",
     "c5-replay-study2": "study2",
     "ant-walk-calibration": "study2",
+    "ant-walk-corners": "study3",
 }
 
 

@@ -305,7 +305,12 @@ def test_lifted_cap_cells_short_of_their_planned_seeds_are_marked_as_in_the_grid
 
 
 def _ant_study(
-    sac: float, ngoac_large: float, ngoac_sd: float, seeds: int = 3, sac_in_calibration: bool = False
+    sac: float,
+    ngoac_large: float,
+    ngoac_sd: float,
+    seeds: int = 3,
+    sac_in_calibration: bool = False,
+    sweep: str | None = None,
 ) -> "reproduction.Study":
     """An Ant corners sweep with known answers: OAC at beta_UB 16 falls from ~3000 at delta 1
     to ~300 at delta 1000 and turns bang-bang; NGOAC's delta-1000 cell is `ngoac_large` (seed
@@ -344,10 +349,10 @@ def _ant_study(
                 bound_fraction=0.04,
             ),
         ]
-    per_run = pd.DataFrame(rows).assign(sweep="ant-corners", preset="ant", env="ant")
+    sweep = sweep or reproduction.SWEEPS["ant"]  # the corners the verdicts rest on, unless named
+    per_run = pd.DataFrame(rows).assign(sweep=sweep, preset="ant", env="ant")
     per_run["path"] = [
-        str(reproduction.RESULTS_DIR / "ant-corners" / f"{r.algorithm}-d{r.delta:g}-s{r.seed}")
-        for r in per_run.itertuples()
+        str(reproduction.RESULTS_DIR / sweep / f"{r.algorithm}-d{r.delta:g}-s{r.seed}") for r in per_run.itertuples()
     ]
     sweeps = {}
     if sac_in_calibration:
@@ -361,7 +366,7 @@ def _ant_study(
         calibration = pd.concat([base, *others], ignore_index=True)
         sweeps["ant_calibration"] = SimpleNamespace(runs=calibration.drop(columns=["score"]))
         per_run = pd.concat([per_run[per_run["algorithm"] != "sac"], calibration], ignore_index=True)
-    sweeps["ant"] = SimpleNamespace(runs=per_run[per_run["sweep"] == "ant-corners"].drop(columns=["score"]))
+    sweeps["ant"] = SimpleNamespace(runs=per_run[per_run["sweep"] == sweep].drop(columns=["score"]))
     return reproduction.Study(None, sweeps, load(THESIS_DIR), None, per_run)
 
 
@@ -454,11 +459,9 @@ def _two_regimes(early_oac_large: float) -> "reproduction.Study":
     delta-1000 cell there at `early_oac_large`."""
     from types import SimpleNamespace
 
-    walk = _ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0)
-    early = _ant_study(sac=1100.0, ngoac_large=1000.0, ngoac_sd=20.0, sac_in_calibration=True)
-    walking = walk.per_run.assign(
-        sweep="ant-walk-corners", path=walk.per_run["path"].str.replace("ant-corners", "ant-walk-corners")
-    )
+    walk = _ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0, sweep="ant-walk-corners")
+    early = _ant_study(sac=1100.0, ngoac_large=1000.0, ngoac_sd=20.0, sac_in_calibration=True, sweep="ant-corners")
+    walking = walk.per_run
     first = early.per_run.copy()
     corner = (first["sweep"] == "ant-corners") & (first["algorithm"] == "oac") & (first["delta"] == 1000.0)
     first.loc[corner, "score"] = early_oac_large + first.loc[corner, "seed"]
@@ -523,8 +526,17 @@ def test_before_the_walking_corners_finish_a_run_the_early_table_shows_and_no_sa
     )
     sac, source = ant.sac_runs(planned)
     assert sac.empty and source == "the ant-walk-corners sweep"
-    text, verdicts = _ant_section(planned)
-    assert verdicts == {"C2 (Ant)": "not measured", "C3 (Ant)": "not measured"}
+    from analysis.documents.document import Doc
+
+    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
+    ant.section(planned, doc)
+    text = "\n".join(doc.parts)
+    assert [(c, v) for c, v, _ in doc.verdicts] == [("C2 (Ant)", "not measured"), ("C3 (Ant)", "not measured")]
+    for _, _, why in doc.verdicts:  # the verdicts' line points at what is pending, and says the early table is not it
+        assert (
+            why
+            == "The ant-walk-corners sweep has no finished runs yet; the early-learning corners (ant-corners) carry no verdict."
+        )
     main, early = text.split("### The early-learning regime: the corners where SAC does not walk\n")
     assert "No run of the ant-walk-corners sweep has finished yet" in main
     assert "| OAC, β_UB 16 | 3482.4 |" in early and "standing, not walking" in early
@@ -534,25 +546,26 @@ def test_before_the_walking_corners_finish_a_run_the_early_table_shows_and_no_sa
 
 def test_the_ant_video_is_linked_once_made_and_its_command_given_until_then(tmp_path):
     study = _ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0)
+    corners = reproduction.SWEEPS["ant"]
     figures = tmp_path / "results" / "reproduction" / "figures"
     text, _ = _ant_section(study, figures)
     command = re.search(r"is not made yet: `(sweep video [^`]*)`", text)
     assert command, "no video yet: the section gives the command that makes it"
     argv = command[1].split()
     assert argv[2:4] == [
-        "results/reproduction/ant-corners/oac-d1000-s0",
-        "results/reproduction/ant-corners/ngoac-d1000-s0",
+        f"results/reproduction/{corners}/oac-d1000-s0",
+        f"results/reproduction/{corners}/ngoac-d1000-s0",
     ]
     assert argv[argv.index("--policy") + 1] == "explore"
     assert "[the video](" not in text
     figures.mkdir(parents=True)
-    (figures / "ant-corners-oac-ngoac-explore.mp4").write_bytes(b"\0\0\0\x18ftypisom")
+    (figures / f"{corners}-oac-ngoac-explore.mp4").write_bytes(b"\0\0\0\x18ftypisom")
     text, _ = _ant_section(study, figures)
     link = re.search(r"\[the video\]\(([^)]+)\)", text)
     assert (
         link
         and (reproduction.DOCUMENT.parent / link[1]).resolve()
-        == (figures / "ant-corners-oac-ngoac-explore.mp4").resolve()
+        == (figures / f"{corners}-oac-ngoac-explore.mp4").resolve()
     )
     # until OAC's and NGOAC's seed-0 runs at delta 1000 have finished, no command either
     study.per_run = study.per_run[~((study.per_run["delta"] == 1000.0) & (study.per_run["seed"] == 0))]
@@ -732,6 +745,36 @@ def test_ants_study_preset_is_the_candidate_ants_calibration_chose_field_by_fiel
             assert ours["algorithm"] == "sac" and ours["env"] == env
             differs = {k: (v, ours[k]) for k, v in chosen.items() if k not in own and ours[k] != v}
             assert differs == {}, f"{env}: the study preset differs from {run}'s settings (chosen, ours): {differs}"
+
+
+def test_study3s_mujoco_entry_is_the_preset_ants_walking_calibration_chose_field_by_field():
+    """Issue 33, item 1: ENV_PRESETS' Ant and Humanoid entries of `study3` are the settings of the
+    committed runs of the candidate Ant's second calibration chose, at the step count it chose, in
+    every field but the ones a run of the study sets itself (its algorithm, seed and env), the
+    preset's name and the epochs the frontier reads off the runs' curves; compile is not a run's
+    identity. On Cartpole, study3 is study2."""
+    import json
+
+    from agents.config import preset
+    from analysis.documents.reproduction.ant_walk import KEY, candidates, walk_choice, walk_frontier
+
+    study = reproduction.Study.load(reproduction.RESULTS_DIR)
+    runs = study.runs(KEY)
+    choice = walk_choice(walk_frontier(runs, study.sweeps[KEY].metrics, study.plan(KEY)))
+    assert choice is not None, "Ant's second calibration has not chosen: its seeds have not all finished"
+    row, _ = choice
+    members = runs.loc[candidates(runs) == row["candidate"], "run"]
+    assert len(members) == 3
+    own = ("algorithm", "seed", "env", "preset", "compile", "epochs")
+    for run in members:
+        chosen = json.loads((reproduction.RESULTS_DIR / run / "config.json").read_text())["config"]
+        for env in ("ant", "humanoid"):
+            ours = json.loads(json.dumps(preset("study3", env, seed=chosen["seed"]).to_dict()))
+            assert ours["algorithm"] == "sac" and ours["env"] == env and ours["epochs"] == row["epoch"]
+            differs = {k: (v, ours[k]) for k, v in chosen.items() if k not in own and ours[k] != v}
+            assert differs == {}, f"{env}: study3 differs from {run}'s settings (chosen, ours): {differs}"
+    mine, theirs = preset("study3").to_dict(), preset("study2").to_dict()
+    assert {k: v for k, v in mine.items() if theirs[k] != v} == {"preset": "study3"}
 
 
 def test_ants_calibration_curves_draw_one_line_per_candidate_over_its_seeds_with_the_bars():

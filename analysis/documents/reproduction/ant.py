@@ -146,8 +146,8 @@ def section(study: Study, doc: Doc) -> None:
     early = regime(sac_mean) == NOT_STANDING
     if runs.empty:
         doc.add(
-            f"No run of the {SWEEPS[KEY]} sweep has finished yet (`sweeps/reproduction/{SWEEPS[KEY]}.toml`; "
-            "at the preset Ant's calibration chose): the thesis's cells alone.\n"
+            f"No run of the {SWEEPS[KEY]} sweep has finished yet (`sweeps/reproduction/{SWEEPS[KEY]}.toml`): "
+            "the thesis's cells alone.\n"
         )
     else:
         doc.add(
@@ -170,7 +170,13 @@ def section(study: Study, doc: Doc) -> None:
     doc.add(table)
     if runs.empty:
         for claim in ("C2 (Ant)", "C3 (Ant)"):
-            doc.verdict(claim, "not measured", f"The {SWEEPS[KEY]} sweep has no finished runs yet.", named=True)
+            doc.verdict(
+                claim,
+                "not measured",
+                f"The {SWEEPS[KEY]} sweep has no finished runs yet"
+                + (f"; the early-learning corners ({SWEEPS[EARLY]}) carry no verdict." if EARLY in SWEEPS else "."),
+                named=True,
+            )
         if EARLY in SWEEPS:
             _early_regime(study, effects, sac_mean, doc)
         return
