@@ -501,6 +501,8 @@ def test_the_early_corners_stay_as_their_own_table_beside_the_walking_ones(monke
     )
     assert "do not overlap" in oac  # OAC falls to ~0.1 of its delta-1 score where SAC walks, not at all here
     assert "is not made yet: `sweep video results/reproduction/ant-walk-corners/oac-d1000-s0 " in main
+    assert re.search(r"\[the video\]\([^)]*/ant-corners-oac-ngoac-explore\.mp4\)", early)  # the first corners'
+    assert "[the video](" not in main
     close, _ = _ant_section(_two_regimes(early_oac_large=110.0))  # ~0.1 in both regimes
     assert "the intervals overlap" in close.split("**The two regimes compared**")[1].split("; NGOAC's")[0]
     # the seeds' table shows the first corners as what they are, and no evidence sharing a seed

@@ -278,6 +278,7 @@ def _early_regime(study: Study, effects: dict, sac_mean: float, doc: Doc) -> Non
     )
     doc.add(corners_table(study, EARLY, sac_frame, early_effects)[0])
     _bounds(runs, sac_frame, doc)
+    _video(study, runs, doc, EARLY)
     if study.runs(KEY).empty:
         doc.add(f"**The two regimes** are compared once runs of the {SWEEPS[KEY]} sweep have finished.\n")
         return
@@ -330,9 +331,9 @@ def corner_curves(runs: pd.DataFrame, metrics: pd.DataFrame, beta_ub: float):
     return fig
 
 
-def video_file() -> str:
+def video_file(key: str = KEY) -> str:
     """The video's file name under the study's figures folder: the sweep's whose runs it plays."""
-    return f"{SWEEPS[KEY]}-oac-ngoac-explore.mp4"
+    return f"{SWEEPS[key]}-oac-ngoac-explore.mp4"
 
 
 def video_runs(runs: pd.DataFrame, seed: int) -> list[Path] | None:
@@ -359,8 +360,9 @@ def video_command(paths: list[Path], out: Path, start: Path, seed: int) -> str:
     )
 
 
-def _video(study: Study, runs: pd.DataFrame, doc: Doc) -> None:
-    seed = int(study.plan(KEY)["seed"].min())
+def _video(study: Study, runs: pd.DataFrame, doc: Doc, key: str = KEY) -> None:
+    """The video of sweep `key`'s corners (`runs`): its link once made, else the command that makes it."""
+    seed = int(study.plan(key)["seed"].min())
     paths = video_runs(runs, seed)
     if paths is None:
         doc.add(
@@ -368,7 +370,7 @@ def _video(study: Study, runs: pd.DataFrame, doc: Doc) -> None:
             f"is made once OAC's and NGOAC's runs at seed {seed} there have finished.\n"
         )
         return
-    out = doc.figures_dir / video_file()
+    out = doc.figures_dir / video_file(key)
     what = (
         f"OAC's exploration policy (left) and NGOAC's (right) at δ {fmt_value(max(CORNERS))}, "
         f"β_UB {fmt_value(max(BETA_UBS))}, seed {seed}, in real time for {VIDEO_STEPS} steps, an "
