@@ -301,8 +301,11 @@ def test_a_killed_run_continues_from_its_last_checkpoint(tmp_path):
 
 def test_a_second_trainer_of_a_run_folder_is_refused_and_the_first_goes_on(tmp_path):
     """Two `sweep train --out` on one folder (or a requeued job overlapping the one still
-    running) would write the same files: the second is refused with one line, exit 2."""
-    args = tiny_run.flags(epochs=400, eval_interval=5, algorithm="sac")
+    running) would write the same files: the second is refused with one line, exit 2.
+    The first is given far more epochs than it can train before it is stopped: with 400, a
+    fast idle machine finished them while the second was still importing torch."""
+    epochs = 1_000_000
+    args = tiny_run.flags(epochs=epochs, eval_interval=5, algorithm="sac")
     args += ["--threads", "1", "--no-progress", "--out", str(tmp_path / "run")]
     cmd = [sys.executable, "-m", "launcher.cli", "train", *args]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -322,7 +325,10 @@ def test_a_second_trainer_of_a_run_folder_is_refused_and_the_first_goes_on(tmp_p
     assert schema.read_json(tmp_path / "run" / schema.STATUS)["status"] == "interrupted"
     assert (
         train(
-            tiny(epochs=400, eval_interval=5, checkpoint_interval=0), tmp_path / "run", progress=False, stop=_stopped()
+            tiny(epochs=epochs, eval_interval=5, checkpoint_interval=0),
+            tmp_path / "run",
+            progress=False,
+            stop=_stopped(),
         )["status"]
         == "interrupted"
     )  # the lock went with the first: a third may train
