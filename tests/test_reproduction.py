@@ -446,6 +446,12 @@ def test_ant_sac_is_the_calibrations_chosen_candidate_where_the_corners_run_none
     assert "| SAC (its own policy) | 0.010 [0.010, 0.010] |" in text
 
 
+def test_ants_sac_line_counts_one_seed_in_the_singular():
+    text, _ = _ant_section(_ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0, seeds=1))
+    sac_line = next(line for line in text.splitlines() if line.startswith("**Plain SAC**"))
+    assert re.search(r" over 1 seed \(\d+\);", sac_line), sac_line
+
+
 def test_ant_verdicts_say_early_learning_where_sac_has_not_learned_to_stand():
     text, verdicts = _ant_section(_ant_study(sac=600.0, ngoac_large=3000.0, ngoac_sd=20.0))
     assert verdicts == {"C2 (Ant)": "reproduced (early learning)", "C3 (Ant)": "reproduced (early learning)"}

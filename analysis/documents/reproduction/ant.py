@@ -309,7 +309,8 @@ def _sac_scores(sac_frame: pd.DataFrame) -> tuple[float, str]:
     scores in seed order."""
     scores = sac_frame.sort_values("seed")["score"]
     mean, low, high = mean_interval(scores)
-    return mean, f"{fmt_ci(mean, low, high)} over {len(scores)} seeds ({', '.join(fmt(v, 0) for v in scores) or '–'})"
+    seeds = f"{len(scores)} seed{'' if len(scores) == 1 else 's'}"
+    return mean, f"{fmt_ci(mean, low, high)} over {seeds} ({', '.join(fmt(v, 0) for v in scores) or '–'})"
 
 
 def _overlap(a: inference.Effect, b: inference.Effect) -> str:
