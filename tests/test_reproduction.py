@@ -446,10 +446,15 @@ def test_ant_sac_is_the_calibrations_chosen_candidate_where_the_corners_run_none
     assert "| SAC (its own policy) | 0.010 [0.010, 0.010] |" in text
 
 
-def test_ants_sac_line_counts_one_seed_in_the_singular():
+def test_ants_lines_count_one_seed_in_the_singular_and_call_one_seed_unpaired():
     text, _ = _ant_section(_ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0, seeds=1))
     sac_line = next(line for line in text.splitlines() if line.startswith("**Plain SAC**"))
     assert re.search(r" over 1 seed \(\d+\);", sac_line), sac_line
+    c2 = next(line for line in text.splitlines() if line.startswith("**Verdict on C2 (Ant)"))
+    assert "1 seeds" not in c2 and "paired by seed" not in c2, c2  # one seed cannot pair: the table says unpaired
+    assert "unpaired, over 1 seed (Fieller's interval)" in c2, c2
+    text, _ = _ant_section(_ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0))
+    assert "paired by seed over 3 seeds (Fieller's interval)" in text
 
 
 def test_ant_verdicts_say_early_learning_where_sac_has_not_learned_to_stand():

@@ -22,6 +22,11 @@ def fmt(v, d: int = 1) -> str:
     return "–" if v is None or pd.isna(v) else f"{v:.{d}f}"
 
 
+def plural(n: int, noun: str) -> str:
+    """A count and its noun, the noun in the plural unless the count is one: "1 seed", "3 seeds"."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def fmt_ci(m, lo, hi, d: int = 1) -> str:
     """A mean and its interval, "m [lo, hi]"."""
     if pd.isna(m):

@@ -27,7 +27,7 @@ import pandas as pd
 
 from ... import figures
 from ... import inference
-from ..document import Doc, fmt, fmt_ci, markdown_table, relative
+from ..document import Doc, fmt, fmt_ci, markdown_table, plural, relative
 from ...inference import mean_interval
 from ...names import algorithm_name, fmt_value
 from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier, draw_bars
@@ -309,8 +309,23 @@ def _sac_scores(sac_frame: pd.DataFrame) -> tuple[float, str]:
     scores in seed order."""
     scores = sac_frame.sort_values("seed")["score"]
     mean, low, high = mean_interval(scores)
-    seeds = f"{len(scores)} seed{'' if len(scores) == 1 else 's'}"
-    return mean, f"{fmt_ci(mean, low, high)} over {seeds} ({', '.join(fmt(v, 0) for v in scores) or '–'})"
+    return (
+        mean,
+        f"{fmt_ci(mean, low, high)} over {plural(len(scores), 'seed')} ({', '.join(fmt(v, 0) for v in scores) or '–'})",
+    )
+
+
+def _pooling(oac: inference.GridEffect, ng: inference.GridEffect) -> str:
+    """How C2's two ratios were taken: pooled over the beta_UB rows, paired by seed where the
+    cells share two seeds or more (inference.grid_effect), else unpaired."""
+
+    def how(effect: inference.GridEffect) -> str:
+        paired = "paired by seed over" if effect.ratio.paired else "unpaired, over"
+        return f"{paired} {plural(effect.seeds, 'seed')}"
+
+    if how(oac) == how(ng):
+        return f"Both pooled over the β_UB rows run, {how(oac)}"
+    return f"Both pooled over the β_UB rows run, OAC's {how(oac)}, NGOAC's {how(ng)}"
 
 
 def _overlap(a: inference.Effect, b: inference.Effect) -> str:
@@ -439,8 +454,8 @@ def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_
             verdict + label,
             f"{caveat}OAC's score from δ 1 to δ 1000: {reading(oac.ratio, RATIO_MARGIN)} (ratio "
             f"{fmt_ci(*oac.ratio.ci(), 2)}); NGOAC's: {reading(ng.ratio, RATIO_MARGIN)} (ratio "
-            f"{fmt_ci(*ng.ratio.ci(), 2)}). Both pooled over the β_UB rows run, paired by seed over "
-            f"{ng.seeds} seeds (Fieller's interval); the verdict rests on the ratio of mean scores, by the rule "
+            f"{fmt_ci(*ng.ratio.ci(), 2)}). {_pooling(oac, ng)} (Fieller's interval); the verdict rests on the ratio "
+            "of mean scores, by the rule "
             f"with a margin of a tenth ({fmt(NO_FALL_RATIO, 1)} to {fmt(1 / NO_FALL_RATIO, 2)}), fixed before the "
             "first Ant run.",
             partial,

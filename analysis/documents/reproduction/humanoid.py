@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ..document import Doc, fmt, fmt_ci, markdown_table
+from ..document import Doc, fmt, fmt_ci, markdown_table, plural
 from ...inference import mean_interval
 from ...names import algorithm_name, fmt_value
 from .study import AT_BOUND, SWEEPS, Study, bound_verdict
@@ -97,7 +97,7 @@ def section(study: Study, doc: Doc) -> None:
     verdict = over if over == at_end else "partly reproduced"
     seeds = int(cells["seed"].nunique().min())
     few = (
-        f" Preliminary: a cell rests on {seeds} seed{'s' if seeds > 1 else ''} (the rule asks {MIN_SEEDS})."
+        f" Preliminary: a cell rests on {plural(seeds, 'seed')} (the rule asks {MIN_SEEDS})."
         if seeds < MIN_SEEDS
         else ""
     )
@@ -108,7 +108,7 @@ def section(study: Study, doc: Doc) -> None:
         f"{fmt_value(oac.index[0])} to {fmt(oac.iloc[-1], 3)} at δ {fmt_value(oac.index[-1])}; NGOAC's is at most "
         f"{fmt(ng.max(), 3)} (over the last {END_EPOCHS} epochs: OAC {fmt(oac_end.iloc[0], 3)} to "
         f"{fmt(oac_end.iloc[-1], 3)}, NGOAC at most {fmt(ng_end.max(), 3)}). By C3's rule on both readings "
-        f"({over} over training, {at_end} at its end), {seeds} seed{'s' if seeds > 1 else ''} a cell of short runs: the geometry of the "
+        f"({over} over training, {at_end} at its end), {plural(seeds, 'seed')} a cell of short runs: the geometry of the "
         "step, not learning.",
         study.partial(KEY) + few,
     )
