@@ -370,12 +370,18 @@ def _ant_study(
     return reproduction.Study(None, sweeps, load(THESIS_DIR), None, per_run)
 
 
-def _ant_section(study, figures=reproduction.RESULTS_DIR / "figures") -> tuple[str, dict]:
+def _ant_doc(study, figures=reproduction.RESULTS_DIR / "figures"):
+    """The Ant section written into a Doc of its own (its parts and its verdicts with their reasons)."""
     from analysis.documents.document import Doc
     from analysis.documents.reproduction import ant
 
     doc = Doc(figures, reproduction.DOCUMENT, write_figures=False)
     ant.section(study, doc)
+    return doc
+
+
+def _ant_section(study, figures=reproduction.RESULTS_DIR / "figures") -> tuple[str, dict]:
+    doc = _ant_doc(study, figures)
     return "\n".join(doc.parts), {c: v for c, v, _ in doc.verdicts}
 
 
@@ -539,10 +545,7 @@ def test_before_the_walking_corners_finish_a_run_the_early_table_shows_and_no_sa
     )
     sac, source = ant.sac_runs(planned)
     assert sac.empty and source == "the ant-walk-corners sweep"
-    from analysis.documents.document import Doc
-
-    doc = Doc(reproduction.RESULTS_DIR / "figures", reproduction.DOCUMENT, write_figures=False)
-    ant.section(planned, doc)
+    doc = _ant_doc(planned)
     text = "\n".join(doc.parts)
     assert [(c, v) for c, v, _ in doc.verdicts] == [("C2 (Ant)", "not measured"), ("C3 (Ant)", "not measured")]
     for _, _, why in doc.verdicts:  # the verdicts' line points at what is pending, and says the early table is not it

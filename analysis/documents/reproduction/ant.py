@@ -316,16 +316,15 @@ def _sac_scores(sac_frame: pd.DataFrame) -> tuple[float, str]:
 
 
 def _pooling(oac: inference.GridEffect, ng: inference.GridEffect) -> str:
-    """How C2's two ratios were taken: pooled over the beta_UB rows, paired by seed where the
-    cells share two seeds or more (inference.grid_effect), else unpaired."""
+    """How C2's two ratios were taken: pooled over the beta_UB rows, paired by seed where every
+    cell ran the same two seeds or more (inference.grid_effect), else unpaired."""
 
     def how(effect: inference.GridEffect) -> str:
         paired = "paired by seed over" if effect.ratio.paired else "unpaired, over"
         return f"{paired} {plural(effect.seeds, 'seed')}"
 
-    if how(oac) == how(ng):
-        return f"Both pooled over the β_UB rows run, {how(oac)}"
-    return f"Both pooled over the β_UB rows run, OAC's {how(oac)}, NGOAC's {how(ng)}"
+    each = how(oac) if how(oac) == how(ng) else f"OAC's {how(oac)}, NGOAC's {how(ng)}"
+    return f"Both pooled over the β_UB rows run, {each}"
 
 
 def _overlap(a: inference.Effect, b: inference.Effect) -> str:
@@ -454,9 +453,8 @@ def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_
             verdict + label,
             f"{caveat}OAC's score from δ 1 to δ 1000: {reading(oac.ratio, RATIO_MARGIN)} (ratio "
             f"{fmt_ci(*oac.ratio.ci(), 2)}); NGOAC's: {reading(ng.ratio, RATIO_MARGIN)} (ratio "
-            f"{fmt_ci(*ng.ratio.ci(), 2)}). {_pooling(oac, ng)} (Fieller's interval); the verdict rests on the ratio "
-            "of mean scores, by the rule "
-            f"with a margin of a tenth ({fmt(NO_FALL_RATIO, 1)} to {fmt(1 / NO_FALL_RATIO, 2)}), fixed before the "
+            f"{fmt_ci(*ng.ratio.ci(), 2)}). {_pooling(oac, ng)} (Fieller's interval); the verdict rests on the "
+            f"ratio of mean scores, by the rule with a margin of a tenth ({fmt(NO_FALL_RATIO, 1)} to {fmt(1 / NO_FALL_RATIO, 2)}), fixed before the "
             "first Ant run.",
             partial,
             named=True,
