@@ -530,6 +530,40 @@ def test_the_early_corners_stay_as_their_own_table_beside_the_walking_ones(monke
     assert "| `ant-walk-corners` | Ant | evidence | 0-2 |" in rows
 
 
+def test_the_two_regimes_are_compared_over_the_beta_ub_rows_both_ran(monkeypatch):
+    """The sentence comparing the regimes sets like beside like: where the walking corners ran
+    beta_UB 16 alone and the first corners both rows, the first corners' effect is their beta_UB 16
+    row's (the table's), not one pooled with a beta_UB 4 row the walking corners never ran."""
+    from types import SimpleNamespace
+
+    from analysis.documents.reproduction import study as study_module
+
+    monkeypatch.setitem(study_module.SWEEPS, "ant", "ant-walk-corners")
+    monkeypatch.setitem(study_module.SWEEPS, "ant_early", "ant-corners")
+    one_row = _two_regimes(early_oac_large=1000.0)
+    first = one_row.per_run[(one_row.per_run["sweep"] == "ant-corners") & (one_row.per_run["algorithm"] != "sac")]
+    row4 = first.assign(beta_ub=4.0, path=first["path"] + "-b4")
+    row4.loc[row4["algorithm"] == "oac", "score"] = 1100.0 + row4["seed"]  # OAC does not fall at beta_UB 4
+    per_run = pd.concat([one_row.per_run, row4], ignore_index=True)
+    sweeps = dict(one_row.sweeps, ant_early=SimpleNamespace(runs=per_run[per_run["sweep"] == "ant-corners"]))
+    both_rows = reproduction.Study(None, sweeps, one_row.thesis, None, per_run)
+    text, _ = _ant_section(both_rows)
+    early = text.split("### The early-learning regime: the corners where SAC does not walk\n")[1]
+    row16 = next(line for line in early.splitlines() if line.startswith("| OAC, β_UB 16 |"))
+    row16_ratio = re.search(r"\| (-?\d\.\d\d \[-?\d\.\d\d, -?\d\.\d\d\]) \|", row16)[1]
+    sentence = next(line for line in early.splitlines() if line.startswith("**The two regimes compared**"))
+    assert "over the β_UB row both ran, 16" in sentence, sentence
+    oac = sentence.split("; NGOAC's")[0]
+    assert f"against {row16_ratio} where it scores" in oac, (row16_ratio, oac)
+    assert "do not overlap" in oac  # ~0.1 where SAC walks, the row's ~0.9 here (pooled with beta_UB 4: ~0.96)
+    # where both regimes ran both rows, the comparison pools them, as the verdicts do
+    walk4 = per_run[(per_run["sweep"] == "ant-walk-corners") & (per_run["algorithm"] != "sac")]
+    per_run = pd.concat([per_run, walk4.assign(beta_ub=4.0, path=walk4["path"] + "-b4")], ignore_index=True)
+    sweeps["ant"] = SimpleNamespace(runs=per_run[per_run["sweep"] == "ant-walk-corners"])
+    text, _ = _ant_section(reproduction.Study(None, sweeps, one_row.thesis, None, per_run))
+    assert "(pooled over the β_UB rows both ran, 4 and 16)" in text
+
+
 def test_before_the_walking_corners_finish_a_run_the_early_table_shows_and_no_sac_is_borrowed(monkeypatch):
     """Issue 33: while the corners where SAC walks are planned but none has finished, the verdicts
     are not measured, the first corners still show as the early-learning regime, and the two regimes

@@ -178,7 +178,7 @@ def section(study: Study, doc: Doc) -> None:
                 named=True,
             )
         if EARLY in SWEEPS:
-            _early_regime(study, effects, sac_mean, doc)
+            _early_regime(study, sac_mean, doc)
         return
     if left_out:
         doc.add(
@@ -210,7 +210,7 @@ def section(study: Study, doc: Doc) -> None:
     _video(study, runs, doc)
     _verdicts(study, runs, effects, early, sac_mean, doc)
     if EARLY in SWEEPS:
-        _early_regime(study, effects, sac_mean, doc)
+        _early_regime(study, sac_mean, doc)
 
 
 def corners_table(
@@ -259,9 +259,10 @@ def corners_table(
     return markdown_table(header, rows), left_out
 
 
-def _early_regime(study: Study, effects: dict, sac_mean: float, doc: Doc) -> None:
+def _early_regime(study: Study, sac_mean: float, doc: Doc) -> None:
     """The first corners as their own table, the early-learning regime, and a sentence comparing
-    each strategy's effect of delta there with its effect in the regime the verdicts rest on."""
+    each strategy's effect of delta there with its effect in the regime the verdicts rest on, over
+    the beta_UB rows both ran."""
     doc.add("### The early-learning regime: the corners where SAC does not walk\n")
     runs = study.runs(EARLY)
     if runs.empty:
@@ -279,18 +280,33 @@ def _early_regime(study: Study, effects: dict, sac_mean: float, doc: Doc) -> Non
     doc.add(corners_table(study, EARLY, sac_frame, early_effects)[0])
     _bounds(runs, sac_frame, doc)
     _video(study, runs, doc, EARLY)
-    if study.runs(KEY).empty:
+    walking = study.runs(KEY)
+    if walking.empty:
         doc.add(f"**The two regimes** are compared once runs of the {SWEEPS[KEY]} sweep have finished.\n")
         return
+    # like beside like: the effect of delta over the beta_UB rows both sweeps ran, so that a row
+    # only one of them ran does not move its pooled ratio
+    common = sorted(set(_corner_rows(walking)) & set(_corner_rows(runs)))
+    if not common:
+        doc.add("**The two regimes** ran no β_UB row in common: they are not compared.\n")
+        return
+    here_effects, there_effects = (corner_effects(r[r["beta_ub"].isin(common)]) for r in (walking, runs))
     compared = []
     for alg in STRATEGIES:
-        here, there = effects[(alg, None)].ratio, early_effects[(alg, None)].ratio
+        here, there = here_effects[(alg, None)].ratio, there_effects[(alg, None)].ratio
         compared.append(
             f"{algorithm_name(alg)}'s ratio δ 1000 / δ 1 is {fmt_ci(*here.ci(), 2)} where SAC scores "
             f"{fmt(sac_mean, 0)} ({regime(sac_mean)}), against {fmt_ci(*there.ci(), 2)} where it scores "
             f"{fmt(early_mean, 0)} ({regime(early_mean)}; the intervals {_overlap(here, there)})"
         )
-    doc.add(f"**The two regimes compared** (pooled over the β_UB rows each ran): {'; '.join(compared)}.\n")
+    rows = " and ".join(fmt_value(b) for b in common)
+    over = f"over the β_UB row both ran, {rows}" if len(common) == 1 else f"pooled over the β_UB rows both ran, {rows}"
+    doc.add(f"**The two regimes compared** ({over}): {'; '.join(compared)}.\n")
+
+
+def _corner_rows(runs: pd.DataFrame) -> list[float]:
+    """The beta_UB rows in which a corners sweep ran OAC or NGOAC."""
+    return sorted(runs.loc[runs["algorithm"].isin(STRATEGIES), "beta_ub"].unique())
 
 
 NOT_STANDING = "not yet standing"  # the regime whose verdicts say "early learning"
