@@ -61,7 +61,7 @@ EXPECTED_RUNS = {
     "ant-calibration": 15,
     "ant-walk-calibration": 6,
     "ant-corners": 24,
-    "ant-walk-corners": 15,
+    "ant-walk-corners": 27,  # 15 at beta_UB 16 and SAC, then the beta_UB 4 block
     "humanoid-geometry": 12,
     "baseline-candidates": 40,
     "baseline-confirmation": 20,
@@ -107,6 +107,19 @@ def test_every_shipped_sweep_file_loads_and_plans(path, tmp_path):
     assert s.description
     assert not (tmp_path / s.name).exists()  # plan writes nothing
     assert {r.config.preset for r in s.runs} == {PRESET_OF.get(s.name, SCALE[path.parent.name])}
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "sweeps/reproduction").glob("*.toml")), ids=lambda p: p.stem)
+def test_a_studys_shipped_sweep_file_still_plans_every_committed_run_of_it(path):
+    """A sweep file edited after its study ran (a block added, as ant-walk-corners' beta_UB 4) keeps
+    every committed finished run in its plan: a run that fell out of the plan would be neither
+    resumed by `sweep run` nor read as the sweep's by the documents."""
+    s = load_sweep(path)
+    folder = ROOT / "results/reproduction" / s.name
+    finished = {p.parent.name for p in folder.glob("*/status.json") if read_status(p.parent)["status"] == "finished"}
+    if not finished:
+        pytest.skip(f"{s.name}: no committed finished run")
+    assert finished <= {r.run_id for r in s.runs}, sorted(finished - {r.run_id for r in s.runs})
 
 
 def test_the_thesis_sweeps_cover_every_experiment():
