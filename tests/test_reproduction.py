@@ -463,6 +463,44 @@ def test_ants_lines_count_one_seed_in_the_singular_and_call_one_seed_unpaired():
     assert "paired by seed over 3 seeds (Fieller's interval)" in text
 
 
+def test_a_beta_ub_row_still_running_is_shown_but_not_pooled_into_c2_until_its_runs_have_finished():
+    """A block added after the corners ran (ant-walk-corners' beta_UB 4) shows in the table as its
+    runs finish, but C2's pooled ratios rest on the rows whose runs have all finished: pooled with
+    a row at one seed a cell, they would lose their interval and their pairing. Once the row has
+    finished, it is pooled."""
+    from types import SimpleNamespace
+
+    one_row = _ant_study(sac=3200.0, ngoac_large=3000.0, ngoac_sd=20.0)
+    row16 = one_row.per_run[one_row.per_run["algorithm"] != "sac"]
+    row4 = row16.assign(beta_ub=4.0, path=row16["path"] + "-b4")
+    oac4 = row4["algorithm"] == "oac"
+    row4.loc[oac4, "score"] = 2900.0 + 10 * row4.loc[oac4, "seed"]  # OAC's cells at beta_UB 4: no fall
+
+    def study_with(finished_row4: pd.DataFrame) -> "reproduction.Study":
+        per_run = pd.concat([one_row.per_run, finished_row4], ignore_index=True)
+        planned = pd.concat([one_row.per_run, row4], ignore_index=True).drop(columns=["score"])
+        return reproduction.Study(None, dict(ant=SimpleNamespace(runs=planned)), one_row.thesis, None, per_run)
+
+    text, verdicts = _ant_section(study_with(row4[row4["seed"] == 0]))
+    assert verdicts == {"C2 (Ant)": "reproduced (preliminary)", "C3 (Ant)": "reproduced (preliminary)"}
+    oac16 = next(line for line in text.splitlines() if line.startswith("| OAC, β_UB 16 |"))
+    oac4_row = next(line for line in text.splitlines() if line.startswith("| OAC, β_UB 4 |"))
+    assert "| 2900 (1) | 2900 (1) | 1.00 | 0 | unpaired |" in oac4_row  # the row's seed 0, shown as it is
+    ratio16 = re.search(r"\| (\d\.\d\d \[\d\.\d\d, \d\.\d\d\]) \|", oac16)[1]
+    c2 = next(line for line in text.splitlines() if line.startswith("**Verdict on C2 (Ant)"))
+    assert f"falls by more than the margin (ratio {ratio16})" in c2, (ratio16, c2)
+    assert (
+        "Both pooled over the β_UB rows whose runs have all finished (16; β_UB 4's (4 of 12 runs finished) joins "
+        "once all have), paired by seed over 3 seeds (Fieller's interval)" in c2
+    ), c2
+    assert f"Preliminary: only 19 of 27 runs of {reproduction.SWEEPS['ant']} have finished." in c2
+    text, verdicts = _ant_section(study_with(row4))  # the row finished: pooled, OAC's fall about halved
+    c2 = next(line for line in text.splitlines() if line.startswith("**Verdict on C2 (Ant)"))
+    assert "Both pooled over the β_UB rows run, paired by seed over 3 seeds" in c2 and "Preliminary" not in c2
+    pooled = float(re.search(r"falls by more than the margin \(ratio (\d\.\d\d) ", c2)[1])
+    assert 0.4 < pooled < 0.7 and verdicts["C2 (Ant)"] == "reproduced", c2  # (~300 + ~2910) / (~3000 + ~2910)
+
+
 def test_ant_verdicts_say_early_learning_where_sac_has_not_learned_to_stand():
     text, verdicts = _ant_section(_ant_study(sac=600.0, ngoac_large=3000.0, ngoac_sd=20.0))
     assert verdicts == {"C2 (Ant)": "reproduced (early learning)", "C3 (Ant)": "reproduced (early learning)"}

@@ -68,14 +68,17 @@ VIDEO_SIZE = "320x240"  # each run's panel
 RATIO_MARGIN = (NO_FALL_RATIO, 1 / NO_FALL_RATIO)
 
 
-def corner_effects(runs: pd.DataFrame) -> dict[tuple[str, float | None], inference.GridEffect]:
-    """Per (strategy, beta_UB), and pooled over beta_UB (key None), the delta effect from delta 1
-    to delta 1000 (inference.grid_effect: difference and ratio, paired by seed where the cells
-    ran the same seeds)."""
+def corner_effects(
+    runs: pd.DataFrame, pooled_over: list[float] | None = None
+) -> dict[tuple[str, float | None], inference.GridEffect]:
+    """Per (strategy, beta_UB), and pooled over the beta_UB rows `pooled_over` (key None; every
+    row run where None), the delta effect from delta 1 to delta 1000 (inference.grid_effect:
+    difference and ratio, paired by seed where the cells ran the same seeds)."""
     out = {}
     for alg in STRATEGIES:
         mine = runs[(runs["algorithm"] == alg) & runs["delta"].isin(CORNERS)]
-        out[(alg, None)] = inference.grid_effect(mine, ["beta_ub", "delta"], small=CORNERS[:1], large=CORNERS[1:])
+        pooled = mine if pooled_over is None else mine[mine["beta_ub"].isin(pooled_over)]
+        out[(alg, None)] = inference.grid_effect(pooled, ["beta_ub", "delta"], small=CORNERS[:1], large=CORNERS[1:])
         for b in sorted(mine["beta_ub"].unique()):
             part = mine[mine["beta_ub"] == b]
             out[(alg, b)] = inference.grid_effect(part, ["delta"], small=CORNERS[:1], large=CORNERS[1:])
@@ -127,6 +130,21 @@ def _planned(study: Study, key: str, alg: str, beta: float) -> int:
     return int(((r["algorithm"] == alg) & (r["beta_ub"] == beta) & r["delta"].isin(CORNERS)).sum())
 
 
+def _row_runs(runs: pd.DataFrame, beta: float) -> int:
+    """How many of OAC's and NGOAC's corner runs `runs` holds in one beta_UB row."""
+    return int((runs["algorithm"].isin(STRATEGIES) & (runs["beta_ub"] == beta) & runs["delta"].isin(CORNERS)).sum())
+
+
+def pooled_rows(study: Study, key: str = KEY) -> list[float]:
+    """The beta_UB rows C2's ratios pool: those whose planned OAC and NGOAC corner runs have all
+    finished, so that a row still running (a block added later) neither unbalances the pooled
+    means nor, at one seed a cell, leaves them without an interval; where no row has finished,
+    every row run (the verdicts then say preliminary)."""
+    planned, done = study.sweeps[key].runs, study.runs(key)
+    complete = [b for b in _corner_rows(planned) if _row_runs(done, b) == _row_runs(planned, b)]
+    return complete or _corner_rows(done)
+
+
 def section(study: Study, doc: Doc) -> None:
     doc.add(TITLE)
     doc.add(
@@ -161,7 +179,7 @@ def section(study: Study, doc: Doc) -> None:
             )
             + "\n"
         )
-    effects = corner_effects(runs)
+    effects = corner_effects(runs, pooled_rows(study))
     doc.add(
         "**The corners** (measured: mean ± standard deviation over seeds (n); ratio δ 1000 / δ 1 and difference "
         "δ 1000 − δ 1 [95% CI]; share of SAC's mean score [95% CI]):\n"
@@ -286,11 +304,11 @@ def _early_regime(study: Study, sac_mean: float, doc: Doc) -> None:
         return
     # like beside like: the effect of delta over the beta_UB rows both sweeps ran, so that a row
     # only one of them ran does not move its pooled ratio
-    common = sorted(set(_corner_rows(walking)) & set(_corner_rows(runs)))
+    common = sorted(set(pooled_rows(study)) & set(_corner_rows(runs)))
     if not common:
         doc.add("**The two regimes** ran no β_UB row in common: they are not compared.\n")
         return
-    here_effects, there_effects = (corner_effects(r[r["beta_ub"].isin(common)]) for r in (walking, runs))
+    here_effects, there_effects = (corner_effects(r, common) for r in (walking, runs))
     compared = []
     for alg in STRATEGIES:
         here, there = here_effects[(alg, None)].ratio, there_effects[(alg, None)].ratio
@@ -331,16 +349,25 @@ def _sac_scores(sac_frame: pd.DataFrame) -> tuple[float, str]:
     )
 
 
-def _pooling(oac: inference.GridEffect, ng: inference.GridEffect) -> str:
-    """How C2's two ratios were taken: pooled over the beta_UB rows, paired by seed where every
-    cell ran the same two seeds or more (inference.grid_effect), else unpaired."""
+def _pooling(oac: inference.GridEffect, ng: inference.GridEffect, study: Study) -> str:
+    """How C2's two ratios were taken: pooled over the beta_UB rows (pooled_rows; a row still
+    running is named with its count), paired by seed where every cell ran the same two seeds or
+    more (inference.grid_effect), else unpaired."""
 
     def how(effect: inference.GridEffect) -> str:
         paired = "paired by seed over" if effect.ratio.paired else "unpaired, over"
         return f"{paired} {plural(effect.seeds, 'seed')}"
 
     each = how(oac) if how(oac) == how(ng) else f"OAC's {how(oac)}, NGOAC's {how(ng)}"
-    return f"Both pooled over the β_UB rows run, {each}"
+    rows, planned, done = pooled_rows(study), study.sweeps[KEY].runs, study.runs(KEY)
+    running = [b for b in _corner_rows(done) if b not in rows]
+    if not running:
+        return f"Both pooled over the β_UB rows run, {each}"
+    waits = ", ".join(
+        f"β_UB {fmt_value(b)}'s ({_row_runs(done, b)} of {_row_runs(planned, b)} runs finished)" for b in running
+    )
+    over = " and ".join(fmt_value(b) for b in rows)
+    return f"Both pooled over the β_UB rows whose runs have all finished ({over}; {waits} joins once all have), {each}"
 
 
 def _overlap(a: inference.Effect, b: inference.Effect) -> str:
@@ -455,6 +482,7 @@ def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_
     )
     label = " (early learning)" if early else ""
     oac, ng = effects[("oac", None)], effects[("ngoac", None)]
+    pooling = _pooling(oac, ng, study)
     if pd.isna(oac.difference.estimate) or pd.isna(ng.difference.estimate):
         doc.verdict(
             "C2 (Ant)", "not measured", "OAC and NGOAC need finished runs at δ 1 and at δ 1000.", partial, named=True
@@ -469,7 +497,7 @@ def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_
             verdict + label,
             f"{caveat}OAC's score from δ 1 to δ 1000: {reading(oac.ratio, RATIO_MARGIN)} (ratio "
             f"{fmt_ci(*oac.ratio.ci(), 2)}); NGOAC's: {reading(ng.ratio, RATIO_MARGIN)} (ratio "
-            f"{fmt_ci(*ng.ratio.ci(), 2)}). {_pooling(oac, ng)} (Fieller's interval); the verdict rests on the "
+            f"{fmt_ci(*ng.ratio.ci(), 2)}). {pooling} (Fieller's interval); the verdict rests on the "
             f"ratio of mean scores, by the rule with a margin of a tenth ({fmt(NO_FALL_RATIO, 1)} to {fmt(1 / NO_FALL_RATIO, 2)}), fixed before the "
             "first Ant run.",
             partial,
