@@ -490,7 +490,7 @@ def test_a_beta_ub_row_still_running_is_shown_but_not_pooled_into_c2_until_its_r
     c2 = next(line for line in text.splitlines() if line.startswith("**Verdict on C2 (Ant)"))
     assert f"falls by more than the margin (ratio {ratio16})" in c2, (ratio16, c2)
     assert (
-        "Both pooled over the β_UB rows whose runs have all finished (16; β_UB 4's (4 of 12 runs finished) joins "
+        "Both pooled over the β_UB rows whose runs have all finished (16; the β_UB 4 row (4 of 12 runs finished) joins "
         "once all have), paired by seed over 3 seeds (Fieller's interval)" in c2
     ), c2
     assert f"Preliminary: only 19 of 27 runs of {reproduction.SWEEPS['ant']} have finished." in c2

@@ -363,11 +363,12 @@ def _pooling(oac: inference.GridEffect, ng: inference.GridEffect, study: Study) 
     running = [b for b in _corner_rows(done) if b not in rows]
     if not running:
         return f"Both pooled over the β_UB rows run, {each}"
-    waits = ", ".join(
-        f"β_UB {fmt_value(b)}'s ({_row_runs(done, b)} of {_row_runs(planned, b)} runs finished)" for b in running
+    waits = " and ".join(
+        f"the β_UB {fmt_value(b)} row ({_row_runs(done, b)} of {_row_runs(planned, b)} runs finished)" for b in running
     )
+    join = "joins" if len(running) == 1 else "join"
     over = " and ".join(fmt_value(b) for b in rows)
-    return f"Both pooled over the β_UB rows whose runs have all finished ({over}; {waits} joins once all have), {each}"
+    return f"Both pooled over the β_UB rows whose runs have all finished ({over}; {waits} {join} once all have), {each}"
 
 
 def _overlap(a: inference.Effect, b: inference.Effect) -> str:
