@@ -125,14 +125,10 @@ def _cell(runs: pd.DataFrame, alg: str, beta: float, delta: float) -> pd.Series:
     return _cell_runs(runs, alg, beta, delta).sort_values("seed")["score"]
 
 
-def _planned(study: Study, key: str, alg: str, beta: float) -> int:
-    r = study.sweeps[key].runs  # every run of the sweep's plan, finished or not
-    return int(((r["algorithm"] == alg) & (r["beta_ub"] == beta) & r["delta"].isin(CORNERS)).sum())
-
-
-def _row_runs(runs: pd.DataFrame, beta: float) -> int:
-    """How many of OAC's and NGOAC's corner runs `runs` holds in one beta_UB row."""
-    return int((runs["algorithm"].isin(STRATEGIES) & (runs["beta_ub"] == beta) & runs["delta"].isin(CORNERS)).sum())
+def _row_runs(runs: pd.DataFrame, beta: float, algorithms: tuple[str, ...] = STRATEGIES) -> int:
+    """How many corner runs of `algorithms` (OAC's and NGOAC's) `runs` holds in one beta_UB row:
+    of a sweep's plan (study.sweeps[key].runs, finished or not) or of its finished runs."""
+    return int((runs["algorithm"].isin(algorithms) & (runs["beta_ub"] == beta) & runs["delta"].isin(CORNERS)).sum())
 
 
 def pooled_rows(study: Study, key: str = KEY) -> list[float]:
@@ -179,7 +175,8 @@ def section(study: Study, doc: Doc) -> None:
             )
             + "\n"
         )
-    effects = corner_effects(runs, pooled_rows(study))
+    rows = pooled_rows(study)
+    effects = corner_effects(runs, rows)
     doc.add(
         "**The corners** (measured: mean ± standard deviation over seeds (n); ratio δ 1000 / δ 1 and difference "
         "δ 1000 − δ 1 [95% CI]; share of SAC's mean score [95% CI]):\n"
@@ -196,7 +193,7 @@ def section(study: Study, doc: Doc) -> None:
                 named=True,
             )
         if EARLY in SWEEPS:
-            _early_regime(study, sac_mean, doc)
+            _early_regime(study, sac_mean, rows, doc)
         return
     if left_out:
         doc.add(
@@ -226,9 +223,9 @@ def section(study: Study, doc: Doc) -> None:
                 "dimensions, seeds and evaluations pooled",
             )
     _video(study, runs, doc)
-    _verdicts(study, runs, effects, early, sac_mean, doc)
+    _verdicts(study, runs, effects, rows, early, sac_mean, doc)
     if EARLY in SWEEPS:
-        _early_regime(study, sac_mean, doc)
+        _early_regime(study, sac_mean, rows, doc)
 
 
 def corners_table(
@@ -243,7 +240,7 @@ def corners_table(
             small, large = (_cell(runs, alg, b, d) for d in CORNERS)
             th_small, th_large = (thesis.get((alg, b, d)) for d in CORNERS)
             name = f"{algorithm_name(alg)}, β_UB {fmt_value(b)}"
-            if not runs.empty and not _planned(study, key, alg, b):
+            if not runs.empty and not _row_runs(study.sweeps[key].runs, b, (alg,)):
                 left_out.append(name)
             eff = effects.get((alg, b))
             rows.append(
@@ -277,10 +274,10 @@ def corners_table(
     return markdown_table(header, rows), left_out
 
 
-def _early_regime(study: Study, sac_mean: float, doc: Doc) -> None:
+def _early_regime(study: Study, sac_mean: float, pooled: list[float], doc: Doc) -> None:
     """The first corners as their own table, the early-learning regime, and a sentence comparing
     each strategy's effect of delta there with its effect in the regime the verdicts rest on, over
-    the beta_UB rows both ran."""
+    the beta_UB rows both ran (of the verdicts' rows, `pooled`)."""
     doc.add("### The early-learning regime: the corners where SAC does not walk\n")
     runs = study.runs(EARLY)
     if runs.empty:
@@ -304,7 +301,7 @@ def _early_regime(study: Study, sac_mean: float, doc: Doc) -> None:
         return
     # like beside like: the effect of delta over the beta_UB rows both sweeps ran, so that a row
     # only one of them ran does not move its pooled ratio
-    common = sorted(set(pooled_rows(study)) & set(_corner_rows(runs)))
+    common = sorted(set(pooled) & set(_corner_rows(runs)))
     if not common:
         doc.add("**The two regimes** ran no β_UB row in common: they are not compared.\n")
         return
@@ -349,9 +346,9 @@ def _sac_scores(sac_frame: pd.DataFrame) -> tuple[float, str]:
     )
 
 
-def _pooling(oac: inference.GridEffect, ng: inference.GridEffect, study: Study) -> str:
-    """How C2's two ratios were taken: pooled over the beta_UB rows (pooled_rows; a row still
-    running is named with its count), paired by seed where every cell ran the same two seeds or
+def _pooling(oac: inference.GridEffect, ng: inference.GridEffect, rows: list[float], study: Study) -> str:
+    """How C2's two ratios were taken: pooled over the beta_UB rows `rows` (pooled_rows; a row
+    still running is named with its count), paired by seed where every cell ran the same two seeds or
     more (inference.grid_effect), else unpaired."""
 
     def how(effect: inference.GridEffect) -> str:
@@ -359,7 +356,7 @@ def _pooling(oac: inference.GridEffect, ng: inference.GridEffect, study: Study) 
         return f"{paired} {plural(effect.seeds, 'seed')}"
 
     each = how(oac) if how(oac) == how(ng) else f"OAC's {how(oac)}, NGOAC's {how(ng)}"
-    rows, planned, done = pooled_rows(study), study.sweeps[KEY].runs, study.runs(KEY)
+    planned, done = study.sweeps[KEY].runs, study.runs(KEY)
     running = [b for b in _corner_rows(done) if b not in rows]
     if not running:
         return f"Both pooled over the β_UB rows run, {each}"
@@ -474,7 +471,9 @@ def _bounds(runs: pd.DataFrame, sac_runs: pd.DataFrame, doc: Doc) -> None:
     doc.add(markdown_table(["cell", "δ 1", "δ 1000"], rows))
 
 
-def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_mean: float, doc: Doc) -> None:
+def _verdicts(
+    study: Study, runs: pd.DataFrame, effects: dict, rows: list[float], early: bool, sac_mean: float, doc: Doc
+) -> None:
     partial = study.partial(KEY)
     caveat = (
         f"At early learning only (SAC's mean score {fmt(sac_mean, 0)} is below standing, ~{fmt(ANT_STANDING, 0)}): "
@@ -483,7 +482,7 @@ def _verdicts(study: Study, runs: pd.DataFrame, effects: dict, early: bool, sac_
     )
     label = " (early learning)" if early else ""
     oac, ng = effects[("oac", None)], effects[("ngoac", None)]
-    pooling = _pooling(oac, ng, study)
+    pooling = _pooling(oac, ng, rows, study)
     if pd.isna(oac.difference.estimate) or pd.isna(ng.difference.estimate):
         doc.verdict(
             "C2 (Ant)", "not measured", "OAC and NGOAC need finished runs at δ 1 and at δ 1000.", partial, named=True
