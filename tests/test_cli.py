@@ -1,5 +1,6 @@
 """`sweep --help` and every subcommand's --help explain themselves."""
 
+import shlex
 import subprocess
 import sys
 
@@ -98,6 +99,20 @@ def test_wait_is_a_switch_wherever_it_is_an_option():
                 with_wait.append(name)
                 assert action.nargs == 0 and action.default is False, name  # a switch: wait until done
     assert sorted(with_wait) == ["run", "tune"]
+
+
+@pytest.mark.parametrize("name", ["run", "tune"])
+@pytest.mark.parametrize("results", ["results", "out/my results"])
+def test_the_command_printed_to_continue_a_sweep_names_the_same_sweep(name, results):
+    from launcher.commands import same_sweep
+
+    given = ["s.toml", "--results", results, "--set", "grid.seeds=[1, 2]", "--set", "base.tag='a b'"]
+    args = _parser(name).parse_args(given)
+    again = f"sweep {name} s.toml{same_sweep(args)}"  # as `sweep run` prints it to continue
+    words = shlex.split(again)
+    assert ("--results" in words) == (results != "results")  # the default is left out
+    back = _parser(name).parse_args(words[2:])
+    assert (back.file, back.results, back.overrides) == (args.file, args.results, args.overrides)
 
 
 def test_cancel_waits_for_a_local_sweep_at_most_timeout_seconds(tmp_path, monkeypatch, capsys):

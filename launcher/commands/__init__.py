@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 from pathlib import Path
 
@@ -29,6 +30,29 @@ def add_overrides(p: argparse.ArgumentParser) -> None:
         help="override a value of the sweep file, read as TOML: base.epochs=5, grid.seeds=1, "
         "slurm.partition=gpu, grid[1].delta=[0.1, 10] (repeatable; launcher.sweepfile.apply_overrides)",
     )
+
+
+def add_launch_arguments(p: argparse.ArgumentParser, slurm: str, workers: str, wait: str, progress: str) -> None:
+    """--backend, --workers, --threads, --wait and --no-progress of a command that launches
+    training (`sweep run`, `sweep tune`); the helps say what SLURM runs, what a worker is,
+    what --wait waits for and what is shown without progress bars."""
+    p.add_argument(
+        "--backend",
+        choices=("local", "slurm"),
+        default="local",
+        help=f"local: worker processes on this machine (default); slurm: {slurm}",
+    )
+    p.add_argument("--workers", metavar="N", type=int, default=None, help=workers)
+    p.add_argument("--threads", metavar="T", type=int, default=1, help="local: torch threads per worker (default: 1)")
+    p.add_argument("--wait", action="store_true", help=f"slurm: {wait}")
+    p.add_argument("--no-progress", action="store_true", help=f"local: {progress}")
+
+
+def same_sweep(args: argparse.Namespace) -> str:
+    """The options after FILE that name the same sweep again (--results unless the default,
+    each --set quoted for a shell), for the command lines a command prints to continue it."""
+    where = f" --results {shlex.quote(str(args.results))}" if args.results != RESULTS else ""
+    return where + "".join(f" --set {shlex.quote(o)}" for o in args.overrides)
 
 
 def add_results(p: argparse.ArgumentParser, default: Path | None = RESULTS, when: str = "") -> None:

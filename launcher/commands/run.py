@@ -10,32 +10,26 @@ finished run is never overwritten; nothing is deleted), then trains them."""
 from __future__ import annotations
 
 import argparse
-import shlex
 import contextlib
 import sys
 
-from . import add_common, error
+from . import add_common, add_launch_arguments, error, same_sweep
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common(p)
-    p.add_argument(
-        "--backend",
-        choices=("local", "slurm"),
-        default="local",
-        help="local: worker processes on this machine (default); slurm: job arrays through submitit",
+    add_launch_arguments(
+        p,
+        slurm="job arrays through submitit",
+        workers="local: worker processes (default: one per core)",
+        wait="wait until the jobs are done",
+        progress="no progress bars, one line per run",
     )
-    p.add_argument(
-        "--workers", metavar="N", type=int, default=None, help="local: worker processes (default: one per core)"
-    )
-    p.add_argument("--threads", metavar="T", type=int, default=1, help="local: torch threads per worker (default: 1)")
     p.add_argument(
         "--retry-failed",
         action="store_true",
         help="rerun the failed and damaged runs only (their unreadable files are moved to _damaged/ first)",
     )
-    p.add_argument("--wait", action="store_true", help="slurm: wait until the jobs are done")
-    p.add_argument("--no-progress", action="store_true", help="local: no progress bars, one line per run")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -75,8 +69,7 @@ def main(args: argparse.Namespace) -> int:
             f"no space left on {schema.mount_point(args.results)} ({e.filename or args.results}): "
             "nothing was started; free space and run again",
         )
-    where = f" --results {args.results}" if str(args.results) != "results" else ""
-    where += "".join(f" --set {shlex.quote(o)}" for o in args.overrides)
+    where = same_sweep(args)
     again = f"sweep run {args.file}{where}"
     if summary.left_to_jobs:
         print(f"{len(summary.left_to_jobs)} runs are queued or running as SLURM jobs already: left to them")

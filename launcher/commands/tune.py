@@ -9,31 +9,21 @@ died. At the end it prints the best trial and each parameter's importance."""
 from __future__ import annotations
 
 import argparse
-import shlex
 import contextlib
 
-from . import add_common, error
+from . import add_common, add_launch_arguments, error, same_sweep
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common(p)
-    p.add_argument(
-        "--backend",
-        choices=("local", "slurm"),
-        default="local",
-        help="local: worker processes on this machine (default); slurm: a job array of workers",
-    )
-    p.add_argument(
-        "--workers",
-        metavar="N",
-        type=int,
-        default=None,
-        help="workers, each running one trial at a time (default: local, one per core; slurm, the "
+    add_launch_arguments(
+        p,
+        slurm="a job array of workers",
+        workers="workers, each running one trial at a time (default: local, one per core; slurm, the "
         "trials left, at most [slurm] array_parallelism)",
+        wait="wait until the workers are done, then summarize",
+        progress="no progress bar, one line per trial",
     )
-    p.add_argument("--threads", metavar="T", type=int, default=1, help="local: torch threads per worker (default: 1)")
-    p.add_argument("--wait", action="store_true", help="slurm: wait until the workers are done, then summarize")
-    p.add_argument("--no-progress", action="store_true", help="local: no progress bar, one line per trial")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -59,8 +49,7 @@ def main(args: argparse.Namespace) -> int:
             summary = api.tune_summary(sweep, args.results, "slurm")
     except SweepError as e:
         return error("tune", e)
-    where = f" --results {args.results}" if str(args.results) != "results" else ""
-    where += "".join(f" --set {shlex.quote(o)}" for o in args.overrides)
+    where = same_sweep(args)
     again = f"sweep tune {args.file}{where}"
     print("\n".join(summary_lines(sweep, summary, again, args.file, where)), flush=True)
     if summary.local is not None and summary.local.stopped:
