@@ -156,20 +156,13 @@ def wait(
     out: TextIO | None = None,
 ):
     """Wait until no run of the sweep is queued or running on SLURM; returns status()."""
-    out = out or sys.stdout
-    t0, last = time.monotonic(), None
-    while True:
+
+    def look():
         table = status(sweep, results)
         busy = table["job_state"].isin(slurm.ACTIVE_STATES) | (table["state"] == "running")
-        counts = _counts(table)
-        if counts != last:
-            print(f"{time.strftime('%H:%M:%S')} {counts}", file=out, flush=True)
-            last = counts
-        if not busy.any():
-            return table
-        if timeout_s is not None and time.monotonic() - t0 > timeout_s:
-            raise TimeoutError(f"sweep {sweep.name}: runs still active after {timeout_s:.0f} s")
-        time.sleep(poll_s)
+        return table, _counts(table), busy.any()
+
+    return slurm.wait_until_idle(look, f"sweep {sweep.name}: runs", poll_s, timeout_s, out or sys.stdout)
 
 
 # ----------------------------------------------------------------------------- cancel

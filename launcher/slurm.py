@@ -30,8 +30,10 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import submitit
 
@@ -312,6 +314,27 @@ def parse_states(text: str) -> dict[str, str]:
         elif jid.strip() and "." not in jid:
             out[jid.strip()] = state
     return out
+
+
+def wait_until_idle(
+    look: Callable[[], tuple[Any, str, bool]], what: str, poll_s: float, timeout_s: float | None, out: TextIO
+) -> Any:
+    """Poll `look` every `poll_s` seconds until it says nothing is active; returns what it
+    read last. `look()` -> (what it read, a line of counts, whether anything is active);
+    a line that differs from the last one is printed with the time. TimeoutError, naming
+    `what` is still active, after `timeout_s` (None: no limit). The one waiting loop of
+    `sweep run --wait` (runs) and `sweep tune --wait` (tune workers)."""
+    t0, last = time.monotonic(), None
+    while True:
+        seen, line, active = look()
+        if line != last:
+            print(f"{time.strftime('%H:%M:%S')} {line}", file=out, flush=True)
+            last = line
+        if not active:
+            return seen
+        if timeout_s is not None and time.monotonic() - t0 > timeout_s:
+            raise TimeoutError(f"{what} still active after {timeout_s:.0f} s")
+        time.sleep(poll_s)
 
 
 def job_log(folder: Path, job_id: str, stream: str = "err") -> Path:

@@ -949,6 +949,19 @@ def test_sacct_and_squeue_lines_with_array_ranges_are_read():
     }
 
 
+def test_waiting_on_slurm_prints_each_new_count_once_and_stops_when_nothing_is_active_or_at_the_timeout():
+    from launcher.slurm import wait_until_idle
+
+    looks = [("a", "2 running", True), ("b", "2 running", True), ("c", "1 running, 1 finished", True)]
+    looks.append(("d", "2 finished", False))
+    out = io.StringIO()
+    assert wait_until_idle(iter(looks).__next__, "runs", poll_s=0, timeout_s=None, out=out) == "d"
+    lines = [line.split(" ", 1)[1] for line in out.getvalue().splitlines()]  # after the time
+    assert lines == ["2 running", "1 running, 1 finished", "2 finished"]
+    with pytest.raises(TimeoutError, match="sweep q: runs still active after 0 s"):
+        wait_until_idle(lambda: ("a", "1 running", True), "sweep q: runs", poll_s=0.01, timeout_s=0.05, out=out)
+
+
 def test_a_job_that_just_finished_is_known_while_accounting_lags(tmp_path, monkeypatch):
     """Seen on the test cluster: for a few seconds after an array's tasks end, sacct lists
     only the array's own record (`1|COMPLETED`, no `1_0`), and plain squeue no longer shows

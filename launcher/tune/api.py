@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -320,21 +319,16 @@ def wait(
     out: TextIO | None = None,
 ):
     """Wait until no tune worker of the sweep is queued or running on SLURM; returns trials()."""
+    from ..slurm import wait_until_idle
     from .slurm import active_workers
 
-    out = out or sys.stdout
     folder = sweep_dir(sweep, results)
-    t0, last = time.monotonic(), None
-    while True:
+
+    def look():
         table = trials(sweep, results)
         counts = ", ".join(f"{c} {s.lower()}" for s, c in table["state"].value_counts().sort_index().items())
         active = active_workers(folder)
         line = f"{len(table)} trials: {counts or 'none yet'}; {len(active)} worker job(s) active"
-        if line != last:
-            print(f"{time.strftime('%H:%M:%S')} {line}", file=out, flush=True)
-            last = line
-        if not active:
-            return table
-        if timeout_s is not None and time.monotonic() - t0 > timeout_s:
-            raise TimeoutError(f"sweep {sweep.name}: tune workers still active after {timeout_s:.0f} s")
-        time.sleep(poll_s)
+        return table, line, bool(active)
+
+    return wait_until_idle(look, f"sweep {sweep.name}: tune workers", poll_s, timeout_s, out or sys.stdout)
