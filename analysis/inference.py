@@ -175,6 +175,13 @@ class Effect:
         """(estimate, low, high) with the 95 % interval, as the documents' fmt_ci takes it."""
         return self.estimate, self.low, self.high
 
+    @property
+    def unbounded(self) -> bool:
+        """An interval there is data for (n >= 2) that holds values of any size: Fieller's set
+        where the denominator's mean is not surely away from zero (ratio). Every other effect
+        with n >= 2 has a bounded interval; with n < 2 there is none."""
+        return self.n >= 2 and not pd.isna(self.estimate) and pd.isna(self.low)
+
     def within(self, low: float, high: float) -> "Effect":
         """The effect with its intervals cut to [low, high], the values it can take (a
         difference of two shares lies in [-1, 1]): the true value lies there, so cutting an

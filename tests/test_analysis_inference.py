@@ -102,6 +102,21 @@ def test_fiellers_ratio_covers_and_is_unbounded_where_the_denominator_may_be_zer
     assert inference.judge(e, (0.9, 1 / 0.9)) == inference.INCONCLUSIVE
 
 
+def test_an_unbounded_interval_is_printed_as_one_never_as_a_bare_number():
+    """Fieller's set where the denominator may be zero holds ratios of any size: the documents
+    say so ("[unbounded]"), where a bare estimate would read as one without an interval (n = 1)."""
+    from analysis.documents.document import fmt_ci, fmt_effect
+
+    unbounded = inference.ratio([430.0, 800.0], [1628.0, 900.0], paired=True)  # two seeds that disagree
+    assert unbounded.unbounded and fmt_effect(unbounded, 2) == f"{unbounded.estimate:.2f} [unbounded]"
+    one_seed = inference.ratio([689.0], [1330.0], paired=True)  # no interval at all
+    assert not one_seed.unbounded and fmt_effect(one_seed, 2) == "0.52"
+    bounded = inference.ratio([200.0, 220.0, 190.0], [1000.0, 1100.0, 900.0], paired=True)
+    assert not bounded.unbounded and fmt_effect(bounded, 2) == fmt_ci(*bounded.ci(), 2) != "0.20"
+    difference = inference.difference([1.0, 2.0], [0.0, 1.5], paired=True)
+    assert not difference.unbounded and fmt_effect(difference) == fmt_ci(*difference.ci())
+
+
 def _effect(low, high, low90, high90, null=0.0):
     return inference.Effect((low + high) / 2, low, high, low90, high90, 5, True, "constructed", null)
 

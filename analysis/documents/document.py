@@ -34,6 +34,15 @@ def fmt_ci(m, lo, hi, d: int = 1) -> str:
     return f"{m:.{d}f}" if pd.isna(lo) else f"{m:.{d}f} [{lo:.{d}f}, {hi:.{d}f}]"
 
 
+def fmt_effect(effect, d: int = 1) -> str:
+    """An effect (analysis.inference.Effect) and its 95 % interval as fmt_ci writes them, and
+    "m [unbounded]" where its interval holds values of any size (Effect.unbounded), which a
+    bare m would hide: a bare m is an effect without an interval, over one seed."""
+    if effect.unbounded:
+        return f"{fmt(effect.estimate, d)} [unbounded]"
+    return fmt_ci(*effect.ci(), d)
+
+
 def sign(effect: dict) -> str:
     """'falls', 'rises' or 'no clear change' for an effect with its interval (a dict with
     effect, low and high, as intervals.delta_effect returns)."""

@@ -29,7 +29,8 @@ Conventions (the same in every section):
   score is the mean over its seeds. Only finished runs count.
 - Intervals are 95% and name their method (analysis.inference): where the cells compared
   ran the same seeds (the delta cells of a sweep), the seed is the unit and an effect is
-  computed seed by seed (Student-t over seeds; Fieller's interval for a ratio); a mean over
+  computed seed by seed (Student-t over seeds; Fieller's interval for a ratio, written
+  "[unbounded]" where the denominator's own interval holds 0: document.fmt_effect); a mean over
   a few seeds has a Student-t interval; a Cartpole score's mean (bimodal) the DKW interval
   in the score's known range (study.CARTPOLE_RANGE), which covers at any n; IQMs and
   probabilities of improvement rliable's stratified bootstrap (analysis.stats); fANOVA

@@ -27,7 +27,7 @@ import pandas as pd
 
 from ... import figures
 from ... import inference
-from ..document import Doc, fmt, fmt_ci, markdown_table, plural, relative
+from ..document import Doc, fmt, fmt_ci, fmt_effect, markdown_table, plural, relative
 from ...inference import mean_interval
 from ...names import algorithm_name, fmt_value
 from .ant_calibration import KEY as CALIBRATION, ant_choice, ant_frontier, draw_bars
@@ -251,11 +251,11 @@ def corners_table(
                     fmt(th_large / th_small, 2) if th_small else "–",
                     _mean_sd(small),
                     _mean_sd(large),
-                    "–" if eff is None else fmt_ci(*eff.ratio.ci(), 2),
-                    "–" if eff is None else fmt_ci(*eff.difference.ci(), 0),
+                    "–" if eff is None else fmt_effect(eff.ratio, 2),
+                    "–" if eff is None else fmt_effect(eff.difference, 0),
                     "–" if eff is None else ("paired" if eff.difference.paired else "unpaired"),
-                    fmt_ci(*share_of_sac(_cell_runs(runs, alg, b, CORNERS[0]), sac_frame).ci(), 2),
-                    fmt_ci(*share_of_sac(_cell_runs(runs, alg, b, CORNERS[1]), sac_frame).ci(), 2),
+                    fmt_effect(share_of_sac(_cell_runs(runs, alg, b, CORNERS[0]), sac_frame), 2),
+                    fmt_effect(share_of_sac(_cell_runs(runs, alg, b, CORNERS[1]), sac_frame), 2),
                 ]
             )
     header = [
@@ -310,8 +310,8 @@ def _early_regime(study: Study, sac_mean: float, pooled: list[float], doc: Doc) 
     for alg in STRATEGIES:
         here, there = here_effects[(alg, None)].ratio, there_effects[(alg, None)].ratio
         compared.append(
-            f"{algorithm_name(alg)}'s ratio δ 1000 / δ 1 is {fmt_ci(*here.ci(), 2)} where SAC scores "
-            f"{fmt(sac_mean, 0)} ({regime(sac_mean)}), against {fmt_ci(*there.ci(), 2)} where it scores "
+            f"{algorithm_name(alg)}'s ratio δ 1000 / δ 1 is {fmt_effect(here, 2)} where SAC scores "
+            f"{fmt(sac_mean, 0)} ({regime(sac_mean)}), against {fmt_effect(there, 2)} where it scores "
             f"{fmt(early_mean, 0)} ({regime(early_mean)}; the intervals {_overlap(here, there)})"
         )
     rows = " and ".join(fmt_value(b) for b in common)
@@ -496,8 +496,8 @@ def _verdicts(
             "C2 (Ant)",
             verdict + label,
             f"{caveat}OAC's score from δ 1 to δ 1000: {reading(oac.ratio, RATIO_MARGIN)} (ratio "
-            f"{fmt_ci(*oac.ratio.ci(), 2)}); NGOAC's: {reading(ng.ratio, RATIO_MARGIN)} (ratio "
-            f"{fmt_ci(*ng.ratio.ci(), 2)}). {pooling} (Fieller's interval); the verdict rests on the "
+            f"{fmt_effect(oac.ratio, 2)}); NGOAC's: {reading(ng.ratio, RATIO_MARGIN)} (ratio "
+            f"{fmt_effect(ng.ratio, 2)}). {pooling} (Fieller's interval); the verdict rests on the "
             f"ratio of mean scores, by the rule with a margin of a tenth ({fmt(NO_FALL_RATIO, 1)} to {fmt(1 / NO_FALL_RATIO, 2)}), fixed before the "
             "first Ant run.",
             partial,

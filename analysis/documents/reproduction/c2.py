@@ -8,7 +8,7 @@ import pandas as pd
 from ... import sensitivity
 from ... import tables
 from ... import inference
-from ..document import Doc, fmt, fmt_ci, markdown_table
+from ..document import Doc, fmt, fmt_ci, fmt_effect, markdown_table
 from ...intervals import BOOTSTRAP_REPS, SEED
 from ...load import Results
 from ...names import algorithm_name, fmt_value
@@ -89,9 +89,9 @@ def section(study: Study, doc: Doc) -> None:
                 fmt(th["effect"]),
                 fmt(eff.small),
                 fmt(eff.large),
-                fmt_ci(*eff.difference.ci()),
+                fmt_effect(eff.difference),
                 reading(eff.difference, NO_FALL_SCORE),
-                fmt_ci(*solved_eff.difference.within(-1, 1).ci(), d=2),
+                fmt_effect(solved_eff.difference.within(-1, 1), d=2),
                 units(runs[runs["algorithm"] == alg], eff),
                 fmt(th_imp["delta"], 2),
                 "–" if imp is None else fmt_ci(*imp.loc["delta", ["estimate", "low", "high"]], d=2),
@@ -151,7 +151,7 @@ def section(study: Study, doc: Doc) -> None:
             [
                 [algorithm_name(a)]
                 + [
-                    f"{fmt_ci(*columns[(a, b)].difference.ci())} ({reading(columns[(a, b)].difference, NO_FALL_SCORE)}"
+                    f"{fmt_effect(columns[(a, b)].difference)} ({reading(columns[(a, b)].difference, NO_FALL_SCORE)}"
                     f"; {units(runs[(runs['algorithm'] == a) & (runs['beta_ub'] == b)], columns[(a, b)])})"
                     for b in betas
                 ]
@@ -171,8 +171,8 @@ def section(study: Study, doc: Doc) -> None:
     verdict = verdict_of(halves)
     parts = [
         f"OAC's score from small to large δ: {reading(oac.difference, NO_FALL_SCORE)} "
-        f"({fmt_ci(*oac.difference.ci())}, paired over {oac.seeds} seeds)",
-        f"NGOAC's: {reading(ng.difference, NO_FALL_SCORE)} ({fmt_ci(*ng.difference.ci())})"
+        f"({fmt_effect(oac.difference)}, paired over {oac.seeds} seeds)",
+        f"NGOAC's: {reading(ng.difference, NO_FALL_SCORE)} ({fmt_effect(ng.difference)})"
         + (
             f", and it falls by more than the margin in the β_UB = {', '.join(fmt_value(b) for b in ng_columns_fall)} "
             "column"
@@ -183,8 +183,8 @@ def section(study: Study, doc: Doc) -> None:
     on_share = (
         f"The verdict rests on the mean score, by the rule with a margin of {fmt(NO_FALL_SCORE, 0)} points fixed "
         "before the rerun; on the share of seeds that solved, OAC's effect is "
-        f"{fmt_ci(*shares['oac'].difference.within(-1, 1).ci(), d=2)} and NGOAC's "
-        f"{fmt_ci(*shares['ngoac'].difference.within(-1, 1).ci(), d=2)}."
+        f"{fmt_effect(shares['oac'].difference.within(-1, 1), d=2)} and NGOAC's "
+        f"{fmt_effect(shares['ngoac'].difference.within(-1, 1), d=2)}."
     )
     ng_runs = study.runs("grid", algorithm="ngoac")
     binds = ng_runs.groupby("beta_ub")["binding_fraction"].mean()

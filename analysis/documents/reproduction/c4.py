@@ -10,7 +10,7 @@ from agents.schema import HIST_EDGES
 
 from ... import figures
 from ... import stats
-from ..document import Doc, fmt, fmt_ci, markdown_table
+from ..document import Doc, fmt, fmt_ci, fmt_effect, markdown_table
 from ...inference import BOUNDED_METHOD, bounded_interval, mean_interval
 from ...intervals import BOOTSTRAP_REPS, SEED, solved_share
 from ...load import Results
@@ -135,8 +135,8 @@ def section(study: Study, doc: Doc) -> None:
         reached = int(bang["solved_at"].notna().sum())
         doc.add(
             "**Does SAC-Bang-Bang fail?** Its IQM minus SAC's: "
-            f"{fmt_ci(*lower.ci())}; the probability that a run of it scores higher than a run of SAC: "
-            f"{fmt_ci(*beats.ci(), d=2)} (stratified bootstrap, 95%). {reached} of its {len(bang)} runs reached "
+            f"{fmt_effect(lower)}; the probability that a run of it scores higher than a run of SAC: "
+            f"{fmt_effect(beats, d=2)} (stratified bootstrap, 95%). {reached} of its {len(bang)} runs reached "
             f"{fmt(SOLVED, 0)} at some evaluation.\n"
         )
         shown_lower = lower.high < 0 and beats.high < 0.5
@@ -145,7 +145,7 @@ def section(study: Study, doc: Doc) -> None:
         halves.append("no" if learns else "yes")
         why.append(
             f"SAC-Bang-Bang scores lower than SAC ({'shown' if shown_lower else 'not shown'}: IQM difference "
-            f"{fmt_ci(*lower.ci())}, P(it beats SAC) = {fmt_ci(*beats.ci(), d=2)}), but "
+            f"{fmt_effect(lower)}, P(it beats SAC) = {fmt_effect(beats, d=2)}), but "
             + (
                 f"it does not fail to learn: {reached} of {len(bang)} runs reach {fmt(SOLVED, 0)}, then fall back"
                 if learns
@@ -161,7 +161,7 @@ def section(study: Study, doc: Doc) -> None:
         doc.add(
             "**Does NGOAC learn fastest?** The probability that a run of NGOAC has a higher mean of all evaluations "
             "than a run of each other strategy [95% stratified bootstrap CI]: "
-            + ", ".join(f"{algorithm_name(a)} {fmt_ci(*e.ci(), d=2)}" for a, e in faster.items())
+            + ", ".join(f"{algorithm_name(a)} {fmt_effect(e, d=2)}" for a, e in faster.items())
             + ".\n"
         )
         fastest = all(e.low > 0.5 for e in faster.values())

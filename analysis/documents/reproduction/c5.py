@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ... import figures
 from ... import stats
-from ..document import Doc, fmt, fmt_ci, markdown_table
+from ..document import Doc, fmt, fmt_ci, fmt_effect, markdown_table
 from ...inference import mean_interval
 from ...intervals import BOOTSTRAP_REPS, SEED, solved_share
 from ...names import algorithm_name, fmt_value
@@ -48,7 +48,7 @@ def section(study: Study, doc: Doc) -> None:
                     fmt_ci(*solved_share(by[f], SOLVED), 2),
                     fmt_ci(*iqm.loc[f, ["estimate", "low", "high"]]),
                     fmt_ci(*mean_interval(r.loc[r["online_fraction"] == f, "auc"])),
-                    f"{fmt_ci(*poi.ci(), 2)} ({GAIN_WORDS[claim_half(poi, P_MARGIN, 'does not rise')]})"
+                    f"{fmt_effect(poi, 2)} ({GAIN_WORDS[claim_half(poi, P_MARGIN, 'does not rise')]})"
                     if f == other
                     else "",
                 ]
@@ -118,9 +118,7 @@ def section(study: Study, doc: Doc) -> None:
         verdict,
         reading_text
         + " ("
-        + ", ".join(
-            f"{algorithm_name(a)}: P = {fmt_ci(*p.ci(), 2)} ({GAIN_WORDS[halves[a]]})" for a, p in gains.items()
-        )
+        + ", ".join(f"{algorithm_name(a)}: P = {fmt_effect(p, 2)} ({GAIN_WORDS[halves[a]]})" for a, p in gains.items())
         + f"). The verdict rests on P, the probability of improvement of the score, by the rule with a margin fixed "
         f"before the rerun (a gain that matters: P above {fmt(NO_GAIN_P, 2)}; no gain that matters: the 90% "
         f"interval below it); "

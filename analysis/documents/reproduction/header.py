@@ -88,7 +88,8 @@ another preset trains new runs; git keeps the earlier study):
 A run's score is the mean of its last
 five evaluations; a cell is the mean over its seeds. Intervals are 95% and name their method:
 where the cells compared ran the same seeds, the seed is the unit and an effect is paired by
-seed (Student-t over seeds; Fieller's interval for a ratio); a mean over a few seeds has a
+seed (Student-t over seeds; Fieller's interval for a ratio, "[unbounded]" where the
+denominator's own interval holds 0); a mean over a few seeds has a
 Student-t interval; a Cartpole score's mean, bimodal, the DKW interval in the score's known
 range; IQMs and probabilities of improvement rliable's stratified bootstrap. Each claim's
 verdict reads its effect by one rule against a margin fixed before the data (an effect that

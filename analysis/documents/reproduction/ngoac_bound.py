@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from ... import inference, tables
-from ..document import Doc, fmt, fmt_ci, markdown_table
+from ..document import Doc, fmt, fmt_ci, fmt_effect, markdown_table
 from ...intervals import solved_share
 from ...names import fmt_value
 from ...thesis import LARGE_DELTA
@@ -99,9 +99,9 @@ def section(study: Study, doc: Doc) -> None:
                 name,
                 fmt(part.loc[part["delta"].isin(inference.SMALL_DELTA), "score"].mean()),
                 fmt(part.loc[part["delta"].isin(LARGE_DELTA), "score"].mean()),
-                fmt_ci(*eff.ci()),
+                fmt_effect(eff),
                 reading(eff, NO_FALL_SCORE),
-                fmt_ci(*on_share.within(-1, 1).ci(), d=2),
+                fmt_effect(on_share.within(-1, 1), d=2),
                 units(part),
             ]
         )
