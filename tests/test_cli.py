@@ -102,13 +102,13 @@ def test_wait_is_a_switch_wherever_it_is_an_option():
 
 
 @pytest.mark.parametrize("name", ["run", "tune"])
-@pytest.mark.parametrize("results", ["results", "out/my results"])
-def test_the_command_printed_to_continue_a_sweep_names_the_same_sweep(name, results):
+@pytest.mark.parametrize("file, results", [("s.toml", "results"), ("my sweeps/s.toml", "out/my results")])
+def test_the_command_printed_to_continue_a_sweep_names_the_same_sweep(name, file, results):
     from launcher.commands import same_sweep
 
-    given = ["s.toml", "--results", results, "--set", "grid.seeds=[1, 2]", "--set", "base.tag='a b'"]
+    given = [file, "--results", results, "--set", "grid.seeds=[1, 2]", "--set", "base.tag='a b'"]
     args = _parser(name).parse_args(given)
-    again = f"sweep {name} s.toml{same_sweep(args)}"  # as `sweep run` prints it to continue
+    again = f"sweep {name}{same_sweep(args)}"  # as `sweep run` prints it to continue
     words = shlex.split(again)
     assert ("--results" in words) == (results != "results")  # the default is left out
     back = _parser(name).parse_args(words[2:])

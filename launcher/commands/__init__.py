@@ -49,10 +49,15 @@ def add_launch_arguments(p: argparse.ArgumentParser, slurm: str, workers: str, w
 
 
 def same_sweep(args: argparse.Namespace) -> str:
-    """The options after FILE that name the same sweep again (--results unless the default,
-    each --set quoted for a shell), for the command lines a command prints to continue it."""
-    where = f" --results {shlex.quote(str(args.results))}" if args.results != RESULTS else ""
-    return where + "".join(f" --set {shlex.quote(o)}" for o in args.overrides)
+    """The words after `sweep COMMAND` that name the same sweep again: " FILE", --results
+    unless the default and each --set, all quoted for a shell, for the command lines a
+    command prints to continue or follow it (`sweep run{same_sweep(args)}`)."""
+    words = [str(args.file)]
+    if args.results != RESULTS:
+        words += ["--results", str(args.results)]
+    for o in args.overrides:
+        words += ["--set", o]
+    return "".join(f" {shlex.quote(w)}" for w in words)
 
 
 def add_results(p: argparse.ArgumentParser, default: Path | None = RESULTS, when: str = "") -> None:

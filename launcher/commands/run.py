@@ -69,19 +69,19 @@ def main(args: argparse.Namespace) -> int:
             f"no space left on {schema.mount_point(args.results)} ({e.filename or args.results}): "
             "nothing was started; free space and run again",
         )
-    where = same_sweep(args)
-    again = f"sweep run {args.file}{where}"
+    same = same_sweep(args)
+    again = f"sweep run{same}"
     if summary.left_to_jobs:
         print(f"{len(summary.left_to_jobs)} runs are queued or running as SLURM jobs already: left to them")
     if summary.failed_left:
         print(
             f"{summary.failed_left} failed runs left alone (`{again} --retry-failed` reruns them; "
-            f"`sweep status {args.file}{where}` shows why they failed)"
+            f"`sweep status{same}` shows why they failed)"
         )
     if summary.damaged_left:
         print(
             f"{summary.damaged_left} damaged runs left alone: a file of theirs is unreadable "
-            f"(`sweep status {args.file}{where}` names it; `{again} --retry-failed` trains them again, keeping the "
+            f"(`sweep status{same}` names it; `{again} --retry-failed` trains them again, keeping the "
             "damaged files aside)"
         )
     if not summary.todo:
@@ -90,7 +90,7 @@ def main(args: argparse.Namespace) -> int:
     if args.backend == "slurm":
         for sub in summary.submissions:
             print(f"submitted job array {sub['array_id']} ({len(sub['jobs'])} runs)")
-        print(f"follow it with: sweep status {args.file}{where}; stop it with: sweep cancel {args.file}{where}")
+        print(f"follow it with: sweep status{same}; stop it with: sweep cancel{same}")
         if args.wait:
             table = api.wait(sweep, args.results)
             print(api.status_text(sweep, args.results))
@@ -113,7 +113,7 @@ def main(args: argparse.Namespace) -> int:
         return 3
     if rep.failed:
         print(
-            f"`sweep status {args.file}{where}` shows why runs failed; `{again} --retry-failed` reruns them",
+            f"`sweep status{same}` shows why runs failed; `{again} --retry-failed` reruns them",
             file=sys.stderr,
         )
         return 1

@@ -49,9 +49,9 @@ def main(args: argparse.Namespace) -> int:
             summary = api.tune_summary(sweep, args.results, "slurm")
     except SweepError as e:
         return error("tune", e)
-    where = same_sweep(args)
-    again = f"sweep tune {args.file}{where}"
-    print("\n".join(summary_lines(sweep, summary, again, args.file, where)), flush=True)
+    same = same_sweep(args)
+    again = f"sweep tune{same}"
+    print("\n".join(summary_lines(sweep, summary, again, same)), flush=True)
     if summary.local is not None and summary.local.stopped:
         return 3
     if summary.local is not None and (summary.local.errors or summary.local.failed):
@@ -61,7 +61,7 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def summary_lines(sweep, s, again: str, file, where: str) -> list[str]:
+def summary_lines(sweep, s, again: str, same: str) -> list[str]:
     from launcher.tune.local import params_text
 
     lines = []
@@ -69,7 +69,7 @@ def summary_lines(sweep, s, again: str, file, where: str) -> list[str]:
         lines.append(s.note)
     if s.submission:
         lines.append(f"submitted {len(s.submission['jobs'])} tune worker(s) as job array {s.submission['array_id']}")
-        lines.append(f"follow it with: sweep status {file}{where}; stop it with: sweep cancel {file}{where}")
+        lines.append(f"follow it with: sweep status{same}; stop it with: sweep cancel{same}")
     rep = s.local
     if rep is not None:
         lines.append(
